@@ -1,0 +1,45 @@
+"""`gear-cosim`: the command line of the co-simulation side. A thin layer: each subcommand lives in
+its own module, which provides `add_parser(subparsers)` and a `run(args) -> int`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand name -> module implementing add_parser(subparsers) and run(args)
+SUBCOMMANDS = {
+    "stiffness": "cosim.stiffness_cli",
+    "simulate": "cosim.simulate_cli",
+    "batch": "cosim.batch_cli",
+    "demo": "cosim.demo",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gear-cosim", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, module_name in SUBCOMMANDS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:  # a subcommand whose module is not there yet
+            if exc.name != module_name:
+                raise
+            continue
+        p = module.add_parser(sub)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except ValueError as exc:  # bad input: one clear line, no traceback
+        print(f"gear-cosim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
