@@ -1,0 +1,194 @@
+#!/usr/bin/env python3
+"""GearPair.fmu: model work per 1e-4 s communication step, against an empty FMU with the same interface.
+
+    python benchmarks/fmu_step.py [--steps N] [--rounds R] [--fmu-dir DIR]
+
+Both FMUs are driven by the same fmpy ``FMU2Slave`` loop in this one process: per step
+``setReal(tau_in, tau_load) + doStep(t, 1e-4) + getReal(17 outputs)``. The empty FMU is built here
+from a slave script that subclasses the real ``GearPair`` (same variables, same ``gearte_fmi``
+plumbing, same physics loaded at instantiation) and makes ``setup``/``step`` do nothing, so the
+difference of the two per-step times is the model's own work: one ``GearPairSimulator.step`` plus
+copying its outputs. A plain pythonfmu slave with the same 2 inputs / 17 outputs and no gearte_fmi
+is timed too, for reference (the ~12 µs floor of docs/fmi-notes.md).
+
+Rounds alternate between the FMUs (so drifting machine load hits all alike); each figure is the
+median over rounds of the mean per-step time. Operating point: table2, 600 rpm, 10 N·m input torque
+balanced by the output torque, healthy and crack:50.
+
+Ends with one JSON line: ``model_us_per_step`` (GearPair − empty, worst of healthy / crack:50) and
+``empty_us_per_step``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import build_fmu  # noqa: E402
+
+OMEGA = 2 * 3.141592653589793 * 10.0   # 600 rpm
+TAU_IN = 10.0
+TAU_LOAD = TAU_IN * 48 / 19             # table2 ratio: constant mean speed
+
+EMPTY_SLAVE = '''"""GearPairEmpty: GearPair's interface with setup/step doing nothing (benchmark baseline)."""
+from GearPair import GearPair as Fmi2Slave  # the name pythonfmu's loader looks for
+
+
+class GearPairEmpty(Fmi2Slave):
+    def setup(self):
+        pass
+
+    def step(self, current_time, step_size):
+        pass
+'''
+
+PLAIN_SLAVE = '''"""GearPairPlain: 2 inputs, 17 outputs, plain pythonfmu (no gearte_fmi), empty do_step."""
+from pythonfmu import Fmi2Slave, Fmi2Causality, Fmi2Variability, Real
+
+OUTS = ("omega_in omega_out theta_in theta_out TE DTE TE_angle x_p y_p x_g y_g ax_p ay_p ax_g ay_g "
+        "k_mesh F_mesh").split()
+
+
+class GearPairPlain(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.tau_in = 0.0
+        self.tau_load = 0.0
+        self.register_variable(Real("tau_in", causality=Fmi2Causality.input,
+                                    variability=Fmi2Variability.continuous))
+        self.register_variable(Real("tau_load", causality=Fmi2Causality.input,
+                                    variability=Fmi2Variability.continuous))
+        for name in OUTS:
+            setattr(self, name, 0.0)
+            self.register_variable(Real(name, causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous))
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+def build_baselines(tmp: Path, fmu_dir: Path) -> dict[str, Path]:
+    """Build GearPairEmpty.fmu and GearPairPlain.fmu into ``fmu_dir`` (child process, like build_all)."""
+    src = tmp / "src"
+    src.mkdir()
+    (src / "GearPairEmpty.py").write_text(EMPTY_SLAVE)
+    (src / "GearPairPlain.py").write_text(PLAIN_SLAVE)
+    code = f"""
+import sys, shutil
+from pathlib import Path
+sys.path.insert(0, {str(ROOT)!r})
+import build_fmu
+from pythonfmu import FmuBuilder
+src, out = Path({str(src)!r}), Path({str(fmu_dir)!r})
+shutil.copy2(build_fmu.FMU_SRC / "GearPair.py", src / "GearPair.py")
+files = [src / "GearPair.py"] + [build_fmu.FMU_SRC / p for p in ("gearte_physics", "gearte_fmi")]
+FmuBuilder.build_FMU(src / "GearPairEmpty.py", dest=out, project_files=files)
+FmuBuilder.build_FMU(src / "GearPairPlain.py", dest=out)
+"""
+    import subprocess
+
+    subprocess.run([sys.executable, "-c", code], check=True, env={"GEARTE_FMI_STDERR": "0",
+                                                                   **__import__("os").environ})
+    return {"GearPairEmpty": fmu_dir / "GearPairEmpty.fmu", "GearPairPlain": fmu_dir / "GearPairPlain.fmu"}
+
+
+class Driver:
+    """One instantiated FMU and the loop of the benchmark."""
+
+    def __init__(self, fmu: Path, start: dict, tmp: Path):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        md = read_model_description(str(fmu))
+        self.unzip = extract(str(fmu), unzipdir=str(tmp / fmu.stem))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.vin = [vr["tau_in"], vr["tau_load"]]
+        self.vout = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+        self.s = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip,
+                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=fmu.stem)
+        self.s.instantiate()
+        self.s.setupExperiment(startTime=0.0)
+        self.s.enterInitializationMode()
+        for name, value in start.items():
+            if name in vr:
+                (self.s.setString if isinstance(value, str) else self.s.setReal)([vr[name]], [value])
+        self.s.setReal(self.vin, [TAU_IN, TAU_LOAD])
+        self.s.exitInitializationMode()
+        self.t = 0.0
+
+    def run(self, n: int) -> float:
+        """Mean seconds per step over n steps of setReal + doStep + getReal."""
+        s, vin, vout, u, h = self.s, self.vin, self.vout, [TAU_IN, TAU_LOAD], 1e-4
+        set_real, do_step, get_real = s.setReal, s.doStep, s.getReal
+        t = self.t
+        t0 = time.perf_counter()
+        for _ in range(n):
+            set_real(vin, u)
+            do_step(t, h)
+            get_real(vout)
+            t += h
+        dt = time.perf_counter() - t0
+        self.t = t
+        return dt / n
+
+    def close(self):
+        self.s.terminate()
+        self.s.freeInstance()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=3000, help="steps per round (default 3000)")
+    ap.add_argument("--rounds", type=int, default=7, help="rounds per FMU (default 7)")
+    ap.add_argument("--fmu-dir", default=None, help="where GearPair.fmu is built (default: a temp folder)")
+    args = ap.parse_args(argv)
+
+    tmp = Path(tempfile.mkdtemp(prefix="gearte_bench_"))
+    try:
+        fmu_dir = Path(args.fmu_dir) if args.fmu_dir else tmp / "fmu"
+        paths = build_fmu.build_all(fmu_dir, only=["GearPair"])
+        paths.update(build_baselines(tmp, fmu_dir))
+        common = {"preset": "table2", "omega_in_start": OMEGA}
+        drivers = {
+            "plain pythonfmu, empty": Driver(paths["GearPairPlain"], {}, tmp),
+            "empty (GearPair interface)": Driver(paths["GearPairEmpty"], common, tmp),
+            "GearPair healthy": Driver(paths["GearPair"], {**common, "fault": "healthy"}, tmp),
+            "GearPair crack:50": Driver(paths["GearPair"], {**common, "fault": "crack:50"}, tmp),
+        }
+        for d in drivers.values():  # warm-up
+            d.run(300)
+        times = {k: [] for k in drivers}
+        for _ in range(args.rounds):
+            for k, d in drivers.items():
+                times[k].append(d.run(args.steps))
+        us = {k: statistics.median(v) * 1e6 for k, v in times.items()}
+        for d in drivers.values():
+            d.close()
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    empty = us["empty (GearPair interface)"]
+    model = max(us["GearPair healthy"], us["GearPair crack:50"]) - empty
+    print(f"fmpy FMU2Slave loop, setReal(2) + doStep(1e-4 s) + getReal(17), "
+          f"{args.rounds} rounds x {args.steps} steps, median of round means:")
+    for k, v in us.items():
+        print(f"  {k:28s} {v:8.2f} us/step")
+    print(f"  model work (GearPair - empty, worst case) {model:6.2f} us/step "
+          f"(target <= 15 us); GearPair / empty = {(empty + model) / empty:.2f}")
+    print(json.dumps({"model_us_per_step": round(model, 3), "empty_us_per_step": round(empty, 3),
+                      "plain_pythonfmu_empty_us_per_step": round(us["plain pythonfmu, empty"], 3)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+#!/usr/bin/env python3
+"""Benchmark: one simulated second of the rig (GearRig.ssp) at a 1e-4 s step in the project's master.
+
+Beside it, in the same run and with the same master, the same topology and the same recorded
+channels, the floor: three EMPTY pythonfmu FMUs with exactly the rig FMUs' interfaces (generated
+here from their model descriptions; ``do_step`` returns at once). The floor is what the FMI calls
+themselves cost (3 x setReal/doStep/getReal per step through pythonfmu), so the ratio tells how much
+the models' own work adds.
+
+    python benchmarks/rig.py [--fmu-dir build/fmu] [--repeats 5] [--sim-s 1.0]
+
+Timed: the stepping of ``--sim-s`` simulated seconds (``Master.run``), median of ``--repeats``; the
+instantiation/initialisation is reported separately. Ends with one JSON line holding
+``rig_s_per_sim_s`` and ``floor_s_per_sim_s`` (wall seconds per simulated second).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from cosim import master as cm  # noqa: E402
+from cosim.rig import GEAR_OUTPUTS, TORQUE_CHANNELS, rig_parameters  # noqa: E402
+from cosim.ssp import SSP_NAME, extract_ssp  # noqa: E402
+
+_PY_TYPES = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String"}
+
+
+def empty_slave_source(md, class_name: str) -> str:
+    """A pythonfmu slave with the same variables as model description ``md`` and an empty step."""
+    lines = [
+        "from pythonfmu import Fmi2Slave, Real, Integer, Boolean, String",
+        "from pythonfmu.enums import Fmi2Causality as C, Fmi2Variability as V, Fmi2Initial as I",
+        "",
+        f"class {class_name}(Fmi2Slave):",
+        "    def __init__(self, **kwargs):",
+        "        super().__init__(**kwargs)",
+    ]
+    for v in md.modelVariables:
+        if v.type not in _PY_TYPES:
+            continue
+        start = v.start
+        if v.type == "Real":
+            value = repr(float(start)) if start not in (None, "") else "0.0"
+        elif v.type == "Integer":
+            value = repr(int(start)) if start not in (None, "") else "0"
+        elif v.type == "Boolean":
+            value = repr(str(start).lower() in ("true", "1")) if start not in (None, "") else "False"
+        else:
+            value = repr(str(start)) if start is not None else "''"
+        lines.append(f"        self.{v.name} = {value}")
+        extra = ""
+        if v.causality == "output":
+            extra = ", initial=I.exact"
+        var = v.variability or ("fixed" if v.causality == "parameter" else
+                                ("continuous" if v.type == "Real" else "discrete"))
+        lines.append(f"        self.register_variable({_PY_TYPES[v.type]}({v.name!r}, causality=C.{v.causality}, "
+                     f"variability=V.{var}{extra}))")
+    lines += ["", "    def do_step(self, current_time, step_size):", "        return True", ""]
+    return "\n".join(lines)
+
+
+def build_empty_fmus(topology, fmus: dict[str, Path], out_dir: Path) -> dict[str, Path]:
+    """Build one empty FMU per component (unique script names), in a child process."""
+    from fmpy import read_model_description
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for comp in topology.components:
+        md = read_model_description(str(fmus[comp.name]))
+        name = f"Empty{md.modelName}"
+        script = out_dir / f"{name}.py"
+        script.write_text(empty_slave_source(md, name))
+        subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(out_dir)],
+                       check=True, capture_output=True, text=True)
+        paths[comp.name] = out_dir / f"{name}.fmu"
+    return paths
+
+
+def time_master(topology, fmus, record, parameters, n_steps: int, repeats: int) -> tuple[list[float], float]:
+    """Wall times of ``Master.run(n_steps)`` (fresh instances each repeat) and the median setup time."""
+    runs, setups = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        with cm.Master(topology, fmus, record=record, parameters=parameters) as m:
+            m.initialise()
+            t1 = time.perf_counter()
+            m.run(n_steps)
+            t2 = time.perf_counter()
+        setups.append(t1 - t0)
+        runs.append(t2 - t1)
+    return runs, statistics.median(setups)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--fmu-dir", default=str(ROOT / "build" / "fmu"), help="folder with GearRig.ssp")
+    ap.add_argument("--repeats", type=int, default=5, help="timed runs of each system (median)")
+    ap.add_argument("--sim-s", type=float, default=1.0, help="simulated seconds per run")
+    ap.add_argument("--fault", default="crack", help="GearPair fault of the rig run")
+    ap.add_argument("--load-nm", type=float, default=10.0, help="brake load, N·m")
+    args = ap.parse_args(argv)
+
+    ssp = Path(args.fmu_dir) / SSP_NAME
+    if not ssp.is_file():
+        import build_fmu
+
+        build_fmu.build_all(args.fmu_dir)
+    topology, fmus = extract_ssp(ssp)
+    h = topology.step_s
+    n_steps = int(round(args.sim_s / h))
+    record = [f"gear.{c}" for c in GEAR_OUTPUTS] + list(TORQUE_CHANNELS.values())
+    params = rig_parameters(fault=args.fault, load_Nm=args.load_nm)
+
+    with tempfile.TemporaryDirectory(prefix="gearte_bench_") as tmp:
+        empty = build_empty_fmus(topology, fmus, Path(tmp))
+        # same topology and values (the empty FMUs carry the same variables)
+        rig_runs, rig_setup = time_master(topology, fmus, record, params, n_steps, args.repeats)
+        floor_runs, floor_setup = time_master(topology, empty, record, params, n_steps, args.repeats)
+        # interleave a second round so both see the same machine load
+        more_rig, _ = time_master(topology, fmus, record, params, n_steps, max(1, args.repeats // 2))
+        more_floor, _ = time_master(topology, empty, record, params, n_steps, max(1, args.repeats // 2))
+    rig = statistics.median(rig_runs + more_rig) / args.sim_s
+    floor = statistics.median(floor_runs + more_floor) / args.sim_s
+    us = 1e6 / n_steps * args.sim_s
+    print(f"rig ({args.fault}, {args.load_nm:g} N·m), {args.sim_s:g} s at h = {h:g} s ({n_steps} steps):")
+    print(f"  rig   : {rig:.3f} s per simulated s ({rig * us:.1f} us/step), setup {rig_setup:.2f} s")
+    print(f"  floor : {floor:.3f} s per simulated s ({floor * us:.1f} us/step), three empty FMUs, "
+          f"setup {floor_setup:.2f} s")
+    print(f"  ratio : {rig / floor:.2f} (rig / floor); model work {1e6 * (rig - floor) / n_steps * args.sim_s:.1f} us/step")
+    print(json.dumps({"benchmark": "rig", "sim_s": args.sim_s, "step_s": h, "steps": n_steps,
+                      "rig_s_per_sim_s": round(rig, 4), "floor_s_per_sim_s": round(floor, 4),
+                      "ratio": round(rig / floor, 3), "repeats": len(rig_runs + more_rig)}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,126 @@
+"""Saved models: a directory with `weights.pt` (a state_dict) and `config.json`.
+
+    MODEL/
+      weights.pt     torch.save(model.state_dict()); read back with torch.load(weights_only=True),
+                     so loading never unpickles arbitrary objects
+      config.json    format, architecture, label map, data config (signal, window, step, split, SNR,
+                     ...), normalisation, training config, dataset checksum, project and torch versions,
+                     metrics and history of the run
+
+`check_compatible` refuses data of another window length or with classes the model does not know.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Sequence
+
+import torch
+
+from classifier.data import DataConfig, Normaliser
+from classifier.model import Table4CNN, Table4Config
+
+FORMAT = "gearte-classifier"
+FORMAT_VERSION = 1
+WEIGHTS = "weights.pt"
+CONFIG = "config.json"
+
+
+def project_version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("gearte")
+    except Exception:  # not installed: the source tree's own version
+        try:
+            from gearte_physics import __version__
+
+            return str(__version__)
+        except Exception:
+            return "unknown"
+
+
+@dataclass
+class SavedModel:
+    """A model loaded from disk with what it needs to be applied to new data."""
+
+    model: Table4CNN
+    classes: list[str]
+    data_config: DataConfig
+    normaliser: Normaliser
+    config: dict
+    path: Path
+
+    @property
+    def window(self) -> int:
+        return self.model.config.input_length
+
+
+def save_model(path: str | Path, model: Table4CNN, classes: Sequence[str], data_config: DataConfig,
+               normaliser: Normaliser, train_config: dict, dataset_sha256: str,
+               dataset_path: str | None = None, metrics: dict | None = None,
+               history: dict | None = None) -> Path:
+    """Write MODEL/weights.pt and MODEL/config.json; returns the directory."""
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    if len(classes) != model.config.n_classes:
+        raise ValueError(f"classes must have {model.config.n_classes} entries, got {list(classes)}")
+    torch.save(model.state_dict(), out / WEIGHTS)
+    config = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "architecture": model.config.to_dict(),
+        "label_map": {c: i for i, c in enumerate(classes)},
+        "data": data_config.to_dict(),
+        "normalisation": normaliser.to_dict(),
+        "training": train_config,
+        "dataset": {"sha256": dataset_sha256, "path": None if dataset_path is None else str(dataset_path)},
+        "project_version": project_version(),
+        "torch_version": torch.__version__,
+        "python_version": platform.python_version(),
+        "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "metrics": metrics,
+        "history": history,
+    }
+    (out / CONFIG).write_text(json.dumps(config, indent=2, default=float) + "\n")
+    return out
+
+
+def load_model(path: str | Path) -> SavedModel:
+    """Read a model directory written by `save_model` (weights loaded with weights_only=True)."""
+    d = Path(path)
+    cpath, wpath = d / CONFIG, d / WEIGHTS
+    if not cpath.is_file() or not wpath.is_file():
+        raise ValueError(f"model must be a directory with {CONFIG} and {WEIGHTS}, got {str(d)!r}")
+    config = json.loads(cpath.read_text())
+    if config.get("format") != FORMAT or config.get("format_version") != FORMAT_VERSION:
+        raise ValueError(f"{cpath} is not a {FORMAT} v{FORMAT_VERSION} model config "
+                         f"(format {config.get('format')!r} v{config.get('format_version')!r})")
+    arch = Table4Config.from_dict(config["architecture"])
+    label_map = config["label_map"]
+    classes = sorted(label_map, key=label_map.get)
+    if len(classes) != arch.n_classes:
+        raise ValueError(f"{cpath}: label_map has {len(classes)} classes, the network {arch.n_classes}")
+    model = Table4CNN(arch)
+    state = torch.load(wpath, map_location="cpu", weights_only=True)
+    model.load_state_dict(state)
+    model.eval()
+    return SavedModel(model=model, classes=classes, data_config=DataConfig.from_dict(config["data"]),
+                      normaliser=Normaliser.from_dict(config["normalisation"]), config=config, path=d)
+
+
+def check_compatible(saved: SavedModel, window: int | None = None,
+                     classes: Sequence[str] | None = None) -> None:
+    """Clear error when data has another window length, or classes the model was not trained on."""
+    if window is not None and int(window) != saved.window:
+        raise ValueError(f"window length must be {saved.window} samples for model {saved.path} "
+                         f"(trained on {saved.window}), got {window}")
+    if classes is not None:
+        unknown = [c for c in classes if c not in saved.classes]
+        if unknown:
+            raise ValueError(f"label set mismatch: data has class(es) {', '.join(map(repr, unknown))} that "
+                             f"model {saved.path} was not trained on (it knows {', '.join(saved.classes)})")

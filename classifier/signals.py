@@ -1,0 +1,156 @@
+"""The signals a classifier can be trained on, by name, and how each is made from a scenario file.
+
+Each signal is one 1-D array per scenario plus its sampling rate (Hz for time-domain signals,
+samples per input-shaft revolution for angle-domain ones). The processing (band-pass, angle-domain
+resampling, noise) is the shared sensor chain in `cosim.sensors` (numpy/scipy only); this module only
+picks channels and calls it.
+
+| name            | channels (scenario .npz)                         | processing                                  |
+|-----------------|--------------------------------------------------|---------------------------------------------|
+| `te`            | `te_encoder_rad`                                 | none (encoder TE, rad, output shaft)        |
+| `te-bandpass`   | `te_encoder_rad`                                 | band-pass 10-1000 Hz, zero phase (§5.1)     |
+| `te-model`      | `te_m`                                           | none (model TE, m; the paper's simulation)  |
+| `dte`           | `dte_m`                                          | none (dynamic TE, m)                        |
+| `vib-disp`      | `y_p_m`                                          | none (pinion displacement along the LOA, m) |
+| `vib-acc`       | `accel_m_per_s2` (else `accel_V`)                | none (accelerometer, 10.24 kHz)             |
+| `te-angle`      | `te_encoder_rad`, `encoder_in_counts`            | angle-domain resampling, then band-pass of orders 1-100 (= 10-1000 Hz at 600 rpm) |
+| `vib-acc-angle` | `accel_m_per_s2` (else `accel_V`), `encoder_in_counts` | angle-domain resampling             |
+
+Angle-domain signals have `samples_per_rev` samples per input-shaft (pinion) revolution: by default
+1000 for TE and 1024 for acceleration, which is what the 10 kHz / 10.24 kHz channels give at 600 rpm
+(the paper's "same samples per revolution" trick of §5.1, done from the encoder angle instead of by
+changing the sampling rate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+ACCEL_CHANNELS = ("accel_m_per_s2", "accel_V")
+COUNTS_PER_REV = 40_000            # 10,000 ppr x 4 (quadrature), docs/dataset.md
+BANDPASS_HZ = (10.0, 1000.0)       # the paper's band-pass of the rig TE (§5.1)
+REFERENCE_SPEED_RPM = 600.0        # the rig's rated speed: angle-domain band edges are scaled from it
+
+
+@dataclass(frozen=True)
+class Signal:
+    """A named input signal: which channels it needs and how it is processed."""
+
+    name: str
+    channels: tuple[tuple[str, ...], ...]   # each entry: alternatives, the first present is used
+    rate_key: str                           # "fs_hz", "accel_fs_hz" or "angle"
+    unit: str
+    description: str
+    role: str                               # "te" or "vibration" (the two rows of the paper's tables)
+    samples_per_rev: int | None = None      # angle-domain only
+
+    @property
+    def angle_domain(self) -> bool:
+        return self.rate_key == "angle"
+
+    def required_channels(self) -> list[str]:
+        """Human-readable list of the channels needed ("a|b" for alternatives)."""
+        return ["|".join(alt) for alt in self.channels]
+
+
+SIGNALS: dict[str, Signal] = {s.name: s for s in [
+    Signal("te", (("te_encoder_rad",),), "fs_hz", "rad", "encoder TE at the output shaft", "te"),
+    Signal("te-bandpass", (("te_encoder_rad",),), "fs_hz", "rad",
+           "encoder TE, band-passed 10-1000 Hz (zero phase)", "te"),
+    Signal("te-model", (("te_m",),), "fs_hz", "m", "model TE along the line of action", "te"),
+    Signal("dte", (("dte_m",),), "fs_hz", "m", "model dynamic TE", "te"),
+    Signal("vib-disp", (("y_p_m",),), "fs_hz", "m", "pinion vibration displacement (line of action)",
+           "vibration"),
+    Signal("vib-acc", (ACCEL_CHANNELS,), "accel_fs_hz", "m/s² (or V)", "accelerometer", "vibration"),
+    Signal("te-angle", (("te_encoder_rad",), ("encoder_in_counts",)), "angle", "rad",
+           "encoder TE resampled to fixed samples per input revolution, orders 1-100", "te",
+           samples_per_rev=1000),
+    Signal("vib-acc-angle", (ACCEL_CHANNELS, ("encoder_in_counts",)), "angle", "m/s² (or V)",
+           "accelerometer resampled to fixed samples per input revolution", "vibration",
+           samples_per_rev=1024),
+]}
+
+
+def get_signal(name: str) -> Signal:
+    try:
+        return SIGNALS[name]
+    except KeyError:
+        raise ValueError(f"signal must be one of {', '.join(SIGNALS)}, got {name!r}") from None
+
+
+def resolve_channels(signal: Signal, available, where: str = "dataset") -> list[str]:
+    """The concrete channel names `signal` uses among `available`; clear error if one is missing."""
+    available = set(available)
+    chosen = []
+    for alternatives in signal.channels:
+        hit = next((c for c in alternatives if c in available), None)
+        if hit is None:
+            raise ValueError(
+                f"signal {signal.name!r} needs channel {' or '.join(repr(c) for c in alternatives)}, "
+                f"which {where} does not have (it has: {', '.join(sorted(available)) or 'nothing'})")
+        chosen.append(hit)
+    return chosen
+
+
+def _sensors():
+    from cosim import sensors  # numpy/scipy only (architecture.md); imported lazily
+
+    return sensors
+
+
+def bandpass(x: np.ndarray, fs: float, low_hz: float, high_hz: float) -> np.ndarray:
+    """Zero-phase band-pass (the shared sensor chain)."""
+    return np.asarray(_sensors().bandpass(x, fs, low_hz, high_hz), dtype=np.float64)
+
+
+def add_noise(x: np.ndarray, snr_db: float, rng: np.random.Generator,
+              reference: str = "zero-mean") -> np.ndarray:
+    """Gaussian white noise at `snr_db` (the shared sensor chain; `reference` "zero-mean" or "raw")."""
+    return np.asarray(_sensors().add_noise(x, snr_db, rng=rng, reference=reference), dtype=np.float64)
+
+
+def angle_resample(x: np.ndarray, t_x: np.ndarray, theta_rad: np.ndarray, t_theta: np.ndarray,
+                   samples_per_rev: int) -> np.ndarray:
+    """`x` (sampled at times `t_x`) resampled at equal steps of the shaft angle `theta_rad` (sampled at
+    `t_theta`), `samples_per_rev` per revolution (the shared sensor chain)."""
+    theta_at_x = np.interp(t_x, t_theta, theta_rad) if t_x is not t_theta else theta_rad
+    return np.asarray(_sensors().angle_resample(x, theta_at_x, samples_per_rev), dtype=np.float64)
+
+
+def extract(signal: Signal | str, arrays: dict, meta: dict, samples_per_rev: int | None = None,
+            where: str = "scenario") -> tuple[np.ndarray, float]:
+    """The signal's samples (float64) and rate (Hz, or samples per revolution) from one scenario.
+
+    `arrays` maps channel names to arrays as stored in the scenario `.npz`; `meta` is its meta_json.
+    """
+    sig = get_signal(signal) if isinstance(signal, str) else signal
+    names = resolve_channels(sig, arrays.keys(), where)
+    x = np.asarray(arrays[names[0]], dtype=np.float64)
+    if sig.rate_key == "fs_hz":
+        fs = float(meta["fs_hz"])
+        if sig.name == "te-bandpass":
+            x = bandpass(x, fs, *BANDPASS_HZ)
+        return x, fs
+    if sig.rate_key == "accel_fs_hz":
+        return x, float(meta["accel_fs_hz"])
+    # angle domain
+    spr = int(samples_per_rev or sig.samples_per_rev)
+    fs = float(meta["fs_hz"])
+    theta = np.asarray(arrays[names[1]], dtype=np.float64) * (2.0 * np.pi / COUNTS_PER_REV)
+    n_theta = theta.size
+    t_theta = np.arange(n_theta) / fs
+    if names[0] in ACCEL_CHANNELS:
+        fa = float(meta["accel_fs_hz"])
+        t_x = np.arange(x.size) / fa
+        t_x = t_x[t_x <= t_theta[-1]]
+        x = x[: t_x.size]
+    else:
+        t_x = t_theta
+    y = angle_resample(x, t_x, theta, t_theta, spr)
+    if sig.name == "te-angle":
+        # band-pass in orders: 10-1000 Hz at the 600 rpm reference = orders 1-100 of the input shaft
+        rev_per_s = REFERENCE_SPEED_RPM / 60.0
+        y = bandpass(y, spr, BANDPASS_HZ[0] / rev_per_s, BANDPASS_HZ[1] / rev_per_s)
+    return y, float(spr)

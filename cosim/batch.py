@@ -1,0 +1,632 @@
+"""Batch scenario runs exported as a dataset (docs/batch.md for the grid, docs/dataset.md for the output).
+
+One scenario = one call of the rig (`cosim.rig.simulate_rig`, or any function with its signature)
+→ the measurement chain (`cosim.sensors`: encoder counts and measured TE, accelerometer) → one
+`.npz` written atomically by the parent process, and an entry in `manifest.json`.
+
+- `load_grid(path)` / `expand_grid(obj)`: the grid is validated completely before anything runs;
+  every problem is reported at once, each naming its key.
+- `run_batch(scenarios, out_dir, workers=N)`: parallel processes (`ProcessPoolExecutor`, spawn);
+  `scheduler="tcp://host:port"`: a Dask distributed cluster. Workers return the file's bytes and the
+  parent writes them, so workers need no shared file system (they need the FMUs at `fmu_dir`).
+- A failed scenario (exception, or a worker process that died) is recorded with its error and never
+  stops the others. The manifest is rewritten atomically after each scenario.
+- Resume: rerunning keeps every scenario whose file verifies against its recorded sha256 (or, when a
+  run was killed between writing a file and the manifest, whose file reads back with the same
+  parameters) and reruns the missing, failed or partial ones.
+
+Example
+-------
+>>> import tempfile
+>>> from cosim import batch
+>>> grid = batch.expand_grid({"preset": "rig", "fault": ["healthy", "crack"], "speed_rpm": 600,
+...                           "load_Nm": 0, "duration_s": 0.2, "seed": 0})
+>>> [s["fault_class"] for s in grid]
+['healthy', 'crack']
+>>> out = tempfile.mkdtemp()
+>>> r = batch.run_batch(grid, out, workers=1, scenario="cosim.batch:synthetic_rig", progress=False,
+...                     processes=False)
+>>> r.n_done, r.n_failed
+(2, 0)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import importlib
+import itertools
+import math
+import os
+import sys
+import threading
+import time
+import traceback
+import xml.etree.ElementTree as ET
+import zipfile
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import numpy as np
+
+from cosim import dataset as ds
+from cosim import sensors
+
+DEFAULT_SCENARIO = "cosim.rig:simulate_rig"
+"""The scenario function used unless another is given ("module:function")."""
+
+GRID_KEYS = ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
+"""Keys crossed by the grid (each a value or a non-empty list of values)."""
+OPTION_KEYS = ("settle_s", "step_s")
+"""Keys of the grid's [options] table (one value for every scenario)."""
+GRID_DEFAULTS: dict[str, Any] = {"preset": "rig", "load_Nm": 0.0, "duration_s": 1.0, "seed": 0}
+OPTION_DEFAULTS: dict[str, float] = {"settle_s": ds.DEFAULT_SETTLE_S, "step_s": ds.DEFAULT_STEP_S}
+
+# allowed ranges: (low, high, low inclusive, high inclusive, unit text)
+LIMITS: dict[str, tuple[float, float, bool, bool, str]] = {
+    "speed_rpm": (0.0, 6000.0, False, True, "rpm"),
+    "load_Nm": (0.0, 1000.0, True, True, "N·m"),
+    "duration_s": (0.0, 3600.0, False, True, "s"),
+    "settle_s": (0.0, 60.0, True, True, "s"),
+    "step_s": (1e-6, 1e-3, True, True, "s"),
+}
+
+
+class GridError(ValueError):
+    """A grid that cannot run; the message lists every problem, one per line, each naming its key."""
+
+
+# ---------------------------------------------------------------------------------------------------
+# grid
+
+
+def _range_text(key: str) -> str:
+    lo, hi, lo_in, hi_in, unit = LIMITS[key]
+    return f"in {'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'} {unit}"
+
+
+def _check_number(key: str, where: str, v: Any, problems: list[str]) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        problems.append(f"{where} must be a number {_range_text(key)}, got {v!r}")
+        return None
+    x = float(v)
+    lo, hi, lo_in, hi_in, _ = LIMITS[key]
+    ok = math.isfinite(x) and (x >= lo if lo_in else x > lo) and (x <= hi if hi_in else x < hi)
+    if not ok:
+        problems.append(f"{where} must be {_range_text(key)}, got {v!r}")
+        return None
+    return x
+
+
+def _check_fault(fault: str, preset: str, where: str, problems: list[str]) -> None:
+    try:
+        from gearte_physics.faults import parse_fault
+    except ImportError:  # physics not there yet: check the word and the severity only
+        word = ds.fault_class(fault)
+        if word not in ds.FAULT_CLASSES:
+            problems.append(f"{where} must start with one of {', '.join(ds.FAULT_CLASSES)}, got {fault!r}")
+        return
+    try:
+        parse_fault(fault, preset=preset)
+    except ValueError as exc:
+        problems.append(f"{where} = {fault!r}: {exc}")
+
+
+def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
+    """Validate a grid (the parsed TOML object) and return its scenarios' canonical parameters.
+
+    Crossed keys (top level): preset, fault, speed_rpm, load_Nm, duration_s, seed; each a value
+    or a non-empty list. `fault` is required; the others default to preset "rig", load 0 N·m,
+    duration 1 s, seed 0 (`speed_rpm` is required too). Table ``[options]``: settle_s (0.2 s),
+    step_s (1e-4 s). Raises GridError listing every problem (unknown key, unknown fault word,
+    impossible value, duplicate scenario).
+    """
+    if not isinstance(obj, dict):
+        raise GridError(f"grid must be a table of keys, got {type(obj).__name__}")
+    problems: list[str] = []
+    allowed = set(GRID_KEYS) | {"options"}
+    for k in obj:
+        if k not in allowed:
+            close = difflib.get_close_matches(k, sorted(allowed), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            problems.append(f"{k}: unknown grid key{hint}; allowed: {', '.join(GRID_KEYS)}, [options]")
+    options = dict(OPTION_DEFAULTS)
+    opt_obj = obj.get("options", {})
+    if not isinstance(opt_obj, dict):
+        problems.append(f"options must be a table ([options]), got {opt_obj!r}")
+        opt_obj = {}
+    for k, v in opt_obj.items():
+        if k not in OPTION_KEYS:
+            close = difflib.get_close_matches(k, OPTION_KEYS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            problems.append(f"options.{k}: unknown option{hint}; allowed: {', '.join(OPTION_KEYS)}")
+            continue
+        x = _check_number(k, f"options.{k}", v, problems)
+        if x is not None:
+            options[k] = x
+
+    values: dict[str, list[Any]] = {}
+    for k in GRID_KEYS:
+        if k not in obj:
+            if k in GRID_DEFAULTS:
+                values[k] = [GRID_DEFAULTS[k]]
+            else:
+                problems.append(f"{k}: required (a value or a list of values)")
+                values[k] = []
+            continue
+        v = obj[k]
+        vs = list(v) if isinstance(v, list) else [v]
+        if not vs:
+            problems.append(f"{k} must be a value or a non-empty list, got []")
+        checked = []
+        for i, x in enumerate(vs):
+            where = f"{k}[{i}]" if isinstance(v, list) else k
+            if k in ("preset", "fault"):
+                if not isinstance(x, str) or not x.strip():
+                    problems.append(f"{where} must be a non-empty string, got {x!r}")
+                    continue
+                checked.append(x.strip())
+            elif k == "seed":
+                if isinstance(x, bool) or not isinstance(x, int) or not (0 <= x < 2**32):
+                    problems.append(f"{where} must be an integer in [0, 2**32), got {x!r}")
+                    continue
+                checked.append(int(x))
+            else:
+                y = _check_number(k, where, x, problems)
+                if y is not None:
+                    checked.append(y)
+        values[k] = checked
+
+    try:
+        from gearte_physics.presets import PRESET_NAMES
+    except ImportError:
+        PRESET_NAMES = ("table2", "rig")
+    for i, p in enumerate(values["preset"]):
+        if p not in PRESET_NAMES:
+            problems.append(f"preset{'' if len(values['preset']) == 1 else f'[{i}]'} must be one of "
+                            f"{', '.join(PRESET_NAMES)}, got {p!r}")
+    good_presets = [p for p in values["preset"] if p in PRESET_NAMES]
+    for i, f in enumerate(values["fault"]):
+        for p in good_presets:
+            before = len(problems)
+            _check_fault(f, p, f"fault{'' if not isinstance(obj.get('fault'), list) else f'[{i}]'}"
+                         f" (preset {p})", problems)
+            if len(problems) > before:
+                break
+    for d in values["duration_s"]:
+        if d / options["step_s"] < 10:
+            problems.append(f"duration_s must hold at least 10 steps of step_s={options['step_s']:g} s, got {d:g}")
+
+    scenarios, seen = [], {}
+    if not problems:
+        for combo in itertools.product(*(values[k] for k in GRID_KEYS)):
+            p = ds.normalise_params({**dict(zip(GRID_KEYS, combo)), **options})
+            sid = ds.scenario_id(p)
+            if sid in seen:
+                problems.append(f"fault/speed_rpm/load_Nm/duration_s/seed: two grid entries give the same "
+                                f"scenario {sid!r} (remove the duplicate value)")
+                break
+            seen[sid] = p
+            scenarios.append(p)
+    if problems:
+        raise GridError("grid is invalid:\n  " + "\n  ".join(problems))
+    return scenarios
+
+
+def load_grid(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """Read and validate a grid TOML file (docs/batch.md); returns the scenarios' parameters."""
+    import tomllib
+
+    p = Path(path)
+    if not p.is_file():
+        raise GridError(f"grid must be an existing TOML file, got {str(p)!r}")
+    try:
+        obj = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise GridError(f"grid {p} is not valid TOML: {exc}") from None
+    return expand_grid(obj)
+
+
+# ---------------------------------------------------------------------------------------------------
+# one scenario
+
+
+def resolve_scenario(scenario: str | Callable | None) -> Callable:
+    """The scenario function: a callable, or "module:function" text (default `simulate_rig`)."""
+    if callable(scenario):
+        return scenario
+    text = scenario or DEFAULT_SCENARIO
+    mod, _, name = text.partition(":")
+    if not mod or not name:
+        raise ValueError(f"scenario must be 'module:function', got {text!r}")
+    return getattr(importlib.import_module(mod), name)
+
+
+def _teeth(preset: str) -> tuple[int, int]:
+    try:
+        from gearte_physics.presets import get_preset
+
+        pair = get_preset(preset).pair
+        return int(pair.pinion.teeth), int(pair.gear.teeth)
+    except ImportError:
+        return {"rig": (50, 150), "table2": (19, 48)}[preset]
+
+
+def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
+                    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Rig outputs → dataset arrays (channels of docs/dataset.md) and the extra meta entries.
+
+    Renames the FMU outputs (`dataset.RIG_CHANNELS`), puts `time_s` at 0, adds the encoders'
+    counts and measured TE (grating offsets drawn from the seed) and the accelerometer channel
+    (`ay_p` at 10.24 kHz).
+    """
+    p = ds.normalise_params(params)
+    missing = [k for k in ("time_s", "theta_in", "theta_out", "ay_p") if k not in rig_out]
+    if missing:
+        raise ValueError(f"rig output must contain {', '.join(missing)} (got {', '.join(sorted(rig_out))})")
+    arrays: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    n = len(np.asarray(rig_out["time_s"]))
+    for name, value in rig_out.items():
+        a = np.asarray(value, dtype=float)
+        if a.shape != (n,):
+            raise ValueError(f"rig output {name!r} must have shape ({n},) like time_s, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"rig output {name!r} has non-finite values")
+        channel, unit = ds.RIG_CHANNELS.get(name, (name, "unknown"))
+        arrays[channel], units[channel] = a, unit
+    arrays["time_s"] = arrays["time_s"] - arrays["time_s"][0]
+    z1, z2 = _teeth(p["preset"])
+    rng = np.random.default_rng(p["seed"])
+    off_in, off_out = (float(x) for x in rng.uniform(-0.5, 0.5, 2))
+    enc = sensors.encoders(arrays["theta_in_rad"], arrays["theta_out_rad"], z1, z2,
+                           offset_in_counts=off_in, offset_out_counts=off_out)
+    for k in ("encoder_in_counts", "encoder_out_counts", "te_encoder_rad"):
+        arrays[k], units[k] = enc[k], ds.UNITS[k]
+    fs = 1.0 / p["step_s"]
+    acc = sensors.accelerometer(arrays["ay_p_m_per_s2"], fs_in_hz=fs)
+    for k in ds.ACCEL_CHANNELS:
+        arrays[k], units[k] = acc[k], ds.UNITS[k]
+    extra = {"fs_hz": fs, "accel_fs_hz": sensors.ACCEL_FS_HZ, "z1": z1, "z2": z2, "units": units,
+             "encoder_counts_per_rev": sensors.COUNTS_PER_REV,
+             "encoder_offset_counts": {"in": off_in, "out": off_out},
+             "accelerometer": {"measures": "ay_p", "sensitivity_V_per_m_per_s2":
+                               sensors.ACCEL_SENSITIVITY_V_PER_M_PER_S2}}
+    return arrays, extra
+
+
+def run_scenario(params: dict[str, Any], scenario: str | Callable | None = None,
+                 fmu_dir: str | None = None, fmu_guids: dict[str, str] | None = None,
+                 project_version: str | None = None) -> dict[str, Any]:
+    """Run one scenario; never raises. Returns {"id", "status", "data" (npz bytes), "sha256",
+    "error", "wall_s"}; status "done" or "failed" (error = "ExceptionType: message")."""
+    t0 = time.perf_counter()
+    p = ds.normalise_params(params)
+    sid = ds.scenario_id(p)
+    try:
+        fn = resolve_scenario(scenario)
+        kwargs = dict(preset=p["preset"], fault=p["fault"], speed_rpm=p["speed_rpm"], load_Nm=p["load_Nm"],
+                      duration_s=p["duration_s"], settle_s=p["settle_s"], step_s=p["step_s"])
+        if fmu_dir is not None:
+            kwargs["fmu_dir"] = fmu_dir
+        out = fn(**kwargs)
+        arrays, extra = scenario_arrays(out, p)
+        meta = ds.scenario_meta(p, fmu_guids=fmu_guids, project_version=project_version, **extra)
+        data = ds.encode_scenario(arrays, meta)
+        import hashlib
+
+        return {"id": sid, "status": "done", "data": data, "sha256": hashlib.sha256(data).hexdigest(),
+                "error": None, "wall_s": time.perf_counter() - t0}
+    except Exception as exc:  # a failed scenario is data, not a crash
+        tb = traceback.extract_tb(exc.__traceback__)
+        where = f" (at {Path(tb[-1].filename).name}:{tb[-1].lineno})" if tb else ""
+        return {"id": sid, "status": "failed", "data": None, "sha256": None,
+                "error": f"{type(exc).__name__}: {exc}{where}", "wall_s": time.perf_counter() - t0}
+
+
+# ---------------------------------------------------------------------------------------------------
+# a synthetic stand-in for the rig (tests, pipelines without FMUs)
+
+
+def synthetic_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float = 600.0,
+                  load_Nm: float = 0.0, duration_s: float = 1.0, settle_s: float = 0.2,
+                  step_s: float = 1e-4, fmu_dir=None, record=None) -> dict[str, np.ndarray]:
+    """A fast analytic stand-in with `simulate_rig`'s signature and output names. NOT the physics.
+
+    Constant speed; TE = static deflection (grows with load) + a mesh-rate ripple + a per-revolution
+    dip on the faulty tooth (deeper for broken than for crack, two dips for double-crack, a wider
+    shallow one for pitting); vibration = the second time derivative of the TE ripple along the line
+    of action. Deterministic. For exercising batches, datasets and classifiers quickly.
+    """
+    z1, z2 = _teeth(preset)
+    n = int(round(duration_s / step_s))
+    t = settle_s + np.arange(n) * step_s
+    w_in = speed_rpm * 2 * np.pi / 60.0
+    theta_in = w_in * t
+    rb1 = 0.5 * z1 * 1e-3 * math.cos(math.radians(20.0))
+    mesh = np.cos(z1 * theta_in)
+    static = 1e-6 * (1.0 + 0.2 * load_Nm)
+    te = static + 0.1e-6 * mesh
+    word = ds.fault_class(fault)
+    depth = {"healthy": 0.0, "crack": 0.15e-6, "pitting": 0.05e-6, "broken": 0.6e-6,
+             "double-crack": 0.15e-6}.get(word, 0.1e-6)
+    width = (2 * np.pi / z1) * (1.5 if word == "pitting" else 0.6)
+    phase = np.mod(theta_in, 2 * np.pi)
+    dips = [0.0] if word != "double-crack" else [0.0, 2 * (2 * np.pi / z1)]
+    for c in dips:
+        te = te + depth * np.exp(-0.5 * ((phase - np.pi - c) / (width / 4)) ** 2)
+    te_dyn = te - static
+    ay = -np.gradient(np.gradient(te_dyn, step_s), step_s) * 0.05
+    theta_out = (theta_in * rb1 - te) / (rb1 * z2 / z1)
+    out = {"time_s": t, "theta_in": theta_in, "theta_out": theta_out,
+           "omega_in": np.full(n, w_in), "omega_out": np.full(n, w_in * z1 / z2),
+           "TE": te, "DTE": te * 1.05, "TE_angle": te / (rb1 * z2 / z1), "y_p": -te * 0.3,
+           "ay_p": ay, "tau_in": np.full(n, load_Nm * z1 / z2), "tau_load": np.full(n, load_Nm)}
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------
+# FMU GUIDs
+
+
+def default_fmu_dir() -> Path:
+    """Where the rig looks for its FMUs: `cosim.rig.DEFAULT_FMU_DIR` if set, else <repo>/build/fmu."""
+    try:
+        from cosim import rig  # noqa: WPS433
+
+        d = getattr(rig, "DEFAULT_FMU_DIR", None)
+        if d is not None:
+            return Path(d)
+    except Exception:
+        pass
+    return Path(__file__).resolve().parents[1] / "build" / "fmu"
+
+
+def fmu_guids(fmu_dir: str | os.PathLike | None) -> dict[str, str]:
+    """{model name: guid} of the `.fmu` files in `fmu_dir` (read from each modelDescription.xml)."""
+    out: dict[str, str] = {}
+    if fmu_dir is None or not Path(fmu_dir).is_dir():
+        return out
+    for f in sorted(Path(fmu_dir).glob("*.fmu")):
+        with contextlib.suppress(Exception):
+            with zipfile.ZipFile(f) as z:
+                root = ET.fromstring(z.read("modelDescription.xml"))
+            out[root.get("modelName") or f.stem] = root.get("guid", "")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------
+# the batch
+
+
+@dataclass
+class BatchResult:
+    """What a batch did: counts, the manifest's path and its scenario entries."""
+
+    out_dir: Path
+    n_total: int
+    n_done: int
+    n_failed: int
+    n_kept: int
+    entries: list[dict[str, Any]] = field(default_factory=list)
+    wall_s: float = 0.0
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [e for e in self.entries if e["status"] == "failed"]
+
+
+def _lock(out: Path):
+    import fcntl
+
+    f = open(out / ".lock", "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.close()
+        raise ValueError(f"out: dataset {out} is being written by another batch (lock {out / '.lock'})") from None
+    return f
+
+
+def _plan(out: Path, scenarios: list[dict], old: dict | None) -> tuple[list[dict], list[dict], int]:
+    """Entries for every scenario (kept ones 'done', others 'pending') and the list to run."""
+    old_entries = {e.get("id"): e for e in (old or {}).get("scenarios", [])}
+    entries, to_run, kept = [], [], 0
+    for p in scenarios:
+        sid = ds.scenario_id(p)
+        e = old_entries.get(sid)
+        if e is not None and e.get("params") == p and ds.verify_entry(out, e):
+            entries.append(e)
+            kept += 1
+            continue
+        path = out / ds.scenario_relpath(sid)
+        if path.is_file():  # written before the manifest was updated (killed run): adopt if it reads back
+            try:
+                sc = ds.read_scenario(path)
+                if sc.meta.get("params") == p:
+                    entries.append(ds.scenario_entry(p, "done", sha256=ds.sha256_file(path),
+                                                     wall_s=None, adopted=True))
+                    kept += 1
+                    continue
+            except ds.DatasetError:
+                pass
+            with contextlib.suppress(OSError):
+                path.unlink()
+        entries.append(ds.scenario_entry(p, "pending"))
+        to_run.append(p)
+    return entries, to_run, kept
+
+
+def _watch_parent(parent_pid: int) -> None:  # in worker processes: exit when the batch parent dies
+    def loop():
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)
+            time.sleep(0.25)
+
+    threading.Thread(target=loop, daemon=True).start()
+
+
+def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *,
+              workers: int | None = None, scheduler: str | Any | None = None,
+              scenario: str | Callable | None = None, fmu_dir: str | os.PathLike | None = None,
+              progress: bool = True, grid_text: str | None = None, processes: bool = True
+              ) -> BatchResult:
+    """Run scenarios into a dataset folder (resumable). See the module docstring.
+
+    Parameters
+    ----------
+    scenarios : canonical parameters (`expand_grid` / `load_grid`).
+    out_dir : the dataset folder (created).
+    workers : parallel worker processes (default: CPU count); ignored with a scheduler.
+    scheduler : Dask scheduler address ("tcp://host:port"), or a `distributed.Client`.
+    scenario : the scenario function, callable or "module:function" (default `simulate_rig`);
+        "module:function" text is what travels best to other processes.
+    fmu_dir : folder with the FMUs (default: the rig's default, `<repo>/build/fmu`); must be
+        readable at the same path by every worker.
+    progress : show a tqdm progress bar (done, failed, time left) on stderr.
+    grid_text : the grid's TOML text, copied to `out_dir/grid.toml`.
+    processes : False runs in this process, one scenario after another (debugging, doctests).
+    """
+    t_start = time.perf_counter()
+    scenarios = [ds.normalise_params(p) for p in scenarios]
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / ds.SCENARIO_DIR).mkdir(exist_ok=True)
+    workers = int(workers or os.cpu_count() or 1)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    fmu_path = Path(fmu_dir) if fmu_dir is not None else None
+    guid_dir = fmu_path if fmu_path is not None else (default_fmu_dir() if scenario in (None, DEFAULT_SCENARIO) else None)
+    if scenario in (None, DEFAULT_SCENARIO) and guid_dir is not None and not any(guid_dir.glob("GearPair*.fmu")):
+        raise ValueError(f"fmu_dir must hold the rig's FMUs (GearPair.fmu, ServoMotor.fmu, PowderBrake.fmu), "
+                         f"none in {guid_dir}; build them with `python build_fmu.py` or `gear-cosim demo`")
+    guids = fmu_guids(guid_dir)
+    fmu_arg = str(fmu_path) if fmu_path is not None else None
+    if isinstance(scenario, str):
+        resolve_scenario(scenario)  # fail early on a bad "module:function"
+
+    lock = _lock(out)
+    try:
+        ds.remove_stale_tmp(out)
+        ds.remove_stale_tmp(out / ds.SCENARIO_DIR)
+        try:
+            old = ds.read_manifest(out)
+        except ds.DatasetError:
+            old = None
+        entries, to_run, kept = _plan(out, scenarios, old)
+        manifest = ds.new_manifest(fmu_guids=guids)
+        if old is not None and old.get("created_utc"):
+            manifest["created_utc"] = old["created_utc"]
+        manifest["scenarios"] = entries
+        if grid_text is not None:
+            ds.atomic_write_bytes(out / "grid.toml", grid_text.encode())
+        index = {e["id"]: i for i, e in enumerate(entries)}
+        version = manifest["project_version"]
+
+        def save():
+            manifest["updated_utc"] = ds.utc_now()
+            ds.write_manifest(out, manifest)
+
+        save()
+        bar = _progress(len(scenarios), kept, progress)
+        n_failed = 0
+
+        def record(res: dict[str, Any]) -> None:
+            nonlocal n_failed
+            i = index[res["id"]]
+            p = entries[i]["params"]
+            if res["status"] == "done":
+                sha = ds.write_scenario_bytes(out / ds.scenario_relpath(res["id"]), res["data"])
+                entries[i] = ds.scenario_entry(p, "done", sha256=sha, wall_s=round(res["wall_s"], 3))
+            else:
+                n_failed += 1
+                entries[i] = ds.scenario_entry(p, "failed", error=res["error"],
+                                               wall_s=round(res.get("wall_s") or 0.0, 3))
+            save()
+            bar.set_postfix(done=sum(e["status"] == "done" for e in entries), failed=n_failed, refresh=False)
+            bar.update(1)
+
+        args = (scenario, fmu_arg, guids, version)
+        try:
+            if not to_run:
+                pass
+            elif scheduler is not None:
+                _run_dask(to_run, args, scheduler, record)
+            elif not processes:
+                for p in to_run:
+                    record(run_scenario(p, *args))
+            else:
+                _run_processes(to_run, args, workers, record)
+        finally:
+            bar.close()
+        n_done = sum(e["status"] == "done" for e in entries)
+        return BatchResult(out, len(entries), n_done, n_failed, kept, entries,
+                           time.perf_counter() - t_start)
+    finally:
+        lock.close()
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc="scenarios", unit="scn", file=sys.stderr,
+                disable=not enabled, dynamic_ncols=True,
+                bar_format="{desc}: {n_fmt}/{total_fmt} |{bar}| {elapsed}<{remaining} left{postfix}",
+                postfix={"done": initial, "failed": 0})
+
+
+def _run_processes(to_run: list[dict], args: tuple, workers: int, record: Callable) -> None:
+    """Process pool (spawn). A scenario whose worker died is rerun alone; if it kills its own
+    worker again it is recorded as failed."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    suspects: list[dict] = []
+    with ProcessPoolExecutor(max_workers=min(workers, len(to_run)), mp_context=ctx,
+                             initializer=_watch_parent, initargs=(os.getpid(),)) as ex:
+        futs = {ex.submit(run_scenario, p, *args): p for p in to_run}
+        pending = set(futs)
+        try:
+            while pending:
+                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    try:
+                        record(fut.result())
+                    except BrokenProcessPool:
+                        suspects.append(futs[fut])
+        except BaseException:
+            ex.shutdown(wait=False, cancel_futures=True)
+            raise
+    for p in suspects:  # isolate: one fresh worker per scenario
+        with ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_watch_parent,
+                                 initargs=(os.getpid(),)) as ex:
+            try:
+                record(ex.submit(run_scenario, p, *args).result())
+            except BrokenProcessPool as exc:
+                record({"id": ds.scenario_id(p), "status": "failed", "wall_s": None,
+                        "error": f"WorkerDied: the worker process running this scenario died ({exc})"})
+
+
+def _run_dask(to_run: list[dict], args: tuple, scheduler: Any, record: Callable) -> None:
+    from distributed import Client, as_completed
+
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler, set_as_default=False)
+    try:
+        futs = {client.submit(run_scenario, p, *args, pure=False, key=f"gearte-{ds.scenario_id(p)}-{os.getpid()}-{time.time_ns()}"): p
+                for p in to_run}
+        for fut in as_completed(list(futs), loop=client.loop):
+            p = futs[fut]
+            try:
+                res = fut.result()
+            except Exception as exc:  # KilledWorker, lost connection ...
+                res = {"id": ds.scenario_id(p), "status": "failed", "wall_s": None,
+                       "error": f"{type(exc).__name__}: {exc}"}
+            record(res)
+            fut.release()
+    finally:
+        if client is not scheduler:
+            client.close()

@@ -1,0 +1,49 @@
+"""`gear-cosim batch --grid grid.toml --out DATASET [--workers N] [--scheduler tcp://HOST:PORT]`.
+
+A thin layer over `cosim.batch`: validate the grid, run (or resume) it, print a summary. The grid
+format is docs/batch.md, the dataset format docs/dataset.md. Exit status 0 when every scenario is
+done, 1 when some failed (their errors are in the manifest), 2 for bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "batch", help="run a grid of rig scenarios into a dataset (resumable)",
+        description=__doc__.split("\n")[0].strip("`") + ". Rerunning the same command resumes.")
+    p.add_argument("--grid", required=True, help="grid TOML file (docs/batch.md)")
+    p.add_argument("--out", required=True, help="dataset folder (created; docs/dataset.md)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel worker processes (default: number of CPUs); ignored with --scheduler")
+    p.add_argument("--scheduler", default=None,
+                   help="Dask distributed scheduler address, e.g. tcp://10.0.0.1:8786 (workers need the "
+                        "FMUs at the same --fmu-dir path)")
+    p.add_argument("--fmu-dir", default=None, help="folder with the FMUs (default: build/fmu)")
+    p.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
+                   help="scenario function with simulate_rig's signature (default cosim.rig:simulate_rig; "
+                        "cosim.batch:synthetic_rig is a fast analytic stand-in, not the physics)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosim import batch
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    scenarios = batch.load_grid(args.grid)
+    grid_text = Path(args.grid).read_text()
+    print(f"gear-cosim batch: {len(scenarios)} scenarios -> {args.out}", file=sys.stderr)
+    r = batch.run_batch(scenarios, args.out, workers=args.workers, scheduler=args.scheduler,
+                        scenario=args.scenario, fmu_dir=args.fmu_dir, progress=not args.no_progress,
+                        grid_text=grid_text)
+    print(f"{r.n_done}/{r.n_total} done ({r.n_kept} kept from a previous run), {r.n_failed} failed, "
+          f"{r.wall_s:.1f} s; manifest: {Path(args.out) / 'manifest.json'}")
+    for e in r.failed:
+        print(f"  failed {e['id']}: {e['error']}")
+    return 0 if r.n_failed == 0 else 1

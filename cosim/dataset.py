@@ -1,0 +1,531 @@
+"""Dataset I/O: one `.npz` per scenario plus `manifest.json` (the format is `docs/dataset.md`).
+
+Numpy and the standard library only (no pickles, no FMI), so the classifier and anyone else can read
+a dataset with this module or with plain ``np.load(path, allow_pickle=False)``.
+
+Writing is atomic: every file is written to a temporary name in the same folder, flushed and
+fsync'ed, then renamed over the final name with `os.replace`, so a reader (or a resumed batch) sees
+either the previous complete file or the new complete file, never a partial one. Scenario files are
+written byte-for-byte reproducibly (fixed zip timestamps), so the same data gives the same sha256.
+
+Example
+-------
+>>> import numpy as np, tempfile, pathlib
+>>> from cosim import dataset
+>>> d = pathlib.Path(tempfile.mkdtemp())
+>>> params = dataset.normalise_params({"preset": "rig", "fault": "crack", "speed_rpm": 600,
+...                                    "load_Nm": 0, "duration_s": 0.1, "seed": 0})
+>>> sid = dataset.scenario_id(params)
+>>> sha = dataset.write_scenario(d / dataset.scenario_relpath(sid),
+...                              {"time_s": np.arange(3) / 1e4, "te_m": np.zeros(3)},
+...                              dataset.scenario_meta(params))
+>>> dataset.read_scenario(d / dataset.scenario_relpath(sid)).meta["params"]["fault_class"]
+'crack'
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import math
+import os
+import re
+import tempfile
+import time
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+SCHEMA = "gearte-dataset"
+SCHEMA_VERSION = 1
+MANIFEST_NAME = "manifest.json"
+SCENARIO_DIR = "scenarios"
+STATUSES = ("done", "failed", "pending")
+FAULT_CLASSES = ("healthy", "crack", "pitting", "broken", "double-crack")
+"""The paper's five classes (labels are the fault word before ':' or '@')."""
+
+DEFAULT_SETTLE_S = 0.2
+DEFAULT_STEP_S = 1e-4
+
+# FMU output name -> (dataset channel name, unit). The one place this mapping lives.
+RIG_CHANNELS: dict[str, tuple[str, str]] = {
+    "time_s": ("time_s", "s"),
+    "TE": ("te_m", "m"),
+    "DTE": ("dte_m", "m"),
+    "TE_angle": ("te_angle_rad", "rad"),
+    "theta_in": ("theta_in_rad", "rad"),
+    "theta_out": ("theta_out_rad", "rad"),
+    "omega_in": ("omega_in_rad_per_s", "rad/s"),
+    "omega_out": ("omega_out_rad_per_s", "rad/s"),
+    "x_p": ("x_p_m", "m"),
+    "y_p": ("y_p_m", "m"),
+    "x_g": ("x_g_m", "m"),
+    "y_g": ("y_g_m", "m"),
+    "ax_p": ("ax_p_m_per_s2", "m/s2"),
+    "ay_p": ("ay_p_m_per_s2", "m/s2"),
+    "ax_g": ("ax_g_m_per_s2", "m/s2"),
+    "ay_g": ("ay_g_m_per_s2", "m/s2"),
+    "k_mesh": ("k_mesh_N_per_m", "N/m"),
+    "F_mesh": ("F_mesh_N", "N"),
+    "tau_in": ("tau_in_Nm", "N.m"),
+    "tau_load": ("tau_load_Nm", "N.m"),
+}
+SENSOR_CHANNELS: dict[str, str] = {
+    "encoder_in_counts": "count",
+    "encoder_out_counts": "count",
+    "te_encoder_rad": "rad",
+    "accel_time_s": "s",
+    "accel_V": "V",
+    "accel_m_per_s2": "m/s2",
+}
+UNITS: dict[str, str] = {**{c: u for c, u in RIG_CHANNELS.values()}, **SENSOR_CHANNELS}
+"""Unit of every channel a scenario file may hold."""
+ACCEL_CHANNELS = ("accel_time_s", "accel_V", "accel_m_per_s2")
+"""Channels on the accelerometer's time base (`accel_fs_hz`); all others are on `time_s` (`fs_hz`)."""
+
+PARAM_KEYS = ("preset", "fault", "fault_class", "severity_pct", "speed_rpm", "load_Nm",
+              "duration_s", "seed", "settle_s", "step_s")
+
+
+class DatasetError(ValueError):
+    """A dataset, manifest or scenario file that does not match the format (docs/dataset.md)."""
+
+
+# ---------------------------------------------------------------------------------------------------
+# scenario parameters and ids
+
+
+def fault_class(fault: str) -> str:
+    """The label of a fault text: the word before ':' or '@' ("crack:30@3" -> "crack").
+
+    A JSON object text (docs/faults.md) gives its "label" entry, "custom" without one.
+    """
+    f = str(fault).strip()
+    if f.startswith("{"):
+        try:
+            obj = json.loads(f)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"fault must be a fault word or a JSON object text, got {fault!r}") from exc
+        label = obj.get("label") if isinstance(obj, dict) else None
+        return str(label).strip() if label else "custom"
+    return re.split(r"[:@]", f, maxsplit=1)[0].strip().lower()
+
+
+def fault_severity_pct(fault: str) -> float | None:
+    """The number after ':' in a fault text ("crack:30@3" -> 30.0), None when absent."""
+    f = str(fault).strip()
+    if f.startswith("{") or ":" not in f:
+        return None
+    text = f.split(":", 1)[1].split("@", 1)[0].strip()
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"fault severity must be a number after ':', got {fault!r}") from None
+
+
+def normalise_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Canonical scenario parameters (the manifest's `params`): types fixed, label and severity added.
+
+    Required keys: preset, fault, speed_rpm, load_Nm, duration_s, seed; optional settle_s (0.2 s),
+    step_s (1e-4 s). Does not check physical validity (the batch's grid validation does).
+    """
+    missing = [k for k in ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
+               if k not in params]
+    if missing:
+        raise ValueError(f"params must contain {', '.join(missing)}")
+    fault = str(params["fault"]).strip()
+    out = {
+        "preset": str(params["preset"]),
+        "fault": fault,
+        "fault_class": fault_class(fault),
+        "severity_pct": fault_severity_pct(fault),
+        "speed_rpm": float(params["speed_rpm"]),
+        "load_Nm": float(params["load_Nm"]),
+        "duration_s": float(params["duration_s"]),
+        "seed": int(params["seed"]),
+        "settle_s": float(params.get("settle_s", DEFAULT_SETTLE_S)),
+        "step_s": float(params.get("step_s", DEFAULT_STEP_S)),
+    }
+    return out
+
+
+def _num(x: float) -> str:
+    s = f"{x:g}"
+    return s.replace("+", "")
+
+
+def scenario_id(params: dict[str, Any]) -> str:
+    """File-name-safe scenario id, e.g. ``rig-crack30-600rpm-10Nm-2s-seed0``.
+
+    Settle and step times are not in the id (a grid has one value for each); faults that need
+    more than a word and a severity (a tooth index '@3', JSON text) get a short hash suffix.
+    """
+    p = params
+    fault = str(p["fault"]).strip()
+    word, sev = fault_class(fault), fault_severity_pct(fault)
+    slug = re.sub(r"[^a-z0-9.-]+", "_", word)
+    if sev is not None:
+        slug += _num(sev)
+    simple = re.fullmatch(r"[A-Za-z-]+(:[0-9.]+)?", fault) is not None
+    if not simple:
+        slug += "-" + hashlib.sha256(fault.encode()).hexdigest()[:8]
+    preset = re.sub(r"[^A-Za-z0-9.-]+", "_", str(p["preset"]))
+    return (f"{preset}-{slug}-{_num(float(p['speed_rpm']))}rpm-{_num(float(p['load_Nm']))}Nm-"
+            f"{_num(float(p['duration_s']))}s-seed{int(p['seed'])}")
+
+
+def scenario_relpath(sid: str) -> str:
+    """Path of a scenario's file relative to the dataset folder: ``scenarios/<id>.npz``."""
+    return f"{SCENARIO_DIR}/{sid}.npz"
+
+
+def scenario_meta(params: dict[str, Any], *, fs_hz: float | None = None,
+                  accel_fs_hz: float = 10_240.0, z1: int = 50, z2: int = 150,
+                  fmu_guids: dict[str, str] | None = None, units: dict[str, str] | None = None,
+                  **extra: Any) -> dict[str, Any]:
+    """The `meta_json` object stored in every scenario file."""
+    p = normalise_params(params)
+    meta = {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "params": p,
+        "fs_hz": float(fs_hz) if fs_hz is not None else 1.0 / p["step_s"],
+        "accel_fs_hz": float(accel_fs_hz),
+        "units": dict(units) if units is not None else {},
+        "z1": int(z1),
+        "z2": int(z2),
+        "fmu_guids": dict(fmu_guids or {}),
+    }
+    meta.update(extra)
+    return meta
+
+
+# ---------------------------------------------------------------------------------------------------
+# atomic file writing and checksums
+
+
+def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while True:
+            b = f.read(chunk)
+            if not b:
+                break
+            h.update(b)
+    return h.hexdigest()
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+TMP_MARK = ".tmp-"
+"""Temporary files are named ``.<final name>.tmp-<random>`` in the final file's folder."""
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write `data` to `path` atomically: temporary file in the same folder, fsync, os.replace."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TMP_MARK}", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(path.parent)
+
+
+def remove_stale_tmp(folder: str | os.PathLike) -> list[Path]:
+    """Delete temporary files left by an interrupted writer in `folder`; returns what was removed."""
+    folder = Path(folder)
+    removed = []
+    if folder.is_dir():
+        for p in folder.iterdir():
+            if p.name.startswith(".") and TMP_MARK in p.name:
+                with contextlib.suppress(OSError):
+                    p.unlink()
+                    removed.append(p)
+    return removed
+
+
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+def encode_scenario(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> bytes:
+    """The bytes of a scenario `.npz` (uncompressed zip of `.npy` members plus `meta_json`).
+
+    Deterministic: same arrays and meta give the same bytes (members sorted, fixed timestamps).
+    """
+    if "meta_json" in arrays:
+        raise ValueError("arrays must not contain 'meta_json' (it is written from meta)")
+    members = {k: np.asarray(v) for k, v in arrays.items()}
+    for k, v in members.items():
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", k):
+            raise ValueError(f"array names must be identifiers, got {k!r}")
+        if v.dtype == object:
+            raise ValueError(f"array {k!r} must not be an object array")
+    members["meta_json"] = np.array(json.dumps(meta, sort_keys=True, allow_nan=False))
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name in sorted(members):
+            info = zipfile.ZipInfo(name + ".npy", date_time=_ZIP_DATE)
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, members[name], allow_pickle=False)
+    return buf.getvalue()
+
+
+def write_scenario(path: str | os.PathLike, arrays: dict[str, np.ndarray],
+                   meta: dict[str, Any]) -> str:
+    """Write one scenario file atomically; returns its sha256 (hex)."""
+    data = encode_scenario(arrays, meta)
+    atomic_write_bytes(path, data)
+    return hashlib.sha256(data).hexdigest()
+
+
+def write_scenario_bytes(path: str | os.PathLike, data: bytes) -> str:
+    """Write already encoded scenario bytes (`encode_scenario`) atomically; returns their sha256."""
+    atomic_write_bytes(path, data)
+    return hashlib.sha256(data).hexdigest()
+
+
+# ---------------------------------------------------------------------------------------------------
+# reading
+
+
+@dataclass
+class Scenario:
+    """One scenario file: its arrays (channel name -> array) and its meta object."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, Any]
+    path: Path | None = None
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return self.meta["params"]
+
+    @property
+    def label(self) -> str:
+        """The class label (`params.fault_class`)."""
+        return self.meta["params"]["fault_class"]
+
+    @property
+    def fs_hz(self) -> float:
+        return float(self.meta["fs_hz"])
+
+    @property
+    def accel_fs_hz(self) -> float:
+        return float(self.meta["accel_fs_hz"])
+
+    def __getitem__(self, channel: str) -> np.ndarray:
+        try:
+            return self.arrays[channel]
+        except KeyError:
+            raise DatasetError(f"channel must be one of {sorted(self.arrays)}, got {channel!r}") from None
+
+
+def check_schema(obj: dict[str, Any], where: str) -> None:
+    """Raise DatasetError unless `obj` declares this schema and version."""
+    if not isinstance(obj, dict):
+        raise DatasetError(f"{where}: expected a JSON object")
+    schema = obj.get("schema", SCHEMA)
+    if schema != SCHEMA:
+        raise DatasetError(f"{where}: schema must be {SCHEMA!r}, got {schema!r}")
+    version = obj.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise DatasetError(f"{where}: schema_version must be {SCHEMA_VERSION}, got {version!r} "
+                           f"(this reader knows version {SCHEMA_VERSION} only)")
+
+
+def read_scenario(path: str | os.PathLike, channels: list[str] | tuple[str, ...] | None = None,
+                  sha256: str | None = None) -> Scenario:
+    """Read one scenario file (no pickles).
+
+    Parameters
+    ----------
+    path : path of the `.npz`.
+    channels : names to load (default: all). A missing one is a DatasetError naming what exists.
+    sha256 : expected checksum; a mismatch is a DatasetError.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"scenario file {path} does not exist")
+    if sha256 is not None:
+        actual = sha256_file(path)
+        if actual != sha256:
+            raise DatasetError(f"{path}: sha256 must be {sha256}, got {actual} (file changed or partial)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = set(z.files)
+            if "meta_json" not in names:
+                raise DatasetError(f"{path}: no meta_json array (not a gearte scenario file)")
+            meta = json.loads(str(z["meta_json"].reshape(-1)[0]))
+            check_schema(meta, str(path))
+            want = sorted(names - {"meta_json"}) if channels is None else list(channels)
+            missing = [c for c in want if c not in names]
+            if missing:
+                raise DatasetError(f"{path}: channels {missing} are missing; it has "
+                                   f"{sorted(names - {'meta_json'})}")
+            arrays = {c: z[c] for c in want}
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError, json.JSONDecodeError) as exc:
+        if isinstance(exc, DatasetError):
+            raise
+        raise DatasetError(f"{path}: unreadable scenario file ({exc})") from exc
+    return Scenario(arrays=arrays, meta=meta, path=path)
+
+
+def read_manifest(dataset_dir: str | os.PathLike) -> dict[str, Any]:
+    """Read and check `manifest.json` of a dataset folder (schema and version)."""
+    p = Path(dataset_dir) / MANIFEST_NAME
+    if not p.is_file():
+        raise DatasetError(f"dataset folder {dataset_dir} has no {MANIFEST_NAME}")
+    try:
+        manifest = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise DatasetError(f"{p}: not valid JSON ({exc})") from exc
+    check_schema(manifest, str(p))
+    if manifest.get("schema") != SCHEMA:
+        raise DatasetError(f"{p}: schema must be {SCHEMA!r}, got {manifest.get('schema')!r}")
+    if not isinstance(manifest.get("scenarios"), list):
+        raise DatasetError(f"{p}: 'scenarios' must be a list")
+    return manifest
+
+
+def iter_scenarios(dataset_dir: str | os.PathLike, channels=None, status: str = "done",
+                   verify: bool = True, **param_filter: Any) -> Iterator[tuple[dict, Scenario]]:
+    """Yield (manifest entry, Scenario) for the scenarios of a dataset with the given status.
+
+    `param_filter` keeps only entries whose params equal the given values (e.g. ``load_Nm=10.0``,
+    ``fault_class="crack"``). With `verify`, each file's sha256 is checked against the manifest.
+    """
+    d = Path(dataset_dir)
+    manifest = read_manifest(d)
+    for entry in manifest["scenarios"]:
+        if entry.get("status") != status:
+            continue
+        if any(entry["params"].get(k) != v for k, v in param_filter.items()):
+            continue
+        yield entry, read_scenario(d / entry["file"], channels,
+                                   sha256=entry.get("sha256") if verify else None)
+
+
+def load_dataset(dataset_dir: str | os.PathLike, channels=None, verify: bool = True,
+                 **param_filter: Any) -> list[Scenario]:
+    """All finished scenarios of a dataset (see `iter_scenarios`)."""
+    return [s for _, s in iter_scenarios(dataset_dir, channels, "done", verify, **param_filter)]
+
+
+def verify_entry(dataset_dir: str | os.PathLike, entry: dict[str, Any]) -> bool:
+    """True when a manifest entry is `done` and its file exists with the recorded sha256."""
+    if entry.get("status") != "done" or not entry.get("sha256") or not entry.get("file"):
+        return False
+    p = Path(dataset_dir) / entry["file"]
+    return p.is_file() and sha256_file(p) == entry["sha256"]
+
+
+def verify_dataset(dataset_dir: str | os.PathLike) -> list[str]:
+    """Problems of a dataset, all at once (empty list = every `done` file present and intact)."""
+    d = Path(dataset_dir)
+    problems = []
+    try:
+        manifest = read_manifest(d)
+    except DatasetError as exc:
+        return [str(exc)]
+    for e in manifest["scenarios"]:
+        if e.get("status") == "done" and not verify_entry(d, e):
+            problems.append(f"{e.get('id')}: file {e.get('file')} missing or sha256 mismatch")
+    leftovers = [p.name for p in (d / SCENARIO_DIR).glob(".*") if TMP_MARK in p.name] \
+        if (d / SCENARIO_DIR).is_dir() else []
+    if leftovers:
+        problems.append(f"temporary files left in {SCENARIO_DIR}/: {leftovers}")
+    return problems
+
+
+# ---------------------------------------------------------------------------------------------------
+# manifest
+
+
+def utc_now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+def new_manifest(fmu_guids: dict[str, str] | None = None, project_version: str | None = None,
+                 **extra: Any) -> dict[str, Any]:
+    """An empty manifest object."""
+    if project_version is None:
+        try:
+            from importlib.metadata import version
+
+            project_version = version("gearte")
+        except Exception:  # not installed: fall back to the physics package's version
+            from gearte_physics import __version__ as project_version
+    m = {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "project_version": project_version,
+        "created_utc": utc_now(),
+        "fmu_guids": dict(fmu_guids or {}),
+        "scenarios": [],
+    }
+    m.update(extra)
+    return m
+
+
+def scenario_entry(params: dict[str, Any], status: str = "pending", sha256: str | None = None,
+                   error: str | None = None, wall_s: float | None = None, **extra: Any) -> dict:
+    """One manifest entry."""
+    if status not in STATUSES:
+        raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
+    p = normalise_params(params)
+    sid = scenario_id(p)
+    e = {"id": sid, "status": status, "params": p,
+         "file": scenario_relpath(sid) if status == "done" else None,
+         "sha256": sha256, "error": error, "wall_s": wall_s}
+    e.update(extra)
+    return e
+
+
+def write_manifest(dataset_dir: str | os.PathLike, manifest: dict[str, Any]) -> None:
+    """Write `manifest.json` atomically (tmp + fsync + os.replace)."""
+    check_schema(manifest, "manifest")
+
+    def _clean(o):  # JSON has no NaN/inf: store them as null
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        if isinstance(o, dict):
+            return {k: _clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [_clean(v) for v in o]
+        return o
+
+    text = json.dumps(_clean(manifest), indent=1, allow_nan=False) + "\n"
+    atomic_write_bytes(Path(dataset_dir) / MANIFEST_NAME, text.encode())
+
+
+__all__ = [
+    "SCHEMA", "SCHEMA_VERSION", "MANIFEST_NAME", "SCENARIO_DIR", "FAULT_CLASSES", "RIG_CHANNELS",
+    "SENSOR_CHANNELS", "UNITS", "ACCEL_CHANNELS", "PARAM_KEYS", "DatasetError", "Scenario",
+    "fault_class", "fault_severity_pct", "normalise_params", "scenario_id", "scenario_relpath",
+    "scenario_meta", "sha256_file", "atomic_write_bytes", "remove_stale_tmp", "encode_scenario",
+    "write_scenario", "write_scenario_bytes", "read_scenario", "read_manifest", "iter_scenarios", "load_dataset",
+    "verify_entry", "verify_dataset", "new_manifest", "scenario_entry", "write_manifest",
+    "check_schema",
+]

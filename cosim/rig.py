@@ -1,0 +1,153 @@
+"""The paper's test rig in co-simulation: ``simulate_rig`` runs ``GearRig.ssp`` in the project's master.
+
+Topology, connections and bound values come from the SSD inside ``GearRig.ssp`` (see `cosim.ssp`);
+this module only changes the values of a run (preset, fault, speed, load, GearPair overrides) and
+names the recorded channels. Coupling: Gauss-Seidel in the order motor, brake, gear (see
+`cosim.master`).
+
+Start at speed: the gear starts at ``omega_in_start`` = the set speed, in static equilibrium under
+the load (GearPair computes its static deflection from the input torques present when it leaves
+initialisation), the motor delivers ``tau_start_Nm`` = load x Z1/Z2 with its integrator preloaded,
+and the brake holds its setpoint. The settle time then lets the speed loop absorb the remaining
+transient (mesh losses, the first mesh-stiffness changes) before recording starts.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from cosim import master as _master
+from cosim.ssp import SSP_NAME, Value, default_rig_parameters, extract_ssp
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_FMU_DIR = ROOT / "build" / "fmu"
+
+#: the GearPair outputs recorded by default (the contract's names), at the communication rate
+GEAR_OUTPUTS = ("omega_in", "omega_out", "theta_in", "theta_out", "TE", "DTE", "TE_angle",
+                "x_p", "y_p", "x_g", "y_g", "ax_p", "ay_p", "ax_g", "ay_g", "k_mesh", "F_mesh")
+#: extra channels: the torques the gear was driven with over each step
+TORQUE_CHANNELS = {"tau_in": "motor.tau", "tau_load": "brake.tau"}
+
+
+class RigSimulationError(RuntimeError):
+    """The rig's co-simulation failed (an FMU returned an error status)."""
+
+
+def default_fmu_dir() -> Path:
+    """``$GEARTE_FMU_DIR`` if set, else ``build/fmu`` of the project."""
+    env = os.environ.get("GEARTE_FMU_DIR")
+    return Path(env) if env else DEFAULT_FMU_DIR
+
+
+def rig_ssp_path(fmu_dir: os.PathLike | str | None = None) -> Path:
+    """Path of ``GearRig.ssp`` in ``fmu_dir`` (clear error if it has not been built)."""
+    path = Path(fmu_dir if fmu_dir is not None else default_fmu_dir()) / SSP_NAME
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: build the FMUs and the SSP first "
+                                f"(python build_fmu.py, or python build_fmu.py --out {path.parent})")
+    return path
+
+
+def rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rpm: float = 600.0,
+                   load_Nm: float = 0.0, **gear_overrides: Value) -> dict[str, Value]:
+    """SSD values for one rig run (``"component.variable"`` keys); extra keywords go to GearPair."""
+    values = default_rig_parameters(preset, fault, speed_rpm, load_Nm)
+    for k, v in gear_overrides.items():
+        values[f"gear.{k}"] = v
+    return values
+
+
+def _check_words(preset: str, fault: str) -> None:
+    """Refuse an unknown preset or fault word here, with the physics package's own message."""
+    try:
+        from gearte_physics.faults import parse_fault
+        from gearte_physics.presets import get_preset
+    except ImportError:  # pragma: no cover - the FMU then reports it
+        return
+    get_preset(preset)
+    parse_fault(fault, preset=preset)
+
+
+def simulate_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float = 600.0,
+                 load_Nm: float = 0.0, duration_s: float = 1.0, settle_s: float = 0.2,
+                 step_s: float = 1e-4, fmu_dir: os.PathLike | str | None = None,
+                 record: Sequence[str] | None = None, **gear_overrides: Value) -> dict[str, np.ndarray]:
+    """Run the rig and return its channels at the communication rate, settle time dropped.
+
+    Parameters
+    ----------
+    preset, fault : str
+        GearPair parameters (e.g. ``"rig"``; ``"healthy"``, ``"crack"``, ``"pitting"``, ...).
+    speed_rpm : float
+        Motor speed setpoint at the input shaft, rpm (> 0). Default 600.
+    load_Nm : float
+        Brake torque on the output shaft, N·m (>= 0). Default 0.
+    duration_s : float
+        Recorded duration, s. The record has ``round(duration_s / step_s)`` samples.
+    settle_s : float
+        Simulated time run first and dropped, s (>= 0). Default 0.2.
+    step_s : float
+        Communication step, s. Default 1e-4 (10 kHz samples).
+    fmu_dir : path, optional
+        Folder holding ``GearRig.ssp`` (default ``$GEARTE_FMU_DIR`` or ``build/fmu``).
+    record : sequence of str, optional
+        Channels to return: GearPair output names, ``"tau_in"``, ``"tau_load"``, or any
+        ``"component.variable"``. Default: all GearPair outputs plus ``tau_in`` and ``tau_load``.
+    **gear_overrides
+        Further GearPair parameters (``mu=0.05``, ``zeta_mesh=0.1``, ...).
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``"time_s"`` (s since the end of the settle time) and one float64 array per channel.
+
+    Raises
+    ------
+    ValueError
+        A value out of range (the message names it).
+    RigSimulationError
+        An FMU returned an error status (the message names the FMU, the time and its log).
+
+    Example
+    -------
+    >>> out = simulate_rig(fault="crack", load_Nm=10.0, duration_s=0.1)   # doctest: +SKIP
+    >>> out["TE"].shape
+    (1000,)
+    """
+    for name, value, ok, rule in (("duration_s", duration_s, duration_s > 0, "> 0"),
+                                  ("settle_s", settle_s, settle_s >= 0, ">= 0"),
+                                  ("step_s", step_s, 0 < step_s <= 0.01, "in (0, 0.01] s")):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+            raise ValueError(f"{name} must be {rule}, got {value}")
+    if int(round(duration_s / step_s)) < 1:
+        raise ValueError(f"duration_s must be at least one step ({step_s} s), got {duration_s}")
+    _check_words(preset, fault)
+    topology, fmus = extract_ssp(rig_ssp_path(fmu_dir))
+    values = rig_parameters(preset, fault, speed_rpm, load_Nm, **gear_overrides)
+
+    if record is None:
+        record = list(GEAR_OUTPUTS) + list(TORQUE_CHANNELS)
+    names = {}
+    for ch in record:
+        if ch in TORQUE_CHANNELS:
+            names[TORQUE_CHANNELS[ch]] = ch
+        elif "." in ch:
+            names[ch] = ch
+        else:
+            names[f"gear.{ch}"] = ch
+    try:
+        out = _master.simulate(topology, fmus, duration_s=duration_s, settle_s=settle_s,
+                               record=list(names), parameters=values, step_s=step_s)
+    except _master.FMUStepError as exc:
+        raise RigSimulationError(
+            f"rig run (preset={preset!r}, fault={fault!r}, speed_rpm={speed_rpm}, load_Nm={load_Nm}) "
+            f"failed: {exc}") from exc
+    result = {"time_s": out.pop("time_s")}
+    for key, ch in names.items():
+        result[ch] = out[key]
+    return result

@@ -1,0 +1,423 @@
+"""The rig's measurement chain (seed §5, physics.md §6): encoders, accelerometer, noise, filters.
+
+Pure numpy/scipy, no FMI and no plotting: the classifier reuses these functions on exported data.
+
+- Quadrature encoders: 10,000 pulses/rev × 4 edges = 40,000 counts/rev, sampled with the model
+  (10 kHz). `encoder_counts` quantises a shaft angle, `encoder_angle_rad` turns counts back into a
+  measured angle, `measured_te_rad` forms the measured TE θ_out,meas − θ_in,meas·Z1/Z2.
+- Accelerometer: 10.25 mV/(m/s²), its own acquisition card at 10.24 kHz (`accelerometer`).
+- `add_noise`: Gaussian white noise at an SNR, signal power of the zero-mean signal by default
+  (`reference="zero-mean"`) or of the raw signal (`reference="raw"`).
+- `bandpass`: zero-phase Butterworth band-pass, 10–1000 Hz by default (`sosfiltfilt`).
+- `resample_to_angle`: resampling to a fixed number of samples per revolution from measured angles
+  (order domain), for speed-independent signals.
+- `dominant_orders`: the strongest spectral lines of a signal in orders of a shaft rate.
+
+Example
+-------
+>>> import numpy as np
+>>> from cosim import sensors
+>>> t = np.arange(10_000) / 10_000.0                         # 1 s at 10 kHz
+>>> theta_in = 2 * np.pi * 10.0 * t                           # 600 rpm
+>>> theta_out = theta_in * 50 / 150 - 1e-5                    # output lags by 10 µrad
+>>> te = sensors.measured_te_rad(sensors.encoder_counts(theta_in),
+...                              sensors.encoder_counts(theta_out), z1=50, z2=150)
+>>> bool(abs(te.mean() + 1e-5) < 2e-4)
+True
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import signal as _sig
+
+ENCODER_PPR = 10_000
+"""Encoder pulses per revolution (PN72-E6S10000)."""
+QUADRATURE = 4
+"""Edges counted per pulse (A/B quadrature, ×4)."""
+COUNTS_PER_REV = ENCODER_PPR * QUADRATURE
+"""Counts per revolution: 40,000."""
+ENCODER_FS_HZ = 10_000.0
+"""Encoder acquisition rate (Hz); the rig samples the model at this rate."""
+ACCEL_SENSITIVITY_V_PER_M_PER_S2 = 10.25e-3
+"""Accelerometer sensitivity: 10.25 mV/(m/s²)."""
+ACCEL_FS_HZ = 10_240.0
+"""Accelerometer acquisition rate (Hz)."""
+BANDPASS_HZ = (10.0, 1000.0)
+"""The rig's TE band-pass (Hz): removes shaft-rate imbalance/misalignment and high-frequency noise."""
+
+NOISE_REFERENCES = ("zero-mean", "raw")
+
+
+def _as_1d_or_nd_float(x, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.ndim == 0 or a.shape[-1] == 0:
+        raise ValueError(f"{name} must be a non-empty array, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite everywhere, got non-finite values")
+    return a
+
+
+def _positive(value, name: str) -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    return v
+
+
+# ---------------------------------------------------------------------------------------------------
+# encoders
+
+
+def encoder_counts(theta_rad, counts_per_rev: int = COUNTS_PER_REV,
+                   offset_counts: float = 0.0) -> np.ndarray:
+    """Quantise a shaft angle as an ideal quadrature encoder does.
+
+    Parameters
+    ----------
+    theta_rad : array_like
+        True shaft angle (rad), sampled at the acquisition rate.
+    counts_per_rev : int, default 40,000
+        Counts per revolution (pulses per revolution × 4 for quadrature), ≥ 1.
+    offset_counts : float, default 0
+        Position of the encoder grating relative to the shaft's zero angle, in counts, in [-0.5, 0.5]
+        (a real encoder's count 0 sits at an arbitrary sub-count phase; the batch draws it from the
+        scenario seed).
+
+    Returns
+    -------
+    np.ndarray of int64
+        The count nearest to the angle: ``rint(theta / (2 pi) * counts_per_rev + offset_counts)``.
+        With ``encoder_angle_rad`` the quantisation error is at most half a count (plus the offset).
+    """
+    theta = _as_1d_or_nd_float(theta_rad, "theta_rad")
+    cpr = int(counts_per_rev)
+    if cpr != counts_per_rev or cpr < 1:
+        raise ValueError(f"counts_per_rev must be an integer >= 1, got {counts_per_rev!r}")
+    off = float(offset_counts)
+    if not (-0.5 <= off <= 0.5):
+        raise ValueError(f"offset_counts must be in [-0.5, 0.5], got {offset_counts!r}")
+    return np.rint(theta * (cpr / (2.0 * np.pi)) + off).astype(np.int64)
+
+
+def encoder_angle_rad(counts, counts_per_rev: int = COUNTS_PER_REV) -> np.ndarray:
+    """Measured shaft angle (rad) from encoder counts: ``counts * 2 pi / counts_per_rev``."""
+    c = np.asarray(counts)
+    if not np.issubdtype(c.dtype, np.integer):
+        raise ValueError(f"counts must be an integer array, got dtype {c.dtype}")
+    cpr = int(counts_per_rev)
+    if cpr != counts_per_rev or cpr < 1:
+        raise ValueError(f"counts_per_rev must be an integer >= 1, got {counts_per_rev!r}")
+    return c.astype(float) * (2.0 * np.pi / cpr)
+
+
+def measured_te_rad(counts_in, counts_out, z1: int, z2: int,
+                    counts_per_rev: int = COUNTS_PER_REV) -> np.ndarray:
+    """Measured angular TE at the output shaft (rad) from the two encoders' counts.
+
+    ``TE = theta_out,meas - theta_in,meas * z1 / z2`` (physics.md §6). With each shaft's angle
+    positive in its own direction of rotation, TE is negative when the output lags the input
+    (teeth compressed under load); the static offset is the mean deflection.
+
+    Parameters
+    ----------
+    counts_in, counts_out : array_like of int
+        Counts of the input (pinion) and output (gear) shaft encoders, same length.
+    z1, z2 : int
+        Teeth of the pinion (input) and gear (output), ≥ 1.
+    counts_per_rev : int, default 40,000
+    """
+    ci, co = np.asarray(counts_in), np.asarray(counts_out)
+    if ci.shape != co.shape:
+        raise ValueError(f"counts_in and counts_out must have the same shape, got {ci.shape} and {co.shape}")
+    for name, z in (("z1", z1), ("z2", z2)):
+        if int(z) != z or int(z) < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {z!r}")
+    # Form the difference in integer counts scaled by z2 first to keep precision on long records.
+    ci64, co64 = ci.astype(np.int64), co.astype(np.int64)
+    diff_counts_times_z2 = co64 * int(z2) - ci64 * int(z1)
+    return diff_counts_times_z2.astype(float) * (2.0 * np.pi / (counts_per_rev * int(z2)))
+
+
+def encoders(theta_in_rad, theta_out_rad, z1: int, z2: int, counts_per_rev: int = COUNTS_PER_REV,
+             offset_in_counts: float = 0.0, offset_out_counts: float = 0.0) -> dict[str, np.ndarray]:
+    """Both shaft encoders at once: counts, measured angles and measured TE.
+
+    Returns a dict with ``encoder_in_counts``, ``encoder_out_counts`` (int64), ``theta_in_meas_rad``,
+    ``theta_out_meas_rad`` and ``te_encoder_rad`` (see `measured_te_rad`).
+    """
+    ci = encoder_counts(theta_in_rad, counts_per_rev, offset_in_counts)
+    co = encoder_counts(theta_out_rad, counts_per_rev, offset_out_counts)
+    return {
+        "encoder_in_counts": ci,
+        "encoder_out_counts": co,
+        "theta_in_meas_rad": encoder_angle_rad(ci, counts_per_rev),
+        "theta_out_meas_rad": encoder_angle_rad(co, counts_per_rev),
+        "te_encoder_rad": measured_te_rad(ci, co, z1, z2, counts_per_rev),
+    }
+
+
+# ---------------------------------------------------------------------------------------------------
+# accelerometer
+
+
+def resample_rate(x, fs_in_hz: float, fs_out_hz: float) -> np.ndarray:
+    """Resample a uniformly sampled signal from `fs_in_hz` to `fs_out_hz` (polyphase, anti-aliased).
+
+    The rate ratio is approximated by a fraction with denominator ≤ 1000 (exact for 10 kHz →
+    10.24 kHz = 128/125). Output length ``ceil(len(x) * fs_out / fs_in)``; sample k is at time
+    ``k / fs_out_hz`` when input sample 0 is at time 0.
+    """
+    a = _as_1d_or_nd_float(x, "x")
+    fin, fout = _positive(fs_in_hz, "fs_in_hz"), _positive(fs_out_hz, "fs_out_hz")
+    from fractions import Fraction
+
+    frac = Fraction(fout / fin).limit_denominator(1000)
+    up, down = frac.numerator, frac.denominator
+    if up == down:
+        return a.copy()
+    return _sig.resample_poly(a, up, down, axis=-1, padtype="line")
+
+
+def accelerometer(accel_m_per_s2, fs_in_hz: float = ENCODER_FS_HZ, fs_out_hz: float = ACCEL_FS_HZ,
+                  sensitivity_V_per_m_per_s2: float = ACCEL_SENSITIVITY_V_PER_M_PER_S2
+                  ) -> dict[str, np.ndarray]:
+    """The accelerometer channel: the model's acceleration re-acquired at the accelerometer's rate.
+
+    Parameters
+    ----------
+    accel_m_per_s2 : array_like
+        Acceleration at the sensor (m/s²) sampled at `fs_in_hz`, first sample at t = 0.
+    fs_in_hz : float, default 10,000
+    fs_out_hz : float, default 10,240
+        The accelerometer card's rate.
+    sensitivity_V_per_m_per_s2 : float, default 10.25e-3
+        Sensor sensitivity (V per m/s²).
+
+    Returns
+    -------
+    dict with ``accel_time_s``, ``accel_m_per_s2`` (at `fs_out_hz`) and ``accel_V`` (sensor output).
+    """
+    sens = _positive(sensitivity_V_per_m_per_s2, "sensitivity_V_per_m_per_s2")
+    a = resample_rate(accel_m_per_s2, fs_in_hz, fs_out_hz)
+    t = np.arange(a.shape[-1]) / float(fs_out_hz)
+    return {"accel_time_s": t, "accel_m_per_s2": a, "accel_V": a * sens}
+
+
+# ---------------------------------------------------------------------------------------------------
+# noise
+
+
+def signal_power(x, reference: str = "zero-mean", axis: int = -1) -> np.ndarray | float:
+    """Mean power of a signal along `axis`: of the zero-mean signal (variance) or of the raw signal."""
+    a = np.asarray(x, dtype=float)
+    if reference == "zero-mean":
+        return np.var(a, axis=axis)
+    if reference == "raw":
+        return np.mean(a * a, axis=axis)
+    raise ValueError(f"reference must be one of {NOISE_REFERENCES}, got {reference!r}")
+
+
+def add_noise(signal, snr_db: float, rng: np.random.Generator | int | None = None,
+              reference: str = "zero-mean") -> np.ndarray:
+    """Add Gaussian white noise at a given SNR: noise power = P_signal / 10^(SNR/10).
+
+    Parameters
+    ----------
+    signal : array_like
+        1-D signal, or 2-D (windows × samples): each row gets its own power and noise.
+    snr_db : float
+        Signal-to-noise ratio in dB, finite (e.g. 20, 10, 0, -5).
+    rng : numpy.random.Generator or int or None
+        Source of randomness (an int is a seed).
+    reference : {"zero-mean", "raw"}, default "zero-mean"
+        How P_signal is computed: on the zero-mean signal (default; TE carries a large static offset
+        that would otherwise dominate) or on the raw signal including its mean.
+
+    Returns
+    -------
+    np.ndarray, same shape as `signal`.
+    """
+    x = _as_1d_or_nd_float(signal, "signal")
+    snr = float(snr_db)
+    if not math.isfinite(snr):
+        raise ValueError(f"snr_db must be a finite number (dB), got {snr_db!r}")
+    if reference not in NOISE_REFERENCES:
+        raise ValueError(f"reference must be one of {NOISE_REFERENCES}, got {reference!r}")
+    if x.ndim > 2:
+        raise ValueError(f"signal must be 1-D or 2-D (windows x samples), got {x.ndim}-D")
+    p = np.atleast_1d(signal_power(x, reference))
+    if np.any(p <= 0):
+        raise ValueError(f"signal must have non-zero power ({reference} reference), got a constant signal")
+    gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    sigma = np.sqrt(p / 10.0 ** (snr / 10.0))
+    if x.ndim == 2:
+        sigma = sigma[:, None]
+    return x + gen.standard_normal(x.shape) * sigma
+
+
+def measured_snr_db(clean, noisy, reference: str = "zero-mean") -> float:
+    """SNR (dB) of `noisy` against `clean`: P_signal(clean, reference) / mean((noisy - clean)²)."""
+    c, n = np.asarray(clean, float), np.asarray(noisy, float)
+    noise = n - c
+    return float(10.0 * np.log10(signal_power(c, reference, axis=None) / np.mean(noise * noise)))
+
+
+# ---------------------------------------------------------------------------------------------------
+# filters
+
+
+def bandpass_sos(fs_hz: float, low_hz: float = BANDPASS_HZ[0], high_hz: float = BANDPASS_HZ[1],
+                 order: int = 4) -> np.ndarray:
+    """Second-order sections of a Butterworth band-pass (`order` per edge)."""
+    fs = _positive(fs_hz, "fs_hz")
+    lo, hi = float(low_hz), float(high_hz)
+    if not (0 < lo < hi < fs / 2):
+        raise ValueError(f"low_hz and high_hz must satisfy 0 < low_hz < high_hz < fs_hz/2 = {fs / 2:g}, "
+                         f"got low_hz={low_hz!r}, high_hz={high_hz!r}")
+    if int(order) != order or not (1 <= int(order) <= 12):
+        raise ValueError(f"order must be an integer in [1, 12], got {order!r}")
+    return _sig.butter(int(order), [lo, hi], btype="bandpass", fs=fs, output="sos")
+
+
+def bandpass(x, fs_hz: float, low_hz: float = BANDPASS_HZ[0], high_hz: float = BANDPASS_HZ[1],
+             order: int = 4, axis: int = -1) -> np.ndarray:
+    """Zero-phase band-pass (Butterworth, forward-backward `sosfiltfilt`), 10–1000 Hz by default.
+
+    Parameters
+    ----------
+    x : array_like
+        Signal sampled at `fs_hz` (any shape; filtered along `axis`).
+    fs_hz : float
+        Sampling rate (Hz).
+    low_hz, high_hz : float
+        Pass band edges (Hz), 0 < low_hz < high_hz < fs_hz/2.
+    order : int, default 4
+        Butterworth order (the forward-backward pass doubles the attenuation; the gain at the
+        edges is -6 dB).
+    """
+    a = _as_1d_or_nd_float(x, "x")
+    sos = bandpass_sos(fs_hz, low_hz, high_hz, order)
+    padlen = 3 * (2 * len(sos) + 1)
+    if a.shape[axis] <= padlen:
+        raise ValueError(f"x must have more than {padlen} samples along axis {axis} for this filter, "
+                         f"got {a.shape[axis]}")
+    return _sig.sosfiltfilt(sos, a, axis=axis)
+
+
+# ---------------------------------------------------------------------------------------------------
+# angle domain
+
+
+def resample_to_angle(x, angle_rad, samples_per_rev: int, antialias: bool = True
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a time-sampled signal to a fixed number of samples per shaft revolution.
+
+    Parameters
+    ----------
+    x : array_like
+        Signal (1-D), sampled at the same instants as `angle_rad`.
+    angle_rad : array_like
+        Shaft angle at each sample (rad), non-decreasing (encoder angles repeat a value when the
+        shaft moves less than a count per sample: repeated values are merged). Use the encoder's
+        measured angle (`encoder_angle_rad`) for an honest measurement chain.
+    samples_per_rev : int
+        Output samples per revolution, ≥ 4.
+    antialias : bool, default True
+        When the signal has more samples per revolution than asked for, interpolate onto an
+        integer multiple of the output grid first and decimate with an anti-aliasing FIR
+        (`resample_poly`), so content above the new Nyquist order does not fold back.
+
+    Returns
+    -------
+    angle_grid_rad : np.ndarray
+        The output angles ``k * 2 pi / samples_per_rev`` covering the record (aligned to whole
+        revolutions of the angle's zero).
+    x_angle : np.ndarray
+        The signal at those angles: a tone at order q (q cycles per revolution) becomes a tone at
+        index frequency q / samples_per_rev whatever the speed.
+    """
+    a = _as_1d_or_nd_float(x, "x")
+    ang = _as_1d_or_nd_float(angle_rad, "angle_rad")
+    if a.ndim != 1 or ang.shape != a.shape:
+        raise ValueError(f"x and angle_rad must be 1-D of the same length, got {a.shape} and {ang.shape}")
+    spr = int(samples_per_rev)
+    if spr != samples_per_rev or spr < 4:
+        raise ValueError(f"samples_per_rev must be an integer >= 4, got {samples_per_rev!r}")
+    d = np.diff(ang)
+    if np.any(d < 0):
+        raise ValueError("angle_rad must be non-decreasing (a shaft turning forward), "
+                         f"got a decrease of {-d.min():g} rad")
+    # merge repeated angles (quantised encoder at low speed): mean signal over each plateau
+    uniq, first, counts = np.unique(ang, return_index=True, return_counts=True)
+    if len(uniq) < 2:
+        raise ValueError("angle_rad must span more than one distinct value (the shaft must turn)")
+    if len(uniq) < len(ang):
+        sums = np.add.reduceat(a, first)
+        vals = sums / counts
+    else:
+        vals = a
+    step = 2.0 * np.pi / spr
+    k0, k1 = int(np.ceil(uniq[0] / step - 1e-9)), int(np.floor(uniq[-1] / step + 1e-9))
+    if k1 <= k0:
+        raise ValueError(f"angle_rad must cover at least two output samples (2 x {step:g} rad), "
+                         f"got a span of {uniq[-1] - uniq[0]:g} rad")
+    grid = np.arange(k0, k1 + 1) * step
+    in_per_rev = (len(uniq) - 1) / ((uniq[-1] - uniq[0]) / (2.0 * np.pi))
+    q = int(np.ceil(in_per_rev / spr)) if antialias else 1
+    if q <= 1:
+        return grid, np.interp(grid, uniq, vals)
+    fine_step = step / q
+    n_fine = (k1 - k0) * q + 1
+    fine = k0 * step + np.arange(n_fine) * fine_step
+    fine = np.minimum(fine, uniq[-1])
+    xf = np.interp(fine, uniq, vals)
+    xd = _sig.resample_poly(xf, 1, q, padtype="line")
+    return grid, xd[: len(grid)]
+
+
+# ---------------------------------------------------------------------------------------------------
+# spectra
+
+
+def dominant_orders(x, fs_hz: float, shaft_hz: float, n: int = 3, min_order: float = 0.1,
+                    max_order: float | None = None) -> list[tuple[float, float]]:
+    """The `n` strongest spectral lines of `x` in orders of a shaft rate.
+
+    Parameters
+    ----------
+    x : array_like
+        1-D signal sampled at `fs_hz` (its mean is removed; Hann window).
+    fs_hz : float
+        Sampling rate (Hz).
+    shaft_hz : float
+        Reference shaft rate (Hz), e.g. the pinion's speed_rpm / 60.
+    n : int
+        How many lines, ≥ 1.
+    min_order, max_order : float
+        Search range in orders (default from 0.1 to the Nyquist frequency).
+
+    Returns
+    -------
+    list of (order, amplitude) pairs, strongest first; amplitude in the signal's unit (peak, Hann
+    corrected). Peaks are local maxima of the magnitude spectrum.
+    """
+    a = _as_1d_or_nd_float(x, "x")
+    if a.ndim != 1:
+        raise ValueError(f"x must be 1-D, got shape {a.shape}")
+    fs, fr = _positive(fs_hz, "fs_hz"), _positive(shaft_hz, "shaft_hz")
+    if int(n) != n or n < 1:
+        raise ValueError(f"n must be an integer >= 1, got {n!r}")
+    w = np.hanning(len(a))
+    spec = np.abs(np.fft.rfft((a - a.mean()) * w)) * 2.0 / w.sum()
+    freqs = np.fft.rfftfreq(len(a), 1.0 / fs)
+    orders = freqs / fr
+    hi = orders[-1] if max_order is None else float(max_order)
+    is_peak = np.zeros(len(spec), bool)
+    is_peak[1:-1] = (spec[1:-1] >= spec[:-2]) & (spec[1:-1] > spec[2:])
+    is_peak &= (orders >= min_order) & (orders <= hi)
+    idx = np.flatnonzero(is_peak)
+    idx = idx[np.argsort(spec[idx])[::-1][: int(n)]]
+    return [(float(orders[i]), float(spec[i])) for i in idx]

@@ -1,0 +1,197 @@
+"""GearPair: the 6-DOF spur-gear pair of ``gearte_physics.dynamics`` as an FMI 2.0 co-simulation slave.
+
+A thin adapter: the variables below, the parameter -> preset mapping in :meth:`GearPair.setup`, and a
+``step`` that is one call into ``GearPairSimulator`` plus one copy of its outputs. All FMI plumbing
+(units, validation, error reporting, FMU state) is in ``gearte_fmi``; all physics in the FMU's own
+bundled copy of ``gearte_physics`` (loaded by ``gearte_fmi.load_bundled``).
+
+Parameter convention: ``preset`` (``table2`` | ``rig``) gives every geometry / material / bearing /
+inertia value. Each numeric parameter starts at 0, which means "take it from the preset"; any other
+value overrides the preset (its description lists both presets' values). Masses and inertias that the
+preset derives from geometry (table2: masses; rig: masses and inertias) are derived again from the
+effective geometry and density, so overriding a width or a bore changes them consistently.
+"""
+
+from dataclasses import replace
+
+from gearte_fmi import DefaultExperiment, Fmi2Slave, ParameterError, load_bundled
+
+# name, unit, description (the contract of docs/architecture.md: exact names and SI units)
+INPUTS = (
+    ("tau_in", "N.m", "driving torque on the pinion (input) shaft"),
+    ("tau_load", "N.m", "resisting torque on the gear (output) shaft, positive opposes rotation"),
+)
+OUTPUTS = (
+    ("omega_in", "rad/s", "pinion (input shaft) angular speed"),
+    ("omega_out", "rad/s", "gear (output shaft) angular speed"),
+    ("theta_in", "rad", "pinion (input shaft) rotation angle"),
+    ("theta_out", "rad", "gear (output shaft) rotation angle"),
+    ("TE", "m", "static transmission error along the line of action, Rb1*theta_in - Rb2*theta_out "
+                "(positive = teeth compressed)"),
+    ("DTE", "m", "dynamic transmission error along the line of action, TE + y_p - y_g"),
+    ("TE_angle", "rad", "angular transmission error at the output shaft, theta_in*Z1/Z2 - theta_out"),
+    ("x_p", "m", "pinion centre displacement normal to the line of action"),
+    ("y_p", "m", "pinion centre displacement along the line of action"),
+    ("x_g", "m", "gear centre displacement normal to the line of action"),
+    ("y_g", "m", "gear centre displacement along the line of action"),
+    ("ax_p", "m/s2", "pinion centre acceleration normal to the line of action"),
+    ("ay_p", "m/s2", "pinion centre acceleration along the line of action"),
+    ("ax_g", "m/s2", "gear centre acceleration normal to the line of action"),
+    ("ay_g", "m/s2", "gear centre acceleration along the line of action"),
+    ("k_mesh", "N/m", "total mesh stiffness at the current pinion angle"),
+    ("F_mesh", "N", "total mesh force along the line of action"),
+)
+OUTPUT_NAMES = tuple(o[0] for o in OUTPUTS)
+STEP_S = 1e-4  # DefaultExperiment stepSize and the simulator's nominal step
+
+# numeric parameters that default to the preset (0 = from preset):
+# name, unit, max, what, where in the Preset
+PRESET_PARAMETERS = (
+    ("module", "m", 0.05, "module of both gears", lambda p: p.pair.pinion.module_m),
+    ("z_p", None, 1000, "number of pinion teeth", lambda p: p.pair.pinion.teeth),
+    ("z_g", None, 5000, "number of gear teeth", lambda p: p.pair.gear.teeth),
+    ("pressure_angle", "rad", 0.785, "standard pressure angle", lambda p: p.pair.pinion.pressure_angle_rad),
+    ("addendum_coef", None, 2.0, "addendum coefficient ha*", lambda p: p.pair.pinion.addendum_coef),
+    ("clearance_coef", None, 1.0, "tip clearance coefficient c*", lambda p: p.pair.pinion.clearance_coef),
+    ("width_p", "m", 1.0, "pinion face width", lambda p: p.pair.pinion.width_m),
+    ("width_g", "m", 1.0, "gear face width", lambda p: p.pair.gear.width_m),
+    ("bore_radius_p", "m", 1.0, "pinion bore radius", lambda p: p.pair.pinion.bore_radius_m),
+    ("bore_radius_g", "m", 1.0, "gear bore radius", lambda p: p.pair.gear.bore_radius_m),
+    ("E", "Pa", 1e12, "Young's modulus of both gears", lambda p: p.pair.youngs_modulus_Pa),
+    ("nu", None, 0.5, "Poisson's ratio of both gears", lambda p: p.pair.poisson_ratio),
+    ("density", "kg/m3", 1e5, "material density (for derived masses/inertias)", lambda p: p.density_kg_per_m3),
+    ("I_p", "kg.m2", 1e3, "pinion polar moment of inertia", lambda p: p.inertia_pinion_kgm2),
+    ("I_g", "kg.m2", 1e3, "gear polar moment of inertia", lambda p: p.inertia_gear_kgm2),
+    ("m_p", "kg", 1e4, "pinion mass", lambda p: p.mass_pinion_kg),
+    ("m_g", "kg", 1e4, "gear mass", lambda p: p.mass_gear_kg),
+    ("k_bearing", "N/m", 1e13, "radial bearing stiffness (x and y, both gears)",
+     lambda p: p.bearing_stiffness_N_per_m),
+    ("c_bearing", "N.s/m", 1e10, "radial bearing damping (x and y, both gears)",
+     lambda p: p.bearing_damping_Ns_per_m),
+)
+
+
+class GearPair(Fmi2Slave):
+    author = "gearte"
+    description = ("6-DOF spur gear pair with fault-dependent time-varying mesh stiffness "
+                   "(Wang et al. 2025); inputs: shaft torques, outputs: speeds, angles, TE, DTE, "
+                   "centre displacements and accelerations, mesh stiffness and force")
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=0.1, step_size=STEP_S)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.physics = load_bundled("gearte_physics", self.resources,
+                                    submodules=("errors", "geometry", "presets", "faults", "dynamics"))
+        self.version = self.physics.__version__
+        presets = self.physics.presets
+        by_name = {n: presets.get_preset(n) for n in presets.PRESET_NAMES}
+        names = " | ".join(presets.PRESET_NAMES)
+
+        for name, unit, what in INPUTS:
+            self.add_input(name, 0.0, unit=unit, description=what)
+        self.add_parameter("preset", "table2", allowed=names,
+                           description=f"gear pair preset ({names}): every numeric parameter left at 0 "
+                                       f"takes its value from it")
+        self.add_parameter("fault", "healthy", allowed="a fault of the gear-cosim stiffness --fault grammar",
+                           description="pinion tooth fault, grammar of gear-cosim stiffness --fault: "
+                                       "healthy | crack:<pct> | pitting:<30|50|80> | broken | "
+                                       "double-crack:<pct>, optional @<tooth>; rig words; or JSON text")
+        self.add_parameter("omega_in_start", 62.83185307179586, unit="rad/s", display_unit="rpm",
+                           min=-1e4, max=1e4, description="initial pinion speed; the FMU starts in the "
+                           "static equilibrium deflection for the initial inputs")
+        self.add_parameter("mu", 0.0, min=0.0, max=1.0, description="tooth friction coefficient")
+        self.add_parameter("zeta_mesh", 0.07, min=0.0, max=2.0, description="mesh damping ratio")
+        for name, unit, hi, what, get in PRESET_PARAMETERS:
+            u = f" {unit}" if unit else ""
+            values = ", ".join(f"{n}: {get(p):.6g}{u}" for n, p in by_name.items())
+            start = 0 if name in ("z_p", "z_g") else 0.0
+            self.add_parameter(name, start, unit=unit, min=start, max=hi,
+                               allowed=f"0 (= from preset) or in (0, {hi:g}]{u}",
+                               description=f"{what}; 0 = from preset ({values})")
+        for name, unit, what in OUTPUTS:
+            self.add_output(name, unit=unit, description=what)
+        self.add_local_string("physics_package", self._physics_origin,
+                              description="version and folder of the gearte_physics copy this FMU runs")
+        self.sim = None
+
+    def _physics_origin(self) -> str:
+        return f"gearte_physics {self.physics.__version__} {self.physics.__path__[0]}"
+
+    # ---- parameters -> model -------------------------------------------------------------------
+    def effective_preset(self):
+        """The preset with every non-zero numeric parameter applied (derived masses re-derived)."""
+        presets = self.physics.presets
+        geometry = self.physics.geometry
+        try:
+            base = presets.get_preset(self.preset)
+        except ValueError:
+            raise ParameterError("preset", " | ".join(presets.PRESET_NAMES), self.preset) from None
+        d = self.__dict__
+
+        def pick(name, preset_value):
+            return preset_value if d[name] == 0 else d[name]
+
+        pp, pg = base.pair.pinion, base.pair.gear
+        common = dict(module_m=pick("module", pp.module_m),
+                      pressure_angle_rad=pick("pressure_angle", pp.pressure_angle_rad),
+                      addendum_coef=pick("addendum_coef", pp.addendum_coef),
+                      clearance_coef=pick("clearance_coef", pp.clearance_coef))
+        try:
+            pinion = replace(pp, teeth=pick("z_p", pp.teeth), width_m=pick("width_p", pp.width_m),
+                             bore_radius_m=pick("bore_radius_p", pp.bore_radius_m), **common)
+            gear = replace(pg, teeth=pick("z_g", pg.teeth), width_m=pick("width_g", pg.width_m),
+                           bore_radius_m=pick("bore_radius_g", pg.bore_radius_m), **common)
+            pair = geometry.GearPair(pinion, gear, youngs_modulus_Pa=pick("E", base.pair.youngs_modulus_Pa),
+                                     poisson_ratio=pick("nu", base.pair.poisson_ratio))
+        except ValueError as e:
+            raise ValueError(f"the gear geometry from preset {self.preset!r} and the geometry parameters "
+                             f"is invalid: {e}") from None
+        rho = pick("density", base.density_kg_per_m3)
+
+        def inertial(name, field, gear_geom, derive):
+            if d[name] != 0:
+                return d[name]
+            return derive(gear_geom, rho) if field in base.derived else getattr(base, field)
+
+        return replace(
+            base, pair=pair, density_kg_per_m3=rho,
+            inertia_pinion_kgm2=inertial("I_p", "inertia_pinion_kgm2", pinion, type(pinion).disc_inertia_kgm2),
+            inertia_gear_kgm2=inertial("I_g", "inertia_gear_kgm2", gear, type(gear).disc_inertia_kgm2),
+            mass_pinion_kg=inertial("m_p", "mass_pinion_kg", pinion, type(pinion).disc_mass_kg),
+            mass_gear_kg=inertial("m_g", "mass_gear_kg", gear, type(gear).disc_mass_kg),
+            bearing_stiffness_N_per_m=pick("k_bearing", base.bearing_stiffness_N_per_m),
+            bearing_damping_Ns_per_m=pick("c_bearing", base.bearing_damping_Ns_per_m),
+        )
+
+    def setup(self):
+        preset = self.effective_preset()
+        try:
+            faults = self.physics.faults.parse_fault(self.fault, preset=preset)
+        except ValueError as e:
+            raise ValueError(f"parameter fault={self.fault!r} is invalid: {e}") from None
+        dyn = self.physics.dynamics
+        params = dyn.GearPairParameters.from_preset(preset, faults, mu=self.mu, zeta_mesh=self.zeta_mesh)
+        sim = dyn.GearPairSimulator(params, step_s=STEP_S)
+        sim.initialise(self.omega_in_start, self.tau_in, self.tau_load)
+        self.sim = sim
+        self._copy_outputs()
+
+    # ---- the step ------------------------------------------------------------------------------
+    def _copy_outputs(self):
+        out = self.sim.outputs()
+        self.y[:] = [out[name] for name in OUTPUT_NAMES]
+
+    def step(self, current_time, step_size):
+        self.sim.step(self.tau_in, self.tau_load, step_size)
+        out = self.sim.outputs()
+        self.y[:] = [out[name] for name in OUTPUT_NAMES]
+
+    # ---- FMU state -----------------------------------------------------------------------------
+    def get_model_state(self):
+        return None if self.sim is None else self.sim.get_state()
+
+    def set_model_state(self, state):
+        if state is None:
+            self.sim = None
+        elif self.sim is not None:
+            self.sim.set_state(state)

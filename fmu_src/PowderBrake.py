@@ -1,0 +1,73 @@
+"""PowderBrake.fmu: the rig's magnetic powder brake (a thin adapter over gearte_physics.powder_brake).
+
+Input ``omega`` (output-shaft speed, rad/s); torque setpoint from parameter ``torque_Nm`` or, when
+``use_torque_ref`` is true, from input ``torque_ref`` (N·m); output ``tau`` (N·m, positive opposes
+positive rotation: connect to GearPair's ``tau_load``). The model, its equations and its assumed
+values are documented in ``gearte_physics/powder_brake.py``.
+
+The brake starts in steady state at its setpoint (a run started at speed under load needs no
+run-up), and ``tau`` already holds ``T tanh(omega/omega_s)`` while the host initialises.
+"""
+
+from pythonfmu import DefaultExperiment
+
+from gearte_fmi import Fmi2Slave, load_bundled
+from gearte_fmi import slave as _slave_module
+
+
+class PowderBrake(Fmi2Slave):
+    author = "gearte"
+    description = "Magnetic powder brake: torque setpoint, first-order lag, smooth sign opposing rotation"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-4)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        physics = load_bundled("gearte_physics", self.resources, submodules=("powder_brake",))
+        self._pb = physics.powder_brake
+        d = self._pb.PowderBrakeParameters()
+        self.add_input("omega", 0.0, unit="rad/s", display_unit="rpm",
+                       description="output-shaft speed (connect GearPair.omega_out)")
+        self.add_input("torque_ref", 0.0, unit="N.m",
+                       description="brake torque setpoint, used when use_torque_ref is true")
+        self.add_parameter("torque_Nm", 0.0, unit="N.m", min=0.0, max=d.torque_max_Nm,
+                           description="brake torque setpoint, used when use_torque_ref is false")
+        self.add_parameter("use_torque_ref", False,
+                           description="true: setpoint from input torque_ref; false: from torque_Nm")
+        self.add_parameter("time_constant_s", d.time_constant_s, unit="s", min=1e-6,
+                           description="first-order lag of the brake torque behind its setpoint")
+        self.add_parameter("omega_smooth_rad_s", d.omega_smooth_rad_s, unit="rad/s", min=1e-6,
+                           description="speed scale of the smooth sign tanh(omega/omega_s)")
+        self.add_output("tau", unit="N.m",
+                        description="brake torque, positive opposes rotation (connect GearPair.tau_load)")
+        self.brake = None
+
+    def _start_torque(self):
+        t = self.torque_ref if self.use_torque_ref else self.torque_Nm
+        return min(max(t, 0.0), self._pb.PowderBrakeParameters().torque_max_Nm)
+
+    def setup(self):
+        params = self._pb.PowderBrakeParameters(time_constant_s=self.time_constant_s,
+                                                omega_smooth_rad_s=self.omega_smooth_rad_s)
+        self.brake = self._pb.PowderBrake(params)
+        self.brake.initialise(self._start_torque())
+        self.y[0] = self.brake.output(self.omega)
+
+    def get_real(self, vrs):
+        # before exitInitializationMode the output already shows the start torque
+        if self._phase != _slave_module.STEPPING:
+            tmp = self._pb.PowderBrake(self._pb.PowderBrakeParameters(
+                omega_smooth_rad_s=max(self.omega_smooth_rad_s, 1e-6)))
+            tmp.torque_Nm = self._start_torque()
+            self.y[0] = tmp.output(self.omega)
+        return super().get_real(vrs)
+
+    def step(self, current_time, step_size):
+        t_set = self.torque_ref if self.use_torque_ref else self.torque_Nm
+        self.y[0] = self.brake.step(t_set, self.omega, step_size)
+
+    def get_model_state(self):
+        return None if self.brake is None else self.brake.get_state()
+
+    def set_model_state(self, state):
+        if state is not None and self.brake is not None:
+            self.brake.set_state(state)

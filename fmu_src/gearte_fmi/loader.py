@@ -1,0 +1,112 @@
+"""Load the package an FMU carries in its ``resources/`` folder, under a private module name.
+
+Why: every FMU loaded in one process shares ``sys.modules``. A plain ``import gearte_physics`` inside
+an FMU returns whatever copy was imported first: the host's site-packages copy, or the copy bundled in
+another FMU (possibly of another version, possibly extracted to a temp folder that no longer exists).
+The FMU would then not run the physics it carries.
+
+How: :func:`load_bundled` imports ``<resources>/<package>/__init__.py`` with
+``importlib.util.spec_from_file_location(private_name, ..., submodule_search_locations=[folder])`` and
+registers it as ``sys.modules[private_name]``. The private name is derived from the folder's resolved
+path and a hash of its ``.py`` files, so
+
+- two instances of the same extracted FMU share one loaded copy (cheap ``fmi2Instantiate``/``fmi2Reset``);
+- different FMUs, or the same FMU extracted twice, or a host that already imported the package, never
+  see each other's copy;
+- relative imports inside the package (``from .stiffness import mesh_stiffness``) resolve inside the
+  bundled copy, because its ``__package__`` is the private name and its ``__path__`` the bundled folder.
+
+Rule for bundled packages: import your own submodules **relatively** (``from . import x`` /
+``from .x import y``). An absolute ``import gearte_physics.x`` inside the package would escape to the
+host's copy; :func:`load_bundled` checks that no such import happened while loading and fails loudly.
+
+Usage in a slave (``self.resources`` is the FMU's extracted ``resources/`` folder, passed by
+pythonfmu; at build time it is the builder's staging folder)::
+
+    physics = load_bundled("gearte_physics", self.resources, submodules=("dynamics", "presets"))
+    physics.dynamics.GearPairSimulator(...)
+    physics.__file__    # -> <resources>/gearte_physics/__init__.py: the copy this FMU runs
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Iterable
+
+__all__ = ["load_bundled", "private_module_name", "PRIVATE_PREFIX"]
+
+#: every privately loaded package is registered as ``sys.modules[PRIVATE_PREFIX + <hash> + "_" + name]``
+PRIVATE_PREFIX = "_gearte_bundled_"
+
+
+def _source_digest(folder: Path) -> str:
+    h = hashlib.sha1(str(folder).encode())
+    for path in sorted(folder.rglob("*.py")):
+        if "__pycache__" in path.parts:
+            continue
+        h.update(str(path.relative_to(folder)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def private_module_name(package: str, folder: Path) -> str:
+    """The ``sys.modules`` key :func:`load_bundled` uses for ``package`` loaded from ``folder``."""
+    return f"{PRIVATE_PREFIX}{_source_digest(Path(folder).resolve())}_{package}"
+
+
+def load_bundled(package: str, resources: str | Path, submodules: Iterable[str] = ()) -> ModuleType:
+    """Import ``<resources>/<package>`` under a private name and return the package module.
+
+    Parameters
+    ----------
+    package : str
+        Folder name of the bundled package, e.g. ``"gearte_physics"``.
+    resources : str or Path
+        The folder holding it: the FMU's ``resources/`` (``self.resources`` in a pythonfmu slave). A
+        ``file://`` URI is accepted.
+    submodules : iterable of str
+        Submodules to import eagerly (``"dynamics"`` -> ``<private>.dynamics``), reachable afterwards
+        as attributes of the returned package. Import everything the FMU needs here: the extracted
+        folder may be deleted by the host after instantiation.
+
+    Raises
+    ------
+    ImportError
+        If the package is not in ``resources``, or if loading it imported the package by its public
+        name (an absolute self-import that would run the host's copy).
+    """
+    res = str(resources)
+    if res.startswith("file://"):
+        res = res[len("file://"):]
+    folder = (Path(res) / package).resolve()
+    init = folder / "__init__.py"
+    if not init.is_file():
+        raise ImportError(f"package {package!r} is not bundled in {res!r} (no {init})")
+    name = private_module_name(package, folder)
+    module = sys.modules.get(name)
+    if module is None:
+        public_before = {k for k in sys.modules if k == package or k.startswith(package + ".")}
+        spec = importlib.util.spec_from_file_location(name, init, submodule_search_locations=[str(folder)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+            for sub in submodules:
+                importlib.import_module(f"{name}.{sub}")
+        except BaseException:
+            for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+                del sys.modules[key]
+            raise
+        leaked = {k for k in sys.modules if k == package or k.startswith(package + ".")} - public_before
+        if leaked:
+            raise ImportError(f"loading the bundled {package!r} from {folder} imported {sorted(leaked)} by "
+                              f"their public name: use relative imports inside {package!r}")
+    else:
+        for sub in submodules:
+            importlib.import_module(f"{name}.{sub}")
+    return module

@@ -1,0 +1,592 @@
+"""The base class of every gearte pythonfmu slave: FMI plumbing written once, models stay thin.
+
+A slave script (``fmu_src/<Name>.py``, unique file name) looks like this::
+
+    from gearte_fmi import Fmi2Slave, load_bundled       # this base class, named for pythonfmu
+    from pythonfmu import DefaultExperiment
+
+    class ServoMotor(Fmi2Slave):                          # keep exactly "class X(Fmi2Slave):"
+        description = "Speed-controlled servo motor"
+        default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-4)
+
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            self.physics = load_bundled("gearte_physics", self.resources, submodules=("motor",))
+            self.add_input("omega", 0.0, unit="rad/s", description="measured shaft speed")
+            self.add_parameter("speed_rpm", 600.0, min=0.0, max=3000.0, description="set speed, rpm")
+            self.add_output("tau", unit="N.m", description="motor torque on the shaft")
+
+        def setup(self):                 # exitInitializationMode; raise ValueError/ParameterError
+            self.motor = self.physics.motor.Servo(self.speed_rpm)
+            self.y[0] = self.motor.torque(self.omega)
+
+        def step(self, t, h):            # doStep: one call into the model, then copy the outputs
+            self.y[0] = self.motor.step(self.omega, h)
+
+        def get_model_state(self):       # optional: what FMU state get/set must also save
+            return self.motor.get_state()
+
+        def set_model_state(self, s):
+            self.motor.set_state(s)
+
+Why the class is called ``Fmi2Slave``: pythonfmu's C loader finds the model class in the slave script
+with the regular expression ``^class (\\w+)\\(\\s*Fmi2Slave\\s*\\)\\s*:``, so the script must say
+``class X(Fmi2Slave):``; this class subclasses :class:`pythonfmu.Fmi2Slave` under the same name.
+
+What the base class does, so slaves need not:
+
+- **Variables** (:meth:`add_input`, :meth:`add_parameter`, :meth:`add_output`, :meth:`add_local_string`)
+  with unit, display unit, min, max and description; ``<UnitDefinitions>`` for the units used and
+  ``<ModelStructure><InitialUnknowns>`` for the outputs (``initial="calculated"``), so ``fmpy validate``
+  reports no problems. Inputs and parameters are plain attributes (``self.tau_in``); outputs live in
+  the list :attr:`y` in declaration order (write ``self.y[:] = values`` or ``self.y[i] = v``).
+- **Fast value access**: ``getReal``/``setReal`` go through per-value-reference closures, no type
+  dispatch per value.
+- **No exception reaches pythonfmu** (which would turn it into fmi2Fatal, without traceback, and leave
+  the instance unusable or crash the host). Every callback is guarded (:func:`guarded`): the exception
+  and its traceback are logged with status fmi2Error through ``self.log`` (shown by the host when the
+  FMU is instantiated with logging on; also echoed to stderr unless ``GEARTE_FMI_STDERR=0``).
+- **Parameter validation at exitInitializationMode**: every parameter is checked against its min/max
+  (all violations reported at once, each as ``"parameter <name> must be <allowed>, got <value>"``),
+  then :meth:`setup` runs; a ``ValueError`` (e.g. :class:`~gearte_fmi.errors.ParameterError`) from it is
+  reported the same way. pythonfmu 0.7.0 ignores the return value of exitInitializationMode and maps
+  any exception to fmi2Fatal, so the refusal is signalled by the error log message and by every later
+  doStep returning **fmi2Discard** with the same message. The host process survives.
+- **Non-finite inputs** are refused in setReal (the previous value is kept, an error is logged) and the
+  next doStep returns fmi2Discard until a finite value is set.
+- **Divergence**: a ``FloatingPointError`` (e.g. ``gearte_physics.errors.DivergenceError``) from
+  :meth:`step`, or non-finite outputs after it (``check_finite_outputs``), is logged with the time and
+  the step returns fmi2Discard; the instance then refuses to step until an FMU state is restored or it
+  is reset.
+- **Fixed parameters** set after initialisation are refused with a message naming the parameter.
+- **FMU state get/set/serialize** (``canGetAndSetFMUstate``/``canSerializeFMUstate`` are declared in
+  the model description): saves inputs, parameters, outputs, the lifecycle flags and whatever
+  :meth:`get_model_state` returns (deep-copied), restores with :meth:`set_model_state`; serialized
+  with pickle (trusted bytes from the same host only).
+- **fmi2Reset**: pythonfmu re-creates the Python object (``__init__`` runs again), so a reset instance
+  starts from the start values; slaves must keep no mutable state at class or module level.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+import os
+import pickle
+import sys
+import traceback
+from abc import abstractmethod
+from functools import partial
+from typing import Any, Callable, Optional
+from xml.etree.ElementTree import Element, SubElement
+
+import pythonfmu
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+
+from .errors import ParameterError
+from .units import UNITS, unit_definitions_xml
+from .variables import Boolean, Integer, Real, String
+
+__all__ = ["Fmi2Slave", "guarded", "Fmi2Status"]
+
+INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = "instantiated", "initialization", "stepping", "terminated"
+
+
+def _fallback_list(value):
+    return lambda self, vrs, *rest: [value] * len(vrs)
+
+
+def guarded(fallback: Any = None):
+    """Decorate an FMI callback method so that an exception is logged, not raised.
+
+    The exception's traceback is logged with status fmi2Error via :meth:`Fmi2Slave.report`, and the
+    method returns ``fallback(self, *args)`` if ``fallback`` is callable, else ``fallback``. pythonfmu
+    turns any exception escaping a callback into fmi2Fatal and drops the Python instance, after which
+    the next call can crash the host.
+    """
+
+    def decorate(method: Callable) -> Callable:
+        @functools.wraps(method)
+        def wrapper(self, *args):
+            try:
+                return method(self, *args)
+            except Exception:
+                self.report(f"{method.__name__} failed:\n{traceback.format_exc()}", Fmi2Status.error)
+                return fallback(self, *args) if callable(fallback) else fallback
+
+        return wrapper
+
+    return decorate
+
+
+class _Param:
+    __slots__ = ("name", "kind", "var", "min", "max", "allowed", "unit", "tunable")
+
+    def __init__(self, name, kind, var, min, max, allowed, unit, tunable):
+        self.name, self.kind, self.var = name, kind, var
+        self.min, self.max, self.allowed, self.unit, self.tunable = min, max, allowed, unit, tunable
+
+
+def _range_text(lo, hi, unit) -> str:
+    u = f" {unit}" if unit else ""
+    if lo is not None and hi is not None:
+        return f"in [{lo:g}, {hi:g}]{u}"
+    if lo is not None:
+        return f">= {lo:g}{u}"
+    if hi is not None:
+        return f"<= {hi:g}{u}"
+    return "finite"
+
+
+class Fmi2Slave(pythonfmu.Fmi2Slave):
+    """Base of the gearte slaves (see the module docstring for a complete example).
+
+    Subclasses implement :meth:`step` (required), :meth:`setup`, :meth:`get_model_state` and
+    :meth:`set_model_state`, and declare their variables in ``__init__`` after ``super().__init__``.
+
+    Class attributes a subclass may override:
+
+    ``check_finite_outputs`` (True)
+        after each step, a non-finite output is reported as divergence (costs ~0.1 µs).
+    ``can_handle_state`` (True)
+        declare and support FMU state get/set/serialize.
+    ``max_repeated_messages`` (20)
+        how many refusals of doStep are logged before they are suppressed.
+    """
+
+    check_finite_outputs: bool = True
+    can_handle_state: bool = True
+    max_repeated_messages: int = 20
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._y: list[float] = []
+        self._rget: list[Optional[Callable[[], float]]] = []
+        self._rset: list[Optional[Callable[[float], None]]] = []
+        self._params: dict[str, _Param] = {}
+        self._input_names: list[str] = []
+        self._output_names: list[str] = []
+        self._phase = INSTANTIATED
+        self._bad_inputs: dict[str, float] = {}
+        self._init_error: Optional[str] = None
+        self._step_error: Optional[str] = None
+        self._blocked = True
+        self._n_refused = 0
+        self._echo = os.environ.get("GEARTE_FMI_STDERR", "1") != "0"
+
+    # ------------------------------------------------------------------ model hooks
+    def setup(self) -> None:
+        """Build the model from the parameters (exitInitializationMode) and fill :attr:`y`.
+
+        Raise ``ValueError`` / :class:`~gearte_fmi.errors.ParameterError` for a bad parameter.
+        """
+
+    @abstractmethod
+    def step(self, current_time: float, step_size: float) -> None:
+        """Advance the model by ``step_size`` with the current inputs and write :attr:`y`."""
+
+    def get_model_state(self) -> Any:
+        """Internal model state for FMU state get (deep-copied by the caller). Default: None."""
+        return None
+
+    def set_model_state(self, state: Any) -> None:
+        """Restore what :meth:`get_model_state` returned (a private deep copy)."""
+
+    # ------------------------------------------------------------------ declarations
+    @property
+    def y(self) -> list:
+        """Output values in declaration order (mutate in place: ``self.y[:] = values``)."""
+        return self._y
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        return tuple(self._output_names)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return tuple(self._input_names)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(self._params)
+
+    def _claim(self, name: str) -> None:
+        if name in self.__dict__ or hasattr(type(self), name):
+            raise ValueError(f"variable name {name!r} clashes with an attribute of {type(self).__name__}")
+
+    def _register(self, var, rget=None, rset=None) -> None:
+        self.register_variable(var)
+        while len(self._rget) < len(self.vars):
+            self._rget.append(None)
+            self._rset.append(None)
+        self._rget[var.value_reference] = rget
+        self._rset[var.value_reference] = rset
+
+    def add_input(self, name: str, start: float, *, description: str, unit: Optional[str] = None,
+                  min: Optional[float] = None, max: Optional[float] = None,
+                  display_unit: Optional[str] = None) -> None:
+        """Declare a continuous Real input, readable as ``self.<name>``.
+
+        A non-finite value set by the host is refused (see the module docstring). ``min``/``max`` are
+        written to the model description only (inputs are not clamped).
+        """
+        self._claim(name)
+        self.__dict__[name] = float(start)
+        getter = partial(self.__dict__.__getitem__, name)
+        var = Real(name, start=float(start), causality=Fmi2Causality.input,
+                   variability=Fmi2Variability.continuous, description=description, unit=unit,
+                   display_unit=display_unit, min=min, max=max, getter=getter,
+                   setter=self._input_setter(name, unit))
+        self._register(var, getter, var.setter)
+        self._input_names.append(name)
+
+    def _input_setter(self, name: str, unit: Optional[str]) -> Callable[[float], None]:
+        d = self.__dict__
+        bad = self._bad_inputs
+        u = f" ({unit})" if unit else ""
+
+        def set_input(x):
+            if x - x == 0.0:  # finite
+                d[name] = x
+                if bad and name in bad:
+                    del bad[name]
+                    self._update_blocked()
+            else:
+                bad[name] = x
+                self._blocked = True
+                self.report(f"input {name} must be a finite number{u}, got {x!r}: value ignored, "
+                            f"doStep returns fmi2Discard until {name} is finite", Fmi2Status.error)
+
+        return set_input
+
+    def add_parameter(self, name: str, start, *, description: str, unit: Optional[str] = None,
+                      min=None, max=None, allowed: Optional[str] = None,
+                      display_unit: Optional[str] = None, tunable: bool = False) -> None:
+        """Declare a parameter, readable as ``self.<name>``; its type follows ``start``.
+
+        ``start`` of type str -> String, bool -> Boolean, int -> Integer, float -> Real. ``min``/``max``
+        go to the model description and are enforced at exitInitializationMode; ``allowed`` overrides
+        the range text in the error message (e.g. ``"0 (= from preset) or in (0, 0.1] m"``). Fixed
+        parameters (``tunable=False``) can only be set before exitInitializationMode.
+        """
+        self._claim(name)
+        variability = Fmi2Variability.tunable if tunable else Fmi2Variability.fixed
+        common = dict(causality=Fmi2Causality.parameter, variability=variability,
+                      initial=Fmi2Initial.exact, description=description)
+        if isinstance(start, str):
+            kind, conv = String, str
+            var = String(name, start=start, **common)
+        elif isinstance(start, bool):
+            kind, conv = Boolean, bool
+            var = Boolean(name, start=start, **common)
+        elif isinstance(start, int):
+            kind, conv = Integer, int
+            var = Integer(name, start=start, min=min, max=max, **common)
+        else:
+            kind, conv = Real, float
+            start = float(start)
+            var = Real(name, start=start, unit=unit, display_unit=display_unit, min=min, max=max,
+                       **common)
+        self.__dict__[name] = start
+        getter = partial(self.__dict__.__getitem__, name)
+        var.getter = getter
+        var.setter = partial(self._set_parameter, name, conv)
+        if kind is Real:
+            self._register(var, getter, var.setter)
+        else:
+            self._register(var)
+        self._params[name] = _Param(name, kind, var, min, max, allowed, unit, tunable)
+
+    def _set_parameter(self, name: str, conv: Callable, value) -> None:
+        p = self._params[name]
+        if self._phase not in (INSTANTIATED, INITIALIZATION) and not p.tunable:
+            self.report(f"parameter {name} is fixed: it can only be set before exitInitializationMode "
+                        f"(got {value!r}, ignored)", Fmi2Status.error)
+            return
+        self.__dict__[name] = conv(value)
+
+    def add_output(self, name: str, *, description: str, unit: Optional[str] = None,
+                   display_unit: Optional[str] = None, min=None, max=None) -> int:
+        """Declare a continuous Real output (``initial="calculated"``); returns its index in :attr:`y`."""
+        self._claim(name)
+        index = len(self._y)
+        self._y.append(0.0)
+        getter = partial(self._y.__getitem__, index)
+        var = Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                   initial=Fmi2Initial.calculated, description=description, unit=unit,
+                   display_unit=display_unit, min=min, max=max, getter=getter)
+        self._register(var, getter, None)
+        self._output_names.append(name)
+        return index
+
+    def add_local_string(self, name: str, getter: Callable[[], str], *, description: str) -> None:
+        """Declare a read-only String local variable (e.g. which bundled package the FMU runs)."""
+        self._claim(name)
+        var = String(name, causality=Fmi2Causality.local, variability=Fmi2Variability.fixed,
+                     initial=Fmi2Initial.calculated, description=description, getter=getter)
+        self._register(var)
+
+    # ------------------------------------------------------------------ reporting
+    def report(self, msg: str, status: Fmi2Status = Fmi2Status.error) -> None:
+        """Log ``msg`` to the host (and, for errors, to stderr unless ``GEARTE_FMI_STDERR=0``)."""
+        self.log(msg, status)
+        if self._echo and status >= Fmi2Status.error:
+            try:
+                sys.stderr.write(f"{self.modelName} '{self.instance_name}' {status.name.upper()}: {msg}\n")
+            except Exception:
+                pass
+
+    def _update_blocked(self) -> None:
+        self._blocked = (self._phase != STEPPING or bool(self._bad_inputs)
+                         or self._step_error is not None)
+
+    def _block_reason(self) -> str:
+        if self._init_error is not None:
+            return f"initialisation failed: {self._init_error}"
+        if self._phase == INSTANTIATED or self._phase == INITIALIZATION:
+            return "exitInitializationMode has not been called"
+        if self._phase == TERMINATED:
+            return "the instance is terminated"
+        if self._step_error is not None:
+            return f"an earlier step failed ({self._step_error}); restore an FMU state or reset"
+        bad = ", ".join(f"{k}={v!r}" for k, v in self._bad_inputs.items())
+        return f"non-finite input ({bad}); inputs must be finite numbers"
+
+    def _refuse(self, t: float) -> bool:
+        self._n_refused += 1
+        if self._n_refused <= self.max_repeated_messages:
+            more = "" if self._n_refused < self.max_repeated_messages else " (further refusals not logged)"
+            self.report(f"doStep at t={t:.9g} s discarded: {self._block_reason()}{more}", Fmi2Status.error)
+        return False
+
+    def _fail_step(self, t: float, what: str) -> bool:
+        self._step_error = f"at t={t:.9g} s: {what}"
+        self._blocked = True
+        self.report(f"doStep at t={t:.9g} s discarded: {what}. The instance refuses further steps until "
+                    f"an FMU state is restored or it is reset.", Fmi2Status.error)
+        return False
+
+    # ------------------------------------------------------------------ lifecycle
+    @guarded()
+    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
+        pass
+
+    @guarded()
+    def enter_initialization_mode(self):
+        if self._phase == INSTANTIATED:
+            self._phase = INITIALIZATION
+
+    def check_parameters(self) -> list[str]:
+        """Range problems of all parameters (empty if none): ``"parameter x must be ..., got ..."``."""
+        problems = []
+        for p in self._params.values():
+            v = self.__dict__[p.name]
+            if p.kind is Real and v - v != 0.0:
+                problems.append(str(ParameterError(p.name, p.allowed or "a finite number", v)))
+            elif p.kind in (Real, Integer) and ((p.min is not None and not v >= p.min)
+                                                or (p.max is not None and not v <= p.max)):
+                problems.append(str(ParameterError(p.name, p.allowed or _range_text(p.min, p.max, p.unit), v)))
+        return problems
+
+    def exit_initialization_mode(self):
+        try:
+            problems = self.check_parameters()
+            if problems:
+                raise ValueError("; ".join(problems))
+            self.setup()
+        except ValueError as e:
+            self._fail_init(str(e))
+        except FloatingPointError as e:
+            self._fail_init(f"the initial state is not finite: {e}")
+        except Exception:
+            self._fail_init(f"setup raised:\n{traceback.format_exc()}")
+        else:
+            self._phase = STEPPING
+            self._init_error = None
+            self._update_blocked()
+
+    def _fail_init(self, msg: str) -> None:
+        self._init_error = msg
+        self._phase = TERMINATED
+        self._blocked = True
+        self.report(f"exitInitializationMode: {msg}. {self.modelName} will not step: every doStep "
+                    f"returns fmi2Discard; fix the parameter and reset or re-instantiate.",
+                    Fmi2Status.error)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._blocked:
+            return self._refuse(current_time)
+        try:
+            self.step(current_time, step_size)
+        except FloatingPointError as e:
+            return self._fail_step(current_time, f"the model diverged ({type(e).__name__}: {e})")
+        except Exception:
+            return self._fail_step(current_time, f"step raised:\n{traceback.format_exc()}")
+        if self.check_finite_outputs:
+            s = sum(self._y)
+            if s - s != 0.0:
+                bad = [n for n, v in zip(self._output_names, self._y) if not math.isfinite(v)]
+                return self._fail_step(current_time, f"the model diverged (non-finite outputs {bad})")
+        return True
+
+    @guarded()
+    def terminate(self):
+        self._phase = TERMINATED
+        self._update_blocked()
+
+    # ------------------------------------------------------------------ values
+    @guarded(_fallback_list(math.nan))
+    def get_real(self, vrs):
+        g = self._rget
+        try:
+            return [g[vr]() for vr in vrs]
+        except (IndexError, TypeError):
+            out = []
+            for vr in vrs:
+                f = g[vr] if 0 <= vr < len(g) else None
+                if f is None:
+                    self.report(f"getReal: value reference {vr} is not a Real variable of "
+                                f"{self.modelName}", Fmi2Status.error)
+                    out.append(math.nan)
+                else:
+                    out.append(f())
+            return out
+
+    @guarded()
+    def set_real(self, vrs, values):
+        s = self._rset
+        for vr, x in zip(vrs, values):
+            f = s[vr] if 0 <= vr < len(s) else None
+            if f is None:
+                self.report(f"setReal: value reference {vr} is not a settable Real variable of "
+                            f"{self.modelName} (ignored)", Fmi2Status.error)
+            else:
+                f(x)
+
+    def _typed_get(self, vrs, cls, fmi_name, bad_value):
+        out = []
+        for vr in vrs:
+            var = self.vars.get(vr)
+            if not isinstance(var, cls):
+                self.report(f"{fmi_name}: value reference {vr} is not a {cls.__name__} variable of "
+                            f"{self.modelName}", Fmi2Status.error)
+                out.append(bad_value)
+            else:
+                out.append(var.getter())
+        return out
+
+    def _typed_set(self, vrs, values, cls, fmi_name):
+        for vr, x in zip(vrs, values):
+            var = self.vars.get(vr)
+            if not isinstance(var, cls) or var.setter is None:
+                self.report(f"{fmi_name}: value reference {vr} is not a settable {cls.__name__} "
+                            f"variable of {self.modelName} (ignored)", Fmi2Status.error)
+            else:
+                var.setter(x)
+
+    @guarded(_fallback_list(0))
+    def get_integer(self, vrs):
+        return [int(v) for v in self._typed_get(vrs, Integer, "getInteger", 0)]
+
+    @guarded(_fallback_list(False))
+    def get_boolean(self, vrs):
+        return [bool(v) for v in self._typed_get(vrs, Boolean, "getBoolean", False)]
+
+    @guarded(_fallback_list(""))
+    def get_string(self, vrs):
+        return [str(v) for v in self._typed_get(vrs, String, "getString", "")]
+
+    @guarded()
+    def set_integer(self, vrs, values):
+        self._typed_set(vrs, values, Integer, "setInteger")
+
+    @guarded()
+    def set_boolean(self, vrs, values):
+        self._typed_set(vrs, values, Boolean, "setBoolean")
+
+    @guarded()
+    def set_string(self, vrs, values):
+        self._typed_set(vrs, values, String, "setString")
+
+    # ------------------------------------------------------------------ FMU state
+    @guarded(dict)
+    def _get_fmu_state(self) -> dict:
+        names = list(self._params) + self._input_names
+        return {
+            "gearte_fmi_state": 1,
+            "values": {n: self.__dict__[n] for n in names},
+            "y": list(self._y),
+            "phase": self._phase,
+            "bad_inputs": dict(self._bad_inputs),
+            "init_error": self._init_error,
+            "step_error": self._step_error,
+            "model": copy.deepcopy(self.get_model_state()),
+        }
+
+    @guarded()
+    def _set_fmu_state(self, state: dict) -> None:
+        if not isinstance(state, dict) or state.get("gearte_fmi_state") != 1:
+            self.report("setFMUstate: not an FMU state of this model (ignored)", Fmi2Status.error)
+            return
+        self.__dict__.update(state["values"])
+        self._y[:] = state["y"]
+        self._phase = state["phase"]
+        self._bad_inputs.clear()
+        self._bad_inputs.update(state["bad_inputs"])
+        self._init_error = state["init_error"]
+        self._step_error = state["step_error"]
+        self._n_refused = 0
+        self.set_model_state(copy.deepcopy(state["model"]))
+        self._update_blocked()
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict) -> bytes:
+        return pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict:
+        return pickle.loads(state)
+
+    # ------------------------------------------------------------------ model description
+    def to_xml(self, model_options: dict = dict()) -> Element:
+        options = dict(model_options)
+        if self.can_handle_state:
+            options.setdefault("canGetAndSetFMUstate", True)
+            options.setdefault("canSerializeFMUstate", True)
+        root = super().to_xml(options)
+        used = {v.unit for v in self.vars.values() if getattr(v, "unit", None)}
+        if used:
+            after = [i for i, child in enumerate(root) if child.tag in ("ModelExchange", "CoSimulation")]
+            root.insert(after[-1] + 1 if after else 0, unit_definitions_xml(used))
+        initial_unknowns = [
+            i for i, v in enumerate(self.vars.values())
+            if v.causality == Fmi2Causality.output and v.initial in (None, Fmi2Initial.calculated,
+                                                                      Fmi2Initial.approx)
+        ]
+        if initial_unknowns:
+            structure = root.find("ModelStructure")
+            node = SubElement(structure, "InitialUnknowns")
+            for i in initial_unknowns:
+                SubElement(node, "Unknown", {"index": str(i + 1)})
+        return root
+
+    # ------------------------------------------------------------------ documentation
+    def variables_table(self) -> list[dict[str, str]]:
+        """One dict per variable (name, causality, type, unit, start, min, max, description)."""
+        rows = []
+        for v in self.vars.values():
+            start = getattr(v, "start", None)
+            if v.causality in (Fmi2Causality.parameter, Fmi2Causality.input):
+                start = v.getter()
+            rows.append({
+                "name": v.name,
+                "causality": v.causality.name if v.causality else "",
+                "type": type(v).__name__,
+                "unit": getattr(v, "unit", None) or "",
+                "start": "" if start is None else (repr(start) if isinstance(start, str) else f"{start:g}"),
+                "min": "" if getattr(v, "min", None) is None else f"{v.min:g}",
+                "max": "" if getattr(v, "max", None) is None else f"{v.max:g}",
+                "description": v.description or "",
+            })
+        return rows

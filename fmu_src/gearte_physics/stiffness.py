@@ -1,0 +1,423 @@
+"""Time-varying mesh stiffness (TVMS) of a spur-gear pair by the potential energy method.
+
+One tooth pair is five compliances per gear in series with Hertz (``docs/physics.md`` §2)::
+
+    1/k_pair = 1/kh + sum_{pinion, gear} (1/kb + 1/ks + 1/ka + 1/kf)
+
+With the load at contact angle ``a1`` and a tooth section at centre-line coordinate ``Y`` (from the
+gear centre), the bending moment per unit load is exactly ``M(Y) = Rb - cos(a1) Y`` (the axial part's
+moment included), so::
+
+    1/kb = int (Rb - cos a1 Y)^2 / (E I(Y)) dY,   1/ks = 1.2 cos^2 a1 int dY / (G A(Y)),
+    1/ka = sin^2 a1 int dY / (E A(Y)),
+
+from the root section up to the contact section. On the involute ``Y`` and the half thickness are
+functions of Tian's variable ``alpha`` (``Y = Rb[cos a - (alpha2 - a) sin a]``,
+``h = Rb[sin a + (alpha2 - a) cos a]``, ``|dY/da| = Rb (alpha2 - a) cos a``); below the base circle
+(Rr < Rb) Tian's straight segment of constant half thickness ``Rb sin alpha2`` is added. For a healthy
+section these reduce to the closed forms of physics.md §2.
+
+Fast path (default, ``method="fast"``): the contact angle enters only through the lower limit and
+through ``cos a1``, so with ``eta = Y/Rb - 1``::
+
+    1/kb = Rb^2 [ (1-c)^2 J0 - 2 c (1-c) J1 + c^2 J2 ],  c = cos a1,   J_n = int eta^n dY / (E I)
+
+and ``1/ks``, ``1/ka`` use ``K = int dY / A``. J0, J1, J2 and K are computed once per tooth as
+cumulative Gauss-Legendre integrals whose cell boundaries are exactly the contact positions (plus the
+fault's kinks), so every contact position of the revolution is an exact node: no interpolation.
+Slow path (``method="exact"``): ``scipy.integrate.quad`` of the direct integrands, per contact point.
+
+Example
+-------
+>>> from gearte_physics.presets import get_preset
+>>> from gearte_physics.faults import parse_fault
+>>> from gearte_physics.stiffness import mesh_stiffness
+>>> p = get_preset("table2")
+>>> ms = mesh_stiffness(p.pair, parse_fault("healthy", "table2"), points_per_mesh=200)
+>>> ms.theta_rad.shape, 3.0e8 < ms.k_total_N_per_m.max() < 3.3e8
+((3800,), True)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .faults import BrokenTooth, FaultSet, Pitting, RootCrack, ToothSection
+from .fillet import fillet_compliance_m_per_N
+from .geometry import GearGeometry, GearPair
+
+__all__ = [
+    "MeshStiffness", "mesh_stiffness", "pair_compliances", "tooth_compliances",
+    "hertz_stiffness_N_per_m", "COMPONENTS", "tooth_section_for",
+]
+
+#: Names of the per-pair compliance components (m/N) reported by :func:`pair_compliances`.
+COMPONENTS = ("hertz", "bending_pinion", "shear_pinion", "axial_pinion", "fillet_pinion",
+              "bending_gear", "shear_gear", "axial_gear", "fillet_gear")
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(6)
+_SUBCELLS = 48           # minimum cells over the whole profile (the long root-side cell is split)
+_PIT_SUBCELLS = 48       # extra cells across each pit (sqrt edges of circular pits)
+
+
+def hertz_stiffness_N_per_m(youngs_modulus_Pa: float, poisson_ratio: float, width_m):
+    """Hertzian contact stiffness ``kh = pi E L / (4 (1 - nu^2))`` (N/m); 2.8557e9 for Table 2."""
+    return math.pi * youngs_modulus_Pa * np.asarray(width_m, dtype=float) / (4.0 * (1.0 - poisson_ratio ** 2))
+
+
+# ---- sections -----------------------------------------------------------------------------------
+def _area_inertia(gear: GearGeometry, section: ToothSection | None, y, h):
+    if section is None:
+        L = gear.width_m
+        return 2.0 * h * L, (2.0 / 3.0) * h ** 3 * L
+    return section.area_inertia(y, h)
+
+
+def tooth_section_for(gear: GearGeometry, fault) -> ToothSection | None:
+    """The effective section of a crack or pitting fault (None for a healthy tooth)."""
+    if fault is None or isinstance(fault, BrokenTooth):
+        return None
+    return ToothSection(gear, fault)
+
+
+def _segment_bounds(gear: GearGeometry) -> tuple[float, float] | None:
+    if not gear.has_straight_segment:
+        return None
+    return gear.root_section_y_m, gear.base_radius_m * math.cos(gear.alpha2_rad)
+
+
+def _gl_cells(edges: np.ndarray):
+    """Gauss-Legendre nodes (n_cells, n_gl) and weights for cells between sorted ``edges``."""
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    half = 0.5 * (edges[1:] - edges[:-1])
+    x = mid[:, None] + half[:, None] * _GL_X[None, :]
+    w = half[:, None] * _GL_W[None, :]
+    return x, w
+
+
+# ---- fast path ----------------------------------------------------------------------------------
+def _fast_integrals(gear: GearGeometry, E: float, section: ToothSection | None, alpha_low: np.ndarray):
+    """J0, J1, J2, K from each lower limit ``alpha_low`` (Tian's variable, = -a1) down to the root."""
+    rb, a2 = gear.base_radius_m, gear.alpha2_rad
+    a_top = gear.alpha_root_rad
+    if np.any(alpha_low > a_top + 1e-12):
+        raise ValueError(f"alpha1 must put the contact above the involute start (alpha1 >= {-a_top:.6g} rad), "
+                         f"got {(-alpha_low.max()):.6g}")
+    a_min = float(alpha_low.min())
+    extra = [np.linspace(a_min, a_top, _SUBCELLS + 1)]
+    seg = _segment_bounds(gear)
+    seg_breaks = []
+    if section is not None:
+        y_inv_lo = seg[1] if seg else gear.root_section_y_m
+        for yb in section.breakpoints_y_m:
+            if yb > y_inv_lo:
+                extra.append([gear.alpha_y_rad(yb)])
+            else:
+                seg_breaks.append(yb)
+        if section.kind == "pitting":
+            for p in section.fault.pits:
+                lo, hi = p.y_range_m
+                a_lo, a_hi = gear.alpha_y_rad(hi), gear.alpha_y_rad(lo)
+                extra.append(np.linspace(a_lo, a_hi, _PIT_SUBCELLS + 1))
+    nodes = np.union1d(alpha_low, np.concatenate([np.atleast_1d(np.asarray(e, float)) for e in extra]))
+    nodes = nodes[(nodes >= a_min) & (nodes <= a_top)]
+    nodes = np.union1d(nodes, [a_top])
+    x, w = _gl_cells(nodes)
+    h = rb * (np.sin(x) + (a2 - x) * np.cos(x))
+    y = rb * (np.cos(x) - (a2 - x) * np.sin(x))
+    dy = rb * (a2 - x) * np.cos(x)
+    area, inertia = _area_inertia(gear, section, y, h)
+    eta = y / rb - 1.0
+    f0 = w * dy / (E * inertia)
+    cells = np.stack([f0.sum(1), (f0 * eta).sum(1), (f0 * eta ** 2).sum(1), (w * dy / area).sum(1)])
+    # integral from node i to a_top
+    cum = np.concatenate([np.cumsum(cells[:, ::-1], axis=1)[:, ::-1], np.zeros((4, 1))], axis=1)
+    idx = np.searchsorted(nodes, alpha_low)
+    out = cum[:, idx]
+    if seg is not None:
+        out = out + _segment_integrals(gear, E, section, seg, seg_breaks)[:, None]
+    return out  # (4, n): J0, J1, J2, K
+
+
+def _segment_integrals(gear, E, section, seg, breaks):
+    """J0, J1, J2, K over Tian's straight segment (root section to base circle)."""
+    y0, y1 = seg
+    edges = np.union1d(np.linspace(y0, y1, 9), [b for b in breaks if y0 < b < y1])
+    if section is not None and section.kind == "pitting":
+        for p in section.fault.pits:
+            lo, hi = p.y_range_m
+            lo, hi = max(lo, y0), min(hi, y1)
+            if hi > lo:
+                edges = np.union1d(edges, np.linspace(lo, hi, _PIT_SUBCELLS + 1))
+    x, w = _gl_cells(edges)
+    h = np.full_like(x, gear.base_radius_m * math.sin(gear.alpha2_rad))
+    area, inertia = _area_inertia(gear, section, x, h)
+    eta = x / gear.base_radius_m - 1.0
+    f0 = w / (E * inertia)
+    return np.array([f0.sum(), (f0 * eta).sum(), (f0 * eta ** 2).sum(), (w / area).sum()])
+
+
+def _compliances_from_integrals(gear, E, nu, a1, J):
+    c, s = np.cos(a1), np.sin(a1)
+    rb = gear.base_radius_m
+    G = E / (2.0 * (1.0 + nu))
+    bending = rb ** 2 * ((1 - c) ** 2 * J[0] - 2 * c * (1 - c) * J[1] + c ** 2 * J[2])
+    shear = 1.2 * c ** 2 * J[3] / G
+    axial = s ** 2 * J[3] / E
+    return bending, shear, axial
+
+
+# ---- exact path ---------------------------------------------------------------------------------
+def _exact_one(gear: GearGeometry, E: float, nu: float, section, a1: float):
+    from scipy.integrate import quad
+
+    rb, a2 = gear.base_radius_m, gear.alpha2_rad
+    a_top = gear.alpha_root_rad
+    G = E / (2.0 * (1.0 + nu))
+    c, s = math.cos(a1), math.sin(a1)
+    lo = -a1
+    seg = _segment_bounds(gear)
+    pts_alpha, pts_y = [], []
+    if section is not None:
+        y_inv_lo = seg[1] if seg else gear.root_section_y_m
+        cand = list(section.breakpoints_y_m)
+        for yb in cand:
+            if yb > y_inv_lo:
+                ab = gear.alpha_y_rad(yb)
+                if lo < ab < a_top:
+                    pts_alpha.append(ab)
+            elif seg and seg[0] < yb < seg[1]:
+                pts_y.append(yb)
+
+    def sec(y, h):
+        A, I = _area_inertia(gear, section, np.asarray(y, float), np.asarray(h, float))
+        return float(A), float(I)
+
+    def inv_geom(a):
+        h = rb * (math.sin(a) + (a2 - a) * math.cos(a))
+        y = rb * (math.cos(a) - (a2 - a) * math.sin(a))
+        dy = rb * (a2 - a) * math.cos(a)
+        return y, h, dy
+
+    def fb(a):
+        y, h, dy = inv_geom(a)
+        A, I = sec(y, h)
+        return (rb - c * y) ** 2 * dy / (E * I)
+
+    def fs(a):
+        y, h, dy = inv_geom(a)
+        A, I = sec(y, h)
+        return 1.2 * c * c * dy / (G * A)
+
+    def fa(a):
+        y, h, dy = inv_geom(a)
+        A, I = sec(y, h)
+        return s * s * dy / (E * A)
+
+    kw = dict(epsabs=0.0, epsrel=1e-11, limit=400)
+    if pts_alpha:
+        kw["points"] = sorted(pts_alpha)
+    bending = quad(fb, lo, a_top, **kw)[0]
+    shear = quad(fs, lo, a_top, **kw)[0]
+    axial = quad(fa, lo, a_top, **kw)[0]
+    if seg is not None:
+        hseg = rb * math.sin(a2)
+        kws = dict(epsabs=0.0, epsrel=1e-11, limit=400)
+        if pts_y:
+            kws["points"] = sorted(pts_y)
+        bending += quad(lambda y: (rb - c * y) ** 2 / (E * sec(y, hseg)[1]), seg[0], seg[1], **kws)[0]
+        shear += quad(lambda y: 1.2 * c * c / (G * sec(y, hseg)[0]), seg[0], seg[1], **kws)[0]
+        axial += quad(lambda y: s * s / (E * sec(y, hseg)[0]), seg[0], seg[1], **kws)[0]
+    return bending, shear, axial
+
+
+# ---- public per-tooth and per-pair compliances -------------------------------------------------
+def tooth_compliances(gear: GearGeometry, alpha1_rad, youngs_modulus_Pa: float, poisson_ratio: float,
+                      fault=None, method: str = "fast") -> dict[str, np.ndarray]:
+    """Bending, shear, axial and fillet-foundation compliances (m/N) of one tooth.
+
+    Parameters
+    ----------
+    gear : GearGeometry
+    alpha1_rad : array_like
+        Contact angle(s) a1 of this gear (rad).
+    youngs_modulus_Pa, poisson_ratio : float
+    fault : RootCrack, Pitting, BrokenTooth or None
+        A fault on this tooth (its geometry must be this gear's). Broken gives infinite compliances.
+    method : {"fast", "exact"}
+        Cumulative Gauss-Legendre (fast) or ``scipy.integrate.quad`` per point (exact).
+
+    Returns
+    -------
+    dict
+        ``bending``, ``shear``, ``axial``, ``fillet`` arrays shaped like ``alpha1_rad`` (m/N).
+    """
+    a1 = np.atleast_1d(np.asarray(alpha1_rad, dtype=float))
+    E, nu = youngs_modulus_Pa, poisson_ratio
+    if isinstance(fault, BrokenTooth):
+        inf = np.full(a1.shape, np.inf)
+        return {"bending": inf, "shear": inf.copy(), "axial": inf.copy(), "fillet": inf.copy()}
+    section = tooth_section_for(gear, fault)
+    fillet = fillet_compliance_m_per_N(a1, gear.base_radius_m, gear.root_radius_m, gear.alpha3_rad,
+                                       gear.bore_radius_m, gear.width_m, E)
+    if method == "fast":
+        J = _fast_integrals(gear, E, section, -a1)
+        b, s, a = _compliances_from_integrals(gear, E, nu, a1, J)
+    elif method == "exact":
+        vals = np.array([_exact_one(gear, E, nu, section, float(x)) for x in a1]).reshape(-1, 3)
+        b, s, a = vals[:, 0], vals[:, 1], vals[:, 2]
+    else:
+        raise ValueError(f"method must be 'fast' or 'exact', got {method!r}")
+    return {"bending": b, "shear": s, "axial": a, "fillet": fillet}
+
+
+def _hertz_compliance(pair: GearPair, fault, a1_pinion):
+    """1/kh (m/N) at each contact; pits reduce the contact width at the contact section."""
+    width = np.full(np.shape(a1_pinion), pair.hertz_width_m)
+    if isinstance(fault, Pitting):
+        section = ToothSection(pair.pinion, fault)
+        y = pair.pinion.contact_y_m(a1_pinion)
+        width = width - section.width_removed_m(y)
+    return 1.0 / hertz_stiffness_N_per_m(pair.youngs_modulus_Pa, pair.poisson_ratio, width)
+
+
+def pair_compliances(pair: GearPair, phi_rad, fault=None, method: str = "fast") -> dict[str, np.ndarray]:
+    """All nine compliance components (m/N) of one tooth pair, see :data:`COMPONENTS`.
+
+    Parameters
+    ----------
+    pair : GearPair
+    phi_rad : array_like
+        Pinion rotation since this pair entered contact (rad), in ``[0, eps * 2 pi / Z1]``.
+    fault : fault object on this pair's pinion tooth, or None.
+    method : {"fast", "exact"}
+
+    Returns
+    -------
+    dict
+        Component name -> array (m/N); ``k_pair = 1 / sum(components)``.
+    """
+    phi = np.atleast_1d(np.asarray(phi_rad, dtype=float))
+    a1p, a1g = pair.contact_angles_rad(phi)
+    E, nu = pair.youngs_modulus_Pa, pair.poisson_ratio
+    tp = tooth_compliances(pair.pinion, a1p, E, nu, fault, method)
+    tg = tooth_compliances(pair.gear, a1g, E, nu, None, method)
+    out = {"hertz": _hertz_compliance(pair, fault, a1p)}
+    for key in ("bending", "shear", "axial", "fillet"):
+        out[f"{key}_pinion"] = tp[key]
+        out[f"{key}_gear"] = tg[key]
+    return {k: out[k] for k in COMPONENTS}
+
+
+# ---- the whole revolution -----------------------------------------------------------------------
+@dataclass(frozen=True)
+class MeshStiffness:
+    """Mesh stiffness over one pinion revolution (see ``docs/architecture.md``).
+
+    Attributes
+    ----------
+    theta_rad : (N,) pinion angle, endpoint excluded, N = Z1 * points_per_mesh; 0 = the pair of pinion
+        tooth 0 enters contact (pinion root meets gear tip).
+    k_total_N_per_m : (N,) total mesh stiffness (N/m).
+    k_pair_N_per_m : (N, 2) per pair; slot 0 = the pair of pinion tooth n that entered contact at the
+        start of the current mesh period ``[nP, (n+1)P)``; slot 1 = the pair of tooth n-1, in contact
+        only while ``theta - nP < double_contact_rad`` (else 0).
+    in_contact : (N, 2) bool, geometric contact (a broken tooth is "in contact" with k = 0).
+    pinion_tooth : (N, 2) int, tooth index of each slot (-1 where not in contact).
+    loa_position_m : (N, 2) contact point distance from T1 along the line of action (nan if none).
+    mesh_period_rad, double_contact_rad, pitch_point_loa_m : float
+    points_per_mesh : int
+    compliance_m_per_N : dict component -> (N, 2) compliances (nan where not in contact).
+    fault_label : str
+    """
+
+    theta_rad: np.ndarray
+    k_total_N_per_m: np.ndarray
+    k_pair_N_per_m: np.ndarray
+    in_contact: np.ndarray
+    pinion_tooth: np.ndarray
+    loa_position_m: np.ndarray
+    mesh_period_rad: float
+    double_contact_rad: float
+    pitch_point_loa_m: float
+    points_per_mesh: int
+    compliance_m_per_N: dict = field(repr=False)
+    fault_label: str = "healthy"
+
+
+def mesh_stiffness(pair: GearPair, faults: FaultSet | None = None, points_per_mesh: int = 200,
+                   method: str = "fast") -> MeshStiffness:
+    """Time-varying mesh stiffness over one pinion revolution, tooth by tooth.
+
+    Parameters
+    ----------
+    pair : GearPair
+    faults : FaultSet or None
+        Pinion faults (None or ``parse_fault("healthy")``: healthy).
+    points_per_mesh : int
+        Samples per mesh period (>= 4); the revolution has ``Z1 * points_per_mesh`` samples.
+    method : {"fast", "exact"}
+        ``"exact"`` integrates every contact position with ``scipy.integrate.quad`` (slow; tests and
+        benchmark).
+
+    Returns
+    -------
+    MeshStiffness
+    """
+    if not (isinstance(points_per_mesh, (int, np.integer)) and points_per_mesh >= 4):
+        raise ValueError(f"points_per_mesh must be an integer >= 4, got {points_per_mesh!r}")
+    faults = FaultSet(()) if faults is None else faults
+    faults.validate(pair)
+    z1 = pair.pinion.teeth
+    ppm = int(points_per_mesh)
+    P = pair.mesh_period_rad
+    D = pair.double_contact_rad
+    dth = P / ppm
+    n_total = z1 * ppm
+    k = np.arange(n_total)
+    n = k // ppm
+    j = k % ppm
+    theta = k * dth
+    # unique contact positions: slot 0 at phi = j*dth, slot 1 at phi = (j + ppm)*dth while j*dth < D
+    n_second = int(np.count_nonzero(np.arange(ppm) * dth < D))
+    phi_all = np.arange(ppm + n_second) * dth
+    # variants: 0 = healthy pinion tooth, then one per faulted tooth
+    by_tooth = faults.by_tooth()
+    variant_of_tooth = np.zeros(z1, dtype=int)
+    tables = [pair_compliances(pair, phi_all, None, method)]
+    for i, (tooth, f) in enumerate(sorted(by_tooth.items()), start=1):
+        variant_of_tooth[tooth] = i
+        tables.append(pair_compliances(pair, phi_all, f, method))
+    stack = {c: np.stack([t[c] for t in tables]) for c in COMPONENTS}  # (n_variants, n_phi)
+
+    tooth0 = n
+    tooth1 = (n - 1) % z1
+    idx1 = j + ppm
+    second = j < n_second
+    comp = {}
+    for c in COMPONENTS:
+        arr = np.full((n_total, 2), np.nan)
+        arr[:, 0] = stack[c][variant_of_tooth[tooth0], j]
+        arr[second, 1] = stack[c][variant_of_tooth[tooth1[second]], idx1[second]]
+        comp[c] = arr
+    total_compliance = sum(comp[c] for c in COMPONENTS)
+    with np.errstate(divide="ignore"):
+        k_pair = np.where(np.isnan(total_compliance), 0.0, 1.0 / np.where(np.isnan(total_compliance), 1.0, total_compliance))
+    in_contact = np.zeros((n_total, 2), dtype=bool)
+    in_contact[:, 0] = True
+    in_contact[:, 1] = second
+    pinion_tooth = np.full((n_total, 2), -1, dtype=int)
+    pinion_tooth[:, 0] = tooth0
+    pinion_tooth[second, 1] = tooth1[second]
+    loa = np.full((n_total, 2), np.nan)
+    loa[:, 0] = pair.loa_position_m(j * dth)
+    loa[second, 1] = pair.loa_position_m(idx1[second] * dth)
+    return MeshStiffness(
+        theta_rad=theta, k_total_N_per_m=k_pair.sum(axis=1), k_pair_N_per_m=k_pair,
+        in_contact=in_contact, pinion_tooth=pinion_tooth, loa_position_m=loa,
+        mesh_period_rad=P, double_contact_rad=D, pitch_point_loa_m=pair.pitch_point_loa_m,
+        points_per_mesh=ppm, compliance_m_per_N=comp, fault_label=faults.label,
+    )

@@ -1,0 +1,236 @@
+"""Facts about batches: grid validation, parallel runs, failures, Dask, resume after SIGKILL."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim import batch
+from cosim import dataset as ds
+
+HERE = Path(__file__).resolve().parent
+SYNTH = "cosim.batch:synthetic_rig"
+
+
+# stand-in scenario functions (referenced as "test_batch:<name>" so spawned workers can import them)
+def flaky_rig(**kw):
+    """synthetic_rig, except that a load of 5 N·m raises and a load of 7 N·m kills its process."""
+    if kw["load_Nm"] == 5.0:
+        raise FloatingPointError("diverged on purpose")
+    if kw["load_Nm"] == 7.0:
+        os._exit(3)
+    return batch.synthetic_rig(**kw)
+
+
+def slow_rig(**kw):
+    time.sleep(0.4)
+    return batch.synthetic_rig(**kw)
+
+
+def _grid(**over):
+    g = {"preset": "rig", "fault": ["healthy", "crack"], "speed_rpm": 600.0, "load_Nm": [0.0, 10.0],
+         "duration_s": 0.1, "seed": 0}
+    g.update(over)
+    return g
+
+
+# ---------------------------------------------------------------------------------------------------
+# grid
+
+
+def test_grid_crosses_every_key():
+    sc = batch.expand_grid(_grid(seed=[0, 1], fault=["healthy", "crack:30", "double-crack"]))
+    assert len(sc) == 3 * 2 * 2
+    assert {s["fault_class"] for s in sc} == {"healthy", "crack", "double-crack"}
+    assert {s["severity_pct"] for s in sc} == {None, 30.0}
+    assert all(s["settle_s"] == 0.2 and s["step_s"] == 1e-4 for s in sc)
+
+
+def test_grid_errors_name_every_bad_key_at_once():
+    bad = _grid(fault=["healthy", "crak"], speed_rpm=-600, seed=[0, -1], load_nm=3,
+                options={"settle_s": -1, "stepsize": 1e-4})
+    with pytest.raises(batch.GridError) as e:
+        batch.expand_grid(bad)
+    msg = str(e.value)
+    for needle in ("fault[1]", "crak", "speed_rpm must be in (0, 6000] rpm, got -600", "seed[1]",
+                   "load_nm: unknown grid key (did you mean 'load_Nm'?)", "options.settle_s",
+                   "options.stepsize: unknown option (did you mean 'step_s'?)"):
+        assert needle in msg, (needle, msg)
+
+
+@pytest.mark.parametrize("over, needle", [
+    ({"preset": "nope"}, "preset must be one of"),
+    ({"fault": []}, "fault must be a value or a non-empty list"),
+    ({"duration_s": 0.0}, "duration_s must be in (0, 3600] s"),
+    ({"duration_s": 5e-4}, "at least 10 steps"),
+    ({"fault": ["crack", "crack"]}, "same scenario"),
+    ({"options": {"step_s": 1.0}}, "options.step_s must be in [1e-06, 0.001] s"),
+    ({"fault": "crack:500"}, "fault (preset rig) = 'crack:500'"),
+])
+def test_grid_error_cases(over, needle):
+    with pytest.raises(batch.GridError, match=None) as e:
+        batch.expand_grid(_grid(**over))
+    assert needle in str(e.value)
+
+
+def test_grid_without_speed_is_refused():
+    g = _grid()
+    del g["speed_rpm"]
+    with pytest.raises(batch.GridError, match="speed_rpm: required"):
+        batch.expand_grid(g)
+
+
+def test_load_grid_toml(tmp_path):
+    f = tmp_path / "grid.toml"
+    f.write_text('preset = "rig"\nfault = ["healthy", "broken"]\nspeed_rpm = 600\nload_Nm = [0, 10]\n'
+                 'duration_s = 0.5\nseed = [0, 1, 2]\n[options]\nsettle_s = 0.1\n')
+    sc = batch.load_grid(f)
+    assert len(sc) == 12 and sc[0]["settle_s"] == 0.1
+    f.write_text("fault = [\n")
+    with pytest.raises(batch.GridError, match="not valid TOML"):
+        batch.load_grid(f)
+
+
+# ---------------------------------------------------------------------------------------------------
+# running
+
+
+def _check_intact(out: Path, n_done: int):
+    m = ds.read_manifest(out)
+    assert sum(e["status"] == "done" for e in m["scenarios"]) == n_done
+    assert ds.verify_dataset(out) == []
+    assert not [p for p in out.rglob("*") if ds.TMP_MARK in p.name]
+    return m
+
+
+def test_scenario_file_has_the_documented_channels(tmp_path):
+    sc = batch.expand_grid(_grid(fault="crack", load_Nm=10.0, duration_s=0.2))
+    r = batch.run_batch(sc, tmp_path, scenario=SYNTH, progress=False, processes=False)
+    assert r.n_done == 1
+    s = ds.load_dataset(tmp_path)[0]
+    for c in ("time_s", "te_m", "theta_in_rad", "ay_p_m_per_s2", "encoder_in_counts", "encoder_out_counts",
+              "te_encoder_rad", "accel_time_s", "accel_V", "accel_m_per_s2"):
+        assert c in s.arrays, c
+        assert s.meta["units"][c] == ds.UNITS[c]
+    assert s["encoder_in_counts"].dtype == np.int64 and s["time_s"][0] == 0.0
+    assert len(s["time_s"]) == 2000 and len(s["accel_time_s"]) == 2048
+    assert s.meta["fs_hz"] == 1e4 and s.meta["accel_fs_hz"] == 10240.0 and (s.meta["z1"], s.meta["z2"]) == (50, 150)
+    # measured TE tracks the model's angular TE (sign: theta_out - theta_in z1/z2 = -TE_angle)
+    assert np.max(np.abs(s["te_encoder_rad"] + s["te_angle_rad"])) < 2e-4
+    m = ds.read_manifest(tmp_path)
+    assert m["project_version"] and m["scenarios"][0]["params"]["load_Nm"] == 10.0
+
+
+def test_parallel_batch_with_failing_scenarios_keeps_the_others(tmp_path):
+    sc = batch.expand_grid(_grid(fault="crack", load_Nm=[0.0, 5.0, 7.0, 10.0]))
+    r = batch.run_batch(sc, tmp_path, workers=2, scenario="test_batch:flaky_rig", progress=False)
+    assert (r.n_done, r.n_failed) == (2, 2)
+    m = _check_intact(tmp_path, 2)
+    by_load = {e["params"]["load_Nm"]: e for e in m["scenarios"]}
+    assert by_load[5.0]["status"] == "failed" and "FloatingPointError: diverged on purpose" in by_load[5.0]["error"]
+    assert by_load[7.0]["status"] == "failed" and "WorkerDied" in by_load[7.0]["error"]
+    assert by_load[5.0]["file"] is None and by_load[5.0]["sha256"] is None
+    for load in (0.0, 10.0):
+        assert by_load[load]["status"] == "done"
+
+
+def test_dask_local_cluster_with_two_worker_processes(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    sc = batch.expand_grid(_grid(load_Nm=[0.0, 5.0, 10.0]))
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        r = batch.run_batch(sc, tmp_path, scheduler=cluster.scheduler_address,
+                            scenario="test_batch:flaky_rig", progress=False)
+    assert (r.n_done, r.n_failed) == (4, 2)
+    m = _check_intact(tmp_path, 4)
+    assert all("diverged on purpose" in e["error"] for e in m["scenarios"] if e["status"] == "failed")
+    # the same data as the process pool would give (files are deterministic)
+    r2 = batch.run_batch(sc, tmp_path / "again", workers=1, scenario="test_batch:flaky_rig",
+                         progress=False, processes=False)
+    assert {e["id"]: e["sha256"] for e in r2.entries} == {e["id"]: e["sha256"] for e in m["scenarios"]}
+
+
+def test_rerun_keeps_finished_scenarios_and_redoes_damaged_ones(tmp_path):
+    sc = batch.expand_grid(_grid())
+    batch.run_batch(sc, tmp_path, scenario=SYNTH, progress=False, processes=False)
+    m = ds.read_manifest(tmp_path)
+    damaged, missing = m["scenarios"][0], m["scenarios"][1]
+    (tmp_path / damaged["file"]).write_bytes(b"half a file")
+    (tmp_path / missing["file"]).unlink()
+    mtimes = {e["id"]: (tmp_path / e["file"]).stat().st_mtime_ns for e in m["scenarios"][2:]}
+    r = batch.run_batch(sc, tmp_path, scenario=SYNTH, progress=False, processes=False)
+    assert (r.n_kept, r.n_done) == (2, 4)
+    m2 = _check_intact(tmp_path, 4)
+    assert {e["id"]: e["sha256"] for e in m2["scenarios"]} == {e["id"]: e["sha256"] for e in m["scenarios"]}
+    assert mtimes == {i: (tmp_path / ds.scenario_relpath(i)).stat().st_mtime_ns for i in mtimes}
+
+
+def test_sigkill_mid_batch_then_rerun_completes_with_every_file_intact(tmp_path):
+    grid = tmp_path / "grid.toml"
+    grid.write_text('fault = ["healthy", "crack", "pitting", "broken", "double-crack"]\nspeed_rpm = 600\n'
+                    'load_Nm = [0, 10]\nduration_s = 0.2\n')
+    out = tmp_path / "DATASET"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
+    cmd = [sys.executable, "-m", "cosim.cli", "batch", "--grid", str(grid), "--out", str(out),
+           "--workers", "2", "--scenario", "test_batch:slow_rig", "--no-progress"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=open(tmp_path / 'err.txt', 'w'))
+    try:
+        deadline = time.time() + 60
+        done = 0
+        while time.time() < deadline and done < 2:
+            time.sleep(0.05)
+            try:
+                done = sum(e["status"] == "done" for e in ds.read_manifest(out)["scenarios"])
+            except (ds.DatasetError, OSError, json.JSONDecodeError, KeyError):
+                pass
+        assert done >= 2, "batch made no progress: " + (tmp_path / "err.txt").read_text()[-2000:]
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    m = ds.read_manifest(out)  # the manifest survived the kill intact
+    first = {e["id"]: e["sha256"] for e in m["scenarios"] if e["status"] == "done"}
+    assert 2 <= len(first) < 10
+    rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=90)
+    assert rerun.returncode == 0, rerun.stderr
+    assert "kept from a previous run" in rerun.stdout
+    m2 = _check_intact(out, 10)
+    after = {e["id"]: e["sha256"] for e in m2["scenarios"]}
+    assert all(after[i] == sha for i, sha in first.items())
+    for e in m2["scenarios"]:
+        ds.read_scenario(out / e["file"], sha256=e["sha256"])
+    assert (out / "grid.toml").read_text() == grid.read_text()
+
+
+def test_cli_reports_a_bad_grid_without_running(tmp_path, capsys):
+    from cosim.cli import main
+
+    grid = tmp_path / "grid.toml"
+    grid.write_text('fault = "crak"\nspeed_rpm = 600\n')
+    assert main(["batch", "--grid", str(grid), "--out", str(tmp_path / "D")]) == 2
+    assert "crak" in capsys.readouterr().err
+    assert not (tmp_path / "D").exists()
+
+
+def test_real_rig_one_short_scenario(tmp_path, request):
+    rig = pytest.importorskip("cosim.rig")
+    try:
+        fmu_dir = request.getfixturevalue("fmu_dir")
+    except pytest.FixtureLookupError:
+        pytest.skip("no fmu_dir fixture in conftest.py yet")
+    sc = batch.expand_grid({"fault": "crack", "speed_rpm": 600.0, "duration_s": 0.05,
+                            "options": {"settle_s": 0.05}})
+    r = batch.run_batch(sc, tmp_path, fmu_dir=fmu_dir, progress=False, processes=False)
+    assert r.n_done == 1, r.failed
+    s = ds.load_dataset(tmp_path)[0]
+    assert len(s["te_m"]) == 500 and np.all(np.isfinite(s["te_m"]))
+    m = ds.read_manifest(tmp_path)
+    assert "GearPair" in m["fmu_guids"] and m["fmu_guids"]["GearPair"]
+    assert s.meta["fmu_guids"] == m["fmu_guids"]
