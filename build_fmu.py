@@ -187,11 +187,52 @@ def _build_ssp(out_dir: Path):
     return None if hook is None else hook(out_dir)
 
 
+README_BEGIN = ("<!-- GearPair variables: generated from GearPair.fmu's modelDescription.xml by "
+                "`python build_fmu.py --readme`; do not edit by hand -->")
+README_END = "<!-- end of generated GearPair variables -->"
+
+
+def _cell(text) -> str:
+    text = "" if text is None else str(text)
+    return text.replace("|", "\\|").replace("<", "&lt;").replace(">", "&gt;")
+
+
+def variables_markdown(fmu: str | Path) -> str:
+    """A markdown table of the FMU's variables (inputs, outputs, parameters) from its model description."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    order = {"input": 0, "output": 1, "parameter": 2}
+    rows = sorted((v for v in md.modelVariables if v.causality in order),
+                  key=lambda v: (order[v.causality], v.valueReference))
+    lines = ["| variable | causality | type | unit | start | min | max | description |",
+             "|---|---|---|---|---|---|---|---|"]
+    for v in rows:
+        lines.append("| " + " | ".join(_cell(x) for x in (
+            f"`{v.name}`", v.causality, v.type, v.unit or "", v.start if v.start is not None else "",
+            v.min if v.min is not None else "", v.max if v.max is not None else "", v.description)) + " |")
+    return "\n".join(lines)
+
+
+def update_readme(fmu: str | Path, readme: Path = ROOT / "README.md") -> bool:
+    """Replace the generated table between the README markers; True if the README changed."""
+    text = readme.read_text()
+    start, end = text.find(README_BEGIN), text.find(README_END)
+    if start < 0 or end < start:
+        raise ValueError(f"{readme} has no generated-table markers ({README_BEGIN!r} ... {README_END!r})")
+    new = text[:start + len(README_BEGIN)] + "\n" + variables_markdown(fmu) + "\n" + text[end:]
+    if new != text:
+        readme.write_text(new)
+    return new != text
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default: build/fmu/)")
     ap.add_argument("--force", action="store_true", help="rebuild even if sources are unchanged")
     ap.add_argument("--only", nargs="+", metavar="NAME", help="build only these slaves (no SSP)")
+    ap.add_argument("--readme", action="store_true",
+                    help="also regenerate the GearPair variables table in README.md")
     ap.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -205,6 +246,9 @@ def main(argv=None) -> int:
     for name, path in paths.items():
         state = "up to date" if before.get(name) and not args.force else "built"
         print(f"{name}: {path} ({state})")
+    if args.readme and "GearPair" in paths:
+        changed = update_readme(paths["GearPair"])
+        print(f"README.md GearPair table {'updated' if changed else 'already up to date'}")
     return 0
 
 

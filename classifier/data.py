@@ -1,7 +1,7 @@
 """Data: read a gearte dataset directory, choose a signal, add noise, cut windows, normalise.
 
 The dataset format is docs/dataset.md (schema version 1): `manifest.json` plus one `.npz` per
-scenario, read with `np.load(..., allow_pickle=False)`. Only scenarios with status "done" are used.
+scenario, read (no pickles) with `cosim.dataset`, the numpy-only reader shared with the batch. Only scenarios with status "done" are used.
 
 Pipeline (each step a function you can call on its own):
 
@@ -33,13 +33,14 @@ from typing import Sequence
 
 import numpy as np
 
+from cosim import dataset as cds  # numpy-only dataset I/O (architecture.md)
+
 from classifier.paper import order_classes
 from classifier.signals import Signal, extract, get_signal, resolve_channels
 from classifier.signals import add_noise as _add_noise
 from classifier.splits import Holdout, RecordingInfo, WindowIndex, plan_all, plan_windows
 
-SCHEMA = "gearte-dataset"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = cds.SCHEMA_VERSION
 
 
 # --------------------------------------------------------------------------- dataset directory
@@ -104,20 +105,12 @@ def _same(a, b) -> bool:
 
 
 def load_dataset(path: str | Path) -> Dataset:
-    """Read `path/manifest.json`; check the schema; keep the scenarios with status "done"."""
+    """Read `path/manifest.json` (schema and version checked by `cosim.dataset.read_manifest`);
+    keep the scenarios with status "done"."""
     root = Path(path)
-    mpath = root / "manifest.json"
-    if not mpath.is_file():
+    if not (root / "manifest.json").is_file():
         raise ValueError(f"data must be a gearte dataset directory with a manifest.json, got {str(root)!r}")
-    try:
-        manifest = json.loads(mpath.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"manifest.json in {root} is not valid JSON: {exc}") from None
-    if manifest.get("schema") != SCHEMA:
-        raise ValueError(f"manifest schema must be {SCHEMA!r}, got {manifest.get('schema')!r} in {mpath}")
-    if manifest.get("schema_version") != SCHEMA_VERSION:
-        raise ValueError(f"dataset schema_version must be {SCHEMA_VERSION}, got "
-                         f"{manifest.get('schema_version')!r} in {mpath}")
+    manifest = cds.read_manifest(root)
     scenarios = []
     for entry in manifest.get("scenarios", []):
         if entry.get("status") != "done":
@@ -135,17 +128,14 @@ def read_scenario(scenario: Scenario, signal: Signal | None = None) -> tuple[dic
         raise ValueError(f"scenario file {scenario.path} listed in the manifest is missing")
     with np.load(scenario.path, allow_pickle=False) as z:
         names = [c for c in z.files if c != "meta_json"]
-        if signal is not None:
-            names = resolve_channels(signal, names, where=f"scenario {scenario.id}")
-        meta = json.loads(str(z["meta_json"])) if "meta_json" in z.files else {}
-        arrays = {c: z[c] for c in names}
-    if meta.get("schema_version", SCHEMA_VERSION) != SCHEMA_VERSION:
-        raise ValueError(f"scenario {scenario.id}: schema_version must be {SCHEMA_VERSION}, "
-                         f"got {meta.get('schema_version')!r}")
-    for key in ("fs_hz", "accel_fs_hz"):
-        meta.setdefault(key, {"fs_hz": 1.0 / float(scenario.params.get("step_s", 1e-4)),
-                              "accel_fs_hz": 10240.0}[key])
-    return arrays, meta
+    if signal is not None:
+        names = resolve_channels(signal, names, where=f"scenario {scenario.id}")
+    sc = cds.read_scenario(scenario.path, names)
+    meta = dict(sc.meta)
+    for key, default in (("fs_hz", 1.0 / float(scenario.params.get("step_s", 1e-4))),
+                         ("accel_fs_hz", 10240.0)):
+        meta.setdefault(key, default)
+    return sc.arrays, meta
 
 
 # --------------------------------------------------------------------------- recordings

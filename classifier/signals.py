@@ -114,9 +114,10 @@ def add_noise(x: np.ndarray, snr_db: float, rng: np.random.Generator,
 def angle_resample(x: np.ndarray, t_x: np.ndarray, theta_rad: np.ndarray, t_theta: np.ndarray,
                    samples_per_rev: int) -> np.ndarray:
     """`x` (sampled at times `t_x`) resampled at equal steps of the shaft angle `theta_rad` (sampled at
-    `t_theta`), `samples_per_rev` per revolution (the shared sensor chain)."""
-    theta_at_x = np.interp(t_x, t_theta, theta_rad) if t_x is not t_theta else theta_rad
-    return np.asarray(_sensors().angle_resample(x, theta_at_x, samples_per_rev), dtype=np.float64)
+    `t_theta`), `samples_per_rev` per revolution (`cosim.sensors.resample_to_angle`, anti-aliased)."""
+    theta_at_x = theta_rad if t_x is t_theta else np.interp(t_x, t_theta, theta_rad)
+    _, y = _sensors().resample_to_angle(x, theta_at_x, int(samples_per_rev))
+    return np.asarray(y, dtype=np.float64)
 
 
 def extract(signal: Signal | str, arrays: dict, meta: dict, samples_per_rev: int | None = None,
@@ -138,7 +139,7 @@ def extract(signal: Signal | str, arrays: dict, meta: dict, samples_per_rev: int
     # angle domain
     spr = int(samples_per_rev or sig.samples_per_rev)
     fs = float(meta["fs_hz"])
-    theta = np.asarray(arrays[names[1]], dtype=np.float64) * (2.0 * np.pi / COUNTS_PER_REV)
+    theta = _sensors().encoder_angle_rad(np.asarray(arrays[names[1]]), COUNTS_PER_REV)
     n_theta = theta.size
     t_theta = np.arange(n_theta) / fs
     if names[0] in ACCEL_CHANNELS:

@@ -113,6 +113,8 @@ def _check_fault(fault: str, preset: str, where: str, problems: list[str]) -> No
         parse_fault(fault, preset=preset)
     except ValueError as exc:
         problems.append(f"{where} = {fault!r}: {exc}")
+    except Exception as exc:  # a bug in the fault model: still report it as this key's problem
+        problems.append(f"{where} = {fault!r}: cannot be built ({type(exc).__name__}: {exc})")
 
 
 def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
@@ -245,7 +247,7 @@ def resolve_scenario(scenario: str | Callable | None) -> Callable:
     return getattr(importlib.import_module(mod), name)
 
 
-def _teeth(preset: str) -> tuple[int, int]:
+def gear_teeth(preset: str) -> tuple[int, int]:
     try:
         from gearte_physics.presets import get_preset
 
@@ -279,7 +281,7 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
         channel, unit = ds.RIG_CHANNELS.get(name, (name, "unknown"))
         arrays[channel], units[channel] = a, unit
     arrays["time_s"] = arrays["time_s"] - arrays["time_s"][0]
-    z1, z2 = _teeth(p["preset"])
+    z1, z2 = gear_teeth(p["preset"])
     rng = np.random.default_rng(p["seed"])
     off_in, off_out = (float(x) for x in rng.uniform(-0.5, 0.5, 2))
     enc = sensors.encoders(arrays["theta_in_rad"], arrays["theta_out_rad"], z1, z2,
@@ -341,7 +343,7 @@ def synthetic_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float 
     shallow one for pitting); vibration = the second time derivative of the TE ripple along the line
     of action. Deterministic. For exercising batches, datasets and classifiers quickly.
     """
-    z1, z2 = _teeth(preset)
+    z1, z2 = gear_teeth(preset)
     n = int(round(duration_s / step_s))
     t = settle_s + np.arange(n) * step_s
     w_in = speed_rpm * 2 * np.pi / 60.0
@@ -373,16 +375,14 @@ def synthetic_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float 
 
 
 def default_fmu_dir() -> Path:
-    """Where the rig looks for its FMUs: `cosim.rig.DEFAULT_FMU_DIR` if set, else <repo>/build/fmu."""
+    """Where the rig looks for its FMUs: `cosim.rig.default_fmu_dir()` ($GEARTE_FMU_DIR or build/fmu)."""
     try:
-        from cosim import rig  # noqa: WPS433
+        from cosim import rig
 
-        d = getattr(rig, "DEFAULT_FMU_DIR", None)
-        if d is not None:
-            return Path(d)
-    except Exception:
-        pass
-    return Path(__file__).resolve().parents[1] / "build" / "fmu"
+        return Path(rig.default_fmu_dir())
+    except (ImportError, AttributeError):
+        env = os.environ.get("GEARTE_FMU_DIR")
+        return Path(env) if env else Path(__file__).resolve().parents[1] / "build" / "fmu"
 
 
 def fmu_guids(fmu_dir: str | os.PathLike | None) -> dict[str, str]:
@@ -501,9 +501,10 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
         raise ValueError(f"workers must be >= 1, got {workers}")
     fmu_path = Path(fmu_dir) if fmu_dir is not None else None
     guid_dir = fmu_path if fmu_path is not None else (default_fmu_dir() if scenario in (None, DEFAULT_SCENARIO) else None)
-    if scenario in (None, DEFAULT_SCENARIO) and guid_dir is not None and not any(guid_dir.glob("GearPair*.fmu")):
-        raise ValueError(f"fmu_dir must hold the rig's FMUs (GearPair.fmu, ServoMotor.fmu, PowderBrake.fmu), "
-                         f"none in {guid_dir}; build them with `python build_fmu.py` or `gear-cosim demo`")
+    if scenario in (None, DEFAULT_SCENARIO) and guid_dir is not None and not (
+            any(guid_dir.glob("GearPair*.fmu")) and any(guid_dir.glob("*.ssp"))):
+        raise ValueError(f"fmu_dir must hold the rig's FMUs and GearRig.ssp, not found in {guid_dir}; "
+                         f"build them with `python build_fmu.py --out {guid_dir}` or run `gear-cosim demo`")
     guids = fmu_guids(guid_dir)
     fmu_arg = str(fmu_path) if fmu_path is not None else None
     if isinstance(scenario, str):

@@ -29,7 +29,7 @@ OUTPUTS = (
     ("TE", "m", "static transmission error along the line of action, Rb1*theta_in - Rb2*theta_out "
                 "(positive = teeth compressed)"),
     ("DTE", "m", "dynamic transmission error along the line of action, TE + y_p - y_g"),
-    ("TE_angle", "rad", "angular transmission error at the output shaft, theta_in*Z1/Z2 - theta_out"),
+    ("TE_angle", "rad", "angular transmission error at the output shaft, TE/Rb2 = theta_in*Z1/Z2 - theta_out"),
     ("x_p", "m", "pinion centre displacement normal to the line of action"),
     ("y_p", "m", "pinion centre displacement along the line of action"),
     ("x_g", "m", "gear centre displacement normal to the line of action"),
@@ -71,6 +71,40 @@ PRESET_PARAMETERS = (
 )
 
 
+# Process-wide cache of built models. Building a simulator's transition tables takes seconds (a
+# batched expm over the revolution), so instances with the same parameters in one process (fmi2Reset,
+# rollback, batches of runs, repeated rig runs) share one GearPairParameters object and its tables.
+# Both are immutable once built; each instance still has its own simulator state. Keyed by the
+# private physics module too, so FMUs carrying different physics never share.
+_MODELS: dict = {}
+_MODELS_MAX = 4
+
+
+def _shared_model(dyn, key, make_params):
+    entry = _MODELS.pop(key, None)
+    if entry is None:
+        entry = {"params": make_params(), "tables": {}}
+        while len(_MODELS) >= _MODELS_MAX:
+            _MODELS.pop(next(iter(_MODELS)))
+    _MODELS[key] = entry  # most recently used last
+    cls = _SHARED_SIM_CLASSES.get(dyn.__name__)
+    if cls is None:
+        class SharedTablesSimulator(dyn.GearPairSimulator):
+            def _get_tables(self, h):
+                t = self._shared_tables.get(h)
+                if t is None:
+                    t = self._shared_tables[h] = super()._get_tables(h)
+                return t
+        cls = _SHARED_SIM_CLASSES[dyn.__name__] = SharedTablesSimulator
+    sim = cls.__new__(cls)
+    sim._shared_tables = entry["tables"]
+    sim.__init__(entry["params"], step_s=STEP_S)
+    return sim
+
+
+_SHARED_SIM_CLASSES: dict = {}
+
+
 class GearPair(Fmi2Slave):
     author = "gearte"
     description = ("6-DOF spur gear pair with fault-dependent time-varying mesh stiffness "
@@ -99,8 +133,17 @@ class GearPair(Fmi2Slave):
         self.add_parameter("omega_in_start", 62.83185307179586, unit="rad/s", display_unit="rpm",
                            min=-1e4, max=1e4, description="initial pinion speed; the FMU starts in the "
                            "static equilibrium deflection for the initial inputs")
-        self.add_parameter("mu", 0.0, min=0.0, max=1.0, description="tooth friction coefficient")
+        self.add_parameter("mu", 0.0, min=0.0, max=0.99, description="tooth friction coefficient")
         self.add_parameter("zeta_mesh", 0.07, min=0.0, max=2.0, description="mesh damping ratio")
+        self.add_parameter("points_per_mesh", 100, min=8, max=2000,
+                           description="mesh stiffness samples per mesh period (numerics: fewer = "
+                                       "faster initialisation, coarser stiffness interpolation)")
+        for gear, which in (("p", "pinion"), ("g", "gear")):
+            self.add_parameter(f"runout_{gear}", 0.0, unit="m", min=0.0, max=1e-3,
+                               description=f"{which} eccentricity (runout), a geometric TE excitation at "
+                                           f"the {which} shaft rate; 0 = none")
+            self.add_parameter(f"runout_phase_{gear}", 0.0, unit="rad", min=-10.0, max=10.0,
+                               description=f"phase of the {which} eccentricity at theta = 0")
         for name, unit, hi, what, get in PRESET_PARAMETERS:
             u = f" {unit}" if unit else ""
             values = ", ".join(f"{n}: {get(p):.6g}{u}" for n, p in by_name.items())
@@ -170,8 +213,11 @@ class GearPair(Fmi2Slave):
         except ValueError as e:
             raise ValueError(f"parameter fault={self.fault!r} is invalid: {e}") from None
         dyn = self.physics.dynamics
-        params = dyn.GearPairParameters.from_preset(preset, faults, mu=self.mu, zeta_mesh=self.zeta_mesh)
-        sim = dyn.GearPairSimulator(params, step_s=STEP_S)
+        options = dict(mu=self.mu, zeta_mesh=self.zeta_mesh, points_per_mesh=self.points_per_mesh,
+                       runout_pinion_m=self.runout_p, runout_phase_pinion_rad=self.runout_phase_p,
+                       runout_gear_m=self.runout_g, runout_phase_gear_rad=self.runout_phase_g)
+        key = (dyn.__name__, repr(preset), repr(faults), tuple(sorted(options.items())))
+        sim = _shared_model(dyn, key, lambda: dyn.GearPairParameters.from_preset(preset, faults, **options))
         sim.initialise(self.omega_in_start, self.tau_in, self.tau_load)
         self.sim = sim
         self._copy_outputs()
@@ -179,12 +225,14 @@ class GearPair(Fmi2Slave):
     # ---- the step ------------------------------------------------------------------------------
     def _copy_outputs(self):
         out = self.sim.outputs()
-        self.y[:] = [out[name] for name in OUTPUT_NAMES]
+        if tuple(out) != OUTPUT_NAMES:  # the fast path of step() relies on the simulator's order
+            raise RuntimeError(f"GearPairSimulator.outputs() keys {tuple(out)} != {OUTPUT_NAMES}")
+        self.y[:] = out.values()
 
     def step(self, current_time, step_size):
-        self.sim.step(self.tau_in, self.tau_load, step_size)
-        out = self.sim.outputs()
-        self.y[:] = [out[name] for name in OUTPUT_NAMES]
+        sim = self.sim
+        sim.step(self.tau_in, self.tau_load, step_size)
+        self.y[:] = sim.outputs().values()
 
     # ---- FMU state -----------------------------------------------------------------------------
     def get_model_state(self):

@@ -4,8 +4,8 @@
 ``cosim.ssp.build_ssp`` exists), built once per test session by ``build_fmu.build_all`` into a temp
 folder. ``fmu_paths`` (session): the ``{name: Path}`` that ``build_all`` returned.
 
-Set ``GEARTE_FMU_DIR=<folder>`` to reuse FMUs built beforehand (``build_all`` still rebuilds any that
-are stale, so the folder must be writable).
+Set ``GEARTE_FMU_DIR=<folder>`` to test FMUs built beforehand (e.g. ``python build_fmu.py --out
+<folder>``): they are used as they are, not rebuilt.
 """
 
 import os
@@ -23,8 +23,10 @@ if str(ROOT) not in sys.path:
 def fmu_paths(tmp_path_factory) -> dict:
     import build_fmu
 
-    out = os.environ.get("GEARTE_FMU_DIR") or tmp_path_factory.mktemp("fmu")
-    return build_fmu.build_all(out)
+    prebuilt = os.environ.get("GEARTE_FMU_DIR")
+    if prebuilt:
+        return {p.stem: p for p in sorted(Path(prebuilt).glob("*.fmu")) + sorted(Path(prebuilt).glob("*.ssp"))}
+    return build_fmu.build_all(tmp_path_factory.mktemp("fmu"))
 
 
 @pytest.fixture(scope="session")

@@ -173,8 +173,8 @@ def test_rerun_keeps_finished_scenarios_and_redoes_damaged_ones(tmp_path):
 
 def test_sigkill_mid_batch_then_rerun_completes_with_every_file_intact(tmp_path):
     grid = tmp_path / "grid.toml"
-    grid.write_text('fault = ["healthy", "crack", "pitting", "broken", "double-crack"]\nspeed_rpm = 600\n'
-                    'load_Nm = [0, 10]\nduration_s = 0.2\n')
+    grid.write_text('fault = ["healthy", "crack"]\nspeed_rpm = 600\nload_Nm = [0, 10]\nseed = [0, 1, 2]\n'
+                    'duration_s = 0.2\n')
     out = tmp_path / "DATASET"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
     cmd = [sys.executable, "-m", "cosim.cli", "batch", "--grid", str(grid), "--out", str(out),
@@ -197,11 +197,11 @@ def test_sigkill_mid_batch_then_rerun_completes_with_every_file_intact(tmp_path)
             proc.kill()
     m = ds.read_manifest(out)  # the manifest survived the kill intact
     first = {e["id"]: e["sha256"] for e in m["scenarios"] if e["status"] == "done"}
-    assert 2 <= len(first) < 10
+    assert 2 <= len(first) < 12
     rerun = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=90)
     assert rerun.returncode == 0, rerun.stderr
     assert "kept from a previous run" in rerun.stdout
-    m2 = _check_intact(out, 10)
+    m2 = _check_intact(out, 12)
     after = {e["id"]: e["sha256"] for e in m2["scenarios"]}
     assert all(after[i] == sha for i, sha in first.items())
     for e in m2["scenarios"]:

@@ -63,6 +63,8 @@ What the base class does, so slaves need not:
   the model description): saves inputs, parameters, outputs, the lifecycle flags and whatever
   :meth:`get_model_state` returns (deep-copied), restores with :meth:`set_model_state`; serialized
   with pickle (trusted bytes from the same host only).
+- **Host import path**: pythonfmu leaves ``<fmu>/resources`` first on ``sys.path``; the base class
+  removes it once the slave is loaded, so the host's own later imports never pick up bundled copies.
 - **fmi2Reset**: pythonfmu re-creates the Python object (``__init__`` runs again), so a reset instance
   starts from the start values; slaves must keep no mutable state at class or module level.
 """
@@ -78,6 +80,7 @@ import sys
 import traceback
 from abc import abstractmethod
 from functools import partial
+from pathlib import Path
 from typing import Any, Callable, Optional
 from xml.etree.ElementTree import Element, SubElement
 
@@ -174,6 +177,24 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         self._blocked = True
         self._n_refused = 0
         self._echo = os.environ.get("GEARTE_FMI_STDERR", "1") != "0"
+        self._leave_host_sys_path()
+
+    def _leave_host_sys_path(self) -> None:
+        # pythonfmu puts <fmu>/resources first on sys.path to import the slave script and never takes
+        # it away, so the HOST's next "import gearte_physics" (or any bundled name) would silently get
+        # this FMU's copy, from a folder the host may delete. The script and its imports are loaded by
+        # now, so drop the entry. Only for an extracted FMU (modelDescription.xml beside resources/):
+        # pythonfmu's builder removes the path itself after instantiating the class.
+        res = self.resources
+        if not res or not (Path(res).parent / "modelDescription.xml").is_file():
+            return
+        here = Path(res).resolve()
+        for entry in list(sys.path):
+            try:
+                if entry and Path(entry).resolve() == here:
+                    sys.path.remove(entry)
+            except (OSError, ValueError):
+                pass
 
     # ------------------------------------------------------------------ model hooks
     def setup(self) -> None:

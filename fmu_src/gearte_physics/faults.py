@@ -45,9 +45,10 @@ Example
 
 from __future__ import annotations
 
+import functools
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -58,10 +59,16 @@ __all__ = [
     "RootCrack", "BrokenTooth", "CircularPit", "RectangularPit", "Pitting", "FaultSet",
     "parse_fault", "faults_from_dict", "table3_crack", "seed_pitting", "rig_fault",
     "DEFAULT_PIT_DEPTH_M", "DEFAULT_CRACK_INCLINATION_RAD", "CRACK_LEVELS_PCT", "PITTING_LEVELS_PCT",
-    "FAULT_WORDS", "crack_max_c1_m", "ToothSection",
+    "FAULT_WORDS", "crack_max_c1_m", "ToothSection", "tooth_section", "y_at_radius_m",
+    "CRACK_MIN_SECTION_FRACTION",
 ]
 
 DEFAULT_PIT_DEPTH_M = 0.5e-3
+#: Beyond the centre line the effective section is ``h - h_c2``, which vanishes where the tooth's half
+#: thickness drops to ``h_c2`` (seed case 4: near the tip of a deep crack). The section is floored at
+#: this fraction of the healthy thickness there, so the model stays finite (the seed: "A_x and I_x
+#: approach their minimum values").
+CRACK_MIN_SECTION_FRACTION = 0.05
 DEFAULT_CRACK_INCLINATION_RAD = math.radians(45.0)
 CRACK_LEVELS_PCT = (10.0, 30.0, 50.0, 70.0, 100.0)  # Table 3 (any level in (0, 100] is accepted)
 PITTING_LEVELS_PCT = (30, 50, 80)                   # seed §3.3
@@ -204,7 +211,7 @@ class FaultSet:
             if not 0 <= f.tooth < z1:
                 raise _err("tooth", f"in [0, {z1 - 1}] (pinion teeth)", f.tooth)
             if isinstance(f, (RootCrack, Pitting)):
-                ToothSection(pair.pinion, f)  # validates
+                tooth_section(pair.pinion, f)  # validates
         return self
 
     def to_dict(self) -> dict:
@@ -250,6 +257,7 @@ class ToothSection:
         y_root = gear.root_section_y_m
         y_tip = float(gear.profile_y_m(gear.tip_alpha_rad))
         self._breaks: list[float] = []
+        self.kind = "crack" if isinstance(fault, RootCrack) else "pitting"
         if isinstance(fault, RootCrack):
             self._init_crack(fault, y_root, y_tip)
         elif isinstance(fault, Pitting):
@@ -286,6 +294,11 @@ class ToothSection:
             y_level = self._y_where_half_thickness(self.h_crack_m, y_root, y_tip)
             if y_level is not None:
                 self._breaks.append(y_level)
+        if self.h_crack_m < 0:  # where h + h_c reaches the floor 2 f h
+            f2 = 2.0 * CRACK_MIN_SECTION_FRACTION
+            y_floor = self._y_where_half_thickness(-self.h_crack_m / (1.0 - f2), y_root, y_tip)
+            if y_floor is not None:
+                self._breaks.append(y_floor)
         if y_root < self.y_crack_tip_m < y_tip:
             self._breaks.append(self.y_crack_tip_m)
 
@@ -350,7 +363,8 @@ class ToothSection:
         L = self.width_m
         if self.kind == "crack":
             cracked = y >= self.y_crack_tip_m
-            t = np.where(cracked, h + np.minimum(h, self.h_crack_m), 2.0 * h)
+            t_cracked = np.maximum(h + np.minimum(h, self.h_crack_m), 2.0 * CRACK_MIN_SECTION_FRACTION * h)
+            t = np.where(cracked, t_cracked, 2.0 * h)
             return t * L, t ** 3 * L / 12.0
         # pitting (Liang-Zuo-Patel): remove dL x hp at the loaded surface, inertia about the new centroid
         area = 2.0 * h * L
@@ -366,6 +380,12 @@ class ToothSection:
             d_inertia = d_inertia + dl * hp ** 3 / 12.0 + np.where(
                 da > 0, area * da * e ** 2 / np.maximum(area - da, 1e-300), 0.0)
         return area - d_area, inertia - d_inertia
+
+
+@functools.lru_cache(maxsize=256)
+def tooth_section(gear: GearGeometry, fault) -> ToothSection:
+    """Cached :class:`ToothSection` of ``fault`` (a RootCrack or Pitting) on ``gear`` (validates it)."""
+    return ToothSection(gear, fault)
 
 
 # ---- constructors for the named levels ------------------------------------------------------------

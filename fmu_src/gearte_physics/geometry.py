@@ -31,7 +31,7 @@ Example
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -187,8 +187,6 @@ class GearGeometry:
 
     def half_thickness_at_y_m(self, y_m: float) -> float:
         """Half tooth thickness (m) of the section at centre-line coordinate ``y_m`` (root to tip)."""
-        from scipy.optimize import brentq
-
         y = float(y_m)
         if self.has_straight_segment and y <= self.base_radius_m * math.cos(self.alpha2_rad):
             return self.base_radius_m * math.sin(self.alpha2_rad)
@@ -217,13 +215,13 @@ class GearGeometry:
         return self.contact_y_m(alpha1_rad) - self.root_section_y_m
 
     @property
-    def mass_disc_kg_per_density(self) -> float:
-        """Volume (m^3) of a solid disc of pitch radius with the bore removed (mass = density x this)."""
+    def disc_volume_m3(self) -> float:
+        """Volume (m^3) of a solid disc of pitch radius and face width with the bore removed."""
         return math.pi * (self.pitch_radius_m ** 2 - self.bore_radius_m ** 2) * self.width_m
 
     def disc_mass_kg(self, density_kg_per_m3: float) -> float:
         """Mass of the gear modelled as a pitch-radius disc with its bore removed (kg)."""
-        return density_kg_per_m3 * self.mass_disc_kg_per_density
+        return density_kg_per_m3 * self.disc_volume_m3
 
     def disc_inertia_kgm2(self, density_kg_per_m3: float) -> float:
         """Polar inertia of that disc, ``m (R^2 + r_bore^2) / 2`` (kg m^2)."""
@@ -248,7 +246,6 @@ class GearPair:
     gear: GearGeometry
     youngs_modulus_Pa: float
     poisson_ratio: float
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False, hash=False)
 
     def __post_init__(self) -> None:
         _check("youngs_modulus_Pa", self.youngs_modulus_Pa, self.youngs_modulus_Pa > 0, "> 0 Pa")
@@ -259,8 +256,8 @@ class GearPair:
         _check("gear.pressure_angle_rad", self.gear.pressure_angle_rad,
                math.isclose(self.gear.pressure_angle_rad, self.pinion.pressure_angle_rad, rel_tol=1e-12),
                f"equal to pinion.pressure_angle_rad ({self.pinion.pressure_angle_rad})")
-        _check("contact_ratio", self.contact_ratio, 1.0 < self.contact_ratio < 2.0,
-               "in (1, 2) (one or two tooth pairs in contact)")
+        _check("contact_ratio", round(self.contact_ratio, 6), 1.0 < self.contact_ratio < 2.0,
+               "in (1, 2) (one or two tooth pairs in contact; this model handles no more)")
         _check("loa_start_m", self.loa_start_m, self.loa_start_m > 0,
                "> 0 m (contact must start above the pinion base circle)")
 

@@ -34,7 +34,7 @@ Example
 >>> from gearte_physics.stiffness import mesh_stiffness
 >>> p = get_preset("table2")
 >>> ms = mesh_stiffness(p.pair, parse_fault("healthy", "table2"), points_per_mesh=200)
->>> ms.theta_rad.shape, 3.0e8 < ms.k_total_N_per_m.max() < 3.3e8
+>>> ms.theta_rad.shape, bool(3.0e8 < ms.k_total_N_per_m.max() < 3.3e8)
 ((3800,), True)
 """
 
@@ -45,8 +45,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .faults import BrokenTooth, FaultSet, Pitting, RootCrack, ToothSection
-from .fillet import fillet_compliance_m_per_N
+from .faults import BrokenTooth, FaultSet, Pitting, ToothSection, tooth_section
+from .fillet import fillet_compliance_m_per_N, sainsot_thetaf_rad
 from .geometry import GearGeometry, GearPair
 
 __all__ = [
@@ -80,7 +80,7 @@ def tooth_section_for(gear: GearGeometry, fault) -> ToothSection | None:
     """The effective section of a crack or pitting fault (None for a healthy tooth)."""
     if fault is None or isinstance(fault, BrokenTooth):
         return None
-    return ToothSection(gear, fault)
+    return tooth_section(gear, fault)
 
 
 def _segment_bounds(gear: GearGeometry) -> tuple[float, float] | None:
@@ -261,8 +261,9 @@ def tooth_compliances(gear: GearGeometry, alpha1_rad, youngs_modulus_Pa: float, 
         inf = np.full(a1.shape, np.inf)
         return {"bending": inf, "shear": inf.copy(), "axial": inf.copy(), "fillet": inf.copy()}
     section = tooth_section_for(gear, fault)
+    thf = sainsot_thetaf_rad(gear.teeth, gear.pressure_angle_rad, gear.alpha3_rad)
     fillet = fillet_compliance_m_per_N(a1, gear.base_radius_m, gear.root_radius_m, gear.alpha3_rad,
-                                       gear.bore_radius_m, gear.width_m, E)
+                                       gear.bore_radius_m, gear.width_m, E, thetaf_rad=thf)
     if method == "fast":
         J = _fast_integrals(gear, E, section, -a1)
         b, s, a = _compliances_from_integrals(gear, E, nu, a1, J)
@@ -278,7 +279,7 @@ def _hertz_compliance(pair: GearPair, fault, a1_pinion):
     """1/kh (m/N) at each contact; pits reduce the contact width at the contact section."""
     width = np.full(np.shape(a1_pinion), pair.hertz_width_m)
     if isinstance(fault, Pitting):
-        section = ToothSection(pair.pinion, fault)
+        section = tooth_section(pair.pinion, fault)
         y = pair.pinion.contact_y_m(a1_pinion)
         width = width - section.width_removed_m(y)
     return 1.0 / hertz_stiffness_N_per_m(pair.youngs_modulus_Pa, pair.poisson_ratio, width)
@@ -360,8 +361,8 @@ def mesh_stiffness(pair: GearPair, faults: FaultSet | None = None, points_per_me
     points_per_mesh : int
         Samples per mesh period (>= 4); the revolution has ``Z1 * points_per_mesh`` samples.
     method : {"fast", "exact"}
-        ``"exact"`` integrates every contact position with ``scipy.integrate.quad`` (slow; tests and
-        benchmark).
+        ``"exact"`` integrates every distinct contact position of every distinct tooth (healthy teeth
+        share theirs) with ``scipy.integrate.quad`` (slow; tests and benchmark).
 
     Returns
     -------
@@ -384,28 +385,35 @@ def mesh_stiffness(pair: GearPair, faults: FaultSet | None = None, points_per_me
     # unique contact positions: slot 0 at phi = j*dth, slot 1 at phi = (j + ppm)*dth while j*dth < D
     n_second = int(np.count_nonzero(np.arange(ppm) * dth < D))
     phi_all = np.arange(ppm + n_second) * dth
-    # variants: 0 = healthy pinion tooth, then one per faulted tooth
+    # variants: 0 = healthy pinion tooth, then one per faulted tooth (the gear side is shared)
     by_tooth = faults.by_tooth()
     variant_of_tooth = np.zeros(z1, dtype=int)
-    tables = [pair_compliances(pair, phi_all, None, method)]
+    healthy = pair_compliances(pair, phi_all, None, method)
+    tables = [healthy]
+    a1p = pair.contact_angles_rad(phi_all)[0] if by_tooth else None
+    E, nu = pair.youngs_modulus_Pa, pair.poisson_ratio
     for i, (tooth, f) in enumerate(sorted(by_tooth.items()), start=1):
         variant_of_tooth[tooth] = i
-        tables.append(pair_compliances(pair, phi_all, f, method))
-    stack = {c: np.stack([t[c] for t in tables]) for c in COMPONENTS}  # (n_variants, n_phi)
+        tp = tooth_compliances(pair.pinion, a1p, E, nu, f, method)
+        t = dict(healthy)
+        t["hertz"] = _hertz_compliance(pair, f, a1p)
+        for key in ("bending", "shear", "axial", "fillet"):
+            t[f"{key}_pinion"] = tp[key]
+        tables.append(t)
+    stack = np.stack([np.stack([t[c] for c in COMPONENTS]) for t in tables], axis=1)  # (9, n_var, n_phi)
 
     tooth0 = n
     tooth1 = (n - 1) % z1
     idx1 = j + ppm
     second = j < n_second
-    comp = {}
-    for c in COMPONENTS:
-        arr = np.full((n_total, 2), np.nan)
-        arr[:, 0] = stack[c][variant_of_tooth[tooth0], j]
-        arr[second, 1] = stack[c][variant_of_tooth[tooth1[second]], idx1[second]]
-        comp[c] = arr
-    total_compliance = sum(comp[c] for c in COMPONENTS)
-    with np.errstate(divide="ignore"):
-        k_pair = np.where(np.isnan(total_compliance), 0.0, 1.0 / np.where(np.isnan(total_compliance), 1.0, total_compliance))
+    all_comp = np.full((len(COMPONENTS), n_total, 2), np.nan)
+    all_comp[:, :, 0] = stack[:, variant_of_tooth[tooth0], j]
+    all_comp[:, second, 1] = stack[:, variant_of_tooth[tooth1[second]], idx1[second]]
+    comp = {c: all_comp[i] for i, c in enumerate(COMPONENTS)}
+    total_compliance = all_comp.sum(axis=0)
+    k_pair = np.zeros((n_total, 2))
+    ok = ~np.isnan(total_compliance)
+    k_pair[ok] = 1.0 / total_compliance[ok]
     in_contact = np.zeros((n_total, 2), dtype=bool)
     in_contact[:, 0] = True
     in_contact[:, 1] = second

@@ -1,0 +1,227 @@
+"""`gear-classify`: train, evaluate and apply the paper's 1D-CNN on gearte datasets; run experiments.
+
+    gear-classify train --data DIR --signal te --window 2000 --split blocked --out MODEL [--repeats N]
+    gear-classify evaluate --model MODEL --data DIR
+    gear-classify predict --model MODEL --data DIR --out predictions.csv
+    gear-classify experiment {table5,table6,table7,cross-speed} [--quick] --out REPORT [--data DIR]
+
+A thin layer over classifier.pipeline and classifier.experiments; bad input is one clear line and
+exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+
+from classifier.splits import SPLITS
+
+
+def _snr(text: str):
+    if text.lower() in ("none", "inf", "off"):
+        return None
+    try:
+        return float(text.lower().removesuffix("db"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--snr must be a number of dB or 'none', got {text!r}") from None
+
+
+def _kv(text: str):
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"--select must be KEY=VALUE, got {text!r}")
+    k, v = text.split("=", 1)
+    try:
+        v = float(v)
+    except ValueError:
+        pass
+    return k.strip(), v
+
+
+def _values(text: str | None):
+    if text is None:
+        return None
+    out = []
+    for v in text.split(","):
+        try:
+            out.append(float(v) if "." in v else int(v))
+        except ValueError:
+            out.append(v)
+    return tuple(out)
+
+
+def _positive_int(name):
+    def f(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
+        return v
+    return f
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from classifier.experiments import EXPERIMENTS
+    from classifier.signals import SIGNALS
+
+    parser = argparse.ArgumentParser(prog="gear-classify", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    t = sub.add_parser("train", help="train the Table 4 network on a dataset and save it")
+    t.add_argument("--data", required=True, help="dataset directory (docs/dataset.md)")
+    t.add_argument("--signal", default="te", choices=list(SIGNALS),
+                   help="input signal (classifier/signals.py); default te (encoder TE)")
+    t.add_argument("--window", type=_positive_int("--window"), default=2000, help="window length, samples (2000)")
+    t.add_argument("--step", type=_positive_int("--step"), default=100, help="window step, samples (100)")
+    t.add_argument("--per-class", type=_positive_int("--per-class"), default=500,
+                   help="windows per class over train+val+test (500)")
+    t.add_argument("--split", default="blocked", choices=SPLITS, help="split protocol (blocked)")
+    t.add_argument("--snr", type=_snr, default=None, help="add Gaussian noise at this SNR in dB (none)")
+    t.add_argument("--noise-reference", default="zero-mean", choices=("zero-mean", "raw"),
+                   help="signal power for the SNR: of the zero-mean signal (default) or raw")
+    t.add_argument("--samples-per-rev", type=_positive_int("--samples-per-rev"), default=None,
+                   help="angle-domain signals: samples per input revolution (1000 TE, 1024 accel)")
+    t.add_argument("--classes", default=None, help="comma-separated classes to use (default: all)")
+    t.add_argument("--select", type=_kv, action="append", default=[], metavar="KEY=VALUE",
+                   help="use only scenarios with this parameter value (repeatable), e.g. load_Nm=10")
+    t.add_argument("--holdout-key", default="seed", help="by-scenario: parameter held out (seed)")
+    t.add_argument("--test-values", default=None, help="by-scenario: comma-separated test values")
+    t.add_argument("--val-values", default=None, help="by-scenario: comma-separated validation values")
+    t.add_argument("--epochs", type=_positive_int("--epochs"), default=50)
+    t.add_argument("--batch-size", type=_positive_int("--batch-size"), default=16)
+    t.add_argument("--lr", type=float, default=1e-4)
+    t.add_argument("--l2", type=float, default=1e-3, help="L2 penalty λ on the kernels (1e-3)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--repeats", type=_positive_int("--repeats"), default=1,
+                   help="train with seeds seed..seed+N-1 and report mean ± std (the first is saved)")
+    t.add_argument("--threads", type=_positive_int("--threads"), default=None, help="torch threads")
+    t.add_argument("--out", required=True, help="model directory to write")
+    t.add_argument("--verbose", action="store_true", help="print every epoch")
+
+    e = sub.add_parser("evaluate", help="metrics of a saved model on a dataset")
+    e.add_argument("--model", required=True)
+    e.add_argument("--data", required=True)
+    e.add_argument("--part", choices=("test", "all"), default=None,
+                   help="test: the training split's test part; all: every window (default: test on the "
+                        "training dataset, all on another)")
+    e.add_argument("--per-class", type=_positive_int("--per-class"), default=None)
+    e.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+
+    p = sub.add_parser("predict", help="predict every window of a dataset, write a CSV")
+    p.add_argument("--model", required=True)
+    p.add_argument("--data", required=True)
+    p.add_argument("--out", required=True, help="predictions CSV")
+    p.add_argument("--per-class", type=_positive_int("--per-class"), default=None,
+                   help="windows per class (default: the model's)")
+
+    x = sub.add_parser("experiment", help="repeat one of the paper's experiments, write a report")
+    x.add_argument("name", choices=list(EXPERIMENTS))
+    x.add_argument("--out", required=True, help="report directory (report.md, results.json, PNGs)")
+    x.add_argument("--quick", action="store_true", help="reduced version (tests, smoke runs)")
+    x.add_argument("--data", default=None, help="reuse this dataset instead of running gear-cosim batch")
+    x.add_argument("--repeats", type=_positive_int("--repeats"), default=None, help="seeds per result")
+    x.add_argument("--epochs", type=_positive_int("--epochs"), default=None)
+    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--workers", type=_positive_int("--workers"), default=2, help="gear-cosim batch workers")
+    x.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
+                   help="gear-cosim batch scenario function (e.g. cosim.batch:synthetic_rig)")
+    x.add_argument("--threads", type=_positive_int("--threads"), default=None, help="torch threads")
+    return parser
+
+
+def _print_report(report: dict, summary: dict | None = None) -> None:
+    if summary and summary["repeats"] > 1:
+        print(f"accuracy {summary['accuracy_mean']:.2f} ± {summary['accuracy_std']:.2f} % over "
+              f"{summary['repeats']} seeds ({', '.join(f'{a:.2f}' for a in summary['accuracies'])})")
+    print(f"accuracy {report['accuracy']:.2f} %  macro F1 {report['macro_f1']:.2f} %  (n = {report['n']})")
+    print(f"{'class':>14} {'precision':>9} {'recall':>7} {'F1':>7} {'support':>8}")
+    for c, m in report["per_class"].items():
+        print(f"{c:>14} {m['precision']:9.2f} {m['recall']:7.2f} {m['f1']:7.2f} {m['support']:8d}")
+    print("confusion (rows true, columns predicted):")
+    for c, row in zip(report["classes"], report["confusion"]):
+        print(f"{c:>14} " + " ".join(f"{v:5d}" for v in row))
+
+
+def cmd_train(args) -> int:
+    from classifier.data import DataConfig
+    from classifier.pipeline import save_run, train_on_dataset
+    from classifier.splits import Holdout
+    from classifier.train import TrainConfig
+
+    dcfg = DataConfig(signal=args.signal, window=args.window, step=args.step,
+                      windows_per_class=args.per_class, split=args.split, snr_db=args.snr,
+                      noise_reference=args.noise_reference, samples_per_rev=args.samples_per_rev,
+                      classes=None if args.classes is None else tuple(c.strip() for c in args.classes.split(",")),
+                      select=dict(args.select),
+                      holdout=Holdout(args.holdout_key, _values(args.test_values), _values(args.val_values)),
+                      seed=args.seed)
+    tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, l2=args.l2,
+                       seed=args.seed, threads=args.threads)
+    rr = train_on_dataset(args.data, dcfg, tcfg, repeats=args.repeats,
+                          log=print if args.verbose else None)
+    first = rr.first
+    n = first.report["n_windows"]
+    print(f"signal {args.signal}, window {args.window}, split {args.split}: {n['train']} train / "
+          f"{n['val']} val / {n['test']} test windows, classes {', '.join(first.prepared.classes)}")
+    print(f"best epoch {first.history.best_epoch}/{args.epochs}, {first.history.seconds:.1f} s")
+    _print_report(first.report, rr.summary)
+    out = save_run(args.out, first, tcfg, dataset_path=args.data, summary=rr.summary)
+    print(f"saved {out}")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from classifier.pipeline import evaluate_saved
+
+    report = evaluate_saved(args.model, args.data, part=args.part, windows_per_class=args.per_class)
+    print(f"evaluated on the {report['part']} windows")
+    _print_report(report)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1)
+    return 0
+
+
+def cmd_predict(args) -> int:
+    from classifier.pipeline import predict_saved
+
+    rows = predict_saved(args.model, args.data, windows_per_class=args.per_class)
+    with open(args.out, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    correct = sum(r["true"] == r["predicted"] for r in rows)
+    print(f"{len(rows)} windows -> {args.out} ({100 * correct / len(rows):.2f} % match the scenario labels)")
+    return 0
+
+
+def cmd_experiment(args) -> int:
+    from classifier.experiments import run_experiment
+
+    run_experiment(args.name, args.out, quick=args.quick, data=args.data, workers=args.workers,
+                   repeats=args.repeats, epochs=args.epochs, seed=args.seed, scenario=args.scenario,
+                   threads=args.threads)
+    return 0
+
+
+COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "predict": cmd_predict,
+            "experiment": cmd_experiment}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ValueError as exc:  # bad input: one clear line, no traceback
+        print(f"gear-classify {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:
+        print(f"gear-classify {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

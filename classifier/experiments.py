@@ -1,0 +1,343 @@
+"""The paper's experiments, repeated: table5, table6, table7, cross-speed.
+
+Each experiment is data (an `Experiment`): the batch grid that makes its dataset, the classes, the
+signals compared (a TE signal against a vibration signal), the conditions (columns of the paper's
+table) and the windowing. `run_experiment` generates the dataset with `gear-cosim batch` (a
+subprocess; or reuses `data`), trains every condition x signal x split (`paper` and `blocked`) with
+`repeats` seeds, and writes `results.json`, `report.md` and the figures (classifier.report).
+
+Choices (documented here once):
+
+- table5: the paper's simulation (§4.3) run through the rig with the `table2` preset, 600 rpm,
+  10 N·m, classes crack:50 / healthy / pitting:50 (the paper does not state severity, speed or load
+  for Table 5: 50 % is its middle crack level and a pitting level of §3.3; 600 rpm is the rig's rated
+  speed). Signals: model TE `te-model` (the paper's simulated TE) against vibration displacement
+  `vib-disp` (y_p). Noise: none, 20, 10, 0 dB, added per recording with the zero-mean signal power as
+  reference. Windows of 2000 samples (0.2 s), 500 per class, step 100.
+- table6: rig preset, five classes, 600 rpm, 0 and 10 N·m; `te-bandpass` against `vib-acc`.
+- table7: rig, 0 N·m, windows of 1.0 / 0.5 / 0.2 / 0.1 s (samples at each signal's own rate: 10 kHz
+  for TE, 10.24 kHz for the accelerometer), 500 windows per class, step 100; `te-bandpass` vs `vib-acc`.
+- cross-speed: healthy / crack at 10 N·m; trained on 600 rpm, tested on every window of the 60 rpm
+  recordings (up to 100 per class). The paper's "same samples per revolution" trick is done by
+  angle-domain resampling from the input encoder: `te-angle` (1000 samples/rev, band-passed at
+  orders 1-100, i.e. 10-1000 Hz at 600 rpm) against `vib-acc-angle` (1024 samples/rev). The plain
+  time-domain signals (`te-bandpass`, `vib-acc`) are run too, to show what the resampling buys.
+
+Durations are chosen so that 500 windows per class fit both the `paper` protocol and the `blocked`
+split (its test block, the last 20 % of a recording, must hold 100 windows: window + 99 steps).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from classifier.data import DataConfig, Dataset, load_dataset, prepare
+from classifier.metrics import classification_report, summarise
+from classifier.paper import SEED_RESULTS, order_classes, seed_accuracy
+from classifier.pipeline import train_on_dataset
+from classifier.signals import REFERENCE_SPEED_RPM, get_signal
+from classifier.train import TrainConfig, predict
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One column of the paper's table."""
+
+    label: str                                   # heading, and key into paper.SEED_RESULTS
+    select: dict = field(default_factory=dict)   # scenario filters of the training data
+    snr_db: float | None = None
+    window_s: float = 0.2                        # window length in seconds (at 600 rpm for angle signals)
+    transfer: tuple[str, dict] | None = None     # (label, filters): also test the model on these scenarios
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    title: str
+    grid: dict                                   # gear-cosim batch grid (docs/batch.md keys)
+    classes: tuple[str, ...]
+    signals: tuple[tuple[str, str], ...]         # (role "te"/"vibration", signal name)
+    conditions: tuple[Condition, ...]
+    windows_per_class: int = 500
+    step: int = 100
+    epochs: int = 50
+    repeats: int = 3
+    splits: tuple[str, ...] = ("paper", "blocked")
+    transfer_windows_per_class: int = 100
+    quick: bool = False
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["conditions"] = [asdict(c) for c in self.conditions]
+        return d
+
+
+FIVE = ("crack", "healthy", "pitting", "broken", "double-crack")
+RIG_TE, RIG_VIB = ("te", "te-bandpass"), ("vibration", "vib-acc")
+
+EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
+    Experiment(
+        name="table5", title="Table 5: simulation, noise, TE vs vibration displacement",
+        grid={"preset": "table2", "fault": ["crack:50", "healthy", "pitting:50"], "speed_rpm": 600.0,
+              "load_Nm": 10.0, "duration_s": 6.2, "seed": 0},
+        classes=("crack", "healthy", "pitting"),
+        signals=(("te", "te-model"), ("vibration", "vib-disp")),
+        conditions=tuple(Condition(label, snr_db=snr, window_s=0.2) for label, snr in
+                         [("none", None), ("20 dB", 20.0), ("10 dB", 10.0), ("0 dB", 0.0)]),
+        repeats=3,
+        note="table2 pair, 600 rpm, 10 N·m; crack 50 %, pitting 50 %; noise reference: zero-mean power"),
+    Experiment(
+        name="table6", title="Table 6: rig, five classes, 600 rpm, 0 and 10 N·m",
+        grid={"preset": "rig", "fault": list(FIVE), "speed_rpm": 600.0, "load_Nm": [0.0, 10.0],
+              "duration_s": 6.2, "seed": 0},
+        classes=FIVE, signals=(RIG_TE, RIG_VIB),
+        conditions=(Condition("0 N·m", {"load_Nm": 0.0}), Condition("10 N·m", {"load_Nm": 10.0})),
+        repeats=3),
+    Experiment(
+        name="table7", title="Table 7: rig, 0 N·m, short windows",
+        grid={"preset": "rig", "fault": list(FIVE), "speed_rpm": 600.0, "load_Nm": 0.0,
+              "duration_s": 10.2, "seed": 0},
+        classes=FIVE, signals=(RIG_TE, RIG_VIB),
+        conditions=tuple(Condition(f"{w:.1f} s", window_s=w) for w in (1.0, 0.5, 0.2, 0.1)),
+        repeats=2),
+    Experiment(
+        name="cross-speed", title="Cross-speed (§5.1): trained at 600 rpm, tested at 60 rpm, 10 N·m",
+        grid={"preset": "rig", "fault": ["healthy", "crack"], "speed_rpm": [600.0, 60.0],
+              "load_Nm": 10.0, "duration_s": 12.5, "seed": 0},
+        classes=("crack", "healthy"),
+        signals=(("te", "te-angle"), ("vibration", "vib-acc-angle"), RIG_TE, RIG_VIB),
+        conditions=(Condition("600 rpm", {"speed_rpm": 600.0}, transfer=("60 rpm", {"speed_rpm": 60.0})),),
+        repeats=3),
+]}
+
+# --quick: the same experiments, reduced (short recordings, 100 windows per class, 15 epochs, one
+# seed; table7 keeps its two shortest windows). Minutes, not hours: for tests and smoke runs.
+QUICK: dict[str, dict] = {
+    "table5": {"grid": {"duration_s": 2.5}},
+    "table6": {"grid": {"duration_s": 2.5}},
+    "table7": {"grid": {"duration_s": 2.5}, "conditions": lambda e: e.conditions[2:]},
+    "cross-speed": {"grid": {"duration_s": 4.0}, "transfer_windows_per_class": 20},
+}
+
+
+def get_experiment(name: str, quick: bool = False) -> Experiment:
+    try:
+        exp = EXPERIMENTS[name]
+    except KeyError:
+        raise ValueError(f"experiment must be one of {', '.join(EXPERIMENTS)}, got {name!r}") from None
+    if not quick:
+        return exp
+    q = QUICK[name]
+    conditions = q["conditions"](exp) if "conditions" in q else exp.conditions
+    return replace(exp, grid={**exp.grid, **q.get("grid", {})}, conditions=conditions,
+                   windows_per_class=100, epochs=15, repeats=1, quick=True,
+                   transfer_windows_per_class=q.get("transfer_windows_per_class",
+                                                    exp.transfer_windows_per_class))
+
+
+# --------------------------------------------------------------------------- data generation
+def grid_toml(grid: dict) -> str:
+    """The grid as TOML (docs/batch.md: crossed keys at top level, each a value or a list)."""
+    def value(v):
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return repr(v)
+
+    lines = ["# written by gear-classify experiment (classifier/experiments.py)"]
+    options = {}
+    for k, v in grid.items():
+        if isinstance(v, dict):
+            options[k] = v
+            continue
+        lines.append(f"{k} = {value(v)}")
+    for name, table in options.items():
+        lines.append(f"\n[{name}]")
+        lines.extend(f"{k} = {value(v)}" for k, v in table.items())
+    return "\n".join(lines) + "\n"
+
+
+def default_data_dir(exp: Experiment) -> Path:
+    """build/datasets/<name>[-quick] (build/ is git-ignored: datasets stay out of docs/results)."""
+    return REPO_ROOT / "build" / "datasets" / (exp.name + ("-quick" if exp.quick else ""))
+
+
+def generate_dataset(grid: dict, out: str | Path, workers: int | None = None,
+                     scenario: str | None = None, log=print) -> Path:
+    """Run `gear-cosim batch --grid grid.toml --out OUT --workers N` (resumes an existing OUT)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    gpath = out.parent / f"{out.name}.grid.toml"
+    gpath.write_text(grid_toml(grid))
+    cmd = [sys.executable, "-m", "cosim.cli", "batch", "--grid", str(gpath), "--out", str(out),
+           "--no-progress"]
+    if workers:
+        cmd += ["--workers", str(int(workers))]
+    if scenario:
+        cmd += ["--scenario", scenario]
+    log(f"$ {' '.join(cmd)}")
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-15:])
+        raise RuntimeError(f"gear-cosim batch failed (exit {proc.returncode}); pass --data DIR to reuse "
+                           f"a dataset instead.\n{tail}")
+    log(f"dataset ready in {time.perf_counter() - t0:.1f} s: {out}")
+    return out
+
+
+def check_dataset(ds: Dataset, exp: Experiment) -> None:
+    """Every class and condition the experiment needs is in the dataset (one error listing all gaps)."""
+    problems = []
+    for cond in exp.conditions:
+        for label, select in [(cond.label, cond.select)] + ([cond.transfer] if cond.transfer else []):
+            have = {s.label for s in ds.select(**select).scenarios}
+            missing = [c for c in exp.classes if c not in have]
+            if missing:
+                problems.append(f"condition {label!r} ({select or 'all scenarios'}): no scenario of "
+                                f"class {', '.join(missing)}")
+    if problems:
+        raise ValueError(f"dataset {ds.root} does not fit experiment {exp.name}: " + "; ".join(problems))
+
+
+# --------------------------------------------------------------------------- running
+def signal_rate(ds: Dataset, signal: str) -> float:
+    """Samples per second of `signal` (for angle signals: per second at the 600 rpm reference)."""
+    sig = get_signal(signal)
+    if sig.angle_domain:
+        return sig.samples_per_rev * REFERENCE_SPEED_RPM / 60.0
+    with np.load(ds.scenarios[0].path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta_json"]))
+    return float(meta.get(sig.rate_key, 10_000.0 if sig.rate_key == "fs_hz" else 10_240.0))
+
+
+def _subsample_per_class(y: np.ndarray, n: int) -> np.ndarray:
+    keep = []
+    for c in np.unique(y):
+        idx = np.flatnonzero(y == c)
+        keep.append(idx[np.unique(np.linspace(0, idx.size - 1, min(n, idx.size)).round().astype(int))])
+    return np.sort(np.concatenate(keep))
+
+
+def _transfer(ds: Dataset, dcfg: DataConfig, run, select: dict, n_per_class: int, classes) -> dict:
+    """Test a trained model on every window (up to n per class) of other scenarios."""
+    p = prepare(ds, replace(dcfg, select=select, windows_per_class=None), normaliser=run.prepared.normaliser,
+                classes=classes, all_test=True)
+    keep = _subsample_per_class(p.y["test"], n_per_class)
+    X, y = p.X["test"][keep], p.y["test"][keep]
+    return classification_report(y, predict(run.model, X), list(classes))
+
+
+def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | Path | None = None,
+                   workers: int | None = 2, repeats: int | None = None, epochs: int | None = None,
+                   seed: int = 0, scenario: str | None = None, threads: int | None = None,
+                   log=print, figures: bool = True) -> dict:
+    """Run one experiment end to end; write OUT/results.json, OUT/report.md and OUT/*.png."""
+    from classifier.report import write_report
+
+    exp = get_experiment(name, quick)
+    if repeats is not None:
+        exp = replace(exp, repeats=int(repeats))
+    if epochs is not None:
+        exp = replace(exp, epochs=int(epochs))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    if data is None:
+        data_dir = generate_dataset(exp.grid, default_data_dir(exp), workers=workers, scenario=scenario,
+                                    log=log)
+        generated = True
+    else:
+        data_dir, generated = Path(data), False
+    ds = load_dataset(data_dir)
+    check_dataset(ds, exp)
+    t_data = time.perf_counter() - t_start
+    classes = order_classes(exp.classes)
+    tcfg = TrainConfig(epochs=exp.epochs, seed=seed, threads=threads)
+    results = []
+    for cond in exp.conditions:
+        for role, signal in exp.signals:
+            window = int(round(cond.window_s * signal_rate(ds, signal)))
+            for split in exp.splits:
+                dcfg = DataConfig(signal=signal, window=window, step=exp.step,
+                                  windows_per_class=exp.windows_per_class, split=split,
+                                  snr_db=cond.snr_db, classes=tuple(classes), select=dict(cond.select),
+                                  seed=seed)
+                t0 = time.perf_counter()
+                rr = train_on_dataset(ds, dcfg, tcfg, repeats=exp.repeats, keep_data=cond.transfer is not None)
+                entry = {
+                    "condition": cond.label, "role": role, "signal": signal, "split": split,
+                    "window": window, "window_s": cond.window_s, "snr_db": cond.snr_db,
+                    "select": cond.select, "classes": classes,
+                    "n_windows": rr.first.report["n_windows"],
+                    **{k: rr.summary[k] for k in ("accuracy_mean", "accuracy_std", "accuracies",
+                                                  "macro_f1_mean", "macro_f1_std", "per_class_f1",
+                                                  "confusion_sum", "repeats")},
+                    "seed_accuracy": seed_accuracy(exp.name, cond.label, role),
+                    "history": rr.first.history.to_dict(),
+                    "best_epochs": [r.history.best_epoch for r in rr.runs],
+                    "train_seconds": [round(r.history.seconds, 2) for r in rr.runs],
+                }
+                results.append(entry)
+                log(f"{exp.name} {cond.label:>8} {signal:>14} {split:>8}: "
+                    f"{entry['accuracy_mean']:6.2f} ± {entry['accuracy_std']:.2f} % "
+                    f"(seed {entry['seed_accuracy']}) [{time.perf_counter() - t0:.1f} s]")
+                if cond.transfer is not None:
+                    t_label, t_select = cond.transfer
+                    reps = [_transfer(ds, dcfg, r, t_select, exp.transfer_windows_per_class, classes)
+                            for r in rr.runs]
+                    s = summarise(reps)
+                    results.append({
+                        "condition": t_label, "role": role, "signal": signal, "split": split,
+                        "window": window, "window_s": cond.window_s, "snr_db": cond.snr_db,
+                        "select": t_select, "trained_on": cond.label, "classes": classes,
+                        "n_windows": {"test": reps[0]["n"]},
+                        **{k: s[k] for k in ("accuracy_mean", "accuracy_std", "accuracies",
+                                             "macro_f1_mean", "macro_f1_std", "per_class_f1",
+                                             "confusion_sum", "repeats")},
+                        "seed_accuracy": seed_accuracy(exp.name, t_label, role),
+                        "history": None, "best_epochs": None, "train_seconds": None,
+                    })
+                    log(f"{exp.name} {t_label:>8} {signal:>14} {split:>8}: "
+                        f"{s['accuracy_mean']:6.2f} ± {s['accuracy_std']:.2f} % (transfer)")
+    total = time.perf_counter() - t_start
+    doc = {
+        "experiment": exp.name, "title": exp.title, "quick": exp.quick,
+        "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "spec": exp.to_dict(), "train_config": tcfg.to_dict(),
+        "dataset": {"path": str(data_dir), "generated": generated, "sha256": ds.checksum(),
+                    "n_scenarios": len(ds.scenarios),
+                    "scenario_ids": [s.id for s in ds.scenarios],
+                    "simulator": (scenario or "cosim.rig:simulate_rig (gear-cosim batch default)")
+                    if generated else "given with --data"},
+        "seed_results": SEED_RESULTS.get(exp.name, {}),
+        "results": results,
+        "seconds": {"data": round(t_data, 1), "total": round(total, 1)},
+        "torch_threads": _threads(),
+        "cpu_count": os.cpu_count(),
+    }
+    (out / "results.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")
+    write_report(doc, out, figures=figures)
+    log(f"wrote {out / 'report.md'} ({total:.0f} s)")
+    return doc
+
+
+def _threads() -> int:
+    import torch
+
+    return torch.get_num_threads()

@@ -1,0 +1,200 @@
+"""`gear-cosim demo`: the whole chain on built-in defaults — FMUs, rig, dataset, plots, diagnosis.
+
+1. builds the FMUs and `GearRig.ssp` if missing or stale (`build_fmu.build_all` into build/fmu);
+2. runs the rig at 600 rpm, 10 N·m (Table 6's loaded case) for the paper's five classes (healthy, crack, pitting, broken
+   tooth, double crack) through the batch machinery (`cosim.batch`), into a small dataset
+   (`demo_output/dataset`, docs/dataset.md);
+3. writes Figure-24-like plots (vibration and TE per class) and prints a per-class summary of TE and
+   vibration: RMS, peak-to-peak and the dominant orders relative to the pinion shaft rate (order 50
+   is the mesh frequency, 1/3 the gear shaft rate);
+4. if the classifier (PyTorch) is installed, runs its quick TE-against-vibration comparison on the
+   dataset and prints both accuracies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+CLASSES = ("healthy", "crack", "pitting", "broken", "double-crack")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("demo", help="end-to-end demo: FMUs, rig, dataset, plots, diagnosis",
+                              description=__doc__.split("\n")[0].strip("`"))
+    p.add_argument("--out", default="demo_output", help="output folder (default demo_output)")
+    p.add_argument("--speed-rpm", type=float, default=600.0, help="input shaft speed, rpm (default 600)")
+    p.add_argument("--load-nm", type=float, default=10.0,
+                   help="brake torque, N·m (default 10: the model has no drag, so at 0 N·m the mesh "
+                        "carries no load and TE and vibration are zero)")
+    p.add_argument("--duration", type=float, default=2.0, help="recorded seconds per class (default 2.0)")
+    p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
+    p.add_argument("--fmu-dir", default=None, help="FMU folder (default build/fmu; built if missing)")
+    p.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
+                   help="scenario function instead of the rig (cosim.batch:synthetic_rig: fast, not physics)")
+    p.add_argument("--no-classifier", action="store_true", help="skip the classifier comparison")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _build_fmu_module():
+    try:
+        return importlib.import_module("build_fmu")
+    except ModuleNotFoundError:
+        path = ROOT / "build_fmu.py"
+        if not path.is_file():
+            raise ValueError("build_fmu.py not found: run the demo from a source checkout, or give --fmu-dir "
+                             "with GearRig.ssp and its FMUs") from None
+        spec = importlib.util.spec_from_file_location("build_fmu", path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules["build_fmu"] = mod
+        spec.loader.exec_module(mod)
+        return mod
+
+
+def ensure_fmus(fmu_dir: Path) -> float:
+    """Build the FMUs (and GearRig.ssp) into `fmu_dir` if missing or stale; returns the seconds spent."""
+    t0 = time.perf_counter()
+    _build_fmu_module().build_all(fmu_dir)
+    return time.perf_counter() - t0
+
+
+def _fmt_orders(orders) -> str:
+    return ", ".join(f"{o:.3g}" for o, _ in orders)
+
+
+def summarise(dataset_dir: Path, speed_rpm: float) -> dict[str, dict]:
+    """Per-class TE and vibration figures of a demo dataset (band-passed 10–1000 Hz, zero phase)."""
+    from cosim import dataset as ds
+    from cosim import sensors
+
+    shaft_hz = speed_rpm / 60.0
+    out = {}
+    for sc in ds.load_dataset(dataset_dir):
+        fs, fa = sc.fs_hz, sc.accel_fs_hz
+        te_um = sensors.bandpass(sc["te_m"], fs) * 1e6
+        te_enc_urad = sensors.bandpass(sc["te_encoder_rad"], fs) * 1e6
+        acc = sc["accel_m_per_s2"]
+        out[sc.label] = {
+            "te_mean_um": float(np.mean(sc["te_m"]) * 1e6),
+            "te_rms_um": float(np.sqrt(np.mean(te_um**2))),
+            "te_p2p_um": float(np.ptp(te_um)),
+            "te_orders": sensors.dominant_orders(te_um, fs, shaft_hz, n=3),
+            "te_encoder_rms_urad": float(np.sqrt(np.mean(te_enc_urad**2))),
+            "te_encoder_p2p_urad": float(np.ptp(te_enc_urad)),
+            "te_encoder_orders": sensors.dominant_orders(te_enc_urad, fs, shaft_hz, n=3),
+            "accel_rms_m_per_s2": float(np.sqrt(np.mean((acc - acc.mean()) ** 2))),
+            "accel_p2p_m_per_s2": float(np.ptp(acc)),
+            "accel_orders": sensors.dominant_orders(acc, fa, shaft_hz, n=3),
+        }
+    return {c: out[c] for c in CLASSES if c in out} | {c: v for c, v in out.items() if c not in CLASSES}
+
+
+def print_summary(summary: dict[str, dict], speed_rpm: float) -> None:
+    print(f"\nper-class summary at {speed_rpm:g} rpm (TE band-passed 10-1000 Hz; orders of the pinion "
+          f"shaft rate {speed_rpm / 60:g} Hz: 50 = mesh, 0.333 = gear shaft)")
+    head = (f"{'class':<13} {'TE rms':>8} {'TE p-p':>8}  {'TE orders':<18} {'enc TE rms':>10} {'enc p-p':>8}  "
+            f"{'acc rms':>8} {'acc p-p':>8}  {'acc orders':<18}")
+    print(head)
+    print(f"{'':<13} {'(µm)':>8} {'(µm)':>8}  {'':<18} {'(µrad)':>10} {'(µrad)':>8}  {'(m/s²)':>8} {'(m/s²)':>8}")
+    for c, s in summary.items():
+        print(f"{c:<13} {s['te_rms_um']:8.4f} {s['te_p2p_um']:8.4f}  {_fmt_orders(s['te_orders']):<18} "
+              f"{s['te_encoder_rms_urad']:10.2f} {s['te_encoder_p2p_urad']:8.1f}  "
+              f"{s['accel_rms_m_per_s2']:8.3f} {s['accel_p2p_m_per_s2']:8.2f}  {_fmt_orders(s['accel_orders']):<18}")
+
+
+def write_plots(dataset_dir: Path, out_dir: Path, window_s: float = 0.6) -> list[Path]:
+    """figure24_te_vibration.png (model TE) and figure26_encoder_te_bandpassed.png (measured TE)."""
+    from cosim import dataset as ds
+    from cosim import plots, sensors
+
+    scs = {s.label: s for s in ds.load_dataset(dataset_dir)}
+    order = [c for c in CLASSES if c in scs] + [c for c in scs if c not in CLASSES]
+    p = next(iter(scs.values())).params
+    sub = f"{p['preset']}, {p['speed_rpm']:g} rpm, {p['load_Nm']:g} N·m"
+    runs24, runs26 = {}, {}
+    for c in order:
+        s = scs[c]
+        base = {"time_s": s["time_s"], "accel_time_s": s["accel_time_s"], "accel": s["accel_m_per_s2"]}
+        runs24[c] = {**base, "te": s["te_m"] * 1e6}
+        runs26[c] = {**base, "te": sensors.bandpass(s["te_encoder_rad"], s.fs_hz) * 1e6}
+    return [
+        plots.plot_te_vibration(runs24, out_dir / "figure24_te_vibration.png", te_label="model TE (µm)",
+                                title=f"Figure 24 style: vibration and TE per class ({sub})", window_s=window_s),
+        plots.plot_te_vibration(runs26, out_dir / "figure26_encoder_te_bandpassed.png",
+                                te_label="encoder TE, band-passed 10-1000 Hz (µrad)",
+                                title=f"Figure 26 style: measured TE after the band-pass ({sub})",
+                                window_s=window_s),
+    ]
+
+
+def classifier_step(dataset_dir: Path) -> dict | None:
+    """Run `classifier.demo.quick_compare` if the classifier (torch) is installed."""
+    if importlib.util.find_spec("torch") is None:
+        print("\nclassifier step skipped: torch is not installed (pip install -e '.[ml]' to add it)")
+        return None
+    try:
+        from classifier.demo import quick_compare
+    except ImportError as exc:
+        print(f"\nclassifier step skipped: classifier.demo.quick_compare is not importable ({exc})")
+        return None
+    t0 = time.perf_counter()
+    res = quick_compare(str(dataset_dir))
+    print(f"\nTE against vibration, quick 1D-CNN run on the demo dataset ({time.perf_counter() - t0:.1f} s):")
+    for k, v in res.items():
+        if isinstance(v, float) and "acc" in k.lower():
+            print(f"  {k}: {v:.1%}" if v <= 1 else f"  {k}: {v:.2f}")
+        elif isinstance(v, dict) and "accuracy" in v:
+            print(f"  {k}: accuracy {float(v['accuracy']):.1%}")
+        elif isinstance(v, (int, float, str)):
+            print(f"  {k}: {v}")
+    return res
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosim import batch
+
+    t0 = time.perf_counter()
+    out = Path(args.out)
+    dataset_dir = out / "dataset"
+    if args.duration <= 0 or args.speed_rpm <= 0:
+        raise ValueError(f"--duration and --speed-rpm must be > 0, got {args.duration}, {args.speed_rpm}")
+    fmu_dir = Path(args.fmu_dir) if args.fmu_dir else batch.default_fmu_dir()
+    if args.scenario is None:
+        print(f"FMUs: {fmu_dir} ...", flush=True)
+        print(f"FMUs ready ({ensure_fmus(fmu_dir):.1f} s)", flush=True)
+    grid = {"preset": "rig", "fault": list(CLASSES), "speed_rpm": float(args.speed_rpm),
+            "load_Nm": float(args.load_nm), "duration_s": float(args.duration), "seed": 0}
+    grid_text = "\n".join(f"{k} = {json.dumps(v)}" for k, v in grid.items()) + "\n"
+    scenarios = batch.expand_grid(grid)
+    print(f"rig: {len(scenarios)} scenarios of {args.duration:g} s at {args.speed_rpm:g} rpm, "
+          f"{args.load_nm:g} N·m -> {dataset_dir}", flush=True)
+    r = batch.run_batch(scenarios, dataset_dir, workers=args.workers, scenario=args.scenario,
+                        fmu_dir=fmu_dir if args.scenario is None else args.fmu_dir,
+                        progress=not args.no_progress, grid_text=grid_text)
+    print(f"dataset: {r.n_done}/{r.n_total} scenarios done ({r.n_kept} kept), {r.n_failed} failed, "
+          f"{r.wall_s:.1f} s")
+    for e in r.failed:
+        print(f"  failed {e['id']}: {e['error']}")
+    if r.n_done == 0:
+        return 1
+    summary = summarise(dataset_dir, args.speed_rpm)
+    print_summary(summary, args.speed_rpm)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    for p in write_plots(dataset_dir, out):
+        print(f"wrote {p}")
+    res = None
+    if not args.no_classifier:
+        res = classifier_step(dataset_dir)
+        if res is not None:
+            (out / "classifier.json").write_text(json.dumps(res, indent=1, default=str) + "\n")
+    print(f"\ndemo done in {time.perf_counter() - t0:.1f} s; outputs in {out}/")
+    return 0 if r.n_failed == 0 else 1

@@ -1,0 +1,97 @@
+"""`gear-cosim simulate`: one rig run to CSV (and a Figure-24-like PNG).
+
+    gear-cosim simulate --preset rig --fault crack --speed-rpm 600 --load-nm 10 --duration 1.0 \\
+        --out run.csv [--plot run.png]
+
+The CSV has one header row: `time_s`, every channel `cosim.rig.simulate_rig` recorded (the FMU
+output names of docs/architecture.md, plus `tau_in`, `tau_load`), then the encoder channels
+`encoder_in_counts`, `encoder_out_counts`, `te_encoder_rad` (cosim.sensors). Units are in the sidecar
+`<out stem>.units.json` ({"units": {column: unit}, "params": {...}, "fs_hz": ...}). The
+accelerometer's 10.24 kHz channel is on another time base and is not in the CSV (use
+`gear-cosim batch` for a dataset with every channel).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser("simulate", help="run the rig once and write a CSV (and a PNG)",
+                              description=__doc__.split("\n")[0].strip("`"))
+    p.add_argument("--preset", default="rig", help="gear preset (default rig)")
+    p.add_argument("--fault", default="healthy",
+                   help="fault text: healthy, crack, pitting, broken, double-crack, crack:30, ... (default healthy)")
+    p.add_argument("--speed-rpm", type=float, default=600.0, help="input shaft speed setpoint, rpm (default 600)")
+    p.add_argument("--load-nm", type=float, default=0.0, help="brake torque on the output shaft, N·m (default 0)")
+    p.add_argument("--duration", type=float, default=1.0, help="recorded duration, s (default 1.0)")
+    p.add_argument("--settle", type=float, default=0.2, help="settle time run first and dropped, s (default 0.2)")
+    p.add_argument("--step", type=float, default=1e-4, help="communication step, s (default 1e-4)")
+    p.add_argument("--fmu-dir", default=None, help="folder with GearRig.ssp (default build/fmu)")
+    p.add_argument("--out", required=True, help="CSV file to write")
+    p.add_argument("--plot", default=None, help="PNG to write: TE and vibration (Figure 24 style)")
+    return p
+
+
+def units_sidecar_path(csv_path: str | Path) -> Path:
+    """`run.csv` -> `run.units.json`."""
+    p = Path(csv_path)
+    return p.with_name(p.stem + ".units.json")
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosim import dataset as ds
+    from cosim import sensors
+    from cosim.batch import gear_teeth
+    from cosim.rig import simulate_rig
+
+    for name, v in (("--speed-rpm", args.speed_rpm), ("--duration", args.duration)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be > 0, got {v}")
+    if not (np.isfinite(args.load_nm) and args.load_nm >= 0):
+        raise ValueError(f"--load-nm must be >= 0, got {args.load_nm}")
+    try:
+        out = simulate_rig(preset=args.preset, fault=args.fault, speed_rpm=args.speed_rpm,
+                           load_Nm=args.load_nm, duration_s=args.duration, settle_s=args.settle,
+                           step_s=args.step, fmu_dir=args.fmu_dir)
+    except FileNotFoundError as exc:
+        raise ValueError(f"--fmu-dir: {exc}") from None
+    z1, z2 = gear_teeth(args.preset)
+    enc = sensors.encoders(out["theta_in"], out["theta_out"], z1, z2)
+    columns = {"time_s": out["time_s"]}
+    columns.update({k: v for k, v in out.items() if k != "time_s"})
+    for k in ("encoder_in_counts", "encoder_out_counts", "te_encoder_rad"):
+        columns[k] = enc[k]
+    units = {}
+    for k in columns:
+        units[k] = ds.RIG_CHANNELS[k][1] if k in ds.RIG_CHANNELS else ds.UNITS.get(k, "")
+
+    path = Path(args.out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    names = list(columns)
+    fmt = ["%d" if np.issubdtype(np.asarray(columns[k]).dtype, np.integer) else "%.10g" for k in names]
+    table = np.column_stack([np.asarray(columns[k], dtype=float) for k in names])
+    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt=fmt)
+    params = {"preset": args.preset, "fault": args.fault, "speed_rpm": args.speed_rpm, "load_Nm": args.load_nm,
+              "duration_s": args.duration, "settle_s": args.settle, "step_s": args.step}
+    side = units_sidecar_path(path)
+    side.write_text(json.dumps({"units": units, "params": params, "fs_hz": 1.0 / args.step,
+                                "columns": names, "z1": z1, "z2": z2,
+                                "encoder_counts_per_rev": sensors.COUNTS_PER_REV}, indent=1) + "\n")
+    print(f"wrote {path} ({len(table)} rows x {len(names)} columns) and {side}")
+
+    if args.plot:
+        from cosim import plots
+
+        acc = sensors.accelerometer(out["ay_p"], fs_in_hz=1.0 / args.step)
+        run_ = {"time_s": out["time_s"], "te": out["TE"] * 1e6,
+                "accel_time_s": acc["accel_time_s"], "accel": acc["accel_m_per_s2"]}
+        title = (f"{args.preset}, {args.fault}, {args.speed_rpm:g} rpm, {args.load_nm:g} N·m "
+                 f"(accelerometer on the pinion housing, line of action)")
+        plots.plot_te_vibration({args.fault: run_}, args.plot, te_label="model TE (µm)", title=title)
+        print(f"wrote {args.plot}")
+    return 0

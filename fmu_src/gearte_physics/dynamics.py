@@ -1,0 +1,1064 @@
+"""6-DOF spur gear-pair dynamics (docs/physics.md §5) with an exact piecewise discretisation.
+
+The model
+---------
+Generalised coordinates (all SI): pinion and gear centre displacements ``x_p, y_p, x_g, y_g`` (m;
+``y`` along the line of action, ``x`` normal to it, pointing from the line of action towards the
+pinion centre), pinion rotation ``theta_p`` and gear rotation ``theta_g`` (rad, each positive in its
+own direction of rotation when the pinion drives), and their rates: 12 states.
+
+    TE  = Rb1 theta_p - Rb2 theta_g           (m, positive = teeth compressed)
+    DTE = TE + y_p - y_g                      (m, along the line of action)
+    TE_angle = TE / Rb2                       (rad, angular TE at the OUTPUT (gear) shaft)
+    delta = DTE + e(t)                        (mesh deflection; e = optional runout, below)
+
+Per tooth pair j (the two slots of :class:`~gearte_physics.stiffness.MeshStiffness`):
+
+    F_j  = k_j(theta_p) delta + c_j(theta_p) d(delta)/dt,   F = sum_j F_j
+    Ff_j = lambda_j mu F_j       along x,   lambda_j = +1 before the pitch point, -1 after it
+    c_j  = 2 zeta sqrt(m_e / kbar) k_j     (stiffness-proportional mesh damping; sum_j c_j averages
+                                            the usual c = 2 zeta sqrt(kbar m_e) over a revolution)
+    m_e  = Ip Ig / (Ip Rb2^2 + Ig Rb1^2),  kbar = mean total mesh stiffness over the revolution
+
+    mp x_p'' + cp x_p' + kp x_p = + sum Ff_j         mg x_g'' + cg x_g' + kg x_g = - sum Ff_j
+    mp y_p'' + cp y_p' + kp y_p = - F                mg y_g'' + cg y_g' + kg y_g = + F
+    Ip theta_p'' = T_in - Rb1 F + sum Ff_j s_p,j     Ig theta_g'' = Rb2 F - T_load - sum Ff_j s_g,j
+
+``s_p,j`` (``s_g,j``) is the distance of pair j's contact point from the pinion (gear) tangent point
+T1 (T2) along the line of action, ``s_p + s_g = (Rb1 + Rb2) tan a0``. With the x axis as above, the
+sliding velocity of the pinion flank relative to the gear flank is
+``v_s = x_p' - x_g' + s_p theta_p' - s_g theta_g'`` and the friction power is ``sum Ff_j v_s,j``;
+``lambda`` is chosen from the rolling kinematics (``v_s < 0`` before the pitch point for forward
+rotation), so that the friction power is ``-mu F |v_s|`` for the nominal motion. ``k_j`` is the
+piecewise-linear interpolation in pinion angle of the per-pair stiffness samples of ``MeshStiffness``
+(each tooth's pair followed from its entry at ``n P`` to its exit at ``n P + double_contact_rad``,
+linearly extrapolated over the last partial sample cell); it jumps exactly where a pair enters or
+leaves, and the friction direction jumps exactly at the pitch point.
+
+Runout (optional): eccentricity ``e_p`` (``e_g``) of the pinion (gear) with phase ``phi_p`` (``phi_g``)
+adds the geometric TE excitation ``e(t) = e_p sin(theta_p + phi_p) + e_g sin(theta_g + phi_g)`` to the
+mesh deflection (components at both shaft rates). TE and DTE are the measured (angle-based)
+quantities and do not contain ``e``.
+
+T_in drives the pinion; T_load (positive) opposes the gear's rotation. The model is linear with
+angle-scheduled coefficients; it has no contact loss (a tooth pair never separates).
+
+The integrator
+--------------
+The state is augmented with the inputs (held over a step) and, with runout, a quadratic polynomial
+for ``e(t)`` refreshed from the shaft angles at every step: ``z = [q, q', T_in, T_load, (e, e', e'')]``,
+``dz/dt = A(theta_p) z``. Within a substep ``A`` is frozen at the substep's midpoint angle and the
+substep is integrated exactly, ``z <- expm(A tau) z``. Transition matrices are tabulated at
+initialisation over the whole revolution on a grid that puts a node on each side of every jump
+(pair entry, pair exit, pitch point), for the substep ``h`` and its binary fractions ``h/2 ... h/32``
+(one batched ``expm`` at ``h/32``, then squaring), and interpolated linearly in angle. A substep that
+would cross a jump is split exactly there: it advances by binary-fraction table entries plus a
+4th-order Taylor remainder up to the predicted crossing, locates the crossing by Newton iteration on
+the propagated pinion angle (to ~1e-13 s), switches the coefficients and continues. Python runs a few
+numpy operations per step; no Python loop over substeps in the usual case.
+
+Example
+-------
+>>> from gearte_physics.presets import get_preset
+>>> from gearte_physics.faults import parse_fault
+>>> p = get_preset("table2")
+>>> params = GearPairParameters.from_preset(p, parse_fault("healthy"), points_per_mesh=40)
+>>> sim = GearPairSimulator(params, step_s=1e-4)
+>>> sim.initialise(omega_in_rad_s=62.83, tau_in_Nm=10.0, tau_load_Nm=10.0 * 48 / 19)
+>>> for _ in range(10):
+...     sim.step(10.0, 10.0 * 48 / 19, 1e-4)
+>>> round(sim.outputs()["TE"] * 1e6, 1)   # micrometres
+1.4
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from .errors import DivergenceError
+
+__all__ = [
+    "GearPairParameters", "GearPairSimulator", "OUTPUT_NAMES", "ENERGY_NAMES", "MeshModel",
+    "equilibrium_state",
+]
+
+OUTPUT_NAMES = ("omega_in", "omega_out", "theta_in", "theta_out", "TE", "DTE", "TE_angle",
+                "x_p", "y_p", "x_g", "y_g", "ax_p", "ay_p", "ax_g", "ay_g", "k_mesh", "F_mesh")
+
+ENERGY_NAMES = ("input_work", "output_work", "mesh_damping", "bearing_damping", "friction",
+                "parametric_work", "stored")
+
+# augmented state layout
+XP, YP, XG, YG, U, TH, VXP, VYP, VXG, VYG, VU, OM, TIN, TLOAD, E0, E1, E2 = range(17)
+N_MECH = 12
+
+# integrator constants
+N_LEVELS = 6                 # table durations h, h/2, ..., h/2**(N_LEVELS-1)
+_NEWTON_TOL_S = 1e-13        # crossing located to this time accuracy
+
+
+def _check(name: str, value, ok: bool, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"{name} must be {allowed}, got {value!r}")
+
+
+def _finite_pos(name, v, unit):
+    _check(name, v, isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(v) and v > 0,
+           f"a finite number > 0 {unit}")
+
+
+# =================================================================================================
+# parameters
+# =================================================================================================
+_GEOMETRY_KEYS = {
+    # override name -> (which gears, GearGeometry field)
+    "module_m": ((0, 1), "module_m"),
+    "teeth_pinion": ((0,), "teeth"),
+    "teeth_gear": ((1,), "teeth"),
+    "pressure_angle_rad": ((0, 1), "pressure_angle_rad"),
+    "width_m": ((0, 1), "width_m"),
+    "width_pinion_m": ((0,), "width_m"),
+    "width_gear_m": ((1,), "width_m"),
+    "bore_radius_pinion_m": ((0,), "bore_radius_m"),
+    "bore_radius_gear_m": ((1,), "bore_radius_m"),
+    "addendum_coef": ((0, 1), "addendum_coef"),
+    "clearance_coef": ((0, 1), "clearance_coef"),
+}
+_MATERIAL_KEYS = ("youngs_modulus_Pa", "poisson_ratio")
+_INERTIAL_KEYS = ("mass_pinion_kg", "mass_gear_kg", "inertia_pinion_kgm2", "inertia_gear_kgm2",
+                  "bearing_stiffness_N_per_m", "bearing_damping_Ns_per_m",
+                  "bearing_stiffness_pinion_N_per_m", "bearing_stiffness_gear_N_per_m",
+                  "bearing_damping_pinion_Ns_per_m", "bearing_damping_gear_Ns_per_m",
+                  "density_kg_per_m3")
+OVERRIDE_NAMES = tuple(_GEOMETRY_KEYS) + _MATERIAL_KEYS + _INERTIAL_KEYS
+
+
+@dataclass(frozen=True)
+class GearPairParameters:
+    """Everything the 6-DOF model needs, in SI units.
+
+    Build it with :meth:`from_preset`; construct directly only with a ``MeshStiffness``-like object
+    (fields ``theta_rad, k_pair_N_per_m, in_contact, loa_position_m, mesh_period_rad,
+    double_contact_rad, pitch_point_loa_m, points_per_mesh``).
+
+    Parameters
+    ----------
+    stiffness : MeshStiffness
+        Per-pair mesh stiffness over one pinion revolution.
+    base_radius_pinion_m, base_radius_gear_m : float
+        Base radii Rb1, Rb2 (m).
+    pressure_angle_rad : float
+        Operating pressure angle (rad).
+    mass_pinion_kg, mass_gear_kg : float
+        Masses (kg).
+    inertia_pinion_kgm2, inertia_gear_kgm2 : float
+        Polar moments of inertia (kg m^2).
+    bearing_stiffness_pinion_N_per_m, bearing_stiffness_gear_N_per_m : float
+        Bearing stiffness (N/m), same in x and y.
+    bearing_damping_pinion_Ns_per_m, bearing_damping_gear_Ns_per_m : float
+        Bearing damping (N s/m), same in x and y.
+    mu : float
+        Tooth friction coefficient, in [0, 1) (default 0: no friction).
+    zeta_mesh : float
+        Mesh damping ratio, in [0, 2] (default 0.07).
+    runout_pinion_m, runout_gear_m : float
+        Eccentricities (m), in [0, 1e-3] (default 0).
+    runout_phase_pinion_rad, runout_phase_gear_rad : float
+        Eccentricity phases (rad) at theta = 0.
+    label : str
+        Free text (preset and fault) for reports.
+    """
+
+    stiffness: Any
+    base_radius_pinion_m: float
+    base_radius_gear_m: float
+    pressure_angle_rad: float
+    mass_pinion_kg: float
+    mass_gear_kg: float
+    inertia_pinion_kgm2: float
+    inertia_gear_kgm2: float
+    bearing_stiffness_pinion_N_per_m: float
+    bearing_stiffness_gear_N_per_m: float
+    bearing_damping_pinion_Ns_per_m: float
+    bearing_damping_gear_Ns_per_m: float
+    mu: float = 0.0
+    zeta_mesh: float = 0.07
+    runout_pinion_m: float = 0.0
+    runout_phase_pinion_rad: float = 0.0
+    runout_gear_m: float = 0.0
+    runout_phase_gear_rad: float = 0.0
+    label: str = ""
+    _model: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for name, unit in (("base_radius_pinion_m", "m"), ("base_radius_gear_m", "m"),
+                           ("mass_pinion_kg", "kg"), ("mass_gear_kg", "kg"),
+                           ("inertia_pinion_kgm2", "kg m^2"), ("inertia_gear_kgm2", "kg m^2"),
+                           ("bearing_stiffness_pinion_N_per_m", "N/m"),
+                           ("bearing_stiffness_gear_N_per_m", "N/m")):
+            _finite_pos(name, getattr(self, name), unit)
+        _check("pressure_angle_rad", self.pressure_angle_rad,
+               math.isfinite(self.pressure_angle_rad) and 0 < self.pressure_angle_rad < math.radians(45),
+               "in (0, 0.785) rad")
+        for name in ("bearing_damping_pinion_Ns_per_m", "bearing_damping_gear_Ns_per_m"):
+            v = getattr(self, name)
+            _check(name, v, math.isfinite(v) and v >= 0, "a finite number >= 0 N s/m")
+        _check("mu", self.mu, math.isfinite(self.mu) and 0 <= self.mu < 1, "in [0, 1)")
+        _check("zeta_mesh", self.zeta_mesh, math.isfinite(self.zeta_mesh) and 0 <= self.zeta_mesh <= 2,
+               "in [0, 2]")
+        for name in ("runout_pinion_m", "runout_gear_m"):
+            v = getattr(self, name)
+            _check(name, v, math.isfinite(v) and 0 <= v <= 1e-3, "in [0, 1e-3] m")
+        for name in ("runout_phase_pinion_rad", "runout_phase_gear_rad"):
+            v = getattr(self, name)
+            _check(name, v, math.isfinite(v), "a finite angle in rad")
+        ms = self.stiffness
+        for f in ("theta_rad", "k_pair_N_per_m", "in_contact", "loa_position_m", "mesh_period_rad",
+                  "double_contact_rad", "pitch_point_loa_m", "points_per_mesh"):
+            if not hasattr(ms, f):
+                raise ValueError(f"stiffness must be a MeshStiffness (missing field {f!r})")
+        kp = np.asarray(ms.k_pair_N_per_m, dtype=float)
+        _check("stiffness.k_pair_N_per_m", "(contains negative or non-finite values)",
+               bool(np.all(np.isfinite(kp)) and np.all(kp >= 0)), "finite and >= 0 N/m")
+        _check("stiffness.k_total_N_per_m", "(zero everywhere)", float(kp.sum()) > 0,
+               "> 0 N/m somewhere in the revolution")
+
+    # ---------------------------------------------------------------------------------------------
+    @classmethod
+    def from_preset(cls, preset, faults=None, *, mu: float = 0.0, zeta_mesh: float = 0.07,
+                    points_per_mesh: int = 100, runout_pinion_m: float = 0.0,
+                    runout_phase_pinion_rad: float = 0.0, runout_gear_m: float = 0.0,
+                    runout_phase_gear_rad: float = 0.0, **overrides) -> "GearPairParameters":
+        """Parameters of a preset gear pair with faults, optionally overriding preset values.
+
+        Parameters
+        ----------
+        preset : str or Preset
+            ``"table2"`` or ``"rig"`` (see :mod:`gearte_physics.presets`).
+        faults : FaultSet, str or None
+            Pinion faults; a string is parsed with :func:`gearte_physics.faults.parse_fault`.
+        mu : float
+            Tooth friction coefficient in [0, 1) (default 0).
+        zeta_mesh : float
+            Mesh damping ratio in [0, 2] (default 0.07).
+        points_per_mesh : int
+            Stiffness samples per mesh period (default 100: the simulator interpolates linearly
+            between samples; 100 keeps the interpolation error of k below ~1e-5).
+        runout_pinion_m, runout_gear_m : float
+            Eccentricities (m), default 0; phases in rad.
+        **overrides
+            Any of ``OVERRIDE_NAMES``: geometry (``module_m``, ``teeth_pinion``, ``teeth_gear``,
+            ``pressure_angle_rad``, ``width_m``/``width_pinion_m``/``width_gear_m``,
+            ``bore_radius_pinion_m``, ``bore_radius_gear_m``, ``addendum_coef``,
+            ``clearance_coef``), material (``youngs_modulus_Pa``, ``poisson_ratio``,
+            ``density_kg_per_m3``), masses and inertias, bearing stiffness/damping (both gears, or
+            ``*_pinion_*``/``*_gear_*``). Masses and inertias the preset derives from geometry are
+            re-derived when geometry or density changes; values the source gives are kept.
+        """
+        from .presets import get_preset
+        from .stiffness import mesh_stiffness
+        from .faults import parse_fault
+
+        p = get_preset(preset)
+        unknown = sorted(set(overrides) - set(OVERRIDE_NAMES))
+        if unknown:
+            raise ValueError(f"override {unknown[0]!r} is not a parameter; allowed: "
+                             f"{', '.join(OVERRIDE_NAMES)}")
+        for k, v in overrides.items():
+            if k.startswith("teeth"):
+                continue
+            _check(k, v, isinstance(v, (int, float, np.floating, np.integer)) and math.isfinite(float(v)),
+                   "a finite number")
+        pair = p.pair
+        gears = [pair.pinion, pair.gear]
+        geom_changed = False
+        for k, (which, fname) in _GEOMETRY_KEYS.items():
+            if k in overrides:
+                for i in which:
+                    gears[i] = dataclasses.replace(gears[i], **{fname: overrides[k]})
+                geom_changed = True
+        mat = {k: overrides[k] for k in _MATERIAL_KEYS if k in overrides}
+        if geom_changed or mat:
+            from .geometry import GearPair
+            pair = GearPair(gears[0], gears[1],
+                            youngs_modulus_Pa=mat.get("youngs_modulus_Pa", pair.youngs_modulus_Pa),
+                            poisson_ratio=mat.get("poisson_ratio", pair.poisson_ratio))
+        rho = float(overrides.get("density_kg_per_m3", p.density_kg_per_m3))
+        _finite_pos("density_kg_per_m3", rho, "kg/m^3")
+        rederive = geom_changed or "density_kg_per_m3" in overrides
+        derived = set(getattr(p, "derived", ()))
+
+        def inertial(name, gear_i, kind):
+            if name in overrides:
+                return float(overrides[name])
+            if rederive and name in derived:
+                g = pair.pinion if gear_i == 0 else pair.gear
+                return g.disc_mass_kg(rho) if kind == "mass" else g.disc_inertia_kgm2(rho)
+            return float(getattr(p, name))
+
+        kb = overrides.get("bearing_stiffness_N_per_m", p.bearing_stiffness_N_per_m)
+        cb = overrides.get("bearing_damping_Ns_per_m", p.bearing_damping_Ns_per_m)
+        if faults is None:
+            faults = parse_fault("healthy", preset=p)
+        elif isinstance(faults, (str, dict)):
+            faults = parse_fault(faults, preset=p)
+        if not (isinstance(points_per_mesh, (int, np.integer)) and 8 <= points_per_mesh <= 2000):
+            raise ValueError(f"points_per_mesh must be an integer in [8, 2000], got {points_per_mesh!r}")
+        ms = mesh_stiffness(pair, faults, points_per_mesh=int(points_per_mesh))
+        return cls(
+            stiffness=ms,
+            base_radius_pinion_m=pair.pinion.base_radius_m,
+            base_radius_gear_m=pair.gear.base_radius_m,
+            pressure_angle_rad=pair.pressure_angle_rad,
+            mass_pinion_kg=inertial("mass_pinion_kg", 0, "mass"),
+            mass_gear_kg=inertial("mass_gear_kg", 1, "mass"),
+            inertia_pinion_kgm2=inertial("inertia_pinion_kgm2", 0, "inertia"),
+            inertia_gear_kgm2=inertial("inertia_gear_kgm2", 1, "inertia"),
+            bearing_stiffness_pinion_N_per_m=float(overrides.get("bearing_stiffness_pinion_N_per_m", kb)),
+            bearing_stiffness_gear_N_per_m=float(overrides.get("bearing_stiffness_gear_N_per_m", kb)),
+            bearing_damping_pinion_Ns_per_m=float(overrides.get("bearing_damping_pinion_Ns_per_m", cb)),
+            bearing_damping_gear_Ns_per_m=float(overrides.get("bearing_damping_gear_Ns_per_m", cb)),
+            mu=float(mu), zeta_mesh=float(zeta_mesh),
+            runout_pinion_m=float(runout_pinion_m), runout_phase_pinion_rad=float(runout_phase_pinion_rad),
+            runout_gear_m=float(runout_gear_m), runout_phase_gear_rad=float(runout_phase_gear_rad),
+            label=f"{p.name}/{getattr(faults, 'label', 'custom')}",
+        )
+
+    # ---------------------------------------------------------------------------------------------
+    @property
+    def has_runout(self) -> bool:
+        return self.runout_pinion_m > 0 or self.runout_gear_m > 0
+
+    @property
+    def effective_mass_kg(self) -> float:
+        """``m_e = Ip Ig / (Ip Rb2^2 + Ig Rb1^2)`` (kg)."""
+        Ip, Ig = self.inertia_pinion_kgm2, self.inertia_gear_kgm2
+        return Ip * Ig / (Ip * self.base_radius_gear_m ** 2 + Ig * self.base_radius_pinion_m ** 2)
+
+    @property
+    def model(self) -> "MeshModel":
+        """The angle-scheduled coefficients (built once, cached)."""
+        if self._model is None:
+            object.__setattr__(self, "_model", MeshModel(self))
+        return self._model
+
+
+# =================================================================================================
+# angle-scheduled coefficients
+# =================================================================================================
+class MeshModel:
+    """The model's coefficient functions of the pinion angle, and the system matrices.
+
+    The revolution is cut into segments between consecutive jumps (pair entry at ``n P``, pair exit
+    at ``n P + double_contact_rad``, and, with friction, the pitch-point crossing). Within a segment
+    the coefficients are continuous: ``coefficients(g, theta)`` evaluates them there.
+    """
+
+    def __init__(self, params: GearPairParameters):
+        self.params = prm = params
+        ms = prm.stiffness
+        self.Rb1 = Rb1 = float(prm.base_radius_pinion_m)
+        self.Rb2 = Rb2 = float(prm.base_radius_gear_m)
+        self.loa_length = (Rb1 + Rb2) * math.tan(prm.pressure_angle_rad)
+        self.P = P = float(ms.mesh_period_rad)
+        self.D = D = float(ms.double_contact_rad)
+        ppm = int(ms.points_per_mesh)
+        theta = np.asarray(ms.theta_rad, dtype=float)
+        self.z1 = z1 = int(round(theta.size / ppm))
+        if z1 * ppm != theta.size or not math.isclose(z1 * P, 2 * math.pi, rel_tol=1e-9):
+            raise ValueError("stiffness must cover one revolution: theta_rad.size = Z1 * points_per_mesh")
+        if not 0 < D < P:
+            raise ValueError(f"stiffness.double_contact_rad must be in (0, {P:.6g}) rad, got {D!r}")
+        self.dphi = dphi = P / ppm
+        kp = np.asarray(ms.k_pair_N_per_m, dtype=float)
+        inc = np.asarray(ms.in_contact, dtype=bool)
+        loa = np.asarray(ms.loa_position_m, dtype=float)
+        # ---- each tooth's pair followed from entry (phi = 0) to exit (phi = P + D) ----
+        j = np.arange(ppm)
+        n_second = int(np.count_nonzero(inc[:ppm, 1]))
+        if n_second == 0 or not np.all(inc[:n_second, 1]):
+            raise ValueError("stiffness.in_contact[:, 1] must be True at the start of each mesh period")
+        n_samp = ppm + n_second
+        curves = np.empty((z1, n_samp + 1))
+        for t in range(z1):
+            curves[t, :ppm] = kp[t * ppm + j, 0]
+            nxt = ((t + 1) % z1) * ppm
+            curves[t, ppm:n_samp] = kp[nxt + np.arange(n_second), 1]
+        phi_s = np.arange(n_samp + 1) * dphi
+        phi_end = P + D
+        # the last sample cell is partial: extrapolate linearly to the exit point, and place it there
+        with np.errstate(invalid="ignore"):
+            slope = (curves[:, n_samp - 1] - curves[:, n_samp - 2]) / dphi
+        curves[:, n_samp] = np.maximum(curves[:, n_samp - 1] + slope * (phi_end - phi_s[n_samp - 1]), 0.0)
+        phi_s[n_samp] = max(phi_end, phi_s[n_samp - 1] + 1e-12)
+        self.phi_samples = phi_s
+        self.curves = curves
+        # ---- contact point on the line of action: s = s_A + Rb1 * phi ----
+        good = np.isfinite(loa[:ppm, 0])
+        self.s_A = float(np.median(loa[:ppm, 0][good] - Rb1 * (j[good] * dphi))) if good.any() else 0.0
+        self.s_pitch = float(ms.pitch_point_loa_m)
+        self.phi_pitch = (self.s_pitch - self.s_A) / Rb1      # pair age at the pitch point
+        # ---- segments ----
+        local = {0.0, D}
+        if prm.mu > 0:
+            fp = self.phi_pitch % P if self.phi_pitch >= P else self.phi_pitch
+            if 0.0 < fp < P and min(abs(fp), abs(fp - D), abs(P - fp)) > 1e-9:
+                local.add(fp)
+        local = sorted(local)
+        bounds = local + [P]
+        segs = []
+        for n in range(z1):
+            for a, b in zip(bounds[:-1], bounds[1:]):
+                segs.append((n, a, b))
+        self.segments = segs                       # (mesh period, phi_a, phi_b)
+        self.n_seg = len(segs)
+        self.seg_start = [n * P + a for n, a, _ in segs]
+        self.seg_end = [n * P + b for n, _, b in segs]
+        # ---- masses etc. ----
+        self.mp, self.mg = prm.mass_pinion_kg, prm.mass_gear_kg
+        self.Ip, self.Ig = prm.inertia_pinion_kgm2, prm.inertia_gear_kgm2
+        self.kp_, self.kg_ = prm.bearing_stiffness_pinion_N_per_m, prm.bearing_stiffness_gear_N_per_m
+        self.cp_, self.cg_ = prm.bearing_damping_pinion_Ns_per_m, prm.bearing_damping_gear_Ns_per_m
+        self.mu = prm.mu
+        self.me = prm.effective_mass_kg
+        ktot = np.asarray(kp.sum(axis=1))
+        self.k_mean = float(ktot.mean())
+        self.beta = 2.0 * prm.zeta_mesh * math.sqrt(self.me / self.k_mean)   # c_j = beta * k_j
+        self.runout = prm.has_runout
+        self.n = 17 if self.runout else 14
+        self._build_matrices()
+
+    # ---------------------------------------------------------------------------------------------
+    def segment_of(self, theta_rad: float) -> int:
+        """Index of the segment holding ``theta_rad`` (taken modulo 2 pi; right-continuous)."""
+        t = theta_rad % (2 * math.pi)
+        n = min(int(t // self.P), self.z1 - 1)
+        g = n * (self.n_seg // self.z1)
+        while g + 1 < self.n_seg and self.seg_start[g + 1] <= t:
+            g += 1
+        return g
+
+    def coefficients(self, g: int, phi_local):
+        """Coefficients at local angle(s) ``phi_local`` (rad from the start of segment g's mesh period).
+
+        Returns ``(K, Kf, Kfp, Kfg)``: total stiffness ``sum k_j``, friction stiffness
+        ``mu sum lambda_j k_j``, and its moments ``mu sum lambda_j k_j s_p,j`` and
+        ``mu sum lambda_j k_j s_g,j`` (the damping counterparts are ``beta`` times these).
+        """
+        n, a, b = self.segments[g]
+        phi = np.asarray(phi_local, dtype=float)
+        mid = 0.5 * (a + b)
+        k0 = np.interp(phi, self.phi_samples, self.curves[n])
+        sp0 = self.s_A + self.Rb1 * phi
+        lam0 = 1.0 if self.s_A + self.Rb1 * mid < self.s_pitch else -1.0
+        K = k0
+        Kf = lam0 * k0
+        Kfp = lam0 * k0 * sp0
+        Kfg = lam0 * k0 * (self.loa_length - sp0)
+        if mid < self.D:   # the previous tooth's pair is still in contact
+            k1 = np.interp(phi + self.P, self.phi_samples, self.curves[(n - 1) % self.z1])
+            sp1 = self.s_A + self.Rb1 * (phi + self.P)
+            lam1 = 1.0 if self.s_A + self.Rb1 * (mid + self.P) < self.s_pitch else -1.0
+            K = K + k1
+            Kf = Kf + lam1 * k1
+            Kfp = Kfp + lam1 * k1 * sp1
+            Kfg = Kfg + lam1 * k1 * (self.loa_length - sp1)
+        mu = self.mu
+        return K, mu * Kf, mu * Kfp, mu * Kfg
+
+    def pair_stiffness(self, g: int, phi_local):
+        """Per-slot stiffness ``(k_slot0, k_slot1)`` (N/m) at local angle(s) in segment g."""
+        n, a, b = self.segments[g]
+        phi = np.asarray(phi_local, dtype=float)
+        k0 = np.interp(phi, self.phi_samples, self.curves[n])
+        if 0.5 * (a + b) < self.D:
+            k1 = np.interp(phi + self.P, self.phi_samples, self.curves[(n - 1) % self.z1])
+        else:
+            k1 = np.zeros_like(k0)
+        return k0, k1
+
+    # ---------------------------------------------------------------------------------------------
+    def _build_matrices(self):
+        n = self.n
+        mp, mg, Ip, Ig, Rb1, Rb2 = self.mp, self.mg, self.Ip, self.Ig, self.Rb1, self.Rb2
+        beta = self.beta
+        A0 = np.zeros((n, n))
+        for q, v in ((XP, VXP), (YP, VYP), (XG, VXG), (YG, VYG), (U, VU), (TH, OM)):
+            A0[q, v] = 1.0
+        A0[VXP, XP] = -self.kp_ / mp; A0[VXP, VXP] = -self.cp_ / mp
+        A0[VYP, YP] = -self.kp_ / mp; A0[VYP, VYP] = -self.cp_ / mp
+        A0[VXG, XG] = -self.kg_ / mg; A0[VXG, VXG] = -self.cg_ / mg
+        A0[VYG, YG] = -self.kg_ / mg; A0[VYG, VYG] = -self.cg_ / mg
+        # theta_p'' = T_in / Ip ; theta_g'' = -T_load / Ig ; u'' = Rb1 theta_p'' - Rb2 theta_g''
+        A0[OM, TIN] = 1.0 / Ip
+        A0[VU, TIN] = Rb1 / Ip
+        A0[VU, TLOAD] = Rb2 / Ig
+        if self.runout:
+            A0[E0, E1] = 1.0
+            A0[E1, E2] = 1.0
+        # mesh deflection and its rate as row vectors
+        m = np.zeros(n); md = np.zeros(n)
+        m[U] = 1.0; m[YP] = 1.0; m[YG] = -1.0
+        md[VU] = 1.0; md[VYP] = 1.0; md[VYG] = -1.0
+        if self.runout:
+            m[E0] = 1.0; md[E1] = 1.0
+        w = m + beta * md           # F = K * (w . z)
+        self.m_row, self.md_row, self.w_row = m, md, w
+        gK = np.zeros(n)            # response to F (total mesh force)
+        gK[VYP] = -1.0 / mp; gK[VYG] = 1.0 / mg
+        gK[OM] = -Rb1 / Ip
+        gK[VU] = -Rb1 * Rb1 / Ip - Rb2 * Rb2 / Ig
+        gf = np.zeros(n)            # response to sum Ff
+        gf[VXP] = 1.0 / mp; gf[VXG] = -1.0 / mg
+        gfp = np.zeros(n)           # response to sum Ff s_p
+        gfp[OM] = 1.0 / Ip; gfp[VU] = Rb1 / Ip
+        gfg = np.zeros(n)           # response to sum Ff s_g
+        gfg[VU] = Rb2 / Ig
+        self.A0 = A0
+        self.AK = np.outer(gK, w)
+        self.Af = np.outer(gf, w)
+        self.Afp = np.outer(gfp, w)
+        self.Afg = np.outer(gfg, w)
+        # state scaling for well-conditioned expm (physical magnitudes)
+        Om = math.sqrt(self.k_mean / self.me)
+        x0 = 1e-6
+        s = np.ones(n)
+        s[[XP, YP, XG, YG, U]] = x0
+        s[TH] = x0 / Rb1
+        s[[VXP, VYP, VXG, VYG, VU]] = x0 * Om
+        s[OM] = x0 * Om / Rb1
+        s[TIN] = self.k_mean * x0 * Rb1
+        s[TLOAD] = self.k_mean * x0 * Rb2
+        if self.runout:
+            s[E0] = x0; s[E1] = x0 * Om; s[E2] = x0 * Om * Om
+        self.scale = s
+        # energy quadratic forms (power = z^T Q z), symmetric
+        def sym(M):
+            return 0.5 * (M + M.T)
+        og = np.zeros(n); og[OM] = Rb1 / Rb2; og[VU] = -1.0 / Rb2      # omega_g row
+        e = np.eye(n)
+        self.og_row = og
+        self.Q_in = sym(np.outer(e[TIN], e[OM]))
+        self.Q_out = sym(np.outer(e[TLOAD], og))
+        Qb = np.zeros((n, n))
+        Qb[VXP, VXP] = Qb[VYP, VYP] = self.cp_
+        Qb[VXG, VXG] = Qb[VYG, VYG] = self.cg_
+        self.Q_bear = Qb
+        self.Q_mesh_unit = np.outer(md, md) * beta           # times K
+        vs = e[VXP] - e[VXG]
+        self.Q_fric_f = sym(np.outer(w, vs))                 # times Kf
+        self.Q_fric_p = sym(np.outer(w, e[OM]))              # times Kfp
+        self.Q_fric_g = sym(np.outer(w, -og))                # times Kfg
+        self.Q_exc_unit = sym(np.outer(w, e[E1])) if self.runout else np.zeros((n, n))  # times K
+
+    def matrices(self, K, Kf, Kfp, Kfg):
+        """System matrices ``A`` (shape (..., n, n)) for coefficient arrays."""
+        K = np.asarray(K, dtype=float)[..., None, None]
+        return (self.A0 + K * self.AK + np.asarray(Kf)[..., None, None] * self.Af
+                + np.asarray(Kfp)[..., None, None] * self.Afp + np.asarray(Kfg)[..., None, None] * self.Afg)
+
+    def stored_energy(self, z, K):
+        """Kinetic + bearing + mesh strain energy (J) of augmented state z with total stiffness K."""
+        z = np.asarray(z, dtype=float)
+        og = float(self.og_row @ z)
+        ke = 0.5 * (self.mp * (z[VXP] ** 2 + z[VYP] ** 2) + self.mg * (z[VXG] ** 2 + z[VYG] ** 2)
+                    + self.Ip * z[OM] ** 2 + self.Ig * og ** 2)
+        pe = 0.5 * (self.kp_ * (z[XP] ** 2 + z[YP] ** 2) + self.kg_ * (z[XG] ** 2 + z[YG] ** 2))
+        dm = float(self.m_row @ z)
+        return ke + pe + 0.5 * K * dm * dm
+
+    def runout_poly(self, theta_p, omega_p, theta_g, omega_g):
+        """``(e, de/dt, d2e/dt2)`` of the runout excitation at the given shaft angles and speeds."""
+        prm = self.params
+        ap = theta_p + prm.runout_phase_pinion_rad
+        ag = theta_g + prm.runout_phase_gear_rad
+        ep, eg = prm.runout_pinion_m, prm.runout_gear_m
+        sp, cp, sg, cg = math.sin(ap), math.cos(ap), math.sin(ag), math.cos(ag)
+        return (ep * sp + eg * sg, ep * cp * omega_p + eg * cg * omega_g,
+                -ep * sp * omega_p ** 2 - eg * sg * omega_g ** 2)
+
+
+def equilibrium_state(params: GearPairParameters, omega_in_rad_s: float, tau_in_Nm: float,
+                      tau_load_Nm: float, theta_in_rad: float = 0.0) -> np.ndarray:
+    """Augmented state in static equilibrium for the given inputs, rotating at ``omega_in_rad_s``.
+
+    The elastic coordinates (centre displacements and TE) are set so that their accelerations
+    vanish with all deflection rates zero; with unbalanced torques both shafts then accelerate
+    together without exciting the mesh. ``theta_in_rad`` (default 0: pinion tooth 0 enters contact).
+    """
+    for name, v in (("omega_in_rad_s", omega_in_rad_s), ("tau_in_Nm", tau_in_Nm),
+                    ("tau_load_Nm", tau_load_Nm), ("theta_in_rad", theta_in_rad)):
+        if not math.isfinite(v):
+            raise DivergenceError(f"{name} must be finite, got {v!r}")
+    mm = params.model
+    g = mm.segment_of(theta_in_rad)
+    n_p = mm.segments[g][0]
+    phi = (theta_in_rad % (2 * math.pi)) - n_p * mm.P
+    K, Kf, Kfp, Kfg = (float(c) for c in mm.coefficients(g, phi))
+    A = mm.matrices(K, Kf, Kfp, Kfg)
+    z = np.zeros(mm.n)
+    z[TH] = theta_in_rad
+    z[OM] = omega_in_rad_s
+    z[TIN] = tau_in_Nm
+    z[TLOAD] = tau_load_Nm
+    if mm.runout:
+        z[E0], z[E1], z[E2] = mm.runout_poly(theta_in_rad, omega_in_rad_s,
+                                             theta_in_rad * mm.Rb1 / mm.Rb2, omega_in_rad_s * mm.Rb1 / mm.Rb2)
+    el = [XP, YP, XG, YG, U]
+    acc = [VXP, VYP, VXG, VYG, VU]
+    rhs = -(A[np.ix_(acc, range(mm.n))] @ z)
+    sol = np.linalg.solve(A[np.ix_(acc, el)], rhs)
+    z[el] = sol
+    z[TH] = theta_in_rad
+    return z
+
+
+# =================================================================================================
+# the simulator
+# =================================================================================================
+class _Tables:
+    """Transition-matrix tables for one base substep h (levels h/2**l) over the revolution."""
+
+    def __init__(self, mm: MeshModel, h: float, cells_per_sample: float = 1.0):
+        self.h = h
+        starts, offs, ms_, invdx = [], [], [], []
+        phis, segids = [], []
+        off = 0
+        for g, (n, a, b) in enumerate(mm.segments):
+            m = max(1, int(math.ceil((b - a) / (mm.dphi / cells_per_sample) - 1e-9)))
+            loc = a + (b - a) * np.arange(m + 1) / m
+            phis.append(loc)
+            segids.append(np.full(m + 1, g))
+            offs.append(off)
+            ms_.append(m)
+            invdx.append(m / (b - a))
+            starts.append(n * mm.P + a)
+            off += m + 1
+        self.off, self.m, self.invdx, self.start = offs, ms_, invdx, starts
+        N = off
+        K = np.empty(N); Kf = np.empty(N); Kfp = np.empty(N); Kfg = np.empty(N)
+        for g, loc in enumerate(phis):
+            sl = slice(offs[g], offs[g] + ms_[g] + 1)
+            K[sl], Kf[sl], Kfp[sl], Kfg[sl] = mm.coefficients(g, loc)
+        self.K = K.tolist(); self.Kf = Kf.tolist(); self.Kfp = Kfp.tolist(); self.Kfg = Kfg.tolist()
+        A = mm.matrices(K, Kf, Kfp, Kfg)                     # (N, n, n)
+        self.A = A
+        s = mm.scale
+        Abal = A * (1.0 / s)[:, None] * s[None, :]
+        tq = h / 2 ** (N_LEVELS - 1)
+        E = scipy.linalg.expm(Abal * tq)
+        levels = [None] * N_LEVELS
+        levels[N_LEVELS - 1] = E
+        for lv in range(N_LEVELS - 2, -1, -1):
+            E = E @ E
+            levels[lv] = E
+        unscale = s[:, None] * (1.0 / s)[None, :]
+        self.Phi = [L * unscale for L in levels]
+        self.quantum = tq
+
+
+class GearPairSimulator:
+    """Fixed-step simulator of the 6-DOF gear pair (see the module docstring for model and method).
+
+    Parameters
+    ----------
+    params : GearPairParameters
+    step_s : float
+        Communication step h (s) the tables are built for (default 1e-4); :meth:`step` accepts other
+        step sizes and builds (and caches) tables for them on first use.
+    max_substep_angle_rad : float
+        Largest pinion rotation per substep (default 0.02 rad); the substep is h/2**l with the
+        smallest l meeting it (at most h/8).
+    track_energy : bool
+        Accumulate the energy integrals exactly per substep (Van Loan; slow, for tests).
+    """
+
+    def __init__(self, params: GearPairParameters, step_s: float = 1e-4, *,
+                 max_substep_angle_rad: float = 0.02, track_energy: bool = False):
+        if not isinstance(params, GearPairParameters):
+            raise TypeError("params must be a GearPairParameters")
+        _check("step_s", step_s, math.isfinite(step_s) and 0 < step_s <= 1e-2, "in (0, 1e-2] s")
+        _check("max_substep_angle_rad", max_substep_angle_rad,
+               math.isfinite(max_substep_angle_rad) and max_substep_angle_rad > 0, "> 0 rad")
+        self.params = params
+        self.model = mm = params.model
+        self.step_s = float(step_s)
+        self.max_substep_angle = float(max_substep_angle_rad)
+        self.track_energy = bool(track_energy)
+        self._tables_cache = {}
+        self._tab = self._get_tables(self.step_s)
+        self._n = mm.n
+        self._z = None
+        self._g = 0
+        self._base = 0.0          # 2 pi * revolutions of the current segment
+        self._energy = np.zeros(len(ENERGY_NAMES))
+        self._K_last = 0.0
+        self._time = 0.0
+        self._ssa = mm.seg_start
+        self._sse = mm.seg_end
+        self._two_pi = 2.0 * math.pi
+
+    # ---- tables ------------------------------------------------------------------------------
+    def _get_tables(self, h):
+        t = self._tables_cache.get(h)
+        if t is None:
+            t = _Tables(self.model, h)
+            if len(self._tables_cache) > 4:
+                self._tables_cache.clear()
+            self._tables_cache[h] = t
+        return t
+
+    # ---- lifecycle ---------------------------------------------------------------------------
+    def initialise(self, omega_in_rad_s: float, tau_in_Nm: float, tau_load_Nm: float) -> None:
+        """Start at theta_in = 0 in static equilibrium for the inputs, rotating at omega_in_rad_s."""
+        z = equilibrium_state(self.params, float(omega_in_rad_s), float(tau_in_Nm), float(tau_load_Nm))
+        self._z = z
+        self._g = self.model.segment_of(0.0)
+        self._base = 0.0
+        self._time = 0.0
+        self._energy[:] = 0.0
+        self._K_last = self._coeffs_now()[0]
+        self._energy[6] = self.model.stored_energy(z, self._K_last)
+        self._stored0 = self._energy[6]
+
+    def get_state(self) -> np.ndarray:
+        """Complete internal state as a flat float array (copy)."""
+        self._need_init()
+        head = np.array([float(self._g), self._base, self._K_last, self._time])
+        return np.concatenate([self._z, head, self._energy])
+
+    def set_state(self, s) -> None:
+        """Restore a state from :meth:`get_state` (restoring then stepping reproduces bit for bit)."""
+        s = np.asarray(s, dtype=float)
+        n = self._n
+        if s.shape != (n + 4 + len(ENERGY_NAMES),):
+            raise ValueError(f"state must have shape ({n + 4 + len(ENERGY_NAMES)},), got {s.shape}")
+        self._z = s[:n].copy()
+        g = int(s[n])
+        if not 0 <= g < self.model.n_seg:
+            raise ValueError(f"state segment index must be in [0, {self.model.n_seg}), got {g}")
+        self._g = g
+        self._base = float(s[n + 1])
+        self._K_last = float(s[n + 2])
+        self._time = float(s[n + 3])
+        self._energy = s[n + 4:].copy()
+
+    def _need_init(self):
+        if self._z is None:
+            raise RuntimeError("call initialise() before stepping or reading outputs")
+
+    # ---- lookups -----------------------------------------------------------------------------
+    def _cell(self, tab, theta):
+        """(node index, weight) of absolute angle theta in the current segment."""
+        g = self._g
+        c = (theta - self._base - tab.start[g]) * tab.invdx[g]
+        i = int(c)
+        m = tab.m[g]
+        if i < 0:
+            i = 0
+        elif i >= m:
+            i = m - 1
+        return tab.off[g] + i, c - i
+
+    def _coeffs_now(self):
+        tab = self._tab
+        i, w = self._cell(tab, self._z[TH])
+        K, Kf = tab.K, tab.Kf
+        return (K[i] + w * (K[i + 1] - K[i]), Kf[i] + w * (Kf[i + 1] - Kf[i]))
+
+    # ---- stepping ----------------------------------------------------------------------------
+    def step(self, tau_in_Nm: float, tau_load_Nm: float, h_s: float) -> None:
+        """Advance by h_s (s) with the input torques (N m) held constant over the step."""
+        z = self._z
+        if z is None:
+            self._need_init()
+        if not (math.isfinite(tau_in_Nm) and math.isfinite(tau_load_Nm)):
+            raise DivergenceError(f"inputs must be finite, got tau_in={tau_in_Nm!r}, tau_load={tau_load_Nm!r}")
+        tab = self._tab
+        if h_s != tab.h:
+            if not (math.isfinite(h_s) and 0 < h_s <= 1e-2):
+                raise ValueError(f"h_s must be in (0, 1e-2] s, got {h_s!r}")
+            tab = self._tab = self._get_tables(float(h_s))
+        z[TIN] = tau_in_Nm
+        z[TLOAD] = tau_load_Nm
+        th = z[TH]
+        om = z[OM]
+        if self.model.runout:
+            mm = self.model
+            thg = (mm.Rb1 * th - z[U]) / mm.Rb2
+            omg = (mm.Rb1 * om - z[VU]) / mm.Rb2
+            z[E0], z[E1], z[E2] = mm.runout_poly(th, om, thg, omg)
+        # substep level from the angle advance
+        adv = abs(om) * h_s
+        lv = 0
+        while adv > self.max_substep_angle and lv < 3:
+            adv *= 0.5
+            lv += 1
+        tau = h_s / (1 << lv)
+        Phh = tab.Phi[lv + 1]
+        g = self._g
+        track = self.track_energy
+        for _ in range(1 << lv):
+            th = z[TH]
+            om = z[OM]
+            end_abs = self._base + self._sse[g]
+            if (not track) and om > 0.0 and th + om * tau + 2e-4 + 0.02 * om * tau < end_abs:
+                # CF4: exp(tau/2 A(th + 5 om tau/6)) exp(tau/2 A(th + om tau/6))
+                c0 = (th - self._base - tab.start[g]) * tab.invdx[g]
+                dc = om * tau * tab.invdx[g]
+                c = c0 + dc * (1.0 / 6.0)
+                i = int(c)
+                if i >= tab.m[g]:
+                    i = tab.m[g] - 1
+                elif i < 0:
+                    i = 0
+                w = c - i
+                i += tab.off[g]
+                y = Phh[i:i + 2] @ z
+                zn = y[0]
+                zn += w * (y[1] - zn)
+                c = c0 + dc * (5.0 / 6.0)
+                i = int(c)
+                if i >= tab.m[g]:
+                    i = tab.m[g] - 1
+                elif i < 0:
+                    i = 0
+                w = c - i
+                i += tab.off[g]
+                y = Phh[i:i + 2] @ zn
+                zn = y[0]
+                zn += w * (y[1] - zn)
+                if zn[TH] < end_abs:
+                    z = zn
+                    continue
+            z = self._substep_events(z, tau, lv, tab)
+            g = self._g
+        self._z = z
+        self._time += h_s
+        if not (math.isfinite(z[TH]) and math.isfinite(z[OM]) and math.isfinite(z[U])
+                and math.isfinite(z[VU])):
+            raise DivergenceError(f"state became non-finite at t = {self._time:.6g} s")
+        if track:
+            K = self._coeffs_now()[0]
+            self._param_jump(z, K)
+            self._energy[6] = self.model.stored_energy(z, self._K_last)
+
+    # ---- the careful path: pieces, crossings, energy -------------------------------------------
+    def _apply_level(self, z, tab, lv, theta0, om):
+        """Advance by h/2**lv from angle theta0 at speed om (CF4 from two half-level entries)."""
+        d = tab.h / (1 << lv)
+        if lv + 1 < N_LEVELS:
+            Ph = tab.Phi[lv + 1]
+            for frac in (1.0 / 6.0, 5.0 / 6.0):
+                i, w = self._cell(tab, theta0 + om * d * frac)
+                if self.track_energy:
+                    self._track_piece(z, tab, i, w, 0.5 * d)
+                y = Ph[i:i + 2] @ z
+                z = y[0] + w * (y[1] - y[0])
+            return z
+        i, w = self._cell(tab, theta0 + 0.5 * om * d)
+        if self.track_energy:
+            self._track_piece(z, tab, i, w, d)
+        y = tab.Phi[lv][i:i + 2] @ z
+        return y[0] + w * (y[1] - y[0])
+
+    def _apply_taylor(self, z, tab, theta_mid, r):
+        i, w = self._cell(tab, theta_mid)
+        A = tab.A[i] + w * (tab.A[i + 1] - tab.A[i])
+        if self.track_energy:
+            self._track_piece(z, tab, i, w, r, A)
+        t1 = (A @ z) * r
+        t2 = (A @ t1) * (r / 2.0)
+        t3 = (A @ t2) * (r / 3.0)
+        t4 = (A @ t3) * (r / 4.0)
+        t5 = (A @ t4) * (r / 5.0)
+        return z + t1 + t2 + t3 + t4 + t5
+
+    def _advance(self, z, dt, lv0, tab):
+        """Advance by dt >= 0 within the current segment: binary table pieces + Taylor remainder."""
+        th0 = z[TH]
+        om0 = z[OM]
+        t = 0.0
+        for lv in range(lv0, N_LEVELS):
+            d = tab.h / (1 << lv)
+            if dt - t >= d:
+                z = self._apply_level(z, tab, lv, th0 + om0 * t, om0)
+                t += d
+        r = dt - t
+        if r > 0.0:
+            z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
+        return z
+
+    def _next_segment(self, forward=True):
+        mm = self.model
+        if forward:
+            self._g += 1
+            if self._g >= mm.n_seg:
+                self._g = 0
+                self._base += self._two_pi
+        else:
+            self._g -= 1
+            if self._g < 0:
+                self._g = mm.n_seg - 1
+                self._base -= self._two_pi
+
+    def _substep_events(self, z, tau, lv, tab):
+        """One substep of length tau, split exactly at every jump it crosses."""
+        t = 0.0
+        for _guard in range(64):
+            rem = tau - t
+            if rem <= 0.0:
+                break
+            th = z[TH]
+            om = z[OM]
+            b = self._base + self._sse[self._g]
+            a = self._base + self._ssa[self._g]
+            if om > 0.0 and th + om * rem * 1.05 + 2e-4 >= b:
+                t1 = (b - th) / om
+                if t1 < 0.0:
+                    t1 = 0.0
+                if t1 >= rem:
+                    zr = self._advance(z, rem, lv, tab)
+                    if zr[TH] < b:
+                        z = zr
+                        t = tau
+                        break
+                    z, t1 = zr, rem
+                else:
+                    z = self._advance(z, t1, lv, tab)
+                crossed = True
+                for _ in range(6):
+                    d = b - z[TH]
+                    r = d / z[OM]
+                    if abs(r) < _NEWTON_TOL_S:
+                        break
+                    if t1 + r > rem:      # the crossing lies beyond this substep
+                        z = self._advance(z, rem - t1, lv, tab) if rem - t1 > 0 else z
+                        t1 = rem
+                        crossed = z[TH] >= b
+                        if crossed:
+                            continue
+                        break
+                    if r < 0.0 and t1 + r < 0.0:
+                        r = -t1
+                    z = self._apply_taylor(z, tab, z[TH] + 0.5 * z[OM] * r, r)
+                    t1 += r
+                t += t1
+                if crossed:
+                    self._next_segment(True)
+                    if self.track_energy:
+                        self._param_jump(z, self._coeffs_now()[0])
+            elif om < 0.0 and th + om * rem - 2e-4 <= a:
+                # running backwards across a jump: no exact split (rare, non-physical regime)
+                z = self._advance_signed(z, rem, lv, tab)
+                t = tau
+                if z[TH] < a:
+                    self._next_segment(False)
+            else:
+                z = self._advance_signed(z, rem, lv, tab)
+                t = tau
+        return z
+
+    def _advance_signed(self, z, dt, lv, tab):
+        return self._advance(z, dt, lv, tab)
+
+    # ---- energy bookkeeping (track_energy=True) -------------------------------------------------
+    def _param_jump(self, z, K_new):
+        """Work done on the mesh spring when the frozen stiffness changes from K_last to K_new."""
+        dm = float(self.model.m_row @ z)
+        self._energy[5] += 0.5 * (K_new - self._K_last) * dm * dm
+        self._K_last = K_new
+
+    def _track_piece(self, z, tab, i, w, dt, A=None):
+        mm = self.model
+        K = tab.K[i] + w * (tab.K[i + 1] - tab.K[i])
+        Kf = tab.Kf[i] + w * (tab.Kf[i + 1] - tab.Kf[i])
+        Kfp = tab.Kfp[i] + w * (tab.Kfp[i + 1] - tab.Kfp[i])
+        Kfg = tab.Kfg[i] + w * (tab.Kfg[i + 1] - tab.Kfg[i])
+        if A is None:
+            A = tab.A[i] + w * (tab.A[i + 1] - tab.A[i])
+        self._param_jump(z, K)
+        n = mm.n
+        s = mm.scale
+        zs = z / s
+        zs[TH] = 0.0          # theta_p does not enter A; keep it out of the Gram matrix
+        Ab = A * (1.0 / s)[:, None] * s[None, :]
+        M = np.zeros((2 * n, 2 * n))
+        M[:n, :n] = -Ab.T
+        M[:n, n:] = np.outer(zs, zs)
+        M[n:, n:] = Ab
+        F = scipy.linalg.expm(M * dt)
+        W = F[n:, n:].T @ F[:n, n:]          # int x x^T dt in scaled coordinates
+        W = W * s[:, None] * s[None, :]
+        e = self._energy
+        e[0] += float(np.sum(mm.Q_in * W))
+        e[1] += float(np.sum(mm.Q_out * W))
+        e[2] += float(np.sum(mm.Q_mesh_unit * W)) * K
+        e[3] += float(np.sum(mm.Q_bear * W))
+        e[4] -= float(np.sum((mm.Q_fric_f * Kf + mm.Q_fric_p * Kfp + mm.Q_fric_g * Kfg) * W))
+        e[5] += float(np.sum(mm.Q_exc_unit * W)) * K
+
+    def energy(self) -> dict:
+        """Energy bookkeeping since :meth:`initialise` (J); needs ``track_energy=True``.
+
+        ``input_work`` (T_in on the pinion), ``output_work`` (delivered against T_load),
+        ``mesh_damping``, ``bearing_damping``, ``friction`` (dissipated, i.e. minus the friction
+        work), ``parametric_work`` (done on the system by the angle-scheduled stiffness: when a
+        frozen/jumping stiffness changes by dK at mesh deflection d it stores dK d^2 / 2, plus the
+        runout excitation's work), ``stored`` (kinetic + bearing + mesh strain energy now). The balance
+        ``input_work - output_work + parametric_work = mesh_damping + bearing_damping + friction +
+        (stored - stored at start)`` holds to round-off for the discretised model.
+        """
+        if not self.track_energy:
+            raise RuntimeError("energy() needs GearPairSimulator(..., track_energy=True)")
+        self._need_init()
+        d = dict(zip(ENERGY_NAMES, (float(v) for v in self._energy)))
+        d["stored_initial"] = float(self._stored0)
+        return d
+
+    # ---- outputs -----------------------------------------------------------------------------
+    def outputs(self) -> dict:
+        """Current outputs (SI): the FMU output names of ``OUTPUT_NAMES``.
+
+        ``TE = Rb1 theta_in - Rb2 theta_out`` and ``DTE`` (m, along the line of action, positive =
+        teeth compressed); ``TE_angle = TE / Rb2`` (rad, at the output shaft); accelerations of the
+        centres (m/s^2); ``k_mesh`` the total mesh stiffness (N/m) and ``F_mesh`` the total mesh force
+        (N, stiffness plus damping part).
+        """
+        z = self._z
+        if z is None:
+            self._need_init()
+        mm = self.model
+        xp, yp, xg, yg, u, th, vxp, vyp, vxg, vyg, vu, om = z[:12].tolist()
+        K, Kf = self._coeffs_now()
+        Rb1, Rb2 = mm.Rb1, mm.Rb2
+        dm = u + yp - yg
+        dmd = vu + vyp - vyg
+        if mm.runout:
+            dm += z[E0]
+            dmd += z[E1]
+        beta = mm.beta
+        F = K * (dm + beta * dmd)
+        Ff = Kf * (dm + beta * dmd)
+        return {
+            "omega_in": om, "omega_out": (Rb1 * om - vu) / Rb2,
+            "theta_in": th, "theta_out": (Rb1 * th - u) / Rb2,
+            "TE": u, "DTE": u + yp - yg, "TE_angle": u / Rb2,
+            "x_p": xp, "y_p": yp, "x_g": xg, "y_g": yg,
+            "ax_p": (Ff - mm.kp_ * xp - mm.cp_ * vxp) / mm.mp,
+            "ay_p": (-F - mm.kp_ * yp - mm.cp_ * vyp) / mm.mp,
+            "ax_g": (-Ff - mm.kg_ * xg - mm.cg_ * vxg) / mm.mg,
+            "ay_g": (F - mm.kg_ * yg - mm.cg_ * vyg) / mm.mg,
+            "k_mesh": K, "F_mesh": F,
+        }
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since :meth:`initialise` (s)."""
+        return self._time

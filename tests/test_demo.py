@@ -1,0 +1,52 @@
+"""`gear-cosim demo`: dataset of the five classes, plots, summary (stand-in rig, and the real one)."""
+
+import json
+
+import pytest
+
+from cosim import dataset as ds
+from cosim.cli import main
+from cosim.demo import CLASSES
+
+
+def _check_demo(out, capsys_text):
+    m = ds.read_manifest(out / "dataset")
+    assert sorted(e["params"]["fault_class"] for e in m["scenarios"]) == sorted(CLASSES)
+    assert all(e["status"] == "done" for e in m["scenarios"]) and ds.verify_dataset(out / "dataset") == []
+    for png in ("figure24_te_vibration.png", "figure26_encoder_te_bandpassed.png"):
+        assert (out / png).stat().st_size > 10_000
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary) == list(CLASSES)
+    for c in CLASSES:
+        assert summary[c]["te_rms_um"] > 0 and summary[c]["accel_rms_m_per_s2"] > 0
+        assert len(summary[c]["te_orders"]) == 3
+        assert c in capsys_text
+
+
+def test_demo_with_the_stand_in_rig(tmp_path, capsys):
+    out = tmp_path / "demo"
+    rc = main(["demo", "--out", str(out), "--scenario", "cosim.batch:synthetic_rig", "--duration", "0.5",
+               "--workers", "2", "--no-progress", "--no-classifier"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    _check_demo(out, text)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["healthy"]["te_orders"][0][0] == pytest.approx(50.0, abs=0.5)  # the mesh order leads
+    # rerun: everything is kept
+    rc = main(["demo", "--out", str(out), "--scenario", "cosim.batch:synthetic_rig", "--duration", "0.5",
+               "--no-progress", "--no-classifier"])
+    assert rc == 0 and "5 kept" in capsys.readouterr().out
+
+
+def test_demo_real_rig_short(tmp_path, capsys, request):
+    pytest.importorskip("cosim.rig")
+    try:
+        fmu_dir = request.getfixturevalue("fmu_dir")
+    except pytest.FixtureLookupError:
+        pytest.skip("no fmu_dir fixture in conftest.py yet")
+    out = tmp_path / "demo"
+    rc = main(["demo", "--out", str(out), "--fmu-dir", str(fmu_dir), "--duration", "0.3", "--workers", "2",
+               "--no-progress", "--no-classifier"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    _check_demo(out, text)

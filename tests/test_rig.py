@@ -1,0 +1,229 @@
+"""The rig's motor and brake (physics and FMUs), the SSD writer/reader and the rig in the master."""
+
+from __future__ import annotations
+
+import math
+import zipfile
+
+import numpy as np
+import pytest
+
+from gearte_physics.powder_brake import PowderBrake, PowderBrakeParameters
+from gearte_physics.servo_motor import ServoMotor, ServoMotorParameters, rpm_to_rad_s
+
+W600 = rpm_to_rad_s(600.0)
+
+
+# ------------------------------------------------------------------------------ motor physics
+
+
+def _two_inertia_rig(load_Nm: float, t_s: float, h: float = 1e-4, load_step_at: float | None = None):
+    """Motor + brake on a rigid 50/150 pair (J = Ip + Ig/9 at the pinion): speed history in rpm."""
+    ip, ig = 7.7e-5, 7.8e-3
+    j = ip + ig / 9.0
+    m = ServoMotor()
+    m.initialise(load_Nm / 3.0)
+    b = PowderBrake()
+    b.initialise(load_Nm)
+    w = W600
+    out = np.empty(int(round(t_s / h)))
+    for k in range(out.size):
+        t_set = load_Nm + (5.0 if load_step_at is not None and k * h >= load_step_at else 0.0)
+        tau_m = m.step(W600, w, h)
+        tau_b = b.step(t_set, w / 3.0, h)
+        w += h * (tau_m - tau_b / 3.0) / j
+        out[k] = w * 60.0 / (2 * math.pi)
+    return out
+
+
+@pytest.mark.parametrize("load", [0.0, 10.0])
+def test_motor_holds_speed_from_a_start_at_speed(load):
+    rpm = _two_inertia_rig(load, 0.3)
+    assert np.max(np.abs(rpm - 600.0)) < 1e-6
+
+
+def test_motor_recovers_from_a_load_step_without_windup():
+    rpm = _two_inertia_rig(10.0, 1.0, load_step_at=0.2)
+    assert rpm[1990] == pytest.approx(600.0, abs=1e-6)
+    assert rpm.min() > 570.0                              # a 50 % load step costs < 5 % speed
+    assert abs(rpm[-1000:].mean() - 600.0) < 0.6          # back within 0.1 % in 0.7 s
+
+
+def test_motor_step_is_exact_between_limits():
+    """One step of h equals ten of h/10 with the same (held) speed: exact discretisation."""
+    a, b = ServoMotor(), ServoMotor()
+    a.initialise(1.0)
+    b.initialise(1.0)
+    ta = a.step(W600, W600 - 2.0, 1e-3)
+    for _ in range(10):
+        tb = b.step(W600, W600 - 2.0, 1e-4)
+    assert ta == pytest.approx(tb, rel=1e-12)
+    assert a.integrator_Nm == pytest.approx(b.integrator_Nm, rel=1e-12)
+
+
+def test_motor_torque_limit_and_anti_windup():
+    p = ServoMotorParameters()
+    m = ServoMotor(p)
+    m.initialise(0.0)
+    for _ in range(2000):                 # 0.2 s far below the setpoint: saturated
+        tau = m.step(W600, 0.0, 1e-4)
+    assert tau == pytest.approx(p.torque_limit_Nm, rel=1e-9)
+    assert m.integrator_Nm <= p.torque_limit_Nm + 1e-12   # the integrator did not wind up
+    for _ in range(50):                   # at speed the command leaves the limit at once
+        tau = m.step(W600, W600 + 1.0, 1e-4)
+    assert tau < p.torque_limit_Nm - p.kp_Nm_s_per_rad
+
+
+def test_motor_refuses_bad_values():
+    with pytest.raises(ValueError, match="kp_Nm_s_per_rad must be >= 0"):
+        ServoMotorParameters(kp_Nm_s_per_rad=-1.0)
+    with pytest.raises(ValueError, match="tau_start_Nm must be within"):
+        ServoMotor().initialise(100.0)
+
+
+# ------------------------------------------------------------------------------ brake physics
+
+
+def test_brake_opposes_rotation_and_fades_at_rest():
+    b = PowderBrake()
+    b.initialise(10.0)
+    assert b.output(20.0) == pytest.approx(10.0)
+    assert b.output(-20.0) == pytest.approx(-10.0)
+    assert b.output(0.0) == 0.0
+    assert 0.0 < b.output(0.1) < 10.0
+
+
+def test_brake_lag_is_exact_first_order():
+    p = PowderBrakeParameters()
+    a, b = PowderBrake(p), PowderBrake(p)
+    a.initialise(0.0)
+    b.initialise(0.0)
+    ta = a.step(10.0, 20.0, 0.02)
+    for _ in range(200):
+        tb = b.step(10.0, 20.0, 1e-4)
+    assert ta == pytest.approx(10.0 * (1 - math.exp(-0.02 / p.time_constant_s)), rel=1e-12)
+    assert tb == pytest.approx(ta, rel=1e-12)
+    with pytest.raises(ValueError, match="torque_Nm must be in"):
+        PowderBrake().initialise(-1.0)
+
+
+# ------------------------------------------------------------------------------ the FMUs
+
+
+@pytest.mark.parametrize("name, inputs, output", [
+    ("ServoMotor", {"omega": "rad/s", "omega_ref": "rad/s"}, "tau"),
+    ("PowderBrake", {"omega": "rad/s", "torque_ref": "N.m"}, "tau"),
+])
+def test_motor_and_brake_fmus_validate_with_units(fmu_dir, name, inputs, output):
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    path = fmu_dir / f"{name}.fmu"
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    variables = {v.name: v for v in md.modelVariables}
+    for var, unit in inputs.items():
+        assert variables[var].causality == "input" and variables[var].unit == unit
+    assert variables[output].causality == "output" and variables[output].unit == "N.m"
+    params = {v.name for v in md.modelVariables if v.causality == "parameter"}
+    assert ({"speed_rpm", "use_omega_ref"} if name == "ServoMotor" else {"torque_Nm", "use_torque_ref"}) <= params
+
+
+def test_motor_fmu_tracks_omega_ref_input(fmu_dir):
+    """use_omega_ref=true: the setpoint comes from the input (a 1 rad/s error -> Kp torque)."""
+    from fmpy import simulate_fmu
+
+    res = simulate_fmu(str(fmu_dir / "ServoMotor.fmu"), stop_time=0.01, step_size=1e-4,
+                       output_interval=1e-4, start_values={"use_omega_ref": True, "omega": 100.0,
+                                                           "omega_ref": 101.0, "speed_rpm": 0.0})
+    tau = res["tau"]
+    assert tau[0] == 0.0 and tau[-1] > 0.2     # approaches Kp * 1 rad/s = 0.3 N·m (+ integral)
+
+
+def test_brake_fmu_torque_ref_and_sign(fmu_dir):
+    from fmpy import simulate_fmu
+
+    res = simulate_fmu(str(fmu_dir / "PowderBrake.fmu"), stop_time=0.01, step_size=1e-4,
+                       output_interval=1e-4, start_values={"use_torque_ref": True, "torque_ref": 4.0,
+                                                           "omega": -20.0})
+    assert res["tau"][-1] == pytest.approx(-4.0, rel=1e-9)   # started at the setpoint; opposes
+
+
+# ------------------------------------------------------------------------------ the SSD
+
+
+def test_gear_rig_ssd_is_valid_and_the_one_topology(fmu_dir):
+    from fmpy.ssp.ssd import read_ssd as fmpy_read_ssd
+
+    from cosim.ssp import RIG_CONNECTIONS, read_ssp
+
+    ssp = fmu_dir / "GearRig.ssp"
+    fmpy_read_ssd(str(ssp), validate=True)          # schema-valid SSP 1.0
+    text = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
+    for tag in ("<ssd:SystemStructureDescription", "<ssc:Annotation type=\"com.opensimulationplatform\"",
+                "<osp:FixedStepAlgorithm baseStepSize=\"0.0001\"", "<ssv:ParameterSet"):
+        assert tag in text
+    topo = read_ssp(ssp)
+    assert [c.name for c in topo.components] == ["motor", "brake", "gear"]
+    assert {(c.start_element, c.start_connector, c.end_element, c.end_connector)
+            for c in topo.connections} == set(RIG_CONNECTIONS)
+    assert topo.step_s == 1e-4
+    values = topo.parameter_values()
+    assert values["gear.preset"] == "rig" and values["motor.speed_rpm"] == 600.0
+    assert sorted(zipfile.ZipFile(ssp).namelist()) == sorted(
+        ["SystemStructure.ssd", "resources/GearPair.fmu", "resources/ServoMotor.fmu",
+         "resources/PowderBrake.fmu"])
+
+
+def test_ssp_variant_changes_only_values(fmu_dir, tmp_path):
+    from cosim.ssp import read_ssp, write_ssp_variant
+
+    src = fmu_dir / "GearRig.ssp"
+    out = write_ssp_variant(src, tmp_path / "v.ssp", {"gear.fault": "crack", "brake.torque_Nm": 10,
+                                                      "gear.mu": 0.05}, stop_time_s=0.5)
+    a, b = read_ssp(src), read_ssp(out)
+    assert b.connections == a.connections and [c.source for c in b.components] == [c.source for c in a.components]
+    vb = b.parameter_values()
+    assert vb["gear.fault"] == "crack" and vb["brake.torque_Nm"] == 10.0 and vb["gear.mu"] == 0.05
+    assert b.stop_time_s == 0.5
+    with zipfile.ZipFile(src) as za, zipfile.ZipFile(out) as zb:
+        assert za.read("resources/GearPair.fmu") == zb.read("resources/GearPair.fmu")
+    with pytest.raises(ValueError, match="brake.torque_Nm must be a finite Real"):
+        write_ssp_variant(src, tmp_path / "bad.ssp", {"brake.torque_Nm": "ten"})
+
+
+# ------------------------------------------------------------------------------ the rig
+
+
+@pytest.mark.parametrize("load", [0.0, 10.0])
+def test_rig_holds_speed_and_load(fmu_dir, load):
+    from cosim.rig import GEAR_OUTPUTS, simulate_rig
+
+    out = simulate_rig(fault="healthy", speed_rpm=600.0, load_Nm=load, duration_s=0.1, settle_s=0.1,
+                       fmu_dir=fmu_dir)
+    assert set(out) == {"time_s", *GEAR_OUTPUTS, "tau_in", "tau_load"}
+    assert out["time_s"].shape == (1000,) and out["time_s"][1] == pytest.approx(1e-4)
+    rpm = out["omega_in"] * 60.0 / (2.0 * math.pi)
+    assert abs(rpm.mean() - 600.0) < 0.6                  # within 0.1 %
+    assert np.max(np.abs(rpm - 600.0)) < 6.0              # and never more than 1 % off
+    out_rpm = out["omega_out"].mean() * 60.0 / (2.0 * math.pi)
+    assert out_rpm == pytest.approx(200.0, rel=2e-3)      # 50/150
+    assert out["tau_load"].mean() == pytest.approx(load, abs=1e-9)
+    assert out["tau_in"].mean() == pytest.approx(load / 3.0, abs=0.02 + 0.01 * load)
+    assert np.all(np.isfinite(out["TE"]))
+    if load:
+        assert out["TE"].mean() > 0.0                     # teeth compressed under load
+
+
+def test_rig_refuses_bad_input_with_a_clear_error(fmu_dir, tmp_path):
+    from cosim.rig import RigSimulationError, simulate_rig
+
+    with pytest.raises(ValueError, match="duration_s must be > 0"):
+        simulate_rig(duration_s=0.0, fmu_dir=fmu_dir)
+    with pytest.raises(ValueError):
+        simulate_rig(fault="no-such-fault", duration_s=0.01, fmu_dir=fmu_dir)
+    with pytest.raises(FileNotFoundError, match="build_fmu.py"):
+        simulate_rig(duration_s=0.01, fmu_dir=tmp_path)
+    # a GearPair parameter out of its range: the FMU refuses to step, the error names it
+    with pytest.raises(RigSimulationError, match="zeta_mesh"):
+        simulate_rig(duration_s=0.01, settle_s=0.0, fmu_dir=fmu_dir, zeta_mesh=5.0)

@@ -1,0 +1,201 @@
+"""GearRig.ssp runs with matching results in three hosts: the project's master, libcosim, ecos.
+
+One scenario (crack, 600 rpm, 10 N·m, a variant of GearRig.ssp written by cosim.ssp), one window
+(t in [0.2, 0.35) s after a start at speed): TE RMS agrees within 1 % between the hosts. libcosim and
+ecos couple the FMUs Jacobi-style (every input from the values at the start of the step), the
+project's master Gauss-Seidel by default; run with ``coupling="jacobi"`` the master reproduces the
+other hosts sample by sample.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import sysconfig
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SETTLE_S, WINDOW_S, H = 0.2, 0.15, 1e-4
+N_SETTLE, N_WIN = int(round(SETTLE_S / H)), int(round(WINDOW_S / H))
+SCENARIO = dict(fault="crack", speed_rpm=600.0, load_Nm=10.0)
+
+
+def rms(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x)))
+
+
+@pytest.fixture(scope="module")
+def scenario_ssp(fmu_dir, tmp_path_factory) -> Path:
+    from cosim.rig import rig_parameters
+    from cosim.ssp import write_ssp_variant
+
+    out = tmp_path_factory.mktemp("hosts") / "GearRigScenario.ssp"
+    return write_ssp_variant(fmu_dir / "GearRig.ssp", out, rig_parameters(**SCENARIO),
+                             stop_time_s=SETTLE_S + WINDOW_S)
+
+
+@pytest.fixture(scope="module")
+def master_te(scenario_ssp) -> dict[str, np.ndarray]:
+    from cosim import master
+    from cosim.ssp import extract_ssp
+
+    topo, fmus = extract_ssp(scenario_ssp)
+    out = {}
+    for coupling in ("gauss-seidel", "jacobi"):
+        rec = master.simulate(topo, fmus, duration_s=WINDOW_S, settle_s=SETTLE_S,
+                              record=["gear.TE", "gear.omega_in"], coupling=coupling)
+        out[coupling] = rec["gear.TE"]
+    return out
+
+
+def test_master_runs_the_ssp_like_simulate_rig(fmu_dir, master_te):
+    from cosim.rig import simulate_rig
+
+    rig = simulate_rig(**SCENARIO, duration_s=WINDOW_S, settle_s=SETTLE_S, fmu_dir=fmu_dir, record=["TE"])
+    np.testing.assert_array_equal(rig["TE"], master_te["gauss-seidel"])
+    # the coupling scheme changes TE RMS by far less than the 1 % the hosts must agree to
+    gs, jac = master_te["gauss-seidel"], master_te["jacobi"]
+    assert rms(gs) == pytest.approx(rms(jac), rel=1e-2)
+    assert rms(gs - gs.mean()) == pytest.approx(rms(jac - jac.mean()), rel=1e-2)
+
+
+def test_libcosim_runs_gear_rig_ssp(scenario_ssp, master_te):
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(ssp_path=str(scenario_ssp))   # step from the OSP annotation
+    obs = CosimObserver.create_time_series(buffer_size=N_SETTLE + N_WIN + 10)
+    assert ex.add_observer(obs)
+    gear = ex.slave_index_from_instance_name("gear")
+    refs = {v.name.decode(): v.reference for v in ex.slave_variables(gear)}
+    obs.start_time_series(gear, value_reference=refs["TE"], variable_type=CosimVariableType.REAL)
+    assert ex.step(N_SETTLE + N_WIN + 1)
+    times_ns, _steps, te = (np.asarray(a) for a in obs.time_series_real_samples(
+        gear, refs["TE"], from_step=0, sample_count=N_SETTLE + N_WIN + 10))
+    assert times_ns[1] - times_ns[0] == 100_000                     # 1e-4 s from the SSD
+    window = te[N_SETTLE:N_SETTLE + N_WIN]
+    assert window.size == N_WIN
+    assert times_ns[N_SETTLE] == pytest.approx(SETTLE_S * 1e9)
+    # the parameter bindings were applied: crack + 10 N·m -> mean deflection, and TE matches
+    assert rms(window) == pytest.approx(rms(master_te["gauss-seidel"]), rel=1e-2)
+    np.testing.assert_allclose(window, master_te["jacobi"], rtol=0, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------ ecos (C++ host)
+
+
+def _libpython() -> Path | None:
+    libdir, soname = sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")
+    if not libdir or not soname:
+        return None
+    path = Path(libdir) / soname
+    return path if path.is_file() else None
+
+
+def _ecos_binary(tmp: Path) -> Path:
+    ecospy = pytest.importorskip("ecospy")
+    src = Path(ecospy.__file__).parent / "binaries" / "ecos"
+    if not src.is_file():
+        pytest.skip(f"the ecospy wheel has no ecos binary at {src}")
+    exe = tmp / "ecos"
+    shutil.copy2(src, exe)                       # the wheel installs it without the execute bit
+    exe.chmod(exe.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+    return exe
+
+
+def _missing_libs(exe: Path) -> list[str]:
+    try:
+        out = subprocess.run(["ldd", str(exe)], capture_output=True, text=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return []
+    return [line.split()[0] for line in out.splitlines() if "not found" in line]
+
+
+PROBE_SOURCE = '''
+from pythonfmu import Fmi2Slave, Real
+from pythonfmu.enums import Fmi2Causality, Fmi2Variability, Fmi2Initial
+
+
+class TEProbe(Fmi2Slave):
+    """Direct feed-through: TE_um = 1e6 * TE (ecos writes its CSV with 6 decimals)."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.TE = 0.0
+        self.register_variable(Real("TE", causality=Fmi2Causality.input))
+        self.register_variable(Real("TE_um", causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
+                                    variability=Fmi2Variability.continuous, getter=lambda: 1e6 * self.TE))
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+def _with_probe(scenario_ssp: Path, tmp: Path) -> Path:
+    """A copy of the scenario SSP plus a TE probe FMU (the rig's components/values unchanged)."""
+    from cosim.ssp import Component, Connection, Connector, extract_ssp, write_ssp
+
+    script = tmp / "TEProbe.py"
+    script.write_text(PROBE_SOURCE)
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(tmp)],
+                   check=True, capture_output=True, text=True, timeout=120)
+    topo, fmus = extract_ssp(scenario_ssp)
+    probe = Component("probe", "resources/TEProbe.fmu",
+                      (Connector("TE", "input"), Connector("TE_um", "output")), {})
+    topo = replace(topo, components=topo.components + (probe,),
+                   connections=topo.connections + (Connection("gear", "TE", "probe", "TE"),))
+    files = {c.source: fmus[c.name] for c in topo.components if c.name in fmus}
+    files["resources/TEProbe.fmu"] = tmp / "TEProbe.fmu"
+    return write_ssp(topo, files, tmp / "GearRigProbe.ssp")
+
+
+def test_ecos_cli_runs_gear_rig_ssp(scenario_ssp, master_te, tmp_path):
+    exe = _ecos_binary(tmp_path)
+    missing = _missing_libs(exe)
+    if missing:
+        pytest.skip(f"ecos needs {missing} (Debian: apt-get install libtbb12; `make system-deps` "
+                    f"installs it when run as root)")
+    libpython = _libpython()
+    if libpython is None:
+        pytest.skip("this Python has no shared libpython, which a non-Python host must preload")
+    ssp = _with_probe(scenario_ssp, tmp_path)
+    env = dict(os.environ,
+               LD_PRELOAD=str(libpython),                            # the FMU binary does not link it
+               PYTHONHOME=sys.base_prefix,                           # the interpreter the venv was made from
+               PYTHONPATH=sysconfig.get_paths()["purelib"])          # the venv's site-packages (numpy, ...)
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    cmd = [str(exe), "simulate", "--path", str(ssp), "--stepSize", str(H),
+           "--stopTime", str(SETTLE_S + WINDOW_S), "--parameterSet", "initialValues", "--noParallel",
+           "-l", "warn"]
+    proc = subprocess.run(cmd, cwd=run_dir, env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    csv_path = run_dir / f"{ssp.stem}.csv"
+    assert csv_path.is_file(), sorted(p.name for p in run_dir.iterdir())
+    with csv_path.open() as f:
+        reader = csv.reader(f, skipinitialspace=True)
+        header = next(reader)
+        rows = [r for r in reader if r]
+    col = {name: i for i, name in enumerate(header)}
+    t = np.array([float(r[col["time"]]) for r in rows])
+    te_um = np.array([float(r[col["probe::TE_um[REAL]"]]) for r in rows])
+    assert t[1] - t[0] == pytest.approx(H)
+    start = int(np.argmin(np.abs(t - SETTLE_S)))
+    window = te_um[start:start + N_WIN] * 1e-6
+    assert window.size == N_WIN
+    # the bindings reached the FMUs (ecos applies the set named on the command line)
+    assert float(rows[0][col["brake::torque_Nm[REAL]"]]) == 10.0
+    assert rms(window) == pytest.approx(rms(master_te["gauss-seidel"]), rel=1e-2)
+    np.testing.assert_allclose(window, master_te["jacobi"], rtol=0, atol=2e-12)

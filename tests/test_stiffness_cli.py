@@ -1,0 +1,64 @@
+"""`gear-cosim stiffness`: CSV layout, PNG, fault file, errors."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+
+
+def read_csv(path):
+    header = path.read_text().splitlines()[0]
+    return header, np.loadtxt(path, delimiter=",", skiprows=1)
+
+
+def test_csv_layout(tmp_path, capsys):
+    out = tmp_path / "k.csv"
+    assert main(["stiffness", "--preset", "table2", "--fault", "healthy", "--points-per-mesh", "50",
+                 "--csv", str(out)]) == 0
+    header, data = read_csv(out)
+    assert header.startswith("pinion_angle_rad,k_total_N_per_m")
+    assert data.shape[0] == 19 * 50
+    np.testing.assert_allclose(data[:, 0], np.arange(19 * 50) * 2 * math.pi / (19 * 50))
+    assert data[0, 3] > 0  # angle 0 starts in double contact
+    assert 2.95e8 <= data[:, 1].max() <= 3.35e8
+    assert "k_max" in capsys.readouterr().out
+
+
+def test_plot_and_fault(tmp_path):
+    csv, png = tmp_path / "k.csv", tmp_path / "k.png"
+    assert main(["stiffness", "--fault", "crack:50@3", "--points-per-mesh", "40", "--csv", str(csv),
+                 "--plot", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    _, data = read_csv(csv)
+    assert data[:, 1].min() < 1.6e8
+
+
+def test_fault_file(tmp_path):
+    f = tmp_path / "faults.json"
+    f.write_text(json.dumps({"faults": [{"type": "broken", "tooth": 2},
+                                        {"type": "crack", "tooth": 10, "c1_mm": 2.0}]}))
+    csv = tmp_path / "k.csv"
+    assert main(["stiffness", "--fault-file", str(f), "--points-per-mesh", "20", "--csv", str(csv)]) == 0
+    _, data = read_csv(csv)
+    assert data[:, 1].min() == 0.0  # the broken tooth's single-contact stretch carries nothing
+
+
+def test_rig_preset(tmp_path):
+    csv = tmp_path / "k.csv"
+    assert main(["stiffness", "--preset", "rig", "--fault", "double-crack", "--points-per-mesh", "10",
+                 "--csv", str(csv)]) == 0
+    assert read_csv(csv)[1].shape[0] == 500
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["--fault", "crack:150"], "crack level must be in (0, 100] %"),
+    (["--fault", "rust"], "fault must be one of"),
+    (["--fault", "broken@40"], "tooth must be in [0, 18]"),
+    (["--points-per-mesh", "1"], "points-per-mesh must be an integer >= 4"),
+])
+def test_errors(args, msg, capsys):
+    assert main(["stiffness", *args]) == 2
+    assert msg in capsys.readouterr().err
