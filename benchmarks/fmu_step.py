@@ -105,12 +105,16 @@ FmuBuilder.build_FMU(src / "GearPairPlain.py", dest=out)
 class Driver:
     """One instantiated FMU and the loop of the benchmark."""
 
+    _extracted: dict = {}
+
     def __init__(self, fmu: Path, start: dict, tmp: Path):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
         md = read_model_description(str(fmu))
-        self.unzip = extract(str(fmu), unzipdir=str(tmp / fmu.stem))
+        if fmu not in self._extracted:   # once per FMU: never overwrite a loaded binary
+            self._extracted[fmu] = extract(str(fmu), unzipdir=str(tmp / fmu.stem))
+        self.unzip = self._extracted[fmu]
         vr = {v.name: v.valueReference for v in md.modelVariables}
         self.vin = [vr["tau_in"], vr["tau_load"]]
         self.vout = [v.valueReference for v in md.modelVariables if v.causality == "output"]

@@ -101,6 +101,34 @@ def time_master(topology, fmus, record, parameters, n_steps: int, repeats: int) 
     return runs, statistics.median(setups)
 
 
+def time_fmpy_api_floor(topology, fmus, record, n_steps: int) -> float:
+    """The same empty FMUs and coupling driven through FMU2Slave.setReal/doStep/getReal (reference).
+
+    This is how a plain fmpy master pays for the same calls: ctypes arrays built on every call.
+    """
+    with cm.Master(topology, fmus, record=record) as m:
+        m.initialise()
+        inst = m._instances
+        order = m.order
+        plan = []
+        for n in order:
+            ins = [(inst[n].var(var).valueReference, src, out)
+                   for (end, var), (src, out) in m._sources.items() if end == n]
+            outs = [inst[n].var(v).valueReference for v in m._blocks[n]]
+            plan.append((n, inst[n].fmu, ins, outs))
+        values = {n: dict(zip(m._blocks[n], inst[n].fmu.getReal(
+            [inst[n].var(v).valueReference for v in m._blocks[n]]))) for n in order}
+        h = m.step_s
+        t0 = time.perf_counter()
+        for k in range(n_steps):
+            t = k * h
+            for n, fmu, ins, outs in plan:
+                fmu.setReal([vr for vr, _, _ in ins], [values[src][out] for _, src, out in ins])
+                fmu.doStep(t, h)
+                values[n] = dict(zip(m._blocks[n], fmu.getReal(outs)))
+        return time.perf_counter() - t0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmu-dir", default=str(ROOT / "build" / "fmu"), help="folder with GearRig.ssp")
@@ -129,6 +157,7 @@ def main(argv=None) -> int:
         # interleave a second round so both see the same machine load
         more_rig, _ = time_master(topology, fmus, record, params, n_steps, max(1, args.repeats // 2))
         more_floor, _ = time_master(topology, empty, record, params, n_steps, max(1, args.repeats // 2))
+        fmpy_floor = time_fmpy_api_floor(topology, empty, record, n_steps) / args.sim_s
     rig = statistics.median(rig_runs + more_rig) / args.sim_s
     floor = statistics.median(floor_runs + more_floor) / args.sim_s
     us = 1e6 / n_steps * args.sim_s
@@ -137,9 +166,12 @@ def main(argv=None) -> int:
     print(f"  floor : {floor:.3f} s per simulated s ({floor * us:.1f} us/step), three empty FMUs, "
           f"setup {floor_setup:.2f} s")
     print(f"  ratio : {rig / floor:.2f} (rig / floor); model work {1e6 * (rig - floor) / n_steps * args.sim_s:.1f} us/step")
+    print(f"  (reference: the same empty FMUs through FMU2Slave.setReal/doStep/getReal: {fmpy_floor:.3f} s "
+          f"per simulated s; the master calls the C functions directly)")
     print(json.dumps({"benchmark": "rig", "sim_s": args.sim_s, "step_s": h, "steps": n_steps,
                       "rig_s_per_sim_s": round(rig, 4), "floor_s_per_sim_s": round(floor, 4),
-                      "ratio": round(rig / floor, 3), "repeats": len(rig_runs + more_rig)}))
+                      "ratio": round(rig / floor, 3), "fmpy_api_floor_s_per_sim_s": round(fmpy_floor, 4),
+                      "repeats": len(rig_runs + more_rig)}))
     return 0
 
 

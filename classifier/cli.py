@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--repeats", type=_positive_int("--repeats"), default=1,
                    help="train with seeds seed..seed+N-1 and report mean ± std (the first is saved)")
-    t.add_argument("--threads", type=_positive_int("--threads"), default=None, help="torch threads")
+    t.add_argument("--threads", type=_positive_int("--threads"), default=1,
+                   help="torch threads (1: fastest for this small network on shared cores)")
     t.add_argument("--out", required=True, help="model directory to write")
     t.add_argument("--verbose", action="store_true", help="print every epoch")
 
@@ -122,13 +123,15 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--out", required=True, help="report directory (report.md, results.json, PNGs)")
     x.add_argument("--quick", action="store_true", help="reduced version (tests, smoke runs)")
     x.add_argument("--data", default=None, help="reuse this dataset instead of running gear-cosim batch")
+    x.add_argument("--data-out", default=None,
+                   help="where the generated dataset goes (default build/datasets/NAME[-quick])")
     x.add_argument("--repeats", type=_positive_int("--repeats"), default=None, help="seeds per result")
     x.add_argument("--epochs", type=_positive_int("--epochs"), default=None)
     x.add_argument("--seed", type=int, default=0)
     x.add_argument("--workers", type=_positive_int("--workers"), default=2, help="gear-cosim batch workers")
     x.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
                    help="gear-cosim batch scenario function (e.g. cosim.batch:synthetic_rig)")
-    x.add_argument("--threads", type=_positive_int("--threads"), default=None, help="torch threads")
+    x.add_argument("--threads", type=_positive_int("--threads"), default=1, help="torch threads (1)")
     return parser
 
 
@@ -203,7 +206,7 @@ def cmd_experiment(args) -> int:
 
     run_experiment(args.name, args.out, quick=args.quick, data=args.data, workers=args.workers,
                    repeats=args.repeats, epochs=args.epochs, seed=args.seed, scenario=args.scenario,
-                   threads=args.threads)
+                   threads=args.threads, data_out=args.data_out)
     return 0
 
 

@@ -35,7 +35,7 @@ def _window_s(ds, step: int, wanted_s: float) -> float:
 
 def quick_compare(dataset_dir: str | Path, te_signal: str = "te-bandpass", vib_signal: str = "vib-acc",
                   window_s: float = 0.2, step: int = 100, max_windows_per_class: int = 150,
-                  epochs: int = 20, split: str = "blocked", seed: int = 0, threads: int | None = 2,
+                  epochs: int = 20, split: str = "blocked", seed: int = 0, threads: int | None = 1,
                   log=None) -> dict:
     """Train on `te_signal`, then on `vib_signal`; return both test accuracies (%).
 

@@ -72,6 +72,7 @@ class Experiment:
     windows_per_class: int = 500
     step: int = 100
     epochs: int = 50
+    lr: float = 1e-4
     repeats: int = 3
     splits: tuple[str, ...] = ("paper", "blocked")
     transfer_windows_per_class: int = 100
@@ -122,8 +123,9 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
         repeats=3),
 ]}
 
-# --quick: the same experiments, reduced (short recordings, 100 windows per class, 15 epochs, one
-# seed; table7 keeps its two shortest windows). Minutes, not hours: for tests and smoke runs.
+# --quick: the same experiments, reduced (short recordings, 100 windows per class, 20 epochs at a
+# learning rate of 1e-3 instead of 1e-4 so that so few steps converge, one seed; table7 keeps its two
+# shortest windows). Well under 2 minutes each: for tests and smoke runs, not for comparison.
 QUICK: dict[str, dict] = {
     "table5": {"grid": {"duration_s": 2.5}},
     "table6": {"grid": {"duration_s": 2.5}},
@@ -142,7 +144,7 @@ def get_experiment(name: str, quick: bool = False) -> Experiment:
     q = QUICK[name]
     conditions = q["conditions"](exp) if "conditions" in q else exp.conditions
     return replace(exp, grid={**exp.grid, **q.get("grid", {})}, conditions=conditions,
-                   windows_per_class=100, epochs=15, repeats=1, quick=True,
+                   windows_per_class=100, epochs=20, lr=1e-3, repeats=1, quick=True,
                    transfer_windows_per_class=q.get("transfer_windows_per_class",
                                                     exp.transfer_windows_per_class))
 
@@ -245,9 +247,15 @@ def _transfer(ds: Dataset, dcfg: DataConfig, run, select: dict, n_per_class: int
 
 def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | Path | None = None,
                    workers: int | None = 2, repeats: int | None = None, epochs: int | None = None,
-                   seed: int = 0, scenario: str | None = None, threads: int | None = None,
-                   log=print, figures: bool = True) -> dict:
-    """Run one experiment end to end; write OUT/results.json, OUT/report.md and OUT/*.png."""
+                   seed: int = 0, scenario: str | None = None, threads: int | None = 1,
+                   data_out: str | Path | None = None, log=print, figures: bool = True) -> dict:
+    """Run one experiment end to end; write OUT/results.json, OUT/report.md and OUT/*.png.
+
+    `threads` (default 1): torch threads. The network's per-step work is tiny; OpenMP synchronisation
+    between two threads gains ~25 % on an idle 2-core machine and loses 5-10x when the cores are
+    shared, so one thread is the robust default. `data` reuses a dataset; otherwise one is generated
+    with `gear-cosim batch` into `data_out` (default build/datasets/NAME[-quick]; reruns resume).
+    """
     from classifier.report import write_report
 
     exp = get_experiment(name, quick)
@@ -259,8 +267,8 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
     if data is None:
-        data_dir = generate_dataset(exp.grid, default_data_dir(exp), workers=workers, scenario=scenario,
-                                    log=log)
+        data_dir = generate_dataset(exp.grid, data_out or default_data_dir(exp), workers=workers,
+                                    scenario=scenario, log=log)
         generated = True
     else:
         data_dir, generated = Path(data), False
@@ -268,7 +276,7 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
     check_dataset(ds, exp)
     t_data = time.perf_counter() - t_start
     classes = order_classes(exp.classes)
-    tcfg = TrainConfig(epochs=exp.epochs, seed=seed, threads=threads)
+    tcfg = TrainConfig(epochs=exp.epochs, lr=exp.lr, seed=seed, threads=threads)
     results = []
     for cond in exp.conditions:
         for role, signal in exp.signals:

@@ -141,15 +141,19 @@ def comparison_notes(doc: dict) -> list[str]:
                     gaps.append(a["accuracy_mean"] - b["accuracy_mean"])
             if gaps:
                 g = float(np.mean(gaps))
-                why = ("the `paper` split scores higher: its test windows overlap training windows "
-                       "(step 100 < window), so part of the test is memorised signal"
-                       if g > tol else
-                       "the two splits agree: on these recordings the overlap does not inflate the score "
-                       "(a periodic, stationary signal looks the same in every time block)")
+                if g > tol:
+                    why = ("the `paper` split scores higher: its test windows overlap training windows "
+                           "(step 100 < window), so part of its test set is memorised signal")
+                elif g < -tol:
+                    why = ("the `blocked` split scores higher, so the difference is run-to-run scatter "
+                           "(few windows or seeds), not leakage")
+                else:
+                    why = ("the two splits agree: on these recordings the overlap does not inflate the "
+                           "score (a periodic, stationary signal looks alike in every time block)")
                 notes.append(f"`{signal}`: `paper` − `blocked` = {g:+.1f} pp on average; {why}.")
     if doc.get("quick"):
-        notes.append("This is a `--quick` run (short recordings, 100 windows per class, 15 epochs, one "
-                     "seed): it checks the pipeline, its numbers are not a replication.")
+        notes.append("This is a `--quick` run (short recordings, 100 windows per class, 20 epochs at "
+                     "lr 1e-3, one seed): it checks the pipeline, its numbers are not a replication.")
     sim = str(doc.get("dataset", {}).get("simulator", ""))
     if "synthetic" in sim:
         notes.append("The dataset came from `cosim.batch:synthetic_rig`, an analytic stand-in, not the "
@@ -184,8 +188,9 @@ def _plot_curves(doc: dict, split: str, path: Path) -> None:
         ax.set_ylim(0, 102)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="lower right")
-    axes[0][0].set_ylabel("accuracy (%)  solid: validation, dashed: training")
-    fig.suptitle(f"{doc['title']} — {split} split, first seed", fontsize=10)
+    axes[0][0].set_ylabel("accuracy (%)")
+    fig.suptitle(f"{doc['title']} — {split} split, first seed (solid: validation, dashed: training)",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -60,10 +60,11 @@ DEFAULT_SCENARIO = "cosim.rig:simulate_rig"
 
 GRID_KEYS = ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
 """Keys crossed by the grid (each a value or a non-empty list of values)."""
-OPTION_KEYS = ("settle_s", "step_s")
+OPTION_KEYS = ("settle_s", "step_s", "encoder_ppr")
 """Keys of the grid's [options] table (one value for every scenario)."""
 GRID_DEFAULTS: dict[str, Any] = {"preset": "rig", "load_Nm": 0.0, "duration_s": 1.0, "seed": 0}
-OPTION_DEFAULTS: dict[str, float] = {"settle_s": ds.DEFAULT_SETTLE_S, "step_s": ds.DEFAULT_STEP_S}
+OPTION_DEFAULTS: dict[str, float] = {"settle_s": ds.DEFAULT_SETTLE_S, "step_s": ds.DEFAULT_STEP_S,
+                                     "encoder_ppr": ds.DEFAULT_ENCODER_PPR}
 
 # allowed ranges: (low, high, low inclusive, high inclusive, unit text)
 LIMITS: dict[str, tuple[float, float, bool, bool, str]] = {
@@ -123,8 +124,8 @@ def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
     Crossed keys (top level): preset, fault, speed_rpm, load_Nm, duration_s, seed; each a value
     or a non-empty list. `fault` is required; the others default to preset "rig", load 0 N·m,
     duration 1 s, seed 0 (`speed_rpm` is required too). Table ``[options]``: settle_s (0.2 s),
-    step_s (1e-4 s). Raises GridError listing every problem (unknown key, unknown fault word,
-    impossible value, duplicate scenario).
+    step_s (1e-4 s), encoder_ppr (10,000 pulses/rev). Raises GridError listing every problem
+    (unknown key, unknown fault word, impossible value, duplicate scenario).
     """
     if not isinstance(obj, dict):
         raise GridError(f"grid must be a table of keys, got {type(obj).__name__}")
@@ -145,6 +146,12 @@ def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
             close = difflib.get_close_matches(k, OPTION_KEYS, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             problems.append(f"options.{k}: unknown option{hint}; allowed: {', '.join(OPTION_KEYS)}")
+            continue
+        if k == "encoder_ppr":
+            if isinstance(v, bool) or not isinstance(v, int) or not (1 <= v <= 2**24):
+                problems.append(f"options.encoder_ppr must be an integer in [1, 16777216] pulses/rev, got {v!r}")
+            else:
+                options[k] = int(v)
             continue
         x = _check_number(k, f"options.{k}", v, problems)
         if x is not None:
@@ -284,7 +291,8 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
     z1, z2 = gear_teeth(p["preset"])
     rng = np.random.default_rng(p["seed"])
     off_in, off_out = (float(x) for x in rng.uniform(-0.5, 0.5, 2))
-    enc = sensors.encoders(arrays["theta_in_rad"], arrays["theta_out_rad"], z1, z2,
+    cpr = sensors.QUADRATURE * p["encoder_ppr"]
+    enc = sensors.encoders(arrays["theta_in_rad"], arrays["theta_out_rad"], z1, z2, counts_per_rev=cpr,
                            offset_in_counts=off_in, offset_out_counts=off_out)
     for k in ("encoder_in_counts", "encoder_out_counts", "te_encoder_rad"):
         arrays[k], units[k] = enc[k], ds.UNITS[k]
@@ -293,7 +301,7 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
     for k in ds.ACCEL_CHANNELS:
         arrays[k], units[k] = acc[k], ds.UNITS[k]
     extra = {"fs_hz": fs, "accel_fs_hz": sensors.ACCEL_FS_HZ, "z1": z1, "z2": z2, "units": units,
-             "encoder_counts_per_rev": sensors.COUNTS_PER_REV,
+             "encoder_counts_per_rev": cpr,
              "encoder_offset_counts": {"in": off_in, "out": off_out},
              "accelerometer": {"measures": "ay_p", "sensitivity_V_per_m_per_s2":
                                sensors.ACCEL_SENSITIVITY_V_PER_M_PER_S2}}
@@ -431,9 +439,13 @@ def _lock(out: Path):
     return f
 
 
-def _plan(out: Path, scenarios: list[dict], old: dict | None) -> tuple[list[dict], list[dict], int]:
-    """Entries for every scenario (kept ones 'done', others 'pending') and the list to run."""
-    old_entries = {e.get("id"): e for e in (old or {}).get("scenarios", [])}
+def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, str]
+          ) -> tuple[list[dict], list[dict], int]:
+    """Entries for every scenario (kept ones 'done', others 'pending') and the list to run.
+
+    Nothing is kept from a run made with other FMUs (different GUIDs: rebuilt or changed FMUs)."""
+    same_fmus = old is None or not guids or old.get("fmu_guids", {}) == guids
+    old_entries = {e.get("id"): e for e in (old or {}).get("scenarios", [])} if same_fmus else {}
     entries, to_run, kept = [], [], 0
     for p in scenarios:
         sid = ds.scenario_id(p)
@@ -446,7 +458,7 @@ def _plan(out: Path, scenarios: list[dict], old: dict | None) -> tuple[list[dict
         if path.is_file():  # written before the manifest was updated (killed run): adopt if it reads back
             try:
                 sc = ds.read_scenario(path)
-                if sc.meta.get("params") == p:
+                if sc.meta.get("params") == p and (not guids or sc.meta.get("fmu_guids") == guids):
                     entries.append(ds.scenario_entry(p, "done", sha256=ds.sha256_file(path),
                                                      wall_s=None, adopted=True))
                     kept += 1
@@ -518,7 +530,10 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
             old = ds.read_manifest(out)
         except ds.DatasetError:
             old = None
-        entries, to_run, kept = _plan(out, scenarios, old)
+        entries, to_run, kept = _plan(out, scenarios, old, guids)
+        if old is not None and guids and old.get("fmu_guids", {}) != guids and old.get("scenarios"):
+            print(f"batch: the FMUs changed since the last run into {out} (other GUIDs): rerunning "
+                  f"every scenario", file=sys.stderr)
         manifest = ds.new_manifest(fmu_guids=guids)
         if old is not None and old.get("created_utc"):
             manifest["created_utc"] = old["created_utc"]

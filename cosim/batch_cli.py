@@ -15,7 +15,8 @@ from pathlib import Path
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "batch", help="run a grid of rig scenarios into a dataset (resumable)",
-        description=__doc__.split("\n")[0].strip("`") + ". Rerunning the same command resumes.")
+        description="Run a grid of rig scenarios (docs/batch.md) into a dataset (docs/dataset.md). "
+                    "Rerunning the same command resumes.")
     p.add_argument("--grid", required=True, help="grid TOML file (docs/batch.md)")
     p.add_argument("--out", required=True, help="dataset folder (created; docs/dataset.md)")
     p.add_argument("--workers", type=int, default=None,

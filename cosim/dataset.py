@@ -51,6 +51,7 @@ FAULT_CLASSES = ("healthy", "crack", "pitting", "broken", "double-crack")
 
 DEFAULT_SETTLE_S = 0.2
 DEFAULT_STEP_S = 1e-4
+DEFAULT_ENCODER_PPR = 10_000
 
 # FMU output name -> (dataset channel name, unit). The one place this mapping lives.
 RIG_CHANNELS: dict[str, tuple[str, str]] = {
@@ -89,7 +90,7 @@ ACCEL_CHANNELS = ("accel_time_s", "accel_V", "accel_m_per_s2")
 """Channels on the accelerometer's time base (`accel_fs_hz`); all others are on `time_s` (`fs_hz`)."""
 
 PARAM_KEYS = ("preset", "fault", "fault_class", "severity_pct", "speed_rpm", "load_Nm",
-              "duration_s", "seed", "settle_s", "step_s")
+              "duration_s", "seed", "settle_s", "step_s", "encoder_ppr")
 
 
 class DatasetError(ValueError):
@@ -132,7 +133,7 @@ def normalise_params(params: dict[str, Any]) -> dict[str, Any]:
     """Canonical scenario parameters (the manifest's `params`): types fixed, label and severity added.
 
     Required keys: preset, fault, speed_rpm, load_Nm, duration_s, seed; optional settle_s (0.2 s),
-    step_s (1e-4 s). Does not check physical validity (the batch's grid validation does).
+    step_s (1e-4 s), encoder_ppr (10,000 pulses/rev; counts/rev = 4 x encoder_ppr). Does not check physical validity (the batch's grid validation does).
     """
     missing = [k for k in ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
                if k not in params]
@@ -150,6 +151,7 @@ def normalise_params(params: dict[str, Any]) -> dict[str, Any]:
         "seed": int(params["seed"]),
         "settle_s": float(params.get("settle_s", DEFAULT_SETTLE_S)),
         "step_s": float(params.get("step_s", DEFAULT_STEP_S)),
+        "encoder_ppr": int(params.get("encoder_ppr", DEFAULT_ENCODER_PPR)),
     }
     return out
 

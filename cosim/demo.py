@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("demo", help="end-to-end demo: FMUs, rig, dataset, plots, diagnosis",
-                              description=__doc__.split("\n")[0].strip("`"))
+                              description=__doc__.split("\n")[0].split(": ", 1)[1])
     p.add_argument("--out", default="demo_output", help="output folder (default demo_output)")
     p.add_argument("--speed-rpm", type=float, default=600.0, help="input shaft speed, rpm (default 600)")
     p.add_argument("--load-nm", type=float, default=10.0,
@@ -147,15 +147,22 @@ def classifier_step(dataset_dir: Path) -> dict | None:
         print(f"\nclassifier step skipped: classifier.demo.quick_compare is not importable ({exc})")
         return None
     t0 = time.perf_counter()
-    res = quick_compare(str(dataset_dir))
-    print(f"\nTE against vibration, quick 1D-CNN run on the demo dataset ({time.perf_counter() - t0:.1f} s):")
-    for k, v in res.items():
-        if isinstance(v, float) and "acc" in k.lower():
-            print(f"  {k}: {v:.1%}" if v <= 1 else f"  {k}: {v:.2f}")
-        elif isinstance(v, dict) and "accuracy" in v:
-            print(f"  {k}: accuracy {float(v['accuracy']):.1%}")
-        elif isinstance(v, (int, float, str)):
-            print(f"  {k}: {v}")
+    print("\nclassifier: quick TE-against-vibration 1D-CNN run on the demo dataset ...", flush=True)
+    import inspect
+
+    kwargs = {"log": lambda msg: print(f"  {msg}", flush=True)} \
+        if "log" in inspect.signature(quick_compare).parameters else {}
+    res = quick_compare(str(dataset_dir), **kwargs)
+    wall = time.perf_counter() - t0
+    split = res.get("split", "?")
+    print(f"test accuracy ({split} split, {wall:.0f} s):")
+    for role, name in (("te", "TE"), ("vibration", "vibration")):
+        info = res.get(role) if isinstance(res.get(role), dict) else {}
+        acc = res.get(f"{role}_accuracy", info.get("accuracy"))
+        if acc is None:
+            continue
+        acc = float(acc)  # quick_compare reports percent
+        print(f"  {name:<10} ({info.get('signal', role)}): {acc:.1f} %")
     return res
 
 

@@ -321,7 +321,8 @@ def resample_to_angle(x, angle_rad, samples_per_rev: int, antialias: bool = True
         Signal (1-D), sampled at the same instants as `angle_rad`.
     angle_rad : array_like
         Shaft angle at each sample (rad), non-decreasing (encoder angles repeat a value when the
-        shaft moves less than a count per sample: repeated values are merged). Use the encoder's
+        shaft moves less than a count per sample: repeated values are merged; a back-swing of up to
+        1/100 revolution is held at the previous maximum). Use the encoder's
         measured angle (`encoder_angle_rad`) for an honest measurement chain.
     samples_per_rev : int
         Output samples per revolution, ≥ 4.
@@ -348,8 +349,10 @@ def resample_to_angle(x, angle_rad, samples_per_rev: int, antialias: bool = True
         raise ValueError(f"samples_per_rev must be an integer >= 4, got {samples_per_rev!r}")
     d = np.diff(ang)
     if np.any(d < 0):
-        raise ValueError("angle_rad must be non-decreasing (a shaft turning forward), "
-                         f"got a decrease of {-d.min():g} rad")
+        if -d.min() > 2.0 * np.pi / 100.0:
+            raise ValueError("angle_rad must be non-decreasing (a shaft turning forward; backlash up to "
+                             f"1/100 rev is tolerated), got a decrease of {-d.min():g} rad")
+        ang = np.maximum.accumulate(ang)  # torsional back-swing of a count or two: hold the angle
     # merge repeated angles (quantised encoder at low speed): mean signal over each plateau
     uniq, first, counts = np.unique(ang, return_index=True, return_counts=True)
     if len(uniq) < 2:

@@ -22,7 +22,7 @@ import numpy as np
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("simulate", help="run the rig once and write a CSV (and a PNG)",
-                              description=__doc__.split("\n")[0].strip("`"))
+                              description=__doc__.split("\n")[0].split(": ", 1)[1])
     p.add_argument("--preset", default="rig", help="gear preset (default rig)")
     p.add_argument("--fault", default="healthy",
                    help="fault text: healthy, crack, pitting, broken, double-crack, crack:30, ... (default healthy)")

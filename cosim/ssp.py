@@ -232,7 +232,7 @@ def topology_to_ssd(topology: SystemTopology) -> bytes:
         conns = ET.SubElement(el, _q("ssd", "Connectors"))
         for c in comp.connectors:
             ce = ET.SubElement(conns, _q("ssd", "Connector"), {"name": c.name, "kind": c.kind})
-            ET.SubElement(ce, _q("ssc", c.type))
+            ET.SubElement(ce, _q("ssc", c.type), {"unit": c.unit} if c.unit and c.type == "Real" else {})
         if comp.parameters:
             bindings = ET.SubElement(el, _q("ssd", "ParameterBindings"))
             binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
@@ -253,9 +253,9 @@ def topology_to_ssd(topology: SystemTopology) -> bytes:
         ET.SubElement(connections, _q("ssd", "Connection"), {
             "startElement": c.start_element, "startConnector": c.start_connector,
             "endElement": c.end_element, "endConnector": c.end_connector})
-    # units of the Real parameters that carry one
+    # every unit a Real connector refers to
     units = sorted({c.unit for comp in topology.components for c in comp.connectors
-                    if c.unit and c.type == "Real" and c.name in comp.parameters})
+                    if c.unit and c.type == "Real"})
     if units:
         ue = ET.SubElement(root, _q("ssd", "Units"))
         for u in units:
@@ -273,19 +273,28 @@ def topology_to_ssd(topology: SystemTopology) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-# SI base-unit exponents of the units the rig's parameters use (SSP ssc:BaseUnit attributes)
-_BASE_UNITS = {
-    "rad/s": {}, "rad": {}, "rpm": {"factor": repr(2 * math.pi / 60)},
-    "N.m": {"kg": "1", "m": "2", "s": "-2"}, "N": {"kg": "1", "m": "1", "s": "-2"},
-    "m": {"m": "1"}, "s": {"s": "1"}, "kg": {"kg": "1"}, "kg.m2": {"kg": "1", "m": "2"},
-    "N/m": {"kg": "1", "s": "-2"}, "N.s/m": {"kg": "1", "s": "-1"}, "Pa": {"kg": "1", "m": "-1", "s": "-2"},
-    "N.m.s/rad": {"kg": "1", "m": "2", "s": "-1"}, "N.m/rad": {"kg": "1", "m": "2", "s": "-2"},
-    "m/s2": {"m": "1", "s": "-2"}, "kg/m3": {"kg": "1", "m": "-3"},
-}
+# SSP ssc:BaseUnit attributes of each unit name, filled from the FMUs' own <UnitDefinitions> (the
+# one place a unit is defined) when a topology is built from FMUs; a unit seen only in an SSD keeps
+# the exponents that SSD gave it.
+_BASE_UNITS: dict[str, dict[str, str]] = {}
+_BASE_KEYS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 
 def _base_unit(unit: str) -> dict[str, str]:
     return dict(_BASE_UNITS.get(unit, {}))
+
+
+def _remember_units(md) -> None:
+    for u in getattr(md, "unitDefinitions", None) or []:
+        b = u.baseUnit
+        if b is None:
+            continue
+        attrs = {k: str(int(getattr(b, k))) for k in _BASE_KEYS if getattr(b, k, 0)}
+        if getattr(b, "factor", 1.0) not in (None, 1.0):
+            attrs["factor"] = repr(float(b.factor))
+        if getattr(b, "offset", 0.0) not in (None, 0.0):
+            attrs["offset"] = repr(float(b.offset))
+        _BASE_UNITS.setdefault(u.name, attrs)
 
 
 def write_ssp(topology: SystemTopology, fmu_files: Mapping[str, os.PathLike | str],
@@ -313,6 +322,7 @@ def _connectors_from_fmu(fmu_path: os.PathLike | str, parameters: Iterable[str])
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu_path))
+    _remember_units(md)
     wanted = set(parameters)
     out = []
     for v in md.modelVariables:
@@ -466,7 +476,9 @@ def read_ssd(source: bytes | str | os.PathLike) -> SystemTopology:
         connectors = []
         for ce in el.findall("ssd:Connectors/ssd:Connector", _NS):
             type_name = next((t for t in TYPES if ce.find(f"ssc:{t}", _NS) is not None), "Real")
-            connectors.append(Connector(ce.get("name"), ce.get("kind"), type_name))
+            type_el = ce.find(f"ssc:{type_name}", _NS)
+            unit = type_el.get("unit") if type_el is not None else None
+            connectors.append(Connector(ce.get("name"), ce.get("kind"), type_name, unit))
         params: dict[str, Value] = {}
         for pset in el.findall("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
                                "ssv:ParameterSet", _NS):
@@ -488,6 +500,10 @@ def read_ssd(source: bytes | str | os.PathLike) -> SystemTopology:
         for el in (c.start_element, c.end_element):
             if el not in names:
                 raise ValueError(f"SSD connection refers to unknown component {el!r}")
+    for ue in root.findall("ssd:Units/ssc:Unit", _NS):
+        base = ue.find("ssc:BaseUnit", _NS)
+        if ue.get("name") and base is not None:
+            _BASE_UNITS.setdefault(ue.get("name"), dict(base.attrib))
     step_s, start, stop = RIG_STEP_S, 0.0, None
     exp = root.find("ssd:DefaultExperiment", _NS)
     if exp is not None:

@@ -114,8 +114,8 @@ class GearPair(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.physics = load_bundled("gearte_physics", self.resources,
-                                    submodules=("errors", "geometry", "presets", "faults", "dynamics"))
+        self.physics = load_bundled("gearte_physics", self.resources, submodules=(
+            "errors", "geometry", "fillet", "presets", "faults", "stiffness", "dynamics"))
         self.version = self.physics.__version__
         presets = self.physics.presets
         by_name = {n: presets.get_preset(n) for n in presets.PRESET_NAMES}
@@ -154,11 +154,14 @@ class GearPair(Fmi2Slave):
         for name, unit, what in OUTPUTS:
             self.add_output(name, unit=unit, description=what)
         self.add_local_string("physics_package", self._physics_origin,
-                              description="version and folder of the gearte_physics copy this FMU runs")
+                              description="the gearte_physics copy this FMU runs: private module name (with "
+                                          "the hash of its files), version, folder it was loaded from")
         self.sim = None
+        self._h_host = self._h = STEP_S
 
     def _physics_origin(self) -> str:
-        return f"gearte_physics {self.physics.__version__} {self.physics.__path__[0]}"
+        ph = self.physics
+        return f"{ph.__name__} {ph.__version__} {ph.__path__[0]}"
 
     # ---- parameters -> model -------------------------------------------------------------------
     def effective_preset(self):
@@ -227,12 +230,16 @@ class GearPair(Fmi2Slave):
         out = self.sim.outputs()
         if tuple(out) != OUTPUT_NAMES:  # the fast path of step() relies on the simulator's order
             raise RuntimeError(f"GearPairSimulator.outputs() keys {tuple(out)} != {OUTPUT_NAMES}")
-        self.y[:] = out.values()
+        self._y[:] = out.values()
 
     def step(self, current_time, step_size):
+        # Hosts pass the step as a difference of time points (fmpy: 1.0000000000000026e-4, libcosim:
+        # 1e5 ns * 1e-9); rounded to 1 ps it stays on the simulator's tables built for 1e-4.
+        if step_size != self._h_host:
+            self._h_host, self._h = step_size, round(step_size, 12)
         sim = self.sim
-        sim.step(self.tau_in, self.tau_load, step_size)
-        self.y[:] = sim.outputs().values()
+        sim.step(self.tau_in, self.tau_load, self._h)
+        self._y[:] = sim.outputs().values()
 
     # ---- FMU state -----------------------------------------------------------------------------
     def get_model_state(self):

@@ -49,7 +49,7 @@ def test_grid_crosses_every_key():
     assert len(sc) == 3 * 2 * 2
     assert {s["fault_class"] for s in sc} == {"healthy", "crack", "double-crack"}
     assert {s["severity_pct"] for s in sc} == {None, 30.0}
-    assert all(s["settle_s"] == 0.2 and s["step_s"] == 1e-4 for s in sc)
+    assert all(s["settle_s"] == 0.2 and s["step_s"] == 1e-4 and s["encoder_ppr"] == 10_000 for s in sc)
 
 
 def test_grid_errors_name_every_bad_key_at_once():
@@ -72,6 +72,7 @@ def test_grid_errors_name_every_bad_key_at_once():
     ({"fault": ["crack", "crack"]}, "same scenario"),
     ({"options": {"step_s": 1.0}}, "options.step_s must be in [1e-06, 0.001] s"),
     ({"fault": "crack:500"}, "fault (preset rig) = 'crack:500'"),
+    ({"options": {"encoder_ppr": 0}}, "options.encoder_ppr must be an integer"),
 ])
 def test_grid_error_cases(over, needle):
     with pytest.raises(batch.GridError, match=None) as e:
@@ -125,6 +126,13 @@ def test_scenario_file_has_the_documented_channels(tmp_path):
     assert np.max(np.abs(s["te_encoder_rad"] + s["te_angle_rad"])) < 2e-4
     m = ds.read_manifest(tmp_path)
     assert m["project_version"] and m["scenarios"][0]["params"]["load_Nm"] == 10.0
+    # a finer encoder resolves the sub-count ripple better
+    fine = batch.expand_grid(_grid(fault="crack", load_Nm=10.0, duration_s=0.2, options={"encoder_ppr": 10**6}))
+    batch.run_batch(fine, tmp_path / "fine", scenario=SYNTH, progress=False, processes=False)
+    f = ds.load_dataset(tmp_path / "fine")[0]
+    assert f.meta["encoder_counts_per_rev"] == 4 * 10**6
+    err = lambda sc: np.std(sc["te_encoder_rad"] + sc["te_angle_rad"])  # noqa: E731
+    assert err(f) < err(s) / 20
 
 
 def test_parallel_batch_with_failing_scenarios_keeps_the_others(tmp_path):
@@ -225,12 +233,16 @@ def test_real_rig_one_short_scenario(tmp_path, request):
         fmu_dir = request.getfixturevalue("fmu_dir")
     except pytest.FixtureLookupError:
         pytest.skip("no fmu_dir fixture in conftest.py yet")
-    sc = batch.expand_grid({"fault": "crack", "speed_rpm": 600.0, "duration_s": 0.05,
+    sc = batch.expand_grid({"fault": "crack", "speed_rpm": 600.0, "load_Nm": 10.0, "duration_s": 0.05,
                             "options": {"settle_s": 0.05}})
     r = batch.run_batch(sc, tmp_path, fmu_dir=fmu_dir, progress=False, processes=False)
     assert r.n_done == 1, r.failed
     s = ds.load_dataset(tmp_path)[0]
     assert len(s["te_m"]) == 500 and np.all(np.isfinite(s["te_m"]))
+    assert s["te_m"].mean() > 0  # loaded: teeth compressed
+    # the encoders measure the model's angular TE (opposite sign) to within the quantisation
+    count = 2 * np.pi / s.meta["encoder_counts_per_rev"]
+    assert abs(s["te_encoder_rad"].mean() + s["te_angle_rad"].mean()) < 1.5 * count
     m = ds.read_manifest(tmp_path)
     assert "GearPair" in m["fmu_guids"] and m["fmu_guids"]["GearPair"]
     assert s.meta["fmu_guids"] == m["fmu_guids"]

@@ -21,6 +21,7 @@ import json, math, sys
 import numpy as np
 fmu = sys.argv[1]
 OMEGA, TAU_IN, TAU_LOAD = 2 * math.pi * 10.0, 10.0, 10.0 * 48 / 19
+PPM = 20   # points_per_mesh: fast initialisation
 def emit(**kw):
     print("RESULT " + json.dumps(kw), flush=True)
 def case(name):
@@ -40,7 +41,8 @@ def new(params=None, name="g"):
     s.instantiate(loggingOn=True)
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
-    for k, v in {"omega_in_start": OMEGA, "tau_in": TAU_IN, "tau_load": TAU_LOAD, **(params or {})}.items():
+    start = {"omega_in_start": OMEGA, "tau_in": TAU_IN, "tau_load": TAU_LOAD, "points_per_mesh": PPM}
+    for k, v in {**start, **(params or {})}.items():
         {"Real": s.setReal, "Integer": s.setInteger, "String": s.setString}[types[k]]([vr[k]], [v])
     s.exitInitializationMode()
     return s
@@ -97,6 +99,17 @@ s.freeFMUstate(saved)
 s.terminate(); s.freeInstance()
 emit(case="divergence", ok=ok, diverged=div, still=still, restored=restored, finite=bool(np.isfinite(y).all()))
 
+case("bad_step_size")
+s = new()
+try:
+    s.doStep(0.0, -1e-4)
+    neg = 0
+except Exception as e:
+    neg = getattr(e, "status", repr(e))
+ok = steps(s, 3)
+s.terminate(); s.freeInstance()
+emit(case="bad_step_size", negative=neg, after=ok)
+
 case("fixed_parameter_after_init")
 s = new()
 s.setReal([vr["module"]], [0.01])
@@ -124,6 +137,7 @@ def execution(name, reals=None, strings=None):
         ex.real_initial_value(idx, vr[k], v)
     for k, v in (strings or {}).items():
         ex.string_initial_value(idx, vr[k], v)
+    ex.integer_initial_value(idx, vr["points_per_mesh"], PPM)
     return ex, idx, vr
 
 # a good run, compared with fmpy
@@ -142,7 +156,7 @@ for n in names:   # (time points in ns, step numbers, values); libcosimpy drops 
 import fmpy
 res = fmpy.simulate_fmu(fmu, stop_time=N * 1e-4, output_interval=1e-4,
                         start_values={"omega_in_start": OMEGA, "tau_in": TAU_IN, "tau_load": TAU_LOAD,
-                                      "fault": "crack:50"})
+                                      "fault": "crack:50", "points_per_mesh": PPM})
 diff = {}
 for n in names:
     t, v = cosim[n]
@@ -239,6 +253,12 @@ def test_fmpy_divergence_is_detected_reported_and_recoverable_by_state_restore(f
     assert c["still"] == [DISCARD]
     assert "diverged" in c["log"]
     assert c["restored"] == [0] * 5 and c["finite"]
+
+
+def test_fmpy_bad_step_size_is_discarded_and_the_state_kept(fmpy_cases):
+    c = fmpy_cases["bad_step_size"]
+    assert c["negative"] == DISCARD and c["after"] == [0] * 3
+    assert "communicationStepSize must be a finite number > 0 s, got -0.0001" in c["log"]
 
 
 def test_fmpy_fixed_parameter_cannot_change_after_initialisation(fmpy_cases):

@@ -150,10 +150,20 @@ def test_dominant_orders_finds_mesh_and_shaft_lines():
     (lambda: s.bandpass(np.zeros(1000), FS, 10, 6000), "high_hz"),
     (lambda: s.bandpass(np.zeros(10), FS), "x must have more than"),
     (lambda: s.encoder_counts([0.0], counts_per_rev=0), "counts_per_rev"),
-    (lambda: s.resample_to_angle(np.zeros(3), [0.0, 1.0, 0.5], 64), "angle_rad"),
+    (lambda: s.resample_to_angle(np.zeros(3), [0.0, 1.0, 0.5], 64), "angle_rad must be non-decreasing"),
     (lambda: s.resample_to_angle(np.zeros(3), [0.0, 1.0, 2.0], 2), "samples_per_rev"),
     (lambda: s.accelerometer(np.zeros(10), fs_out_hz=-1), "fs_out_hz"),
 ])
 def test_bad_input_names_the_parameter(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_angle_resampling_tolerates_a_small_back_swing_and_low_speed_plateaus():
+    t = np.arange(200_000) / FS
+    theta = 2 * np.pi * 0.1 * t + 1e-3 * np.sin(2 * np.pi * 200 * t)   # 6 rpm with torsional back-swing
+    meas = s.encoder_angle_rad(s.encoder_counts(theta))
+    assert np.any(np.diff(meas) < 0) and np.any(np.diff(meas) == 0)
+    grid, y = s.resample_to_angle(np.sin(5 * theta), meas, 128)
+    mid = slice(len(y) // 8, -len(y) // 8)
+    np.testing.assert_allclose(y[mid], np.sin(5 * grid[mid]), atol=0.02)

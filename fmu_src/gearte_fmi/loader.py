@@ -6,15 +6,23 @@ another FMU (possibly of another version, possibly extracted to a temp folder th
 The FMU would then not run the physics it carries.
 
 How: :func:`load_bundled` imports ``<resources>/<package>/__init__.py`` with
-``importlib.util.spec_from_file_location(private_name, ..., submodule_search_locations=[folder])`` and
-registers it as ``sys.modules[private_name]``. The private name is derived from the folder's resolved
-path and a hash of its ``.py`` files, so
+``importlib.util.spec_from_file_location(private_name, ..., submodule_search_locations=[folder])``,
+registers it as ``sys.modules[private_name]`` and imports the submodules the FMU needs at once. The
+private name carries a hash of the package's files (names and bytes), so
 
-- two instances of the same extracted FMU share one loaded copy (cheap ``fmi2Instantiate``/``fmi2Reset``);
-- different FMUs, or the same FMU extracted twice, or a host that already imported the package, never
-  see each other's copy;
+- byte-identical bundled copies share one loaded module: instances of one FMU, and the same FMU
+  extracted again (fmpy's ``simulate_fmu`` extracts to a new temp folder on every call), load it
+  once per process and can share expensive immutable model data keyed by the module name;
+- a different bundled version, or a host that already imported the package by its public name, never
+  shares with another copy: different bytes give a different private name, and the public name is
+  never used;
 - relative imports inside the package (``from .stiffness import mesh_stiffness``) resolve inside the
-  bundled copy, because its ``__package__`` is the private name and its ``__path__`` the bundled folder.
+  bundled copy, because its ``__package__`` is the private name and its ``__path__`` the bundled folder;
+- the listed submodules are imported while the folder exists (the host may delete an extracted FMU
+  folder after the run; a lazy ``from .x import y`` inside a function then still works because the
+  module is cached). List every submodule the FMU's code path uses, lazily imported ones included.
+  Do not import everything blindly: importing ``scipy.integrate`` (``gearte_physics.reference``) into
+  an FMU makes the non-Python host ``ecos`` crash when it unloads the FMU at exit.
 
 Rule for bundled packages: import your own submodules **relatively** (``from . import x`` /
 ``from .x import y``). An absolute ``import gearte_physics.x`` inside the package would escape to the
@@ -23,9 +31,10 @@ host's copy; :func:`load_bundled` checks that no such import happened while load
 Usage in a slave (``self.resources`` is the FMU's extracted ``resources/`` folder, passed by
 pythonfmu; at build time it is the builder's staging folder)::
 
-    physics = load_bundled("gearte_physics", self.resources, submodules=("dynamics", "presets"))
+    physics = load_bundled("gearte_physics", self.resources, submodules=("presets", "dynamics"))
     physics.dynamics.GearPairSimulator(...)
-    physics.__file__    # -> <resources>/gearte_physics/__init__.py: the copy this FMU runs
+    physics.__file__    # -> <resources>/gearte_physics/__init__.py of the first FMU folder that
+                        #    carried these exact bytes: the copy this FMU runs
 """
 
 from __future__ import annotations
@@ -44,17 +53,19 @@ __all__ = ["load_bundled", "private_module_name", "PRIVATE_PREFIX"]
 PRIVATE_PREFIX = "_gearte_bundled_"
 
 
+def _py_files(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.rglob("*.py") if "__pycache__" not in p.parts)
+
+
 def _source_digest(folder: Path) -> str:
-    h = hashlib.sha1(str(folder).encode())
-    for path in sorted(folder.rglob("*.py")):
-        if "__pycache__" in path.parts:
-            continue
-        h.update(str(path.relative_to(folder)).encode())
-        h.update(path.read_bytes())
+    h = hashlib.sha1()
+    for path in _py_files(folder):
+        h.update(path.relative_to(folder).as_posix().encode() + b"\0")
+        h.update(path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
 
-def private_module_name(package: str, folder: Path) -> str:
+def private_module_name(package: str, folder: str | Path) -> str:
     """The ``sys.modules`` key :func:`load_bundled` uses for ``package`` loaded from ``folder``."""
     return f"{PRIVATE_PREFIX}{_source_digest(Path(folder).resolve())}_{package}"
 
@@ -70,9 +81,9 @@ def load_bundled(package: str, resources: str | Path, submodules: Iterable[str] 
         The folder holding it: the FMU's ``resources/`` (``self.resources`` in a pythonfmu slave). A
         ``file://`` URI is accepted.
     submodules : iterable of str
-        Submodules to import eagerly (``"dynamics"`` -> ``<private>.dynamics``), reachable afterwards
-        as attributes of the returned package. Import everything the FMU needs here: the extracted
-        folder may be deleted by the host after instantiation.
+        Submodules to import now (``"dynamics"`` -> ``<private>.dynamics``), reachable afterwards as
+        attributes of the returned package: everything the FMU uses, so that nothing is imported
+        later from a folder the host may have deleted.
 
     Raises
     ------
@@ -88,6 +99,7 @@ def load_bundled(package: str, resources: str | Path, submodules: Iterable[str] 
     if not init.is_file():
         raise ImportError(f"package {package!r} is not bundled in {res!r} (no {init})")
     name = private_module_name(package, folder)
+    subs = list(submodules)
     module = sys.modules.get(name)
     if module is None:
         public_before = {k for k in sys.modules if k == package or k.startswith(package + ".")}
@@ -96,7 +108,7 @@ def load_bundled(package: str, resources: str | Path, submodules: Iterable[str] 
         sys.modules[name] = module
         try:
             spec.loader.exec_module(module)
-            for sub in submodules:
+            for sub in subs:
                 importlib.import_module(f"{name}.{sub}")
         except BaseException:
             for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
@@ -104,9 +116,11 @@ def load_bundled(package: str, resources: str | Path, submodules: Iterable[str] 
             raise
         leaked = {k for k in sys.modules if k == package or k.startswith(package + ".")} - public_before
         if leaked:
+            for key in [k for k in sys.modules if k == name or k.startswith(name + ".")]:
+                del sys.modules[key]
             raise ImportError(f"loading the bundled {package!r} from {folder} imported {sorted(leaked)} by "
                               f"their public name: use relative imports inside {package!r}")
     else:
-        for sub in submodules:
+        for sub in subs:
             importlib.import_module(f"{name}.{sub}")
     return module

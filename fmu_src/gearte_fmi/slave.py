@@ -58,7 +58,8 @@ What the base class does, so slaves need not:
   :meth:`step`, or non-finite outputs after it (``check_finite_outputs``), is logged with the time and
   the step returns fmi2Discard; the instance then refuses to step until an FMU state is restored or it
   is reset.
-- **Fixed parameters** set after initialisation are refused with a message naming the parameter.
+- **Fixed parameters** set after initialisation are refused with a message naming the parameter; a
+  communication step that is not a finite number > 0 is discarded (the state is kept).
 - **FMU state get/set/serialize** (``canGetAndSetFMUstate``/``canSerializeFMUstate`` are declared in
   the model description): saves inputs, parameters, outputs, the lifecycle flags and whatever
   :meth:`get_model_state` returns (deep-copied), restores with :meth:`set_model_state`; serialized
@@ -88,11 +89,12 @@ import pythonfmu
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
 from .errors import ParameterError
-from .units import UNITS, unit_definitions_xml
+from .units import unit_definitions_xml
 from .variables import Boolean, Integer, Real, String
 
-__all__ = ["Fmi2Slave", "guarded", "Fmi2Status"]
+__all__ = ["Fmi2Slave", "guarded", "Fmi2Status", "INSTANTIATED", "INITIALIZATION", "STEPPING", "TERMINATED"]
 
+#: lifecycle phases (:attr:`Fmi2Slave.phase`); TERMINATED also after a failed exitInitializationMode
 INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = "instantiated", "initialization", "stepping", "terminated"
 
 
@@ -219,6 +221,11 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
     def y(self) -> list:
         """Output values in declaration order (mutate in place: ``self.y[:] = values``)."""
         return self._y
+
+    @property
+    def phase(self) -> str:
+        """Lifecycle phase: INSTANTIATED, INITIALIZATION, STEPPING or TERMINATED (module constants)."""
+        return self._phase
 
     @property
     def output_names(self) -> tuple[str, ...]:
@@ -411,6 +418,9 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         return problems
 
     def exit_initialization_mode(self):
+        if self._phase not in (INSTANTIATED, INITIALIZATION):
+            self.report(f"exitInitializationMode called in phase {self._phase!r}: ignored", Fmi2Status.error)
+            return
         try:
             problems = self.check_parameters()
             if problems:
@@ -438,6 +448,10 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._blocked:
             return self._refuse(current_time)
+        if not 0.0 < step_size < 1e300:
+            self.report(f"doStep at t={current_time:.9g} s discarded: communicationStepSize must be a "
+                        f"finite number > 0 s, got {step_size!r}", Fmi2Status.error)
+            return False
         try:
             self.step(current_time, step_size)
         except FloatingPointError as e:
@@ -531,7 +545,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         self._typed_set(vrs, values, String, "setString")
 
     # ------------------------------------------------------------------ FMU state
-    @guarded(dict)
+    @guarded(lambda self: {})
     def _get_fmu_state(self) -> dict:
         names = list(self._params) + self._input_names
         return {
@@ -591,23 +605,3 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             for i in initial_unknowns:
                 SubElement(node, "Unknown", {"index": str(i + 1)})
         return root
-
-    # ------------------------------------------------------------------ documentation
-    def variables_table(self) -> list[dict[str, str]]:
-        """One dict per variable (name, causality, type, unit, start, min, max, description)."""
-        rows = []
-        for v in self.vars.values():
-            start = getattr(v, "start", None)
-            if v.causality in (Fmi2Causality.parameter, Fmi2Causality.input):
-                start = v.getter()
-            rows.append({
-                "name": v.name,
-                "causality": v.causality.name if v.causality else "",
-                "type": type(v).__name__,
-                "unit": getattr(v, "unit", None) or "",
-                "start": "" if start is None else (repr(start) if isinstance(start, str) else f"{start:g}"),
-                "min": "" if getattr(v, "min", None) is None else f"{v.min:g}",
-                "max": "" if getattr(v, "max", None) is None else f"{v.max:g}",
-                "description": v.description or "",
-            })
-        return rows

@@ -99,8 +99,29 @@ XP, YP, XG, YG, U, TH, VXP, VYP, VXG, VYG, VU, OM, TIN, TLOAD, E0, E1, E2 = rang
 N_MECH = 12
 
 # integrator constants
-N_LEVELS = 6                 # table durations h, h/2, ..., h/2**(N_LEVELS-1)
+N_LEVELS = 7                 # table durations h/2, ..., h/2**(N_LEVELS-1) (h/64)
+_TAYLOR_TOL = 1e-4           # truncation bound of Taylor remainders on the stiffest mode
 _NEWTON_TOL_S = 1e-13        # crossing located to this time accuracy
+
+
+def expm_batch(X: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a stack of small matrices (..., n, n) by scaling and squaring.
+
+    Taylor series of order 14 after scaling the largest 1-norm below 0.25 (truncation < 1e-21),
+    using only ``np.matmul``: unlike ``scipy.linalg.expm`` on a batch it never enters multithreaded
+    BLAS, which on a loaded machine made table building ~80x slower.
+    """
+    X = np.asarray(X, dtype=float)
+    nrm = float(np.max(np.sum(np.abs(X), axis=-2))) if X.size else 0.0
+    sq = max(0, int(math.ceil(math.log2(nrm / 0.25)))) if nrm > 0.25 else 0
+    Y = X / float(2 ** sq)
+    eye = np.eye(X.shape[-1])
+    E = eye + Y / 14.0
+    for k in range(13, 0, -1):
+        E = eye + np.matmul(Y, E) / float(k)
+    for _ in range(sq):
+        E = np.matmul(E, E)
+    return E
 
 
 def _check(name: str, value, ok: bool, allowed: str) -> None:
@@ -652,15 +673,32 @@ class _Tables:
         s = mm.scale
         Abal = A * (1.0 / s)[:, None] * s[None, :]
         tq = h / 2 ** (N_LEVELS - 1)
-        E = scipy.linalg.expm(Abal * tq)
+        # spectral radius bound of A (1/s), for the Taylor remainders' order
+        lam = np.abs(np.linalg.eigvals(A[:: max(1, N // 16)]))
+        self.omega_max = float(lam.max())
+        E = expm_batch(Abal * tq)
         levels = [None] * N_LEVELS
         levels[N_LEVELS - 1] = E
-        for lv in range(N_LEVELS - 2, -1, -1):
-            E = E @ E
+        for lv in range(N_LEVELS - 2, 0, -1):      # level 0 (h itself) is never used (CF4 halves)
+            E = np.matmul(E, E)
             levels[lv] = E
         unscale = s[:, None] * (1.0 / s)[None, :]
-        self.Phi = [L * unscale for L in levels]
+        self.Phi = [None if L is None else L * unscale for L in levels]
         self.quantum = tq
+        self._dPhi = {}
+        self.nodes_per_segment_end = [offs[g] + ms_[g] for g in range(len(ms_))]
+        self.seginfo = [(starts[g], invdx[g], ms_[g], offs[g], mm.seg_end[g]) for g in range(len(ms_))]
+
+    def dPhi(self, lv):
+        """Phi[lv][i+1] - Phi[lv][i] (zero at each segment's last node), built on first use."""
+        d = self._dPhi.get(lv)
+        if d is None:
+            P = self.Phi[lv]
+            d = np.zeros_like(P)
+            d[:-1] = P[1:] - P[:-1]
+            d[self.nodes_per_segment_end] = 0.0
+            self._dPhi[lv] = d
+        return d
 
 
 class GearPairSimulator:
@@ -703,6 +741,7 @@ class GearPairSimulator:
         self._ssa = mm.seg_start
         self._sse = mm.seg_end
         self._two_pi = 2.0 * math.pi
+        self._runout = mm.runout
 
     # ---- tables ------------------------------------------------------------------------------
     def _get_tables(self, h):
@@ -754,27 +793,18 @@ class GearPairSimulator:
             raise RuntimeError("call initialise() before stepping or reading outputs")
 
     # ---- lookups -----------------------------------------------------------------------------
-    def _cell(self, tab, theta):
-        """(node index, weight) of absolute angle theta in the current segment."""
-        g = self._g
-        c = (theta - self._base - tab.start[g]) * tab.invdx[g]
-        i = int(c)
-        m = tab.m[g]
-        if i < 0:
-            i = 0
-        elif i >= m:
-            i = m - 1
-        return tab.off[g] + i, c - i
-
     def _coeffs_now(self):
         tab = self._tab
-        i, w = self._cell(tab, self._z[TH])
+        i, w = self._cell(tab, float(self._z[TH]))
         K, Kf = tab.K, tab.Kf
         return (K[i] + w * (K[i + 1] - K[i]), Kf[i] + w * (Kf[i + 1] - Kf[i]))
 
     # ---- stepping ----------------------------------------------------------------------------
     def step(self, tau_in_Nm: float, tau_load_Nm: float, h_s: float) -> None:
-        """Advance by h_s (s) with the input torques (N m) held constant over the step."""
+        """Advance by h_s (s) with the input torques (N m) held constant over the step.
+
+        Raises DivergenceError for non-finite inputs or when the state becomes non-finite.
+        """
         z = self._z
         if z is None:
             self._need_init()
@@ -782,86 +812,92 @@ class GearPairSimulator:
             raise DivergenceError(f"inputs must be finite, got tau_in={tau_in_Nm!r}, tau_load={tau_load_Nm!r}")
         tab = self._tab
         if h_s != tab.h:
-            if not (math.isfinite(h_s) and 0 < h_s <= 1e-2):
+            if not (isinstance(h_s, (int, float)) and math.isfinite(h_s) and 0 < h_s <= 1e-2):
                 raise ValueError(f"h_s must be in (0, 1e-2] s, got {h_s!r}")
             tab = self._tab = self._get_tables(float(h_s))
         z[TIN] = tau_in_Nm
         z[TLOAD] = tau_load_Nm
-        th = z[TH]
         om = z[OM]
-        if self.model.runout:
+        if self._runout:
             mm = self.model
-            thg = (mm.Rb1 * th - z[U]) / mm.Rb2
-            omg = (mm.Rb1 * om - z[VU]) / mm.Rb2
-            z[E0], z[E1], z[E2] = mm.runout_poly(th, om, thg, omg)
-        # substep level from the angle advance
-        adv = abs(om) * h_s
+            th = z[TH]
+            z[E0], z[E1], z[E2] = mm.runout_poly(th, om, (mm.Rb1 * th - z[U]) / mm.Rb2,
+                                                 (mm.Rb1 * om - z[VU]) / mm.Rb2)
+        # substep: h/2**lv, the smallest lv keeping the pinion rotation per substep below the limit
         lv = 0
+        adv = om * h_s if om > 0 else -om * h_s
         while adv > self.max_substep_angle and lv < 3:
             adv *= 0.5
             lv += 1
         tau = h_s / (1 << lv)
         Phh = tab.Phi[lv + 1]
-        g = self._g
-        track = self.track_energy
+        Dhh = tab.dPhi(lv + 1)
+        seginfo = tab.seginfo
+        fast = not self.track_energy
         for _ in range(1 << lv):
             th = z[TH]
             om = z[OM]
-            end_abs = self._base + self._sse[g]
-            if (not track) and om > 0.0 and th + om * tau + 2e-4 + 0.02 * om * tau < end_abs:
-                # CF4: exp(tau/2 A(th + 5 om tau/6)) exp(tau/2 A(th + om tau/6))
-                c0 = (th - self._base - tab.start[g]) * tab.invdx[g]
-                dc = om * tau * tab.invdx[g]
-                c = c0 + dc * (1.0 / 6.0)
+            start, invdx, mmax, off, end = seginfo[self._g]
+            base = self._base
+            if fast and om > 0.0 and th + 1.02 * om * tau + 2e-4 < base + end:
+                # CF4: exp(tau/2 A(th + 5 om tau/6)) exp(tau/2 A(th + om tau/6)), A interpolated
+                c0 = (th - base - start) * invdx
+                dc = om * tau * invdx
+                c = c0 + dc * 0.16666666666666666
                 i = int(c)
-                if i >= tab.m[g]:
-                    i = tab.m[g] - 1
-                elif i < 0:
-                    i = 0
-                w = c - i
-                i += tab.off[g]
-                y = Phh[i:i + 2] @ z
-                zn = y[0]
-                zn += w * (y[1] - zn)
-                c = c0 + dc * (5.0 / 6.0)
+                if i >= mmax:
+                    i = mmax - 1
+                zn = (Phh[off + i] + (c - i) * Dhh[off + i]) @ z
+                c = c0 + dc * 0.8333333333333334
                 i = int(c)
-                if i >= tab.m[g]:
-                    i = tab.m[g] - 1
-                elif i < 0:
-                    i = 0
-                w = c - i
-                i += tab.off[g]
-                y = Phh[i:i + 2] @ zn
-                zn = y[0]
-                zn += w * (y[1] - zn)
-                if zn[TH] < end_abs:
+                if i >= mmax:
+                    i = mmax - 1
+                zn = (Phh[off + i] + (c - i) * Dhh[off + i]) @ zn
+                if zn[TH] < base + end:
                     z = zn
                     continue
             z = self._substep_events(z, tau, lv, tab)
-            g = self._g
         self._z = z
         self._time += h_s
         if not (math.isfinite(z[TH]) and math.isfinite(z[OM]) and math.isfinite(z[U])
                 and math.isfinite(z[VU])):
             raise DivergenceError(f"state became non-finite at t = {self._time:.6g} s")
-        if track:
+        if not fast:
             K = self._coeffs_now()[0]
             self._param_jump(z, K)
             self._energy[6] = self.model.stored_energy(z, self._K_last)
 
     # ---- the careful path: pieces, crossings, energy -------------------------------------------
+    def _cell(self, tab, theta):
+        """(node index, weight) of absolute angle theta in the current segment."""
+        start, invdx, mmax, off, _end = tab.seginfo[self._g]
+        c = (theta - self._base - start) * invdx
+        i = int(c)
+        if i < 0:
+            i = 0
+        elif i >= mmax:
+            i = mmax - 1
+        return off + i, c - i
+
     def _apply_level(self, z, tab, lv, theta0, om):
-        """Advance by h/2**lv from angle theta0 at speed om (CF4 from two half-level entries)."""
+        """Advance by h/2**lv from angle theta0 at speed om.
+
+        CF4 (two half-duration entries at 1/6 and 5/6 of the piece) for pieces >= h/2, exponential
+        midpoint for the shorter ones (their 2nd-order error is below 1e-4 of the step's).
+        """
         d = tab.h / (1 << lv)
-        if lv + 1 < N_LEVELS:
+        if lv <= 1:
             Ph = tab.Phi[lv + 1]
-            for frac in (1.0 / 6.0, 5.0 / 6.0):
-                i, w = self._cell(tab, theta0 + om * d * frac)
-                if self.track_energy:
-                    self._track_piece(z, tab, i, w, 0.5 * d)
-                y = Ph[i:i + 2] @ z
-                z = y[0] + w * (y[1] - y[0])
-            return z
+            i, w = self._cell(tab, theta0 + om * d * 0.16666666666666666)
+            if self.track_energy:
+                self._track_piece(z, tab, i, w, 0.5 * d)
+            y = Ph[i:i + 2] @ z
+            z = y[0] + w * (y[1] - y[0])
+            i, w = self._cell(tab, theta0 + om * d * 0.8333333333333334)
+            if self.track_energy:
+                self._track_piece(z, tab, i, w, 0.5 * d)
+            y = Ph[i:i + 2] @ z
+            return y[0] + w * (y[1] - y[0])
         i, w = self._cell(tab, theta0 + 0.5 * om * d)
         if self.track_energy:
             self._track_piece(z, tab, i, w, d)
@@ -869,29 +905,37 @@ class GearPairSimulator:
         return y[0] + w * (y[1] - y[0])
 
     def _apply_taylor(self, z, tab, theta_mid, r):
+        """exp(r A(theta_mid)) z by a Taylor series, order chosen from |r| (r may be negative)."""
         i, w = self._cell(tab, theta_mid)
         A = tab.A[i] + w * (tab.A[i + 1] - tab.A[i])
         if self.track_energy:
             self._track_piece(z, tab, i, w, r, A)
-        t1 = (A @ z) * r
-        t2 = (A @ t1) * (r / 2.0)
-        t3 = (A @ t2) * (r / 3.0)
-        t4 = (A @ t3) * (r / 4.0)
-        t5 = (A @ t4) * (r / 5.0)
-        return z + t1 + t2 + t3 + t4 + t5
+        x = abs(r) * tab.omega_max
+        order = 1
+        err = x * x / 2.0
+        while err > _TAYLOR_TOL and order < 16:
+            order += 1
+            err *= x / (order + 1)
+        t = z
+        out = z
+        for k in range(1, order + 1):
+            t = (A @ t) * (r / k)
+            out = out + t
+        return out
 
     def _advance(self, z, dt, lv0, tab):
         """Advance by dt >= 0 within the current segment: binary table pieces + Taylor remainder."""
         th0 = z[TH]
         om0 = z[OM]
         t = 0.0
+        h = tab.h
         for lv in range(lv0, N_LEVELS):
-            d = tab.h / (1 << lv)
+            d = h / (1 << lv)
             if dt - t >= d:
                 z = self._apply_level(z, tab, lv, th0 + om0 * t, om0)
                 t += d
         r = dt - t
-        if r > 0.0:
+        if r > 1e-15:
             z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
         return z
 
@@ -990,11 +1034,11 @@ class GearPairSimulator:
         zs[TH] = 0.0          # theta_p does not enter A; keep it out of the Gram matrix
         Ab = A * (1.0 / s)[:, None] * s[None, :]
         M = np.zeros((2 * n, 2 * n))
-        M[:n, :n] = -Ab.T
+        M[:n, :n] = -Ab
         M[:n, n:] = np.outer(zs, zs)
-        M[n:, n:] = Ab
-        F = scipy.linalg.expm(M * dt)
-        W = F[n:, n:].T @ F[:n, n:]          # int x x^T dt in scaled coordinates
+        M[n:, n:] = Ab.T
+        F = expm_batch(M * dt)
+        W = F[n:, n:].T @ F[:n, n:]          # Van Loan: int_0^dt x x^T dt in scaled coordinates
         W = W * s[:, None] * s[None, :]
         e = self._energy
         e[0] += float(np.sum(mm.Q_in * W))
@@ -1035,14 +1079,15 @@ class GearPairSimulator:
         if z is None:
             self._need_init()
         mm = self.model
-        xp, yp, xg, yg, u, th, vxp, vyp, vxg, vyg, vu, om = z[:12].tolist()
+        zl = z.tolist()
+        xp, yp, xg, yg, u, th, vxp, vyp, vxg, vyg, vu, om = zl[:12]
         K, Kf = self._coeffs_now()
         Rb1, Rb2 = mm.Rb1, mm.Rb2
         dm = u + yp - yg
         dmd = vu + vyp - vyg
         if mm.runout:
-            dm += z[E0]
-            dmd += z[E1]
+            dm += zl[E0]
+            dmd += zl[E1]
         beta = mm.beta
         F = K * (dm + beta * dmd)
         Ff = Kf * (dm + beta * dmd)

@@ -1,0 +1,97 @@
+"""The experiments (`gear-classify experiment NAME --quick`), the demo's quick comparison, the grid."""
+
+import json
+import sys
+
+import pytest
+import torch
+
+from classifier.experiments import EXPERIMENTS, get_experiment, grid_toml, run_experiment
+from classifier.paper import SEED_RESULTS
+from classifier_fixtures import grid_dataset, write_dataset
+
+torch.set_num_threads(1)
+
+
+def _check_report(out, exp_name, n_conditions, n_signals):
+    doc = json.loads((out / "results.json").read_text())
+    report = (out / "report.md").read_text()
+    for split in ("paper", "blocked"):
+        for kind in ("curves", "confusion"):
+            png = out / f"{kind}_{split}.png"
+            assert png.is_file() and png.stat().st_size > 5000 and f"]({png.name})" in report
+    trained = [r for r in doc["results"] if r.get("history")]
+    assert len(trained) == n_conditions * n_signals * 2
+    assert {r["split"] for r in doc["results"]} == {"paper", "blocked"}
+    assert "seed paper" in report and "ours, `blocked` split" in report
+    # the seed's numbers appear in the same table as ours
+    for r in doc["results"]:
+        seed = SEED_RESULTS[exp_name][r["condition"]][r["role"]]
+        assert r["seed_accuracy"] == seed and f"{seed:.2f}" in report
+    return doc
+
+
+@pytest.mark.parametrize("name", list(EXPERIMENTS))
+def test_quick_experiment_on_a_given_dataset_writes_its_report(tmp_path, name):
+    exp = get_experiment(name, quick=True)
+    data = grid_dataset(tmp_path / "data", exp.grid, difference=3.0)
+    doc = run_experiment(name, tmp_path / "report", quick=True, data=data, epochs=3, log=lambda s: None)
+    n_cond = len(exp.conditions)
+    _check_report(tmp_path / "report", name, n_cond, len(exp.signals))
+    if name == "cross-speed":   # the 60 rpm transfer test is reported beside the 600 rpm one
+        assert {r["condition"] for r in doc["results"]} == {"600 rpm", "60 rpm"}
+        transfer = [r for r in doc["results"] if r["condition"] == "60 rpm"]
+        assert all(r["n_windows"]["test"] > 0 for r in transfer)
+
+
+def test_quick_experiment_through_gear_cosim_batch(tmp_path):
+    """The experiment writes a grid, runs `gear-cosim batch` (analytic stand-in scenario) and reports."""
+    pytest.importorskip("cosim.batch")
+    from classifier.cli import main
+
+    rc = main(["experiment", "table5", "--quick", "--epochs", "2", "--out", str(tmp_path / "r"),
+               "--scenario", "cosim.batch:synthetic_rig", "--data-out", str(tmp_path / "d"),
+               "--workers", "1"])
+    assert rc == 0
+    assert (tmp_path / "d" / "manifest.json").is_file() and (tmp_path / "d.grid.toml").is_file()
+    _check_report(tmp_path / "r", "table5", 4, 2)
+
+
+def test_grids_are_valid_batch_grids():
+    tomllib = pytest.importorskip("tomllib") if sys.version_info >= (3, 11) else pytest.importorskip("tomli")
+    batch = pytest.importorskip("cosim.batch")
+    for name in EXPERIMENTS:
+        for quick in (False, True):
+            grid = tomllib.loads(grid_toml(get_experiment(name, quick).grid))
+            scenarios = batch.expand_grid(grid)
+            assert {s["fault_class"] for s in scenarios} == set(EXPERIMENTS[name].classes)
+
+
+def test_experiment_refuses_a_dataset_that_lacks_a_class(tmp_path):
+    data = write_dataset(tmp_path / "d", [{"preset": "table2", "fault": "healthy", "duration_s": 2.5,
+                                           "load_Nm": 10.0}])
+    with pytest.raises(ValueError, match="no scenario of class crack, pitting"):
+        run_experiment("table5", tmp_path / "r", quick=True, data=data, log=lambda s: None)
+    with pytest.raises(ValueError, match="experiment must be one of"):
+        get_experiment("table9")
+
+
+def test_quick_compare_for_the_demo(tmp_path):
+    from classifier.demo import quick_compare
+
+    data = write_dataset(tmp_path / "demo", [{"fault": f, "duration_s": 2.0} for f in
+                                             ("healthy", "crack", "pitting", "broken", "double-crack")],
+                         difference=3.0)
+    r = quick_compare(data, epochs=5)
+    assert 0 <= r["te_accuracy"] <= 100 and 0 <= r["vibration_accuracy"] <= 100
+    assert r["te"]["signal"] == "te-bandpass" and r["vibration"]["signal"] == "vib-acc"
+    assert r["seconds"] < 30
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["table5", "table7"])
+def test_full_experiment(tmp_path, name):
+    """The full runs behind docs/results/ (real rig through gear-cosim batch): ~10-20 min each."""
+    exp = get_experiment(name)
+    run_experiment(name, tmp_path / name)
+    _check_report(tmp_path / name, name, len(exp.conditions), len(exp.signals))
