@@ -13,13 +13,16 @@ machine; inference at least 20,000 windows/s (eval mode, batches of 64, median o
 
 Threads: training runs with 1 torch thread by default (a batch of 16 windows is too little work to
 share: two OpenMP threads gain ~25 % on idle cores and lose several-fold when others use them);
-inference with 2. Ends with one JSON line holding `train_s` and `infer_windows_per_s`.
+inference with 2. The process CPU time and the load average are printed beside the wall time: on
+shared cores the wall time is not the program's alone. Ends with one JSON line holding `train_s` and
+`infer_windows_per_s`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -58,9 +61,10 @@ def main(argv=None) -> int:
     X, y = synthetic(args.windows, args.length, args.classes, 0)
     Xv, yv = synthetic(args.val_windows, args.length, args.classes, 1)
     torch.set_num_threads(args.train_threads)
-    t0 = time.perf_counter()
+    load_before = os.getloadavg()[0]
+    t0, c0 = time.perf_counter(), time.process_time()
     model, hist = fit(X, y, Xv, yv, args.classes, TrainConfig(epochs=args.epochs, seed=0))
-    train_s = time.perf_counter() - t0
+    train_s, train_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     steps = args.epochs * -(-args.windows // 16)
 
     torch.set_num_threads(args.infer_threads)
@@ -78,6 +82,8 @@ def main(argv=None) -> int:
           f"batch 16, {steps:,} steps: {train_s:.1f} s ({1e3 * train_s / steps:.2f} ms/step, "
           f"{args.train_threads} thread(s)); target <= 60 s; best epoch {hist.best_epoch}, "
           f"final val acc {hist.val_acc[-1]:.1f} %")
+    print(f"  (process CPU time {train_cpu_s:.1f} s; load average {load_before:.2f} on {os.cpu_count()} "
+          f"CPUs when training started: wall time above the CPU time means the cores were shared)")
     print(f"  inference: {infer:,.0f} windows/s (batch 64, {args.infer_threads} thread(s)); target >= 20,000")
     print(json.dumps({"benchmark": "classifier", "epochs": args.epochs, "windows": args.windows,
                       "length": args.length, "train_s": round(train_s, 2),

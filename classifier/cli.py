@@ -39,6 +39,17 @@ def _kv(text: str):
     return k.strip(), v
 
 
+def _grid_kv(text: str):
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"--grid-set must be KEY=VALUE, got {text!r}")
+    k, v = text.split("=", 1)
+    try:
+        value = json.loads(v)
+    except json.JSONDecodeError:
+        value = v
+    return k.strip(), value
+
+
 def _values(text: str | None):
     if text is None:
         return None
@@ -125,6 +136,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--data", default=None, help="reuse this dataset instead of running gear-cosim batch")
     x.add_argument("--data-out", default=None,
                    help="where the generated dataset goes (default build/datasets/NAME[-quick])")
+    x.add_argument("--grid-set", type=_grid_kv, action="append", default=[], metavar="KEY=VALUE",
+                   help="override a grid key (repeatable; value as TOML/JSON), e.g. load_Nm=1 or "
+                        "seed=[0,1,2]")
     x.add_argument("--repeats", type=_positive_int("--repeats"), default=None, help="seeds per result")
     x.add_argument("--epochs", type=_positive_int("--epochs"), default=None)
     x.add_argument("--seed", type=int, default=0)
@@ -206,7 +220,8 @@ def cmd_experiment(args) -> int:
 
     run_experiment(args.name, args.out, quick=args.quick, data=args.data, workers=args.workers,
                    repeats=args.repeats, epochs=args.epochs, seed=args.seed, scenario=args.scenario,
-                   threads=args.threads, data_out=args.data_out)
+                   threads=args.threads, data_out=args.data_out,
+                   grid_overrides=dict(args.grid_set) or None)
     return 0
 
 

@@ -233,6 +233,8 @@ def _subsample_per_class(y: np.ndarray, n: int) -> np.ndarray:
     for c in np.unique(y):
         idx = np.flatnonzero(y == c)
         keep.append(idx[np.unique(np.linspace(0, idx.size - 1, min(n, idx.size)).round().astype(int))])
+    if not keep:
+        return np.zeros(0, dtype=int)
     return np.sort(np.concatenate(keep))
 
 
@@ -248,13 +250,15 @@ def _transfer(ds: Dataset, dcfg: DataConfig, run, select: dict, n_per_class: int
 def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | Path | None = None,
                    workers: int | None = 2, repeats: int | None = None, epochs: int | None = None,
                    seed: int = 0, scenario: str | None = None, threads: int | None = 1,
-                   data_out: str | Path | None = None, log=print, figures: bool = True) -> dict:
+                   data_out: str | Path | None = None, grid_overrides: dict | None = None,
+                   log=print, figures: bool = True) -> dict:
     """Run one experiment end to end; write OUT/results.json, OUT/report.md and OUT/*.png.
 
     `threads` (default 1): torch threads. The network's per-step work is tiny; OpenMP synchronisation
     between two threads gains ~25 % on an idle 2-core machine and loses 5-10x when the cores are
     shared, so one thread is the robust default. `data` reuses a dataset; otherwise one is generated
     with `gear-cosim batch` into `data_out` (default build/datasets/NAME[-quick]; reruns resume).
+    `grid_overrides` replaces grid keys (e.g. {"load_Nm": 1.0}); the report records the grid used.
     """
     from classifier.report import write_report
 
@@ -263,6 +267,11 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
         exp = replace(exp, repeats=int(repeats))
     if epochs is not None:
         exp = replace(exp, epochs=int(epochs))
+    if grid_overrides:
+        unknown = [k for k in grid_overrides if k not in exp.grid and k != "options"]
+        if unknown:
+            raise ValueError(f"grid override keys must be among {', '.join(exp.grid)}, got {unknown}")
+        exp = replace(exp, grid={**exp.grid, **grid_overrides})
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()
@@ -300,6 +309,8 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
                     "history": rr.first.history.to_dict(),
                     "best_epochs": [r.history.best_epoch for r in rr.runs],
                     "train_seconds": [round(r.history.seconds, 2) for r in rr.runs],
+                    "flat_recordings": [rec.scenario_id for rec in rr.first.prepared.recordings
+                                        if not np.ptp(rec.x) > 0],
                 }
                 results.append(entry)
                 log(f"{exp.name} {cond.label:>8} {signal:>14} {split:>8}: "
@@ -320,6 +331,7 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
                                              "confusion_sum", "repeats")},
                         "seed_accuracy": seed_accuracy(exp.name, t_label, role),
                         "history": None, "best_epochs": None, "train_seconds": None,
+                        "flat_recordings": [],
                     })
                     log(f"{exp.name} {t_label:>8} {signal:>14} {split:>8}: "
                         f"{s['accuracy_mean']:6.2f} ± {s['accuracy_std']:.2f} % (transfer)")

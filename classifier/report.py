@@ -151,6 +151,15 @@ def comparison_notes(doc: dict) -> list[str]:
                     why = ("the two splits agree: on these recordings the overlap does not inflate the "
                            "score (a periodic, stationary signal looks alike in every time block)")
                 notes.append(f"`{signal}`: `paper` − `blocked` = {g:+.1f} pp on average; {why}.")
+    for r in doc["results"]:
+        if r.get("flat_recordings") and r["split"] == splits[0]:
+            n = len(r["classes"])
+            notes.append(f"WARNING: `{r['signal']}` is constant in {len(r['flat_recordings'])} recording(s) "
+                         f"of condition {r['condition']} ({', '.join(r['flat_recordings'][:3])}"
+                         f"{', …' if len(r['flat_recordings']) > 3 else ''}): nothing to learn there, "
+                         f"the network can only guess (chance {100 / n:.0f} %). In the simulation an "
+                         f"unloaded pair (0 N·m, no drag) has no mesh force, hence no TE ripple and no "
+                         f"vibration.")
     if doc.get("quick"):
         notes.append("This is a `--quick` run (short recordings, 100 windows per class, 20 epochs at "
                      "lr 1e-3, one seed): it checks the pipeline, its numbers are not a replication.")

@@ -31,13 +31,12 @@ The step loop is generated once per topology as straight-line Python (one line p
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import os
 import shutil
 import tempfile
 import threading
-import atexit
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -186,12 +185,6 @@ class _Instance:
 
 
 # ------------------------------------------------------------------------------- the master
-
-
-@dataclass(frozen=True)
-class _Column:
-    component: str
-    variable: str
 
 
 class Master:

@@ -426,7 +426,7 @@ def write_ssp_variant(src_ssp: os.PathLike | str, out_path: os.PathLike | str,
     """
     topo = read_ssp(src_ssp)
     if parameters:
-        topo = topo.with_parameters(parameters)
+        topo = _with_connectors_for(topo, src_ssp, parameters).with_parameters(parameters)
     if stop_time_s is not None:
         topo = replace(topo, stop_time_s=float(stop_time_s))
     if step_s is not None:
@@ -441,6 +441,34 @@ def write_ssp_variant(src_ssp: os.PathLike | str, out_path: os.PathLike | str,
                 zout.writestr(info, zin.read(info.filename))
     os.replace(tmp, out_path)
     return out_path
+
+
+def _with_connectors_for(topo: SystemTopology, ssp_path, values: Mapping[str, Value]) -> SystemTopology:
+    """Add a typed connector (from the FMU's model description) for each value not listed yet."""
+    missing: dict[str, list[str]] = {}
+    for key in values:
+        comp, _, var = key.partition(".")
+        try:
+            if var and topo.component(comp).connector(var) is None:
+                missing.setdefault(comp, []).append(var)
+        except KeyError:
+            pass  # with_parameters reports the unknown component
+    if not missing:
+        return topo
+    _, fmus = extract_ssp(ssp_path)
+    comps = []
+    for c in topo.components:
+        if c.name in missing:
+            have = {x.name for x in c.connectors}
+            extra = [x for x in _connectors_from_fmu(fmus[c.name], missing[c.name])
+                     if x.name in missing[c.name] and x.name not in have]
+            unknown = set(missing[c.name]) - {x.name for x in extra}
+            if unknown:
+                raise ValueError(f"{c.name} ({Path(c.source).name}) has no parameter or input named "
+                                 f"{sorted(unknown)}")
+            c = replace(c, connectors=c.connectors + tuple(extra))
+        comps.append(c)
+    return replace(topo, components=tuple(comps))
 
 
 # ---------------------------------------------------------------------------------------- reading

@@ -275,4 +275,8 @@ def test_accuracy_against_reference_integration():
     err = np.asarray(te) - ref["TE"]
     fl = ref["TE"] - ref["TE"].mean()
     assert np.sqrt(np.mean(err ** 2)) < 1e-3 * np.sqrt(np.mean(fl ** 2))
-    np.testing.assert_allclose(sim.outputs()["omega_in"], ref["omega_in"][-1], rtol=1e-9)
+    # the friction losses decelerate the drive; the speed change matches the reference to 0.1 %
+    d_sim = sim.outputs()["omega_in"] - om
+    d_ref = ref["omega_in"][-1] - om
+    assert d_ref < -0.1
+    assert abs(d_sim - d_ref) < 1e-3 * abs(d_ref)

@@ -219,6 +219,16 @@ def test_zero_parameters_follow_the_preset_and_overrides_apply(md, unzipdir):
     assert np.allclose(rig.col(rows, "omega_out"), OMEGA / 3.0, rtol=0.02)  # rig ratio 50/150
 
 
+def test_fault_accepts_the_json_grammar(md, unzipdir):
+    text = Instance(md, unzipdir, "text").initialise(fault="crack:50@2")
+    js = Instance(md, unzipdir, "json").initialise(
+        fault='{"faults": [{"type": "crack", "tooth": 2, "level_pct": 50}]}')
+    a, b = text.run(120), js.run(120)
+    text.close()
+    js.close()
+    assert np.array_equal(a, b)
+
+
 # ---- the FMU runs the physics it carries ---------------------------------------------------------
 def test_runs_its_bundled_physics(md, unzipdir):
     from gearte_fmi.loader import PRIVATE_PREFIX, private_module_name
@@ -263,6 +273,8 @@ s.instantiate()
 vr = {v.name: v.valueReference for v in md.modelVariables}
 origin = s.getString([vr["physics_package"]])[0].decode()
 s.freeInstance()
+import shutil
+shutil.rmtree(d, ignore_errors=True)
 print(json.dumps({"rows": len(res), "finite": bool(np.isfinite(res["TE"]).all()), "origin": origin,
                   "extracted": [str(d)], "poisoned": type(sys.modules["gearte_physics"]).__name__}))
 """
@@ -297,6 +309,22 @@ def test_loader_gives_each_bundled_copy_its_own_module(tmp_path):
     assert a.__name__ != b.__name__ and "pkg_under_test" not in sys.modules   # public name unused
     same = load_bundled("pkg_under_test", _write_package(tmp_path / "a2", "a"))   # identical bytes
     assert same is a
+
+
+def test_loader_loads_late_submodules_from_a_live_identical_copy(tmp_path):
+    import shutil
+
+    from gearte_fmi.loader import load_bundled
+
+    def package(root):
+        root = _write_package(root, "late", body="")
+        (root / "pkg_under_test" / "extra.py").write_text("X = 1\n")
+        return root
+
+    first = load_bundled("pkg_under_test", package(tmp_path / "first"))     # without "extra"
+    shutil.rmtree(tmp_path / "first")                                       # the host deleted it
+    again = load_bundled("pkg_under_test", package(tmp_path / "second"), submodules=("extra",))
+    assert again is first and again.extra.X == 1
 
 
 def test_loader_refuses_a_package_that_imports_itself_by_its_public_name(tmp_path):

@@ -117,6 +117,8 @@ st = steps(s, 2)
 mod = s.getReal([vr["module"]])[0]
 s.terminate(); s.freeInstance()
 emit(case="fixed_parameter_after_init", statuses=st, module=mod)
+import shutil
+shutil.rmtree(unzipdir, ignore_errors=True)
 print("SURVIVED", flush=True)
 """
 

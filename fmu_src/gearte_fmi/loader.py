@@ -121,6 +121,10 @@ def load_bundled(package: str, resources: str | Path, submodules: Iterable[str] 
             raise ImportError(f"loading the bundled {package!r} from {folder} imported {sorted(leaked)} by "
                               f"their public name: use relative imports inside {package!r}")
     else:
+        # Same bytes already loaded, maybe from a folder that is gone (an earlier extraction, a build
+        # staging folder): load any submodule not imported yet from this identical copy.
+        if not all(Path(p).is_dir() for p in module.__path__):
+            module.__path__[:] = [str(folder)]
         for sub in subs:
             importlib.import_module(f"{name}.{sub}")
     return module

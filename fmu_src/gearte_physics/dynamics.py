@@ -101,6 +101,7 @@ N_MECH = 12
 # integrator constants
 N_LEVELS = 7                 # table durations h/2, ..., h/2**(N_LEVELS-1) (h/64)
 _TAYLOR_TOL = 1e-4           # truncation bound of Taylor remainders on the stiffest mode
+_BOUNDARY_ORDER = 7          # Taylor order of the precomputed boundary remainders
 _NEWTON_TOL_S = 1e-13        # crossing located to this time accuracy
 
 
@@ -453,6 +454,13 @@ class MeshModel:
         self.beta = 2.0 * prm.zeta_mesh * math.sqrt(self.me / self.k_mean)   # c_j = beta * k_j
         self.runout = prm.has_runout
         self.n = 17 if self.runout else 14
+        # ---- the node grid: per segment, uniform cells no wider than the sample spacing ----
+        self.node_phi, self.node_coef = [], []
+        for g, (n, a, b) in enumerate(segs):
+            m = max(1, int(math.ceil((b - a) / dphi - 1e-9)))
+            loc = a + (b - a) * np.arange(m + 1) / m
+            self.node_phi.append(loc)
+            self.node_coef.append(tuple(np.asarray(c, dtype=float) for c in self._raw_coefficients(g, loc)))
         self._build_matrices()
 
     # ---------------------------------------------------------------------------------------------
@@ -466,12 +474,18 @@ class MeshModel:
         return g
 
     def coefficients(self, g: int, phi_local):
-        """Coefficients at local angle(s) ``phi_local`` (rad from the start of segment g's mesh period).
+        """The model's coefficients at local angle(s) ``phi_local`` (rad from the start of segment
+        g's mesh period), continuous and piecewise linear on the segment's node grid.
 
         Returns ``(K, Kf, Kfp, Kfg)``: total stiffness ``sum k_j``, friction stiffness
         ``mu sum lambda_j k_j``, and its moments ``mu sum lambda_j k_j s_p,j`` and
         ``mu sum lambda_j k_j s_g,j`` (the damping counterparts are ``beta`` times these).
         """
+        x = self.node_phi[g]
+        return tuple(np.interp(phi_local, x, v) for v in self.node_coef[g])
+
+    def _raw_coefficients(self, g: int, phi_local):
+        """Coefficients from the per-pair sample curves (used to set the node values)."""
         n, a, b = self.segments[g]
         phi = np.asarray(phi_local, dtype=float)
         mid = 0.5 * (a + b)
@@ -496,13 +510,13 @@ class MeshModel:
     def pair_stiffness(self, g: int, phi_local):
         """Per-slot stiffness ``(k_slot0, k_slot1)`` (N/m) at local angle(s) in segment g."""
         n, a, b = self.segments[g]
-        phi = np.asarray(phi_local, dtype=float)
-        k0 = np.interp(phi, self.phi_samples, self.curves[n])
+        x = self.node_phi[g]
+        k0 = np.interp(x, self.phi_samples, self.curves[n])
         if 0.5 * (a + b) < self.D:
-            k1 = np.interp(phi + self.P, self.phi_samples, self.curves[(n - 1) % self.z1])
+            k1 = np.interp(x + self.P, self.phi_samples, self.curves[(n - 1) % self.z1])
         else:
             k1 = np.zeros_like(k0)
-        return k0, k1
+        return np.interp(phi_local, x, k0), np.interp(phi_local, x, k1)
 
     # ---------------------------------------------------------------------------------------------
     def _build_matrices(self):
@@ -646,16 +660,12 @@ def equilibrium_state(params: GearPairParameters, omega_in_rad_s: float, tau_in_
 class _Tables:
     """Transition-matrix tables for one base substep h (levels h/2**l) over the revolution."""
 
-    def __init__(self, mm: MeshModel, h: float, cells_per_sample: float = 1.0):
+    def __init__(self, mm: MeshModel, h: float):
         self.h = h
         starts, offs, ms_, invdx = [], [], [], []
-        phis, segids = [], []
         off = 0
         for g, (n, a, b) in enumerate(mm.segments):
-            m = max(1, int(math.ceil((b - a) / (mm.dphi / cells_per_sample) - 1e-9)))
-            loc = a + (b - a) * np.arange(m + 1) / m
-            phis.append(loc)
-            segids.append(np.full(m + 1, g))
+            m = mm.node_phi[g].size - 1
             offs.append(off)
             ms_.append(m)
             invdx.append(m / (b - a))
@@ -663,10 +673,7 @@ class _Tables:
             off += m + 1
         self.off, self.m, self.invdx, self.start = offs, ms_, invdx, starts
         N = off
-        K = np.empty(N); Kf = np.empty(N); Kfp = np.empty(N); Kfg = np.empty(N)
-        for g, loc in enumerate(phis):
-            sl = slice(offs[g], offs[g] + ms_[g] + 1)
-            K[sl], Kf[sl], Kfp[sl], Kfg[sl] = mm.coefficients(g, loc)
+        K, Kf, Kfp, Kfg = (np.concatenate([c[i] for c in mm.node_coef]) for i in range(4))
         self.K = K.tolist(); self.Kf = Kf.tolist(); self.Kfp = Kfp.tolist(); self.Kfg = Kfg.tolist()
         A = mm.matrices(K, Kf, Kfp, Kfg)                     # (N, n, n)
         self.A = A
@@ -688,6 +695,24 @@ class _Tables:
         self._dPhi = {}
         self.nodes_per_segment_end = [offs[g] + ms_[g] for g in range(len(ms_))]
         self.seginfo = [(starts[g], invdx[g], ms_[g], offs[g], mm.seg_end[g]) for g in range(len(ms_))]
+        # remainders (< quantum) and Newton corrections happen next to a segment boundary: there
+        # exp(r A) z = sum_k (r/q)^k M_k z with M_k = (q A_b)^k / k!, A_b the boundary node's A
+        # (truncation < 1e-5 on the stiffest mode for |r| <= q).
+        nb = _BOUNDARY_ORDER + 1
+        ends = np.array([offs[g] + ms_[g] for g in range(len(ms_))])
+        starts_i = np.array(offs)
+        n = A.shape[-1]
+
+        def stack(idx):
+            Ab = A[idx] * tq
+            M = np.empty((idx.size, nb, n, n))
+            M[:, 0] = np.eye(n)
+            for k in range(1, nb):
+                M[:, k] = np.matmul(Ab, M[:, k - 1]) / k
+            return M.reshape(idx.size, nb * n, n)
+        self.R_end = stack(ends)
+        self.R_start = stack(starts_i)
+        self._npow = np.arange(nb, dtype=float)
 
     def dPhi(self, lv):
         """Phi[lv][i+1] - Phi[lv][i] (zero at each segment's last node), built on first use."""
@@ -886,30 +911,47 @@ class GearPairSimulator:
         midpoint for the shorter ones (their 2nd-order error is below 1e-4 of the step's).
         """
         d = tab.h / (1 << lv)
+        start, invdx, mmax, off, _end = tab.seginfo[self._g]
+        c0 = (theta0 - self._base - start) * invdx
         if lv <= 1:
             Ph = tab.Phi[lv + 1]
-            i, w = self._cell(tab, theta0 + om * d * 0.16666666666666666)
-            if self.track_energy:
-                self._track_piece(z, tab, i, w, 0.5 * d)
-            y = Ph[i:i + 2] @ z
-            z = y[0] + w * (y[1] - y[0])
-            i, w = self._cell(tab, theta0 + om * d * 0.8333333333333334)
-            if self.track_energy:
-                self._track_piece(z, tab, i, w, 0.5 * d)
-            y = Ph[i:i + 2] @ z
-            return y[0] + w * (y[1] - y[0])
-        i, w = self._cell(tab, theta0 + 0.5 * om * d)
+            Dh = tab.dPhi(lv + 1)
+            for frac in (0.16666666666666666, 0.8333333333333334):
+                c = c0 + om * d * frac * invdx
+                i = int(c)
+                if i < 0:
+                    i = 0
+                elif i >= mmax:
+                    i = mmax - 1
+                if self.track_energy:
+                    self._track_piece(z, tab, off + i, c - i, 0.5 * d)
+                z = (Ph[off + i] + (c - i) * Dh[off + i]) @ z
+            return z
+        c = c0 + 0.5 * om * d * invdx
+        i = int(c)
+        if i < 0:
+            i = 0
+        elif i >= mmax:
+            i = mmax - 1
         if self.track_energy:
-            self._track_piece(z, tab, i, w, d)
-        y = tab.Phi[lv][i:i + 2] @ z
-        return y[0] + w * (y[1] - y[0])
+            self._track_piece(z, tab, off + i, c - i, d)
+        if lv <= 3:
+            return (tab.Phi[lv][off + i] + (c - i) * tab.dPhi(lv)[off + i]) @ z
+        y = tab.Phi[lv][off + i:off + i + 2] @ z
+        return y[0] + (c - i) * (y[1] - y[0])
 
-    def _apply_taylor(self, z, tab, theta_mid, r):
-        """exp(r A(theta_mid)) z by a Taylor series, order chosen from |r| (r may be negative)."""
+    def _apply_taylor(self, z, tab, theta_mid, r, nearest=False):
+        """exp(r A(theta_mid)) z by a Taylor series, order chosen from |r| (r may be negative).
+
+        ``nearest`` freezes A at the nearest node (for the Newton corrections, |r| < ~1e-7 s).
+        """
         i, w = self._cell(tab, theta_mid)
-        A = tab.A[i] + w * (tab.A[i + 1] - tab.A[i])
-        if self.track_energy:
-            self._track_piece(z, tab, i, w, r, A)
+        if nearest and not self.track_energy:
+            A = tab.A[i + 1] if w > 0.5 else tab.A[i]
+        else:
+            A = tab.A[i] + w * (tab.A[i + 1] - tab.A[i])
+            if self.track_energy:
+                self._track_piece(z, tab, i, w, r, A)
         x = abs(r) * tab.omega_max
         order = 1
         err = x * x / 2.0
@@ -923,20 +965,43 @@ class GearPairSimulator:
             out = out + t
         return out
 
-    def _advance(self, z, dt, lv0, tab):
-        """Advance by dt >= 0 within the current segment: binary table pieces + Taylor remainder."""
+    def _boundary_step(self, z, tab, side_end, r):
+        """exp(r A_b) z next to the current segment's end (side_end) or start boundary; |r| <= q."""
+        R = tab.R_end[self._g] if side_end else tab.R_start[self._g]
+        y = (R @ z).reshape(-1, z.size)
+        return np.power(r / tab.quantum, tab._npow) @ y
+
+    def _advance(self, z, dt, lv0, tab, side=None):
+        """Advance by dt >= 0 within the current segment: binary table pieces + a remainder.
+
+        ``side``: None (remainder by interpolated Taylor at its own angle), ``"end"`` (the piece
+        ends at the segment's end boundary: remainder last, from the boundary table) or ``"start"``
+        (the piece starts at the segment's start boundary: remainder first).
+        """
         th0 = z[TH]
         om0 = z[OM]
-        t = 0.0
         h = tab.h
+        q = tab.quantum
+        nq = int(dt / q)
+        r = dt - nq * q
+        fast = side is not None and not self.track_energy and r <= q
+        t = 0.0
+        if fast and side == "start" and r > 1e-15:
+            z = self._boundary_step(z, tab, False, r)
+            t = r
         for lv in range(lv0, N_LEVELS):
             d = h / (1 << lv)
-            if dt - t >= d:
+            if dt - t >= d * (1.0 - 1e-12):
                 z = self._apply_level(z, tab, lv, th0 + om0 * t, om0)
                 t += d
         r = dt - t
         if r > 1e-15:
-            z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
+            if fast and side == "end":
+                z = self._boundary_step(z, tab, True, r)
+            elif fast:
+                z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
+            else:
+                z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
         return z
 
     def _next_segment(self, forward=True):
@@ -975,7 +1040,7 @@ class GearPairSimulator:
                         break
                     z, t1 = zr, rem
                 else:
-                    z = self._advance(z, t1, lv, tab)
+                    z = self._advance(z, t1, lv, tab, "end")
                 crossed = True
                 for _ in range(6):
                     d = b - z[TH]
@@ -983,7 +1048,7 @@ class GearPairSimulator:
                     if abs(r) < _NEWTON_TOL_S:
                         break
                     if t1 + r > rem:      # the crossing lies beyond this substep
-                        z = self._advance(z, rem - t1, lv, tab) if rem - t1 > 0 else z
+                        z = self._advance(z, rem - t1, lv, tab, "end") if rem - t1 > 0 else z
                         t1 = rem
                         crossed = z[TH] >= b
                         if crossed:
@@ -991,7 +1056,10 @@ class GearPairSimulator:
                         break
                     if r < 0.0 and t1 + r < 0.0:
                         r = -t1
-                    z = self._apply_taylor(z, tab, z[TH] + 0.5 * z[OM] * r, r)
+                    if self.track_energy or abs(r) > tab.quantum:
+                        z = self._apply_taylor(z, tab, z[TH] + 0.5 * z[OM] * r, r)
+                    else:
+                        z = self._boundary_step(z, tab, True, r)
                     t1 += r
                 t += t1
                 if crossed:
@@ -1000,17 +1068,14 @@ class GearPairSimulator:
                         self._param_jump(z, self._coeffs_now()[0])
             elif om < 0.0 and th + om * rem - 2e-4 <= a:
                 # running backwards across a jump: no exact split (rare, non-physical regime)
-                z = self._advance_signed(z, rem, lv, tab)
+                z = self._advance(z, rem, lv, tab)
                 t = tau
                 if z[TH] < a:
                     self._next_segment(False)
             else:
-                z = self._advance_signed(z, rem, lv, tab)
+                z = self._advance(z, rem, lv, tab, "start" if t > 0.0 else None)
                 t = tau
         return z
-
-    def _advance_signed(self, z, dt, lv, tab):
-        return self._advance(z, dt, lv, tab)
 
     # ---- energy bookkeeping (track_energy=True) -------------------------------------------------
     def _param_jump(self, z, K_new):

@@ -1,0 +1,113 @@
+"""Accuracy and cost of the gear-pair integrator (gearte_physics.dynamics) against a reference.
+
+For the table2 pair, healthy and with a 50 % root crack on pinion tooth 0, at 60, 600 and 1200 rpm,
+TE from ``GearPairSimulator`` (h = 1e-4 s) is compared with ``reference_run`` (solve_ivp DOP853,
+rtol 1e-10, restarted at every stiffness / friction jump) on the same 1e-4 s grid. Both start from the
+same static equilibrium. Error = RMS(TE_sim - TE_ref) / RMS(TE_ref - mean(TE_ref)), in %; target
+< 0.1 %.
+
+Load: T_in = 10 N m on the pinion, balanced load T_in Rb2/Rb1 on the gear (constant mean speed): mean
+mesh force 353 N, mean mesh deflection (DTE) ~1.3 um, mean TE ~12 um (TE includes the bearings'
+deflection along the line of action). Friction mu = 0.05, zeta_mesh = 0.07, 100 stiffness samples per
+mesh period. Windows: 0.06 s at 60 rpm (1.1 mesh periods), 0.02 s at 600 rpm, 0.012 s at 1200 rpm.
+
+Cost: wall time of ``step()`` alone and of ``step()`` + ``outputs()`` per 1e-4 s step, in steady
+running at each speed (best of 7 blocks of 1000 steps, so other processes on the machine inflate it
+less); ``step_us`` is the worst speed.
+
+Run: ``python benchmarks/dynamics_accuracy.py``. Ends with one JSON line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from gearte_physics.dynamics import GearPairParameters, GearPairSimulator  # noqa: E402
+from gearte_physics.reference import reference_run  # noqa: E402
+
+H = 1e-4
+T_IN = 10.0
+MU = 0.05
+CASES = [(60, 0.06), (600, 0.02), (1200, 0.012)]
+FAULTS = ["healthy", "crack:50"]
+
+
+def te_error_pct(params, speed_rpm, t_end):
+    om = speed_rpm * 2 * math.pi / 60
+    tl = T_IN * params.base_radius_gear_m / params.base_radius_pinion_m
+    t0 = time.perf_counter()
+    ref = reference_run(params, om, T_IN, tl, t_end_s=t_end, output_interval_s=H)
+    t_ref = time.perf_counter() - t0
+    sim = GearPairSimulator(params, H)
+    sim.initialise(om, T_IN, tl)
+    te = [sim.outputs()["TE"]]
+    for _ in range(len(ref["TE"]) - 1):
+        sim.step(T_IN, tl, H)
+        te.append(sim.outputs()["TE"])
+    err = np.asarray(te) - ref["TE"]
+    fl = ref["TE"] - ref["TE"].mean()
+    return 100 * math.sqrt(np.mean(err ** 2) / np.mean(fl ** 2)), float(np.sqrt(np.mean(fl ** 2))), t_ref
+
+
+def step_cost_us(params, speed_rpm, with_outputs):
+    om = speed_rpm * 2 * math.pi / 60
+    tl = T_IN * params.base_radius_gear_m / params.base_radius_pinion_m
+    sim = GearPairSimulator(params, H)
+    sim.initialise(om, T_IN, tl)
+    for _ in range(200):
+        sim.step(T_IN, tl, H)
+    best = float("inf")
+    step, outputs = sim.step, sim.outputs
+    for _ in range(7):
+        t0 = time.perf_counter()
+        if with_outputs:
+            for _ in range(1000):
+                step(T_IN, tl, H)
+                outputs()
+        else:
+            for _ in range(1000):
+                step(T_IN, tl, H)
+        best = min(best, (time.perf_counter() - t0) / 1000 * 1e6)
+    return best
+
+
+def main() -> int:
+    rows = []
+    t_start = time.perf_counter()
+    for fault in FAULTS:
+        t0 = time.perf_counter()
+        params = GearPairParameters.from_preset("table2", fault, mu=MU)
+        t_params = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        GearPairSimulator(params, H)
+        t_tables = time.perf_counter() - t0
+        print(f"{fault}: parameters + stiffness {t_params:.2f} s, simulator tables {t_tables:.2f} s")
+        for speed, t_end in CASES:
+            pct, fl, t_ref = te_error_pct(params, speed, t_end)
+            us = step_cost_us(params, speed, False)
+            us_out = step_cost_us(params, speed, True)
+            rows.append(dict(fault=fault, rpm=speed, te_rms_error_pct=round(pct, 5),
+                             te_fluct_rms_m=fl, step_us=round(us, 2), step_outputs_us=round(us_out, 2)))
+            print(f"  {speed:5d} rpm: TE error {pct:.4f} % of fluctuating RMS {fl:.3e} m "
+                  f"(reference {t_ref:.1f} s);  step {us:.2f} us, step+outputs {us_out:.2f} us")
+    worst = max(r["te_rms_error_pct"] for r in rows)
+    step_us = max(r["step_us"] for r in rows)
+    ok = worst < 0.1
+    print(f"worst TE error {worst:.4f} % (target < 0.1 %: {'met' if ok else 'MISSED'}); "
+          f"worst step() {step_us:.2f} us; total {time.perf_counter() - t_start:.0f} s")
+    print(json.dumps(dict(benchmark="dynamics_accuracy", te_rms_error_pct=worst, step_us=step_us,
+                          step_outputs_us=max(r["step_outputs_us"] for r in rows),
+                          target_te_rms_error_pct=0.1, load_Nm=T_IN, mu=MU, cases=rows)))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
