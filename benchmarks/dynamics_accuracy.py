@@ -12,7 +12,7 @@ deflection along the line of action). Friction mu = 0.05, zeta_mesh = 0.07, 100 
 mesh period. Windows: 0.06 s at 60 rpm (1.1 mesh periods), 0.02 s at 600 rpm, 0.012 s at 1200 rpm.
 
 Cost: wall time of ``step()`` alone and of ``step()`` + ``outputs()`` per 1e-4 s step, in steady
-running at each speed (best of 7 blocks of 1000 steps, so other processes on the machine inflate it
+running at each speed (best of 25 blocks of 520 steps, so other processes on the machine inflate it
 less); ``step_us`` is the worst speed.
 
 Run: ``python benchmarks/dynamics_accuracy.py``. Ends with one JSON line.
@@ -66,16 +66,17 @@ def step_cost_us(params, speed_rpm, with_outputs):
         sim.step(T_IN, tl, H)
     best = float("inf")
     step, outputs = sim.step, sim.outputs
-    for _ in range(7):
+    n = 520                  # a whole number of mesh periods at 1200 rpm (20 x 26 steps)
+    for _ in range(25):
         t0 = time.perf_counter()
         if with_outputs:
-            for _ in range(1000):
+            for _ in range(n):
                 step(T_IN, tl, H)
                 outputs()
         else:
-            for _ in range(1000):
+            for _ in range(n):
                 step(T_IN, tl, H)
-        best = min(best, (time.perf_counter() - t0) / 1000 * 1e6)
+        best = min(best, (time.perf_counter() - t0) / n * 1e6)
     return best
 
 

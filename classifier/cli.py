@@ -119,7 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--part", choices=("test", "all"), default=None,
                    help="test: the training split's test part; all: every window (default: test on the "
                         "training dataset, all on another)")
-    e.add_argument("--per-class", type=_positive_int("--per-class"), default=None)
+    e.add_argument("--per-class", type=_positive_int("--per-class"), default=None,
+                   help="windows per class (default: the model's for --part test, all for --part all)")
     e.add_argument("--json", default=None, help="also write the metrics to this JSON file")
 
     p = sub.add_parser("predict", help="predict every window of a dataset, write a CSV")
@@ -127,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True, help="predictions CSV")
     p.add_argument("--per-class", type=_positive_int("--per-class"), default=None,
-                   help="windows per class (default: the model's)")
+                   help="at most this many windows per class (default: every window that fits)")
 
     x = sub.add_parser("experiment", help="repeat one of the paper's experiments, write a report")
     x.add_argument("name", choices=list(EXPERIMENTS))
@@ -145,7 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--workers", type=_positive_int("--workers"), default=2, help="gear-cosim batch workers")
     x.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
                    help="gear-cosim batch scenario function (e.g. cosim.batch:synthetic_rig)")
-    x.add_argument("--threads", type=_positive_int("--threads"), default=1, help="torch threads (1)")
+    x.add_argument("--threads", type=_positive_int("--threads"), default=1, help="torch threads per job (1)")
+    x.add_argument("--jobs", type=_positive_int("--jobs"), default=2,
+                   help="trainings run at once in worker processes (2, one per core)")
     return parser
 
 
@@ -221,7 +224,7 @@ def cmd_experiment(args) -> int:
     run_experiment(args.name, args.out, quick=args.quick, data=args.data, workers=args.workers,
                    repeats=args.repeats, epochs=args.epochs, seed=args.seed, scenario=args.scenario,
                    threads=args.threads, data_out=args.data_out,
-                   grid_overrides=dict(args.grid_set) or None)
+                   grid_overrides=dict(args.grid_set) or None, jobs=args.jobs)
     return 0
 
 

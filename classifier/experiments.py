@@ -247,11 +247,65 @@ def _transfer(ds: Dataset, dcfg: DataConfig, run, select: dict, n_per_class: int
     return classification_report(y, predict(run.model, X), list(classes))
 
 
+def _init_worker(threads: int | None) -> None:
+    import torch
+
+    if threads:
+        torch.set_num_threads(int(threads))
+
+
+def run_task(payload: dict, ds: Dataset | None = None) -> tuple[list[dict], list[str]]:
+    """One condition x signal x split, all repeats (a process-pool task): result entries, log lines."""
+    exp: Experiment = payload["exp"]
+    cond = exp.conditions[payload["ci"]]
+    role, signal, split = payload["role"], payload["signal"], payload["split"]
+    tcfg, seed, classes = payload["tcfg"], payload["seed"], payload["classes"]
+    ds = ds if ds is not None else load_dataset(payload["data_dir"])
+    window = int(round(cond.window_s * signal_rate(ds, signal)))
+    dcfg = DataConfig(signal=signal, window=window, step=exp.step, windows_per_class=exp.windows_per_class,
+                      split=split, snr_db=cond.snr_db, classes=tuple(classes), select=dict(cond.select),
+                      seed=seed)
+    t0 = time.perf_counter()
+    rr = train_on_dataset(ds, dcfg, tcfg, repeats=exp.repeats, keep_data=cond.transfer is not None)
+    keys = ("accuracy_mean", "accuracy_std", "accuracies", "macro_f1_mean", "macro_f1_std",
+            "per_class_f1", "confusion_sum", "repeats")
+    entry = {
+        "condition": cond.label, "role": role, "signal": signal, "split": split,
+        "window": window, "window_s": cond.window_s, "snr_db": cond.snr_db,
+        "select": cond.select, "classes": classes,
+        "n_windows": rr.first.report["n_windows"],
+        **{k: rr.summary[k] for k in keys},
+        "seed_accuracy": seed_accuracy(exp.name, cond.label, role),
+        "history": rr.first.history.to_dict(),
+        "best_epochs": [r.history.best_epoch for r in rr.runs],
+        "train_seconds": [round(r.history.seconds, 2) for r in rr.runs],
+        "flat_recordings": [rec.scenario_id for rec in rr.first.prepared.recordings if not np.ptp(rec.x) > 0],
+    }
+    entries = [entry]
+    lines = [f"{exp.name} {cond.label:>8} {signal:>14} {split:>8}: {entry['accuracy_mean']:6.2f} ± "
+             f"{entry['accuracy_std']:.2f} % (seed {entry['seed_accuracy']}) [{time.perf_counter() - t0:.1f} s]"]
+    if cond.transfer is not None:
+        t_label, t_select = cond.transfer
+        reps = [_transfer(ds, dcfg, r, t_select, exp.transfer_windows_per_class, classes) for r in rr.runs]
+        s = summarise(reps)
+        entries.append({
+            "condition": t_label, "role": role, "signal": signal, "split": split,
+            "window": window, "window_s": cond.window_s, "snr_db": cond.snr_db,
+            "select": t_select, "trained_on": cond.label, "classes": classes,
+            "n_windows": {"test": reps[0]["n"]}, **{k: s[k] for k in keys},
+            "seed_accuracy": seed_accuracy(exp.name, t_label, role),
+            "history": None, "best_epochs": None, "train_seconds": None, "flat_recordings": [],
+        })
+        lines.append(f"{exp.name} {t_label:>8} {signal:>14} {split:>8}: {s['accuracy_mean']:6.2f} ± "
+                     f"{s['accuracy_std']:.2f} % (transfer)")
+    return entries, lines
+
+
 def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | Path | None = None,
                    workers: int | None = 2, repeats: int | None = None, epochs: int | None = None,
                    seed: int = 0, scenario: str | None = None, threads: int | None = 1,
                    data_out: str | Path | None = None, grid_overrides: dict | None = None,
-                   log=print, figures: bool = True) -> dict:
+                   jobs: int = 1, log=print, figures: bool = True) -> dict:
     """Run one experiment end to end; write OUT/results.json, OUT/report.md and OUT/*.png.
 
     `threads` (default 1): torch threads. The network's per-step work is tiny; OpenMP synchronisation
@@ -259,6 +313,8 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
     shared, so one thread is the robust default. `data` reuses a dataset; otherwise one is generated
     with `gear-cosim batch` into `data_out` (default build/datasets/NAME[-quick]; reruns resume).
     `grid_overrides` replaces grid keys (e.g. {"load_Nm": 1.0}); the report records the grid used.
+    `jobs` > 1 trains that many condition x signal x split tasks at once in worker processes (spawn),
+    each with `threads` torch threads; results do not depend on it.
     """
     from classifier.report import write_report
 
@@ -286,55 +342,32 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
     t_data = time.perf_counter() - t_start
     classes = order_classes(exp.classes)
     tcfg = TrainConfig(epochs=exp.epochs, lr=exp.lr, seed=seed, threads=threads)
-    results = []
-    for cond in exp.conditions:
-        for role, signal in exp.signals:
-            window = int(round(cond.window_s * signal_rate(ds, signal)))
-            for split in exp.splits:
-                dcfg = DataConfig(signal=signal, window=window, step=exp.step,
-                                  windows_per_class=exp.windows_per_class, split=split,
-                                  snr_db=cond.snr_db, classes=tuple(classes), select=dict(cond.select),
-                                  seed=seed)
-                t0 = time.perf_counter()
-                rr = train_on_dataset(ds, dcfg, tcfg, repeats=exp.repeats, keep_data=cond.transfer is not None)
-                entry = {
-                    "condition": cond.label, "role": role, "signal": signal, "split": split,
-                    "window": window, "window_s": cond.window_s, "snr_db": cond.snr_db,
-                    "select": cond.select, "classes": classes,
-                    "n_windows": rr.first.report["n_windows"],
-                    **{k: rr.summary[k] for k in ("accuracy_mean", "accuracy_std", "accuracies",
-                                                  "macro_f1_mean", "macro_f1_std", "per_class_f1",
-                                                  "confusion_sum", "repeats")},
-                    "seed_accuracy": seed_accuracy(exp.name, cond.label, role),
-                    "history": rr.first.history.to_dict(),
-                    "best_epochs": [r.history.best_epoch for r in rr.runs],
-                    "train_seconds": [round(r.history.seconds, 2) for r in rr.runs],
-                    "flat_recordings": [rec.scenario_id for rec in rr.first.prepared.recordings
-                                        if not np.ptp(rec.x) > 0],
-                }
-                results.append(entry)
-                log(f"{exp.name} {cond.label:>8} {signal:>14} {split:>8}: "
-                    f"{entry['accuracy_mean']:6.2f} ± {entry['accuracy_std']:.2f} % "
-                    f"(seed {entry['seed_accuracy']}) [{time.perf_counter() - t0:.1f} s]")
-                if cond.transfer is not None:
-                    t_label, t_select = cond.transfer
-                    reps = [_transfer(ds, dcfg, r, t_select, exp.transfer_windows_per_class, classes)
-                            for r in rr.runs]
-                    s = summarise(reps)
-                    results.append({
-                        "condition": t_label, "role": role, "signal": signal, "split": split,
-                        "window": window, "window_s": cond.window_s, "snr_db": cond.snr_db,
-                        "select": t_select, "trained_on": cond.label, "classes": classes,
-                        "n_windows": {"test": reps[0]["n"]},
-                        **{k: s[k] for k in ("accuracy_mean", "accuracy_std", "accuracies",
-                                             "macro_f1_mean", "macro_f1_std", "per_class_f1",
-                                             "confusion_sum", "repeats")},
-                        "seed_accuracy": seed_accuracy(exp.name, t_label, role),
-                        "history": None, "best_epochs": None, "train_seconds": None,
-                        "flat_recordings": [],
-                    })
-                    log(f"{exp.name} {t_label:>8} {signal:>14} {split:>8}: "
-                        f"{s['accuracy_mean']:6.2f} ± {s['accuracy_std']:.2f} % (transfer)")
+    if threads:
+        import torch
+
+        torch.set_num_threads(int(threads))
+    tasks = [(ci, role, signal, split) for ci in range(len(exp.conditions))
+             for role, signal in exp.signals for split in exp.splits]
+    payloads = [dict(data_dir=str(data_dir), exp=exp, ci=ci, role=role, signal=signal, split=split,
+                     tcfg=tcfg, seed=seed, classes=classes) for ci, role, signal, split in tasks]
+    results_by_task: list[list[dict] | None] = [None] * len(tasks)
+    if jobs <= 1 or len(tasks) == 1:
+        for i, pl in enumerate(payloads):
+            results_by_task[i], lines = run_task(pl, ds)
+            for line in lines:
+                log(line)
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=int(jobs), mp_context=mp.get_context("spawn"),
+                                 initializer=_init_worker, initargs=(threads,)) as pool:
+            futures = {pool.submit(run_task, pl): i for i, pl in enumerate(payloads)}
+            for fut in as_completed(futures):
+                results_by_task[futures[fut]], lines = fut.result()
+                for line in lines:
+                    log(line)
+    results = [e for entries in results_by_task for e in entries]
     total = time.perf_counter() - t_start
     doc = {
         "experiment": exp.name, "title": exp.title, "quick": exp.quick,
@@ -348,7 +381,7 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
         "seed_results": SEED_RESULTS.get(exp.name, {}),
         "results": results,
         "seconds": {"data": round(t_data, 1), "total": round(total, 1)},
-        "torch_threads": _threads(),
+        "torch_threads": _threads(), "jobs": int(jobs),
         "cpu_count": os.cpu_count(),
     }
     (out / "results.json").write_text(json.dumps(doc, indent=1, default=float) + "\n")

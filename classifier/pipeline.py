@@ -96,8 +96,8 @@ def _apply_prepare(saved: SavedModel, dataset: Dataset, part: str, windows_per_c
     part "test": the same split as in training (same dataset expected); "all": every window.
     """
     dcfg = saved.data_config
-    if windows_per_class is not None:
-        dcfg = replace(dcfg, windows_per_class=windows_per_class)
+    if windows_per_class is not None or part == "all":
+        dcfg = replace(dcfg, windows_per_class=windows_per_class)   # "all": every window that fits
     check_compatible(saved, window=dcfg.window)
     ds = dataset.select(classes=None, **dcfg.select)
     check_compatible(saved, classes=ds.classes)
@@ -117,7 +117,8 @@ def evaluate_saved(model_dir: str | Path, dataset: Dataset | str | Path, part: s
     saved = load_model(model_dir)
     ds = load_dataset(dataset) if not isinstance(dataset, Dataset) else dataset
     if part is None:
-        same = ds.select(**saved.data_config.select).checksum() == saved.config["dataset"]["sha256"]
+        dc = saved.data_config
+        same = ds.select(classes=dc.classes, **dc.select).checksum() == saved.config["dataset"]["sha256"]
         part = "test" if same else "all"
     prepared = _apply_prepare(saved, ds, part, windows_per_class)
     report = evaluate(saved.model, prepared.X["test"], prepared.y["test"], saved.classes)
@@ -127,12 +128,13 @@ def evaluate_saved(model_dir: str | Path, dataset: Dataset | str | Path, part: s
 
 def predict_saved(model_dir: str | Path, dataset: Dataset | str | Path,
                   windows_per_class: int | None = None) -> list[dict]:
-    """One row per window of every selected scenario: scenario, start, true label, prediction, p."""
+    """One row per window of every selected scenario: scenario, start, true label, prediction, p.
+
+    Windows of the model's length every step of the model's config; all that fit, or at most
+    `windows_per_class` per class."""
     saved = load_model(model_dir)
     ds = load_dataset(dataset) if not isinstance(dataset, Dataset) else dataset
-    dcfg = saved.data_config
-    if windows_per_class is not None:
-        dcfg = replace(dcfg, windows_per_class=windows_per_class)
+    dcfg = replace(saved.data_config, windows_per_class=windows_per_class)
     check_compatible(saved, window=dcfg.window)
     ds = ds.select(**dcfg.select)
     prepared = prepare(ds, dcfg, normaliser=saved.normaliser, classes=saved.classes, all_test=True)

@@ -17,11 +17,14 @@ parallel"), which is what libcosim's and ecos's fixed-step algorithms do.
 
 Initialisation: every component is instantiated, given the SSD's bound values (plus overrides),
 put in initialisation mode, and the connections are propagated once per component (outputs to
-inputs) so that start-at-speed values (the gear's ``omega_in_start``, the motor's ``tau_start``,
-the brake's torque) reach the connected inputs before ``fmi2ExitInitializationMode``.
+inputs) before ``fmi2ExitInitializationMode``. For the rig this hands the motor's start torque
+(``tau_start_Nm``) and the brake's torque to the gear's inputs, from which GearPair computes its
+static deflection at ``omega_in_start``: the run starts at speed and in equilibrium.
 
 Recording: every output any connection needs, plus the requested ones, is fetched each step into
-one preallocated ``(n_steps + 1, n_columns)`` float64 array; row k holds the outputs at t_k. The
+one preallocated ``(n_steps + 1, n_columns)`` float64 array; row k holds the outputs at t_k (row 0:
+as the FMUs report them after initialisation, e.g. the rig's brake torque is still 0 there because
+GearPair reports its speeds only once it has left initialisation mode). The
 FMU C functions are called directly through ctypes prototypes taking raw addresses, with the value
 references in prebuilt ctypes arrays and the values read and written in place in the record array
 (no per-call array building, no copies); the statuses of each component's calls are OR-ed and
@@ -207,6 +210,9 @@ class Master:
         Component stepping order. Default: the SSD's element order.
     coupling : {"gauss-seidel", "jacobi"}
         See the module docstring. Default "gauss-seidel".
+    logging_on : bool
+        Instantiate the FMUs with logging on (default), so their error messages reach
+        :class:`FMUStepError`.
 
     Use as a context manager, or call :meth:`close`.
     """

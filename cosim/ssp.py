@@ -350,6 +350,18 @@ def default_rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rp
         raise ValueError(f"load_Nm must be >= 0, got {load_Nm}")
     if ratio is None:
         ratio = preset_ratio(preset)
+    try:
+        from gearte_physics.powder_brake import PowderBrakeParameters
+        from gearte_physics.servo_motor import ServoMotorParameters
+    except ImportError:  # pragma: no cover - part of the project; the FMUs then report it
+        pass
+    else:
+        brake_max = PowderBrakeParameters().torque_max_Nm
+        motor_max = ServoMotorParameters().torque_limit_Nm
+        limit = min(brake_max, motor_max / ratio)
+        if load_Nm > limit:
+            raise ValueError(f"load_Nm must be <= {limit:g} N·m (brake {brake_max:g} N·m; servo torque "
+                             f"limit {motor_max:g} N·m at ratio Z1/Z2 = {ratio:.4g}), got {load_Nm}")
     omega_in = speed_rpm * 2.0 * math.pi / 60.0
     return {
         "gear.preset": preset,

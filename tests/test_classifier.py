@@ -214,7 +214,7 @@ def test_saved_model_predicts_identically_and_rejects_mismatches(tmp_path, two_c
     rep = evaluate_saved(out, two_class)
     assert rep["part"] == "test" and rep["accuracy"] == pytest.approx(run.report["accuracy"])
     rows = predict_saved(out, two_class)
-    assert len(rows) == 2 * 60 and {"scenario", "start", "true", "predicted", "p_crack"} <= set(rows[0])
+    assert len(rows) == 2 * 291 and {"scenario", "start", "true", "predicted", "p_crack"} <= set(rows[0])
     # mismatches
     with pytest.raises(ValueError, match="window length must be 1000"):
         check_compatible(saved, window=2000)

@@ -149,8 +149,9 @@ def test_pitting_changes_te_less_than_crack_of_same_level():
 @pytest.mark.parametrize("speed", [60, 600])
 def test_friction_never_adds_energy_and_balance_closes(speed):
     p = params(mu=0.08)
-    n = int(round(1.1 * p.model.P / (rpm(speed) * H))) if speed > 100 else 250
+    n = int(round(1.05 * p.model.P / (rpm(speed) * H)))      # exit, pitch point and entry
     sim, out, per_step = run(p, speed, n, track_energy=True)
+    assert sim.model.n_seg == 3 * sim.model.z1
     e = sim.energy()
     fric = np.array([s["friction"] for s in per_step])
     # friction dissipation >= 0 in every step, i.e. friction power <= 0
@@ -162,6 +163,22 @@ def test_friction_never_adds_energy_and_balance_closes(speed):
     # the balance closes to 1e-5 of the dissipated energy (1e-9 of the transmitted work)
     assert abs(lhs - rhs) < 1e-5 * diss, (lhs, rhs, diss)
     assert e["input_work"] > 0 and e["output_work"] > 0
+
+
+def test_friction_opposes_sliding_in_reverse_rotation_too():
+    """Turning backwards with the teeth still loaded (F > 0): every lambda flips with the sliding."""
+    p = params(mu=0.08)
+    sim = GearPairSimulator(p, H, track_energy=True)
+    tl = balanced_load(p)
+    sim.initialise(-rpm(600), T_IN, tl)
+    fric, force = [], []
+    for _ in range(200):
+        before = sim.energy()["friction"]
+        sim.step(T_IN, tl, H)
+        fric.append(sim.energy()["friction"] - before)
+        force.append(sim.outputs()["F_mesh"])
+    assert sim.outputs()["omega_in"] < 0 and min(force) > 0
+    assert min(fric) > 0
 
 
 def test_energy_balance_with_unbalanced_torque_and_runout():

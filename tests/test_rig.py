@@ -137,7 +137,7 @@ def test_motor_fmu_tracks_omega_ref_input(fmu_dir):
                        output_interval=1e-4, start_values={"use_omega_ref": True, "omega": 100.0,
                                                            "omega_ref": 101.0, "speed_rpm": 0.0})
     tau = res["tau"]
-    assert tau[0] == 0.0 and tau[-1] > 0.2     # approaches Kp * 1 rad/s = 0.3 N·m (+ integral)
+    assert tau[0] == 0.0 and tau[-1] > 0.2     # approaches Kp * 1 rad/s = 0.2 N·m (+ integral)
 
 
 def test_brake_fmu_torque_ref_and_sign(fmu_dir):
@@ -222,8 +222,28 @@ def test_rig_refuses_bad_input_with_a_clear_error(fmu_dir, tmp_path):
         simulate_rig(duration_s=0.0, fmu_dir=fmu_dir)
     with pytest.raises(ValueError):
         simulate_rig(fault="no-such-fault", duration_s=0.01, fmu_dir=fmu_dir)
+    with pytest.raises(ValueError, match="load_Nm must be <= 36"):
+        simulate_rig(load_Nm=40.0, duration_s=0.01, fmu_dir=fmu_dir)
     with pytest.raises(FileNotFoundError, match="build_fmu.py"):
         simulate_rig(duration_s=0.01, fmu_dir=tmp_path)
     # a GearPair parameter out of its range: the FMU refuses to step, the error names it
     with pytest.raises(RigSimulationError, match="zeta_mesh"):
         simulate_rig(duration_s=0.01, settle_s=0.0, fmu_dir=fmu_dir, zeta_mesh=5.0)
+
+
+def test_master_records_inputs_through_their_sources_and_checks_arguments(fmu_dir):
+    from cosim import master
+    from cosim.ssp import extract_ssp
+
+    topo, fmus = extract_ssp(fmu_dir / "GearRig.ssp")
+    out = master.simulate(topo, fmus, duration_s=0.005, record=["gear.tau_load", "brake.tau", "gear.TE"],
+                          parameters={"brake.torque_Nm": 10.0, "motor.tau_start_Nm": 10.0 / 3})
+    np.testing.assert_array_equal(out["gear.tau_load"], out["brake.tau"])
+    # row 0 is what the brake reported after initialisation, before the gear's speeds reached it
+    np.testing.assert_allclose(out["gear.tau_load"][1:], 10.0, rtol=1e-6)
+    with pytest.raises(ValueError, match="coupling must be"):
+        master.Master(topo, fmus, coupling="newton")
+    with pytest.raises(ValueError, match="order must list each of"):
+        master.Master(topo, fmus, order=["gear", "motor"])
+    with pytest.raises(ValueError, match="unconnected input"):
+        master.Master(topo, fmus, record=["motor.omega_ref"])

@@ -202,7 +202,8 @@ def test_ecos_cli_runs_gear_rig_ssp(scenario_ssp, master_te, tmp_path):
     assert rms(window) == pytest.approx(rms(master_te["gauss-seidel"]), rel=1e-2)
     np.testing.assert_allclose(window, master_te["jacobi"], rtol=0, atol=2e-12)
     if proc.returncode != 0:
-        # the results above are complete and correct; what fails is the teardown: pythonfmu's
-        # Py_FinalizeEx in the ecos process hits heap corruption (SIGSEGV) when the FMUs' bundled
-        # gearte_physics.reference (scipy.integrate) has been imported. Known, reported; not the rig.
+        # the results above are complete and correct; what failed is the teardown: pythonfmu's
+        # Py_FinalizeEx in the ecos process has hit heap corruption (SIGSEGV) when an FMU had
+        # imported scipy.integrate (gearte_physics.reference); gearte_fmi.load_bundled no longer
+        # imports it. Kept visible as an xfail rather than hidden, should it come back.
         pytest.xfail(f"ecos exited with {proc.returncode} in Python finalisation after a complete run")

@@ -29,7 +29,8 @@ T1 (T2) along the line of action, ``s_p + s_g = (Rb1 + Rb2) tan a0``. With the x
 sliding velocity of the pinion flank relative to the gear flank is
 ``v_s = x_p' - x_g' + s_p theta_p' - s_g theta_g'`` and the friction power is ``sum Ff_j v_s,j``;
 ``lambda`` is chosen from the rolling kinematics (``v_s < 0`` before the pitch point for forward
-rotation), so that the friction power is ``-mu F |v_s|`` for the nominal motion. ``k_j`` is the
+rotation), so that the friction power is ``-mu F |v_s|`` for the nominal motion; when the pinion turns
+backwards (``theta_p' < 0`` at the start of a step) every ``lambda`` changes sign. ``k_j`` is the
 piecewise-linear interpolation in pinion angle of the per-pair stiffness samples of ``MeshStiffness``
 (each tooth's pair followed from its entry at ``n P`` to its exit at ``n P + double_contact_rad``,
 linearly extrapolated over the last partial sample cell); it jumps exactly where a pair enters or
@@ -47,15 +48,18 @@ The integrator
 --------------
 The state is augmented with the inputs (held over a step) and, with runout, a quadratic polynomial
 for ``e(t)`` refreshed from the shaft angles at every step: ``z = [q, q', T_in, T_load, (e, e', e'')]``,
-``dz/dt = A(theta_p) z``. Within a substep ``A`` is frozen at the substep's midpoint angle and the
-substep is integrated exactly, ``z <- expm(A tau) z``. Transition matrices are tabulated at
-initialisation over the whole revolution on a grid that puts a node on each side of every jump
-(pair entry, pair exit, pitch point), for the substep ``h`` and its binary fractions ``h/2 ... h/32``
-(one batched ``expm`` at ``h/32``, then squaring), and interpolated linearly in angle. A substep that
-would cross a jump is split exactly there: it advances by binary-fraction table entries plus a
-4th-order Taylor remainder up to the predicted crossing, locates the crossing by Newton iteration on
-the propagated pinion angle (to ~1e-13 s), switches the coefficients and continues. Python runs a few
-numpy operations per step; no Python loop over substeps in the usual case.
+``dz/dt = A(theta_p) z``. The model's coefficients are piecewise linear in angle on a node grid (per
+segment between jumps, uniform, no coarser than the stiffness samples; node values from the samples),
+so ``A`` is piecewise linear in ``theta_p`` with exact jumps at pair entry, pair exit and the pitch
+point. At construction, transition matrices ``expm(A tau)`` for ``tau = h/2, h/4, ..., h/64`` are
+tabulated at every node (one batched exponential at ``h/64`` in pure numpy, then squaring) and
+interpolated linearly in angle. A step is one 4th-order commutator-free Magnus step: for ``A`` linear
+in time, ``exp(h/2 A(t + 5h/6)) exp(h/2 A(t + h/6))`` (two table entries, two matrix-vector products).
+A step that would cross a jump is split exactly there: binary-fraction table pieces up to the predicted
+crossing, a precomputed Taylor series of the boundary's ``A`` for the remainder below ``h/64``, Newton
+iteration on the propagated pinion angle (crossing located to 1e-13 s), then the next segment's
+coefficients for the rest of the step. Python runs a few numpy operations per step and never loops
+over substeps in the usual case.
 
 Example
 -------
@@ -67,8 +71,9 @@ Example
 >>> sim.initialise(omega_in_rad_s=62.83, tau_in_Nm=10.0, tau_load_Nm=10.0 * 48 / 19)
 >>> for _ in range(10):
 ...     sim.step(10.0, 10.0 * 48 / 19, 1e-4)
->>> round(sim.outputs()["TE"] * 1e6, 1)   # micrometres
-1.4
+>>> out = sim.outputs()
+>>> round(out["DTE"] * 1e6, 2), round(out["TE"] * 1e6, 1)   # um: mesh deflection; plus bearings
+(1.12, 11.9)
 """
 
 from __future__ import annotations
@@ -102,6 +107,7 @@ N_MECH = 12
 N_LEVELS = 7                 # table durations h/2, ..., h/2**(N_LEVELS-1) (h/64)
 _TAYLOR_TOL = 1e-4           # truncation bound of Taylor remainders on the stiffest mode
 _BOUNDARY_ORDER = 7          # Taylor order of the precomputed boundary remainders
+_OMEGA_LIMIT = 1e4           # rad/s (~95,000 rpm): beyond it the state is declared diverged
 _NEWTON_TOL_S = 1e-13        # crossing located to this time accuracy
 
 
@@ -636,6 +642,8 @@ def equilibrium_state(params: GearPairParameters, omega_in_rad_s: float, tau_in_
     n_p = mm.segments[g][0]
     phi = (theta_in_rad % (2 * math.pi)) - n_p * mm.P
     K, Kf, Kfp, Kfg = (float(c) for c in mm.coefficients(g, phi))
+    if omega_in_rad_s < 0:       # friction follows the sliding direction
+        Kf, Kfp, Kfg = -Kf, -Kfp, -Kfg
     A = mm.matrices(K, Kf, Kfp, Kfg)
     z = np.zeros(mm.n)
     z[TH] = theta_in_rad
@@ -660,8 +668,9 @@ def equilibrium_state(params: GearPairParameters, omega_in_rad_s: float, tau_in_
 class _Tables:
     """Transition-matrix tables for one base substep h (levels h/2**l) over the revolution."""
 
-    def __init__(self, mm: MeshModel, h: float):
+    def __init__(self, mm: MeshModel, h: float, direction: int = 1):
         self.h = h
+        self.direction = direction
         starts, offs, ms_, invdx = [], [], [], []
         off = 0
         for g, (n, a, b) in enumerate(mm.segments):
@@ -674,6 +683,8 @@ class _Tables:
         self.off, self.m, self.invdx, self.start = offs, ms_, invdx, starts
         N = off
         K, Kf, Kfp, Kfg = (np.concatenate([c[i] for c in mm.node_coef]) for i in range(4))
+        if direction < 0:       # reverse rotation: every pair's sliding, hence friction, reverses
+            Kf, Kfp, Kfg = -Kf, -Kfp, -Kfg
         self.K = K.tolist(); self.Kf = Kf.tolist(); self.Kfp = Kfp.tolist(); self.Kfg = Kfg.tolist()
         A = mm.matrices(K, Kf, Kfp, Kfg)                     # (N, n, n)
         self.A = A
@@ -778,6 +789,13 @@ class GearPairSimulator:
             self._tables_cache[h] = t
         return t
 
+    def _get_tables_reverse(self, h):
+        """Tables with the friction direction of reverse rotation (omega_in < 0), built on first use."""
+        t = self._tables_cache.get(("reverse", h))
+        if t is None:
+            t = self._tables_cache[("reverse", h)] = _Tables(self.model, h, direction=-1)
+        return t
+
     # ---- lifecycle ---------------------------------------------------------------------------
     def initialise(self, omega_in_rad_s: float, tau_in_Nm: float, tau_load_Nm: float) -> None:
         """Start at theta_in = 0 in static equilibrium for the inputs, rotating at omega_in_rad_s."""
@@ -819,10 +837,12 @@ class GearPairSimulator:
 
     # ---- lookups -----------------------------------------------------------------------------
     def _coeffs_now(self):
+        """(K, Kf) of the model at the current angle (Kf with the current sliding direction)."""
         tab = self._tab
         i, w = self._cell(tab, float(self._z[TH]))
         K, Kf = tab.K, tab.Kf
-        return (K[i] + w * (K[i + 1] - K[i]), Kf[i] + w * (Kf[i + 1] - Kf[i]))
+        kf = Kf[i] + w * (Kf[i + 1] - Kf[i])
+        return K[i] + w * (K[i + 1] - K[i]), (-kf if self._z[OM] < 0.0 else kf)
 
     # ---- stepping ----------------------------------------------------------------------------
     def step(self, tau_in_Nm: float, tau_load_Nm: float, h_s: float) -> None:
@@ -843,6 +863,8 @@ class GearPairSimulator:
         z[TIN] = tau_in_Nm
         z[TLOAD] = tau_load_Nm
         om = z[OM]
+        if om < 0.0 and self.model.mu > 0.0:
+            tab = self._get_tables_reverse(tab.h)
         if self._runout:
             mm = self.model
             th = z[TH]
@@ -887,6 +909,9 @@ class GearPairSimulator:
         if not (math.isfinite(z[TH]) and math.isfinite(z[OM]) and math.isfinite(z[U])
                 and math.isfinite(z[VU])):
             raise DivergenceError(f"state became non-finite at t = {self._time:.6g} s")
+        if not -_OMEGA_LIMIT < z[OM] < _OMEGA_LIMIT:
+            raise DivergenceError(f"omega_in must stay within +-{_OMEGA_LIMIT:g} rad/s (model range), "
+                                  f"got {float(z[OM]):.6g} rad/s at t = {self._time:.6g} s")
         if not fast:
             K = self._coeffs_now()[0]
             self._param_jump(z, K)
@@ -915,7 +940,6 @@ class GearPairSimulator:
         c0 = (theta0 - self._base - start) * invdx
         if lv <= 1:
             Ph = tab.Phi[lv + 1]
-            Dh = tab.dPhi(lv + 1)
             for frac in (0.16666666666666666, 0.8333333333333334):
                 c = c0 + om * d * frac * invdx
                 i = int(c)
@@ -925,7 +949,8 @@ class GearPairSimulator:
                     i = mmax - 1
                 if self.track_energy:
                     self._track_piece(z, tab, off + i, c - i, 0.5 * d)
-                z = (Ph[off + i] + (c - i) * Dh[off + i]) @ z
+                y = Ph[off + i:off + i + 2] @ z
+                z = y[0] + (c - i) * (y[1] - y[0])
             return z
         c = c0 + 0.5 * om * d * invdx
         i = int(c)
@@ -935,8 +960,6 @@ class GearPairSimulator:
             i = mmax - 1
         if self.track_energy:
             self._track_piece(z, tab, off + i, c - i, d)
-        if lv <= 3:
-            return (tab.Phi[lv][off + i] + (c - i) * tab.dPhi(lv)[off + i]) @ z
         y = tab.Phi[lv][off + i:off + i + 2] @ z
         return y[0] + (c - i) * (y[1] - y[0])
 
@@ -974,9 +997,11 @@ class GearPairSimulator:
     def _advance(self, z, dt, lv0, tab, side=None):
         """Advance by dt >= 0 within the current segment: binary table pieces + a remainder.
 
-        ``side``: None (remainder by interpolated Taylor at its own angle), ``"end"`` (the piece
-        ends at the segment's end boundary: remainder last, from the boundary table) or ``"start"``
-        (the piece starts at the segment's start boundary: remainder first).
+        ``side`` says where the piece touches a segment boundary, so that the sub-quantum remainder
+        is taken there from the boundary's Taylor table: ``"end"`` / ``"start"`` (the piece ends at
+        the segment's end / start boundary: remainder last; forward / reverse rotation),
+        ``"from_start"`` / ``"from_end"`` (the piece begins at that boundary: remainder first), or
+        None (remainder by a Taylor series of the interpolated A at its own angle).
         """
         th0 = z[TH]
         om0 = z[OM]
@@ -984,11 +1009,52 @@ class GearPairSimulator:
         q = tab.quantum
         nq = int(dt / q)
         r = dt - nq * q
-        fast = side is not None and not self.track_energy and r <= q
+        if self.track_energy or side is None or r > q:
+            return self._advance_generic(z, dt, lv0, tab, th0, om0)
         t = 0.0
-        if fast and side == "start" and r > 1e-15:
-            z = self._boundary_step(z, tab, False, r)
+        if (side == "from_start" or side == "from_end") and r > 1e-15:
+            z = self._boundary_step(z, tab, side == "from_end", r)
             t = r
+        # binary pieces, inlined (this is the hot part of a jump step)
+        start, invdx, mmax, off, _end = tab.seginfo[self._g]
+        c0 = (th0 - self._base - start) * invdx
+        dci = om0 * invdx
+        Phi = tab.Phi
+        for lv in range(lv0, N_LEVELS):
+            d = h / (1 << lv)
+            if dt - t >= d * (1.0 - 1e-12):
+                if lv <= 1:
+                    Ph = Phi[lv + 1]
+                    for frac in (0.16666666666666666, 0.8333333333333334):
+                        c = c0 + dci * (t + d * frac)
+                        i = int(c)
+                        if i < 0:
+                            i = 0
+                        elif i >= mmax:
+                            i = mmax - 1
+                        y = Ph[off + i:off + i + 2] @ z
+                        z = y[0] + (c - i) * (y[1] - y[0])
+                else:
+                    c = c0 + dci * (t + 0.5 * d)
+                    i = int(c)
+                    if i < 0:
+                        i = 0
+                    elif i >= mmax:
+                        i = mmax - 1
+                    y = Phi[lv][off + i:off + i + 2] @ z
+                    z = y[0] + (c - i) * (y[1] - y[0])
+                t += d
+        r = dt - t
+        if r > 1e-15:
+            if side == "end" or side == "start":
+                z = self._boundary_step(z, tab, side == "end", r)
+            else:
+                z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
+        return z
+
+    def _advance_generic(self, z, dt, lv0, tab, th0, om0):
+        t = 0.0
+        h = tab.h
         for lv in range(lv0, N_LEVELS):
             d = h / (1 << lv)
             if dt - t >= d * (1.0 - 1e-12):
@@ -996,12 +1062,7 @@ class GearPairSimulator:
                 t += d
         r = dt - t
         if r > 1e-15:
-            if fast and side == "end":
-                z = self._boundary_step(z, tab, True, r)
-            elif fast:
-                z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
-            else:
-                z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
+            z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
         return z
 
     def _next_segment(self, forward=True):
@@ -1018,63 +1079,66 @@ class GearPairSimulator:
                 self._base -= self._two_pi
 
     def _substep_events(self, z, tau, lv, tab):
-        """One substep of length tau, split exactly at every jump it crosses."""
+        """One substep of length tau, split exactly at every jump it crosses (either direction)."""
         t = 0.0
+        after = None            # boundary side the current piece starts from (after a crossing)
         for _guard in range(64):
             rem = tau - t
             if rem <= 0.0:
                 break
             th = z[TH]
             om = z[OM]
-            b = self._base + self._sse[self._g]
-            a = self._base + self._ssa[self._g]
-            if om > 0.0 and th + om * rem * 1.05 + 2e-4 >= b:
-                t1 = (b - th) / om
-                if t1 < 0.0:
-                    t1 = 0.0
-                if t1 >= rem:
-                    zr = self._advance(z, rem, lv, tab)
-                    if zr[TH] < b:
-                        z = zr
-                        t = tau
-                        break
-                    z, t1 = zr, rem
-                else:
-                    z = self._advance(z, t1, lv, tab, "end")
-                crossed = True
-                for _ in range(6):
-                    d = b - z[TH]
-                    r = d / z[OM]
-                    if abs(r) < _NEWTON_TOL_S:
-                        break
-                    if t1 + r > rem:      # the crossing lies beyond this substep
-                        z = self._advance(z, rem - t1, lv, tab, "end") if rem - t1 > 0 else z
-                        t1 = rem
-                        crossed = z[TH] >= b
-                        if crossed:
-                            continue
-                        break
-                    if r < 0.0 and t1 + r < 0.0:
-                        r = -t1
-                    if self.track_energy or abs(r) > tab.quantum:
-                        z = self._apply_taylor(z, tab, z[TH] + 0.5 * z[OM] * r, r)
-                    else:
-                        z = self._boundary_step(z, tab, True, r)
-                    t1 += r
-                t += t1
-                if crossed:
-                    self._next_segment(True)
-                    if self.track_energy:
-                        self._param_jump(z, self._coeffs_now()[0])
-            elif om < 0.0 and th + om * rem - 2e-4 <= a:
-                # running backwards across a jump: no exact split (rare, non-physical regime)
-                z = self._advance(z, rem, lv, tab)
-                t = tau
-                if z[TH] < a:
-                    self._next_segment(False)
+            if om > 0.0:
+                b = self._base + self._sse[self._g]
+                near = th + om * rem * 1.05 + 2e-4 >= b
+                side, fwd = "end", True
+            elif om < 0.0:
+                b = self._base + self._ssa[self._g]
+                near = th + om * rem * 1.05 - 2e-4 <= b
+                side, fwd = "start", False
             else:
-                z = self._advance(z, rem, lv, tab, "start" if t > 0.0 else None)
-                t = tau
+                near = False
+            if not near:
+                z = self._advance(z, rem, lv, tab, after)
+                break
+            t1 = (b - th) / om
+            if t1 < 0.0:
+                t1 = 0.0
+            if t1 >= rem:
+                zr = self._advance(z, rem, lv, tab, after)
+                if (zr[TH] < b) if fwd else (zr[TH] > b):
+                    z = zr
+                    break
+                z, t1 = zr, rem
+            else:
+                z = self._advance(z, t1, lv, tab, side if after is None else None)
+            crossed = True
+            for _ in range(6):
+                r = (b - z[TH]) / z[OM]
+                if abs(r) < _NEWTON_TOL_S:
+                    break
+                if t1 + r > rem:      # the crossing lies beyond this substep
+                    if rem - t1 > 0:
+                        z = self._advance(z, rem - t1, lv, tab, side)
+                    t1 = rem
+                    crossed = (z[TH] >= b) if fwd else (z[TH] <= b)
+                    if crossed:
+                        continue
+                    break
+                if r < 0.0 and t1 + r < 0.0:
+                    r = -t1
+                if self.track_energy or abs(r) > tab.quantum:
+                    z = self._apply_taylor(z, tab, z[TH] + 0.5 * z[OM] * r, r)
+                else:
+                    z = self._boundary_step(z, tab, fwd, r)
+                t1 += r
+            t += t1
+            if not crossed:
+                break
+            self._next_segment(fwd)
+            after = "from_start" if fwd else "from_end"
+            if self.track_energy:
+                self._param_jump(z, self._coeffs_now()[0])
         return z
 
     # ---- energy bookkeeping (track_energy=True) -------------------------------------------------

@@ -78,6 +78,8 @@ def reference_run(params: GearPairParameters, omega_in_rad_s: float, tau_in_Nm: 
         raise ValueError(f"t_end_s must be > 0 s, got {t_end_s!r}")
     if not (math.isfinite(output_interval_s) and 0 < output_interval_s <= t_end_s):
         raise ValueError(f"output_interval_s must be in (0, t_end_s], got {output_interval_s!r}")
+    if not (math.isfinite(omega_in_rad_s) and omega_in_rad_s > 0):
+        raise ValueError(f"omega_in_rad_s must be > 0 rad/s (forward rotation), got {omega_in_rad_s!r}")
     mm = params.model
     n = mm.n
     z0 = equilibrium_state(params, float(omega_in_rad_s), float(tau_in_Nm), float(tau_load_Nm))

@@ -30,12 +30,15 @@ Assumed values (the seed paper names only "a 45 W G-132A servo motor"):
     which a 45 W motor cannot deliver continuously (its rated torque is of the order of 0.1-0.2 N·m).
     We therefore assume a suitably rated servo of the ~1 kW class: rated torque 4.0 N·m (covers
     3.33 N·m plus losses), peak (limit) torque 12.0 N·m (3 x rated, typical of AC servo drives),
-    closed current-loop time constant T_c = 0.5 ms (a ~300 Hz current loop).
+    closed torque-loop time constant T_c = 1 ms (current loop plus the drive's torque filter, a
+    ~160 Hz corner: it keeps the speed loop from reacting to the mesh-frequency speed ripple, 500 Hz
+    and up at 600 rpm, which a real drive's speed filter also suppresses).
     Speed-loop gains are chosen for the rig preset's rigid-body inertia seen at the pinion,
     J = Ip + Ig (Z1/Z2)^2 ~ 9.4e-4 kg·m² (steel gears 50/150 teeth, module 1 mm, widths 16/20 mm):
-    Kp = 0.3 N·m/(rad/s) (speed-loop crossover ~ Kp/J ~ 320 rad/s, ~50 Hz, well below the
-    current loop and the ~4 kHz mesh mode), Ki = 20 N·m/rad (integral corner Ki/Kp ~ 67 rad/s).
-    The 1e-4 s sample-and-hold adds ~3° of phase lag at crossover; the current loop ~9°.
+    Kp = 0.2 N·m/(rad/s) (speed-loop crossover ~ Kp/J ~ 210 rad/s, ~34 Hz, well below the
+    torque loop and the ~4 kHz mesh mode), Ki = 10 N·m/rad (integral corner Ki/Kp = 50 rad/s,
+    integral time 20 ms). Phase lag at crossover: torque loop ~12°, 1e-4 s sample-and-hold ~2°.
+    A 50 % load step (10 -> 15 N·m at the output) costs < 4 % speed, recovered within ~0.3 s.
     The motor's rotor inertia is not modelled separately (the gear model's pinion inertia stands
     for the whole input shaft).
 """
@@ -55,20 +58,20 @@ class ServoMotorParameters:
     Parameters
     ----------
     kp_Nm_s_per_rad : float
-        Proportional gain of the speed loop, N·m per rad/s. Default 0.3.
+        Proportional gain of the speed loop, N·m per rad/s. Default 0.2.
     ki_Nm_per_rad : float
-        Integral gain of the speed loop, N·m per rad (N·m per rad/s per s). Default 20.
+        Integral gain of the speed loop, N·m per rad (N·m per rad/s per s). Default 10.
     current_time_constant_s : float
-        Time constant of the closed current (torque) loop, s. Default 5e-4.
+        Time constant of the closed current (torque) loop, s. Default 1e-3.
     torque_limit_Nm : float
         Peak torque of the drive (symmetric limit), N·m. Default 12.0.
     rated_torque_Nm : float
         Rated continuous torque, N·m (informative; not enforced). Default 4.0.
     """
 
-    kp_Nm_s_per_rad: float = 0.3
-    ki_Nm_per_rad: float = 20.0
-    current_time_constant_s: float = 5e-4
+    kp_Nm_s_per_rad: float = 0.2
+    ki_Nm_per_rad: float = 10.0
+    current_time_constant_s: float = 1e-3
     torque_limit_Nm: float = 12.0
     rated_torque_Nm: float = 4.0
 
