@@ -337,6 +337,13 @@ def _connectors_from_fmu(fmu_path: os.PathLike | str, parameters: Iterable[str])
     return tuple(out)
 
 
+#: The rig's drag at zero brake excitation (N·m at the output shaft): powder remanence of the brake,
+#: seals and output bearings, assumed about 1 % of the rating of a brake sized for the rig. A real rig
+#: is never unloaded; without it a "0 N·m" run would carry no mesh load, and its TE and vibration
+#: would be identically zero.
+RIG_RESIDUAL_DRAG_NM = 0.3
+
+
 def default_rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rpm: float = 600.0,
                            load_Nm: float = 0.0, ratio: float | None = None) -> dict[str, Value]:
     """The SSD's parameter values for a rig run (keys ``"component.variable"``).
@@ -368,8 +375,9 @@ def default_rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rp
         "gear.fault": fault,
         "gear.omega_in_start": omega_in,
         "motor.speed_rpm": float(speed_rpm),
-        "motor.tau_start_Nm": float(load_Nm) * ratio,
+        "motor.tau_start_Nm": (float(load_Nm) + RIG_RESIDUAL_DRAG_NM) * ratio,
         "brake.torque_Nm": float(load_Nm),
+        "brake.residual_torque_Nm": RIG_RESIDUAL_DRAG_NM,
     }
 
 

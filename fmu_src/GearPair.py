@@ -225,6 +225,18 @@ class GearPair(Fmi2Slave):
         self.sim = sim
         self._copy_outputs()
 
+    def get_real(self, vrs):
+        # Before exitInitializationMode the speeds already show the start speed, so a Jacobi host
+        # (libcosim, ecos) hands the brake and the motor the right speed at their first step.
+        if self.sim is None:
+            self._y[0] = self.omega_in_start
+            try:
+                pair = self.effective_preset().pair
+                self._y[1] = self.omega_in_start * pair.pinion.teeth / pair.gear.teeth
+            except ValueError:  # a bad parameter is reported at exitInitializationMode
+                pass
+        return super().get_real(vrs)
+
     # ---- the step ------------------------------------------------------------------------------
     def _copy_outputs(self):
         out = self.sim.outputs()

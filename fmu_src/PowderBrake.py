@@ -37,6 +37,10 @@ class PowderBrake(Fmi2Slave):
                            description="first-order lag of the brake torque behind its setpoint")
         self.add_parameter("omega_smooth_rad_s", d.omega_smooth_rad_s, unit="rad/s", min=1e-6,
                            description="speed scale of the smooth sign tanh(omega/omega_s)")
+        self.add_parameter("residual_torque_Nm", d.residual_torque_Nm, unit="N.m", min=0.0,
+                           max=d.torque_max_Nm,
+                           description="drag at zero excitation (powder remanence, seals, output "
+                                       "bearings), added to the setpoint")
         self.add_output("tau", unit="N.m",
                         description="brake torque, positive opposes rotation (connect GearPair.tau_load)")
         self.brake = None
@@ -47,7 +51,8 @@ class PowderBrake(Fmi2Slave):
 
     def setup(self):
         params = self._pb.PowderBrakeParameters(time_constant_s=self.time_constant_s,
-                                                omega_smooth_rad_s=self.omega_smooth_rad_s)
+                                                omega_smooth_rad_s=self.omega_smooth_rad_s,
+                                                residual_torque_Nm=self.residual_torque_Nm)
         self.brake = self._pb.PowderBrake(params)
         self.brake.initialise(self._start_torque())
         self.y[0] = self.brake.output(self.omega)
@@ -56,7 +61,8 @@ class PowderBrake(Fmi2Slave):
         # before exitInitializationMode the output already shows the start torque
         if self._phase != _slave_module.STEPPING:
             tmp = self._pb.PowderBrake(self._pb.PowderBrakeParameters(
-                omega_smooth_rad_s=max(self.omega_smooth_rad_s, 1e-6)))
+                omega_smooth_rad_s=max(self.omega_smooth_rad_s, 1e-6),
+                residual_torque_Nm=min(max(self.residual_torque_Nm, 0.0), 50.0)))
             tmp.torque_Nm = self._start_torque()
             self.y[0] = tmp.output(self.omega)
         return super().get_real(vrs)

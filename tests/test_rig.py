@@ -206,13 +206,15 @@ def test_rig_holds_speed_and_load(fmu_dir, load):
     rpm = out["omega_in"] * 60.0 / (2.0 * math.pi)
     assert abs(rpm.mean() - 600.0) < 0.6                  # within 0.1 %
     assert np.max(np.abs(rpm - 600.0)) < 6.0              # and never more than 1 % off
+    from cosim.ssp import RIG_RESIDUAL_DRAG_NM
+
     out_rpm = out["omega_out"].mean() * 60.0 / (2.0 * math.pi)
     assert out_rpm == pytest.approx(200.0, rel=2e-3)      # 50/150
-    assert out["tau_load"].mean() == pytest.approx(load, abs=1e-9)
-    assert out["tau_in"].mean() == pytest.approx(load / 3.0, abs=0.02 + 0.01 * load)
+    total = load + RIG_RESIDUAL_DRAG_NM                   # the brake's drag is always there
+    assert out["tau_load"].mean() == pytest.approx(total, abs=1e-9)
+    assert out["tau_in"].mean() == pytest.approx(total / 3.0, abs=0.02 + 0.01 * load)
     assert np.all(np.isfinite(out["TE"]))
-    if load:
-        assert out["TE"].mean() > 0.0                     # teeth compressed under load
+    assert out["TE"].mean() > 0.0                         # teeth compressed, even at "0 N·m"
 
 
 def test_rig_refuses_bad_input_with_a_clear_error(fmu_dir, tmp_path):
@@ -240,10 +242,22 @@ def test_master_records_inputs_through_their_sources_and_checks_arguments(fmu_di
                           parameters={"brake.torque_Nm": 10.0, "motor.tau_start_Nm": 10.0 / 3})
     np.testing.assert_array_equal(out["gear.tau_load"], out["brake.tau"])
     # row 0 is what the brake reported after initialisation, before the gear's speeds reached it
-    np.testing.assert_allclose(out["gear.tau_load"][1:], 10.0, rtol=1e-6)
+    from cosim.ssp import RIG_RESIDUAL_DRAG_NM
+    np.testing.assert_allclose(out["gear.tau_load"][1:], 10.0 + RIG_RESIDUAL_DRAG_NM, rtol=1e-6)
     with pytest.raises(ValueError, match="coupling must be"):
         master.Master(topo, fmus, coupling="newton")
     with pytest.raises(ValueError, match="order must list each of"):
         master.Master(topo, fmus, order=["gear", "motor"])
     with pytest.raises(ValueError, match="unconnected input"):
         master.Master(topo, fmus, record=["motor.omega_ref"])
+
+
+def test_brake_residual_drag_always_opposes_rotation():
+    """The residual drag adds to the setpoint, opposes rotation both ways, and is range-checked."""
+    b = PowderBrake(PowderBrakeParameters(residual_torque_Nm=0.3))
+    b.initialise(0.0)
+    assert b.output(20.0) == pytest.approx(0.3)
+    assert b.output(-20.0) == pytest.approx(-0.3)
+    assert b.step(2.0, 20.0, 10.0) == pytest.approx(2.3)   # lag settled after 200 time constants
+    with pytest.raises(ValueError, match="residual_torque_Nm must be in"):
+        PowderBrakeParameters(residual_torque_Nm=-0.1)
