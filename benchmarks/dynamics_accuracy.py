@@ -11,6 +11,9 @@ mesh force 353 N, mean mesh deflection (DTE) ~1.3 um, mean TE ~12 um (TE include
 deflection along the line of action). Friction mu = 0.05, zeta_mesh = 0.07, 100 stiffness samples per
 mesh period. Windows: 0.06 s at 60 rpm (1.1 mesh periods), 0.02 s at 600 rpm, 0.012 s at 1200 rpm.
 
+The centre accelerations are also compared: worst max |error| over max |reference| of ax_p, ay_p,
+ax_g, ay_g (informative; they are sensitive to the pinion bearings' overdamped modes).
+
 Cost: wall time of ``step()`` alone and of ``step()`` + ``outputs()`` per 1e-4 s step, in steady
 running at each speed (best of 25 blocks of 520 steps, so other processes on the machine inflate it
 less); ``step_us`` is the worst speed.
@@ -48,13 +51,17 @@ def te_error_pct(params, speed_rpm, t_end):
     t_ref = time.perf_counter() - t0
     sim = GearPairSimulator(params, H)
     sim.initialise(om, T_IN, tl)
-    te = [sim.outputs()["TE"]]
+    rows = [sim.outputs()]
     for _ in range(len(ref["TE"]) - 1):
         sim.step(T_IN, tl, H)
-        te.append(sim.outputs()["TE"])
-    err = np.asarray(te) - ref["TE"]
+        rows.append(sim.outputs())
+    te = np.array([r["TE"] for r in rows])
+    err = te - ref["TE"]
     fl = ref["TE"] - ref["TE"].mean()
-    return 100 * math.sqrt(np.mean(err ** 2) / np.mean(fl ** 2)), float(np.sqrt(np.mean(fl ** 2))), t_ref
+    acc = max(float(np.max(np.abs(np.array([r[k] for r in rows]) - ref[k])) / np.max(np.abs(ref[k])))
+              for k in ("ax_p", "ay_p", "ax_g", "ay_g"))
+    return (100 * math.sqrt(np.mean(err ** 2) / np.mean(fl ** 2)), float(np.sqrt(np.mean(fl ** 2))),
+            t_ref, 100 * acc)
 
 
 def step_cost_us(params, speed_rpm, with_outputs):
@@ -92,13 +99,15 @@ def main() -> int:
         t_tables = time.perf_counter() - t0
         print(f"{fault}: parameters + stiffness {t_params:.2f} s, simulator tables {t_tables:.2f} s")
         for speed, t_end in CASES:
-            pct, fl, t_ref = te_error_pct(params, speed, t_end)
+            pct, fl, t_ref, acc_pct = te_error_pct(params, speed, t_end)
             us = step_cost_us(params, speed, False)
             us_out = step_cost_us(params, speed, True)
             rows.append(dict(fault=fault, rpm=speed, te_rms_error_pct=round(pct, 5),
+                             accel_max_error_pct_of_max=round(acc_pct, 3),
                              te_fluct_rms_m=fl, step_us=round(us, 2), step_outputs_us=round(us_out, 2)))
             print(f"  {speed:5d} rpm: TE error {pct:.4f} % of fluctuating RMS {fl:.3e} m "
-                  f"(reference {t_ref:.1f} s);  step {us:.2f} us, step+outputs {us_out:.2f} us")
+                  f"(reference {t_ref:.1f} s); accelerations max error {acc_pct:.2f} % of max; "
+                  f"step {us:.2f} us, step+outputs {us_out:.2f} us")
     worst = max(r["te_rms_error_pct"] for r in rows)
     step_us = max(r["step_us"] for r in rows)
     ok = worst < 0.1

@@ -196,7 +196,7 @@ def generate_dataset(grid: dict, out: str | Path, workers: int | None = None,
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=REPO_ROOT, capture_output=True, text=True)
     if proc.returncode != 0:
-        tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-15:])
+        tail = "\n".join((proc.stderr.strip().splitlines() + proc.stdout.strip().splitlines())[-15:])
         raise RuntimeError(f"gear-cosim batch failed (exit {proc.returncode}); pass --data DIR to reuse "
                            f"a dataset instead.\n{tail}")
     log(f"dataset ready in {time.perf_counter() - t0:.1f} s: {out}")

@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from classifier.data import DataConfig, Normaliser, cut_windows, load_dataset, load_recordings, prepare
 from classifier.model import Table4CNN, Table4Config, count_parameters
@@ -74,6 +76,21 @@ def test_blocked_split_never_shares_a_sample():
     for r, s, p in zip(index.recording, index.start, index.part):
         lo, hi = [(0, 30_000), (30_000, 48_000), (48_000, 60_000)][p]
         assert lo <= s and s + 2000 <= hi
+
+
+@settings(max_examples=40, deadline=None)
+@given(length=st.integers(500, 6000), window=st.integers(10, 400), step=st.integers(1, 300),
+       n_recs=st.integers(1, 3), split=st.sampled_from(["blocked", "by-scenario"]))
+def test_no_split_but_paper_ever_shares_a_sample(length, window, step, n_recs, split):
+    recs = [RecordingInfo(label=c, n_samples=length + 37 * k, scenario_id=f"{c}-{k}", params={"seed": k})
+            for c in range(2) for k in range(3 * n_recs)]
+    try:
+        index = plan_windows(recs, window, step, None, split=split, holdout=Holdout("seed"))
+    except ValueError as exc:   # a block too short for one window: refused, never silently leaky
+        assert "hold" in str(exc) or "window must be" in str(exc)
+        return
+    assert _disjoint(index)
+    assert all((index.start[k] + window <= recs[r].n_samples) for k, r in enumerate(index.recording))
 
 
 def test_by_scenario_split_holds_out_whole_recordings():

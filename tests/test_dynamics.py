@@ -285,13 +285,17 @@ def test_accuracy_against_reference_integration():
     ref = reference_run(p, om, T_IN, tl, t_end_s=0.006, output_interval_s=H)
     sim = GearPairSimulator(p, H)
     sim.initialise(om, T_IN, tl)
-    te = [sim.outputs()["TE"]]
+    rows = [sim.outputs()]
     for _ in range(len(ref["TE"]) - 1):
         sim.step(T_IN, tl, H)
-        te.append(sim.outputs()["TE"])
-    err = np.asarray(te) - ref["TE"]
+        rows.append(sim.outputs())
+    out = {k: np.array([r[k] for r in rows]) for k in OUTPUT_NAMES}
+    err = out["TE"] - ref["TE"]
     fl = ref["TE"] - ref["TE"].mean()
     assert np.sqrt(np.mean(err ** 2)) < 1e-3 * np.sqrt(np.mean(fl ** 2))
+    # centre accelerations (sensitive to the stiff overdamped bearing modes): within 2 % of max
+    for k in ("ax_p", "ay_p", "ax_g", "ay_g"):
+        assert np.max(np.abs(out[k] - ref[k])) < 0.02 * np.max(np.abs(ref[k])), k
     # the friction losses decelerate the drive; the speed change matches the reference to 0.1 %
     d_sim = sim.outputs()["omega_in"] - om
     d_ref = ref["omega_in"][-1] - om

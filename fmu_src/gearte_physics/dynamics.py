@@ -61,6 +61,12 @@ iteration on the propagated pinion angle (crossing located to 1e-13 s), then the
 coefficients for the rest of the step. Python runs a few numpy operations per step and never loops
 over substeps in the usual case.
 
+The pinion bearings' damping gives overdamped modes (~-5e5 1/s for table2) that a frozen-coefficient
+piece leaves relaxed to its own coefficients; the state is fine, but accelerations multiply that lag
+by |lambda|. :meth:`GearPairSimulator.outputs` evaluates the accelerations after moving these modal
+coordinates to the slow manifold of the current coefficients (``c_s = -w_s'(t).z / lambda_s``, per
+mode, with the lag the last pieces left), which keeps any genuine transient.
+
 Example
 -------
 >>> from gearte_physics.presets import get_preset
@@ -84,7 +90,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg
 
 from .errors import DivergenceError
 
@@ -724,6 +729,85 @@ class _Tables:
         self.R_end = stack(ends)
         self.R_start = stack(starts_i)
         self._npow = np.arange(nb, dtype=float)
+        self._build_stiff_projection(A, ends)
+
+    def _build_stiff_projection(self, A, ends):
+        """Slow-manifold data of the stiff modes (real eigenvalues below -5/h, e.g. the bearings'
+        overdamped modes, ~-5e5 1/s (pinion) and ~-9e4 1/s (gear) for table2; was: the pinion
+        bearings' overdamped modes, ~-5e5 1/s for table2) for the acceleration outputs.
+
+        A frozen-coefficient step leaves these modes relaxed to the coefficients of its last piece;
+        the accelerations (which multiply their error by |lambda|) are evaluated after moving their
+        modal coordinates to the slow manifold of the current coefficients, c_s = -w_s'(t).z / lambda_s.
+        Per node: S = [W_s; (dW_s/dtheta) / lambda_s] (2k x n) and G = A_acc V_s (4 x k).
+        """
+        N, n, _ = A.shape
+        cut = -5.0 / self.h
+        lam, V = np.linalg.eig(A)
+        stiff = (lam.real < cut) & (np.abs(lam.imag) < 1e-6 * np.abs(lam.real) + 1e-9)
+        k = int(stiff.sum(axis=1).min()) if N else 0
+        self.n_stiff = k
+        if k == 0:
+            self.stiff_S = None
+            self.stiff_rates = []
+            return
+        order = np.argsort(np.where(stiff, lam.real, np.inf), axis=1)[:, :k]
+        lam_s = np.take_along_axis(lam.real, order, axis=1)                      # (N, k)
+        Vs = np.take_along_axis(V, order[:, None, :], axis=2).real               # (N, n, k)
+        # consistent scaling along the grid: unit norm, largest component positive
+        Vs = Vs / np.linalg.norm(Vs, axis=1, keepdims=True)
+        big = np.take_along_axis(Vs, np.argmax(np.abs(Vs), axis=1)[:, None, :], axis=1)
+        Vs = Vs * np.where(big < 0, -1.0, 1.0)
+        # left eigenvectors (A is defective at 0 - rigid rotation, held inputs - so no inverse of V):
+        # eigenvectors of A^T for the same (distinct, well separated) stiff eigenvalues
+        lamT, U = np.linalg.eig(np.swapaxes(A, 1, 2))
+        stiffT = (lamT.real < cut) & (np.abs(lamT.imag) < 1e-6 * np.abs(lamT.real) + 1e-9)
+        orderT = np.argsort(np.where(stiffT, lamT.real, np.inf), axis=1)[:, :k]
+        Ws = np.swapaxes(np.take_along_axis(U, orderT[:, None, :], axis=2).real, 1, 2)   # (N, k, n)
+        M = np.matmul(Ws, Vs)                                                    # (N, k, k)
+        Ws = np.matmul(np.linalg.inv(M), Ws)                                     # W_s V_s = I
+        dW = np.zeros_like(Ws)
+        for g in range(len(self.off)):
+            a, m = self.off[g], self.m[g]
+            dx = 1.0 / self.invdx[g]
+            d = (Ws[a + 1:a + m + 1] - Ws[a:a + m]) / dx
+            dW[a:a + m] = d
+            dW[a + m] = d[-1]
+        self.stiff_S = True
+        self.stiff_lam = lam_s.tolist()
+        self.stiff_rates = [float(r) for r in np.median(-lam_s, axis=0)]   # per mode (1/s)
+        # a CF4 step of tau (halves frozen tau/3 and tau/6 before their ends): lag <- B lag + C
+        self.stiff_bulk = {}
+        acc = np.array([VXP, VYP, VXG, VYG])
+        G = np.matmul(A[:, acc, :], Vs)                                          # (N, 4, k)
+        # per mode j: acceleration change per unit of (-omega (1 + lambda_j lag_j)):
+        # H_j = G[:, j] (dW_j/dtheta / lambda_j)   (4 x n), dW taken on the node's cell
+        Y2 = dW / lam_s[:, :, None]                                              # (N, k, n)
+        self.stiff_H = G.transpose(0, 2, 1)[:, :, :, None] * Y2[:, :, None, :]   # (N, k, 4, n)
+        self._lam_s = lam_s
+        self._H_bulk = {}
+
+    def bulk_H(self, tau):
+        """sum_j (1 + lambda_j L_j) H_j per node, L_j the lag a CF4 step of tau leaves (4 x n)."""
+        Hb = self._H_bulk.get(tau)
+        if Hb is None:
+            L = np.array([C / (1.0 - B) for B, C in self.bulk_lag(tau)])
+            f = 1.0 + self._lam_s * L[None, :]                                   # (N, k)
+            Hb = self._H_bulk[tau] = np.einsum("nk,nkrc->nrc", f, self.stiff_H)
+        return Hb
+
+    def bulk_lag(self, tau):
+        """Per stiff mode (B, C) of the lag update lag <- B lag + C over one CF4 step of tau."""
+        bc = self.stiff_bulk.get(tau)
+        if bc is None:
+            bc = []
+            for rate in self.stiff_rates:
+                e = math.exp(-rate * 0.5 * tau)
+                B = e * e
+                C = e * e * 0.5 * tau + e * (1 - e) * tau / 3 + e * 0.5 * tau + (1 - e) * tau / 6
+                bc.append((B, C))
+            self.stiff_bulk[tau] = bc
+        return bc
 
     def dPhi(self, lv):
         """Phi[lv][i+1] - Phi[lv][i] (zero at each segment's last node), built on first use."""
@@ -774,6 +858,9 @@ class GearPairSimulator:
         self._energy = np.zeros(len(ENERGY_NAMES))
         self._K_last = 0.0
         self._time = 0.0
+        # per stiff mode: time since the coefficients it has relaxed to (s), for the accelerations
+        self._lag = [0.0] * len(self._tab.stiff_rates)
+        self._lag_tau = 0.0       # > 0: the lags are those a CF4 step of this length leaves
         self._ssa = mm.seg_start
         self._sse = mm.seg_end
         self._two_pi = 2.0 * math.pi
@@ -804,6 +891,15 @@ class GearPairSimulator:
         self._g = self.model.segment_of(0.0)
         self._base = 0.0
         self._time = 0.0
+        # the equilibrium start has no stiff modal content relative to any slow manifold: a lag of
+        # 1/rate makes the acceleration correction vanish at t = 0
+        tab = self._tab
+        if tab.stiff_S is not None:
+            lam = tab.stiff_lam[self._cell(tab, float(z[TH]))[0]]
+            self._lag = [-1.0 / x for x in lam]
+        else:
+            self._lag = []
+        self._lag_tau = 0.0
         self._energy[:] = 0.0
         self._K_last = self._coeffs_now()[0]
         self._energy[6] = self.model.stored_energy(z, self._K_last)
@@ -812,15 +908,16 @@ class GearPairSimulator:
     def get_state(self) -> np.ndarray:
         """Complete internal state as a flat float array (copy)."""
         self._need_init()
-        head = np.array([float(self._g), self._base, self._K_last, self._time])
-        return np.concatenate([self._z, head, self._energy])
+        head = np.array([float(self._g), self._base, self._K_last, self._time, self._lag_tau])
+        return np.concatenate([self._z, head, self._energy, np.asarray(self._lag, dtype=float)])
 
     def set_state(self, s) -> None:
         """Restore a state from :meth:`get_state` (restoring then stepping reproduces bit for bit)."""
         s = np.asarray(s, dtype=float)
         n = self._n
-        if s.shape != (n + 4 + len(ENERGY_NAMES),):
-            raise ValueError(f"state must have shape ({n + 4 + len(ENERGY_NAMES)},), got {s.shape}")
+        size = n + 5 + len(ENERGY_NAMES) + len(self._lag)
+        if s.shape != (size,):
+            raise ValueError(f"state must have shape ({size},), got {s.shape}")
         self._z = s[:n].copy()
         g = int(s[n])
         if not 0 <= g < self.model.n_seg:
@@ -829,7 +926,10 @@ class GearPairSimulator:
         self._base = float(s[n + 1])
         self._K_last = float(s[n + 2])
         self._time = float(s[n + 3])
-        self._energy = s[n + 4:].copy()
+        self._lag_tau = float(s[n + 4])
+        ne = len(ENERGY_NAMES)
+        self._energy = s[n + 5:n + 5 + ne].copy()
+        self._lag = s[n + 5 + ne:].tolist()
 
     def _need_init(self):
         if self._z is None:
@@ -860,6 +960,9 @@ class GearPairSimulator:
             if not (isinstance(h_s, (int, float)) and math.isfinite(h_s) and 0 < h_s <= 1e-2):
                 raise ValueError(f"h_s must be in (0, 1e-2] s, got {h_s!r}")
             tab = self._tab = self._get_tables(float(h_s))
+            if len(self._lag) != len(tab.stiff_rates):
+                self._lag = [0.0] * len(tab.stiff_rates)
+                self._lag_tau = 0.0
         z[TIN] = tau_in_Nm
         z[TLOAD] = tau_load_Nm
         om = z[OM]
@@ -902,6 +1005,7 @@ class GearPairSimulator:
                 zn = (Phh[off + i] + (c - i) * Dhh[off + i]) @ zn
                 if zn[TH] < base + end:
                     z = zn
+                    self._lag_tau = tau      # lags at the CF4 fixed point (relaxation e^-rate tau ~ 0)
                     continue
             z = self._substep_events(z, tau, lv, tab)
         self._z = z
@@ -988,10 +1092,29 @@ class GearPairSimulator:
             out = out + t
         return out
 
+    def _lag_after(self, tab, d, f):
+        """Update the stiff modes' coefficient lags after a piece of duration d frozen f before its end.
+
+        Each stiff modal coordinate relaxes (rate r) towards the slow manifold of the coefficients it
+        sees; its lag is the time since the coefficients it has effectively relaxed to.
+        """
+        if self._lag_tau:
+            self._lag = [C / (1.0 - B) for B, C in tab.bulk_lag(self._lag_tau)]
+            self._lag_tau = 0.0
+        lag = self._lag
+        for j, rate in enumerate(tab.stiff_rates):
+            e = math.exp(-rate * d)
+            lag[j] = e * (lag[j] + d) + (1.0 - e) * f
+
     def _boundary_step(self, z, tab, side_end, r):
         """exp(r A_b) z next to the current segment's end (side_end) or start boundary; |r| <= q."""
         R = tab.R_end[self._g] if side_end else tab.R_start[self._g]
         y = (R @ z).reshape(-1, z.size)
+        if r > 0:
+            self._lag_after(tab, r, 0.5 * r)
+        else:
+            self._lag_after(tab, 0.0, 0.0)
+            self._lag = [x + r for x in self._lag]
         return np.power(r / tab.quantum, tab._npow) @ y
 
     def _advance(self, z, dt, lv0, tab, side=None):
@@ -1034,6 +1157,7 @@ class GearPairSimulator:
                             i = mmax - 1
                         y = Ph[off + i:off + i + 2] @ z
                         z = y[0] + (c - i) * (y[1] - y[0])
+                    self._lag_after(tab, d, d * 0.16666666666666666)
                 else:
                     c = c0 + dci * (t + 0.5 * d)
                     i = int(c)
@@ -1043,6 +1167,7 @@ class GearPairSimulator:
                         i = mmax - 1
                     y = Phi[lv][off + i:off + i + 2] @ z
                     z = y[0] + (c - i) * (y[1] - y[0])
+                    self._lag_after(tab, d, 0.5 * d)
                 t += d
         r = dt - t
         if r > 1e-15:
@@ -1220,15 +1345,43 @@ class GearPairSimulator:
         beta = mm.beta
         F = K * (dm + beta * dmd)
         Ff = Kf * (dm + beta * dmd)
+        dax_p = day_p = dax_g = day_g = 0.0
+        tab = self._tab
+        if tab.stiff_S is not None:
+            # the stiff (overdamped bearing) modal coordinates relaxed to the coefficients frozen
+            # `lag` s before now; move them to the current coefficients' slow manifold (transients
+            # are kept): da = sum_j -omega (1 + lambda_j lag_j) H_j z
+            i, _w = self._cell(tab, th)
+            lt = self._lag_tau
+            if lt:
+                Hb = tab._H_bulk.get(lt)
+                if Hb is None:
+                    Hb = tab.bulk_H(lt)
+                dax_p, day_p, dax_g, day_g = (Hb[i] @ z).tolist()
+                dax_p *= -om
+                day_p *= -om
+                dax_g *= -om
+                day_g *= -om
+            else:
+                k = min(tab.n_stiff, len(self._lag))
+                lam = tab.stiff_lam[i]
+                T = (tab.stiff_H[i] @ z).tolist()
+                for j in range(k):
+                    a = -om * (1.0 + lam[j] * self._lag[j])
+                    Tj = T[j]
+                    dax_p += a * Tj[0]
+                    day_p += a * Tj[1]
+                    dax_g += a * Tj[2]
+                    day_g += a * Tj[3]
         return {
             "omega_in": om, "omega_out": (Rb1 * om - vu) / Rb2,
             "theta_in": th, "theta_out": (Rb1 * th - u) / Rb2,
             "TE": u, "DTE": u + yp - yg, "TE_angle": u / Rb2,
             "x_p": xp, "y_p": yp, "x_g": xg, "y_g": yg,
-            "ax_p": (Ff - mm.kp_ * xp - mm.cp_ * vxp) / mm.mp,
-            "ay_p": (-F - mm.kp_ * yp - mm.cp_ * vyp) / mm.mp,
-            "ax_g": (-Ff - mm.kg_ * xg - mm.cg_ * vxg) / mm.mg,
-            "ay_g": (F - mm.kg_ * yg - mm.cg_ * vyg) / mm.mg,
+            "ax_p": (Ff - mm.kp_ * xp - mm.cp_ * vxp) / mm.mp + dax_p,
+            "ay_p": (-F - mm.kp_ * yp - mm.cp_ * vyp) / mm.mp + day_p,
+            "ax_g": (-Ff - mm.kg_ * xg - mm.cg_ * vxg) / mm.mg + dax_g,
+            "ay_g": (F - mm.kg_ * yg - mm.cg_ * vyg) / mm.mg + day_g,
             "k_mesh": K, "F_mesh": F,
         }
 

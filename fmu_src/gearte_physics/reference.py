@@ -25,8 +25,8 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import (E0, E1, E2, N_MECH, OM, OUTPUT_NAMES, TH, TIN, TLOAD, U, VU, VXG, VXP, VYG, VYP,
-                       XG, XP, YG, YP, GearPairParameters, equilibrium_state)
+from .dynamics import (E0, E1, E2, N_MECH, OM, TH, TIN, TLOAD, U, VU, VXG, VXP, VYG, VYP,
+                       GearPairParameters, equilibrium_state)
 from .errors import DivergenceError
 
 __all__ = ["reference_run"]
