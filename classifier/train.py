@@ -76,6 +76,20 @@ def l2_penalty(model: Table4CNN) -> torch.Tensor:
     return sum((w * w).sum() for w in model.kernels())
 
 
+_TINY = float(torch.finfo(torch.float32).tiny)
+
+
+@torch.no_grad()
+def _flush_tiny(tensors) -> None:
+    """Set subnormal values (|w| < 1.2e-38) to zero, in place.
+
+    The L2 penalty drives the dense weights of features that never fire towards zero; once they are
+    subnormal every matrix product touching them runs at a fraction of the speed (a 50-epoch model
+    infers 4x slower). Zeroing them changes nothing measurable (they are below 1.2e-38)."""
+    for w in tensors:
+        w.masked_fill_(w.abs() < _TINY, 0.0)
+
+
 def _adam(model: nn.Module, lr: float) -> torch.optim.Optimizer:
     try:   # the fused CPU kernel is the same algorithm, ~20 % faster per step on small models
         return torch.optim.Adam(model.parameters(), lr=lr, fused=True)
@@ -123,6 +137,7 @@ def fit(X_train: np.ndarray, y_train: np.ndarray, X_val: np.ndarray, y_val: np.n
     opt = _adam(model, config.lr)
     kernels = model.kernels()
     loss_fn = nn.CrossEntropyLoss()
+    flush_ok = torch.set_flush_denormal(True)   # subnormals -> 0 in this thread's float arithmetic
     Xt, yt = _tensor(X_train), torch.from_numpy(np.asarray(y_train, dtype=np.int64))
     Xv, yv = _tensor(X_val), torch.from_numpy(np.asarray(y_val, dtype=np.int64))
     hist = History()
@@ -145,6 +160,7 @@ def fit(X_train: np.ndarray, y_train: np.ndarray, X_val: np.ndarray, y_val: np.n
                 for w in kernels:
                     w.grad.add_(w.detach(), alpha=2.0 * config.l2)
             opt.step()
+            _flush_tiny(kernels)
             loss_sum += float(ce.detach()) * idx.numel()
             correct += int((logits.argmax(1) == yb).sum())
         hist.train_loss.append(loss_sum / n)
@@ -162,8 +178,11 @@ def fit(X_train: np.ndarray, y_train: np.ndarray, X_val: np.ndarray, y_val: np.n
             log(f"epoch {epoch:3d}  loss {hist.train_loss[-1]:.4f}  acc {hist.train_acc[-1]:5.1f}  "
                 f"val_loss {v_loss:.4f}  val_acc {v_acc:5.1f}")
     model.load_state_dict(best_state)
+    _flush_tiny(model.parameters())
     model.eval()
     hist.seconds = time.perf_counter() - t0
+    if flush_ok:
+        torch.set_flush_denormal(False)
     return model, hist
 
 

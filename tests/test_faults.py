@@ -151,9 +151,19 @@ def test_broken(healthy):
     m = ms("broken@5")
     w = window(m, 5)
     slot = m.pinion_tooth == 5
-    assert (m.k_pair_N_per_m[slot] == 0).all() and m.in_contact[slot].all()
+    double = slot.any(axis=1) & m.in_contact.all(axis=1)     # the broken tooth's double-contact rows
+    single = slot[:, 0] & ~m.in_contact[:, 1]                # its single-contact stretch
+    assert m.in_contact[slot].all() and double.any() and single.any()
+    assert (m.k_pair_N_per_m[slot & double[:, None]] == 0).all()
     other = np.where(slot[:, 0], m.k_pair_N_per_m[:, 1], m.k_pair_N_per_m[:, 0])
-    np.testing.assert_allclose(m.k_total_N_per_m[w], other[w])  # only the other pair carries
+    np.testing.assert_allclose(m.k_total_N_per_m[double], other[double])  # only the other pair carries
+    # single-contact stretch: the neighbours' extended contact, from the leaving pair's exit value to
+    # the entering pair's entry value, finite, and more compliant than the healthy tooth there
+    k_single = m.k_total_N_per_m[single]
+    ends = sorted((m.k_total_N_per_m[np.flatnonzero(single)[0] - 1],
+                   m.k_total_N_per_m[np.flatnonzero(single)[-1] + 1]))
+    assert np.all(k_single > 0) and np.all(k_single >= 0.98 * ends[0]) and np.all(k_single <= 1.02 * ends[1])
+    assert np.all(k_single < healthy.k_total_N_per_m[single])
     np.testing.assert_array_equal(m.k_total_N_per_m[~w], healthy.k_total_N_per_m[~w])
 
 

@@ -326,7 +326,9 @@ class MeshStiffness:
     k_pair_N_per_m : (N, 2) per pair; slot 0 = the pair of pinion tooth n that entered contact at the
         start of the current mesh period ``[nP, (n+1)P)``; slot 1 = the pair of tooth n-1, in contact
         only while ``theta - nP < double_contact_rad`` (else 0).
-    in_contact : (N, 2) bool, geometric contact (a broken tooth is "in contact" with k = 0).
+    in_contact : (N, 2) bool, geometric contact (a broken tooth is "in contact": k = 0 over its
+        double-contact stretches, the neighbours' extended contact over its single-contact stretch,
+        see ``_bridge_broken_teeth``).
     pinion_tooth : (N, 2) int, tooth index of each slot (-1 where not in contact).
     loa_position_m : (N, 2) contact point distance from T1 along the line of action (nan if none).
     mesh_period_rad, double_contact_rad, pitch_point_loa_m : float
@@ -347,6 +349,30 @@ class MeshStiffness:
     points_per_mesh: int
     compliance_m_per_N: dict = field(repr=False)
     fault_label: str = "healthy"
+
+
+def _bridge_broken_teeth(k_pair: np.ndarray, by_tooth: dict, z1: int, ppm: int, n_second: int) -> None:
+    """Give each broken tooth's single-contact stretch the stiffness of its neighbours (in place).
+
+    Over a broken tooth's double-contact stretches the other pair carries the load alone (seed
+    formula 37): its slot is 0 there. Over its single-contact stretch ``[nP + D, (n+1)P)`` no other
+    pair is in contact on the nominal path, yet a real pinion does not fly free: the leaving tooth
+    (n-1) and the entering tooth (n+1) carry the load in extended (tip-corner) contact just outside
+    the nominal path. Model: there the stiffness runs linearly from the leaving pair's value at its
+    exit to the entering pair's value at its entry, kept in the broken tooth's slot 0. The mesh
+    stiffness stays finite and continuous at the ends of the stretch (k = 0 there would, in a model
+    without contact loss, let the pinion run ahead by millimetres and then hit the next tooth with a
+    force of order 1e5 N). The tip values are the lowest of a pair, so the stretch is more compliant
+    than healthy single contact, as corner contact is.
+    """
+    for tooth, fault in by_tooth.items():
+        if not isinstance(fault, BrokenTooth):
+            continue
+        j = np.arange(n_second, ppm)
+        k_exit = k_pair[tooth * ppm + n_second - 1, 1]        # pair of tooth n-1 near its exit
+        k_entry = k_pair[((tooth + 1) % z1) * ppm, 0]         # pair of tooth n+1 at its entry
+        w = (j - n_second + 1) / (ppm - n_second + 1)
+        k_pair[tooth * ppm + j, 0] = k_exit + (k_entry - k_exit) * w
 
 
 def mesh_stiffness(pair: GearPair, faults: FaultSet | None = None, points_per_mesh: int = 200,
@@ -414,6 +440,7 @@ def mesh_stiffness(pair: GearPair, faults: FaultSet | None = None, points_per_me
     k_pair = np.zeros((n_total, 2))
     ok = ~np.isnan(total_compliance)
     k_pair[ok] = 1.0 / total_compliance[ok]
+    _bridge_broken_teeth(k_pair, by_tooth, z1, ppm, n_second)
     in_contact = np.zeros((n_total, 2), dtype=bool)
     in_contact[:, 0] = True
     in_contact[:, 1] = second
