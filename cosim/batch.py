@@ -293,8 +293,8 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
     off_in, off_out = (float(x) for x in rng.uniform(-0.5, 0.5, 2))
     cpr = sensors.QUADRATURE * p["encoder_ppr"]
     enc = sensors.encoders(arrays["theta_in_rad"], arrays["theta_out_rad"], z1, z2, counts_per_rev=cpr,
-                           offset_in_counts=off_in, offset_out_counts=off_out)
-    for k in ("encoder_in_counts", "encoder_out_counts", "te_encoder_rad"):
+                           offset_in_counts=off_in, offset_out_counts=off_out, fs_hz=1.0 / p["step_s"])
+    for k in ds.ENCODER_CHANNELS:
         arrays[k], units[k] = enc[k], ds.UNITS[k]
     fs = 1.0 / p["step_s"]
     acc = sensors.accelerometer(arrays["ay_p_m_per_s2"], fs_in_hz=fs)

@@ -80,12 +80,15 @@ SENSOR_CHANNELS: dict[str, str] = {
     "encoder_in_counts": "count",
     "encoder_out_counts": "count",
     "te_encoder_rad": "rad",
+    "te_encoder_timed_rad": "rad",
     "accel_time_s": "s",
     "accel_V": "V",
     "accel_m_per_s2": "m/s2",
 }
 UNITS: dict[str, str] = {**{c: u for c, u in RIG_CHANNELS.values()}, **SENSOR_CHANNELS}
 """Unit of every channel a scenario file may hold."""
+ENCODER_CHANNELS = ("encoder_in_counts", "encoder_out_counts", "te_encoder_rad", "te_encoder_timed_rad")
+"""The encoders' channels (`cosim.sensors.encoders`), on the `time_s` time base."""
 ACCEL_CHANNELS = ("accel_time_s", "accel_V", "accel_m_per_s2")
 """Channels on the accelerometer's time base (`accel_fs_hz`); all others are on `time_s` (`fs_hz`)."""
 

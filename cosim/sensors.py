@@ -45,6 +45,8 @@ ACCEL_SENSITIVITY_V_PER_M_PER_S2 = 10.25e-3
 """Accelerometer sensitivity: 10.25 mV/(m/s²)."""
 ACCEL_FS_HZ = 10_240.0
 """Accelerometer acquisition rate (Hz)."""
+TIMER_CLOCK_HZ = 80e6
+"""Counter clock (Hz) that time-stamps encoder edges in the time-interval TE method (`encoder_timed_angle_rad`)."""
 BANDPASS_HZ = (10.0, 1000.0)
 """The rig's TE band-pass (Hz): removes shaft-rate imbalance/misalignment and high-frequency noise."""
 
@@ -141,12 +143,72 @@ def measured_te_rad(counts_in, counts_out, z1: int, z2: int,
     return diff_counts_times_z2.astype(float) * (2.0 * np.pi / (counts_per_rev * int(z2)))
 
 
+def encoder_timed_angle_rad(theta_rad, fs_hz: float = ENCODER_FS_HZ,
+                            counts_per_rev: int = COUNTS_PER_REV, clock_hz: float = TIMER_CLOCK_HZ,
+                            offset_counts: float = 0.0) -> np.ndarray:
+    """Shaft angle measured by time-stamping the encoder's edges (the time-interval method).
+
+    TE rigs rarely read bare counts: a counter card latches each edge's time on a fast clock, and the
+    angle at a sampling instant is the last edge's angle plus the time since that edge over the last
+    edge period, times one count. The resolution is then about ``omega / clock_hz`` rad instead of a
+    whole count (at 600 rpm and 80 MHz: 0.8 µrad against 157 µrad per count).
+
+    The model is sampled at ``fs_hz`` only, so between samples the angle is taken as linear (the edge
+    times are where that line crosses each count); the clock quantises the time since the last edge
+    (floor) and the edge period (nearest tick). Where the shaft stands still or turns backwards the
+    measurement falls back to the last count.
+
+    Parameters
+    ----------
+    theta_rad : array_like
+        True shaft angle (rad), 1-D, sampled at ``fs_hz``.
+    fs_hz : float, default 10 kHz
+        Sampling rate of ``theta_rad`` (Hz), > 0.
+    counts_per_rev : int, default 40,000
+        Counts per revolution, >= 1.
+    clock_hz : float, default 80 MHz
+        Counter clock (Hz), > 0.
+    offset_counts : float, default 0
+        Sub-count phase of the grating, in [-0.5, 0.5] (as in `encoder_counts`).
+
+    Returns
+    -------
+    np.ndarray
+        Measured angle (rad), same shape as ``theta_rad``.
+    """
+    theta = _as_1d_or_nd_float(theta_rad, "theta_rad")
+    if theta.ndim != 1 or theta.size < 2:
+        raise ValueError(f"theta_rad must be 1-D with at least 2 samples, got shape {theta.shape}")
+    fs = _positive(fs_hz, "fs_hz")
+    clock = _positive(clock_hz, "clock_hz")
+    cpr = int(counts_per_rev)
+    if cpr != counts_per_rev or cpr < 1:
+        raise ValueError(f"counts_per_rev must be an integer >= 1, got {counts_per_rev!r}")
+    off = float(offset_counts)
+    if not (-0.5 <= off <= 0.5):
+        raise ValueError(f"offset_counts must be in [-0.5, 0.5], got {offset_counts!r}")
+    x = theta * (cpr / (2.0 * np.pi)) + off                 # angle in counts
+    last_edge = np.floor(x)
+    rate = np.empty_like(x)                                  # counts per second over the last interval
+    rate[1:] = np.diff(x) * fs
+    rate[0] = rate[1]
+    moving = rate > 0.0
+    safe_rate = np.where(moving, rate, 1.0)
+    ticks_since = np.floor((x - last_edge) / safe_rate * clock)
+    ticks_period = np.maximum(np.rint(clock / safe_rate), 1.0)
+    frac = np.where(moving, np.minimum(ticks_since / ticks_period, 1.0), 0.0)
+    return (last_edge + frac - off) * (2.0 * np.pi / cpr)
+
+
 def encoders(theta_in_rad, theta_out_rad, z1: int, z2: int, counts_per_rev: int = COUNTS_PER_REV,
-             offset_in_counts: float = 0.0, offset_out_counts: float = 0.0) -> dict[str, np.ndarray]:
+             offset_in_counts: float = 0.0, offset_out_counts: float = 0.0, fs_hz: float = ENCODER_FS_HZ,
+             clock_hz: float = TIMER_CLOCK_HZ) -> dict[str, np.ndarray]:
     """Both shaft encoders at once: counts, measured angles and measured TE.
 
     Returns a dict with ``encoder_in_counts``, ``encoder_out_counts`` (int64), ``theta_in_meas_rad``,
-    ``theta_out_meas_rad`` and ``te_encoder_rad`` (see `measured_te_rad`).
+    ``theta_out_meas_rad``, ``te_encoder_rad`` (from bare counts, see `measured_te_rad`) and
+    ``te_encoder_timed_rad`` (the same TE from edge time-stamps, see `encoder_timed_angle_rad`;
+    ``fs_hz`` and ``clock_hz`` are its sampling rate and counter clock).
     """
     ci = encoder_counts(theta_in_rad, counts_per_rev, offset_in_counts)
     co = encoder_counts(theta_out_rad, counts_per_rev, offset_out_counts)
@@ -156,6 +218,10 @@ def encoders(theta_in_rad, theta_out_rad, z1: int, z2: int, counts_per_rev: int 
         "theta_in_meas_rad": encoder_angle_rad(ci, counts_per_rev),
         "theta_out_meas_rad": encoder_angle_rad(co, counts_per_rev),
         "te_encoder_rad": measured_te_rad(ci, co, z1, z2, counts_per_rev),
+        "te_encoder_timed_rad": (
+            encoder_timed_angle_rad(theta_out_rad, fs_hz, counts_per_rev, clock_hz, offset_out_counts)
+            - encoder_timed_angle_rad(theta_in_rad, fs_hz, counts_per_rev, clock_hz, offset_in_counts)
+            * (int(z1) / int(z2))),
     }
 
 

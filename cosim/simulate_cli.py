@@ -5,7 +5,7 @@
 
 The CSV has one header row: `time_s`, every channel `cosim.rig.simulate_rig` recorded (the FMU
 output names of docs/architecture.md, plus `tau_in`, `tau_load`), then the encoder channels
-`encoder_in_counts`, `encoder_out_counts`, `te_encoder_rad` (cosim.sensors). Units are in the sidecar
+`encoder_in_counts`, `encoder_out_counts`, `te_encoder_rad`, `te_encoder_timed_rad` (cosim.sensors). Units are in the sidecar
 `<out stem>.units.json` ({"units": {column: unit}, "params": {...}, "fs_hz": ...}). The
 accelerometer's 10.24 kHz channel is on another time base and is not in the CSV (use
 `gear-cosim batch` for a dataset with every channel).
@@ -61,10 +61,10 @@ def run(args: argparse.Namespace) -> int:
     except FileNotFoundError as exc:
         raise ValueError(f"--fmu-dir: {exc}") from None
     z1, z2 = gear_teeth(args.preset)
-    enc = sensors.encoders(out["theta_in"], out["theta_out"], z1, z2)
+    enc = sensors.encoders(out["theta_in"], out["theta_out"], z1, z2, fs_hz=1.0 / args.step)
     columns = {"time_s": out["time_s"]}
     columns.update({k: v for k, v in out.items() if k != "time_s"})
-    for k in ("encoder_in_counts", "encoder_out_counts", "te_encoder_rad"):
+    for k in ds.ENCODER_CHANNELS:
         columns[k] = enc[k]
     units = {}
     for k in columns:

@@ -167,3 +167,28 @@ def test_angle_resampling_tolerates_a_small_back_swing_and_low_speed_plateaus():
     grid, y = s.resample_to_angle(np.sin(5 * theta), meas, 128)
     mid = slice(len(y) // 8, -len(y) // 8)
     np.testing.assert_allclose(y[mid], np.sin(5 * grid[mid]), atol=0.02)
+
+
+def test_timed_encoder_resolves_far_below_a_count():
+    """Time-stamping the edges on an 80 MHz clock: error ~ omega/clock, not a count (157 µrad)."""
+    from cosim import sensors
+
+    fs = 10_000.0
+    t = np.arange(20_000) / fs
+    omega = 2 * np.pi * 10.37                                     # 622 rpm: counts/sample not an integer
+    theta = omega * t + 3e-6 * np.sin(2 * np.pi * 500.0 * t)      # a 3 µrad mesh-rate ripple
+    count = 2 * np.pi / sensors.COUNTS_PER_REV
+    timed = sensors.encoder_timed_angle_rad(theta, fs, offset_counts=0.3)
+    bare = sensors.encoder_angle_rad(sensors.encoder_counts(theta, offset_counts=0.3))
+    err_timed = timed[1:] - theta[1:]
+    assert np.max(np.abs(err_timed)) < 4 * omega / sensors.TIMER_CLOCK_HZ + 1e-9   # ~3 µrad bound
+    assert np.std(err_timed) < 0.01 * count
+    assert np.std(bare - theta) > 0.2 * count                     # bare counts: ~count/sqrt(12)
+    # the ripple survives in the timed angle, not in the counts
+    ripple = lambda a: np.abs(np.fft.rfft(a - omega * t))[1000]  # noqa: E731  (500 Hz bin)
+    assert ripple(timed) == pytest.approx(ripple(theta), rel=0.05)
+    # at standstill it falls back to the last count
+    still = sensors.encoder_timed_angle_rad(np.full(10, 0.01), fs)
+    assert np.all(np.abs(still - 0.01) <= count)
+    with pytest.raises(ValueError, match="clock_hz must be"):
+        sensors.encoder_timed_angle_rad(theta, fs, clock_hz=0.0)
