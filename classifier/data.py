@@ -25,7 +25,6 @@ windows and applied to all windows (the model's config stores them).
 from __future__ import annotations
 
 import hashlib
-import json
 import zlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path

@@ -15,6 +15,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from classifier.data import DataConfig, load_dataset
@@ -33,11 +34,14 @@ def _window_s(ds, step: int, wanted_s: float) -> float:
     return min(wanted_s, round(fits, 3))
 
 
-def quick_compare(dataset_dir: str | Path, te_signal: str = "te-bandpass", vib_signal: str = "vib-acc",
+def quick_compare(dataset_dir: str | Path, te_signal: str | None = None, vib_signal: str = "vib-acc",
                   window_s: float = 0.2, step: int = 100, max_windows_per_class: int = 150,
                   epochs: int = 20, split: str = "blocked", seed: int = 0, threads: int | None = 1,
                   log=None) -> dict:
     """Train on `te_signal`, then on `vib_signal`; return both test accuracies (%).
+
+    `te_signal` None: `te-timed-bandpass` when the dataset has the time-interval TE channel, else
+    `te-bandpass`.
 
     Returns {"te": {"signal", "accuracy", "window", "n_windows"}, "vibration": {...},
     "te_accuracy", "vibration_accuracy", "classes", "split", "epochs", "seconds"}.
@@ -46,6 +50,9 @@ def quick_compare(dataset_dir: str | Path, te_signal: str = "te-bandpass", vib_s
     old_threads = torch.get_num_threads()
     ds = load_dataset(dataset_dir)
     w_s = _window_s(ds, step, window_s)
+    if te_signal is None:
+        with np.load(ds.scenarios[0].path, allow_pickle=False) as z:
+            te_signal = "te-timed-bandpass" if "te_encoder_timed_rad" in z.files else "te-bandpass"
     out = {"classes": ds.classes, "split": split, "epochs": epochs, "window_s": w_s}
     try:
         for role, signal in (("te", te_signal), ("vibration", vib_signal)):

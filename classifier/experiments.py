@@ -14,14 +14,17 @@ Choices (documented here once):
   speed). Signals: model TE `te-model` (the paper's simulated TE) against vibration displacement
   `vib-disp` (y_p). Noise: none, 20, 10, 0 dB, added per recording with the zero-mean signal power as
   reference. Windows of 2000 samples (0.2 s), 500 per class, step 100.
-- table6: rig preset, five classes, 600 rpm, 0 and 10 N·m; `te-bandpass` against `vib-acc`.
+- table6: rig preset, five classes, 600 rpm, 0 and 10 N·m; band-passed encoder TE against vibration
+  acceleration `vib-acc`. The TE is the time-interval channel (`te-timed-bandpass`): whole counts
+  (`te-bandpass`) cannot resolve the simulated rig's mesh-rate TE (docs/dataset.md).
 - table7: rig, 0 N·m, windows of 1.0 / 0.5 / 0.2 / 0.1 s (samples at each signal's own rate: 10 kHz
-  for TE, 10.24 kHz for the accelerometer), 500 windows per class, step 100; `te-bandpass` vs `vib-acc`.
+  for TE, 10.24 kHz for the accelerometer), 500 windows per class, step 100; `te-timed-bandpass` vs
+  `vib-acc`. The rig's residual drag gives the "0 N·m" mesh a small load (cosim.rig).
 - cross-speed: healthy / crack at 10 N·m; trained on 600 rpm, tested on every window of the 60 rpm
   recordings (up to 100 per class). The paper's "same samples per revolution" trick is done by
   angle-domain resampling from the input encoder: `te-angle` (1000 samples/rev, band-passed at
   orders 1-100, i.e. 10-1000 Hz at 600 rpm) against `vib-acc-angle` (1024 samples/rev). The plain
-  time-domain signals (`te-bandpass`, `vib-acc`) are run too, to show what the resampling buys.
+  time-domain signals (`te-timed-bandpass`, `vib-acc`) are run too, to show what the resampling buys.
 
 Durations are chosen so that 500 windows per class fit both the `paper` protocol and the `blocked`
 split (its test block, the last 20 % of a recording, must hold 100 windows: window + 99 steps).
@@ -86,7 +89,7 @@ class Experiment:
 
 
 FIVE = ("crack", "healthy", "pitting", "broken", "double-crack")
-RIG_TE, RIG_VIB = ("te", "te-bandpass"), ("vibration", "vib-acc")
+RIG_TE, RIG_VIB = ("te", "te-timed-bandpass"), ("vibration", "vib-acc")
 
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
     Experiment(
@@ -369,7 +372,12 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
                     log(line)
     results = [e for entries in results_by_task for e in entries]
     total = time.perf_counter() - t_start
+    command = (f"gear-classify experiment {exp.name}{' --quick' if exp.quick else ''} --out {out}"
+               f"{'' if data is None else f' --data {data}'} --repeats {exp.repeats} --epochs {exp.epochs}"
+               f" --seed {seed}{'' if scenario is None else f' --scenario {scenario}'}"
+               + "".join(f" --grid-set {k}={json.dumps(v)}" for k, v in (grid_overrides or {}).items()))
     doc = {
+        "command": command,
         "experiment": exp.name, "title": exp.title, "quick": exp.quick,
         "created_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "spec": exp.to_dict(), "train_config": tcfg.to_dict(),

@@ -145,8 +145,10 @@ def comparison_notes(doc: dict) -> list[str]:
                     why = ("the `paper` split scores higher: its test windows overlap training windows "
                            "(step 100 < window), so part of its test set is memorised signal")
                 elif g < -tol:
-                    why = ("the `blocked` split scores higher, so the difference is run-to-run scatter "
-                           "(few windows or seeds), not leakage")
+                    why = ("the `blocked` split scores higher, which leakage cannot explain: on a nearly "
+                           "periodic simulated signal every time block repeats the same waveforms, so "
+                           "the gap reflects the training sets (consecutive windows in `blocked`, "
+                           "spread-out ones in `paper`) and seed scatter")
                 else:
                     why = ("the two splits agree: on these recordings the overlap does not inflate the "
                            "score (a periodic, stationary signal looks alike in every time block)")
@@ -161,12 +163,20 @@ def comparison_notes(doc: dict) -> list[str]:
                          f"unloaded pair (0 N·m, no drag) has no mesh force, hence no TE ripple and no "
                          f"vibration.")
     if doc.get("quick"):
-        notes.append("This is a `--quick` run (short recordings, 100 windows per class, 20 epochs at "
-                     "lr 1e-3, one seed): it checks the pipeline, its numbers are not a replication.")
+        sp = doc["spec"]
+        notes.append(f"This is a `--quick` run (short recordings, {sp['windows_per_class']} windows per class, "
+                     f"{sp['epochs']} epochs at lr {sp['lr']:g}, {sp['repeats']} seed(s)): it checks the "
+                     f"pipeline, its numbers are not a replication.")
     sim = str(doc.get("dataset", {}).get("simulator", ""))
     if "synthetic" in sim:
         notes.append("The dataset came from `cosim.batch:synthetic_rig`, an analytic stand-in, not the "
                      "physics: the numbers say nothing about the paper's claim.")
+    notes.append("Caveat for every split here: the simulated recordings are deterministic and nearly "
+                 "periodic (one pinion revolution, modulated by the gear's), so a test window from a "
+                 "later time block shows waveforms the network saw in training, only with fresh noise. "
+                 "`blocked` removes shared samples, not this; generalisation to another assembly (the "
+                 "seed re-mounted its gears between trials) would need scenarios that differ "
+                 "physically and the `by-scenario` split.")
     notes.append("Why numbers can differ from the seed at all: our data are simulated (the seed's "
                  "Tables 6-7 are measured on a real rig, with assembly scatter, sensor noise and "
                  "misalignment our model lacks, or has only in part); the seed does not say how its "
@@ -262,10 +272,10 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> Path:
     tc = doc["train_config"]
     ds = doc["dataset"]
     classes = doc["results"][0]["classes"] if doc["results"] else []
-    cmd = f"gear-classify experiment {doc['experiment']}{' --quick' if doc['quick'] else ''} --out OUT"
+    cmd = doc.get("command") or f"gear-classify experiment {doc['experiment']} --out OUT"
     L = [f"# {doc['title']}{' (quick run)' if doc['quick'] else ''}", ""]
     L.append(f"Written by `{cmd}` on {doc['created_utc']} in {doc['seconds']['total']:.0f} s "
-             f"(dataset {doc['seconds']['data']:.0f} s) with {doc.get('torch_threads')} torch threads. "
+             f"(dataset {doc['seconds']['data']:.0f} s) with {doc.get('jobs', 1)} job(s) of {doc.get('torch_threads')} torch thread(s). "
              f"Numbers: test-split accuracy in %, mean ± standard deviation over "
              f"{spec['repeats']} seed(s); the seed paper's numbers (Wang et al. 2025) beside ours.")
     L.append("")
@@ -315,8 +325,7 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> Path:
     L.append("## Reproduce")
     L.append("")
     L.append("```bash")
-    L.append(f"gear-classify experiment {doc['experiment']}{' --quick' if doc['quick'] else ''} "
-             f"--out {out} --repeats {spec['repeats']}")
+    L.append(cmd)
     L.append("```")
     L.append("")
     L.append("`results.json` beside this file holds every number, curve and confusion matrix.")

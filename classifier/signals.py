@@ -7,14 +7,21 @@ picks channels and calls it.
 
 | name            | channels (scenario .npz)                         | processing                                  |
 |-----------------|--------------------------------------------------|---------------------------------------------|
-| `te`            | `te_encoder_rad`                                 | none (encoder TE, rad, output shaft)        |
+| `te`            | `te_encoder_rad`                                 | none (encoder TE from counts, rad)          |
 | `te-bandpass`   | `te_encoder_rad`                                 | band-pass 10-1000 Hz, zero phase (§5.1)     |
+| `te-timed`      | `te_encoder_timed_rad`                           | none (encoder TE by edge time-stamps, rad)  |
+| `te-timed-bandpass` | `te_encoder_timed_rad`                       | band-pass 10-1000 Hz, zero phase            |
 | `te-model`      | `te_m`                                           | none (model TE, m; the paper's simulation)  |
 | `dte`           | `dte_m`                                          | none (dynamic TE, m)                        |
 | `vib-disp`      | `y_p_m`                                          | none (pinion displacement along the LOA, m) |
 | `vib-acc`       | `accel_m_per_s2` (else `accel_V`)                | none (accelerometer, 10.24 kHz)             |
-| `te-angle`      | `te_encoder_rad`, `encoder_in_counts`            | angle-domain resampling, then band-pass of orders 1-100 (= 10-1000 Hz at 600 rpm) |
+| `te-angle`      | `te_encoder_timed_rad`, `encoder_in_counts`      | angle-domain resampling, then band-pass of orders 1-100 (= 10-1000 Hz at 600 rpm) |
 | `vib-acc-angle` | `accel_m_per_s2` (else `accel_V`), `encoder_in_counts` | angle-domain resampling             |
+
+`te_encoder_rad` comes from whole encoder counts (157 µrad per count): at the rig's loads the
+mesh-rate TE ripple is far below a count, so it resolves shaft-rate events only; the time-interval
+channel `te_encoder_timed_rad` (edges time-stamped at 80 MHz, docs/dataset.md) resolves the ripple,
+as TE test rigs do. The rig experiments use the band-passed timed TE.
 
 Angle-domain signals have `samples_per_rev` samples per input-shaft (pinion) revolution: by default
 1000 for TE and 1024 for acceleration, which is what the 10 kHz / 10.24 kHz channels give at 600 rpm
@@ -29,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 ACCEL_CHANNELS = ("accel_m_per_s2", "accel_V")
-COUNTS_PER_REV = 40_000            # 10,000 ppr x 4 (quadrature), docs/dataset.md
+COUNTS_PER_REV = 40_000            # 10,000 ppr x 4 (quadrature) unless meta_json says otherwise
 BANDPASS_HZ = (10.0, 1000.0)       # the paper's band-pass of the rig TE (§5.1)
 REFERENCE_SPEED_RPM = 600.0        # the rig's rated speed: angle-domain band edges are scaled from it
 
@@ -59,13 +66,17 @@ SIGNALS: dict[str, Signal] = {s.name: s for s in [
     Signal("te", (("te_encoder_rad",),), "fs_hz", "rad", "encoder TE at the output shaft", "te"),
     Signal("te-bandpass", (("te_encoder_rad",),), "fs_hz", "rad",
            "encoder TE, band-passed 10-1000 Hz (zero phase)", "te"),
+    Signal("te-timed", (("te_encoder_timed_rad",),), "fs_hz", "rad",
+           "encoder TE at the output shaft, time-interval method", "te"),
+    Signal("te-timed-bandpass", (("te_encoder_timed_rad",),), "fs_hz", "rad",
+           "time-interval encoder TE, band-passed 10-1000 Hz (zero phase)", "te"),
     Signal("te-model", (("te_m",),), "fs_hz", "m", "model TE along the line of action", "te"),
     Signal("dte", (("dte_m",),), "fs_hz", "m", "model dynamic TE", "te"),
     Signal("vib-disp", (("y_p_m",),), "fs_hz", "m", "pinion vibration displacement (line of action)",
            "vibration"),
     Signal("vib-acc", (ACCEL_CHANNELS,), "accel_fs_hz", "m/s² (or V)", "accelerometer", "vibration"),
-    Signal("te-angle", (("te_encoder_rad",), ("encoder_in_counts",)), "angle", "rad",
-           "encoder TE resampled to fixed samples per input revolution, orders 1-100", "te",
+    Signal("te-angle", (("te_encoder_timed_rad",), ("encoder_in_counts",)), "angle", "rad",
+           "time-interval encoder TE resampled to fixed samples per input revolution, orders 1-100", "te",
            samples_per_rev=1000),
     Signal("vib-acc-angle", (ACCEL_CHANNELS, ("encoder_in_counts",)), "angle", "m/s² (or V)",
            "accelerometer resampled to fixed samples per input revolution", "vibration",
@@ -131,7 +142,7 @@ def extract(signal: Signal | str, arrays: dict, meta: dict, samples_per_rev: int
     x = np.asarray(arrays[names[0]], dtype=np.float64)
     if sig.rate_key == "fs_hz":
         fs = float(meta["fs_hz"])
-        if sig.name == "te-bandpass":
+        if sig.name in ("te-bandpass", "te-timed-bandpass"):
             x = bandpass(x, fs, *BANDPASS_HZ)
         return x, fs
     if sig.rate_key == "accel_fs_hz":
@@ -139,7 +150,8 @@ def extract(signal: Signal | str, arrays: dict, meta: dict, samples_per_rev: int
     # angle domain
     spr = int(samples_per_rev or sig.samples_per_rev)
     fs = float(meta["fs_hz"])
-    theta = _sensors().encoder_angle_rad(np.asarray(arrays[names[1]]), COUNTS_PER_REV)
+    cpr = int(meta.get("encoder_counts_per_rev", COUNTS_PER_REV))
+    theta = _sensors().encoder_angle_rad(np.asarray(arrays[names[1]]), cpr)
     n_theta = theta.size
     t_theta = np.arange(n_theta) / fs
     if names[0] in ACCEL_CHANNELS:

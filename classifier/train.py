@@ -98,7 +98,7 @@ def _adam(model: nn.Module, lr: float) -> torch.optim.Optimizer:
 
 
 @torch.no_grad()
-def predict_logits(model: nn.Module, X: np.ndarray | torch.Tensor, batch_size: int = 64) -> torch.Tensor:
+def predict_logits(model: nn.Module, X: np.ndarray | torch.Tensor, batch_size: int = 128) -> torch.Tensor:
     """Logits for windows X (n, length), eval mode, in chunks."""
     was_training = model.training
     model.eval()
@@ -110,12 +110,12 @@ def predict_logits(model: nn.Module, X: np.ndarray | torch.Tensor, batch_size: i
     return torch.cat(out)
 
 
-def predict_proba(model: nn.Module, X: np.ndarray, batch_size: int = 64) -> np.ndarray:
+def predict_proba(model: nn.Module, X: np.ndarray, batch_size: int = 128) -> np.ndarray:
     """Class probabilities (softmax of the logits), (n, n_classes)."""
     return torch.softmax(predict_logits(model, X, batch_size), dim=1).numpy()
 
 
-def predict(model: nn.Module, X: np.ndarray, batch_size: int = 64) -> np.ndarray:
+def predict(model: nn.Module, X: np.ndarray, batch_size: int = 128) -> np.ndarray:
     """Predicted class indices."""
     return predict_logits(model, X, batch_size).argmax(dim=1).numpy()
 

@@ -58,6 +58,7 @@ def _channels(preset: str, fault: str, speed_rpm: float, load_Nm: float, duratio
         "encoder_in_counts": counts_in, "encoder_out_counts": counts_out,
         # synthetic: the encoder TE is the angular TE itself (no quantisation), so it carries the bump
         "te_encoder_rad": -te_angle,
+        "te_encoder_timed_rad": -te_angle + 1e-3 * amp * rng.standard_normal(n),
         "accel_time_s": ta, "accel_m_per_s2": acc, "accel_V": acc * 10.25e-3,
     }
 
@@ -87,6 +88,7 @@ def write_dataset(root, scenarios, difference: float = 1.0, noise: float = 0.2,
         z1, z2 = TEETH.get(p["preset"], (50, 150))
         meta = {"schema": "gearte-dataset", "schema_version": schema_version, "params": params,
                 "fs_hz": FS_HZ, "accel_fs_hz": ACCEL_FS_HZ, "units": {}, "z1": z1, "z2": z2,
+                "encoder_counts_per_rev": 40_000,
                 "fmu_guids": {}}
         rel = f"scenarios/{sid}.npz"
         np.savez(root / rel, meta_json=np.array(json.dumps(meta)), **arrays)

@@ -141,7 +141,8 @@ def test_signals_and_normalisation_from_training_split_only(two_class):
     assert p.normaliser.mean == pytest.approx(train.mean())
     assert p.normaliser.std == pytest.approx(train.std())
     assert abs(p.X["train"].mean()) < 1e-4 and p.X["test"].dtype == np.float32
-    for signal in ("te-bandpass", "te-model", "dte", "vib-disp", "vib-acc", "te-angle", "vib-acc-angle"):
+    for signal in ("te-bandpass", "te-timed", "te-timed-bandpass", "te-model", "dte", "vib-disp", "vib-acc",
+                   "te-angle", "vib-acc-angle"):
         rec = load_recordings(ds, signal)[0]
         assert rec.x.ndim == 1 and rec.x.size > 20_000 and np.isfinite(rec.x).all(), signal
     assert load_recordings(ds, "vib-acc")[0].rate == 10_240.0
@@ -268,3 +269,15 @@ def test_cli_train_evaluate_predict(tmp_path, two_class, capsys):
                  "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
     assert "error: window must be at most the recording length" in err and "Traceback" not in err
+
+
+def test_the_classifier_never_imports_fmu_code():
+    import subprocess
+    import sys
+
+    code = ("import sys, classifier.cli, classifier.experiments, classifier.demo, classifier.pipeline, "
+            "classifier.report; classifier.cli.build_parser(); "
+            "bad = [m for m in ('fmpy', 'pythonfmu', 'gearte_fmi', 'cosim.rig', 'cosim.master', 'cosim.batch', "
+            "'build_fmu') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr

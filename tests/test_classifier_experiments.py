@@ -84,7 +84,7 @@ def test_quick_compare_for_the_demo(tmp_path):
                          difference=3.0)
     r = quick_compare(data, epochs=5)
     assert 0 <= r["te_accuracy"] <= 100 and 0 <= r["vibration_accuracy"] <= 100
-    assert r["te"]["signal"] == "te-bandpass" and r["vibration"]["signal"] == "vib-acc"
+    assert r["te"]["signal"] == "te-timed-bandpass" and r["vibration"]["signal"] == "vib-acc"
     assert r["seconds"] < 30
 
 

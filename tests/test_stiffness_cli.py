@@ -43,7 +43,15 @@ def test_fault_file(tmp_path):
     csv = tmp_path / "k.csv"
     assert main(["stiffness", "--fault-file", str(f), "--points-per-mesh", "20", "--csv", str(csv)]) == 0
     _, data = read_csv(csv)
-    assert data[:, 1].min() == 0.0  # the broken tooth's single-contact stretch carries nothing
+    from gearte_physics.faults import parse_fault
+    from gearte_physics.presets import get_preset
+    from gearte_physics.stiffness import mesh_stiffness
+
+    expect = mesh_stiffness(get_preset("table2").pair, parse_fault(f.read_text(), "table2"), 20)
+    np.testing.assert_allclose(data[:, 1], expect.k_total_N_per_m, rtol=1e-9)  # the file = the JSON text
+    k_pair = data[:, 2:4]
+    tooth = data[:, 4:6]
+    assert np.all(k_pair[(tooth == 2) & (k_pair[:, ::-1] > 0)] == 0)  # broken: only the other pair carries
 
 
 def test_rig_preset(tmp_path):

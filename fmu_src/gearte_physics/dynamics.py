@@ -206,6 +206,13 @@ class GearPairParameters:
         Eccentricity phases (rad) at theta = 0.
     label : str
         Free text (preset and fault) for reports.
+    broken_teeth : tuple of int
+        Pinion teeth that are broken (:meth:`from_preset` takes them from the FaultSet's
+        ``BrokenTooth`` entries). Over each one's single-contact stretch the tip-corner gap g of the
+        neighbouring pairs (:func:`gearte_physics.geometry.broken_tooth_gap_m`) becomes a geometric TE
+        excitation ``e = -g`` (module docstring). Needs ``gear_pair``.
+    gear_pair : GearPair or None
+        The pair's geometry (for the gap), required when ``broken_teeth`` is not empty.
     """
 
     stiffness: Any
@@ -227,7 +234,10 @@ class GearPairParameters:
     runout_gear_m: float = 0.0
     runout_phase_gear_rad: float = 0.0
     label: str = ""
+    broken_teeth: tuple = ()
+    gear_pair: Any = field(default=None, repr=False)
     _model: Any = field(default=None, init=False, repr=False, compare=False)
+    _gap: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name, unit in (("base_radius_pinion_m", "m"), ("base_radius_gear_m", "m"),
@@ -261,6 +271,19 @@ class GearPairParameters:
                bool(np.all(np.isfinite(kp)) and np.all(kp >= 0)), "finite and >= 0 N/m")
         _check("stiffness.k_total_N_per_m", "(zero everywhere)", float(kp.sum()) > 0,
                "> 0 N/m somewhere in the revolution")
+        z1 = int(round(2 * math.pi / float(ms.mesh_period_rad)))
+        bt = self.broken_teeth
+        _check("broken_teeth", bt, isinstance(bt, (tuple, list)) and all(
+            isinstance(t, (int, np.integer)) and 0 <= t < z1 for t in bt) and len(set(bt)) == len(bt),
+            f"a tuple of distinct pinion tooth indices in [0, {z1 - 1}]")
+        object.__setattr__(self, "broken_teeth", tuple(sorted(int(t) for t in bt)))
+        if self.broken_teeth:
+            gp = self.gear_pair
+            _check("gear_pair", gp, gp is not None and hasattr(gp, "double_contact_rad") and math.isclose(
+                gp.mesh_period_rad, float(ms.mesh_period_rad), rel_tol=1e-9) and math.isclose(
+                gp.double_contact_rad, float(ms.double_contact_rad), rel_tol=1e-9),
+                "the GearPair the stiffness was computed for (needed with broken_teeth)")
+            object.__setattr__(self, "_gap", GapTable(gp))
 
     # ---------------------------------------------------------------------------------------------
     @classmethod
@@ -344,6 +367,8 @@ class GearPairParameters:
         if not (isinstance(points_per_mesh, (int, np.integer)) and 8 <= points_per_mesh <= 2000):
             raise ValueError(f"points_per_mesh must be an integer in [8, 2000], got {points_per_mesh!r}")
         ms = mesh_stiffness(pair, faults, points_per_mesh=int(points_per_mesh))
+        from .faults import BrokenTooth
+        broken = tuple(sorted(f.tooth for f in getattr(faults, "faults", ()) if isinstance(f, BrokenTooth)))
         return cls(
             stiffness=ms,
             base_radius_pinion_m=pair.pinion.base_radius_m,
@@ -361,12 +386,37 @@ class GearPairParameters:
             runout_pinion_m=float(runout_pinion_m), runout_phase_pinion_rad=float(runout_phase_pinion_rad),
             runout_gear_m=float(runout_gear_m), runout_phase_gear_rad=float(runout_phase_gear_rad),
             label=f"{p.name}/{getattr(faults, 'label', 'custom')}",
+            broken_teeth=broken, gear_pair=pair,
         )
 
     # ---------------------------------------------------------------------------------------------
     @property
     def has_runout(self) -> bool:
         return self.runout_pinion_m > 0 or self.runout_gear_m > 0
+
+    @property
+    def has_excitation(self) -> bool:
+        """True with runout or a broken tooth: the model carries the excitation states (e, e', e'')."""
+        return self.has_runout or bool(self.broken_teeth)
+
+    @property
+    def max_gap_m(self) -> float:
+        """Largest broken-tooth gap (m, TE units) over a single-contact stretch (0 without a broken tooth)."""
+        return 0.0 if self._gap is None else self._gap.max_gap_m
+
+    def gap_m(self, theta_rad):
+        """Broken-tooth gap g (m, TE units) at pinion angle(s) ``theta_rad`` (0 = tooth 0 enters contact).
+
+        ``g`` is 0 except over each broken tooth n's single-contact stretch ``[nP + D, (n+1)P)``; the
+        mesh deflection there is ``DTE - g`` (the excitation ``e = -g``).
+        """
+        th = np.mod(np.asarray(theta_rad, dtype=float), 2 * math.pi)
+        if self._gap is None:
+            return np.zeros_like(th)
+        P = float(self.stiffness.mesh_period_rad)
+        n = np.minimum((th // P).astype(int), int(round(2 * math.pi / P)) - 1)
+        g = self._gap.stretch_gap_m(th - n * P)
+        return np.where(np.isin(n, self.broken_teeth), g, 0.0)
 
     @property
     def effective_mass_kg(self) -> float:
@@ -380,6 +430,72 @@ class GearPairParameters:
         if self._model is None:
             object.__setattr__(self, "_model", MeshModel(self))
         return self._model
+
+
+# =================================================================================================
+# broken-tooth gap
+# =================================================================================================
+class GapTable:
+    """The tip-corner gap over a broken tooth's single-contact stretch, tabulated for the integrator.
+
+    ``phi`` is the pinion angle from the start of the broken tooth's mesh period; the stretch is
+    ``[D, P]``. Branch 1 ("leave", ``phi <= phi_x``): the leaving pair's pinion tip corner,
+    ``g = g_leave(phi - D)``; branch 2 ("enter"): the entering pair's gear tip corner,
+    ``g = g_enter(P - phi)``; ``phi_x`` is where they are equal (the maximum gap; a kink, which the
+    model makes a segment boundary). Each branch is a degree-32 Chebyshev interpolant of the exact
+    :func:`~gearte_physics.geometry.corner_gap_m` (error < 1e-14 m), sampled with its first two
+    derivatives on 512 cells for a second-order Taylor evaluation from the nearest node.
+    """
+
+    N_CELLS = 512
+
+    def __init__(self, pair):
+        from numpy.polynomial import Chebyshev
+        from scipy.optimize import brentq
+        from .geometry import corner_gap_m
+        self.P = P = float(pair.mesh_period_rad)
+        self.D = D = float(pair.double_contact_rad)
+        self.W = W = P - D
+        self.cheb = {}
+        for side in ("leave", "enter"):
+            self.cheb[side] = Chebyshev.interpolate(
+                lambda d, side=side: corner_gap_m(pair, np.clip(d, 0.0, None), side), 32, domain=[0.0, W])
+        cl, ce = self.cheb["leave"], self.cheb["enter"]
+        x = brentq(lambda d: float(cl(d) - ce(W - d)), 0.0, W, xtol=1e-15, rtol=1e-15)
+        self.phi_x = D + x
+        self.max_gap_m = float(cl(x))
+        n = self.N_CELLS
+        self.dx = W / n
+        self.inv_dx = n / W
+        d = np.arange(n + 1) * self.dx
+        self.tab = {}
+        for br, side in ((1, "leave"), (2, "enter")):
+            c = self.cheb[side]
+            self.tab[br] = (c(d).tolist(), c.deriv(1)(d).tolist(), c.deriv(2)(d).tolist())
+
+    def local(self, branch, phi):
+        """``(g, dg/dphi, d2g/dphi2)`` on branch 1 (leave) or 2 (enter) at stretch angle ``phi`` (float)."""
+        if branch == 1:
+            d, s = phi - self.D, 1.0
+        else:
+            d, s = self.P - phi, -1.0
+        if d <= 0.0:
+            d = 0.0
+        elif d > self.W:
+            d = self.W
+        i = int(d * self.inv_dx + 0.5)
+        G, G1, G2 = self.tab[branch]
+        t = d - i * self.dx
+        g2 = G2[i]
+        return G[i] + t * (G1[i] + 0.5 * t * g2), s * (G1[i] + t * g2), g2
+
+    def stretch_gap_m(self, phi):
+        """Gap (m) at stretch angle(s) ``phi`` in [0, P] (0 outside ``(D, P)``), from the interpolants."""
+        phi = np.asarray(phi, dtype=float)
+        inside = (phi > self.D) & (phi < self.P)
+        pc = np.clip(phi, self.D, self.P)
+        g = np.where(pc <= self.phi_x, self.cheb["leave"](pc - self.D), self.cheb["enter"](self.P - pc))
+        return np.where(inside, np.maximum(g, 0.0), 0.0)
 
 
 # =================================================================================================
@@ -432,6 +548,16 @@ class MeshModel:
         phi_s[n_samp] = max(phi_end, phi_s[n_samp - 1] + 1e-12)
         self.phi_samples = phi_s
         self.curves = curves
+        # a broken tooth's own pair: k = 0 over its double contact [0, D), and over [D, P) the
+        # stiffness core's linear bridge, taken from the stretch's own samples only (interpolating
+        # across D or P would ramp it to the neighbouring zeros inside the end cells)
+        self._broken = set(prm.broken_teeth)
+        self._bridge = {}
+        i0, i1 = n_second, ppm - 1
+        for t in self._broken:
+            k0_, k1_ = float(curves[t, i0]), float(curves[t, i1])
+            slope_ = (k1_ - k0_) / ((i1 - i0) * dphi) if i1 > i0 else 0.0
+            self._bridge[t] = (i0 * dphi, k0_, slope_)
         # ---- contact point on the line of action: s = s_A + Rb1 * phi ----
         good = np.isfinite(loa[:ppm, 0])
         self.s_A = float(np.median(loa[:ppm, 0][good] - Rb1 * (j[good] * dphi))) if good.any() else 0.0
@@ -439,9 +565,12 @@ class MeshModel:
         self.phi_pitch = (self.s_pitch - self.s_A) / Rb1      # pair age at the pitch point
         # ---- segments ----
         local = {0.0, D}
+        self.gap = gap = prm._gap
+        if gap is not None:      # the gap's kink (leaving corner / entering corner) is a boundary
+            local.add(gap.phi_x)
         if prm.mu > 0:
             fp = self.phi_pitch % P if self.phi_pitch >= P else self.phi_pitch
-            if 0.0 < fp < P and min(abs(fp), abs(fp - D), abs(P - fp)) > 1e-9:
+            if 0.0 < fp < P and min(abs(fp - x) for x in local | {P}) > 1e-9:
                 local.add(fp)
         local = sorted(local)
         bounds = local + [P]
@@ -451,6 +580,13 @@ class MeshModel:
                 segs.append((n, a, b))
         self.segments = segs                       # (mesh period, phi_a, phi_b)
         self.n_seg = len(segs)
+        # per segment: 0, or the gap branch (1 leaving corner, 2 entering corner) of a broken stretch
+        broken = set(prm.broken_teeth)
+        self.seg_gap = [0] * len(segs)
+        if gap is not None:
+            for g, (n, a, b) in enumerate(segs):
+                if n in broken and a >= D - 1e-12:
+                    self.seg_gap[g] = 1 if b <= gap.phi_x + 1e-12 else 2
         self.seg_start = [n * P + a for n, a, _ in segs]
         self.seg_end = [n * P + b for n, _, b in segs]
         # ---- masses etc. ----
@@ -463,7 +599,8 @@ class MeshModel:
         ktot = np.asarray(kp.sum(axis=1))
         self.k_mean = float(ktot.mean())
         self.beta = 2.0 * prm.zeta_mesh * math.sqrt(self.me / self.k_mean)   # c_j = beta * k_j
-        self.runout = prm.has_runout
+        self.has_runout = prm.has_runout
+        self.runout = prm.has_excitation          # the excitation states (e, e', e'') are present
         self.n = 17 if self.runout else 14
         # ---- the node grid: per segment, uniform cells no wider than the sample spacing ----
         self.node_phi, self.node_coef = [], []
@@ -500,7 +637,7 @@ class MeshModel:
         n, a, b = self.segments[g]
         phi = np.asarray(phi_local, dtype=float)
         mid = 0.5 * (a + b)
-        k0 = np.interp(phi, self.phi_samples, self.curves[n])
+        k0 = self._own_stiffness(n, mid, phi)
         sp0 = self.s_A + self.Rb1 * phi
         lam0 = 1.0 if self.s_A + self.Rb1 * mid < self.s_pitch else -1.0
         K = k0
@@ -518,11 +655,20 @@ class MeshModel:
         mu = self.mu
         return K, mu * Kf, mu * Kfp, mu * Kfg
 
+    def _own_stiffness(self, n, mid, phi):
+        """Stiffness of tooth n's own pair (slot 0) at local angle(s) phi in a segment centred at mid."""
+        if n in self._broken:
+            if mid < self.D:
+                return np.zeros_like(np.asarray(phi, dtype=float))
+            p0, k0, slope = self._bridge[n]
+            return k0 + slope * (np.asarray(phi, dtype=float) - p0)
+        return np.interp(phi, self.phi_samples, self.curves[n])
+
     def pair_stiffness(self, g: int, phi_local):
         """Per-slot stiffness ``(k_slot0, k_slot1)`` (N/m) at local angle(s) in segment g."""
         n, a, b = self.segments[g]
         x = self.node_phi[g]
-        k0 = np.interp(x, self.phi_samples, self.curves[n])
+        k0 = self._own_stiffness(n, 0.5 * (a + b), x)
         if 0.5 * (a + b) < self.D:
             k1 = np.interp(x + self.P, self.phi_samples, self.curves[(n - 1) % self.z1])
         else:
@@ -619,15 +765,39 @@ class MeshModel:
         dm = float(self.m_row @ z)
         return ke + pe + 0.5 * K * dm * dm
 
-    def runout_poly(self, theta_p, omega_p, theta_g, omega_g):
-        """``(e, de/dt, d2e/dt2)`` of the runout excitation at the given shaft angles and speeds."""
+    def excitation_poly(self, theta_p, omega_p, theta_g, omega_g, segment=None):
+        """``(e, de/dt, d2e/dt2)`` of the geometric TE excitation at the given shaft angles and speeds.
+
+        Runout plus, over a broken tooth's single-contact stretch, ``-g``, ``-g' omega_p``,
+        ``-g'' omega_p^2`` (g the tip-corner gap as a function of the pinion angle, from its table).
+        ``segment`` (the model segment holding ``theta_p``; found from the angle when None) picks the
+        gap's branch, which matters exactly at the kink between them.
+        """
         prm = self.params
-        ap = theta_p + prm.runout_phase_pinion_rad
-        ag = theta_g + prm.runout_phase_gear_rad
-        ep, eg = prm.runout_pinion_m, prm.runout_gear_m
-        sp, cp, sg, cg = math.sin(ap), math.cos(ap), math.sin(ag), math.cos(ag)
-        return (ep * sp + eg * sg, ep * cp * omega_p + eg * cg * omega_g,
-                -ep * sp * omega_p ** 2 - eg * sg * omega_g ** 2)
+        if self.has_runout:
+            ap = theta_p + prm.runout_phase_pinion_rad
+            ag = theta_g + prm.runout_phase_gear_rad
+            ep, eg = prm.runout_pinion_m, prm.runout_gear_m
+            sp, cp, sg, cg = math.sin(ap), math.cos(ap), math.sin(ag), math.cos(ag)
+            e0, e1, e2 = (ep * sp + eg * sg, ep * cp * omega_p + eg * cg * omega_g,
+                          -ep * sp * omega_p ** 2 - eg * sg * omega_g ** 2)
+        else:
+            e0 = e1 = e2 = 0.0
+        if self.gap is not None:
+            g = self.segment_of(theta_p) if segment is None else segment
+            br = self.seg_gap[g]
+            if br:
+                n, a, _b = self.segments[g]
+                # local angle of the segment's mesh period, unwrapped next to the segment
+                phi = (theta_p - n * self.P - a + math.pi) % (2.0 * math.pi) - math.pi + a
+                g0, g1, g2 = self.gap.local(br, phi)
+                e0 -= g0
+                e1 -= g1 * omega_p
+                e2 -= g2 * omega_p * omega_p
+        return e0, e1, e2
+
+    #: former name (runout was the only excitation)
+    runout_poly = excitation_poly
 
 
 def equilibrium_state(params: GearPairParameters, omega_in_rad_s: float, tau_in_Nm: float,
@@ -656,8 +826,8 @@ def equilibrium_state(params: GearPairParameters, omega_in_rad_s: float, tau_in_
     z[TIN] = tau_in_Nm
     z[TLOAD] = tau_load_Nm
     if mm.runout:
-        z[E0], z[E1], z[E2] = mm.runout_poly(theta_in_rad, omega_in_rad_s,
-                                             theta_in_rad * mm.Rb1 / mm.Rb2, omega_in_rad_s * mm.Rb1 / mm.Rb2)
+        z[E0], z[E1], z[E2] = mm.excitation_poly(theta_in_rad, omega_in_rad_s, theta_in_rad * mm.Rb1 / mm.Rb2,
+                                                 omega_in_rad_s * mm.Rb1 / mm.Rb2, segment=g)
     el = [XP, YP, XG, YG, U]
     acc = [VXP, VYP, VXG, VYG, VU]
     rhs = -(A[np.ix_(acc, range(mm.n))] @ z)
@@ -864,7 +1034,8 @@ class GearPairSimulator:
         self._ssa = mm.seg_start
         self._sse = mm.seg_end
         self._two_pi = 2.0 * math.pi
-        self._runout = mm.runout
+        self._runout = mm.has_runout            # refresh the excitation every step
+        self._gap_seg = mm.seg_gap if mm.gap is not None else None   # ... or inside a gap segment
 
     # ---- tables ------------------------------------------------------------------------------
     def _get_tables(self, h):
@@ -968,11 +1139,8 @@ class GearPairSimulator:
         om = z[OM]
         if om < 0.0 and self.model.mu > 0.0:
             tab = self._get_tables_reverse(tab.h)
-        if self._runout:
-            mm = self.model
-            th = z[TH]
-            z[E0], z[E1], z[E2] = mm.runout_poly(th, om, (mm.Rb1 * th - z[U]) / mm.Rb2,
-                                                 (mm.Rb1 * om - z[VU]) / mm.Rb2)
+        if self._runout or (self._gap_seg is not None and self._gap_seg[self._g]):
+            self._refresh_excitation(z)
         # substep: h/2**lv, the smallest lv keeping the pinion rotation per substep below the limit
         lv = 0
         adv = om * h_s if om > 0 else -om * h_s
@@ -1264,7 +1432,28 @@ class GearPairSimulator:
             after = "from_start" if fwd else "from_end"
             if self.track_energy:
                 self._param_jump(z, self._coeffs_now()[0])
+            if self._gap_seg is not None:   # the gap's branch (or its absence) changes here
+                self._refresh_excitation(z)
         return z
+
+    def _refresh_excitation(self, z):
+        """Reset the excitation polynomial (e, e', e'') of z (in place) from the current shaft angles.
+
+        With energy tracking, the strain energy the reset changes (the previous polynomial's
+        extrapolation error) is booked as excitation work.
+        """
+        mm = self.model
+        th = z[TH]
+        om = z[OM]
+        e = mm.excitation_poly(th, om, (mm.Rb1 * th - z[U]) / mm.Rb2, (mm.Rb1 * om - z[VU]) / mm.Rb2,
+                               segment=self._g)
+        if self.track_energy:
+            d0 = float(mm.m_row @ z)
+            z[E0], z[E1], z[E2] = e
+            d1 = float(mm.m_row @ z)
+            self._energy[5] += 0.5 * self._K_last * (d1 * d1 - d0 * d0)
+        else:
+            z[E0], z[E1], z[E2] = e
 
     # ---- energy bookkeeping (track_energy=True) -------------------------------------------------
     def _param_jump(self, z, K_new):

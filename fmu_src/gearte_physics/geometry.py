@@ -35,7 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GearGeometry", "GearPair", "involute", "min_teeth_without_undercut"]
+__all__ = ["GearGeometry", "GearPair", "involute", "min_teeth_without_undercut", "loa_point_m",
+           "flank_gap_m", "corner_gap_m", "broken_tooth_gap_m"]
 
 
 def involute(angle_rad):
@@ -340,3 +341,113 @@ class GearPair:
         a1p = s / self.pinion.base_radius_m - self.pinion.alpha2_rad
         a1g = (self.loa_length_m - s) / self.gear.base_radius_m - self.gear.alpha2_rad
         return a1p, a1g
+
+
+# =================================================================================================
+# off-path (tip-corner) clearances: the geometric gap a broken tooth leaves
+# =================================================================================================
+# Mesh frame: pinion centre O1 = (0, 0), gear centre O2 = (a, 0); the pinion turns counter-clockwise,
+# the gear clockwise at phi Rb1/Rb2; T1 = Rb1 (cos a0, -sin a0); the line of action runs from T1 in
+# direction u = (sin a0, cos a0) and a contact point moves along +u (s from T1, see the module
+# docstring). An involute flank of base radius Rb has, at every point X of it, the same value of
+# Rb [psi_X - sigma inv(arccos(Rb / r_X))] (polar coordinates of X about that gear's centre); for a
+# point off the flank the difference of that value from the flank's is the distance between X and
+# the flank along the base tangent through X, i.e. Rb times the rotation of the gear that brings the
+# flank to X. Both loaded flanks here have sigma = -1 (psi counter-clockwise); points on the path of
+# contact give 0 to round-off (tests/test_geometry.py).
+_FLANK_SIGMA = -1.0
+_SIDES = ("leave", "enter")
+
+
+def _rotate(x, y, cx, cy, ang):
+    c, s = np.cos(ang), np.sin(ang)
+    dx, dy = x - cx, y - cy
+    return cx + c * dx - s * dy, cy + s * dx + c * dy
+
+
+def _flank_value(rb, x, y, cx, cy, rx, ry):
+    """``Rb [psi - sigma inv(arccos(Rb/r))]`` of (x, y) about (cx, cy), psi measured from (rx, ry)."""
+    dx, dy = x - cx, y - cy
+    psi = np.arctan2(rx * dy - ry * dx, rx * dx + ry * dy)
+    r = np.hypot(dx, dy)
+    return rb * (psi - _FLANK_SIGMA * involute(np.arccos(np.minimum(rb / r, 1.0))))
+
+
+def loa_point_m(pair: GearPair, s_m):
+    """Fixed-frame point ``(x, y)`` (m) of the line of action at distance ``s_m`` from T1 (mesh frame above)."""
+    a0 = pair.pressure_angle_rad
+    rb1 = pair.pinion.base_radius_m
+    s = np.asarray(s_m, dtype=float)
+    return rb1 * math.cos(a0) + s * math.sin(a0), -rb1 * math.sin(a0) + s * math.cos(a0)
+
+
+def flank_gap_m(pair: GearPair, x_m, y_m, dphi_rad, side: str):
+    """Clearance (m, >= 0) between a fixed-frame point and a loaded flank, in TE units.
+
+    ``side="leave"``: the point (x, y) at pinion rotation ``dphi_rad`` after the instant a pair leaves
+    contact (its contact point at E, ``s = loa_end_m``), against the gear flank of that pair:
+    ``Rb2 |dpsi|`` in the gear's frame at the exit instant. ``side="enter"``: the point at ``dphi_rad``
+    of pinion rotation before a pair enters contact (at A, ``s = loa_start_m``), against the pinion flank
+    of that pair: ``Rb1 |dpsi|`` in the pinion's frame at the entry instant. The value is the relative
+    rotation (times the base radius, i.e. the TE) that would bring flank and point together.
+    A point of the path of contact (``s = loa_end_m + Rb1 dphi`` leaving, ``s = loa_start_m - Rb1 dphi``
+    entering, ``dphi <= 0``) gives 0.
+    """
+    if side not in _SIDES:
+        raise ValueError(f"side must be one of {', '.join(_SIDES)}, got {side!r}")
+    rb1, rb2 = pair.pinion.base_radius_m, pair.gear.base_radius_m
+    a = pair.centre_distance_m
+    dphi = np.asarray(dphi_rad, dtype=float)
+    x = np.asarray(x_m, dtype=float)
+    y = np.asarray(y_m, dtype=float)
+    dg = dphi * rb1 / rb2                  # gear rotation (clockwise) for that pinion rotation
+    if side == "leave":
+        ex, ey = loa_point_m(pair, pair.loa_end_m)
+        bx, by = _rotate(x, y, a, 0.0, dg)                 # undo the gear's rotation since exit
+        v = _flank_value(rb2, bx, by, a, 0.0, ex - a, ey) - _flank_value(rb2, ex, ey, a, 0.0, ex - a, ey)
+    else:
+        ax_, ay_ = loa_point_m(pair, pair.loa_start_m)
+        bx, by = _rotate(x, y, 0.0, 0.0, dphi)             # pinion frame at the entry instant
+        v = _flank_value(rb1, bx, by, 0.0, 0.0, ax_, ay_) - _flank_value(rb1, ax_, ay_, 0.0, 0.0, ax_, ay_)
+    return np.abs(v)
+
+
+def corner_gap_m(pair: GearPair, dphi_rad, side: str):
+    """Tip-corner clearance (m, TE units) ``dphi_rad >= 0`` of pinion rotation off the path of contact.
+
+    ``side="leave"``: the pinion tip corner of a pair that left contact at E ``dphi_rad`` ago, against
+    that pair's gear flank. ``side="enter"``: the gear tip corner of a pair that enters contact at A in
+    ``dphi_rad``, against that pair's pinion flank. Exact (involute property, see
+    :func:`flank_gap_m`); 0 at ``dphi = 0`` and growing like ``dphi^2`` (no first-order term: the
+    corner leaves the flank tangentially).
+    """
+    if side not in _SIDES:
+        raise ValueError(f"side must be one of {', '.join(_SIDES)}, got {side!r}")
+    dphi = np.asarray(dphi_rad, dtype=float)
+    if np.any(dphi < 0) or not np.all(np.isfinite(dphi)):
+        raise ValueError(f"dphi_rad must be finite and >= 0 rad, got {dphi_rad!r}")
+    rb1, rb2 = pair.pinion.base_radius_m, pair.gear.base_radius_m
+    if side == "leave":
+        ex, ey = loa_point_m(pair, pair.loa_end_m)
+        x, y = _rotate(ex, ey, 0.0, 0.0, dphi)                        # pinion turns on
+    else:
+        ax_, ay_ = loa_point_m(pair, pair.loa_start_m)
+        x, y = _rotate(ax_, ay_, pair.centre_distance_m, 0.0, dphi * rb1 / rb2)   # gear turned back
+    return flank_gap_m(pair, x, y, dphi, side)
+
+
+def broken_tooth_gap_m(pair: GearPair, phi_rad):
+    """Geometric gap (m, TE units) over a broken pinion tooth's single-contact stretch.
+
+    ``phi_rad`` is the pinion angle from the start of the broken tooth's mesh period (its nominal
+    entry), in ``[0, P]``. Over ``[D, P]`` (``D = double_contact_rad``) no pair is on the path of
+    contact: the nearer of the leaving pair's pinion tip corner (``phi - D`` past exit) and the
+    entering pair's gear tip corner (``P - phi`` before entry) sets the gap,
+    ``g = min(g_leave(phi - D), g_enter(P - phi))``; 0 outside the stretch and at both of its ends.
+    """
+    phi = np.asarray(phi_rad, dtype=float)
+    P, D = pair.mesh_period_rad, pair.double_contact_rad
+    inside = (phi > D) & (phi < P)
+    pc = np.where(inside, phi, D)
+    g = np.minimum(corner_gap_m(pair, pc - D, "leave"), corner_gap_m(pair, np.maximum(P - pc, 0.0), "enter"))
+    return np.where(inside, g, 0.0)

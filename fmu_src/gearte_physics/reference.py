@@ -2,7 +2,8 @@
 
 Integrates the SAME model as :class:`~gearte_physics.dynamics.GearPairSimulator` but with the
 coefficients evaluated continuously along the trajectory (stiffness interpolated in the actual
-pinion angle, friction arms at the actual contact points, runout from the actual shaft angles) by
+pinion angle, friction arms at the actual contact points, runout and a broken tooth's gap from the
+actual shaft angles) by
 ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10 by default), piecewise between the jumps: every
 pair entry, pair exit and pitch-point crossing is located as a terminal event on the pinion angle and
 the integration restarts there with the coefficients of the next segment. Slow (seconds per tenth of a
@@ -105,12 +106,12 @@ def reference_run(params: GearPairParameters, omega_in_rad_s: float, tau_in_Nm: 
         phi = th - base - nper * P
         return [float(c) for c in mm.coefficients(g, phi)]
 
-    def augmented(y):
+    def augmented(y, g):
         zfull[:N_MECH] = y
-        if runout:
+        if runout:          # runout and/or broken-tooth gap, exact at the current angles
             thg = (Rb1 * y[TH] - y[U]) / Rb2
             omg = (Rb1 * y[OM] - y[VU]) / Rb2
-            zfull[E0], zfull[E1], zfull[E2] = mm.runout_poly(y[TH], y[OM], thg, omg)
+            zfull[E0], zfull[E1], zfull[E2] = mm.excitation_poly(y[TH], y[OM], thg, omg, segment=g)
         return zfull
 
     def rhs_factory(g, base):
@@ -118,7 +119,7 @@ def reference_run(params: GearPairParameters, omega_in_rad_s: float, tau_in_Nm: 
             K, Kf, Kfp, Kfg = coeffs_at(g, base, y[TH])
             A = mm.A0[:N_MECH] + K * mm.AK[:N_MECH] + Kf * mm.Af[:N_MECH] + Kfp * mm.Afp[:N_MECH] \
                 + Kfg * mm.Afg[:N_MECH]
-            return A @ augmented(y)
+            return A @ augmented(y, g)
         return rhs
 
     t0 = 0.0
@@ -151,7 +152,7 @@ def reference_run(params: GearPairParameters, omega_in_rad_s: float, tau_in_Nm: 
             for c, k in enumerate(range(k_next, k_stop)):
                 y = Y[:, c]
                 K, Kf, _, _ = coeffs_at(g, base, y[TH])
-                z = augmented(y)
+                z = augmented(y, g)
                 F = K * float(mm.w_row @ z)
                 d = rhs(tt[c], y)
                 K_out[k] = K
