@@ -182,9 +182,28 @@ def default_data_dir(exp: Experiment) -> Path:
     return REPO_ROOT / "build" / "datasets" / (exp.name + ("-quick" if exp.quick else ""))
 
 
+def ensure_fmus(log=print) -> None:
+    """`python build_fmu.py` in a subprocess (rebuilds only missing or stale FMUs; a no-op otherwise).
+
+    A subprocess, like the batch itself: the classifier never imports FMU code."""
+    script = REPO_ROOT / "build_fmu.py"
+    if not script.is_file():
+        return
+    proc = subprocess.run([sys.executable, str(script), "--out", str(REPO_ROOT / "build" / "fmu")],
+                          cwd=REPO_ROOT, capture_output=True, text=True)
+    if proc.returncode != 0:
+        tail = "\n".join((proc.stderr.strip().splitlines() + proc.stdout.strip().splitlines())[-10:])
+        raise RuntimeError(f"building the FMUs (build_fmu.py) failed (exit {proc.returncode}):\n{tail}")
+    log("FMUs up to date (build_fmu.py)")
+
+
 def generate_dataset(grid: dict, out: str | Path, workers: int | None = None,
                      scenario: str | None = None, log=print) -> Path:
-    """Run `gear-cosim batch --grid grid.toml --out OUT --workers N` (resumes an existing OUT)."""
+    """Run `gear-cosim batch --grid grid.toml --out OUT --workers N` (resumes an existing OUT).
+
+    With the default scenario (the rig), the FMUs are first brought up to date (`ensure_fmus`)."""
+    if scenario is None:
+        ensure_fmus(log)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     gpath = out.parent / f"{out.name}.grid.toml"

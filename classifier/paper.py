@@ -35,6 +35,17 @@ SEED_RESULTS: dict[str, dict[str, dict[str, float]]] = {
     },
 }
 
+# What the printed numbers themselves reveal about the seed's protocol (shown in our reports).
+SEED_NOTES: dict[str, str] = {
+    "table5": ("Every Table 5 accuracy is a multiple of 1/134 (126/134 = 94.03 %, 101/134 = 75.37 %, "
+               "87/134 = 64.93 %, 54/134 = 40.30 %, 133/134 = 99.25 %): the seed's test split had 134 "
+               "windows, i.e. about 670 windows in all (~223 per class), not 500 per class; one "
+               "misclassified window moves its accuracy by 0.75 pp."),
+    "table6": ("The Table 6 accuracies are multiples of 0.2 %: 500 test windows, i.e. 100 per class of "
+               "500, consistent with the 5:3:2 split of 500 windows per class."),
+    "table7": ("The Table 7 accuracies are multiples of 0.2 %: 500 test windows (100 per class)."),
+}
+
 # The paper's label numbering (Tables 5-7): 0 crack, 1 healthy, 2 pitting, 3 tooth breakage,
 # 4 double crack. Our label maps follow this order so confusion matrices line up with its figures.
 PAPER_CLASS_ORDER: tuple[str, ...] = ("crack", "healthy", "pitting", "broken", "double-crack")

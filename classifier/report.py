@@ -177,6 +177,10 @@ def comparison_notes(doc: dict) -> list[str]:
                  "`blocked` removes shared samples, not this; generalisation to another assembly (the "
                  "seed re-mounted its gears between trials) would need scenarios that differ "
                  "physically and the `by-scenario` split.")
+    from classifier.paper import SEED_NOTES
+
+    if doc["experiment"] in SEED_NOTES:
+        notes.append(SEED_NOTES[doc["experiment"]])
     notes.append("Why numbers can differ from the seed at all: our data are simulated (the seed's "
                  "Tables 6-7 are measured on a real rig, with assembly scatter, sensor noise and "
                  "misalignment our model lacks, or has only in part); the seed does not say how its "

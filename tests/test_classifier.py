@@ -281,3 +281,14 @@ def test_the_classifier_never_imports_fmu_code():
             "'build_fmu') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_by_scenario_split_on_a_dataset(tmp_path):
+    data = two_class_dataset(tmp_path / "seeds", duration_s=1.0, seeds=(0, 1, 2), difference=5.0)
+    cfg = DataConfig(signal="te", window=1000, windows_per_class=30, split="by-scenario",
+                     holdout=Holdout("seed"))
+    p = prepare(data, cfg)
+    seed_of = [r.params["seed"] for r in p.recordings]
+    parts = {int(part): {seed_of[r] for r in p.index.recording[p.index.part == part]} for part in range(3)}
+    assert parts == {0: {0}, 1: {1}, 2: {2}}
+    assert p.y["test"].tolist().count(0) == p.y["test"].tolist().count(1) == 6

@@ -301,3 +301,76 @@ def test_accuracy_against_reference_integration():
     d_ref = ref["omega_in"][-1] - om
     assert d_ref < -0.1
     assert abs(d_sim - d_ref) < 1e-3 * abs(d_ref)
+
+
+# ---- broken tooth: the tip-corner gap as a geometric TE excitation -------------------------------
+def test_broken_tooth_te_bump_is_the_gap_once_per_revolution():
+    p = params("broken")
+    gmax = p.max_gap_m
+    assert 80e-6 < gmax < 95e-6                    # table2 (tests/test_geometry.py)
+    n = int(round(2 * 2 * math.pi / (rpm(600) * H)))   # two pinion revolutions at 600 rpm
+    _, out = run(p, 600, n)
+    bump = out["TE"] - np.median(out["TE"])
+    th = out["theta_in"]
+    rev = (th // (2 * math.pi)).astype(int)
+    high = bump > 0.3 * gmax
+    starts = np.flatnonzero(high[1:] & ~high[:-1]) + 1
+    assert starts.size == 2 and sorted(rev[starts]) == [0, 1]           # once per revolution
+    for r in (0, 1):
+        b = bump[rev == r]
+        assert 0.3 * gmax < b.max() < 1.5 * gmax, (r, b.max(), gmax)
+        # ... over the broken tooth's (tooth 0) single-contact stretch, where the gap is
+        phi = np.mod(th[rev == r][np.argmax(b)], 2 * math.pi)
+        assert p.model.D < phi < p.model.P + 0.02
+    # away from the stretch the TE is that of healthy single/double contact (a few um)
+    far = np.mod(th, 2 * math.pi) > 2 * p.model.P
+    assert np.max(np.abs(bump[far])) < 0.1 * gmax
+
+
+def test_broken_tooth_gap_quasi_static():
+    """At 60 rpm the mesh deflection over the gap is DTE - g = F/k (the pinion runs ahead by g)."""
+    p = params("broken")
+    mm = p.model
+    n = int(round(1.1 * mm.P / (rpm(60) * H)))
+    _, out = run(p, 60, n)
+    g = p.gap_m(out["theta_in"])
+    assert g.max() > 0.95 * p.max_gap_m
+    phi = out["theta_in"]
+    # away from the stretch's ends and from the kink where the nearer corner changes (g' jumps
+    # there, so the mesh damping force jumps and the mesh rings for a while)
+    w, px = mm.P - mm.D, p._gap.phi_x
+    ok = (phi > mm.D + 0.05 * w) & (phi < mm.P - 0.05 * w) & ((phi < px - 0.02 * w) | (phi > px + 0.25 * w))
+    assert ok.sum() > 100
+    F = T_IN / p.base_radius_pinion_m
+    np.testing.assert_allclose(out["DTE"][ok] - g[ok], F / out["k_mesh"][ok], rtol=0.01)
+    assert np.all(g[phi < mm.D] == 0) and np.all(g[phi >= mm.P] == 0)
+    assert np.all(p.gap_m(np.linspace(mm.P, 2 * math.pi, 500)) == 0)   # only tooth 0 is broken
+
+
+def test_energy_balance_closes_with_broken_tooth_gap():
+    p = params("broken", mu=0.05, runout_pinion_m=5e-6, runout_gear_m=3e-6)
+    n = int(round(1.15 * p.model.P / (rpm(600) * H)))                 # over the whole stretch
+    sim, out, _ = run(p, 600, n, track_energy=True)
+    assert np.max(p.gap_m(out["theta_in"])) > 0.9 * p.max_gap_m
+    e = sim.energy()
+    diss = e["mesh_damping"] + e["bearing_damping"] + e["friction"]
+    lhs = e["input_work"] - e["output_work"] + e["parametric_work"]
+    rhs = diss + e["stored"] - e["stored_initial"]
+    assert abs(lhs - rhs) < 1e-5 * diss, (lhs, rhs, diss)
+
+
+def test_broken_tooth_accuracy_against_reference_integration():
+    from gearte_physics.reference import reference_run
+    p = params("broken", mu=0.05)
+    om, tl = rpm(1200), balanced_load(p)
+    ref = reference_run(p, om, T_IN, tl, t_end_s=0.004, output_interval_s=H)
+    assert ref["TE"].max() - ref["TE"].min() > 0.5 * p.max_gap_m      # the window holds the gap
+    sim = GearPairSimulator(p, H)
+    sim.initialise(om, T_IN, tl)
+    te = [sim.outputs()["TE"]]
+    for _ in range(len(ref["TE"]) - 1):
+        sim.step(T_IN, tl, H)
+        te.append(sim.outputs()["TE"])
+    err = np.array(te) - ref["TE"]
+    fl = ref["TE"] - ref["TE"].mean()
+    assert np.sqrt(np.mean(err ** 2)) < 1e-3 * np.sqrt(np.mean(fl ** 2))

@@ -114,3 +114,72 @@ def test_contact_ratio_property(z1, dz, m):
     assert pair.loa_start_m > 0 and pair.loa_end_m < pair.loa_length_m
     # contact ratio does not depend on module
     assert pair.contact_ratio == pytest.approx(make_pair(z1, z1 + dz, 1e-3).contact_ratio, rel=1e-9)
+
+
+# ---- broken-tooth tip-corner gap ------------------------------------------------------------------
+from gearte_physics.geometry import (broken_tooth_gap_m, corner_gap_m, flank_gap_m,  # noqa: E402
+                                     loa_point_m)
+
+
+@pytest.mark.parametrize("name", ["table2", "rig"])
+def test_gap_is_zero_on_the_path_of_contact(name):
+    """Points of the path (before exit / after entry) lie on the flank: the involute property, sigma."""
+    pair = get_preset(name).pair
+    rb1 = pair.pinion.base_radius_m
+    dphi = -np.linspace(0.0, pair.contact_duration_rad, 41)
+    x, y = loa_point_m(pair, pair.loa_end_m + rb1 * dphi)
+    assert np.max(flank_gap_m(pair, x, y, dphi, "leave")) < 1e-12
+    x, y = loa_point_m(pair, pair.loa_start_m - rb1 * dphi)
+    assert np.max(flank_gap_m(pair, x, y, dphi, "enter")) < 1e-12
+    # the frame: T1 + (T1T2) u is the gear tangent point T2
+    a0, rb2 = pair.pressure_angle_rad, pair.gear.base_radius_m
+    x2, y2 = loa_point_m(pair, pair.loa_length_m)
+    assert x2 == pytest.approx(pair.centre_distance_m - rb2 * math.cos(a0), abs=1e-15)
+    assert y2 == pytest.approx(rb2 * math.sin(a0), abs=1e-15)
+
+
+@pytest.mark.parametrize("name", ["table2", "rig"])
+def test_corner_gap_zero_at_path_end_and_growing_past_it(name):
+    pair = get_preset(name).pair
+    P, D = pair.mesh_period_rad, pair.double_contact_rad
+    w = P - D                                     # single-contact stretch
+    d = np.linspace(0.0, w, 201)
+    for side in ("leave", "enter"):
+        g = corner_gap_m(pair, d, side)
+        assert g[0] < 1e-15
+        assert np.all(np.diff(g) > 0), side
+    assert np.all(broken_tooth_gap_m(pair, [0.0, 0.5 * D, D, P]) == 0.0)
+    phi = np.linspace(D, P, 2001)
+    g = broken_tooth_gap_m(pair, phi)
+    # rises from 0 (leaving corner), falls back to 0 (entering corner); one peak
+    k = int(np.argmax(g))
+    assert 0 < k < phi.size - 1
+    assert np.all(np.diff(g[:k + 1]) >= 0) and np.all(np.diff(g[k:]) <= 0)
+    assert g[k] == pytest.approx(corner_gap_m(pair, phi[k] - D, "leave"), rel=1e-2)
+    assert g[k] == pytest.approx(corner_gap_m(pair, P - phi[k], "enter"), rel=1e-2)
+
+
+def test_corner_gap_magnitude_matches_small_angle_estimate():
+    """The corner leaves the flank tangentially: g = d^2/2 (1/rho_1 + 1/rho_2), d the corner's distance
+    from the would-be contact point along the flank, rho the involutes' radii of curvature there."""
+    for name, gmax_um in (("table2", (80, 95)), ("rig", (1.0, 1.2))):
+        pair = get_preset(name).pair
+        rb1, rb2, L = pair.pinion.base_radius_m, pair.gear.base_radius_m, pair.loa_length_m
+        sa, se = pair.loa_start_m, pair.loa_end_m
+        w = pair.mesh_period_rad - pair.double_contact_rad
+        for frac, tol in ((0.001, 0.003), (0.5, 0.25)):
+            dphi = frac * w
+            leave = 0.5 * (se * dphi) ** 2 * (1 / se + 1 / (L - se))
+            enter = 0.5 * ((L - sa) * dphi * rb1 / rb2) ** 2 * (1 / sa + 1 / (L - sa))
+            assert corner_gap_m(pair, dphi, "leave") == pytest.approx(leave, rel=tol), (name, frac)
+            assert corner_gap_m(pair, dphi, "enter") == pytest.approx(enter, rel=tol), (name, frac)
+        g = broken_tooth_gap_m(pair, np.linspace(pair.double_contact_rad, pair.mesh_period_rad, 4001))
+        assert gmax_um[0] < g.max() * 1e6 < gmax_um[1], (name, g.max())
+
+
+def test_corner_gap_bad_input():
+    pair = get_preset("table2").pair
+    with pytest.raises(ValueError, match="side must be"):
+        corner_gap_m(pair, 0.01, "middle")
+    with pytest.raises(ValueError, match="dphi_rad must be"):
+        corner_gap_m(pair, -0.01, "leave")

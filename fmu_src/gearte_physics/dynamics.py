@@ -10,7 +10,8 @@ own direction of rotation when the pinion drives), and their rates: 12 states.
     TE  = Rb1 theta_p - Rb2 theta_g           (m, positive = teeth compressed)
     DTE = TE + y_p - y_g                      (m, along the line of action)
     TE_angle = TE / Rb2                       (rad, angular TE at the OUTPUT (gear) shaft)
-    delta = DTE + e(t)                        (mesh deflection; e = optional runout, below)
+    delta = DTE + e(t)                        (mesh deflection; e = runout and/or a broken tooth's
+                                               gap, below; e = 0 without them)
 
 Per tooth pair j (the two slots of :class:`~gearte_physics.stiffness.MeshStiffness`):
 
@@ -34,22 +35,48 @@ backwards (``theta_p' < 0`` at the start of a step) every ``lambda`` changes sig
 piecewise-linear interpolation in pinion angle of the per-pair stiffness samples of ``MeshStiffness``
 (each tooth's pair followed from its entry at ``n P`` to its exit at ``n P + double_contact_rad``,
 linearly extrapolated over the last partial sample cell); it jumps exactly where a pair enters or
-leaves, and the friction direction jumps exactly at the pitch point.
+leaves, and the friction direction jumps exactly at the pitch point. A broken tooth's own pair is 0
+over its double contact and, over its single-contact stretch, the stiffness core's linear bridge
+taken from the stretch's samples only (so it does not ramp to the neighbouring zeros inside the end
+cells).
 
 Runout (optional): eccentricity ``e_p`` (``e_g``) of the pinion (gear) with phase ``phi_p`` (``phi_g``)
 adds the geometric TE excitation ``e(t) = e_p sin(theta_p + phi_p) + e_g sin(theta_g + phi_g)`` to the
 mesh deflection (components at both shaft rates). TE and DTE are the measured (angle-based)
 quantities and do not contain ``e``.
 
+Broken tooth (geometric gap): over a broken pinion tooth n's single-contact stretch
+``[nP + D, (n+1)P)`` no pair is on the path of contact; the neighbours carry the load in tip-corner
+contact just off it (stiffness: the stiffness core's bridge, ``stiffness._bridge_broken_teeth``), but
+only after closing a geometric gap ``g(theta_p)`` (m, TE units): the leaving pair's pinion tip corner
+moves off the gear flank, the entering pair's gear tip corner has not reached the pinion flank yet,
+``g = min(g_leave(phi - D), g_enter(P - phi))`` (exact involute geometry,
+:func:`gearte_physics.geometry.broken_tooth_gap_m`; ~87 um at most for table2, ~1.1 um for rig). The
+mesh force there is ``F = k (DTE - g) + c (DTE' - g')``, i.e. ``e = -g`` (``e' = -g' omega_p``) added to
+the excitation; g = 0 elsewhere. Quasi-statically the pinion runs ahead by g: a TE bump of the order
+of the gap once per revolution. g has a kink where the nearer corner changes (``phi_x``, the largest
+gap), so ``g'`` and with it the damping force jump there and the mesh rings. The force stays along
+the line of action with the arms Rb1, Rb2 (the corner contact's true normal and arm are not
+modelled). LIMITATION: the model stays linear, so where the dynamics would open the gap (DTE < g) it
+carries tension (F_mesh < 0) instead of losing contact; at 600 rpm and 10 N m this happens just after
+the kink (table2), at higher speed more often.
+
 T_in drives the pinion; T_load (positive) opposes the gear's rotation. The model is linear with
 angle-scheduled coefficients; it has no contact loss (a tooth pair never separates).
 
 The integrator
 --------------
-The state is augmented with the inputs (held over a step) and, with runout, a quadratic polynomial
-for ``e(t)`` refreshed from the shaft angles at every step: ``z = [q, q', T_in, T_load, (e, e', e'')]``,
-``dz/dt = A(theta_p) z``. The model's coefficients are piecewise linear in angle on a node grid (per
-segment between jumps, uniform, no coarser than the stiffness samples; node values from the samples),
+The state is augmented with the inputs (held over a step) and, with runout or a broken tooth, a
+quadratic polynomial for ``e(t)`` refreshed from the shaft angles at every step:
+``z = [q, q', T_in, T_load, (e, e', e'')]``, ``dz/dt = A(theta_p) z``. With a broken tooth the gap's
+kink ``phi_x`` is an extra segment boundary (no jump in A), the polynomial is refreshed at every
+boundary crossing (its branch changes there), and over a gap segment the step is cut into h/8
+substeps with the polynomial refreshed in each (``e'' = -(g'' omega^2 + g' alpha)``, alpha the pinion's
+angular acceleration from the state): g depends on the angle, which rings after the kink; the
+reference integrator evaluates g at the actual angle. A refresh's jump in strain energy (the old
+polynomial's extrapolation error) is booked as excitation work. The model's coefficients are
+piecewise linear in angle on a node grid (per segment between jumps, uniform, no coarser than the
+stiffness samples; node values from the samples),
 so ``A`` is piecewise linear in ``theta_p`` with exact jumps at pair entry, pair exit and the pitch
 point. At construction, transition matrices ``expm(A tau)`` for ``tau = h/2, h/4, ..., h/64`` are
 tabulated at every node (one batched exponential at ``h/64`` in pure numpy, then squaring) and
@@ -94,7 +121,7 @@ import numpy as np
 from .errors import DivergenceError
 
 __all__ = [
-    "GearPairParameters", "GearPairSimulator", "OUTPUT_NAMES", "ENERGY_NAMES", "MeshModel",
+    "GearPairParameters", "GearPairSimulator", "OUTPUT_NAMES", "ENERGY_NAMES", "MeshModel", "GapTable",
     "equilibrium_state",
 ]
 
@@ -114,6 +141,7 @@ _TAYLOR_TOL = 1e-4           # truncation bound of Taylor remainders on the stif
 _BOUNDARY_ORDER = 7          # Taylor order of the precomputed boundary remainders
 _OMEGA_LIMIT = 1e4           # rad/s (~95,000 rpm): beyond it the state is declared diverged
 _NEWTON_TOL_S = 1e-13        # crossing located to this time accuracy
+_GAP_LEVEL = 3               # substeps h/2**3 over a broken tooth's gap (excitation refreshed per substep)
 
 
 def expm_batch(X: np.ndarray) -> np.ndarray:
@@ -765,7 +793,7 @@ class MeshModel:
         dm = float(self.m_row @ z)
         return ke + pe + 0.5 * K * dm * dm
 
-    def excitation_poly(self, theta_p, omega_p, theta_g, omega_g, segment=None):
+    def excitation_poly(self, theta_p, omega_p, theta_g, omega_g, segment=None, alpha_p=0.0):
         """``(e, de/dt, d2e/dt2)`` of the geometric TE excitation at the given shaft angles and speeds.
 
         Runout plus, over a broken tooth's single-contact stretch, ``-g``, ``-g' omega_p``,
@@ -773,28 +801,38 @@ class MeshModel:
         ``segment`` (the model segment holding ``theta_p``; found from the angle when None) picks the
         gap's branch, which matters exactly at the kink between them.
         """
-        prm = self.params
-        if self.has_runout:
-            ap = theta_p + prm.runout_phase_pinion_rad
-            ag = theta_g + prm.runout_phase_gear_rad
-            ep, eg = prm.runout_pinion_m, prm.runout_gear_m
-            sp, cp, sg, cg = math.sin(ap), math.cos(ap), math.sin(ag), math.cos(ag)
-            e0, e1, e2 = (ep * sp + eg * sg, ep * cp * omega_p + eg * cg * omega_g,
-                          -ep * sp * omega_p ** 2 - eg * sg * omega_g ** 2)
-        else:
-            e0 = e1 = e2 = 0.0
+        e0, e1, e2 = self.runout_terms(theta_p, omega_p, theta_g, omega_g)
         if self.gap is not None:
-            g = self.segment_of(theta_p) if segment is None else segment
-            br = self.seg_gap[g]
-            if br:
-                n, a, _b = self.segments[g]
-                # local angle of the segment's mesh period, unwrapped next to the segment
-                phi = (theta_p - n * self.P - a + math.pi) % (2.0 * math.pi) - math.pi + a
-                g0, g1, g2 = self.gap.local(br, phi)
+            gt = self.gap_terms(self.segment_of(theta_p) if segment is None else segment, theta_p)
+            if gt is not None:
+                g0, g1, g2 = gt
                 e0 -= g0
                 e1 -= g1 * omega_p
-                e2 -= g2 * omega_p * omega_p
+                e2 -= g2 * omega_p * omega_p + g1 * alpha_p
         return e0, e1, e2
+
+    def runout_terms(self, theta_p, omega_p, theta_g, omega_g):
+        """``(e, de/dt, d2e/dt2)`` of the runout alone (zeros without runout)."""
+        if not self.has_runout:
+            return 0.0, 0.0, 0.0
+        prm = self.params
+        ap = theta_p + prm.runout_phase_pinion_rad
+        ag = theta_g + prm.runout_phase_gear_rad
+        ep, eg = prm.runout_pinion_m, prm.runout_gear_m
+        sp, cp, sg, cg = math.sin(ap), math.cos(ap), math.sin(ag), math.cos(ag)
+        return (ep * sp + eg * sg, ep * cp * omega_p + eg * cg * omega_g,
+                -ep * sp * omega_p ** 2 - eg * sg * omega_g ** 2)
+
+    def gap_terms(self, segment, theta_p):
+        """``(g, dg/dtheta_p, d2g/dtheta_p2)`` of the broken-tooth gap in model segment ``segment`` at
+        pinion angle ``theta_p``, or None where the segment has no gap."""
+        br = self.seg_gap[segment]
+        if not br:
+            return None
+        n, a, _b = self.segments[segment]
+        # local angle of the segment's mesh period, unwrapped next to the segment
+        phi = (theta_p - n * self.P - a + math.pi) % (2.0 * math.pi) - math.pi + a
+        return self.gap.local(br, phi)
 
     #: former name (runout was the only excitation)
     runout_poly = excitation_poly
@@ -863,6 +901,7 @@ class _Tables:
         self.K = K.tolist(); self.Kf = Kf.tolist(); self.Kfp = Kfp.tolist(); self.Kfg = Kfg.tolist()
         A = mm.matrices(K, Kf, Kfp, Kfg)                     # (N, n, n)
         self.A = A
+        self.A_om = np.ascontiguousarray(A[:, OM, :])        # pinion acceleration rows
         s = mm.scale
         Abal = A * (1.0 / s)[:, None] * s[None, :]
         tq = h / 2 ** (N_LEVELS - 1)
@@ -1139,20 +1178,25 @@ class GearPairSimulator:
         om = z[OM]
         if om < 0.0 and self.model.mu > 0.0:
             tab = self._get_tables_reverse(tab.h)
-        if self._runout or (self._gap_seg is not None and self._gap_seg[self._g]):
-            self._refresh_excitation(z)
+        gapseg = self._gap_seg
+        if self._runout and not (gapseg is not None and gapseg[self._g]):
+            self._refresh_excitation(z, tab)
         # substep: h/2**lv, the smallest lv keeping the pinion rotation per substep below the limit
         lv = 0
         adv = om * h_s if om > 0 else -om * h_s
         while adv > self.max_substep_angle and lv < 3:
             adv *= 0.5
             lv += 1
+        if gapseg is not None and lv < _GAP_LEVEL and self._near_gap(z[TH], om, h_s):
+            lv = _GAP_LEVEL    # over a broken tooth's gap: short substeps, excitation refreshed in each
         tau = h_s / (1 << lv)
         Phh = tab.Phi[lv + 1]
         Dhh = tab.dPhi(lv + 1)
         seginfo = tab.seginfo
         fast = not self.track_energy
         for _ in range(1 << lv):
+            if gapseg is not None and gapseg[self._g]:
+                self._refresh_excitation(z, tab)
             th = z[TH]
             om = z[OM]
             start, invdx, mmax, off, end = seginfo[self._g]
@@ -1433,27 +1477,55 @@ class GearPairSimulator:
             if self.track_energy:
                 self._param_jump(z, self._coeffs_now()[0])
             if self._gap_seg is not None:   # the gap's branch (or its absence) changes here
-                self._refresh_excitation(z)
+                self._refresh_excitation(z, tab)
         return z
 
-    def _refresh_excitation(self, z):
+    def _near_gap(self, th, om, h):
+        """True if the current segment is a gap segment or the step may reach one."""
+        gapseg = self._gap_seg
+        g = self._g
+        if gapseg[g]:
+            return True
+        n = len(gapseg)
+        if om > 0.0:
+            return bool(gapseg[(g + 1) % n]) and th + 1.05 * om * h + 2e-4 >= self._base + self._sse[g]
+        if om < 0.0:
+            return bool(gapseg[g - 1]) and th + 1.05 * om * h - 2e-4 <= self._base + self._ssa[g]
+        return False
+
+    def _refresh_excitation(self, z, tab):
         """Reset the excitation polynomial (e, e', e'') of z (in place) from the current shaft angles.
 
         With energy tracking, the strain energy the reset changes (the previous polynomial's
         extrapolation error) is booked as excitation work.
         """
         mm = self.model
-        th = z[TH]
-        om = z[OM]
-        e = mm.excitation_poly(th, om, (mm.Rb1 * th - z[U]) / mm.Rb2, (mm.Rb1 * om - z[VU]) / mm.Rb2,
-                               segment=self._g)
+        th = float(z[TH])
+        om = float(z[OM])
+        d0 = float(mm.m_row @ z) if self.track_energy else 0.0
+        if mm.has_runout:
+            e0, e1, e2 = mm.runout_terms(th, om, (mm.Rb1 * th - z[U]) / mm.Rb2,
+                                         (mm.Rb1 * om - z[VU]) / mm.Rb2)
+        else:
+            e0 = e1 = e2 = 0.0
+        gt = mm.gap_terms(self._g, th) if self._gap_seg is not None else None
+        if gt is None:
+            z[E0] = e0
+            z[E1] = e1
+            z[E2] = e2
+        else:
+            g0, g1, g2 = gt
+            # e = -g, e' = -g' omega, e'' = -(g'' omega^2 + g' alpha), alpha the pinion's angular
+            # acceleration from the state with the new (e, e') in it
+            z[E0] = e0 - g0
+            z[E1] = e1 - g1 * om
+            i, w = self._cell(tab, th)
+            Ar = tab.A_om
+            alpha = float((Ar[i] + w * (Ar[i + 1] - Ar[i])) @ z)
+            z[E2] = e2 - g2 * om * om - g1 * alpha
         if self.track_energy:
-            d0 = float(mm.m_row @ z)
-            z[E0], z[E1], z[E2] = e
             d1 = float(mm.m_row @ z)
             self._energy[5] += 0.5 * self._K_last * (d1 * d1 - d0 * d0)
-        else:
-            z[E0], z[E1], z[E2] = e
 
     # ---- energy bookkeeping (track_energy=True) -------------------------------------------------
     def _param_jump(self, z, K_new):

@@ -363,7 +363,9 @@ def _bridge_broken_teeth(k_pair: np.ndarray, by_tooth: dict, z1: int, ppm: int, 
     stiffness stays finite and continuous at the ends of the stretch (k = 0 there would, in a model
     without contact loss, let the pinion run ahead by millimetres and then hit the next tooth with a
     force of order 1e5 N). The tip values are the lowest of a pair, so the stretch is more compliant
-    than healthy single contact, as corner contact is.
+    than healthy single contact, as corner contact is. The geometric gap those corners must close
+    first is not a stiffness: the dynamics adds it as a TE excitation (``e = -g``,
+    :func:`gearte_physics.geometry.broken_tooth_gap_m`, :mod:`gearte_physics.dynamics`).
     """
     for tooth, fault in by_tooth.items():
         if not isinstance(fault, BrokenTooth):
