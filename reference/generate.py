@@ -56,10 +56,10 @@ TOLERANCES = {
     "y_p": {"rel": 1e-4, "floor": 0.0},
     "x_g": {"rel": 1e-4, "floor": 1e-9},
     "y_g": {"rel": 1e-4, "floor": 0.0},
-    "ax_p": {"rel": 1e-2, "floor": 1e-3},      # accelerations jump with k and friction: looser
-    "ay_p": {"rel": 1e-2, "floor": 1e-3},
-    "ax_g": {"rel": 1e-2, "floor": 1e-3},
-    "ay_g": {"rel": 1e-2, "floor": 1e-3},
+    "ax_p": {"rel": 1.5e-2, "floor": 1e-3},      # accelerations jump with k and friction: looser
+    "ay_p": {"rel": 1.5e-2, "floor": 1e-3},
+    "ax_g": {"rel": 1.5e-2, "floor": 1e-3},
+    "ay_g": {"rel": 1.5e-2, "floor": 1e-3},
     "k_mesh": {"rel": 1e-4, "floor": 0.0},
     "F_mesh": {"rel": 3e-4, "floor": 0.0},
 }

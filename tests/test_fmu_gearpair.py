@@ -398,11 +398,7 @@ def test_matches_the_reference_result(reference_runs, case):
 
 @pytest.mark.parametrize("case", [
     "healthy",
-    pytest.param("crack50", marks=pytest.mark.xfail(strict=False, reason=(
-        "known: at the 1e-4 s step GearPairSimulator's centre accelerations (with friction) differ "
-        "from the reference by up to ~25 % of max |ax_p| while displacements agree to 1e-5; the "
-        "simulator alone at 1e-4 s shows the same, at 1e-6 s it matches the reference and finite "
-        "differences: an accuracy question for gearte_physics.dynamics, not the FMI wrapper"))),
+    "crack50",
 ])
 def test_accelerations_match_the_reference_result(reference_runs, case):
     gen, ref, res = reference_runs[case]
