@@ -178,8 +178,21 @@ def grid_toml(grid: dict) -> str:
 
 
 def default_data_dir(exp: Experiment) -> Path:
-    """build/datasets/<name>[-quick] (build/ is git-ignored: datasets stay out of docs/results)."""
-    return REPO_ROOT / "build" / "datasets" / (exp.name + ("-quick" if exp.quick else ""))
+    """build/datasets/<name>[-quick][-<grid hash>] (build/ is git-ignored: datasets stay out of
+    docs/results). A grid changed with overrides gets its own folder (a short hash of the grid)."""
+    base = get_experiment(exp.name, exp.quick).grid
+    tag = exp.name + ("-quick" if exp.quick else "")
+    if exp.grid != base:
+        import hashlib
+
+        tag += "-" + hashlib.sha256(json.dumps(exp.grid, sort_keys=True).encode()).hexdigest()[:8]
+    return REPO_ROOT / "build" / "datasets" / tag
+
+
+def grid_filter(grid: dict) -> dict:
+    """Scenario-parameter filters that keep exactly the scenarios of `grid` (for a reused folder)."""
+    keys = ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
+    return {k: grid[k] for k in keys if k in grid}
 
 
 def ensure_fmus(log=print) -> None:
@@ -360,6 +373,8 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
     else:
         data_dir, generated = Path(data), False
     ds = load_dataset(data_dir)
+    if generated:   # only this grid's scenarios, even if the folder holds others
+        ds = ds.select(**grid_filter(exp.grid))
     check_dataset(ds, exp)
     t_data = time.perf_counter() - t_start
     classes = order_classes(exp.classes)

@@ -11,6 +11,10 @@
   weights of the best epoch (ties: lower validation loss) are restored at the end.
 - Reproducible: `seed` seeds torch (initialisation, dropout) and the batch order (a torch.Generator).
   Tensors stay in memory; batches are taken with `torch.randperm` (no DataLoader, no worker processes).
+- Speed: subnormal floats are flushed to zero while training (`torch.set_flush_denormal`, restored
+  afterwards) and subnormal weights (|w| < 1.2e-38) are set to zero after every step. The L2 penalty
+  otherwise leaves thousands of them in the dense layer, and every product touching them is slow
+  (inference of a 50-epoch model 4x slower). No result changes measurably.
 """
 
 from __future__ import annotations
@@ -138,51 +142,53 @@ def fit(X_train: np.ndarray, y_train: np.ndarray, X_val: np.ndarray, y_val: np.n
     kernels = model.kernels()
     loss_fn = nn.CrossEntropyLoss()
     flush_ok = torch.set_flush_denormal(True)   # subnormals -> 0 in this thread's float arithmetic
-    Xt, yt = _tensor(X_train), torch.from_numpy(np.asarray(y_train, dtype=np.int64))
-    Xv, yv = _tensor(X_val), torch.from_numpy(np.asarray(y_val, dtype=np.int64))
-    hist = History()
-    best = (-1.0, float("inf"))
-    best_state = None
-    t0 = time.perf_counter()
-    n, bs = Xt.shape[0], config.batch_size
-    for epoch in range(1, config.epochs + 1):
-        model.train()
-        order = torch.randperm(n, generator=gen)
-        loss_sum, correct = 0.0, 0
-        for i in range(0, n, bs):
-            idx = order[i:i + bs]
-            xb, yb = Xt[idx], yt[idx]
-            logits = model(xb)
-            ce = loss_fn(logits, yb)
-            opt.zero_grad(set_to_none=True)
-            ce.backward()
-            if config.l2:   # gradient of l2 * sum(W^2), added in place (no extra autograd graph)
-                for w in kernels:
-                    w.grad.add_(w.detach(), alpha=2.0 * config.l2)
-            opt.step()
-            _flush_tiny(kernels)
-            loss_sum += float(ce.detach()) * idx.numel()
-            correct += int((logits.argmax(1) == yb).sum())
-        hist.train_loss.append(loss_sum / n)
-        hist.train_acc.append(100.0 * correct / n)
-        v_logits = predict_logits(model, Xv)
-        v_loss = float(loss_fn(v_logits, yv))
-        v_acc = 100.0 * float((v_logits.argmax(1) == yv).float().mean())
-        hist.val_loss.append(v_loss)
-        hist.val_acc.append(v_acc)
-        if (v_acc, -v_loss) > (best[0], -best[1]):
-            best = (v_acc, v_loss)
-            best_state = copy.deepcopy(model.state_dict())
-            hist.best_epoch = epoch
-        if log is not None:
-            log(f"epoch {epoch:3d}  loss {hist.train_loss[-1]:.4f}  acc {hist.train_acc[-1]:5.1f}  "
-                f"val_loss {v_loss:.4f}  val_acc {v_acc:5.1f}")
-    model.load_state_dict(best_state)
-    _flush_tiny(model.parameters())
-    model.eval()
-    hist.seconds = time.perf_counter() - t0
-    if flush_ok:
-        torch.set_flush_denormal(False)
+    try:
+        Xt, yt = _tensor(X_train), torch.from_numpy(np.asarray(y_train, dtype=np.int64))
+        Xv, yv = _tensor(X_val), torch.from_numpy(np.asarray(y_val, dtype=np.int64))
+        hist = History()
+        best = (-1.0, float("inf"))
+        best_state = None
+        t0 = time.perf_counter()
+        n, bs = Xt.shape[0], config.batch_size
+        for epoch in range(1, config.epochs + 1):
+            model.train()
+            order = torch.randperm(n, generator=gen)
+            loss_sum, correct = 0.0, 0
+            for i in range(0, n, bs):
+                idx = order[i:i + bs]
+                xb, yb = Xt[idx], yt[idx]
+                logits = model(xb)
+                ce = loss_fn(logits, yb)
+                opt.zero_grad(set_to_none=True)
+                ce.backward()
+                if config.l2:   # gradient of l2 * sum(W^2), added in place (no extra autograd graph)
+                    for w in kernels:
+                        w.grad.add_(w.detach(), alpha=2.0 * config.l2)
+                opt.step()
+                _flush_tiny(kernels)
+                loss_sum += float(ce.detach()) * idx.numel()
+                correct += int((logits.argmax(1) == yb).sum())
+            hist.train_loss.append(loss_sum / n)
+            hist.train_acc.append(100.0 * correct / n)
+            v_logits = predict_logits(model, Xv)
+            v_loss = float(loss_fn(v_logits, yv))
+            v_acc = 100.0 * float((v_logits.argmax(1) == yv).float().mean())
+            hist.val_loss.append(v_loss)
+            hist.val_acc.append(v_acc)
+            if (v_acc, -v_loss) > (best[0], -best[1]):
+                best = (v_acc, v_loss)
+                best_state = copy.deepcopy(model.state_dict())
+                hist.best_epoch = epoch
+            if log is not None:
+                log(f"epoch {epoch:3d}  loss {hist.train_loss[-1]:.4f}  acc {hist.train_acc[-1]:5.1f}  "
+                    f"val_loss {v_loss:.4f}  val_acc {v_acc:5.1f}")
+        model.load_state_dict(best_state)
+        _flush_tiny(model.parameters())
+        model.eval()
+        hist.seconds = time.perf_counter() - t0
+    finally:
+        if flush_ok:
+            torch.set_flush_denormal(False)
     return model, hist
 
 

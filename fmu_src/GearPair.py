@@ -15,6 +15,7 @@ effective geometry and density, so overriding a width or a bore changes them con
 from dataclasses import replace
 
 from gearte_fmi import DefaultExperiment, Fmi2Slave, ParameterError, load_bundled
+from gearte_fmi.slave import STEPPING
 
 # name, unit, description (the contract of docs/architecture.md: exact names and SI units)
 INPUTS = (
@@ -228,7 +229,7 @@ class GearPair(Fmi2Slave):
     def get_real(self, vrs):
         # Before exitInitializationMode the speeds already show the start speed, so a Jacobi host
         # (libcosim, ecos) hands the brake and the motor the right speed at their first step.
-        if self.sim is None:
+        if self.phase != STEPPING:
             self._y[0] = self.omega_in_start
             try:
                 pair = self.effective_preset().pair
@@ -251,7 +252,7 @@ class GearPair(Fmi2Slave):
             self._h_host, self._h = step_size, round(step_size, 12)
         sim = self.sim
         sim.step(self.tau_in, self.tau_load, self._h)
-        self._y[:] = sim.outputs().values()
+        self._y[:] = sim.output_values()
 
     # ---- FMU state -----------------------------------------------------------------------------
     def get_model_state(self):

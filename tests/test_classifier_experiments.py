@@ -93,5 +93,5 @@ def test_quick_compare_for_the_demo(tmp_path):
 def test_full_experiment(tmp_path, name):
     """The full runs behind docs/results/ (real rig through gear-cosim batch): ~10-20 min each."""
     exp = get_experiment(name)
-    run_experiment(name, tmp_path / name)
+    run_experiment(name, tmp_path / name, jobs=2)
     _check_report(tmp_path / name, name, len(exp.conditions), len(exp.signals))

@@ -1583,7 +1583,11 @@ class GearPairSimulator:
 
     # ---- outputs -----------------------------------------------------------------------------
     def outputs(self) -> dict:
-        """Current outputs (SI): the FMU output names of ``OUTPUT_NAMES``.
+        """Current outputs (SI) by name (``OUTPUT_NAMES``); see :meth:`output_values`."""
+        return dict(zip(OUTPUT_NAMES, self.output_values()))
+
+    def output_values(self) -> list:
+        """Current outputs (SI) as a list in ``OUTPUT_NAMES`` order (the FMU's fast path).
 
         ``TE = Rb1 theta_in - Rb2 theta_out`` and ``DTE`` (m, along the line of action, positive =
         teeth compressed); ``TE_angle = TE / Rb2`` (rad, at the output shaft); accelerations of the
@@ -1634,17 +1638,17 @@ class GearPairSimulator:
                     day_p += a * Tj[1]
                     dax_g += a * Tj[2]
                     day_g += a * Tj[3]
-        return {
-            "omega_in": om, "omega_out": (Rb1 * om - vu) / Rb2,
-            "theta_in": th, "theta_out": (Rb1 * th - u) / Rb2,
-            "TE": u, "DTE": u + yp - yg, "TE_angle": u / Rb2,
-            "x_p": xp, "y_p": yp, "x_g": xg, "y_g": yg,
-            "ax_p": (Ff - mm.kp_ * xp - mm.cp_ * vxp) / mm.mp + dax_p,
-            "ay_p": (-F - mm.kp_ * yp - mm.cp_ * vyp) / mm.mp + day_p,
-            "ax_g": (-Ff - mm.kg_ * xg - mm.cg_ * vxg) / mm.mg + dax_g,
-            "ay_g": (F - mm.kg_ * yg - mm.cg_ * vyg) / mm.mg + day_g,
-            "k_mesh": K, "F_mesh": F,
-        }
+        return [  # OUTPUT_NAMES order
+            om, (Rb1 * om - vu) / Rb2,                                  # omega_in, omega_out
+            th, (Rb1 * th - u) / Rb2,                                   # theta_in, theta_out
+            u, u + yp - yg, u / Rb2,                                    # TE, DTE, TE_angle
+            xp, yp, xg, yg,
+            (Ff - mm.kp_ * xp - mm.cp_ * vxp) / mm.mp + dax_p,          # ax_p
+            (-F - mm.kp_ * yp - mm.cp_ * vyp) / mm.mp + day_p,          # ay_p
+            (-Ff - mm.kg_ * xg - mm.cg_ * vxg) / mm.mg + dax_g,         # ax_g
+            (F - mm.kg_ * yg - mm.cg_ * vyg) / mm.mg + day_g,           # ay_g
+            K, F,                                                       # k_mesh, F_mesh
+        ]
 
     @property
     def time_s(self) -> float:
