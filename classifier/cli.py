@@ -140,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--grid-set", type=_grid_kv, action="append", default=[], metavar="KEY=VALUE",
                    help="override a grid key (repeatable; value as TOML/JSON), e.g. load_Nm=1 or "
                         "seed=[0,1,2]")
+    x.add_argument("--noise-reference", default=None, choices=("zero-mean", "raw"),
+                   help="signal power for the SNR (default zero-mean; raw includes the static offset)")
     x.add_argument("--repeats", type=_positive_int("--repeats"), default=None, help="seeds per result")
     x.add_argument("--epochs", type=_positive_int("--epochs"), default=None)
     x.add_argument("--seed", type=int, default=0)
@@ -224,7 +226,8 @@ def cmd_experiment(args) -> int:
     run_experiment(args.name, args.out, quick=args.quick, data=args.data, workers=args.workers,
                    repeats=args.repeats, epochs=args.epochs, seed=args.seed, scenario=args.scenario,
                    threads=args.threads, data_out=args.data_out,
-                   grid_overrides=dict(args.grid_set) or None, jobs=args.jobs)
+                   grid_overrides=dict(args.grid_set) or None, jobs=args.jobs,
+                   noise_reference=args.noise_reference)
     return 0
 
 

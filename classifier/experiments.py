@@ -79,6 +79,7 @@ class Experiment:
     repeats: int = 3
     splits: tuple[str, ...] = ("paper", "blocked")
     transfer_windows_per_class: int = 100
+    noise_reference: str = "zero-mean"           # signal power for the SNR: "zero-mean" or "raw"
     quick: bool = False
     note: str = ""
 
@@ -101,7 +102,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
         conditions=tuple(Condition(label, snr_db=snr, window_s=0.2) for label, snr in
                          [("none", None), ("20 dB", 20.0), ("10 dB", 10.0), ("0 dB", 0.0)]),
         repeats=3,
-        note="table2 pair, 600 rpm, 10 N·m; crack 50 %, pitting 50 %; noise reference: zero-mean power"),
+        note="table2 pair, 600 rpm, 10 N·m; crack 50 %, pitting 50 %"),
     Experiment(
         name="table6", title="Table 6: rig, five classes, 600 rpm, 0 and 10 N·m",
         grid={"preset": "rig", "fault": list(FIVE), "speed_rpm": 600.0, "load_Nm": [0.0, 10.0],
@@ -298,8 +299,8 @@ def run_task(payload: dict, ds: Dataset | None = None) -> tuple[list[dict], list
     ds = ds if ds is not None else load_dataset(payload["data_dir"])
     window = int(round(cond.window_s * signal_rate(ds, signal)))
     dcfg = DataConfig(signal=signal, window=window, step=exp.step, windows_per_class=exp.windows_per_class,
-                      split=split, snr_db=cond.snr_db, classes=tuple(classes), select=dict(cond.select),
-                      seed=seed)
+                      split=split, snr_db=cond.snr_db, noise_reference=exp.noise_reference,
+                      classes=tuple(classes), select=dict(cond.select), seed=seed)
     t0 = time.perf_counter()
     rr = train_on_dataset(ds, dcfg, tcfg, repeats=exp.repeats, keep_data=cond.transfer is not None)
     keys = ("accuracy_mean", "accuracy_std", "accuracies", "macro_f1_mean", "macro_f1_std",
@@ -340,7 +341,8 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
                    workers: int | None = 2, repeats: int | None = None, epochs: int | None = None,
                    seed: int = 0, scenario: str | None = None, threads: int | None = 1,
                    data_out: str | Path | None = None, grid_overrides: dict | None = None,
-                   jobs: int = 1, log=print, figures: bool = True) -> dict:
+                   jobs: int = 1, noise_reference: str | None = None, log=print,
+                   figures: bool = True) -> dict:
     """Run one experiment end to end; write OUT/results.json, OUT/report.md and OUT/*.png.
 
     `threads` (default 1): torch threads. The network's per-step work is tiny; OpenMP synchronisation
@@ -358,6 +360,10 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
         exp = replace(exp, repeats=int(repeats))
     if epochs is not None:
         exp = replace(exp, epochs=int(epochs))
+    if noise_reference is not None:
+        if noise_reference not in ("zero-mean", "raw"):
+            raise ValueError(f"noise_reference must be 'zero-mean' or 'raw', got {noise_reference!r}")
+        exp = replace(exp, noise_reference=noise_reference)
     if grid_overrides:
         unknown = [k for k in grid_overrides if k not in exp.grid and k != "options"]
         if unknown:
@@ -409,7 +415,8 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
     command = (f"gear-classify experiment {exp.name}{' --quick' if exp.quick else ''} --out {out}"
                f"{'' if data is None else f' --data {data}'} --repeats {exp.repeats} --epochs {exp.epochs}"
                f" --seed {seed}{'' if scenario is None else f' --scenario {scenario}'}"
-               + "".join(f" --grid-set {k}={json.dumps(v)}" for k, v in (grid_overrides or {}).items()))
+               + "".join(f" --grid-set {k}={json.dumps(v)}" for k, v in (grid_overrides or {}).items())
+               + ("" if exp.noise_reference == "zero-mean" else f" --noise-reference {exp.noise_reference}"))
     doc = {
         "command": command,
         "experiment": exp.name, "title": exp.title, "quick": exp.quick,

@@ -306,6 +306,9 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> Path:
              f"({tc['l2_mode']}), best-validation checkpoint; seeds {tc['seed']}…{tc['seed'] + spec['repeats'] - 1}.")
     if spec.get("note"):
         L.append(f"- Conditions: {spec['note']}.")
+    if any(r.get("snr_db") is not None for r in doc["results"]):
+        L.append(f"- Noise: Gaussian, added to each whole recording before windowing, power = P_signal / "
+                 f"10^(SNR/10) with P_signal of the {spec.get('noise_reference', 'zero-mean')} signal.")
     L.append(f"- Normalisation: one mean and standard deviation from the training windows only.")
     L.append(f"- Dataset: `{ds['path']}` ({ds['n_scenarios']} scenarios, sha256 {ds['sha256'][:16]}…; "
              f"{ds['simulator']}). Grid: `{json.dumps(spec['grid'])}`.")
