@@ -73,6 +73,17 @@ def _positive(value, name: str) -> float:
 # encoders
 
 
+def _encoder_grating(counts_per_rev, offset_counts) -> tuple[int, float]:
+    """Checked (counts per revolution >= 1, grating offset in [-0.5, 0.5] counts)."""
+    cpr = int(counts_per_rev)
+    if cpr != counts_per_rev or cpr < 1:
+        raise ValueError(f"counts_per_rev must be an integer >= 1, got {counts_per_rev!r}")
+    off = float(offset_counts)
+    if not (-0.5 <= off <= 0.5):
+        raise ValueError(f"offset_counts must be in [-0.5, 0.5], got {offset_counts!r}")
+    return cpr, off
+
+
 def encoder_counts(theta_rad, counts_per_rev: int = COUNTS_PER_REV,
                    offset_counts: float = 0.0) -> np.ndarray:
     """Quantise a shaft angle as an ideal quadrature encoder does.
@@ -95,12 +106,7 @@ def encoder_counts(theta_rad, counts_per_rev: int = COUNTS_PER_REV,
         With ``encoder_angle_rad`` the quantisation error is at most half a count (plus the offset).
     """
     theta = _as_1d_or_nd_float(theta_rad, "theta_rad")
-    cpr = int(counts_per_rev)
-    if cpr != counts_per_rev or cpr < 1:
-        raise ValueError(f"counts_per_rev must be an integer >= 1, got {counts_per_rev!r}")
-    off = float(offset_counts)
-    if not (-0.5 <= off <= 0.5):
-        raise ValueError(f"offset_counts must be in [-0.5, 0.5], got {offset_counts!r}")
+    cpr, off = _encoder_grating(counts_per_rev, offset_counts)
     return np.rint(theta * (cpr / (2.0 * np.pi)) + off).astype(np.int64)
 
 
@@ -181,12 +187,7 @@ def encoder_timed_angle_rad(theta_rad, fs_hz: float = ENCODER_FS_HZ,
         raise ValueError(f"theta_rad must be 1-D with at least 2 samples, got shape {theta.shape}")
     fs = _positive(fs_hz, "fs_hz")
     clock = _positive(clock_hz, "clock_hz")
-    cpr = int(counts_per_rev)
-    if cpr != counts_per_rev or cpr < 1:
-        raise ValueError(f"counts_per_rev must be an integer >= 1, got {counts_per_rev!r}")
-    off = float(offset_counts)
-    if not (-0.5 <= off <= 0.5):
-        raise ValueError(f"offset_counts must be in [-0.5, 0.5], got {offset_counts!r}")
+    cpr, off = _encoder_grating(counts_per_rev, offset_counts)
     x = theta * (cpr / (2.0 * np.pi)) + off                 # angle in counts
     last_edge = np.floor(x)
     rate = np.empty_like(x)                                  # counts per second over the last interval
