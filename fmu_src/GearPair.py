@@ -74,36 +74,21 @@ PRESET_PARAMETERS = (
 
 # Process-wide cache of built models. Building a simulator's transition tables takes seconds (a
 # batched expm over the revolution), so instances with the same parameters in one process (fmi2Reset,
-# rollback, batches of runs, repeated rig runs) share one GearPairParameters object and its tables.
-# Both are immutable once built; each instance still has its own simulator state. Keyed by the
+# rollback, batches of runs, repeated rig runs) share one GearPairParameters object, whose model holds
+# the tables (immutable once built); each instance still has its own simulator state. Keyed by the
 # private physics module too, so FMUs carrying different physics never share.
 _MODELS: dict = {}
 _MODELS_MAX = 4
 
 
 def _shared_model(dyn, key, make_params):
-    entry = _MODELS.pop(key, None)
-    if entry is None:
-        entry = {"params": make_params(), "tables": {}}
+    params = _MODELS.pop(key, None)
+    if params is None:
+        params = make_params()
         while len(_MODELS) >= _MODELS_MAX:
             _MODELS.pop(next(iter(_MODELS)))
-    _MODELS[key] = entry  # most recently used last
-    cls = _SHARED_SIM_CLASSES.get(dyn.__name__)
-    if cls is None:
-        class SharedTablesSimulator(dyn.GearPairSimulator):
-            def _get_tables(self, h):
-                t = self._shared_tables.get(h)
-                if t is None:
-                    t = self._shared_tables[h] = super()._get_tables(h)
-                return t
-        cls = _SHARED_SIM_CLASSES[dyn.__name__] = SharedTablesSimulator
-    sim = cls.__new__(cls)
-    sim._shared_tables = entry["tables"]
-    sim.__init__(entry["params"], step_s=STEP_S)
-    return sim
-
-
-_SHARED_SIM_CLASSES: dict = {}
+    _MODELS[key] = params  # most recently used last
+    return dyn.GearPairSimulator(params, step_s=STEP_S)
 
 
 class GearPair(Fmi2Slave):

@@ -539,6 +539,7 @@ class MeshModel:
 
     def __init__(self, params: GearPairParameters):
         self.params = prm = params
+        self.tables_cache: dict = {}   # step size -> _Tables, filled by the simulators (GearPairSimulator)
         ms = prm.stiffness
         self.Rb1 = Rb1 = float(prm.base_radius_pinion_m)
         self.Rb2 = Rb2 = float(prm.base_radius_gear_m)
@@ -1058,7 +1059,9 @@ class GearPairSimulator:
         self.step_s = float(step_s)
         self.max_substep_angle = float(max_substep_angle_rad)
         self.track_energy = bool(track_energy)
-        self._tables_cache = {}
+        # transition tables live on the (immutable, per-parameters) model, so every simulator built on
+        # the same GearPairParameters (fmi2Reset, rollback, repeated runs) shares them
+        self._tables_cache = mm.tables_cache
         self._tab = self._get_tables(self.step_s)
         self._n = mm.n
         self._z = None
@@ -1081,7 +1084,7 @@ class GearPairSimulator:
         t = self._tables_cache.get(h)
         if t is None:
             t = _Tables(self.model, h)
-            if len(self._tables_cache) > 4:
+            if len(self._tables_cache) > 4:   # a host cycling through many step sizes
                 self._tables_cache.clear()
             self._tables_cache[h] = t
         return t
