@@ -60,11 +60,12 @@ DEFAULT_SCENARIO = "cosim.rig:simulate_rig"
 
 GRID_KEYS = ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
 """Keys crossed by the grid (each a value or a non-empty list of values)."""
-OPTION_KEYS = ("settle_s", "step_s", "encoder_ppr")
+OPTION_KEYS = ("settle_s", "step_s", "encoder_ppr", "assembly_runout_um")
 """Keys of the grid's [options] table (one value for every scenario)."""
 GRID_DEFAULTS: dict[str, Any] = {"preset": "rig", "load_Nm": 0.0, "duration_s": 1.0, "seed": 0}
 OPTION_DEFAULTS: dict[str, float] = {"settle_s": ds.DEFAULT_SETTLE_S, "step_s": ds.DEFAULT_STEP_S,
-                                     "encoder_ppr": ds.DEFAULT_ENCODER_PPR}
+                                     "encoder_ppr": ds.DEFAULT_ENCODER_PPR,
+                                     "assembly_runout_um": ds.DEFAULT_ASSEMBLY_RUNOUT_UM}
 
 # allowed ranges: (low, high, low inclusive, high inclusive, unit text)
 LIMITS: dict[str, tuple[float, float, bool, bool, str]] = {
@@ -73,6 +74,7 @@ LIMITS: dict[str, tuple[float, float, bool, bool, str]] = {
     "duration_s": (0.0, 3600.0, False, True, "s"),
     "settle_s": (0.0, 60.0, True, True, "s"),
     "step_s": (1e-6, 1e-3, True, True, "s"),
+    "assembly_runout_um": (0.0, 100.0, True, True, "µm"),
 }
 
 
@@ -320,10 +322,14 @@ def run_scenario(params: dict[str, Any], scenario: str | Callable | None = None,
         fn = resolve_scenario(scenario)
         kwargs = dict(preset=p["preset"], fault=p["fault"], speed_rpm=p["speed_rpm"], load_Nm=p["load_Nm"],
                       duration_s=p["duration_s"], settle_s=p["settle_s"], step_s=p["step_s"])
+        runout = assembly_runout(p["assembly_runout_um"], p["seed"])
+        kwargs.update(runout)   # GearPair parameters (none when the option is 0)
         if fmu_dir is not None:
             kwargs["fmu_dir"] = fmu_dir
         out = fn(**kwargs)
         arrays, extra = scenario_arrays(out, p)
+        if runout:
+            extra["assembly_runout"] = runout
         meta = ds.scenario_meta(p, fmu_guids=fmu_guids, project_version=project_version, **extra)
         data = ds.encode_scenario(arrays, meta)
         import hashlib
@@ -337,14 +343,38 @@ def run_scenario(params: dict[str, Any], scenario: str | Callable | None = None,
                 "error": f"{type(exc).__name__}: {exc}{where}", "wall_s": time.perf_counter() - t0}
 
 
+def assembly_runout(max_runout_um: float, seed: int) -> dict[str, float]:
+    """Eccentricities of one assembly of the gear pair, drawn from the scenario seed.
+
+    The paper's rig was dismounted and re-mounted between trials; every mounting leaves each gear
+    with its own eccentricity (runout), which puts TE components at both shaft rates (the seed's
+    3.33 and 10 Hz lines, Figure 25). With ``max_runout_um`` > 0 each gear gets an eccentricity
+    uniform in [0.25, 1] x ``max_runout_um`` µm and a phase uniform in [0, 2 pi), from a random
+    stream of its own (seed, 1), so scenarios with different seeds are different assemblies.
+
+    Returns the GearPair parameters (``runout_p``, ``runout_phase_p``, ``runout_g``,
+    ``runout_phase_g``; m and rad), or {} when ``max_runout_um`` is 0.
+    """
+    if not max_runout_um:
+        return {}
+    rng = np.random.default_rng([int(seed), 1])
+    e_p, e_g = rng.uniform(0.25, 1.0, 2) * max_runout_um * 1e-6
+    ph_p, ph_g = rng.uniform(0.0, 2.0 * math.pi, 2)
+    return {"runout_p": float(e_p), "runout_phase_p": float(ph_p),
+            "runout_g": float(e_g), "runout_phase_g": float(ph_g)}
+
+
 # ---------------------------------------------------------------------------------------------------
 # a synthetic stand-in for the rig (tests, pipelines without FMUs)
 
 
 def synthetic_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float = 600.0,
                   load_Nm: float = 0.0, duration_s: float = 1.0, settle_s: float = 0.2,
-                  step_s: float = 1e-4, fmu_dir=None, record=None) -> dict[str, np.ndarray]:
+                  step_s: float = 1e-4, fmu_dir=None, record=None,
+                  **gear_overrides) -> dict[str, np.ndarray]:
     """A fast analytic stand-in with `simulate_rig`'s signature and output names. NOT the physics.
+
+    GearPair parameter overrides (``gear_overrides``, e.g. runout) are accepted and ignored.
 
     Constant speed; TE = static deflection (grows with load) + a mesh-rate ripple + a per-revolution
     dip on the faulty tooth (deeper for broken than for crack, two dips for double-crack, a wider

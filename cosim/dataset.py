@@ -52,6 +52,7 @@ FAULT_CLASSES = ("healthy", "crack", "pitting", "broken", "double-crack")
 DEFAULT_SETTLE_S = 0.2
 DEFAULT_STEP_S = 1e-4
 DEFAULT_ENCODER_PPR = 10_000
+DEFAULT_ASSEMBLY_RUNOUT_UM = 0.0
 
 # FMU output name -> (dataset channel name, unit). The one place this mapping lives.
 RIG_CHANNELS: dict[str, tuple[str, str]] = {
@@ -136,7 +137,9 @@ def normalise_params(params: dict[str, Any]) -> dict[str, Any]:
     """Canonical scenario parameters (the manifest's `params`): types fixed, label and severity added.
 
     Required keys: preset, fault, speed_rpm, load_Nm, duration_s, seed; optional settle_s (0.2 s),
-    step_s (1e-4 s), encoder_ppr (10,000 pulses/rev; counts/rev = 4 x encoder_ppr). Does not check physical validity (the batch's grid validation does).
+    step_s (1e-4 s), encoder_ppr (10,000 pulses/rev; counts/rev = 4 x encoder_ppr), assembly_runout_um
+    (0: none; see `cosim.batch.assembly_runout`). Does not check physical validity (the batch's grid
+    validation does).
     """
     missing = [k for k in ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
                if k not in params]
@@ -155,6 +158,7 @@ def normalise_params(params: dict[str, Any]) -> dict[str, Any]:
         "settle_s": float(params.get("settle_s", DEFAULT_SETTLE_S)),
         "step_s": float(params.get("step_s", DEFAULT_STEP_S)),
         "encoder_ppr": int(params.get("encoder_ppr", DEFAULT_ENCODER_PPR)),
+        "assembly_runout_um": float(params.get("assembly_runout_um", DEFAULT_ASSEMBLY_RUNOUT_UM)),
     }
     return out
 

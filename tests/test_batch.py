@@ -246,3 +246,28 @@ def test_real_rig_one_short_scenario(tmp_path, request):
     m = ds.read_manifest(tmp_path)
     assert "GearPair" in m["fmu_guids"] and m["fmu_guids"]["GearPair"]
     assert s.meta["fmu_guids"] == m["fmu_guids"]
+
+
+def test_assembly_runout_option_makes_each_seed_an_assembly(tmp_path, request):
+    """options.assembly_runout_um: seed-drawn eccentricities reach GearPair and show in TE at the
+    shaft rates; another seed is another assembly; 0 (the default) changes nothing."""
+    pytest.importorskip("cosim.rig")
+    fmu_dir = request.getfixturevalue("fmu_dir")
+    with pytest.raises(batch.GridError, match="options.assembly_runout_um"):
+        batch.expand_grid({"fault": "healthy", "speed_rpm": 600.0, "options": {"assembly_runout_um": -1}})
+    grid = {"fault": "healthy", "speed_rpm": 600.0, "load_Nm": 10.0, "duration_s": 0.3, "seed": [0, 1],
+            "options": {"settle_s": 0.05, "assembly_runout_um": 20.0}}
+    r = batch.run_batch(batch.expand_grid(grid), tmp_path, fmu_dir=fmu_dir, progress=False, processes=False)
+    assert r.n_done == 2, r.failed
+    a, b = ds.load_dataset(tmp_path)
+    draws = [s.meta["assembly_runout"] for s in (a, b)]
+    assert draws[0] == batch.assembly_runout(20.0, 0) and draws[0] != draws[1]
+    for d in draws:
+        assert 5e-6 <= d["runout_p"] <= 20e-6 and 5e-6 <= d["runout_g"] <= 20e-6
+    # the pinion's eccentricity is a TE line at the pinion shaft rate (10 Hz) of about its size
+    for s, d in zip((a, b), draws):
+        te = s["te_m"] - s["te_m"].mean()
+        t = s["time_s"]
+        line_10hz = 2 * abs(np.mean(te * np.exp(-2j * np.pi * 10.0 * t)))
+        assert 0.5 * d["runout_p"] < line_10hz < 1.5 * (d["runout_p"] + d["runout_g"])
+    assert batch.assembly_runout(0.0, 3) == {}
