@@ -51,14 +51,10 @@ def te_error_pct(params, speed_rpm, t_end):
     t_ref = time.perf_counter() - t0
     sim = GearPairSimulator(params, H)
     sim.initialise(om, T_IN, tl)
-    rows = [sim.outputs()]
-    for _ in range(len(ref["TE"]) - 1):
-        sim.step(T_IN, tl, H)
-        rows.append(sim.outputs())
-    te = np.array([r["TE"] for r in rows])
-    err = te - ref["TE"]
+    out = sim.record(T_IN, tl, len(ref["TE"]) - 1, H)
+    err = out["TE"] - ref["TE"]
     fl = ref["TE"] - ref["TE"].mean()
-    acc = max(float(np.max(np.abs(np.array([r[k] for r in rows]) - ref[k])) / np.max(np.abs(ref[k])))
+    acc = max(float(np.max(np.abs(out[k] - ref[k])) / np.max(np.abs(ref[k])))
               for k in ("ax_p", "ay_p", "ax_g", "ay_g"))
     return (100 * math.sqrt(np.mean(err ** 2) / np.mean(fl ** 2)), float(np.sqrt(np.mean(fl ** 2))),
             t_ref, 100 * acc)

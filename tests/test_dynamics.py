@@ -44,6 +44,8 @@ def run(p, speed_rpm, n_steps, *, track_energy=False, tau_in=T_IN, tau_load=None
     sim = GearPairSimulator(p, H, track_energy=track_energy)
     tl = balanced_load(p) if tau_load is None else tau_load
     sim.initialise(rpm(speed_rpm), tau_in, tl)
+    if not track_energy:
+        return sim, sim.record(tau_in, tl, n_steps, H)
     rows = [sim.outputs()]
     extra = []
     for _ in range(n_steps):
@@ -283,13 +285,7 @@ def test_accuracy_against_reference_integration():
     p = params("crack:50", mu=0.05)
     om, tl = rpm(1200), balanced_load(p)
     ref = reference_run(p, om, T_IN, tl, t_end_s=0.006, output_interval_s=H)
-    sim = GearPairSimulator(p, H)
-    sim.initialise(om, T_IN, tl)
-    rows = [sim.outputs()]
-    for _ in range(len(ref["TE"]) - 1):
-        sim.step(T_IN, tl, H)
-        rows.append(sim.outputs())
-    out = {k: np.array([r[k] for r in rows]) for k in OUTPUT_NAMES}
+    sim, out = run(p, 1200, len(ref["TE"]) - 1)
     err = out["TE"] - ref["TE"]
     fl = ref["TE"] - ref["TE"].mean()
     assert np.sqrt(np.mean(err ** 2)) < 1e-3 * np.sqrt(np.mean(fl ** 2))

@@ -1589,6 +1589,19 @@ class GearPairSimulator:
         """Current outputs (SI) by name (``OUTPUT_NAMES``); see :meth:`output_values`."""
         return dict(zip(OUTPUT_NAMES, self.output_values()))
 
+    def record(self, tau_in_Nm: float, tau_load_Nm: float, n_steps: int, h_s: float) -> dict:
+        """The current outputs, then ``n_steps`` steps of ``h_s`` (s) with the torques (N·m) held.
+
+        Returns ``{name: array of n_steps + 1}`` for every name of ``OUTPUT_NAMES``: the same grid as
+        ``gearte_physics.reference.reference_run`` with ``output_interval_s = h_s`` from the same
+        initialised state, so the two compare sample by sample.
+        """
+        rows = [self.output_values()]
+        for _ in range(int(n_steps)):
+            self.step(tau_in_Nm, tau_load_Nm, h_s)
+            rows.append(self.output_values())
+        return dict(zip(OUTPUT_NAMES, np.array(rows).T))
+
     def output_values(self) -> list:
         """Current outputs (SI) as a list in ``OUTPUT_NAMES`` order (the FMU's fast path).
 
