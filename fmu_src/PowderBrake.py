@@ -49,22 +49,27 @@ class PowderBrake(Fmi2Slave):
         t = self.torque_ref if self.use_torque_ref else self.torque_Nm
         return min(max(t, 0.0), self._pb.PowderBrakeParameters().torque_max_Nm)
 
+    def _model(self, clamp=False):
+        """The brake model for the present parameters, at the start torque. ``clamp`` pulls them
+        into range first (to show ``tau`` before exitInitializationMode has checked them)."""
+        pb = self._pb
+        tc, ws, tres = self.time_constant_s, self.omega_smooth_rad_s, self.residual_torque_Nm
+        if clamp:  # the lag does not enter the output: its default will do
+            d = pb.PowderBrakeParameters()
+            tc, ws, tres = d.time_constant_s, max(ws, 1e-6), min(max(tres, 0.0), d.torque_max_Nm)
+        brake = pb.PowderBrake(pb.PowderBrakeParameters(time_constant_s=tc, omega_smooth_rad_s=ws,
+                                                        residual_torque_Nm=tres))
+        brake.initialise(self._start_torque())
+        return brake
+
     def setup(self):
-        params = self._pb.PowderBrakeParameters(time_constant_s=self.time_constant_s,
-                                                omega_smooth_rad_s=self.omega_smooth_rad_s,
-                                                residual_torque_Nm=self.residual_torque_Nm)
-        self.brake = self._pb.PowderBrake(params)
-        self.brake.initialise(self._start_torque())
+        self.brake = self._model()
         self.y[0] = self.brake.output(self.omega)
 
     def get_real(self, vrs):
         # before exitInitializationMode the output already shows the start torque
         if self._phase != _slave_module.STEPPING:
-            tmp = self._pb.PowderBrake(self._pb.PowderBrakeParameters(
-                omega_smooth_rad_s=max(self.omega_smooth_rad_s, 1e-6),
-                residual_torque_Nm=min(max(self.residual_torque_Nm, 0.0), 50.0)))
-            tmp.torque_Nm = self._start_torque()
-            self.y[0] = tmp.output(self.omega)
+            self.y[0] = self._model(clamp=True).output(self.omega)
         return super().get_real(vrs)
 
     def step(self, current_time, step_size):
