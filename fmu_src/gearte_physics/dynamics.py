@@ -88,6 +88,7 @@ import math
 
 import numpy as np
 
+from . import kernel as _kernel
 from .energy import ENERGY_NAMES, EnergyBook
 from .errors import DivergenceError
 from .exact_step import Tables, expm_batch, shared_tables_cache, tables_key  # noqa: F401  (expm_batch: public)
@@ -127,11 +128,18 @@ class GearPairSimulator(Stepper, EnergyBook):
         Largest pinion rotation per substep (default 0.02 rad); the substep is h/2**l with the
         smallest l meeting it (at most h/8).
     track_energy : bool
-        Accumulate the energy integrals exactly per substep (Van Loan; slow, for tests).
+        Accumulate the energy integrals exactly per substep (Van Loan; slow, for tests). Runs the
+        Python path.
+    use_kernel : bool or None
+        Run the fast path of :meth:`step` and :meth:`output_values` in the compiled kernel
+        (:mod:`gearte_physics.kernel`). None (default): when it is available (not disabled by
+        ``GEARTE_KERNEL=0``, not stale) and ``track_energy`` is off; False: always the Python path;
+        True: as None, but raise RuntimeError if the kernel is unavailable.
     """
 
     def __init__(self, params: GearPairParameters, step_s: float = 1e-4, *,
-                 max_substep_angle_rad: float = 0.02, track_energy: bool = False):
+                 max_substep_angle_rad: float = 0.02, track_energy: bool = False,
+                 use_kernel: bool | None = None):
         if not isinstance(params, GearPairParameters):
             raise TypeError("params must be a GearPairParameters")
         if not (math.isfinite(step_s) and 0 < step_s <= 1e-2):
@@ -176,6 +184,147 @@ class GearPairSimulator(Stepper, EnergyBook):
         # flank has none of them set
         self._nominal = [(1 if hk[0] else 0) | (2 if (sl[1] and not cn and hk[1]) else 0)
                          for sl, cn, hk in zip(mm.seg_slots, mm.seg_corner, mm.seg_has_k)]
+        self._init_kernel(use_kernel)
+
+    # ---- the compiled kernel (gearte_physics.kernel) ----------------------------------------------
+    def _init_kernel(self, use_kernel):
+        """Set up the kernel's buffers (``self._kz`` None: the Python path).
+
+        While the kernel runs, the state ``self._z`` is one persistent array the kernel advances in
+        place, and the scalars it changes (clock, lag, ring, excitation polynomials) travel in the
+        array ``self._kS``; ``_kdirty`` says that Python changed them since (``_kpush`` copies them in).
+        """
+        self._kz = None
+        self._kdirty = True
+        self._exc_k = False         # the excitation polynomials are the kernel's (S), not _exc_v
+        lib = _kernel.LIB
+        if use_kernel is False or self.track_energy or lib is None:
+            if use_kernel and lib is None:
+                raise RuntimeError(f"use_kernel=True but the step kernel is unavailable: {_kernel.STATUS}")
+            if use_kernel and self.track_energy:
+                raise ValueError("use_kernel=True needs track_energy=False (energy tracking runs in Python)")
+            return
+        mm = self.model
+        mk = mm.__dict__.get("kernel")
+        if mk is None:
+            mk = mm.kernel = _kernel.ModelKernel(mm, _OMEGA_LIMIT)
+        self._kmp = mk.ptr
+        self._kz = np.zeros(mm.n)
+        self._kzp = self._kz.ctypes.data
+        self._kS = (_kernel.ctypes.c_double * _kernel.S_SIZE)()
+        self._kSp = _kernel.ctypes.addressof(self._kS)
+        self._kout = np.zeros(len(OUTPUT_NAMES))
+        self._koutp = self._kout.ctypes.data
+        self._kstep = lib.gk_step
+        self._koutputs = lib.gk_outputs
+
+    @property
+    def kernel_in_use(self) -> bool:
+        """True if :meth:`step` and :meth:`output_values` run the compiled kernel's fast path."""
+        return self._kz is not None
+
+    @property
+    def _exc(self):
+        """Per-pair excitation polynomials ``(slot0, ..., slot3, back)`` of the contact functions
+        (each ``(e, e', e'')`` or None; None without excitation sources), read from the kernel's
+        scalars after a kernel step."""
+        if self._exc_k:
+            self._exc_k = False
+            S = self._kS
+            if not S[_kernel.S_EXC_ON]:
+                self._exc_v = None
+            else:
+                v = S[_kernel.S_EXC:_kernel.S_EXC_PRES + 4]
+                self._exc_v = tuple(tuple(v[3 * j:3 * j + 3]) if v[15 + j] else None
+                                    for j in range(4)) + (tuple(v[12:15]),)
+        return self._exc_v
+
+    @_exc.setter
+    def _exc(self, value):
+        self._exc_v = value
+        self._exc_k = False
+        self._kdirty = True
+
+    def _kpush(self):
+        """Hand the Python-side state to the kernel: z into its buffer, the scalars into S."""
+        kz = self._kz
+        z = self._z
+        if z is not kz:
+            kz[:] = z
+            self._z = kz
+        S = self._kS
+        S[_kernel.S_G] = self._g
+        S[_kernel.S_BASE] = self._base
+        S[_kernel.S_CONFIG] = self._config
+        S[_kernel.S_CLOCK] = self._clock
+        S[_kernel.S_LAG_TAU] = self._lag_tau
+        S[_kernel.S_RING] = self._ring
+        S[_kernel.S_FAST_CONTACT] = 1.0 if self._fast_contact else 0.0
+        S[_kernel.S_MAX_ANGLE] = self.max_substep_angle
+        if not self._exc_k:
+            exc = self._exc_v
+            if exc is None:
+                S[_kernel.S_EXC_ON] = 0.0
+            else:
+                S[_kernel.S_EXC_ON] = 1.0
+                for j in range(4):
+                    ex = exc[j]
+                    o = _kernel.S_EXC + 3 * j
+                    S[_kernel.S_EXC_PRES + j] = 0.0 if ex is None else 1.0
+                    S[o:o + 3] = (0.0, 0.0, 0.0) if ex is None else ex
+                S[_kernel.S_EXC + 12:_kernel.S_EXC + 15] = exc[4]
+        self._kdirty = False
+
+    def _kernel_step(self, tau_in_Nm, tau_load_Nm, h_s, tab):
+        """:meth:`step` through the kernel: its fast path, and Python's careful path for each substep
+        the kernel hands back (then the kernel again for the rest of the step)."""
+        if self._kdirty:
+            self._kpush()
+        tp = tab.kernel_desc[0] if tab.kernel_desc is not None else _kernel.bind_tables(tab)
+        S = self._kS
+        rc = self._kstep(self._kmp, tp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, 0, 0)
+        self._clock = S[3]
+        self._lag_tau = S[4]
+        self._ring = int(S[5])
+        self._exc_k = True
+        if rc == 0:              # kernel.DONE
+            self._time += h_s
+            return
+        if rc == _kernel.PYTHON:   # over a broken tooth's gap: the whole step in Python
+            self._kdirty = True
+            self._step_python(self._z, tau_in_Nm, tau_load_Nm, h_s, tab)
+            return
+        while rc == _kernel.CAREFUL or rc == _kernel.RETRY or rc == _kernel.PYREST:
+            self._kdirty = True
+            k = int(S[_kernel.S_K])
+            lv = int(S[_kernel.S_LV])
+            tau = h_s / (1 << lv)
+            z = self._z
+            if rc == _kernel.PYREST:
+                for k in range(k, 1 << lv):
+                    z = self._substep(z, k, tau, lv)
+                self._finish_step(z, h_s)
+                return
+            if rc == _kernel.CAREFUL:
+                z = self._substep_events(z, tau, lv, self._tab)
+            else:
+                z = self._substep(z, k, tau, lv, refresh=False)
+            k += 1
+            if k == 1 << lv:
+                self._finish_step(z, h_s)
+                return
+            self._z = z
+            self._kpush()
+            tab = self._tab
+            tp = tab.kernel_desc[0] if tab.kernel_desc is not None else _kernel.bind_tables(tab)
+            rc = self._kstep(self._kmp, tp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, k, lv)
+            self._clock = S[3]
+            self._lag_tau = S[4]
+            self._ring = int(S[5])
+            self._exc_k = True
+        self._time += h_s
+        if rc == _kernel.NONFINITE or rc == _kernel.OMEGA:
+            self._check_finite(self._z)
 
     # ---- tables ------------------------------------------------------------------------------
     def _get_tables(self, h, config=None, direction=1):
@@ -242,6 +391,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         self._K_last = self._coeffs_now()[0]
         self._energy[6] = self.model.stored_energy(z, self._K_last)
         self._stored0 = self._energy[6]
+        self._kdirty = True
 
     def get_state(self) -> np.ndarray:
         """Complete internal state as a flat float array (copy): the augmented state (mechanical,
@@ -294,6 +444,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         if len(self._lag) != len(self._tab.stiff_rates):
             raise ValueError(f"state has {len(self._lag)} stiff-mode lags, the model {len(self._tab.stiff_rates)}")
         self._fast_contact = self._exc is None and cfg == FULL
+        self._kdirty = True
 
     def _need_init(self):
         if self._z is None:
@@ -329,6 +480,15 @@ class GearPairSimulator(Stepper, EnergyBook):
             if len(self._lag) != len(tab.stiff_rates):
                 self._lag = [0.0] * len(tab.stiff_rates)
                 self._lag_tau = 0.0
+            self._kdirty = True
+        if self._kz is not None:
+            self._kernel_step(tau_in_Nm, tau_load_Nm, h_s, tab)
+        else:
+            self._step_python(z, tau_in_Nm, tau_load_Nm, h_s, tab)
+
+    def _step_python(self, z, tau_in_Nm, tau_load_Nm, h_s, tab):
+        """The step's definition (the kernel follows it): inputs, excitation, level, substeps."""
+        om = z[OM]
         z[TIN] = tau_in_Nm
         z[TLOAD] = tau_load_Nm
         gapseg = self._gap_seg
@@ -351,58 +511,70 @@ class GearPairSimulator(Stepper, EnergyBook):
             if lv < _CONTACT_LEVEL:
                 lv = _CONTACT_LEVEL
         tau = h_s / (1 << lv)
-        fast = not self.track_energy
-        beta = self.model.beta
-        ext = self.model.extended
         for k in range(1 << lv):
+            z = self._substep(z, k, tau, lv)
+        self._finish_step(z, h_s)
+
+    def _substep(self, z, k, tau, lv, refresh=True):
+        """Substep k (of length tau = h/2**lv) of a step: the excitation refreshed where it is curved
+        (``refresh``), one CF4 step from the tables when it stays inside the segment and no contact
+        function changes sign, else the careful path (:meth:`Stepper._substep_events`)."""
+        if refresh:
+            gapseg = self._gap_seg
             if gapseg is not None and gapseg[self._g]:
                 self._refresh_excitation(z, self._tab)
-            elif ext and k and (self._config & 12 or (self._config & 2 and self.model.seg_corner[self._g])):
+            elif self.model.extended and k and (self._config & 12 or
+                                                (self._config & 2 and self.model.seg_corner[self._g])):
                 self._refresh_excitation(z, self._tab)   # a tip-corner contact carries: its gap is curved
-            tab = self._tab
-            th = z[TH]
-            om = z[OM]
-            start, invdx, mmax, off, end = tab.seginfo[self._g]
-            base = self._base
-            if fast and om > 0.0 and th + 1.02 * om * tau + 2e-4 < base + end:
-                # CF4: exp(tau/2 A(th + 5 om tau/6)) exp(tau/2 A(th + om tau/6)), A interpolated
-                Phh = tab.Phi[lv + 1]
-                Dhh = tab.dPhi(lv + 1)
-                c0 = (th - base - start) * invdx
-                dc = om * tau * invdx
-                c = c0 + dc * 0.16666666666666666
-                i = int(c)
-                if i >= mmax:
-                    i = mmax - 1
-                zm = (Phh[off + i] + (c - i) * Dhh[off + i]) @ z
-                c = c0 + dc * 0.8333333333333334
-                i = int(c)
-                if i >= mmax:
-                    i = mmax - 1
-                zn = (Phh[off + i] + (c - i) * Dhh[off + i]) @ zm
-                # contact functions checked at the end and near the middle (zm ~ the state at tau/2)
-                if zn[TH] < base + end and ((
-                        zn[U] + zn[YP] - zn[YG] + beta * (zn[VU] + zn[VYP] - zn[VYG]) >= 0.0 and
-                        zm[U] + zm[YP] - zm[YG] + beta * (zm[VU] + zm[VYP] - zm[VYG]) >= 0.0)
-                        if self._fast_contact else (self._contact_ok(zn, self._clock + tau) and
-                                                    self._contact_ok(zm, self._clock + 0.5 * tau))):
-                    z = zn
-                    self._clock += tau
-                    self._lag_tau = tau      # lags at the CF4 fixed point (relaxation e^-rate tau ~ 0)
-                    continue
-            z = self._substep_events(z, tau, lv, tab)
+        tab = self._tab
+        th = z[TH]
+        om = z[OM]
+        start, invdx, mmax, off, end = tab.seginfo[self._g]
+        base = self._base
+        if not self.track_energy and om > 0.0 and th + 1.02 * om * tau + 2e-4 < base + end:
+            # CF4: exp(tau/2 A(th + 5 om tau/6)) exp(tau/2 A(th + om tau/6)), A interpolated
+            Phh = tab.Phi[lv + 1]
+            Dhh = tab.dPhi(lv + 1)
+            c0 = (th - base - start) * invdx
+            dc = om * tau * invdx
+            c = c0 + dc * 0.16666666666666666
+            i = int(c)
+            if i >= mmax:
+                i = mmax - 1
+            zm = (Phh[off + i] + (c - i) * Dhh[off + i]) @ z
+            c = c0 + dc * 0.8333333333333334
+            i = int(c)
+            if i >= mmax:
+                i = mmax - 1
+            zn = (Phh[off + i] + (c - i) * Dhh[off + i]) @ zm
+            # contact functions checked at the end and near the middle (zm ~ the state at tau/2)
+            beta = self.model.beta
+            if zn[TH] < base + end and ((
+                    zn[U] + zn[YP] - zn[YG] + beta * (zn[VU] + zn[VYP] - zn[VYG]) >= 0.0 and
+                    zm[U] + zm[YP] - zm[YG] + beta * (zm[VU] + zm[VYP] - zm[VYG]) >= 0.0)
+                    if self._fast_contact else (self._contact_ok(zn, self._clock + tau) and
+                                                self._contact_ok(zm, self._clock + 0.5 * tau))):
+                self._clock += tau
+                self._lag_tau = tau      # lags at the CF4 fixed point (relaxation e^-rate tau ~ 0)
+                return zn
+        return self._substep_events(z, tau, lv, tab)
+
+    def _finish_step(self, z, h_s):
         self._z = z
         self._time += h_s
+        self._check_finite(z)
+        if self.track_energy:
+            K = self._coeffs_now()[0]
+            self._param_jump(z, K)
+            self._energy[6] = self.model.stored_energy(z, self._K_last)
+
+    def _check_finite(self, z):
         if not (math.isfinite(z[TH]) and math.isfinite(z[OM]) and math.isfinite(z[U])
                 and math.isfinite(z[VU])):
             raise DivergenceError(f"state became non-finite at t = {self._time:.6g} s")
         if not -_OMEGA_LIMIT < z[OM] < _OMEGA_LIMIT:
             raise DivergenceError(f"omega_in must stay within +-{_OMEGA_LIMIT:g} rad/s (model range), "
                                   f"got {float(z[OM]):.6g} rad/s at t = {self._time:.6g} s")
-        if not fast:
-            K = self._coeffs_now()[0]
-            self._param_jump(z, K)
-            self._energy[6] = self.model.stored_energy(z, self._K_last)
 
     # ---- outputs -----------------------------------------------------------------------------
     def outputs(self) -> dict:
@@ -437,6 +609,16 @@ class GearPairSimulator(Stepper, EnergyBook):
         z = self._z
         if z is None:
             self._need_init()
+        if self._kz is not None and self._tab.stiff_S is None:
+            if self._kdirty:
+                self._kpush()
+            tab = self._tab
+            tp = tab.kernel_desc[0] if tab.kernel_desc is not None else _kernel.bind_tables(tab)
+            self._koutputs(self._kmp, tp, self._kzp, self._kSp, self._koutp)
+            return self._kout.tolist()
+        return self._output_values_python(z)
+
+    def _output_values_python(self, z):
         mm = self.model
         zl = z.tolist()
         xp, yp, xg, yg, u, th, vxp, vyp, vxg, vyg, vu, om = zl[:12]

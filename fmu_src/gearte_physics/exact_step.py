@@ -304,6 +304,8 @@ class Tables:
         return M.reshape(self._nb * n, n)
 
     _A_all = False
+    #: the compiled kernel's descriptor of these tables (:func:`gearte_physics.kernel.bind_tables`)
+    kernel_desc = None
 
     def ensure(self, g: int) -> None:
         """Build segment g's system and transition matrices (all levels, and the differences in

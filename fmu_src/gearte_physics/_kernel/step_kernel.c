@@ -1,0 +1,597 @@
+/* step_kernel.c: the fast path of gearte_physics.dynamics.GearPairSimulator.step in C99.
+ *
+ * The Python code is the definition; this file follows it operation by operation (same order of
+ * floating-point operations, no contraction: build with -ffp-contract=off), so that the scalar
+ * arithmetic is bit-identical and only the matrix-vector products (numpy's BLAS vs the loops below)
+ * differ in their order of summation. What is ported (names of the Python originals):
+ *
+ *   gk_step       GearPairSimulator.step: level selection, the excitation refresh per step and per
+ *                 substep (Stepper._refresh_excitation, non-fresh, no energy booking, with
+ *                 MeshModel.slot_excitation, excitation_state, pair_stiffness_slope, runout_terms,
+ *                 CornerTable.at), the CF4 substeps from the interpolated tables, both contact checks
+ *                 (the linear one of _fast_contact and contact.contact_ok), the lag bookkeeping, the
+ *                 divergence checks. A substep the fast path cannot take is handed back to Python
+ *                 (return GK_CAREFUL) with every quantity as the Python path has it at that point.
+ *   gk_outputs    GearPairSimulator.output_values (no stiff-mode projection: Python does that case).
+ *
+ * The Python side (gearte_physics/kernel.py) fills the two structs below once per model and per
+ * transition-table set; the per-simulator scalars travel in one double array S (layout GK_S_*).
+ * Rebuild: build.sh here (README.md). The binary is stamped with the SHA-256 of this file.
+ */
+#include <math.h>
+#include <stdint.h>
+
+#ifndef GK_SOURCE_SHA256
+#define GK_SOURCE_SHA256 "unstamped"
+#endif
+
+/* state layout (mesh_model) */
+enum { XP, YP, XG, YG, U, TH, VXP, VYP, VXG, VYG, VU, OM, TIN, TLOAD, E0, E1, E2 };
+/* contact configurations (contact) */
+#define FREE 0
+#define FULL 3
+#define BACK 16
+
+/* the simulator's scalars in S */
+enum {
+    GK_S_G = 0, GK_S_BASE, GK_S_CONFIG, GK_S_CLOCK, GK_S_LAG_TAU, GK_S_RING, GK_S_FAST_CONTACT,
+    GK_S_EXC_ON, GK_S_EXC = 8,          /* 15 values: slot j (e, e', e'') at 8 + 3 j, back flank at 20 */
+    GK_S_EXC_PRES = 23,                 /* 4 flags: slot j's polynomial present */
+    GK_S_LV = 27, GK_S_K = 28,          /* out: substep level and index handed back to Python */
+    GK_S_MAX_ANGLE = 29,                /* in: max_substep_angle_rad */
+    GK_S_SIZE = 32
+};
+
+/* return codes of gk_step */
+#define GK_DONE 0          /* the step is complete */
+#define GK_CAREFUL 1       /* substep S[GK_S_K] of level S[GK_S_LV] needs the careful path, then the rest */
+#define GK_PYTHON 2        /* nothing done: Python runs the whole step (over a broken tooth's gap) */
+#define GK_NONFINITE 3     /* the step is complete and the state is not finite */
+#define GK_OMEGA 4         /* the step is complete and omega_p is out of range */
+#define GK_RETRY 5         /* substep S[GK_S_K]: Python runs it whole (fast attempt included) */
+#define GK_PYREST 6        /* substeps S[GK_S_K]... of level S[GK_S_LV]: Python runs them (a gap segment) */
+
+typedef struct {
+    int64_t n, n_seg, z1, n_err, has_sources, extended, has_runout, has_gap;
+    int64_t flex_in, flex_out, a_in, va_in, a_out, va_out, has_obs, corner_n;
+    double beta, backlash, mu, Rb1, Rb2, P, D, two_pi;
+    double runout_p, runout_g, runout_ph_p, runout_ph_g;
+    double mp, mg, kp, cp, kg, cg;
+    double corner_span, corner_dx, corner_inv_dx, omega_limit;
+    const int64_t *seg_n;       /* per segment: the mesh period */
+    const double *seg_a;        /* per segment: phi_a (local start) */
+    const double *seg_start;    /* per segment: absolute start angle within the revolution */
+    const double *seg_end;
+    const int64_t *seg_slots;   /* 4 per segment */
+    const int64_t *seg_has_k;   /* 4 per segment */
+    const int64_t *seg_corner, *seg_gap, *nominal;
+    const int64_t *node_off;    /* model node grid: offset per segment (n_seg + 1 entries) */
+    const double *node_phi;
+    const double *slot_k;       /* 4 rows of the concatenated node grid: slot j's stiffness */
+    const double *err_coef;     /* n_err x 2 x 4 */
+    const double *corner;       /* 6 rows of corner_n + 1: leave G, G1, G2, enter G, G1, G2 */
+    const double *c_obs;        /* n */
+} gk_model;
+
+typedef struct {
+    int64_t n_nodes, direction, has_stiff;
+    double h;
+    const double *phi[5];       /* transition matrices of levels 1..4 (index lv + 1), N x n x n */
+    const double *dphi[5];      /* their node differences */
+    const double *A;            /* system matrices N x n x n */
+    const double *K, *Kf;       /* node coefficients (direction applied) */
+    const double *seg_start, *seg_invdx, *seg_end;   /* the tables' seginfo */
+    const int64_t *seg_mmax, *seg_off;
+} gk_tables;
+
+const char *gk_source_sha256(void) { return GK_SOURCE_SHA256; }
+int64_t gk_abi(void) { return (int64_t)(sizeof(gk_model) * 1000 + sizeof(gk_tables)); }
+
+static volatile double py_two = 2.0;
+
+/* Python's float % for a positive divisor */
+static double py_mod(double x, double y)
+{
+    double m = fmod(x, y);
+    if (m != 0.0) {
+        if ((y < 0.0) != (m < 0.0))
+            m += y;
+    } else {
+        m = copysign(0.0, y);
+    }
+    return m;
+}
+
+static int64_t py_imod(int64_t a, int64_t n)
+{
+    int64_t r = a % n;
+    return r < 0 ? r + n : r;
+}
+
+/* Stepper._cell */
+static int64_t cell(const gk_tables *T, int64_t g, double base, double theta, double *w)
+{
+    double c = (theta - base - T->seg_start[g]) * T->seg_invdx[g];
+    int64_t i = (int64_t)c, mmax = T->seg_mmax[g];
+    if (i < 0)
+        i = 0;
+    else if (i >= mmax)
+        i = mmax - 1;
+    *w = c - (double)i;
+    return T->seg_off[g] + i;
+}
+
+/* MeshModel.local_angle */
+static double local_angle(const gk_model *M, int64_t g, double th)
+{
+    double a = M->seg_a[g];
+    double pi = 3.141592653589793;
+    return py_mod(th - (double)M->seg_n[g] * M->P - a + pi, 2.0 * pi) - pi + a;
+}
+
+/* MeshModel.pair_stiffness_slope: ks[2 j] = k, ks[2 j + 1] = dk/dphi */
+static void pair_stiffness_slope(const gk_model *M, int64_t g, double phi, double *ks)
+{
+    int64_t o = M->node_off[g], m = M->node_off[g + 1] - o - 1;
+    const double *x = M->node_phi + o;
+    double c = (phi - x[0]) / (x[m] - x[0]) * (double)m;
+    int64_t i = (int64_t)c;
+    if (i < 0)
+        i = 0;
+    if (i > m - 1)
+        i = m - 1;
+    double w = c - (double)i;
+    double dx = x[i + 1] - x[i];
+    int64_t tot = M->node_off[M->n_seg];
+    for (int j = 0; j < 4; j++) {
+        if (!M->seg_slots[4 * g + j]) {
+            ks[2 * j] = 0.0;
+            ks[2 * j + 1] = 0.0;
+            continue;
+        }
+        const double *k = M->slot_k + j * tot + o;
+        ks[2 * j] = k[i] + w * (k[i + 1] - k[i]);
+        ks[2 * j + 1] = (k[i + 1] - k[i]) / dx;
+    }
+}
+
+/* CornerTable.at: side 0 leave, 1 enter */
+static void corner_at(const gk_model *M, int side, double d, double *out)
+{
+    if (d <= 0.0)
+        d = 0.0;
+    else if (d > M->corner_span)
+        d = M->corner_span;
+    int64_t i = (int64_t)(d * M->corner_inv_dx + 0.5);
+    int64_t nn = M->corner_n + 1;
+    const double *G = M->corner + (3 * side) * nn, *G1 = G + nn, *G2 = G1 + nn;
+    double t = d - (double)i * M->corner_dx;
+    double g2 = G2[i];
+    out[0] = G[i] + t * (G1[i] + 0.5 * t * g2);
+    out[1] = G1[i] + t * g2;
+    out[2] = g2;
+}
+
+/* MeshModel.slot_excitation (no gap segment): drive[3 j..], back[3 j..], presence flags */
+static void slot_excitation(const gk_model *M, int64_t g, int64_t cycle, double th, double om,
+                            double alpha, double thg, double omg, double *drive, int *dpres,
+                            double *back, int *bpres)
+{
+    double r0 = 0.0, r1 = 0.0, r2 = 0.0;
+    if (M->has_runout) {   /* runout_terms */
+        double ap = th + M->runout_ph_p, ag = thg + M->runout_ph_g;
+        double ep = M->runout_p, eg = M->runout_g;
+        double sp = sin(ap), cp = cos(ap), sg = sin(ag), cg = cos(ag);
+        r0 = ep * sp + eg * sg;
+        r1 = ep * cp * om + eg * cg * omg;
+        /* Python's x ** 2 is libm's pow (a volatile exponent keeps gcc from folding it to x * x) */
+        double two = py_two;
+        r2 = -ep * sp * pow(om, two) - eg * sg * pow(omg, two);
+    }
+    double phi = local_angle(M, g, th);
+    int corner = (int)M->seg_corner[g];
+    double P = M->P;
+    for (int slot = 0; slot < 4; slot++) {
+        if (!M->seg_slots[4 * g + slot]) {
+            dpres[slot] = 0;
+            bpres[slot] = 0;
+            continue;
+        }
+        double e0 = r0, e1 = r1, e2 = r2;
+        if (M->n_err) {
+            const double *a;
+            double u;
+            if (slot == 2) {
+                a = M->err_coef + 8 * py_imod(cycle + 1, M->n_err);
+                u = phi - P;
+            } else if (slot == 3) {
+                a = M->err_coef + 8 * py_imod(cycle - 1, M->n_err) + 4;
+                u = phi + P;
+            } else {
+                a = M->err_coef + 8 * py_imod(cycle, M->n_err) + 4 * slot;
+                u = phi;
+            }
+            double a0 = a[0], a1 = a[1], a2 = a[2], a3 = a[3];
+            e0 += a0 + u * (a1 + u * (a2 + u * a3));
+            double de = a1 + u * (2.0 * a2 + 3.0 * a3 * u);
+            e1 += de * om;
+            e2 += (2.0 * a2 + 6.0 * a3 * u) * om * om + de * alpha;
+        }
+        int nominal = slot == 0 || (slot == 1 && !corner);
+        bpres[slot] = nominal;
+        if (nominal) {
+            back[3 * slot] = e0;
+            back[3 * slot + 1] = e1;
+            back[3 * slot + 2] = e2;
+        }
+        int have = 0;
+        double gt[3];
+        if (slot == 2) {
+            double c[3];
+            corner_at(M, 1, M->P - phi, c);
+            gt[0] = c[0]; gt[1] = -c[1]; gt[2] = c[2];
+            have = 1;
+        } else if (!nominal) {
+            corner_at(M, 0, phi - M->D + (slot == 3 ? M->P : 0.0), gt);
+            have = 1;
+        }
+        if (have) {
+            e0 -= gt[0];
+            e1 -= gt[1] * om;
+            e2 -= gt[2] * om * om + gt[1] * alpha;
+        }
+        dpres[slot] = 1;
+        drive[3 * slot] = e0;
+        drive[3 * slot + 1] = e1;
+        drive[3 * slot + 2] = e2;
+    }
+}
+
+/* MeshModel.excitation_state */
+static void excitation_state(const gk_model *M, int64_t config, double om, const double *drive,
+                             const int *dpres, const double *back, const int *bpres,
+                             const double *ks, double *E)
+{
+    E[0] = E[1] = E[2] = 0.0;
+    if (config == FREE)
+        return;
+    double X = 0.0, X1 = 0.0, X2 = 0.0, K = 0.0, K1 = 0.0;
+    double beta = M->beta, b = M->backlash;
+    for (int slot = 0; slot < 4; slot++) {
+        double ex0, ex1, ex2;
+        if (config == BACK) {
+            if (!bpres[slot])
+                continue;
+            ex0 = back[3 * slot] + b;
+            ex1 = back[3 * slot + 1];
+            ex2 = back[3 * slot + 2];
+        } else {
+            if (!(config & (1 << slot)) || !dpres[slot])
+                continue;
+            ex0 = drive[3 * slot];
+            ex1 = drive[3 * slot + 1];
+            ex2 = drive[3 * slot + 2];
+        }
+        double k = ks[2 * slot], dk = ks[2 * slot + 1];
+        dk *= om;
+        X += k * (ex0 + beta * ex1);
+        X1 += dk * (ex0 + beta * ex1) + k * (ex1 + beta * ex2);
+        X2 += 2.0 * dk * (ex1 + beta * ex2) + k * ex2;
+        K += k;
+        K1 += dk;
+    }
+    if (K <= 0.0)
+        return;
+    double q0 = X / K;
+    double q1 = (X1 - q0 * K1) / K;
+    double q2 = (X2 - 2.0 * q1 * K1) / K;
+    double e1 = q1 - beta * q2;
+    E[0] = q0 - beta * e1;
+    E[1] = e1;
+    E[2] = q2;
+}
+
+static double dot(const double *a, const double *z, int64_t n)
+{
+    double s = 0.0;
+    for (int64_t j = 0; j < n; j++)
+        s += a[j] * z[j];
+    return s;
+}
+
+/* Stepper._refresh_excitation(z, tab) with book (no energy tracking) and not fresh, has_sources */
+static void refresh_excitation(const gk_model *M, const gk_tables *T, double *z, double *S)
+{
+    int64_t g = (int64_t)S[GK_S_G], n = M->n;
+    double base = S[GK_S_BASE];
+    int64_t cfg = (int64_t)S[GK_S_CONFIG];
+    S[GK_S_CLOCK] = 0.0;
+    double th = z[TH], om = z[OM];
+    double thg = (M->Rb1 * th - z[U]) / M->Rb2;
+    double omg = (M->Rb1 * om - z[VU]) / M->Rb2;
+    int64_t cyc = (int64_t)llround(base / M->two_pi) * M->z1 + M->seg_n[g];
+    double ks[8];
+    pair_stiffness_slope(M, g, local_angle(M, g, th), ks);
+    double w;
+    int64_t i = cell(T, g, base, th, &w);
+    const double *Ar = T->A + (i * n + OM) * n;
+    double a0 = dot(Ar, z, n), a1 = dot(Ar + n * n, z, n);
+    double alpha = a0 + w * (a1 - a0);
+    double drive[12], back[12];
+    int dpres[4], bpres[4];
+    slot_excitation(M, g, cyc, th, om, alpha, thg, omg, drive, dpres, back, bpres);
+    double E[3];
+    excitation_state(M, cfg, om, drive, dpres, back, bpres, ks, E);
+    z[E0] = E[0];
+    z[E1] = E[1];
+    z[E2] = E[2];
+    int b0 = bpres[0], b1 = bpres[1];
+    double w0 = b0 ? ks[0] : 0.0, w1 = b1 ? ks[2] : 0.0;
+    if (w0 + w1 <= 0.0) {
+        w0 = 1.0;
+        w1 = b1 ? 1.0 : 0.0;
+    }
+    double sw = w0 + w1, *bk = S + GK_S_EXC + 12;
+    for (int q = 0; q < 3; q++) {
+        if (!b0 && !b1)
+            bk[q] = 0.0;
+        else if (!b1)
+            bk[q] = (w0 * back[q] + 0.0) / sw;
+        else if (!b0)
+            bk[q] = (w1 * back[3 + q] + 0.0) / sw;
+        else
+            bk[q] = (w0 * back[q] + w1 * back[3 + q]) / sw;
+    }
+    for (int j = 0; j < 4; j++) {
+        S[GK_S_EXC_PRES + j] = dpres[j];
+        for (int q = 0; q < 3; q++)
+            S[GK_S_EXC + 3 * j + q] = dpres[j] ? drive[3 * j + q] : 0.0;
+    }
+    S[GK_S_EXC_ON] = 1.0;
+}
+
+/* contact.contact_ok */
+static int contact_ok(const gk_model *M, const double *S, int64_t g, int64_t config, double dte,
+                      double dted, double clock)
+{
+    double beta = M->beta, b0, b1, t = clock;
+    int exc = S[GK_S_EXC_ON] != 0.0;
+    if (!exc) {
+        if (config == FULL)
+            return dte + beta * dted >= 0.0;
+        b0 = b1 = 0.0;
+    } else {
+        const double *eb = S + GK_S_EXC + 12;
+        b0 = eb[0] + t * (eb[1] + 0.5 * t * eb[2]);
+        b1 = eb[1] + t * eb[2];
+    }
+    double db = -(dte + b0) - M->backlash;
+    double dbd = -(dted + b1);
+    if (config == BACK)
+        return db + beta * dbd >= 0.0;
+    const int64_t *hk = M->seg_has_k + 4 * g, *pres = M->seg_slots + 4 * g;
+    int loaded = 0;
+    for (int j = 0; j < 4; j++) {
+        double d, f;
+        if (!exc) {
+            if (!pres[j] || !hk[j])
+                continue;
+            d = dte;
+            f = d + beta * dted;
+        } else {
+            if (S[GK_S_EXC_PRES + j] == 0.0 || !hk[j])
+                continue;
+            const double *ex = S + GK_S_EXC + 3 * j;
+            d = dte + (ex[0] + t * (ex[1] + 0.5 * t * ex[2]));
+            f = d + beta * (dted + (ex[1] + t * ex[2]));
+        }
+        if (config >> j & 1) {
+            loaded = 1;
+            if (f < 0.0)
+                return 0;
+        } else if (d > 0.0 && f > 0.0) {
+            return 0;
+        }
+    }
+    if (!loaded && db > 0.0 && db + beta * dbd > 0.0)
+        return 0;
+    return 1;
+}
+
+/* y = (P + w D) z */
+static void interp_apply(const double *P, const double *D, double w, const double *z, double *y, int64_t n)
+{
+    for (int64_t a = 0; a < n; a++) {
+        const double *p = P + a * n, *d = D + a * n;
+        double s = 0.0;
+        for (int64_t b = 0; b < n; b++)
+            s += (p[b] + w * d[b]) * z[b];
+        y[a] = s;
+    }
+}
+
+/* Stepper._near_gap */
+static int near_gap(const gk_model *M, int64_t g, double base, double th, double om, double h)
+{
+    if (M->seg_gap[g])
+        return 1;
+    int64_t n = M->n_seg;
+    if (om > 0.0)
+        return M->seg_gap[(g + 1) % n] && th + 1.05 * om * h + 2e-4 >= base + M->seg_end[g];
+    if (om < 0.0)
+        return M->seg_gap[g == 0 ? n - 1 : g - 1] && th + 1.05 * om * h - 2e-4 <= base + M->seg_start[g];
+    return 0;
+}
+
+#define NMAX 128
+
+/* GearPairSimulator.step from substep k0 (k0 = 0: the whole step, with the inputs, the refresh and
+ * the level; k0 > 0: resume after Python's careful substep k0 - 1 at level lv_in). */
+int64_t gk_step(const gk_model *M, const gk_tables *T, double *z, double *S, double tau_in,
+                double tau_load, double h, int64_t k0, int64_t lv_in)
+{
+    int64_t n = M->n;
+    if (n > NMAX)
+        return GK_PYTHON;
+    int64_t g = (int64_t)S[GK_S_G];
+    int64_t lv;
+    if (k0 == 0) {
+        if (M->has_gap && M->seg_gap[g])
+            return GK_PYTHON;
+        double om = z[OM];
+        z[TIN] = tau_in;
+        z[TLOAD] = tau_load;
+        if (M->has_sources)
+            refresh_excitation(M, T, z, S);
+        lv = 0;
+        double adv = om > 0 ? om * h : -om * h;
+        while (adv > S[GK_S_MAX_ANGLE] && lv < 3) {
+            adv *= 0.5;
+            lv += 1;
+        }
+        if (M->has_gap && lv < 3 && near_gap(M, g, S[GK_S_BASE], z[TH], om, h))
+            lv = 3;
+        int64_t cfg = (int64_t)S[GK_S_CONFIG], nom = M->nominal[g];
+        if (lv < 2 && (cfg & nom) != nom)
+            lv = 2;
+        if (S[GK_S_RING] != 0.0) {
+            S[GK_S_RING] -= 1.0;
+            if (lv < 2)
+                lv = 2;
+        }
+    } else {
+        lv = lv_in;
+        if (M->has_gap && M->seg_gap[g]) {   /* the careful path entered a gap segment */
+            S[GK_S_K] = (double)k0;
+            S[GK_S_LV] = (double)lv;
+            return GK_PYREST;
+        }
+    }
+    double tau = h / (double)(1 << lv);
+    double beta = M->beta;
+    double zm[NMAX], zn[NMAX];
+    const double *Phh = T->phi[lv + 1], *Dhh = T->dphi[lv + 1];
+    int64_t config = (int64_t)S[GK_S_CONFIG];
+    int corner_refresh = M->extended && ((config & 12) || ((config & 2) && M->seg_corner[g]));
+    for (int64_t k = k0; k < (1 << lv); k++) {
+        if (corner_refresh && k)
+            refresh_excitation(M, T, z, S);
+        double th = z[TH], om = z[OM];
+        double start = T->seg_start[g], invdx = T->seg_invdx[g], end = T->seg_end[g];
+        int64_t mmax = T->seg_mmax[g], off = T->seg_off[g];
+        double base = S[GK_S_BASE];
+        if (om > 0.0 && th + 1.02 * om * tau + 2e-4 < base + end) {
+            double c0 = (th - base - start) * invdx;
+            double dc = om * tau * invdx;
+            double c = c0 + dc * 0.16666666666666666;
+            int64_t i = (int64_t)c;
+            if (i >= mmax)
+                i = mmax - 1;
+            if (off + i < 0) {   /* (Python would index from the end: let it) */
+                S[GK_S_K] = (double)k;
+                S[GK_S_LV] = (double)lv;
+                return GK_RETRY;
+            }
+            interp_apply(Phh + (off + i) * n * n, Dhh + (off + i) * n * n, c - (double)i, z, zm, n);
+            c = c0 + dc * 0.8333333333333334;
+            i = (int64_t)c;
+            if (i >= mmax)
+                i = mmax - 1;
+            if (off + i < 0) {
+                S[GK_S_K] = (double)k;
+                S[GK_S_LV] = (double)lv;
+                return GK_RETRY;
+            }
+            interp_apply(Phh + (off + i) * n * n, Dhh + (off + i) * n * n, c - (double)i, zm, zn, n);
+            int ok = 0;
+            if (zn[TH] < base + end) {
+                double clock = S[GK_S_CLOCK];
+                if (S[GK_S_FAST_CONTACT] != 0.0)
+                    ok = zn[U] + zn[YP] - zn[YG] + beta * (zn[VU] + zn[VYP] - zn[VYG]) >= 0.0 &&
+                         zm[U] + zm[YP] - zm[YG] + beta * (zm[VU] + zm[VYP] - zm[VYG]) >= 0.0;
+                else
+                    ok = contact_ok(M, S, g, config, zn[U] + zn[YP] - zn[YG], zn[VU] + zn[VYP] - zn[VYG],
+                                    clock + tau) &&
+                         contact_ok(M, S, g, config, zm[U] + zm[YP] - zm[YG], zm[VU] + zm[VYP] - zm[VYG],
+                                    clock + 0.5 * tau);
+            }
+            if (ok) {
+                for (int64_t a = 0; a < n; a++)
+                    z[a] = zn[a];
+                S[GK_S_CLOCK] += tau;
+                S[GK_S_LAG_TAU] = tau;
+                continue;
+            }
+        }
+        S[GK_S_K] = (double)k;
+        S[GK_S_LV] = (double)lv;
+        return GK_CAREFUL;
+    }
+    if (!(isfinite(z[TH]) && isfinite(z[OM]) && isfinite(z[U]) && isfinite(z[VU])))
+        return GK_NONFINITE;
+    if (!(-M->omega_limit < z[OM] && z[OM] < M->omega_limit))
+        return GK_OMEGA;
+    return GK_DONE;
+}
+
+/* GearPairSimulator.output_values without the stiff-mode projection (T->has_stiff: Python) */
+void gk_outputs(const gk_model *M, const gk_tables *T, const double *z, const double *S, double *out)
+{
+    int64_t g = (int64_t)S[GK_S_G];
+    int64_t cfg = (int64_t)S[GK_S_CONFIG];
+    double xp = z[XP], yp = z[YP], xg = z[XG], yg = z[YG], u = z[U], th = z[TH];
+    double vxp = z[VXP], vyp = z[VYP], vxg = z[VXG], vyg = z[VYG], vu = z[VU], om = z[OM];
+    double w;
+    int64_t i = cell(T, g, S[GK_S_BASE], th, &w);
+    double kf = T->Kf[i] + w * (T->Kf[i + 1] - T->Kf[i]);
+    double K = T->K[i] + w * (T->K[i + 1] - T->K[i]);
+    double Kf = (om < 0.0 && T->direction > 0) ? -kf : kf;
+    double Rb1 = M->Rb1, Rb2 = M->Rb2;
+    double wz = u + yp - yg + z[E0] + M->beta * (vu + vyp - vyg + z[E1]);
+    int contact = 0;   /* contact.contact_sign */
+    if (cfg == BACK) {
+        contact = -1;
+    } else {
+        for (int j = 0; j < 4; j++)
+            if ((cfg >> j & 1) && M->seg_slots[4 * g + j] && M->seg_has_k[4 * g + j]) {
+                contact = 1;
+                break;
+            }
+    }
+    double F, Ff;
+    if (contact == 0) {
+        F = Ff = 0.0;
+        K = 0.0;
+    } else {
+        F = K * wz;
+        Ff = Kf * wz;
+        if (contact > 0 && F < 0.0)
+            F = 0.0;
+        else if (contact < 0 && F > 0.0)
+            F = 0.0;
+    }
+    double om_g = (Rb1 * om - vu) / Rb2;
+    double th_g = (Rb1 * th - u) / Rb2;
+    double th_in = th, om_in = om, th_out = th_g, om_out = om_g;
+    if (M->flex_in) {
+        th_in += z[M->a_in];
+        om_in += z[M->va_in];
+    }
+    if (M->flex_out) {
+        th_out -= z[M->a_out];
+        om_out -= z[M->va_out];
+    }
+    double fbxp = M->kp * xp + M->cp * vxp, fbyp = M->kp * yp + M->cp * vyp;
+    double fbxg = M->kg * xg + M->cg * vxg, fbyg = M->kg * yg + M->cg * vyg;
+    out[0] = om_in; out[1] = om_out; out[2] = th_in; out[3] = th_out;
+    out[4] = u; out[5] = u + yp - yg; out[6] = u / Rb2;
+    out[7] = xp; out[8] = yp; out[9] = xg; out[10] = yg;
+    out[11] = (Ff - fbxp) / M->mp + 0.0;
+    out[12] = (-F - fbyp) / M->mp + 0.0;
+    out[13] = (-Ff - fbxg) / M->mg + 0.0;
+    out[14] = (F - fbyg) / M->mg + 0.0;
+    out[15] = K; out[16] = F;
+    out[17] = (double)contact; out[18] = th; out[19] = th_g; out[20] = om; out[21] = om_g;
+    out[22] = fbxp; out[23] = fbyp; out[24] = fbxg; out[25] = fbyg;
+    out[26] = M->has_obs ? dot(M->c_obs, z, M->n) : 0.0;
+}

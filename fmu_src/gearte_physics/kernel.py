@@ -1,0 +1,228 @@
+"""The compiled step kernel of :class:`~gearte_physics.dynamics.GearPairSimulator` (ctypes, C99).
+
+This module owns the loading of ``_kernel/libgearte_step.so`` (built from ``_kernel/step_kernel.c`` by
+``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
+the refusal of a binary that does not match its source, and the flat arrays the kernel reads: one
+:class:`ModelKernel` per :class:`~gearte_physics.mesh_model.MeshModel` (segments, node grids, slot
+stiffnesses, error coefficients, corner tables), one table descriptor per
+:class:`~gearte_physics.exact_step.Tables` (:func:`bind_tables`: pointers to its transition matrices),
+and the layout of the per-simulator scalar array ``S`` (the ``S_*`` indices, as ``GK_S_*`` in the C).
+
+The kernel is the fast path of ``GearPairSimulator.step`` and of ``output_values`` only: the Python code
+stays the definition (same operations in the same order, ``-ffp-contract=off``), the careful path
+(``stepping.Stepper._substep_events``) stays in Python, and the tests compare the two paths
+(``tests/test_kernel.py``). :data:`LIB` is None (the simulator runs the Python path) when
+
+- ``GEARTE_KERNEL=0`` is set in the environment,
+- the binary is missing or fails to load (another platform),
+- the binary is stale: its embedded SHA-256 (``gk_source_sha256()``) differs from the SHA-256 of the
+  shipped ``step_kernel.c`` (a warning, once), or its struct layout differs from this module's.
+
+:data:`STATUS` says which, in words (``benchmarks/fmu_step.py`` prints it).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["LIB", "STATUS", "ModelKernel", "bind_tables", "source_sha256", "binary_sha256", "enabled"]
+
+_DIR = Path(__file__).resolve().parent / "_kernel"
+SOURCE_PATH = _DIR / "step_kernel.c"
+LIBRARY_PATH = _DIR / "libgearte_step.so"
+
+# the scalar array S (GK_S_* in step_kernel.c)
+S_G, S_BASE, S_CONFIG, S_CLOCK, S_LAG_TAU, S_RING, S_FAST_CONTACT, S_EXC_ON = range(8)
+S_EXC = 8            # 15 values: slot j (e, e', e'') at S_EXC + 3 j, back flank at S_EXC + 12
+S_EXC_PRES = 23      # 4 flags
+S_LV, S_K, S_MAX_ANGLE = 27, 28, 29
+S_SIZE = 32
+# gk_step return codes
+DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST = range(7)
+
+_I = ctypes.c_int64
+_D = ctypes.c_double
+_P = ctypes.c_void_p
+
+
+class _Model(ctypes.Structure):
+    _fields_ = ([(f, _I) for f in ("n n_seg z1 n_err has_sources extended has_runout has_gap flex_in flex_out "
+                                   "a_in va_in a_out va_out has_obs corner_n").split()]
+                + [(f, _D) for f in ("beta backlash mu Rb1 Rb2 P D two_pi runout_p runout_g runout_ph_p "
+                                     "runout_ph_g mp mg kp cp kg cg corner_span corner_dx corner_inv_dx "
+                                     "omega_limit").split()]
+                + [(f, _P) for f in ("seg_n seg_a seg_start seg_end seg_slots seg_has_k seg_corner seg_gap "
+                                     "nominal node_off node_phi slot_k err_coef corner c_obs").split()])
+
+
+class _Tables(ctypes.Structure):
+    _fields_ = [("n_nodes", _I), ("direction", _I), ("has_stiff", _I), ("h", _D),
+                ("phi", _P * 5), ("dphi", _P * 5), ("A", _P), ("K", _P), ("Kf", _P),
+                ("seg_start", _P), ("seg_invdx", _P), ("seg_end", _P), ("seg_mmax", _P), ("seg_off", _P)]
+
+
+def source_sha256() -> str | None:
+    """SHA-256 (hex) of the shipped ``step_kernel.c`` (None if it is missing)."""
+    try:
+        return hashlib.sha256(SOURCE_PATH.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def binary_sha256(lib) -> str:
+    """The source SHA-256 a loaded kernel binary was built from (its stamp)."""
+    return lib.gk_source_sha256().decode()
+
+
+def enabled() -> bool:
+    """False when the environment disables the kernel (``GEARTE_KERNEL=0``)."""
+    return os.environ.get("GEARTE_KERNEL", "1").strip() not in ("0", "off", "false", "no")
+
+
+def _load():
+    if not enabled():
+        return None, "disabled (GEARTE_KERNEL=0): Python path"
+    if not LIBRARY_PATH.is_file():
+        return None, f"no kernel binary ({LIBRARY_PATH.name} missing): Python path"
+    try:
+        lib = ctypes.CDLL(str(LIBRARY_PATH))
+        lib.gk_source_sha256.restype = ctypes.c_char_p
+        lib.gk_source_sha256.argtypes = []
+        lib.gk_abi.restype = _I
+        lib.gk_abi.argtypes = []
+    except (OSError, AttributeError) as e:
+        return None, f"kernel binary failed to load ({e}): Python path"
+    src = source_sha256()
+    stamp = binary_sha256(lib)
+    if src is None or stamp != src:
+        warnings.warn(f"gearte_physics: {LIBRARY_PATH.name} is stale (built from source sha256 {stamp[:12]}, "
+                      f"step_kernel.c has {(src or 'none')[:12]}); using the Python path. Rebuild with "
+                      f"bash {_DIR / 'build.sh'}", RuntimeWarning, stacklevel=3)
+        return None, "stale kernel binary (source hash differs): Python path"
+    if lib.gk_abi() != ctypes.sizeof(_Model) * 1000 + ctypes.sizeof(_Tables):
+        return None, "kernel binary has another struct layout: Python path"
+    lib.gk_step.restype = _I
+    lib.gk_step.argtypes = [_P, _P, _P, _P, _D, _D, _D, _I, _I]
+    lib.gk_outputs.restype = None
+    lib.gk_outputs.argtypes = [_P, _P, _P, _P, _P]
+    return lib, f"compiled kernel {LIBRARY_PATH.name} (source sha256 {stamp[:12]})"
+
+
+LIB, STATUS = _load()
+
+
+def _arr(x, dtype):
+    return np.ascontiguousarray(np.asarray(x, dtype=dtype))
+
+
+class ModelKernel:
+    """The flat arrays of one MeshModel the kernel reads (built once per model, kept alive here)."""
+
+    def __init__(self, mm, omega_limit):
+        prm = mm.params
+        keep = []
+
+        def ptr(x, dtype=np.float64):
+            a = _arr(x, dtype)
+            keep.append(a)
+            return a.ctypes.data
+
+        n_seg = mm.n_seg
+        sizes = [len(x) for x in mm.node_phi]
+        node_off = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        tot = int(node_off[-1])
+        slot_k = np.zeros((4, tot))
+        for g, sl in enumerate(mm.node_slot):
+            for j, t in enumerate(sl):
+                if t is not None:
+                    slot_k[j, node_off[g]:node_off[g + 1]] = t[0]
+        nominal = [(1 if hk[0] else 0) | (2 if (sl[1] and not cn and hk[1]) else 0)
+                   for sl, cn, hk in zip(mm.seg_slots, mm.seg_corner, mm.seg_has_k)]
+        m = _Model()
+        m.n, m.n_seg, m.z1 = mm.n, n_seg, mm.z1
+        m.n_err = mm._err_n if mm._err_coef is not None else 0
+        m.has_sources, m.extended, m.has_runout = int(mm.has_sources), int(mm.extended), int(mm.has_runout)
+        m.has_gap = int(mm.gap is not None)
+        m.flex_in, m.flex_out = int(mm.flex_in), int(mm.flex_out)
+        m.a_in, m.va_in = (mm.A_IN, mm.VA_IN) if mm.flex_in else (0, 0)
+        m.a_out, m.va_out = (mm.A_OUT, mm.VA_OUT) if mm.flex_out else (0, 0)
+        m.has_obs = int(bool(mm.n_obs))
+        m.beta, m.backlash, m.mu = mm.beta, mm.backlash, mm.mu
+        m.Rb1, m.Rb2, m.P, m.D, m.two_pi = mm.Rb1, mm.Rb2, mm.P, mm.D, 2.0 * np.pi
+        if mm.has_runout:
+            m.runout_p, m.runout_g = prm.runout_pinion_m, prm.runout_gear_m
+            m.runout_ph_p, m.runout_ph_g = prm.runout_phase_pinion_rad, prm.runout_phase_gear_rad
+        m.mp, m.mg, m.kp, m.cp, m.kg, m.cg = mm.mp, mm.mg, mm.kp_, mm.cp_, mm.kg_, mm.cg_
+        m.omega_limit = omega_limit
+        m.seg_n = ptr([s[0] for s in mm.segments], np.int64)
+        m.seg_a = ptr([s[1] for s in mm.segments])
+        m.seg_start = ptr(mm.seg_start)
+        m.seg_end = ptr(mm.seg_end)
+        m.seg_slots = ptr([[int(bool(v)) for v in sl] for sl in mm.seg_slots], np.int64)
+        m.seg_has_k = ptr([[int(bool(v)) for v in hk] for hk in mm.seg_has_k], np.int64)
+        m.seg_corner = ptr([int(bool(c)) for c in mm.seg_corner], np.int64)
+        m.seg_gap = ptr([int(v) for v in mm.seg_gap], np.int64)
+        m.nominal = ptr(nominal, np.int64)
+        m.node_off = ptr(node_off, np.int64)
+        m.node_phi = ptr(np.concatenate(mm.node_phi))
+        m.slot_k = ptr(slot_k)
+        m.err_coef = ptr(np.asarray(mm._err_coef, dtype=float).reshape(-1) if mm._err_coef is not None
+                         else np.zeros(8))
+        if mm.corner is not None:
+            c = mm.corner
+            rows = [c.tab["leave"][i] for i in range(3)] + [c.tab["enter"][i] for i in range(3)]
+            m.corner = ptr(rows)
+            m.corner_n = len(rows[0]) - 1
+            m.corner_span, m.corner_dx, m.corner_inv_dx = c.span, c.dx, c.inv_dx
+        else:
+            m.corner = ptr(np.zeros(6))
+        m.c_obs = ptr(mm.C_obs[0] if mm.n_obs else np.zeros(mm.n))
+        self._keep = keep
+        self.struct = m
+        self.ptr = ctypes.addressof(m)
+
+
+def bind_tables(tab) -> int:
+    """The address of the kernel's descriptor of Tables ``tab`` (built once, kept on ``tab``)."""
+    d = tab.kernel_desc
+    if d is not None:
+        return d[0]
+    keep = []
+
+    def ptr(x, dtype=np.float64):
+        a = _arr(x, dtype)
+        keep.append(a)
+        return a.ctypes.data
+
+    t = _Tables()
+    t.n_nodes = tab.A.shape[0]
+    t.direction = tab.direction
+    t.has_stiff = int(tab.stiff_S is not None)
+    t.h = tab.h
+    for lv in range(1, 5):
+        P = tab.Phi[lv]
+        D = tab.dPhi(lv)
+        if not (P.flags.c_contiguous and D.flags.c_contiguous):
+            raise ValueError("transition tables must be C-contiguous for the kernel")
+        t.phi[lv] = P.ctypes.data
+        t.dphi[lv] = D.ctypes.data
+    if not tab.A.flags.c_contiguous:
+        raise ValueError("system matrices must be C-contiguous for the kernel")
+    t.A = tab.A.ctypes.data
+    t.K = ptr(tab.K)
+    t.Kf = ptr(tab.Kf)
+    info = tab.seginfo
+    t.seg_start = ptr([s[0] for s in info])
+    t.seg_invdx = ptr([s[1] for s in info])
+    t.seg_mmax = ptr([s[2] for s in info], np.int64)
+    t.seg_off = ptr([s[3] for s in info], np.int64)
+    t.seg_end = ptr([s[4] for s in info])
+    addr = ctypes.addressof(t)
+    tab.kernel_desc = (addr, t, keep)
+    return addr
