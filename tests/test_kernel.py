@@ -1,0 +1,206 @@
+"""The compiled step kernel (gearte_physics.kernel) against the Python path it follows.
+
+The kernel performs the same floating-point operations in the same order as the Python fast path,
+except the matrix-vector products, whose order of summation differs from numpy's BLAS: one step
+from the same state differs by a few ulps of the largest term. Two comparisons, per case, over
+2000 steps of every state component (``get_state``: mechanical, shaft, observer and excitation
+states, segment, configuration, clock, excitation polynomials, lags) and every output:
+
+- *synchronised*: before each step the kernel simulator is set to the Python simulator's state, so
+  the difference is one step's. Where no contact event is located in the step it stays below 1e-12
+  of the component's scale; where one is, the event time is located to 1e-13 s (Illinois), and
+  which point of that bracket the iteration ends on depends on the last ulp of the state: the
+  Python path started one ulp away moves by as much. So the bound is
+  ``|kernel - python| <= 1e-12 scale + 10 |python(1 ulp off) - python|`` (maxima over the run).
+- *free-running* (the non-chaotic cases): the same bound on the two trajectories.
+
+A wrong term in the kernel (a missed refresh, a sign, a table index) shows up far above both
+(a 1e-9 relative change of one excitation coefficient is ~1e3 times the bound in the smooth cases).
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gearte_physics import kernel
+from gearte_physics.dynamics import GearPairParameters, GearPairSimulator
+from gearte_physics.faults import parse_fault
+from gearte_physics.presets import get_preset
+
+ROOT = Path(__file__).resolve().parents[1]
+N_STEPS = 2000
+needs_kernel = pytest.mark.skipif(kernel.LIB is None, reason=f"kernel unavailable: {kernel.STATUS}")
+
+
+def params(preset, fault="healthy", **kw):
+    p = get_preset(preset)
+    return GearPairParameters.from_preset(p, parse_fault(fault, preset=p), **kw)
+
+
+GRADE = dict(pinion_specimen=1, gear_specimen=2, mounting=3)
+# name: (params factory, omega_in rad/s, tau_in N.m, tau_load N.m, step sizes cycled, event-sensitive:
+# with manufacturing errors every pair entry and tip-corner contact is a located contact event, so a
+# trajectory started one ulp away drifts from event to event; only the step-by-step comparison applies)
+CASES = {
+    "table2_healthy": (lambda: params("table2"), 62.83, 10.0, 10.0 * 48 / 19, (1e-4,), False),
+    "table2_broken_600rpm_10Nm": (lambda: params("table2", "broken"), 62.83, 10.0, 10.0 * 48 / 19, (1e-4,),
+                                  False),
+    # light load: tip-corner contacts come and go at located events (sensitive to the last ulp)
+    "rig_grade6_60rpm_0.3Nm": (lambda: params("rig", accuracy_grade=6, **GRADE), 6.283, 0.3, 0.9, (1e-4,),
+                               True),
+    "rig_grade7_0.3Nm_contact_loss": (lambda: params("rig", accuracy_grade=7, **GRADE), 62.83, 0.3, 0.9,
+                                      (1e-4,), True),
+    "rig_housing_observer": (lambda: params("rig", observer="housing"), 62.83, 10.0, 30.0, (1e-4,), False),
+    # everything on: couplings (shaft compliance), ISO backlash, grade-6 errors, friction
+    "rig_all_on_600rpm_10Nm": (lambda: params("rig", mu=0.05, accuracy_grade=6, **GRADE), 62.83, 10.0, 29.9,
+                               (1e-4,), True),
+    "rig_mu0.05_negative_speed": (lambda: params("rig", mu=0.05), -31.4, -5.0, -15.0, (1e-4,), False),
+    "table2_shaft_compliance": (lambda: params("table2", k_shaft_in_Nm_per_rad=2e3, k_shaft_out_Nm_per_rad=5e3,
+                                                         inertia_shaft_in_kgm2=1e-3, inertia_shaft_out_kgm2=3e-3),
+                                62.83, 10.0, 10.0 * 48 / 19, (1e-4,), False),
+    # 3.7e-4 s as the FMU splits it (three nominal steps and one of 7e-5 s), and h = 2.5e-5 s
+    "rig_grade6_step_3.7e-4": (lambda: params("rig", accuracy_grade=6, **GRADE), 62.83, 10.0, 30.0,
+                               (1e-4, 1e-4, 1e-4, 7e-5), True),
+    "table2_step_2.5e-5": (lambda: params("table2", "crack:50"), 62.83, 10.0, 10.0 * 48 / 19, (2.5e-5,), False),
+}
+
+
+def _row(sim):
+    return np.concatenate([sim.get_state(), np.asarray(sim.output_values(), dtype=float)])
+
+
+def _one_ulp_off(state, n):
+    s = state.copy()
+    s[:n] = [np.nextafter(v, np.inf) if v else v for v in s[:n]]
+    return s
+
+
+def _start(make, om, ti, tl, use_kernel):
+    sim = GearPairSimulator(make(), use_kernel=use_kernel)
+    sim.initialise(om, ti, tl)
+    return sim
+
+
+def _bound_holds(D, E, scale):
+    return np.all(D <= 1e-12 * scale + 10.0 * E), np.max(D / (1e-12 * scale + 10.0 * E + 1e-300))
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_kernel_equals_python_step_by_step(case):
+    make, om, ti, tl, hs, _chaotic = CASES[case]
+    py = _start(make, om, ti, tl, False)
+    ker = _start(make, om, ti, tl, True)
+    off = _start(make, om, ti, tl, False)
+    assert ker.kernel_in_use and not py.kernel_in_use
+    n = py._n
+    D = E = scale = None
+    handed_back = 0
+    for i in range(N_STEPS):
+        h = hs[i % len(hs)]
+        s = py.get_state()
+        ker.set_state(s)
+        off.set_state(_one_ulp_off(s, n))
+        py.step(ti, tl, h)
+        ker.step(ti, tl, h)
+        off.step(ti, tl, h)
+        handed_back += ker._kdirty
+        p, k, q = _row(py), _row(ker), _row(off)
+        d, e = np.abs(k - p), np.abs(q - p)
+        D = d if D is None else np.maximum(D, d)
+        E = e if E is None else np.maximum(E, e)
+        scale = np.abs(p) if scale is None else np.maximum(scale, np.abs(p))
+    ok, worst = _bound_holds(D, E, scale)
+    assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + 1e-300))})"
+    if om > 0:     # the kernel did run (reverse rotation: the fast path never applies, in Python neither)
+        assert handed_back < N_STEPS
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", sorted(c for c in CASES if not CASES[c][5]))
+def test_kernel_equals_python_free_running(case):
+    make, om, ti, tl, hs, _chaotic = CASES[case]
+    py = _start(make, om, ti, tl, False)
+    ker = _start(make, om, ti, tl, True)
+    off = _start(make, om, ti, tl, False)
+    off.set_state(_one_ulp_off(off.get_state(), off._n))
+    rows = {id(s): [] for s in (py, ker, off)}
+    for i in range(N_STEPS):
+        h = hs[i % len(hs)]
+        for s in (py, ker, off):
+            s.step(ti, tl, h)
+            rows[id(s)].append(_row(s))
+    P, K, Q = (np.array(rows[id(s)]) for s in (py, ker, off))
+    ok, worst = _bound_holds(np.abs(K - P).max(axis=0), np.abs(Q - P).max(axis=0), np.abs(P).max(axis=0))
+    assert ok, f"{case}: kernel trajectory differs from Python's by {worst:.3g} x the bound"
+
+
+@needs_kernel
+def test_contact_loss_case_separates_and_recontacts():
+    """The grade-7 light-load case exercises what it is there for: separations and re-contacts."""
+    make, om, ti, tl, hs, _ = CASES["rig_grade7_0.3Nm_contact_loss"]
+    sim = _start(make, om, ti, tl, True)
+    contact = []
+    for _ in range(N_STEPS):
+        sim.step(ti, tl, hs[0])
+        contact.append(sim.output_values()[17])
+    c = np.array(contact)
+    assert np.any(c == 0.0) and np.any(c == 1.0)
+    assert np.any((c[:-1] == 0.0) & (c[1:] == 1.0))     # re-contact after a separation
+
+
+def test_committed_binary_matches_source():
+    """The shipped binary is stamped with the SHA-256 of the shipped step_kernel.c."""
+    import ctypes
+
+    assert kernel.LIBRARY_PATH.is_file(), "the linux x86_64 kernel binary must be committed"
+    lib = ctypes.CDLL(str(kernel.LIBRARY_PATH))
+    lib.gk_source_sha256.restype = ctypes.c_char_p
+    assert lib.gk_source_sha256().decode() == kernel.source_sha256()
+
+
+def _status_in_child(env_extra, code="from gearte_physics import kernel; print(kernel.LIB is not None); "
+                                       "print(kernel.STATUS)"):
+    env = dict(os.environ, **env_extra)
+    out = subprocess.run([sys.executable, "-W", "always", "-c", code], env=env, capture_output=True, text=True,
+                         check=True)
+    return out.stdout.splitlines(), out.stderr
+
+
+def test_env_switch_disables_kernel():
+    lines, _ = _status_in_child({"GEARTE_KERNEL": "0"})
+    assert lines[0] == "False" and "GEARTE_KERNEL=0" in lines[1]
+    code = ("from gearte_physics.dynamics import GearPairSimulator, GearPairParameters;"
+            "from gearte_physics.presets import get_preset; from gearte_physics.faults import parse_fault;"
+            "p = get_preset('table2'); s = GearPairSimulator(GearPairParameters.from_preset(p, parse_fault('healthy')));"
+            "print(s.kernel_in_use)")
+    lines, _ = _status_in_child({"GEARTE_KERNEL": "0"}, code)
+    assert lines == ["False"]
+
+
+def test_stale_or_missing_binary_falls_back(tmp_path):
+    """A copy of the package whose C source differs from the binary's stamp runs the Python path
+    (with one warning); without the binary it runs the Python path too."""
+    import shutil
+
+    pkg = tmp_path / "gearte_physics"
+    shutil.copytree(Path(kernel.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    src = pkg / "_kernel" / "step_kernel.c"
+    src.write_text(src.read_text() + "\n/* edited */\n")
+    env = {"PYTHONPATH": str(tmp_path)}
+    lines, err = _status_in_child(env)
+    assert lines[0] == "False" and "stale" in lines[1] and "stale" in err
+    (pkg / "_kernel" / "libgearte_step.so").unlink()
+    lines, _ = _status_in_child(env)
+    assert lines[0] == "False" and "missing" in lines[1]
+
+
+def test_python_path_unchanged_without_kernel():
+    """use_kernel=False and track_energy=True run the Python path."""
+    make = CASES["table2_healthy"][0]
+    assert not GearPairSimulator(make(), use_kernel=False).kernel_in_use
+    assert not GearPairSimulator(make(), track_energy=True).kernel_in_use
