@@ -14,7 +14,16 @@ is timed too, for reference (the ~12 µs floor of docs/fmi-notes.md).
 Rounds alternate between the FMUs (so drifting machine load hits all alike); each figure is the
 fastest round's mean per-step time (the machine is shared: slower rounds measure other people's load,
 as ``timeit`` reasons); the medians are printed too. Operating point: table2, 600 rpm, 10 N·m input torque
-balanced by the output torque, healthy and crack:50.
+balanced by the output torque, healthy and crack:50; and everything on: the rig preset (couplings, ISO
+backlash), grade-6 errors, mu = 0.05, 600 rpm, 10 N·m, the output torque balancing the input torque
+*and the friction loss* (:func:`balanced_load`, from the simulator: with the plain ratio the pair
+decelerates to standstill within ~2.4 s and most rounds would time a stopped gear). Its warm-up
+(``--warmup-all-on``, default 10,000 steps = 10 pinion revolutions, over three hunting periods) is
+where its transition tables are built (lazily, per segment and contact configuration): the timed
+rounds measure the steady state, and the speed at the end is printed.
+
+Which step path the FMU's physics ran (the compiled kernel or the Python fallback,
+``gearte_physics.kernel.STATUS``) is printed.
 
 Ends with one JSON line: ``model_us_per_step`` (GearPair − empty, worst of healthy / crack:50) and
 ``empty_us_per_step``.
@@ -41,6 +50,42 @@ import gearte_build as build_fmu  # noqa: E402
 OMEGA = 2 * 3.141592653589793 * 10.0   # 600 rpm
 TAU_IN = 10.0
 TAU_LOAD = TAU_IN * 48 / 19             # table2 ratio: constant mean speed
+ALL_ON = {"preset": "rig", "mu": 0.05, "accuracy_grade": 6, "pinion_specimen": 1, "gear_specimen": 2,
+          "mounting": 3}
+
+
+def balanced_load(omega=OMEGA, tau_in=TAU_IN, iterations=2) -> float:
+    """Output torque (N.m) that keeps the everything-on pair at ``omega``: the ratio times the input
+    torque, corrected for the friction loss by the mean acceleration over 0.2 s of the simulator."""
+    from gearte_physics.dynamics import GearPairParameters, GearPairSimulator
+    from gearte_physics.faults import parse_fault
+    from gearte_physics.presets import get_preset
+
+    preset = get_preset(ALL_ON["preset"])
+    prm = GearPairParameters.from_preset(preset, parse_fault("healthy", preset=preset),
+                                         **{k: v for k, v in ALL_ON.items() if k != "preset"})
+    mm = prm.model
+    ratio = mm.Rb2 / mm.Rb1
+    J = mm.Ip + prm.inertia_shaft_in_kgm2 + (mm.Ig + prm.inertia_shaft_out_kgm2) / ratio ** 2   # at the input
+    tau_load = ratio * tau_in
+    for _ in range(iterations):
+        sim = GearPairSimulator(prm)
+        sim.initialise(omega, tau_in, tau_load)
+        for _ in range(500):
+            sim.step(tau_in, tau_load, 1e-4)
+        w0 = sim.outputs()["omega_in"]
+        for _ in range(2000):
+            sim.step(tau_in, tau_load, 1e-4)
+        tau_load += ratio * J * (sim.outputs()["omega_in"] - w0) / 0.2
+    return tau_load
+
+
+def physics_status() -> str:
+    """``kernel.STATUS`` of the FMU physics loaded in this process (gearte_fmi.load_bundled)."""
+    found = sorted({m.kernel.STATUS for name, m in list(sys.modules.items())
+                    if name.startswith("_gearte_bundled_") and name.endswith("_gearte_physics")
+                    and hasattr(m, "kernel")})
+    return "; ".join(found) or "unknown (no bundled gearte_physics loaded)"
 
 EMPTY_SLAVE = '''"""GearPairEmpty: GearPair's interface with setup/step doing nothing (benchmark baseline)."""
 from GearPair import GearPair as Fmi2Slave  # the name pythonfmu's loader looks for
@@ -162,7 +207,7 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=2000, help="steps per round (default 2000)")
     ap.add_argument("--rounds", type=int, default=15, help="rounds per FMU (default 15)")
     ap.add_argument("--fmu-dir", default=None, help="where GearPair.fmu is built (default: a temp folder)")
-    ap.add_argument("--warmup-all-on", type=int, default=6000,
+    ap.add_argument("--warmup-all-on", type=int, default=10000,
                     help="extra warm-up steps of the everything-on case (its tables are built lazily)")
     args = ap.parse_args(argv)
 
@@ -178,9 +223,8 @@ def main(argv=None) -> int:
             "GearPair healthy": Driver(paths["GearPair"], {**common, "fault": "healthy"}, tmp),
             "GearPair crack:50": Driver(paths["GearPair"], {**common, "fault": "crack:50"}, tmp),
             # everything on: rig (couplings 500 N m/rad, ISO backlash), grade-6 errors, friction
-            "GearPair rig, all on": Driver(paths["GearPair"], {
-                "preset": "rig", "omega_in_start": OMEGA, "mu": 0.05, "accuracy_grade": 6,
-                "pinion_specimen": 1, "gear_specimen": 2, "mounting": 3}, tmp, inputs=(TAU_IN, 3.0 * TAU_IN)),
+            "GearPair rig, all on": Driver(paths["GearPair"], {**ALL_ON, "omega_in_start": OMEGA}, tmp,
+                                           inputs=(TAU_IN, balanced_load())),
         }
         for d in drivers.values():  # warm-up
             d.run(300)
@@ -191,6 +235,9 @@ def main(argv=None) -> int:
                 times[k].append(d.run(args.steps))
         us = {k: min(v) * 1e6 for k, v in times.items()}
         med = {k: statistics.median(v) * 1e6 for k, v in times.items()}
+        all_on = drivers["GearPair rig, all on"]
+        omega_end = all_on.s.getReal([all_on.vout[0]])[0]
+        status = physics_status()
         for d in drivers.values():
             d.close()
     finally:
@@ -199,6 +246,7 @@ def main(argv=None) -> int:
     empty = us["empty (GearPair interface)"]
     model = max(us["GearPair healthy"], us["GearPair crack:50"]) - empty
     model_all_on = us["GearPair rig, all on"] - empty
+    print(f"GearPair step path: {status}")
     print(f"fmpy FMU2Slave loop, setReal(2) + doStep(1e-4 s) + getReal(17), "
           f"{args.rounds} rounds x {args.steps} steps; fastest round (median):")
     for k, v in us.items():
@@ -206,10 +254,12 @@ def main(argv=None) -> int:
     print(f"  model work (GearPair - empty, worst case) {model:6.2f} us/step "
           f"(target <= 15 us); GearPair / empty = {(empty + model) / empty:.2f}")
     print(f"  model work, everything on (rig, grade 6, couplings, backlash, mu 0.05, 600 rpm, 10 N.m) "
-          f"{model_all_on:6.2f} us/step (target <= 15 us)")
+          f"{model_all_on:6.2f} us/step (target <= 15 us); omega_in at the end {omega_end:.2f} rad/s, "
+          f"output torque {all_on.inputs[1]:.4f} N.m")
     print(json.dumps({"model_us_per_step": round(model, 3), "model_all_on_us_per_step": round(model_all_on, 3),
                       "empty_us_per_step": round(empty, 3),
-                      "plain_pythonfmu_empty_us_per_step": round(us["plain pythonfmu, empty"], 3)}))
+                      "plain_pythonfmu_empty_us_per_step": round(us["plain pythonfmu, empty"], 3),
+                      "kernel": status.startswith("compiled")}))
     return 0
 
 
