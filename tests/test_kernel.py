@@ -10,8 +10,9 @@ states, segment, configuration, clock, excitation polynomials, lags) and every o
   the difference is one step's. Where no contact event is located in the step it stays below 1e-12
   of the component's scale; where one is, the event time is located to 1e-13 s (Illinois), and
   which point of that bracket the iteration ends on depends on the last ulp of the state: the
-  Python path started one ulp away moves by as much. So the bound is
-  ``|kernel - python| <= 1e-12 scale + 10 |python(1 ulp off) - python|`` (maxima over the run).
+  Python path started a few ulps away moves by as much. So the bound is
+  ``|kernel - python| <= 1e-12 scale + 10 |python(ulps off) - python|`` (maxima over the run and
+  over four patterns of 1-2 ulp offsets of the state: the round-off sensitivity of the Python path).
 - *free-running* (the non-chaotic cases): the same bound on the two trajectories.
 
 A wrong term in the kernel (a missed refresh, a sign, a table index) shows up far above both
@@ -73,10 +74,23 @@ def _row(sim):
     return np.concatenate([sim.get_state(), np.asarray(sim.output_values(), dtype=float)])
 
 
-def _one_ulp_off(state, n):
+def _ulps_off(state, n, pattern):
+    """``state`` with every non-zero state component moved by ulps: pattern 0 one up, 1 one down,
+    2 alternating, 3 two up."""
     s = state.copy()
-    s[:n] = [np.nextafter(v, np.inf) if v else v for v in s[:n]]
+    for j in range(n):
+        v = s[j]
+        if not v:
+            continue
+        up = pattern in (0, 3) or (pattern == 2 and j % 2 == 0)
+        v = np.nextafter(v, np.inf if up else -np.inf)
+        if pattern == 3:
+            v = np.nextafter(v, np.inf)
+        s[j] = v
     return s
+
+
+PATTERNS = range(4)
 
 
 def _start(make, om, ti, tl, use_kernel):
@@ -95,7 +109,7 @@ def test_kernel_equals_python_step_by_step(case):
     make, om, ti, tl, hs, _chaotic = CASES[case]
     py = _start(make, om, ti, tl, False)
     ker = _start(make, om, ti, tl, True)
-    off = _start(make, om, ti, tl, False)
+    offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
     assert ker.kernel_in_use and not py.kernel_in_use
     n = py._n
     D = E = scale = None
@@ -104,15 +118,17 @@ def test_kernel_equals_python_step_by_step(case):
         h = hs[i % len(hs)]
         s = py.get_state()
         ker.set_state(s)
-        off.set_state(_one_ulp_off(s, n))
         py.step(ti, tl, h)
         ker.step(ti, tl, h)
-        off.step(ti, tl, h)
         handed_back += ker._kdirty
-        p, k, q = _row(py), _row(ker), _row(off)
-        d, e = np.abs(k - p), np.abs(q - p)
+        p, k = _row(py), _row(ker)
+        d = np.abs(k - p)
+        for pattern, off in zip(PATTERNS, offs):
+            off.set_state(_ulps_off(s, n, pattern))
+            off.step(ti, tl, h)
+            e = np.abs(_row(off) - p)
+            E = e if E is None else np.maximum(E, e)
         D = d if D is None else np.maximum(D, d)
-        E = e if E is None else np.maximum(E, e)
         scale = np.abs(p) if scale is None else np.maximum(scale, np.abs(p))
     ok, worst = _bound_holds(D, E, scale)
     assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + 1e-300))})"
@@ -126,16 +142,19 @@ def test_kernel_equals_python_free_running(case):
     make, om, ti, tl, hs, _chaotic = CASES[case]
     py = _start(make, om, ti, tl, False)
     ker = _start(make, om, ti, tl, True)
-    off = _start(make, om, ti, tl, False)
-    off.set_state(_one_ulp_off(off.get_state(), off._n))
-    rows = {id(s): [] for s in (py, ker, off)}
+    offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
+    for pattern, off in zip(PATTERNS, offs):
+        off.set_state(_ulps_off(off.get_state(), off._n, pattern))
+    sims = [py, ker] + offs
+    rows = {id(s): [] for s in sims}
     for i in range(N_STEPS):
         h = hs[i % len(hs)]
-        for s in (py, ker, off):
+        for s in sims:
             s.step(ti, tl, h)
             rows[id(s)].append(_row(s))
-    P, K, Q = (np.array(rows[id(s)]) for s in (py, ker, off))
-    ok, worst = _bound_holds(np.abs(K - P).max(axis=0), np.abs(Q - P).max(axis=0), np.abs(P).max(axis=0))
+    P, K = (np.array(rows[id(s)]) for s in (py, ker))
+    E = np.max([np.abs(np.array(rows[id(s)]) - P).max(axis=0) for s in offs], axis=0)
+    ok, worst = _bound_holds(np.abs(K - P).max(axis=0), E, np.abs(P).max(axis=0))
     assert ok, f"{case}: kernel trajectory differs from Python's by {worst:.3g} x the bound"
 
 

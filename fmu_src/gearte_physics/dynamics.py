@@ -146,6 +146,7 @@ class GearPairSimulator(Stepper, EnergyBook):
             raise ValueError(f"step_s must be in (0, 1e-2] s, got {step_s!r}")
         if not (math.isfinite(max_substep_angle_rad) and max_substep_angle_rad > 0):
             raise ValueError(f"max_substep_angle_rad must be > 0 rad, got {max_substep_angle_rad!r}")
+        self._kz = None           # the compiled kernel's state buffer (None: the Python path)
         self.params = params
         self.model = mm = params.model
         self.step_s = float(step_s)
@@ -217,6 +218,32 @@ class GearPairSimulator(Stepper, EnergyBook):
         self._koutp = self._kout.ctypes.data
         self._kstep = lib.gk_step
         self._koutputs = lib.gk_outputs
+        self._kcareful = _kernel.careful_enabled()
+        self._kregs = {}            # (h, direction) -> (per-configuration table descriptors, the Tables)
+        self._kreg_for = None       # the Tables the current registry address was taken for
+        self._kregp = 0
+
+    def _kregister(self, tab):
+        """Enter Tables ``tab`` in the kernel's registry of its (h, direction); its address."""
+        key = (tab.h, tab.direction)
+        r = self._kregs.get(key)
+        if r is None:
+            r = self._kregs[key] = ((_kernel.ctypes.c_void_p * 17)(), [None] * 17)
+        arr, tabs = r
+        ci = 16 if tab.config == BACK else tab.config
+        if tabs[ci] is not tab:
+            tabs[ci] = tab
+            arr[ci] = _kernel.bind_tables(tab)
+        return _kernel.ctypes.addressof(arr)
+
+    def _kpull(self):
+        """After the kernel ran the careful path: segment, configuration, tables back to Python."""
+        S = self._kS
+        self._g = int(S[_kernel.S_G])
+        self._base = S[_kernel.S_BASE]
+        cfg = self._config = int(S[_kernel.S_CONFIG])
+        self._fast_contact = bool(S[_kernel.S_FAST_CONTACT])
+        self._tab = self._kregs[(self._tab.h, self._tab.direction)][1][16 if cfg == BACK else cfg]
 
     @property
     def kernel_in_use(self) -> bool:
@@ -261,6 +288,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         S[_kernel.S_RING] = self._ring
         S[_kernel.S_FAST_CONTACT] = 1.0 if self._fast_contact else 0.0
         S[_kernel.S_MAX_ANGLE] = self.max_substep_angle
+        S[_kernel.S_USE_CAREFUL] = 1.0 if self._kcareful else 0.0
         if not self._exc_k:
             exc = self._exc_v
             if exc is None:
@@ -280,13 +308,17 @@ class GearPairSimulator(Stepper, EnergyBook):
         the kernel hands back (then the kernel again for the rest of the step)."""
         if self._kdirty:
             self._kpush()
-        tp = tab.kernel_desc[0] if tab.kernel_desc is not None else _kernel.bind_tables(tab)
+        if tab is not self._kreg_for:
+            self._kregp = self._kregister(tab)
+            self._kreg_for = tab
         S = self._kS
-        rc = self._kstep(self._kmp, tp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, 0, 0)
+        rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, 0, 0)
         self._clock = S[3]
         self._lag_tau = S[4]
         self._ring = int(S[5])
         self._exc_k = True
+        if S[30]:                # kernel.S_CHANGED: the kernel crossed a segment or changed contact
+            self._kpull()
         if rc == 0:              # kernel.DONE
             self._time += h_s
             return
@@ -316,12 +348,16 @@ class GearPairSimulator(Stepper, EnergyBook):
             self._z = z
             self._kpush()
             tab = self._tab
-            tp = tab.kernel_desc[0] if tab.kernel_desc is not None else _kernel.bind_tables(tab)
-            rc = self._kstep(self._kmp, tp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, k, lv)
+            if tab is not self._kreg_for:
+                self._kregp = self._kregister(tab)
+                self._kreg_for = tab
+            rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, k, lv)
             self._clock = S[3]
             self._lag_tau = S[4]
             self._ring = int(S[5])
             self._exc_k = True
+            if S[30]:
+                self._kpull()
         self._time += h_s
         if rc == _kernel.NONFINITE or rc == _kernel.OMEGA:
             self._check_finite(self._z)
@@ -346,6 +382,8 @@ class GearPairSimulator(Stepper, EnergyBook):
                 if cache[k] is not self._tab:
                     total -= cache.pop(k).resident_bytes()
         t.ensure(self._g)
+        if self._kz is not None:
+            self._kregister(t)      # the kernel's careful path may switch to it
         return t
 
     # ---- lifecycle ---------------------------------------------------------------------------

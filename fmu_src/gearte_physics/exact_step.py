@@ -187,6 +187,10 @@ class Tables:
                 self._tpow = np.arange(self._nt, dtype=float)
         self.R_end = [None] * len(offs)       # per segment (nb n x n), shared like the node blocks
         self.R_start = [None] * len(offs)
+        # the same as flat addresses and flags, for the compiled kernel (gearte_physics.kernel)
+        self.built_flags = np.zeros(len(offs), dtype=np.int64)
+        self.R_end_addr = np.zeros(len(offs), dtype=np.int64)
+        self.R_start_addr = np.zeros(len(offs), dtype=np.int64)
         self._npow = np.arange(nb, dtype=float)
         self.stiff_bulk = {}
         self._H_bulk = {}
@@ -317,7 +321,7 @@ class Tables:
             self.ensure(g0)
             self.R_start[g] = self.R_start[g0]
             self.R_end[g] = self.R_end[g0]
-            self.built[g] = True
+            self._built_for_kernel(g)
             return
         a, b = self.off[g], self.off[g] + self.m[g] + 1
         if not self._A_all:
@@ -340,7 +344,13 @@ class Tables:
             self.Phi[lv][a:b] = lev[lv]
         for lv, d in self._dPhi.items():
             self._fill_dphi(lv, d, a, b)
+        self._built_for_kernel(g)
+
+    def _built_for_kernel(self, g):
+        self.R_start_addr[g] = self.R_start[g].ctypes.data
+        self.R_end_addr[g] = self.R_end[g].ctypes.data
         self.built[g] = True
+        self.built_flags[g] = 1
 
     def resident_bytes(self) -> int:
         """Estimate of the memory the tables hold (the built segments' blocks and the eager arrays)."""

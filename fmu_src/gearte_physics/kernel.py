@@ -8,10 +8,12 @@ stiffnesses, error coefficients, corner tables), one table descriptor per
 :class:`~gearte_physics.exact_step.Tables` (:func:`bind_tables`: pointers to its transition matrices),
 and the layout of the per-simulator scalar array ``S`` (the ``S_*`` indices, as ``GK_S_*`` in the C).
 
-The kernel is the fast path of ``GearPairSimulator.step`` and of ``output_values`` only: the Python code
-stays the definition (same operations in the same order, ``-ffp-contract=off``), the careful path
-(``stepping.Stepper._substep_events``) stays in Python, and the tests compare the two paths
-(``tests/test_kernel.py``). :data:`LIB` is None (the simulator runs the Python path) when
+The kernel runs ``GearPairSimulator.step`` and ``output_values``: the fast path, and the careful path
+(``stepping.Stepper._substep_events``: segment crossings, contact events) for forward rotation; it
+hands a substep back to Python where it meets what it does not cover (a broken tooth's gap segment,
+reverse rotation, stiff modes, tables not yet built). The Python code stays the definition (same
+operations in the same order, ``-ffp-contract=off``) and the tests compare the two paths
+(``tests/test_kernel.py``). ``GEARTE_KERNEL=fast`` keeps the careful path in Python. :data:`LIB` is None (the simulator runs the Python path) when
 
 - ``GEARTE_KERNEL=0`` is set in the environment,
 - the binary is missing or fails to load (another platform),
@@ -41,7 +43,7 @@ LIBRARY_PATH = _DIR / "libgearte_step.so"
 S_G, S_BASE, S_CONFIG, S_CLOCK, S_LAG_TAU, S_RING, S_FAST_CONTACT, S_EXC_ON = range(8)
 S_EXC = 8            # 15 values: slot j (e, e', e'') at S_EXC + 3 j, back flank at S_EXC + 12
 S_EXC_PRES = 23      # 4 flags
-S_LV, S_K, S_MAX_ANGLE = 27, 28, 29
+S_LV, S_K, S_MAX_ANGLE, S_CHANGED, S_USE_CAREFUL = 27, 28, 29, 30, 31
 S_SIZE = 32
 # gk_step return codes
 DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST = range(7)
@@ -62,8 +64,10 @@ class _Model(ctypes.Structure):
 
 
 class _Tables(ctypes.Structure):
-    _fields_ = [("n_nodes", _I), ("direction", _I), ("has_stiff", _I), ("h", _D),
-                ("phi", _P * 5), ("dphi", _P * 5), ("A", _P), ("K", _P), ("Kf", _P),
+    _fields_ = [("n_nodes", _I), ("direction", _I), ("has_stiff", _I), ("taylor_ok", _I), ("nt", _I), ("nb", _I),
+                ("h", _D), ("quantum", _D),
+                ("phi", _P * 7), ("dphi", _P * 5), ("t_stack", _P), ("built", _P), ("r_end", _P), ("r_start", _P),
+                ("A", _P), ("K", _P), ("Kf", _P),
                 ("seg_start", _P), ("seg_invdx", _P), ("seg_end", _P), ("seg_mmax", _P), ("seg_off", _P)]
 
 
@@ -83,6 +87,11 @@ def binary_sha256(lib) -> str:
 def enabled() -> bool:
     """False when the environment disables the kernel (``GEARTE_KERNEL=0``)."""
     return os.environ.get("GEARTE_KERNEL", "1").strip() not in ("0", "off", "false", "no")
+
+
+def careful_enabled() -> bool:
+    """False with ``GEARTE_KERNEL=fast``: the kernel hands every careful substep back to Python."""
+    return os.environ.get("GEARTE_KERNEL", "1").strip() != "fast"
 
 
 def _load():
@@ -205,13 +214,25 @@ def bind_tables(tab) -> int:
     t.direction = tab.direction
     t.has_stiff = int(tab.stiff_S is not None)
     t.h = tab.h
-    for lv in range(1, 5):
+    t.quantum = tab.quantum
+    t.taylor_ok = int(bool(tab.taylor_ok))
+    t.nt = tab._nt
+    t.nb = tab._nb
+    for lv in range(1, 7):
         P = tab.Phi[lv]
-        D = tab.dPhi(lv)
-        if not (P.flags.c_contiguous and D.flags.c_contiguous):
+        if not P.flags.c_contiguous:
             raise ValueError("transition tables must be C-contiguous for the kernel")
         t.phi[lv] = P.ctypes.data
+    for lv in range(1, 5):
+        D = tab.dPhi(lv)
+        if not D.flags.c_contiguous:
+            raise ValueError("transition tables must be C-contiguous for the kernel")
         t.dphi[lv] = D.ctypes.data
+    if tab.T_stack is not None and tab.T_stack.flags.c_contiguous:
+        t.t_stack = tab.T_stack.ctypes.data
+    t.built = tab.built_flags.ctypes.data
+    t.r_end = tab.R_end_addr.ctypes.data
+    t.r_start = tab.R_start_addr.ctypes.data
     if not tab.A.flags.c_contiguous:
         raise ValueError("system matrices must be C-contiguous for the kernel")
     t.A = tab.A.ctypes.data

@@ -19,6 +19,7 @@
  * Rebuild: build.sh here (README.md). The binary is stamped with the SHA-256 of this file.
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 
 #ifndef GK_SOURCE_SHA256
@@ -39,6 +40,8 @@ enum {
     GK_S_EXC_PRES = 23,                 /* 4 flags: slot j's polynomial present */
     GK_S_LV = 27, GK_S_K = 28,          /* out: substep level and index handed back to Python */
     GK_S_MAX_ANGLE = 29,                /* in: max_substep_angle_rad */
+    GK_S_CHANGED = 30,                  /* out: segment, configuration or tables changed (careful path) */
+    GK_S_USE_CAREFUL = 31,              /* in: run the careful path in C too (1) or hand it back (0) */
     GK_S_SIZE = 32
 };
 
@@ -74,10 +77,13 @@ typedef struct {
 } gk_model;
 
 typedef struct {
-    int64_t n_nodes, direction, has_stiff;
-    double h;
-    const double *phi[5];       /* transition matrices of levels 1..4 (index lv + 1), N x n x n */
-    const double *dphi[5];      /* their node differences */
+    int64_t n_nodes, direction, has_stiff, taylor_ok, nt, nb;
+    double h, quantum;
+    const double *phi[7];       /* transition matrices of levels 1..6 (h/2 .. h/64), N x n x n */
+    const double *dphi[5];      /* node differences of levels 1..4 */
+    const double *t_stack;      /* per node the Taylor stack (nt n x n), or NULL */
+    const int64_t *built;       /* per segment: tables built */
+    const int64_t *r_end, *r_start;   /* per segment: address of the boundary Taylor stack (nb n x n) */
     const double *A;            /* system matrices N x n x n */
     const double *K, *Kf;       /* node coefficients (direction applied) */
     const double *seg_start, *seg_invdx, *seg_end;   /* the tables' seginfo */
@@ -86,6 +92,9 @@ typedef struct {
 
 const char *gk_source_sha256(void) { return GK_SOURCE_SHA256; }
 int64_t gk_abi(void) { return (int64_t)(sizeof(gk_model) * 1000 + sizeof(gk_tables)); }
+
+#define NMAX 128            /* largest state size the kernel takes (else: Python) */
+#define TSMAX 32           /* largest Taylor stack order */
 
 static volatile double py_two = 2.0;
 
@@ -299,12 +308,23 @@ static double dot(const double *a, const double *z, int64_t n)
     return s;
 }
 
-/* Stepper._refresh_excitation(z, tab) with book (no energy tracking) and not fresh, has_sources */
-static void refresh_excitation(const gk_model *M, const gk_tables *T, double *z, double *S)
+/* Stepper._refresh_excitation(z, tab, book, fresh) without energy tracking. Returns -1 (nothing
+ * done) over a broken tooth's gap segment (gap_terms stays in Python). */
+static int refresh_excitation(const gk_model *M, const gk_tables *T, double *z, double *S, int fresh)
 {
     int64_t g = (int64_t)S[GK_S_G], n = M->n;
     double base = S[GK_S_BASE];
     int64_t cfg = (int64_t)S[GK_S_CONFIG];
+    if (!M->has_sources) {
+        S[GK_S_CLOCK] = 0.0;
+        z[E0] = cfg == BACK ? M->backlash : 0.0;
+        z[E1] = 0.0;
+        z[E2] = 0.0;
+        S[GK_S_EXC_ON] = 0.0;
+        return 0;
+    }
+    if (M->has_gap && M->seg_gap[g])
+        return -1;
     S[GK_S_CLOCK] = 0.0;
     double th = z[TH], om = z[OM];
     double thg = (M->Rb1 * th - z[U]) / M->Rb2;
@@ -312,15 +332,21 @@ static void refresh_excitation(const gk_model *M, const gk_tables *T, double *z,
     int64_t cyc = (int64_t)llround(base / M->two_pi) * M->z1 + M->seg_n[g];
     double ks[8];
     pair_stiffness_slope(M, g, local_angle(M, g, th), ks);
+    double drive[12], back[12], E[3];
+    int dpres[4], bpres[4];
+    if (fresh) {
+        slot_excitation(M, g, cyc, th, om, 0.0, thg, omg, drive, dpres, back, bpres);
+        excitation_state(M, cfg, om, drive, dpres, back, bpres, ks, E);
+        z[E0] = E[0];
+        z[E1] = E[1];
+        z[E2] = E[2];
+    }
     double w;
     int64_t i = cell(T, g, base, th, &w);
     const double *Ar = T->A + (i * n + OM) * n;
     double a0 = dot(Ar, z, n), a1 = dot(Ar + n * n, z, n);
     double alpha = a0 + w * (a1 - a0);
-    double drive[12], back[12];
-    int dpres[4], bpres[4];
     slot_excitation(M, g, cyc, th, om, alpha, thg, omg, drive, dpres, back, bpres);
-    double E[3];
     excitation_state(M, cfg, om, drive, dpres, back, bpres, ks, E);
     z[E0] = E[0];
     z[E1] = E[1];
@@ -348,6 +374,7 @@ static void refresh_excitation(const gk_model *M, const gk_tables *T, double *z,
             S[GK_S_EXC + 3 * j + q] = dpres[j] ? drive[3 * j + q] : 0.0;
     }
     S[GK_S_EXC_ON] = 1.0;
+    return 0;
 }
 
 /* contact.contact_ok */
@@ -423,17 +450,734 @@ static int near_gap(const gk_model *M, int64_t g, double base, double th, double
     return 0;
 }
 
-#define NMAX 128
+/* ================================================================================================
+ * The careful path (stepping.Stepper._substep_events and what it calls), forward rotation, no stiff
+ * modes, Taylor tables present. It runs on copies of the state and the scalars: where it meets what it
+ * does not cover (tables of a configuration not yet built or met, a gap segment, reverse rotation) it
+ * sets bail and the caller discards the copies, so Python takes that substep from the same state.
+ * ================================================================================================ */
+
+enum { SIDE_NONE, SIDE_END, SIDE_START, SIDE_FROM_START, SIDE_FROM_END };
+#define RING_STEPS 20.0
+#define NEWTON_TOL_S 1e-13
+#define EVENT_TOL_S 1e-13
+#define N_LEVELS 7
+
+typedef struct {
+    const gk_model *M;
+    const gk_tables *const *reg;   /* per configuration (0..15, 16 = BACK) the tables, or NULL */
+    const gk_tables *T;            /* the current configuration's */
+    double *S;
+    int bail;
+} careful;
+
+static void vcopy(double *dst, const double *src, int64_t n)
+{
+    for (int64_t a = 0; a < n; a++)
+        dst[a] = src[a];
+}
+
+/* y = P z for one n x n matrix */
+static void matvec(const double *P, const double *z, double *y, int64_t n)
+{
+    for (int64_t a = 0; a < n; a++)
+        y[a] = dot(P + a * n, z, n);
+}
+
+/* out = y0 + w (y1 - y0), y_k = P[i + k] z (Python: y = P[i:i+2] @ z) */
+static void interp2(const double *P, int64_t i, double w, const double *z, double *out, int64_t n)
+{
+    double y0[NMAX], y1[NMAX];
+    matvec(P + i * n * n, z, y0, n);
+    matvec(P + (i + 1) * n * n, z, y1, n);
+    for (int64_t a = 0; a < n; a++)
+        out[a] = y0[a] + w * (y1[a] - y0[a]);
+}
+
+static const gk_tables *tables_for(careful *c, int64_t config)
+{
+    const gk_tables *T = c->reg[config == BACK ? 16 : config];
+    int64_t g = (int64_t)c->S[GK_S_G];
+    if (T == NULL || !T->built[g] || T->has_stiff || !T->taylor_ok || T->t_stack == NULL) {
+        c->bail = 1;
+        return c->T;
+    }
+    return T;
+}
+
+static int64_t clip_cell(const gk_tables *T, int64_t g, double cc, int64_t *ii)
+{
+    int64_t i = (int64_t)cc, mmax = T->seg_mmax[g];
+    if (i < 0)
+        i = 0;
+    else if (i >= mmax)
+        i = mmax - 1;
+    *ii = i;
+    return T->seg_off[g] + i;
+}
+
+/* Stepper._apply_level */
+static void apply_level(careful *c, const double *z, int64_t lv, double theta0, double om, double *out)
+{
+    const gk_tables *T = c->T;
+    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G], i;
+    double d = T->h / (double)(1 << lv);
+    double invdx = T->seg_invdx[g];
+    double c0 = (theta0 - c->S[GK_S_BASE] - T->seg_start[g]) * invdx;
+    if (lv <= 1) {
+        const double *Ph = T->phi[lv + 1];
+        double cur[NMAX];
+        vcopy(cur, z, n);
+        const double fr[2] = {0.16666666666666666, 0.8333333333333334};
+        for (int q = 0; q < 2; q++) {
+            double cc = c0 + om * d * fr[q] * invdx;
+            int64_t k = clip_cell(T, g, cc, &i);
+            interp2(Ph, k, cc - (double)i, cur, out, n);
+            vcopy(cur, out, n);
+        }
+        return;
+    }
+    double cc = c0 + 0.5 * om * d * invdx;
+    int64_t k = clip_cell(T, g, cc, &i);
+    interp2(T->phi[lv], k, cc - (double)i, z, out, n);
+}
+
+/* Stepper._apply_taylor with the node Taylor stacks: sum_k (r/q)^k M_k z, interpolated */
+static void apply_taylor(careful *c, const double *z, double theta_mid, double r, double *out)
+{
+    const gk_tables *T = c->T;
+    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G], nt = T->nt;
+    if (T->t_stack == NULL || nt > TSMAX) {
+        c->bail = 1;
+        return;
+    }
+    double w;
+    int64_t i = cell(T, g, c->S[GK_S_BASE], theta_mid, &w);
+    int64_t rows = nt * n;
+    double y[TSMAX * NMAX];
+    const double *A0 = T->t_stack + i * rows * n, *A1 = A0 + rows * n;
+    for (int64_t a = 0; a < rows; a++) {
+        double y0 = dot(A0 + a * n, z, n), y1 = dot(A1 + a * n, z, n);
+        y[a] = y0 + w * (y1 - y0);
+    }
+    double x = r / T->quantum, p[TSMAX];
+    for (int64_t k = 0; k < nt; k++)
+        p[k] = pow(x, (double)k);
+    for (int64_t a = 0; a < n; a++) {
+        double s = 0.0;
+        for (int64_t k = 0; k < nt; k++)
+            s += p[k] * y[k * n + a];
+        out[a] = s;
+    }
+}
+
+/* Stepper._boundary_step (no stiff modes: the lag update leaves lag_tau = 0) */
+static void boundary_step(careful *c, const double *z, int side_end, double r, double *out)
+{
+    const gk_tables *T = c->T;
+    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G], nb = T->nb;
+    c->S[GK_S_LAG_TAU] = 0.0;
+    if (!T->taylor_ok || nb > TSMAX) {
+        c->bail = 1;
+        return;
+    }
+    const double *R = (const double *)(intptr_t)(side_end ? T->r_end[g] : T->r_start[g]);
+    double y[TSMAX * NMAX];
+    for (int64_t a = 0; a < nb * n; a++)
+        y[a] = dot(R + a * n, z, n);
+    double x = r / T->quantum, p[TSMAX];
+    for (int64_t k = 0; k < nb; k++)
+        p[k] = pow(x, (double)k);
+    for (int64_t a = 0; a < n; a++) {
+        double s = 0.0;
+        for (int64_t k = 0; k < nb; k++)
+            s += p[k] * y[k * n + a];
+        out[a] = s;
+    }
+}
+
+/* Stepper._advance_generic */
+static void advance_generic(careful *c, const double *z, double dt, int64_t lv0, double th0, double om0,
+                            double *out)
+{
+    int64_t n = c->M->n;
+    double t = 0.0, h = c->T->h, cur[NMAX];
+    vcopy(cur, z, n);
+    for (int64_t lv = lv0; lv < N_LEVELS; lv++) {
+        double d = h / (double)(1 << lv);
+        if (dt - t >= d * (1.0 - 1e-12)) {
+            apply_level(c, cur, lv, th0 + om0 * t, om0, out);
+            vcopy(cur, out, n);
+            t += d;
+        }
+    }
+    double r = dt - t;
+    if (r > 1e-15) {
+        apply_taylor(c, cur, th0 + om0 * (t + 0.5 * r), r, out);
+        return;
+    }
+    vcopy(out, cur, n);
+}
+
+/* Stepper._advance */
+static void advance(careful *c, const double *z, double dt, int64_t lv0, int side, double *out)
+{
+    const gk_tables *T = c->T;
+    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G], i;
+    double th0 = z[TH], om0 = z[OM], h = T->h, q = T->quantum;
+    int64_t nq = (int64_t)(dt / q);
+    double r = dt - (double)nq * q;
+    if (side == SIDE_NONE || r > q) {
+        advance_generic(c, z, dt, lv0, th0, om0, out);
+        return;
+    }
+    double t = 0.0, cur[NMAX], tmp[NMAX];
+    vcopy(cur, z, n);
+    if ((side == SIDE_FROM_START || side == SIDE_FROM_END) && r > 1e-15) {
+        boundary_step(c, cur, side == SIDE_FROM_END, r, tmp);
+        vcopy(cur, tmp, n);
+        t = r;
+    }
+    double invdx = T->seg_invdx[g];
+    double c0 = (th0 - c->S[GK_S_BASE] - T->seg_start[g]) * invdx;
+    double dci = om0 * invdx;
+    for (int64_t lv = lv0; lv < N_LEVELS; lv++) {
+        double d = h / (double)(1 << lv);
+        if (dt - t >= d * (1.0 - 1e-12)) {
+            if (lv <= 1) {
+                const double fr[2] = {0.16666666666666666, 0.8333333333333334};
+                for (int k = 0; k < 2; k++) {
+                    double cc = c0 + dci * (t + d * fr[k]);
+                    int64_t node = clip_cell(T, g, cc, &i);
+                    interp2(T->phi[lv + 1], node, cc - (double)i, cur, tmp, n);
+                    vcopy(cur, tmp, n);
+                }
+            } else {
+                double cc = c0 + dci * (t + 0.5 * d);
+                int64_t node = clip_cell(T, g, cc, &i);
+                interp2(T->phi[lv], node, cc - (double)i, cur, tmp, n);
+                vcopy(cur, tmp, n);
+            }
+            c->S[GK_S_LAG_TAU] = 0.0;    /* _lag_after without stiff modes */
+            t += d;
+        }
+    }
+    r = dt - t;
+    if (r > 1e-15) {
+        if (side == SIDE_END || side == SIDE_START)
+            boundary_step(c, cur, side == SIDE_END, r, out);
+        else
+            apply_taylor(c, cur, th0 + om0 * (t + 0.5 * r), r, out);
+        return;
+    }
+    vcopy(out, cur, n);
+}
+
+/* contact keys: 0..3 ("r", j), 4..7 ("e", j), 8 ("rb",), 9 ("eb",) */
+static double neg_min(double a, double b) { return -(b < a ? b : a); }
+
+/* Stepper._margins + contact.contact_margins: keys and values, returns the count */
+static int margins(careful *c, const double *z, double clock, int *keys, double *vals)
+{
+    const gk_model *M = c->M;
+    const double *S = c->S;
+    int64_t g = (int64_t)S[GK_S_G], config = (int64_t)S[GK_S_CONFIG];
+    double beta = M->beta, t = clock;
+    double dte = z[U] + z[YP] - z[YG], dted = z[VU] + z[VYP] - z[VYG];
+    double dr[4][2], bk[2];
+    int have[4];
+    int exc = S[GK_S_EXC_ON] != 0.0;
+    for (int j = 0; j < 4; j++) {
+        if (!exc) {
+            have[j] = (int)M->seg_slots[4 * g + j];
+            dr[j][0] = dr[j][1] = 0.0;
+        } else {
+            have[j] = S[GK_S_EXC_PRES + j] != 0.0;
+            const double *ex = S + GK_S_EXC + 3 * j;
+            dr[j][0] = ex[0] + t * (ex[1] + 0.5 * t * ex[2]);
+            dr[j][1] = ex[1] + t * ex[2];
+        }
+    }
+    if (!exc) {
+        bk[0] = bk[1] = 0.0;
+    } else {
+        const double *eb = S + GK_S_EXC + 12;
+        bk[0] = eb[0] + t * (eb[1] + 0.5 * t * eb[2]);
+        bk[1] = eb[1] + t * eb[2];
+    }
+    double db = -(dte + bk[0]) - M->backlash;
+    double dbd = -(dted + bk[1]);
+    if (config == BACK) {
+        keys[0] = 8;
+        vals[0] = db + beta * dbd;
+        return 1;
+    }
+    int m = 0, loaded = 0;
+    for (int j = 0; j < 4; j++) {
+        if (!have[j] || !M->seg_has_k[4 * g + j])
+            continue;
+        double d = dte + dr[j][0];
+        double f = d + beta * (dted + dr[j][1]);
+        if (config >> j & 1) {
+            loaded = 1;
+            keys[m] = j;
+            vals[m++] = f;
+        } else {
+            keys[m] = 4 + j;
+            vals[m++] = neg_min(d, f);
+        }
+    }
+    if (!loaded) {
+        keys[m] = 9;
+        vals[m++] = neg_min(db, db + beta * dbd);
+    }
+    return m;
+}
+
+/* contact.contact_margin */
+static double margin_of(careful *c, const double *z, double clock, int key)
+{
+    const gk_model *M = c->M;
+    const double *S = c->S;
+    int64_t g = (int64_t)S[GK_S_G], config = (int64_t)S[GK_S_CONFIG];
+    double beta = M->beta, t = clock;
+    double dte = z[U] + z[YP] - z[YG], dted = z[VU] + z[VYP] - z[VYG];
+    int exc = S[GK_S_EXC_ON] != 0.0;
+    if (key < 8) {
+        if (config == BACK)
+            return 0.0;
+        int j = key & 3, rel = key < 4;
+        if (rel != (int)(config >> j & 1) || !M->seg_has_k[4 * g + j])
+            return 0.0;
+        double d, f;
+        if (!exc) {
+            if (!M->seg_slots[4 * g + j])
+                return 0.0;
+            d = dte;
+            f = d + beta * dted;
+        } else {
+            if (S[GK_S_EXC_PRES + j] == 0.0)
+                return 0.0;
+            const double *ex = S + GK_S_EXC + 3 * j;
+            d = dte + (ex[0] + t * (ex[1] + 0.5 * t * ex[2]));
+            f = d + beta * (dted + (ex[1] + t * ex[2]));
+        }
+        return rel ? f : neg_min(d, f);
+    }
+    double b0, b1;
+    if (!exc) {
+        b0 = b1 = 0.0;
+    } else {
+        const double *eb = S + GK_S_EXC + 12;
+        b0 = eb[0] + t * (eb[1] + 0.5 * t * eb[2]);
+        b1 = eb[1] + t * eb[2];
+    }
+    double db = -(dte + b0) - M->backlash;
+    double dbd = -(dted + b1);
+    if (key == 8)
+        return config == BACK ? db + beta * dbd : 0.0;
+    if (config == BACK)
+        return 0.0;
+    for (int j = 0; j < 4; j++)
+        if ((config >> j & 1) && M->seg_has_k[4 * g + j] &&
+            (!exc ? M->seg_slots[4 * g + j] != 0 : S[GK_S_EXC_PRES + j] != 0.0))
+            return 0.0;
+    return neg_min(db, db + beta * dbd);
+}
+
+static int64_t config_after(int64_t config, int key)
+{
+    if (key < 4)
+        return config & ~(1 << key);
+    if (key < 8)
+        return (config | (1 << (key - 4))) & 15;
+    return key == 8 ? FREE : BACK;
+}
+
+/* Stepper._locate */
+static double locate(careful *c, const double *z0, double dt, int64_t lv, double c0, int key, double t_max,
+                     const double *zb_in)
+{
+    (void)dt;
+    double zt[NMAX];
+    double a = 0.0, fa = margin_of(c, z0, c0, key);
+    if (fa < 0.0)
+        return 0.0;
+    double b = t_max;
+    const double *zb = zb_in;
+    if (zb == NULL) {
+        advance(c, z0, b, lv, SIDE_NONE, zt);
+        zb = zt;
+    }
+    double fb = margin_of(c, zb, c0 + b, key);
+    if (fb >= 0.0)
+        return t_max;
+    int side = 0;
+    for (int it = 0; it < 60; it++) {
+        if (b - a < EVENT_TOL_S)
+            break;
+        double t = (a * fb - b * fa) / (fb - fa);
+        if (!(a < t && t < b))
+            t = 0.5 * (a + b);
+        advance(c, z0, t, lv, SIDE_NONE, zt);
+        double ft = margin_of(c, zt, c0 + t, key);
+        if (ft >= 0.0) {
+            a = t;
+            fa = ft;
+            if (side == -1)
+                fb *= 0.5;
+            side = -1;
+        } else {
+            b = t;
+            fb = ft;
+            if (side == 1)
+                fa *= 0.5;
+            side = 1;
+        }
+    }
+    return b;
+}
+
+static void set_fast_contact(careful *c)
+{
+    c->S[GK_S_FAST_CONTACT] = (c->S[GK_S_EXC_ON] == 0.0 && (int64_t)c->S[GK_S_CONFIG] == FULL) ? 1.0 : 0.0;
+}
+
+static void refresh(careful *c, double *z, int fresh)
+{
+    if (refresh_excitation(c->M, c->T, z, c->S, fresh) < 0)
+        c->bail = 1;
+}
+
+/* Stepper._switch_config (book_as "contact") */
+static void switch_config(careful *c, double *z, int64_t new_cfg)
+{
+    int64_t cfg = (int64_t)c->S[GK_S_CONFIG];
+    if (new_cfg == cfg)
+        return;
+    if (new_cfg == FREE || new_cfg == BACK || cfg == FREE || cfg == BACK)
+        c->S[GK_S_RING] = RING_STEPS;
+    c->S[GK_S_CONFIG] = (double)new_cfg;
+    c->T = tables_for(c, new_cfg);
+    if (c->bail)
+        return;
+    refresh(c, z, 1);
+    set_fast_contact(c);
+}
+
+/* Stepper._advance_c */
+static void advance_c(careful *c, const double *zin, double dt, int64_t lv, int side, double *out)
+{
+    int64_t n = c->M->n;
+    double *S = c->S;
+    double z[NMAX], z1[NMAX], ze[NMAX];
+    vcopy(z, zin, n);
+    for (int guard = 0; guard < 32; guard++) {
+        double c0 = S[GK_S_CLOCK];
+        double saved_lag_tau = S[GK_S_LAG_TAU];
+        advance(c, z, dt, lv, side, z1);
+        if (c->bail)
+            return;
+        int64_t g = (int64_t)S[GK_S_G], cfg = (int64_t)S[GK_S_CONFIG];
+        if (contact_ok(c->M, S, g, cfg, z1[U] + z1[YP] - z1[YG], z1[VU] + z1[VYP] - z1[VYG], c0 + dt)) {
+            S[GK_S_CLOCK] = c0 + dt;
+            vcopy(out, z1, n);
+            return;
+        }
+        int keys[8], bad[8], nbad = 0;
+        double vals[8];
+        int m = margins(c, z1, c0 + dt, keys, vals);
+        for (int q = 0; q < m; q++)
+            if (vals[q] < 0.0)
+                bad[nbad++] = keys[q];
+        if (!nbad) {
+            S[GK_S_CLOCK] = c0 + dt;
+            vcopy(out, z1, n);
+            return;
+        }
+        double best_t = dt;
+        int best_key = bad[0];
+        for (int q = 0; q < nbad; q++) {
+            const double *zb = (side == SIDE_NONE && best_t == dt) ? z1 : NULL;
+            double t = locate(c, z, dt, lv, c0, bad[q], best_t, zb);
+            if (c->bail)
+                return;
+            if (t < best_t || q == 0) {
+                if (t <= best_t) {
+                    best_t = t;
+                    best_key = bad[q];
+                }
+            }
+        }
+        S[GK_S_LAG_TAU] = saved_lag_tau;
+        if (best_t > 0.0)
+            advance(c, z, best_t, lv, SIDE_NONE, ze);
+        else
+            vcopy(ze, z, n);
+        if (c->bail)
+            return;
+        S[GK_S_CLOCK] = c0 + best_t;
+        if (S[GK_S_EXC_ON] != 0.0) {
+            refresh(c, ze, 0);
+            if (c->bail)
+                return;
+            if (best_t > 1e-12 && margin_of(c, ze, 0.0, best_key) >= 0.0) {
+                vcopy(z, ze, n);
+                dt -= best_t;
+                if (side == SIDE_FROM_START || side == SIDE_FROM_END)
+                    side = SIDE_NONE;
+                if (dt <= 1e-15) {
+                    vcopy(out, z, n);
+                    return;
+                }
+                continue;
+            }
+        }
+        switch_config(c, ze, config_after((int64_t)S[GK_S_CONFIG], best_key));
+        if (c->bail)
+            return;
+        vcopy(z, ze, n);
+        dt -= best_t;
+        if (side == SIDE_FROM_START || side == SIDE_FROM_END)
+            side = SIDE_NONE;
+        if (dt <= 1e-15) {
+            vcopy(out, z, n);
+            return;
+        }
+    }
+    advance(c, z, dt, lv, side, out);
+}
+
+/* contact.segment_transition, forward only: new configuration, slots to test */
+static int64_t segment_transition(careful *c, int64_t gp, int64_t gn, int64_t config, int *test, int *ntest)
+{
+    const gk_model *M = c->M;
+    *ntest = 0;
+    if (config == BACK)
+        return BACK;
+    const int64_t *sp = M->seg_slots + 4 * gp, *sn = M->seg_slots + 4 * gn;
+    const int64_t *kp = M->seg_has_k + 4 * gp, *kn = M->seg_has_k + 4 * gn;
+    int entry = M->seg_a[gn] == 0.0;
+    int64_t nw;
+    if (!M->extended) {
+        int prev_k[2];
+        if (entry) {
+            nw = ((config & 1) << 1) | 1;
+            test[(*ntest)++] = 0;
+            prev_k[0] = 0;
+            prev_k[1] = kp[0] != 0;
+        } else {
+            nw = config & 3;
+            prev_k[0] = kp[0] != 0;
+            prev_k[1] = sp[1] && kp[1];
+        }
+        for (int j = 0; j < 2; j++) {
+            int in_test = 0;
+            for (int q = 0; q < *ntest; q++)
+                in_test |= test[q] == j;
+            if (sn[j] && kn[j] && !prev_k[j] && !in_test) {
+                nw |= 1 << j;
+                test[(*ntest)++] = j;
+            }
+        }
+        return nw;
+    }
+    int carry[4];
+    if (entry) {
+        nw = ((config & 1) << 1) | (((config >> 1) & 1) << 3);
+        carry[0] = 0;
+        carry[1] = kp[0] != 0;
+        carry[2] = 0;
+        carry[3] = sp[1] && kp[1];
+        if (sp[2]) {
+            nw |= (config >> 2) & 1;
+            carry[0] = kp[2] != 0;
+        } else {
+            nw |= 1;
+            test[(*ntest)++] = 0;
+        }
+    } else {
+        nw = config & 15;
+        for (int j = 0; j < 4; j++)
+            carry[j] = sp[j] && kp[j];
+    }
+    for (int j = 0; j < 4; j++) {
+        int in_test = 0;
+        for (int q = 0; q < *ntest; q++)
+            in_test |= test[q] == j;
+        if (!sn[j]) {
+            nw &= ~(1 << j);
+        } else if (kn[j] && !carry[j] && !in_test) {
+            nw |= 1 << j;
+            test[(*ntest)++] = j;
+        }
+    }
+    return nw;
+}
+
+/* Stepper._next_segment(forward=True) and _on_segment_change(z, True) */
+static void next_segment(careful *c, double *z)
+{
+    const gk_model *M = c->M;
+    double *S = c->S;
+    int64_t g = (int64_t)S[GK_S_G] + 1;
+    if (g >= M->n_seg) {
+        g = 0;
+        S[GK_S_BASE] += M->two_pi;
+    }
+    S[GK_S_G] = (double)g;
+    if (!c->T->built[g]) {
+        c->bail = 1;
+        return;
+    }
+    int64_t gp = g == 0 ? M->n_seg - 1 : g - 1;
+    int64_t cfg = (int64_t)S[GK_S_CONFIG];
+    int test[4], ntest;
+    int64_t nw = segment_transition(c, gp, g, cfg, test, &ntest);
+    if (nw != cfg) {
+        S[GK_S_CONFIG] = (double)nw;
+        c->T = tables_for(c, nw);
+        if (c->bail)
+            return;
+    }
+    if (M->has_sources || nw != cfg) {
+        refresh(c, z, nw != cfg);
+        if (c->bail)
+            return;
+    }
+    if (ntest) {
+        double d0 = z[U] + z[YP] - z[YG], dd0 = z[VU] + z[VYP] - z[VYG];
+        int64_t drop = 0;
+        for (int q = 0; q < ntest; q++) {
+            int j = test[q];
+            double d = d0, dd = dd0;
+            if (S[GK_S_EXC_ON] != 0.0) {
+                if (S[GK_S_EXC_PRES + j] == 0.0) {   /* (Python would fail here) */
+                    c->bail = 1;
+                    return;
+                }
+                d += S[GK_S_EXC + 3 * j];
+                dd += S[GK_S_EXC + 3 * j + 1];
+            }
+            if (!(d > 0.0 && d + M->beta * dd >= 0.0))
+                drop |= (int64_t)1 << j;
+        }
+        if (drop) {
+            int64_t c2 = (int64_t)S[GK_S_CONFIG] & ~drop;
+            S[GK_S_CONFIG] = (double)c2;
+            c->T = tables_for(c, c2);
+            if (c->bail)
+                return;
+            refresh(c, z, 1);
+            if (c->bail)
+                return;
+        }
+    }
+    set_fast_contact(c);
+}
+
+/* Stepper._substep_events, forward rotation */
+static void substep_events(careful *c, const double *zin, double tau, int64_t lv, double *out)
+{
+    const gk_model *M = c->M;
+    int64_t n = M->n;
+    double *S = c->S;
+    double z[NMAX], zr[NMAX];
+    vcopy(z, zin, n);
+    double t = 0.0;
+    int after = SIDE_NONE;
+    for (int guard = 0; guard < 64; guard++) {
+        double rem = tau - t;
+        if (rem <= 0.0)
+            break;
+        double th = z[TH], om = z[OM];
+        int64_t g = (int64_t)S[GK_S_G];
+        if (!(om > 0.0)) {
+            c->bail = 1;
+            return;
+        }
+        double b = S[GK_S_BASE] + M->seg_end[g];
+        int near = th + om * rem * 1.05 + 2e-4 >= b;
+        int side = SIDE_END;
+        if (!near) {
+            advance_c(c, z, rem, lv, after, zr);
+            vcopy(z, zr, n);
+            break;
+        }
+        double t1 = (b - th) / om;
+        if (t1 < 0.0)
+            t1 = 0.0;
+        if (t1 >= rem) {
+            advance_c(c, z, rem, lv, after, zr);
+            if (c->bail)
+                return;
+            if (zr[TH] < b) {
+                vcopy(z, zr, n);
+                break;
+            }
+            vcopy(z, zr, n);
+            t1 = rem;
+        } else {
+            advance_c(c, z, t1, lv, after == SIDE_NONE ? side : SIDE_NONE, zr);
+            if (c->bail)
+                return;
+            vcopy(z, zr, n);
+        }
+        int crossed = 1;
+        for (int it = 0; it < 6; it++) {
+            double r = (b - z[TH]) / z[OM];
+            if (fabs(r) < NEWTON_TOL_S)
+                break;
+            if (t1 + r > rem) {
+                if (rem - t1 > 0) {
+                    advance(c, z, rem - t1, lv, side, zr);
+                    vcopy(z, zr, n);
+                    S[GK_S_CLOCK] += rem - t1;
+                }
+                t1 = rem;
+                crossed = z[TH] >= b;
+                if (crossed)
+                    continue;
+                break;
+            }
+            if (r < 0.0 && t1 + r < 0.0)
+                r = -t1;
+            if (fabs(r) > c->T->quantum)
+                apply_taylor(c, z, z[TH] + 0.5 * z[OM] * r, r, zr);
+            else
+                boundary_step(c, z, 1, r, zr);
+            vcopy(z, zr, n);
+            t1 += r;
+            S[GK_S_CLOCK] += r;
+        }
+        if (c->bail)
+            return;
+        t += t1;
+        if (!crossed)
+            break;
+        next_segment(c, z);
+        if (c->bail)
+            return;
+        after = SIDE_FROM_START;
+    }
+    vcopy(out, z, n);
+}
 
 /* GearPairSimulator.step from substep k0 (k0 = 0: the whole step, with the inputs, the refresh and
- * the level; k0 > 0: resume after Python's careful substep k0 - 1 at level lv_in). */
-int64_t gk_step(const gk_model *M, const gk_tables *T, double *z, double *S, double tau_in,
+ * the level; k0 > 0: resume after Python's careful substep k0 - 1 at level lv_in). reg: per
+ * configuration the tables of the step's h and direction (the current configuration's is set). */
+int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, double *S, double tau_in,
                 double tau_load, double h, int64_t k0, int64_t lv_in)
 {
     int64_t n = M->n;
+    S[GK_S_CHANGED] = 0.0;
     if (n > NMAX)
         return GK_PYTHON;
     int64_t g = (int64_t)S[GK_S_G];
+    int64_t config = (int64_t)S[GK_S_CONFIG];
+    const gk_tables *T = reg[config == BACK ? 16 : config];
+    if (T == NULL)
+        return GK_PYTHON;
     int64_t lv;
     if (k0 == 0) {
         if (M->has_gap && M->seg_gap[g])
@@ -442,7 +1186,7 @@ int64_t gk_step(const gk_model *M, const gk_tables *T, double *z, double *S, dou
         z[TIN] = tau_in;
         z[TLOAD] = tau_load;
         if (M->has_sources)
-            refresh_excitation(M, T, z, S);
+            refresh_excitation(M, T, z, S, 0);
         lv = 0;
         double adv = om > 0 ? om * h : -om * h;
         while (adv > S[GK_S_MAX_ANGLE] && lv < 3) {
@@ -451,8 +1195,8 @@ int64_t gk_step(const gk_model *M, const gk_tables *T, double *z, double *S, dou
         }
         if (M->has_gap && lv < 3 && near_gap(M, g, S[GK_S_BASE], z[TH], om, h))
             lv = 3;
-        int64_t cfg = (int64_t)S[GK_S_CONFIG], nom = M->nominal[g];
-        if (lv < 2 && (cfg & nom) != nom)
+        int64_t nom = M->nominal[g];
+        if (lv < 2 && (config & nom) != nom)
             lv = 2;
         if (S[GK_S_RING] != 0.0) {
             S[GK_S_RING] -= 1.0;
@@ -470,16 +1214,16 @@ int64_t gk_step(const gk_model *M, const gk_tables *T, double *z, double *S, dou
     double tau = h / (double)(1 << lv);
     double beta = M->beta;
     double zm[NMAX], zn[NMAX];
-    const double *Phh = T->phi[lv + 1], *Dhh = T->dphi[lv + 1];
-    int64_t config = (int64_t)S[GK_S_CONFIG];
-    int corner_refresh = M->extended && ((config & 12) || ((config & 2) && M->seg_corner[g]));
+    int can_careful = !T->has_stiff && T->taylor_ok && T->t_stack != NULL;
     for (int64_t k = k0; k < (1 << lv); k++) {
+        int corner_refresh = M->extended && ((config & 12) || ((config & 2) && M->seg_corner[g]));
         if (corner_refresh && k)
-            refresh_excitation(M, T, z, S);
+            refresh_excitation(M, T, z, S, 0);
         double th = z[TH], om = z[OM];
         double start = T->seg_start[g], invdx = T->seg_invdx[g], end = T->seg_end[g];
         int64_t mmax = T->seg_mmax[g], off = T->seg_off[g];
         double base = S[GK_S_BASE];
+        const double *Phh = T->phi[lv + 1], *Dhh = T->dphi[lv + 1];
         if (om > 0.0 && th + 1.02 * om * tau + 2e-4 < base + end) {
             double c0 = (th - base - start) * invdx;
             double dc = om * tau * invdx;
@@ -520,6 +1264,29 @@ int64_t gk_step(const gk_model *M, const gk_tables *T, double *z, double *S, dou
                     z[a] = zn[a];
                 S[GK_S_CLOCK] += tau;
                 S[GK_S_LAG_TAU] = tau;
+                continue;
+            }
+        }
+        if (can_careful && S[GK_S_USE_CAREFUL] != 0.0) {
+            double Sc[GK_S_SIZE], zc[NMAX];
+            for (int q = 0; q < GK_S_SIZE; q++)
+                Sc[q] = S[q];
+            careful cc = {M, reg, T, Sc, 0};
+            substep_events(&cc, z, tau, lv, zc);
+            if (!cc.bail) {
+                for (int q = 0; q < GK_S_SIZE; q++)
+                    S[q] = Sc[q];
+                vcopy(z, zc, n);
+                S[GK_S_CHANGED] = 1.0;
+                T = cc.T;
+                g = (int64_t)S[GK_S_G];
+                config = (int64_t)S[GK_S_CONFIG];
+                can_careful = !T->has_stiff && T->taylor_ok && T->t_stack != NULL;
+                if (M->has_gap && M->seg_gap[g] && k + 1 < (1 << lv)) {
+                    S[GK_S_K] = (double)(k + 1);
+                    S[GK_S_LV] = (double)lv;
+                    return GK_PYREST;
+                }
                 continue;
             }
         }
