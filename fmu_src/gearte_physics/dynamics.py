@@ -312,7 +312,7 @@ class GearPairSimulator(Stepper, EnergyBook):
             self._kregp = self._kregister(tab)
             self._kreg_for = tab
         S = self._kS
-        rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, 0, 0)
+        rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, 0, 0, 0)
         self._clock = S[3]
         self._lag_tau = S[4]
         self._ring = int(S[5])
@@ -326,13 +326,23 @@ class GearPairSimulator(Stepper, EnergyBook):
             self._kdirty = True
             self._step_python(self._z, tau_in_Nm, tau_load_Nm, h_s, tab)
             return
-        while rc == _kernel.CAREFUL or rc == _kernel.RETRY or rc == _kernel.PYREST:
-            self._kdirty = True
+        while rc == _kernel.CAREFUL or rc == _kernel.RETRY or rc == _kernel.PYREST or rc == _kernel.TABLES:
             k = int(S[_kernel.S_K])
             lv = int(S[_kernel.S_LV])
+            mode = 1
+            if rc == _kernel.TABLES:
+                # the kernel's careful path needs tables not built yet: build them, retry the substep
+                # (so that the path a substep takes never depends on what was built before)
+                tab = self._get_tables(self._tab.h, int(S[_kernel.S_NEED_CFG]), self._tab.direction)
+                tab.ensure(int(S[_kernel.S_NEED_G]))
+                mode = 2
+            else:
+                self._kdirty = True
             tau = h_s / (1 << lv)
             z = self._z
-            if rc == _kernel.PYREST:
+            if mode == 2:
+                pass
+            elif rc == _kernel.PYREST:
                 for k in range(k, 1 << lv):
                     z = self._substep(z, k, tau, lv)
                 self._finish_step(z, h_s)
@@ -341,17 +351,19 @@ class GearPairSimulator(Stepper, EnergyBook):
                 z = self._substep_events(z, tau, lv, self._tab)
             else:
                 z = self._substep(z, k, tau, lv, refresh=False)
-            k += 1
-            if k == 1 << lv:
-                self._finish_step(z, h_s)
-                return
-            self._z = z
-            self._kpush()
+            if mode == 1:
+                k += 1
+                if k == 1 << lv:
+                    self._finish_step(z, h_s)
+                    return
+                self._z = z
+                self._kpush()
             tab = self._tab
             if tab is not self._kreg_for:
                 self._kregp = self._kregister(tab)
                 self._kreg_for = tab
-            rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, k, lv)
+            rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, k, lv,
+                             mode)
             self._clock = S[3]
             self._lag_tau = S[4]
             self._ring = int(S[5])

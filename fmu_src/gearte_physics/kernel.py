@@ -44,9 +44,10 @@ S_G, S_BASE, S_CONFIG, S_CLOCK, S_LAG_TAU, S_RING, S_FAST_CONTACT, S_EXC_ON = ra
 S_EXC = 8            # 15 values: slot j (e, e', e'') at S_EXC + 3 j, back flank at S_EXC + 12
 S_EXC_PRES = 23      # 4 flags
 S_LV, S_K, S_MAX_ANGLE, S_CHANGED, S_USE_CAREFUL = 27, 28, 29, 30, 31
-S_SIZE = 32
+S_NEED_CFG, S_NEED_G = 32, 33
+S_SIZE = 40
 # gk_step return codes
-DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST = range(7)
+DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST, TABLES = range(8)
 
 _I = ctypes.c_int64
 _D = ctypes.c_double
@@ -117,7 +118,7 @@ def _load():
     if lib.gk_abi() != ctypes.sizeof(_Model) * 1000 + ctypes.sizeof(_Tables):
         return None, "kernel binary has another struct layout: Python path"
     lib.gk_step.restype = _I
-    lib.gk_step.argtypes = [_P, _P, _P, _P, _D, _D, _D, _I, _I]
+    lib.gk_step.argtypes = [_P, _P, _P, _P, _D, _D, _D, _I, _I, _I]
     lib.gk_outputs.restype = None
     lib.gk_outputs.argtypes = [_P, _P, _P, _P, _P]
     return lib, f"compiled kernel {LIBRARY_PATH.name} (source sha256 {stamp[:12]})"

@@ -42,7 +42,8 @@ enum {
     GK_S_MAX_ANGLE = 29,                /* in: max_substep_angle_rad */
     GK_S_CHANGED = 30,                  /* out: segment, configuration or tables changed (careful path) */
     GK_S_USE_CAREFUL = 31,              /* in: run the careful path in C too (1) or hand it back (0) */
-    GK_S_SIZE = 32
+    GK_S_NEED_CFG = 32, GK_S_NEED_G = 33,   /* out (GK_TABLES): the tables the careful path needs */
+    GK_S_SIZE = 40
 };
 
 /* return codes of gk_step */
@@ -53,6 +54,9 @@ enum {
 #define GK_OMEGA 4         /* the step is complete and omega_p is out of range */
 #define GK_RETRY 5         /* substep S[GK_S_K]: Python runs it whole (fast attempt included) */
 #define GK_PYREST 6        /* substeps S[GK_S_K]... of level S[GK_S_LV]: Python runs them (a gap segment) */
+#define GK_TABLES 7        /* substep S[GK_S_K] needs the tables of configuration S[GK_S_NEED_CFG] built for
+                            * segment S[GK_S_NEED_G]: Python builds them and retries (mode 2), so which
+                            * path runs a substep never depends on what was built before */
 
 typedef struct {
     int64_t n, n_seg, z1, n_err, has_sources, extended, has_runout, has_gap;
@@ -308,6 +312,57 @@ static double dot(const double *a, const double *z, int64_t n)
     return s;
 }
 
+/* y[a] = sum_b P[a][b] z[b] for a < rows, each sum in the order of dot() (b = 0, 1, ...); four rows
+ * at a time so that their independent sums overlap (the values are those of dot) */
+static void matvec_rows(const double *P, const double *z, double *y, int64_t rows, int64_t n)
+{
+    int64_t a = 0;
+    for (; a + 4 <= rows; a += 4) {
+        const double *p0 = P + a * n, *p1 = p0 + n, *p2 = p1 + n, *p3 = p2 + n;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int64_t b = 0; b < n; b++) {
+            double zb = z[b];
+            s0 += p0[b] * zb;
+            s1 += p1[b] * zb;
+            s2 += p2[b] * zb;
+            s3 += p3[b] * zb;
+        }
+        y[a] = s0;
+        y[a + 1] = s1;
+        y[a + 2] = s2;
+        y[a + 3] = s3;
+    }
+    for (; a < rows; a++)
+        y[a] = dot(P + a * n, z, n);
+}
+
+/* out[a] = sum_k p[k] y[k n + a] for a < n, each sum in the order k = 0, 1, ... */
+static void combine_powers(const double *p, const double *y, int64_t nk, int64_t n, double *out)
+{
+    int64_t a = 0;
+    for (; a + 4 <= n; a += 4) {
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int64_t k = 0; k < nk; k++) {
+            const double *yk = y + k * n + a;
+            double pk = p[k];
+            s0 += pk * yk[0];
+            s1 += pk * yk[1];
+            s2 += pk * yk[2];
+            s3 += pk * yk[3];
+        }
+        out[a] = s0;
+        out[a + 1] = s1;
+        out[a + 2] = s2;
+        out[a + 3] = s3;
+    }
+    for (; a < n; a++) {
+        double s = 0.0;
+        for (int64_t k = 0; k < nk; k++)
+            s += p[k] * y[k * n + a];
+        out[a] = s;
+    }
+}
+
 /* Stepper._refresh_excitation(z, tab, book, fresh) without energy tracking. Returns -1 (nothing
  * done) over a broken tooth's gap segment (gap_terms stays in Python). */
 static int refresh_excitation(const gk_model *M, const gk_tables *T, double *z, double *S, int fresh)
@@ -425,10 +480,27 @@ static int contact_ok(const gk_model *M, const double *S, int64_t g, int64_t con
     return 1;
 }
 
-/* y = (P + w D) z */
+/* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z) */
 static void interp_apply(const double *P, const double *D, double w, const double *z, double *y, int64_t n)
 {
-    for (int64_t a = 0; a < n; a++) {
+    int64_t a = 0;
+    for (; a + 4 <= n; a += 4) {
+        const double *p0 = P + a * n, *p1 = p0 + n, *p2 = p1 + n, *p3 = p2 + n;
+        const double *d0 = D + a * n, *d1 = d0 + n, *d2 = d1 + n, *d3 = d2 + n;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int64_t b = 0; b < n; b++) {
+            double zb = z[b];
+            s0 += (p0[b] + w * d0[b]) * zb;
+            s1 += (p1[b] + w * d1[b]) * zb;
+            s2 += (p2[b] + w * d2[b]) * zb;
+            s3 += (p3[b] + w * d3[b]) * zb;
+        }
+        y[a] = s0;
+        y[a + 1] = s1;
+        y[a + 2] = s2;
+        y[a + 3] = s3;
+    }
+    for (; a < n; a++) {
         const double *p = P + a * n, *d = D + a * n;
         double s = 0.0;
         for (int64_t b = 0; b < n; b++)
@@ -468,7 +540,8 @@ typedef struct {
     const gk_tables *const *reg;   /* per configuration (0..15, 16 = BACK) the tables, or NULL */
     const gk_tables *T;            /* the current configuration's */
     double *S;
-    int bail;
+    int bail;                      /* 1: not covered (Python runs the substep), 2: tables needed */
+    int64_t need_cfg, need_g;
 } careful;
 
 static void vcopy(double *dst, const double *src, int64_t n)
@@ -480,8 +553,7 @@ static void vcopy(double *dst, const double *src, int64_t n)
 /* y = P z for one n x n matrix */
 static void matvec(const double *P, const double *z, double *y, int64_t n)
 {
-    for (int64_t a = 0; a < n; a++)
-        y[a] = dot(P + a * n, z, n);
+    matvec_rows(P, z, y, n, n);
 }
 
 /* out = y0 + w (y1 - y0), y_k = P[i + k] z (Python: y = P[i:i+2] @ z) */
@@ -498,7 +570,13 @@ static const gk_tables *tables_for(careful *c, int64_t config)
 {
     const gk_tables *T = c->reg[config == BACK ? 16 : config];
     int64_t g = (int64_t)c->S[GK_S_G];
-    if (T == NULL || !T->built[g] || T->has_stiff || !T->taylor_ok || T->t_stack == NULL) {
+    if (T == NULL || !T->built[g]) {
+        c->bail = 2;
+        c->need_cfg = config;
+        c->need_g = g;
+        return c->T;
+    }
+    if (T->has_stiff || !T->taylor_ok || T->t_stack == NULL) {
         c->bail = 1;
         return c->T;
     }
@@ -556,19 +634,15 @@ static void apply_taylor(careful *c, const double *z, double theta_mid, double r
     int64_t rows = nt * n;
     double y[TSMAX * NMAX];
     const double *A0 = T->t_stack + i * rows * n, *A1 = A0 + rows * n;
-    for (int64_t a = 0; a < rows; a++) {
-        double y0 = dot(A0 + a * n, z, n), y1 = dot(A1 + a * n, z, n);
-        y[a] = y0 + w * (y1 - y0);
-    }
+    double y1[TSMAX * NMAX];
+    matvec_rows(A0, z, y, rows, n);
+    matvec_rows(A1, z, y1, rows, n);
+    for (int64_t a = 0; a < rows; a++)
+        y[a] = y[a] + w * (y1[a] - y[a]);
     double x = r / T->quantum, p[TSMAX];
     for (int64_t k = 0; k < nt; k++)
         p[k] = pow(x, (double)k);
-    for (int64_t a = 0; a < n; a++) {
-        double s = 0.0;
-        for (int64_t k = 0; k < nt; k++)
-            s += p[k] * y[k * n + a];
-        out[a] = s;
-    }
+    combine_powers(p, y, nt, n, out);
 }
 
 /* Stepper._boundary_step (no stiff modes: the lag update leaves lag_tau = 0) */
@@ -583,17 +657,11 @@ static void boundary_step(careful *c, const double *z, int side_end, double r, d
     }
     const double *R = (const double *)(intptr_t)(side_end ? T->r_end[g] : T->r_start[g]);
     double y[TSMAX * NMAX];
-    for (int64_t a = 0; a < nb * n; a++)
-        y[a] = dot(R + a * n, z, n);
+    matvec_rows(R, z, y, nb * n, n);
     double x = r / T->quantum, p[TSMAX];
     for (int64_t k = 0; k < nb; k++)
         p[k] = pow(x, (double)k);
-    for (int64_t a = 0; a < n; a++) {
-        double s = 0.0;
-        for (int64_t k = 0; k < nb; k++)
-            s += p[k] * y[k * n + a];
-        out[a] = s;
-    }
+    combine_powers(p, y, nb, n, out);
 }
 
 /* Stepper._advance_generic */
@@ -1027,7 +1095,9 @@ static void next_segment(careful *c, double *z)
     }
     S[GK_S_G] = (double)g;
     if (!c->T->built[g]) {
-        c->bail = 1;
+        c->bail = 2;
+        c->need_cfg = (int64_t)S[GK_S_CONFIG];
+        c->need_g = g;
         return;
     }
     int64_t gp = g == 0 ? M->n_seg - 1 : g - 1;
@@ -1163,11 +1233,12 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
     vcopy(out, z, n);
 }
 
-/* GearPairSimulator.step from substep k0 (k0 = 0: the whole step, with the inputs, the refresh and
- * the level; k0 > 0: resume after Python's careful substep k0 - 1 at level lv_in). reg: per
- * configuration the tables of the step's h and direction (the current configuration's is set). */
+/* GearPairSimulator.step. mode 0: the whole step (inputs, refresh, level; k0 = 0); mode 1: resume
+ * at substep k0 of level lv_in after Python's careful substep k0 - 1; mode 2: retry substep k0 (its
+ * refresh already done) after Python built the tables GK_TABLES asked for. reg: per configuration
+ * the tables of the step's h and direction (the current configuration's is set). */
 int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, double *S, double tau_in,
-                double tau_load, double h, int64_t k0, int64_t lv_in)
+                double tau_load, double h, int64_t k0, int64_t lv_in, int64_t mode)
 {
     int64_t n = M->n;
     S[GK_S_CHANGED] = 0.0;
@@ -1179,7 +1250,7 @@ int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, doubl
     if (T == NULL)
         return GK_PYTHON;
     int64_t lv;
-    if (k0 == 0) {
+    if (mode == 0) {
         if (M->has_gap && M->seg_gap[g])
             return GK_PYTHON;
         double om = z[OM];
@@ -1217,7 +1288,7 @@ int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, doubl
     int can_careful = !T->has_stiff && T->taylor_ok && T->t_stack != NULL;
     for (int64_t k = k0; k < (1 << lv); k++) {
         int corner_refresh = M->extended && ((config & 12) || ((config & 2) && M->seg_corner[g]));
-        if (corner_refresh && k)
+        if (corner_refresh && k && !(mode == 2 && k == k0))
             refresh_excitation(M, T, z, S, 0);
         double th = z[TH], om = z[OM];
         double start = T->seg_start[g], invdx = T->seg_invdx[g], end = T->seg_end[g];
@@ -1271,7 +1342,7 @@ int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, doubl
             double Sc[GK_S_SIZE], zc[NMAX];
             for (int q = 0; q < GK_S_SIZE; q++)
                 Sc[q] = S[q];
-            careful cc = {M, reg, T, Sc, 0};
+            careful cc = {M, reg, T, Sc, 0, 0, 0};
             substep_events(&cc, z, tau, lv, zc);
             if (!cc.bail) {
                 for (int q = 0; q < GK_S_SIZE; q++)
@@ -1288,6 +1359,13 @@ int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, doubl
                     return GK_PYREST;
                 }
                 continue;
+            }
+            if (cc.bail == 2) {
+                S[GK_S_K] = (double)k;
+                S[GK_S_LV] = (double)lv;
+                S[GK_S_NEED_CFG] = (double)cc.need_cfg;
+                S[GK_S_NEED_G] = (double)cc.need_g;
+                return GK_TABLES;
             }
         }
         S[GK_S_K] = (double)k;
