@@ -8,7 +8,7 @@ set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 SHA=$(sha256sum "$HERE/step_kernel.c" | cut -d' ' -f1)
 # -ffp-contract=off: no fused multiply-adds, so the scalar arithmetic is bit-identical to Python's
-gcc -std=c99 -O2 -fPIC -shared -ffp-contract=off -Wall -Wextra \
+gcc -std=c99 -O3 -fPIC -shared -ffp-contract=off -Wall -Wextra \
     -DGK_SOURCE_SHA256="\"$SHA\"" -o "$HERE/libgearte_step.so" "$HERE/step_kernel.c" -lm
 strip --strip-unneeded "$HERE/libgearte_step.so"
 echo "libgearte_step.so built, source sha256 $SHA"

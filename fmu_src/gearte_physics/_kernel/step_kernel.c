@@ -317,6 +317,23 @@ static double dot(const double *a, const double *z, int64_t n)
 static void matvec_rows(const double *P, const double *z, double *y, int64_t rows, int64_t n)
 {
     int64_t a = 0;
+    for (; a + 8 <= rows; a += 8) {
+        const double *p = P + a * n;
+        double s[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+        for (int64_t b = 0; b < n; b++) {
+            double zb = z[b];
+            s[0] += p[b] * zb;
+            s[1] += p[n + b] * zb;
+            s[2] += p[2 * n + b] * zb;
+            s[3] += p[3 * n + b] * zb;
+            s[4] += p[4 * n + b] * zb;
+            s[5] += p[5 * n + b] * zb;
+            s[6] += p[6 * n + b] * zb;
+            s[7] += p[7 * n + b] * zb;
+        }
+        for (int q = 0; q < 8; q++)
+            y[a + q] = s[q];
+    }
     for (; a + 4 <= rows; a += 4) {
         const double *p0 = P + a * n, *p1 = p0 + n, *p2 = p1 + n, *p3 = p2 + n;
         double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
