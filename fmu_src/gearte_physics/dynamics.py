@@ -215,13 +215,13 @@ class GearPairSimulator(Stepper, EnergyBook):
         self._kS = (_kernel.ctypes.c_double * _kernel.S_SIZE)()
         self._kSp = _kernel.ctypes.addressof(self._kS)
         self._kout = np.zeros(len(OUTPUT_NAMES))
-        self._koutp = self._kout.ctypes.data
+        self._ksim = _kernel.Sim(self._kmp, 0, self._kzp, self._kSp, self._kout.ctypes.data)
+        self._ksimp = _kernel.ctypes.addressof(self._ksim)
         self._kstep = lib.gk_step
         self._koutputs = lib.gk_outputs
         self._kcareful = _kernel.careful_enabled()
         self._kregs = {}            # (h, direction) -> (per-configuration table descriptors, the Tables)
-        self._kreg_for = None       # the Tables the current registry address was taken for
-        self._kregp = 0
+        self._kreg_for = None       # the Tables the registry in _ksim was taken for
 
     def _kregister(self, tab):
         """Enter Tables ``tab`` in the kernel's registry of its (h, direction); its address."""
@@ -309,10 +309,14 @@ class GearPairSimulator(Stepper, EnergyBook):
         if self._kdirty:
             self._kpush()
         if tab is not self._kreg_for:
-            self._kregp = self._kregister(tab)
+            self._ksim.reg = self._kregister(tab)
             self._kreg_for = tab
         S = self._kS
-        rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, 0, 0, 0)
+        S[34] = tau_in_Nm        # kernel.S_TAU_IN, S_TAU_LOAD, S_H, S_MODE
+        S[35] = tau_load_Nm
+        S[36] = h_s
+        S[39] = 0.0
+        rc = self._kstep(self._ksimp)
         self._clock = S[3]
         self._lag_tau = S[4]
         self._ring = int(S[5])
@@ -360,10 +364,12 @@ class GearPairSimulator(Stepper, EnergyBook):
                 self._kpush()
             tab = self._tab
             if tab is not self._kreg_for:
-                self._kregp = self._kregister(tab)
+                self._ksim.reg = self._kregister(tab)
                 self._kreg_for = tab
-            rc = self._kstep(self._kmp, self._kregp, self._kzp, self._kSp, tau_in_Nm, tau_load_Nm, h_s, k, lv,
-                             mode)
+            S[_kernel.S_K0] = k
+            S[_kernel.S_LV_IN] = lv
+            S[_kernel.S_MODE] = mode
+            rc = self._kstep(self._ksimp)
             self._clock = S[3]
             self._lag_tau = S[4]
             self._ring = int(S[5])
@@ -663,8 +669,10 @@ class GearPairSimulator(Stepper, EnergyBook):
             if self._kdirty:
                 self._kpush()
             tab = self._tab
-            tp = tab.kernel_desc[0] if tab.kernel_desc is not None else _kernel.bind_tables(tab)
-            self._koutputs(self._kmp, tp, self._kzp, self._kSp, self._koutp)
+            if tab is not self._kreg_for:
+                self._ksim.reg = self._kregister(tab)
+                self._kreg_for = tab
+            self._koutputs(self._ksimp)
             return self._kout.tolist()
         return self._output_values_python(z)
 

@@ -45,6 +45,7 @@ S_EXC = 8            # 15 values: slot j (e, e', e'') at S_EXC + 3 j, back flank
 S_EXC_PRES = 23      # 4 flags
 S_LV, S_K, S_MAX_ANGLE, S_CHANGED, S_USE_CAREFUL = 27, 28, 29, 30, 31
 S_NEED_CFG, S_NEED_G = 32, 33
+S_TAU_IN, S_TAU_LOAD, S_H, S_K0, S_LV_IN, S_MODE = range(34, 40)
 S_SIZE = 40
 # gk_step return codes
 DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST, TABLES = range(8)
@@ -70,6 +71,11 @@ class _Tables(ctypes.Structure):
                 ("phi", _P * 7), ("dphi", _P * 5), ("t_stack", _P), ("built", _P), ("r_end", _P), ("r_start", _P),
                 ("A", _P), ("K", _P), ("Kf", _P),
                 ("seg_start", _P), ("seg_invdx", _P), ("seg_end", _P), ("seg_mmax", _P), ("seg_off", _P)]
+
+
+class Sim(ctypes.Structure):
+    """The one argument of gk_step / gk_outputs: a simulator's model, table registry and buffers."""
+    _fields_ = [("M", _P), ("reg", _P), ("z", _P), ("S", _P), ("out", _P)]
 
 
 def source_sha256() -> str | None:
@@ -115,12 +121,12 @@ def _load():
                       f"step_kernel.c has {(src or 'none')[:12]}); using the Python path. Rebuild with "
                       f"bash {_DIR / 'build.sh'}", RuntimeWarning, stacklevel=3)
         return None, "stale kernel binary (source hash differs): Python path"
-    if lib.gk_abi() != ctypes.sizeof(_Model) * 1000 + ctypes.sizeof(_Tables):
+    if lib.gk_abi() != ctypes.sizeof(_Model) * 1000000 + ctypes.sizeof(_Tables) * 1000 + ctypes.sizeof(Sim):
         return None, "kernel binary has another struct layout: Python path"
     lib.gk_step.restype = _I
-    lib.gk_step.argtypes = [_P, _P, _P, _P, _D, _D, _D, _I, _I, _I]
+    lib.gk_step.argtypes = [_P]
     lib.gk_outputs.restype = None
-    lib.gk_outputs.argtypes = [_P, _P, _P, _P, _P]
+    lib.gk_outputs.argtypes = [_P]
     return lib, f"compiled kernel {LIBRARY_PATH.name} (source sha256 {stamp[:12]})"
 
 

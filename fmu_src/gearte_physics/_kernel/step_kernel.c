@@ -43,6 +43,8 @@ enum {
     GK_S_CHANGED = 30,                  /* out: segment, configuration or tables changed (careful path) */
     GK_S_USE_CAREFUL = 31,              /* in: run the careful path in C too (1) or hand it back (0) */
     GK_S_NEED_CFG = 32, GK_S_NEED_G = 33,   /* out (GK_TABLES): the tables the careful path needs */
+    GK_S_TAU_IN = 34, GK_S_TAU_LOAD = 35, GK_S_H = 36,   /* in: the step's inputs and size */
+    GK_S_K0 = 37, GK_S_LV_IN = 38, GK_S_MODE = 39,       /* in: where gk_step starts (see there) */
     GK_S_SIZE = 40
 };
 
@@ -95,10 +97,10 @@ typedef struct {
 } gk_tables;
 
 const char *gk_source_sha256(void) { return GK_SOURCE_SHA256; }
-int64_t gk_abi(void) { return (int64_t)(sizeof(gk_model) * 1000 + sizeof(gk_tables)); }
+
 
 #define NMAX 128            /* largest state size the kernel takes (else: Python) */
-#define TSMAX 32           /* largest Taylor stack order */
+#define TSMAX 26           /* largest Taylor stack order (exact_step: at most 25) */
 
 static volatile double py_two = 2.0;
 
@@ -547,10 +549,26 @@ static int near_gap(const gk_model *M, int64_t g, double base, double th, double
  * ================================================================================================ */
 
 enum { SIDE_NONE, SIDE_END, SIDE_START, SIDE_FROM_START, SIDE_FROM_END };
+#define N_LEVELS 7
 #define RING_STEPS 20.0
 #define NEWTON_TOL_S 1e-13
 #define EVENT_TOL_S 1e-13
 #define N_LEVELS 7
+
+/* Memo of the last advance_generic from one start state: the trial advances of an event location
+ * (Illinois) all start from the same state and share their leading binary pieces, and often the cell
+ * of the Taylor remainder. Reusing them is exact: the same inputs give the same values. */
+typedef struct {
+    int valid, tvalid;
+    const gk_tables *T;
+    int64_t g, lv0, npieces, tq, ti;
+    double base;
+    double z0[NMAX];
+    int64_t plv[N_LEVELS];
+    double pt[N_LEVELS];
+    double pz[N_LEVELS][NMAX];
+    double yy0[TSMAX * NMAX], yy1[TSMAX * NMAX];
+} gen_memo;
 
 typedef struct {
     const gk_model *M;
@@ -559,6 +577,7 @@ typedef struct {
     double *S;
     int bail;                      /* 1: not covered (Python runs the substep), 2: tables needed */
     int64_t need_cfg, need_g;
+    gen_memo *memo;
 } careful;
 
 static void vcopy(double *dst, const double *src, int64_t n)
@@ -637,29 +656,43 @@ static void apply_level(careful *c, const double *z, int64_t lv, double theta0, 
     interp2(T->phi[lv], k, cc - (double)i, z, out, n);
 }
 
+/* the node stacks' products yy0 = T[i] z, yy1 = T[i + 1] z (nt n rows each) */
+static void taylor_products(const gk_tables *T, int64_t i, const double *z, int64_t n, double *yy0, double *yy1)
+{
+    int64_t rows = T->nt * n;
+    const double *A0 = T->t_stack + i * rows * n, *A1 = A0 + rows * n;
+    matvec_rows(A0, z, yy0, rows, n);
+    matvec_rows(A1, z, yy1, rows, n);
+}
+
+/* sum_k (r/q)^k (yy0 + w (yy1 - yy0))_k */
+static void taylor_finish(const gk_tables *T, const double *yy0, const double *yy1, double w, double r,
+                          int64_t n, double *out)
+{
+    int64_t nt = T->nt, rows = nt * n;
+    double y[TSMAX * NMAX];
+    for (int64_t a = 0; a < rows; a++)
+        y[a] = yy0[a] + w * (yy1[a] - yy0[a]);
+    double x = r / T->quantum, p[TSMAX];
+    for (int64_t k = 0; k < nt; k++)
+        p[k] = pow(x, (double)k);
+    combine_powers(p, y, nt, n, out);
+}
+
 /* Stepper._apply_taylor with the node Taylor stacks: sum_k (r/q)^k M_k z, interpolated */
 static void apply_taylor(careful *c, const double *z, double theta_mid, double r, double *out)
 {
     const gk_tables *T = c->T;
-    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G], nt = T->nt;
-    if (T->t_stack == NULL || nt > TSMAX) {
+    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
+    if (T->t_stack == NULL || T->nt > TSMAX) {
         c->bail = 1;
         return;
     }
     double w;
     int64_t i = cell(T, g, c->S[GK_S_BASE], theta_mid, &w);
-    int64_t rows = nt * n;
-    double y[TSMAX * NMAX];
-    const double *A0 = T->t_stack + i * rows * n, *A1 = A0 + rows * n;
-    double y1[TSMAX * NMAX];
-    matvec_rows(A0, z, y, rows, n);
-    matvec_rows(A1, z, y1, rows, n);
-    for (int64_t a = 0; a < rows; a++)
-        y[a] = y[a] + w * (y1[a] - y[a]);
-    double x = r / T->quantum, p[TSMAX];
-    for (int64_t k = 0; k < nt; k++)
-        p[k] = pow(x, (double)k);
-    combine_powers(p, y, nt, n, out);
+    double yy0[TSMAX * NMAX], yy1[TSMAX * NMAX];
+    taylor_products(T, i, z, n, yy0, yy1);
+    taylor_finish(T, yy0, yy1, w, r, n, out);
 }
 
 /* Stepper._boundary_step (no stiff modes: the lag update leaves lag_tau = 0) */
@@ -681,24 +714,62 @@ static void boundary_step(careful *c, const double *z, int side_end, double r, d
     combine_powers(p, y, nb, n, out);
 }
 
-/* Stepper._advance_generic */
+/* Stepper._advance_generic (binary pieces from the tables, then a Taylor remainder), memoised */
 static void advance_generic(careful *c, const double *z, double dt, int64_t lv0, double th0, double om0,
                             double *out)
 {
-    int64_t n = c->M->n;
-    double t = 0.0, h = c->T->h, cur[NMAX];
-    vcopy(cur, z, n);
+    const gk_tables *T = c->T;
+    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
+    double base = c->S[GK_S_BASE];
+    gen_memo *m = c->memo;
+    int match = m->valid && m->T == T && m->g == g && m->base == base && m->lv0 == lv0;
+    for (int64_t a = 0; match && a < n; a++)
+        match = m->z0[a] == z[a];
+    if (!match) {
+        m->valid = 1;
+        m->tvalid = 0;
+        m->T = T;
+        m->g = g;
+        m->base = base;
+        m->lv0 = lv0;
+        m->npieces = 0;
+        vcopy(m->z0, z, n);
+    }
+    double t = 0.0, h = T->h;
+    const double *cur = z;
+    int64_t q = 0;
     for (int64_t lv = lv0; lv < N_LEVELS; lv++) {
         double d = h / (double)(1 << lv);
         if (dt - t >= d * (1.0 - 1e-12)) {
-            apply_level(c, cur, lv, th0 + om0 * t, om0, out);
-            vcopy(cur, out, n);
+            if (!(match && q < m->npieces && m->plv[q] == lv && m->pt[q] == t)) {
+                match = 0;
+                apply_level(c, cur, lv, th0 + om0 * t, om0, m->pz[q]);
+                m->plv[q] = lv;
+                m->pt[q] = t;
+                m->npieces = q + 1;
+                if (m->tvalid && m->tq > q)
+                    m->tvalid = 0;
+            }
+            cur = m->pz[q];
+            q++;
             t += d;
         }
     }
     double r = dt - t;
     if (r > 1e-15) {
-        apply_taylor(c, cur, th0 + om0 * (t + 0.5 * r), r, out);
+        if (T->t_stack == NULL || T->nt > TSMAX) {
+            c->bail = 1;
+            return;
+        }
+        double w;
+        int64_t i = cell(T, g, base, th0 + om0 * (t + 0.5 * r), &w);
+        if (!(match && m->tvalid && m->tq == q && m->ti == i)) {
+            taylor_products(T, i, cur, n, m->yy0, m->yy1);
+            m->tvalid = 1;
+            m->tq = q;
+            m->ti = i;
+        }
+        taylor_finish(T, m->yy0, m->yy1, w, r, n, out);
         return;
     }
     vcopy(out, cur, n);
@@ -1250,12 +1321,18 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
     vcopy(out, z, n);
 }
 
+typedef struct {
+    const gk_model *M;
+    const gk_tables *const *reg;
+    double *z, *S, *out;
+} gk_sim;
+
 /* GearPairSimulator.step. mode 0: the whole step (inputs, refresh, level; k0 = 0); mode 1: resume
  * at substep k0 of level lv_in after Python's careful substep k0 - 1; mode 2: retry substep k0 (its
  * refresh already done) after Python built the tables GK_TABLES asked for. reg: per configuration
  * the tables of the step's h and direction (the current configuration's is set). */
-int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, double *S, double tau_in,
-                double tau_load, double h, int64_t k0, int64_t lv_in, int64_t mode)
+static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, double *S, double tau_in,
+                   double tau_load, double h, int64_t k0, int64_t lv_in, int64_t mode)
 {
     int64_t n = M->n;
     S[GK_S_CHANGED] = 0.0;
@@ -1359,7 +1436,9 @@ int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, doubl
             double Sc[GK_S_SIZE], zc[NMAX];
             for (int q = 0; q < GK_S_SIZE; q++)
                 Sc[q] = S[q];
-            careful cc = {M, reg, T, Sc, 0, 0, 0};
+            gen_memo memo;
+            memo.valid = 0;
+            careful cc = {M, reg, T, Sc, 0, 0, 0, &memo};
             substep_events(&cc, z, tau, lv, zc);
             if (!cc.bail) {
                 for (int q = 0; q < GK_S_SIZE; q++)
@@ -1396,8 +1475,17 @@ int64_t gk_step(const gk_model *M, const gk_tables *const *reg, double *z, doubl
     return GK_DONE;
 }
 
+/* One ctypes argument: the simulator's pointers; the inputs in S (GK_S_TAU_IN ... GK_S_MODE). */
+int64_t gk_step(const gk_sim *sim)
+{
+    double *S = sim->S;
+    int64_t mode = (int64_t)S[GK_S_MODE];
+    return step(sim->M, sim->reg, sim->z, S, S[GK_S_TAU_IN], S[GK_S_TAU_LOAD], S[GK_S_H],
+                mode == 0 ? 0 : (int64_t)S[GK_S_K0], mode == 0 ? 0 : (int64_t)S[GK_S_LV_IN], mode);
+}
+
 /* GearPairSimulator.output_values without the stiff-mode projection (T->has_stiff: Python) */
-void gk_outputs(const gk_model *M, const gk_tables *T, const double *z, const double *S, double *out)
+static void outputs(const gk_model *M, const gk_tables *T, const double *z, const double *S, double *out)
 {
     int64_t g = (int64_t)S[GK_S_G];
     int64_t cfg = (int64_t)S[GK_S_CONFIG];
@@ -1457,3 +1545,13 @@ void gk_outputs(const gk_model *M, const gk_tables *T, const double *z, const do
     out[22] = fbxp; out[23] = fbyp; out[24] = fbxg; out[25] = fbyg;
     out[26] = M->has_obs ? dot(M->c_obs, z, M->n) : 0.0;
 }
+
+/* output_values into sim->out, from the current configuration's tables */
+void gk_outputs(const gk_sim *sim)
+{
+    int64_t cfg = (int64_t)sim->S[GK_S_CONFIG];
+    outputs(sim->M, sim->reg[cfg == BACK ? 16 : cfg], sim->z, sim->S, sim->out);
+}
+
+/* the struct sizes, checked by kernel.py against its ctypes layouts */
+int64_t gk_abi(void) { return (int64_t)(sizeof(gk_model) * 1000000 + sizeof(gk_tables) * 1000 + sizeof(gk_sim)); }
