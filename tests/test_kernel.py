@@ -223,3 +223,24 @@ def test_python_path_unchanged_without_kernel():
     make = CASES["table2_healthy"][0]
     assert not GearPairSimulator(make(), use_kernel=False).kernel_in_use
     assert not GearPairSimulator(make(), track_energy=True).kernel_in_use
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", ["rig_all_on_600rpm_10Nm", "table2_broken_600rpm_10Nm",
+                                  "rig_grade7_0.3Nm_contact_loss"])
+def test_kernel_path_does_not_depend_on_built_tables(case):
+    """A simulator on a fresh model (its tables built while it runs: the kernel's careful path asks
+    Python for them and retries the substep) and a second one on the same model afterwards (every
+    table built) give the identical trajectory, bit for bit."""
+    make, om, ti, tl, hs, _ = CASES[case]
+    prm = make()
+    runs = []
+    for _ in range(2):
+        sim = GearPairSimulator(prm, use_kernel=True)
+        sim.initialise(om, ti, tl)
+        rows = []
+        for i in range(600):
+            sim.step(ti, tl, hs[i % len(hs)])
+            rows.append(_row(sim))
+        runs.append(np.array(rows))
+    assert np.array_equal(runs[0], runs[1])

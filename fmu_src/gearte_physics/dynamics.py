@@ -342,20 +342,18 @@ class GearPairSimulator(Stepper, EnergyBook):
                 mode = 2
             else:
                 self._kdirty = True
-            tau = h_s / (1 << lv)
-            z = self._z
-            if mode == 2:
-                pass
-            elif rc == _kernel.PYREST:
-                for k in range(k, 1 << lv):
-                    z = self._substep(z, k, tau, lv)
-                self._finish_step(z, h_s)
-                return
-            if rc == _kernel.CAREFUL:
-                z = self._substep_events(z, tau, lv, self._tab)
-            else:
-                z = self._substep(z, k, tau, lv, refresh=False)
             if mode == 1:
+                tau = h_s / (1 << lv)
+                z = self._z
+                if rc == _kernel.PYREST:   # the careful path entered a gap segment: the rest in Python
+                    for k in range(k, 1 << lv):
+                        z = self._substep(z, k, tau, lv)
+                    self._finish_step(z, h_s)
+                    return
+                if rc == _kernel.CAREFUL:
+                    z = self._substep_events(z, tau, lv, self._tab)
+                else:
+                    z = self._substep(z, k, tau, lv, refresh=False)
                 k += 1
                 if k == 1 << lv:
                     self._finish_step(z, h_s)
