@@ -7,7 +7,12 @@ here from their model descriptions; ``do_step`` returns at once). The floor is w
 themselves cost (3 x setReal/doStep/getReal per step through pythonfmu), so the ratio tells how much
 the models' own work adds.
 
-    python benchmarks/rig.py [--fmu-dir build/fmu] [--repeats 5] [--sim-s 1.0]
+    python benchmarks/rig.py [--fmu-dir build/fmu] [--repeats 5] [--sim-s 1.0] [--all-on]
+
+``--all-on``: every part of the rig the issues 8 and 9 added is on in GearPair (:data:`ALL_ON`: ISO
+grade-7 gears of given specimens and mounting, the housing accelerometer chain; the rig preset's
+couplings and backlash are on anyway). Which GearPair step path ran (the compiled kernel or the
+Python fallback, ``gearte_physics.kernel.STATUS``) is printed.
 
 Timed: the stepping of ``--sim-s`` simulated seconds (``Master.run``), median of ``--repeats``; the
 instantiation/initialisation is reported separately. Ends with one JSON line holding
@@ -31,6 +36,9 @@ sys.path.insert(0, str(ROOT))
 from cosim import master as cm  # noqa: E402
 from cosim.rig import GEAR_OUTPUTS, TORQUE_CHANNELS, rig_parameters  # noqa: E402
 from cosim.ssp import SSP_NAME, extract_ssp  # noqa: E402
+
+#: GearPair values of ``--all-on`` (issue 9: "with every new part on")
+ALL_ON = {"accuracy_grade": 7, "pinion_specimen": 1, "gear_specimen": 2, "mounting": 3, "housing": 1}
 
 _PY_TYPES = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String"}
 
@@ -136,6 +144,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sim-s", type=float, default=1.0, help="simulated seconds per run")
     ap.add_argument("--fault", default="crack", help="GearPair fault of the rig run")
     ap.add_argument("--load-nm", type=float, default=10.0, help="brake load, N·m")
+    ap.add_argument("--all-on", action="store_true", help="every part on: grade-7 gears, housing chain")
     args = ap.parse_args(argv)
 
     ssp = Path(args.fmu_dir) / SSP_NAME
@@ -147,7 +156,7 @@ def main(argv=None) -> int:
     h = topology.step_s
     n_steps = int(round(args.sim_s / h))
     record = [f"gear.{c}" for c in GEAR_OUTPUTS] + list(TORQUE_CHANNELS.values())
-    params = rig_parameters(fault=args.fault, load_Nm=args.load_nm)
+    params = rig_parameters(fault=args.fault, load_Nm=args.load_nm, **(ALL_ON if args.all_on else {}))
 
     with tempfile.TemporaryDirectory(prefix="gearte_bench_") as tmp:
         empty = build_empty_fmus(topology, fmus, Path(tmp))
@@ -161,7 +170,12 @@ def main(argv=None) -> int:
     rig = statistics.median(rig_runs + more_rig) / args.sim_s
     floor = statistics.median(floor_runs + more_floor) / args.sim_s
     us = 1e6 / n_steps * args.sim_s
-    print(f"rig ({args.fault}, {args.load_nm:g} N·m), {args.sim_s:g} s at h = {h:g} s ({n_steps} steps):")
+    status = sorted({m.kernel.STATUS for name, m in list(sys.modules.items())
+                     if name.startswith("_gearte_bundled_") and name.endswith("_gearte_physics")
+                     and hasattr(m, "kernel")})
+    print(f"GearPair step path: {'; '.join(status) or 'unknown'}")
+    print(f"rig ({args.fault}, {args.load_nm:g} N·m{', all on: ' + repr(ALL_ON) if args.all_on else ''}), "
+          f"{args.sim_s:g} s at h = {h:g} s ({n_steps} steps):")
     print(f"  rig   : {rig:.3f} s per simulated s ({rig * us:.1f} us/step), setup {rig_setup:.2f} s")
     print(f"  floor : {floor:.3f} s per simulated s ({floor * us:.1f} us/step), three empty FMUs, "
           f"setup {floor_setup:.2f} s")
@@ -171,7 +185,8 @@ def main(argv=None) -> int:
     print(json.dumps({"benchmark": "rig", "sim_s": args.sim_s, "step_s": h, "steps": n_steps,
                       "rig_s_per_sim_s": round(rig, 4), "floor_s_per_sim_s": round(floor, 4),
                       "ratio": round(rig / floor, 3), "fmpy_api_floor_s_per_sim_s": round(fmpy_floor, 4),
-                      "repeats": len(rig_runs + more_rig)}))
+                      "repeats": len(rig_runs + more_rig), "all_on": args.all_on,
+                      "kernel": any(x.startswith("compiled") for x in status)}))
     return 0
 
 

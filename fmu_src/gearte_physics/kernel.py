@@ -67,7 +67,7 @@ class _Model(ctypes.Structure):
 
 class _Tables(ctypes.Structure):
     _fields_ = [("n_nodes", _I), ("direction", _I), ("has_stiff", _I), ("taylor_ok", _I), ("nt", _I), ("nb", _I),
-                ("h", _D), ("quantum", _D),
+                ("h", _D), ("quantum", _D), ("omega_max", _D),
                 ("phi", _P * 7), ("dphi", _P * 5), ("t_stack", _P), ("built", _P), ("r_end", _P), ("r_start", _P),
                 ("A", _P), ("K", _P), ("Kf", _P),
                 ("seg_start", _P), ("seg_invdx", _P), ("seg_end", _P), ("seg_mmax", _P), ("seg_off", _P)]
@@ -222,6 +222,7 @@ def bind_tables(tab) -> int:
     t.has_stiff = int(tab.stiff_S is not None)
     t.h = tab.h
     t.quantum = tab.quantum
+    t.omega_max = tab.omega_max
     t.taylor_ok = int(bool(tab.taylor_ok))
     t.nt = tab._nt
     t.nb = tab._nb

@@ -84,7 +84,7 @@ typedef struct {
 
 typedef struct {
     int64_t n_nodes, direction, has_stiff, taylor_ok, nt, nb;
-    double h, quantum;
+    double h, quantum, omega_max;
     const double *phi[7];       /* transition matrices of levels 1..6 (h/2 .. h/64), N x n x n */
     const double *dphi[5];      /* node differences of levels 1..4 */
     const double *t_stack;      /* per node the Taylor stack (nt n x n), or NULL */
@@ -612,7 +612,7 @@ static const gk_tables *tables_for(careful *c, int64_t config)
         c->need_g = g;
         return c->T;
     }
-    if (T->has_stiff || !T->taylor_ok || T->t_stack == NULL) {
+    if (T->has_stiff || !T->taylor_ok) {
         c->bail = 1;
         return c->T;
     }
@@ -679,12 +679,53 @@ static void taylor_finish(const gk_tables *T, const double *yy0, const double *y
     combine_powers(p, y, nt, n, out);
 }
 
+#define TAYLOR_TOL 1e-13
+
+/* Stepper._apply_taylor without node stacks: exp(r A) z by its Taylor series, A interpolated at
+ * theta_mid, the order from |r| omega_max (a too stiff case, x > 1, needs expm: Python) */
+static void taylor_series(careful *c, const double *z, double theta_mid, double r, double *out)
+{
+    const gk_tables *T = c->T;
+    int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
+    double w;
+    int64_t i = cell(T, g, c->S[GK_S_BASE], theta_mid, &w);
+    double x = fabs(r) * T->omega_max;
+    if (x > 1.0) {
+        c->bail = 1;
+        return;
+    }
+    int order = 1;
+    double err = x * x / 2.0;
+    while (err > TAYLOR_TOL && order < 16) {
+        order += 1;
+        err *= x / (order + 1);
+    }
+    const double *A0 = T->A + i * n * n, *A1 = A0 + n * n;
+    double A[n * n], t[NMAX], u[NMAX];   /* (C99 variable length: n <= NMAX) */
+    for (int64_t q = 0; q < n * n; q++)
+        A[q] = A0[q] + w * (A1[q] - A0[q]);
+    vcopy(t, z, n);
+    vcopy(out, z, n);
+    for (int k = 1; k <= order; k++) {
+        matvec_rows(A, t, u, n, n);
+        double f = r / k;
+        for (int64_t a = 0; a < n; a++) {
+            t[a] = u[a] * f;
+            out[a] = out[a] + t[a];
+        }
+    }
+}
+
 /* Stepper._apply_taylor with the node Taylor stacks: sum_k (r/q)^k M_k z, interpolated */
 static void apply_taylor(careful *c, const double *z, double theta_mid, double r, double *out)
 {
     const gk_tables *T = c->T;
     int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
-    if (T->t_stack == NULL || T->nt > TSMAX) {
+    if (T->t_stack == NULL) {
+        taylor_series(c, z, theta_mid, r, out);
+        return;
+    }
+    if (T->nt > TSMAX) {
         c->bail = 1;
         return;
     }
@@ -757,7 +798,11 @@ static void advance_generic(careful *c, const double *z, double dt, int64_t lv0,
     }
     double r = dt - t;
     if (r > 1e-15) {
-        if (T->t_stack == NULL || T->nt > TSMAX) {
+        if (T->t_stack == NULL) {
+            taylor_series(c, cur, th0 + om0 * (t + 0.5 * r), r, out);
+            return;
+        }
+        if (T->nt > TSMAX) {
             c->bail = 1;
             return;
         }
@@ -1379,7 +1424,7 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
     double tau = h / (double)(1 << lv);
     double beta = M->beta;
     double zm[NMAX], zn[NMAX];
-    int can_careful = !T->has_stiff && T->taylor_ok && T->t_stack != NULL;
+    int can_careful = !T->has_stiff && T->taylor_ok;
     for (int64_t k = k0; k < (1 << lv); k++) {
         int corner_refresh = M->extended && ((config & 12) || ((config & 2) && M->seg_corner[g]));
         if (corner_refresh && k && !(mode == 2 && k == k0))
@@ -1448,7 +1493,7 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
                 T = cc.T;
                 g = (int64_t)S[GK_S_G];
                 config = (int64_t)S[GK_S_CONFIG];
-                can_careful = !T->has_stiff && T->taylor_ok && T->t_stack != NULL;
+                can_careful = !T->has_stiff && T->taylor_ok;
                 if (M->has_gap && M->seg_gap[g] && k + 1 < (1 << lv)) {
                     S[GK_S_K] = (double)(k + 1);
                     S[GK_S_LV] = (double)lv;
