@@ -555,19 +555,23 @@ enum { SIDE_NONE, SIDE_END, SIDE_START, SIDE_FROM_START, SIDE_FROM_END };
 #define EVENT_TOL_S 1e-13
 #define N_LEVELS 7
 
-/* Memo of the last advance_generic from one start state: the trial advances of an event location
- * (Illinois) all start from the same state and share their leading binary pieces, and often the cell
- * of the Taylor remainder. Reusing them is exact: the same inputs give the same values. */
+/* Memo of advance_generic from one start state: the trial advances of an event location (Illinois)
+ * all start from the same state. The state after the binary pieces depends only on which levels were
+ * taken (their durations add up in level order), so it is kept per set of levels (a 7-bit mask); the
+ * node-stack products of the Taylor remainder per (set of levels, node), a few of them. Reusing them
+ * is exact: the same inputs give the same values. */
+#define MEMO_T 3
 typedef struct {
-    int valid, tvalid;
+    int valid;
     const gk_tables *T;
-    int64_t g, lv0, npieces, tq, ti;
+    int64_t g, lv0, n;
     double base;
     double z0[NMAX];
-    int64_t plv[N_LEVELS];
-    double pt[N_LEVELS];
-    double pz[N_LEVELS][NMAX];
-    double yy0[TSMAX * NMAX], yy1[TSMAX * NMAX];
+    uint8_t have[1 << N_LEVELS];
+    double *pz;                     /* (1 << N_LEVELS) x n */
+    int tvalid[MEMO_T], tnext;
+    int64_t tmask[MEMO_T], ti[MEMO_T];
+    double *ty;                     /* MEMO_T x 2 x (TSMAX n) */
 } gen_memo;
 
 typedef struct {
@@ -763,36 +767,34 @@ static void advance_generic(careful *c, const double *z, double dt, int64_t lv0,
     int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
     double base = c->S[GK_S_BASE];
     gen_memo *m = c->memo;
-    int match = m->valid && m->T == T && m->g == g && m->base == base && m->lv0 == lv0;
-    for (int64_t a = 0; match && a < n; a++)
-        match = m->z0[a] == z[a];
-    if (!match) {
+    int same = m->valid && m->T == T && m->g == g && m->base == base && m->lv0 == lv0;
+    for (int64_t a = 0; same && a < n; a++)
+        same = m->z0[a] == z[a];
+    if (!same) {
         m->valid = 1;
-        m->tvalid = 0;
         m->T = T;
         m->g = g;
         m->base = base;
         m->lv0 = lv0;
-        m->npieces = 0;
         vcopy(m->z0, z, n);
+        for (int q = 0; q < (1 << N_LEVELS); q++)
+            m->have[q] = 0;
+        for (int q = 0; q < MEMO_T; q++)
+            m->tvalid[q] = 0;
     }
     double t = 0.0, h = T->h;
     const double *cur = z;
-    int64_t q = 0;
+    int64_t mask = 0;
     for (int64_t lv = lv0; lv < N_LEVELS; lv++) {
         double d = h / (double)(1 << lv);
         if (dt - t >= d * (1.0 - 1e-12)) {
-            if (!(match && q < m->npieces && m->plv[q] == lv && m->pt[q] == t)) {
-                match = 0;
-                apply_level(c, cur, lv, th0 + om0 * t, om0, m->pz[q]);
-                m->plv[q] = lv;
-                m->pt[q] = t;
-                m->npieces = q + 1;
-                if (m->tvalid && m->tq > q)
-                    m->tvalid = 0;
+            mask |= (int64_t)1 << lv;
+            double *slot = m->pz + mask * n;
+            if (!m->have[mask]) {
+                apply_level(c, cur, lv, th0 + om0 * t, om0, slot);
+                m->have[mask] = 1;
             }
-            cur = m->pz[q];
-            q++;
+            cur = slot;
             t += d;
         }
     }
@@ -808,13 +810,20 @@ static void advance_generic(careful *c, const double *z, double dt, int64_t lv0,
         }
         double w;
         int64_t i = cell(T, g, base, th0 + om0 * (t + 0.5 * r), &w);
-        if (!(match && m->tvalid && m->tq == q && m->ti == i)) {
-            taylor_products(T, i, cur, n, m->yy0, m->yy1);
-            m->tvalid = 1;
-            m->tq = q;
-            m->ti = i;
+        int64_t rows = TSMAX * n;
+        int e = -1;
+        for (int q = 0; q < MEMO_T; q++)
+            if (m->tvalid[q] && m->tmask[q] == mask && m->ti[q] == i)
+                e = q;
+        if (e < 0) {
+            e = m->tnext;
+            m->tnext = (m->tnext + 1) % MEMO_T;
+            taylor_products(T, i, cur, n, m->ty + 2 * e * rows, m->ty + (2 * e + 1) * rows);
+            m->tvalid[e] = 1;
+            m->tmask[e] = mask;
+            m->ti[e] = i;
         }
-        taylor_finish(T, m->yy0, m->yy1, w, r, n, out);
+        taylor_finish(T, m->ty + 2 * e * rows, m->ty + (2 * e + 1) * rows, w, r, n, out);
         return;
     }
     vcopy(out, cur, n);
@@ -1482,7 +1491,11 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
             for (int q = 0; q < GK_S_SIZE; q++)
                 Sc[q] = S[q];
             gen_memo memo;
+            double memo_pz[(1 << N_LEVELS) * n], memo_ty[MEMO_T * 2 * TSMAX * n];   /* (C99 VLAs) */
             memo.valid = 0;
+            memo.tnext = 0;
+            memo.pz = memo_pz;
+            memo.ty = memo_ty;
             careful cc = {M, reg, T, Sc, 0, 0, 0, &memo};
             substep_events(&cc, z, tau, lv, zc);
             if (!cc.bail) {
