@@ -316,7 +316,11 @@ class GearPairSimulator(Stepper, EnergyBook):
         S[35] = tau_load_Nm
         S[36] = h_s
         S[39] = 0.0
-        rc = self._kstep(self._ksimp)
+        self._kernel_after(self._kstep(self._ksimp), tau_in_Nm, tau_load_Nm, h_s, tab)
+
+    def _kernel_after(self, rc, tau_in_Nm, tau_load_Nm, h_s, tab):
+        """The rest of a kernel step after its first call returned rc."""
+        S = self._kS
         self._clock = S[3]
         self._lag_tau = S[4]
         self._ring = int(S[5])
@@ -326,7 +330,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         if rc == 0:              # kernel.DONE
             self._time += h_s
             return
-        if rc == _kernel.PYTHON:   # over a broken tooth's gap: the whole step in Python
+        if rc == _kernel.PYTHON or rc == _kernel.SWITCH:   # over a broken tooth's gap: the whole step in Python
             self._kdirty = True
             self._step_python(self._z, tau_in_Nm, tau_load_Nm, h_s, tab)
             return
@@ -519,6 +523,18 @@ class GearPairSimulator(Stepper, EnergyBook):
 
         Raises DivergenceError for non-finite inputs or when the state becomes non-finite.
         """
+        if self._kz is not None and not self._kdirty:
+            # the kernel's entry: it checks the inputs, h and the rotation direction itself (SWITCH:
+            # nothing done, the general path below); see _kernel_step for the other return codes
+            S = self._kS
+            S[34] = tau_in_Nm        # kernel.S_TAU_IN, S_TAU_LOAD, S_H, S_MODE
+            S[35] = tau_load_Nm
+            S[36] = h_s
+            S[39] = 0.0
+            rc = self._kstep(self._ksimp)
+            if rc != 8:              # kernel.SWITCH
+                self._kernel_after(rc, tau_in_Nm, tau_load_Nm, h_s, self._tab)
+                return
         z = self._z
         if z is None:
             self._need_init()

@@ -48,7 +48,7 @@ S_NEED_CFG, S_NEED_G = 32, 33
 S_TAU_IN, S_TAU_LOAD, S_H, S_K0, S_LV_IN, S_MODE = range(34, 40)
 S_SIZE = 40
 # gk_step return codes
-DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST, TABLES = range(8)
+DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST, TABLES, SWITCH = range(9)
 
 _I = ctypes.c_int64
 _D = ctypes.c_double

@@ -56,6 +56,7 @@ enum {
 #define GK_OMEGA 4         /* the step is complete and omega_p is out of range */
 #define GK_RETRY 5         /* substep S[GK_S_K]: Python runs it whole (fast attempt included) */
 #define GK_PYREST 6        /* substeps S[GK_S_K]... of level S[GK_S_LV]: Python runs them (a gap segment) */
+#define GK_SWITCH 8        /* nothing done: non-finite inputs, or the step needs other tables (h, direction) */
 #define GK_TABLES 7        /* substep S[GK_S_K] needs the tables of configuration S[GK_S_NEED_CFG] built for
                             * segment S[GK_S_NEED_G]: Python builds them and retries (mode 2), so which
                             * path runs a substep never depends on what was built before */
@@ -1399,9 +1400,12 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
         return GK_PYTHON;
     int64_t lv;
     if (mode == 0) {
+        double om = z[OM];
+        int64_t direction = (om < 0.0 && M->mu > 0.0) ? -1 : 1;
+        if (!(isfinite(tau_in) && isfinite(tau_load)) || h != T->h || direction != T->direction)
+            return GK_SWITCH;
         if (M->has_gap && M->seg_gap[g])
             return GK_PYTHON;
-        double om = z[OM];
         z[TIN] = tau_in;
         z[TLOAD] = tau_load;
         if (M->has_sources)
