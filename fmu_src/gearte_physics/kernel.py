@@ -11,7 +11,8 @@ and the layout of the per-simulator scalar array ``S`` (the ``S_*`` indices, as 
 The kernel runs ``GearPairSimulator.step`` and ``output_values``: the fast path, and the careful path
 (``stepping.Stepper._substep_events``: segment crossings, contact events) for forward rotation; it
 hands a substep back to Python where it meets what it does not cover (a broken tooth's gap segment,
-reverse rotation, stiff modes, tables not yet built). The Python code stays the definition (same
+reverse rotation, stiff modes, a remainder too stiff for a Taylor series); tables not yet built are
+built by Python on request and the substep retried. The Python code stays the definition (same
 operations in the same order, ``-ffp-contract=off``) and the tests compare the two paths
 (``tests/test_kernel.py``). ``GEARTE_KERNEL=fast`` keeps the careful path in Python. :data:`LIB` is None (the simulator runs the Python path) when
 
