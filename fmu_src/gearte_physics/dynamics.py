@@ -5,7 +5,9 @@ state save/restore, outputs), and re-exports the public names of the package's d
 :class:`GearPairParameters` (:mod:`gearte_physics.mesh_params`), :class:`MeshModel`,
 :class:`GapTable`, :func:`equilibrium_state` (:mod:`gearte_physics.mesh_model`), ``ENERGY_NAMES``
 (:mod:`gearte_physics.energy`). The careful stepping (jumps, contact events) is
-:mod:`gearte_physics.stepping`, the transition tables :mod:`gearte_physics.exact_step`.
+:mod:`gearte_physics.stepping`, the transition tables :mod:`gearte_physics.exact_step`, the compiled
+kernel that runs :meth:`GearPairSimulator.step` and ``output_values`` when available (and its
+plumbing, :class:`~gearte_physics.kernel.KernelDriver`) :mod:`gearte_physics.kernel`.
 
 The model
 ---------
@@ -115,7 +117,7 @@ _CONTACT_LEVEL = 2           # substeps h/2**2 while a present pair is unloaded 
 _HEAD = 10                   # scalars at the head of get_state()'s tail
 
 
-class GearPairSimulator(Stepper, EnergyBook):
+class GearPairSimulator(_kernel.KernelDriver, Stepper, EnergyBook):
     """Fixed-step simulator of the gear pair (see the module docstring for model and method).
 
     Parameters
@@ -185,202 +187,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         # flank has none of them set
         self._nominal = [(1 if hk[0] else 0) | (2 if (sl[1] and not cn and hk[1]) else 0)
                          for sl, cn, hk in zip(mm.seg_slots, mm.seg_corner, mm.seg_has_k)]
-        self._init_kernel(use_kernel)
-
-    # ---- the compiled kernel (gearte_physics.kernel) ----------------------------------------------
-    def _init_kernel(self, use_kernel):
-        """Set up the kernel's buffers (``self._kz`` None: the Python path).
-
-        While the kernel runs, the state ``self._z`` is one persistent array the kernel advances in
-        place, and the scalars it changes (clock, lag, ring, excitation polynomials) travel in the
-        array ``self._kS``; ``_kdirty`` says that Python changed them since (``_kpush`` copies them in).
-        """
-        self._kz = None
-        self._kdirty = True
-        self._exc_k = False         # the excitation polynomials are the kernel's (S), not _exc_v
-        lib = _kernel.LIB
-        if use_kernel is False or self.track_energy or lib is None:
-            if use_kernel and lib is None:
-                raise RuntimeError(f"use_kernel=True but the step kernel is unavailable: {_kernel.STATUS}")
-            if use_kernel and self.track_energy:
-                raise ValueError("use_kernel=True needs track_energy=False (energy tracking runs in Python)")
-            return
-        mm = self.model
-        mk = mm.__dict__.get("kernel")
-        if mk is None:
-            mk = mm.kernel = _kernel.ModelKernel(mm, _OMEGA_LIMIT)
-        self._kmp = mk.ptr
-        self._kz = np.zeros(mm.n)
-        self._kzp = self._kz.ctypes.data
-        self._kS = (_kernel.ctypes.c_double * _kernel.S_SIZE)()
-        self._kSp = _kernel.ctypes.addressof(self._kS)
-        self._kout = np.zeros(len(OUTPUT_NAMES))
-        self._ksim = _kernel.Sim(self._kmp, 0, self._kzp, self._kSp, self._kout.ctypes.data)
-        self._ksimp = _kernel.ctypes.addressof(self._ksim)
-        self._kstep = lib.gk_step
-        self._koutputs = lib.gk_outputs
-        self._kcareful = _kernel.careful_enabled()
-        self._kregs = {}            # (h, direction) -> (per-configuration table descriptors, the Tables)
-        self._kreg_for = None       # the Tables the registry in _ksim was taken for
-
-    def _kregister(self, tab):
-        """Enter Tables ``tab`` in the kernel's registry of its (h, direction); its address."""
-        key = (tab.h, tab.direction)
-        r = self._kregs.get(key)
-        if r is None:
-            r = self._kregs[key] = ((_kernel.ctypes.c_void_p * 17)(), [None] * 17)
-        arr, tabs = r
-        ci = 16 if tab.config == BACK else tab.config
-        if tabs[ci] is not tab:
-            tabs[ci] = tab
-            arr[ci] = _kernel.bind_tables(tab)
-        return _kernel.ctypes.addressof(arr)
-
-    def _kpull(self):
-        """After the kernel ran the careful path: segment, configuration, tables back to Python."""
-        S = self._kS
-        self._g = int(S[_kernel.S_G])
-        self._base = S[_kernel.S_BASE]
-        cfg = self._config = int(S[_kernel.S_CONFIG])
-        self._fast_contact = bool(S[_kernel.S_FAST_CONTACT])
-        self._tab = self._kregs[(self._tab.h, self._tab.direction)][1][16 if cfg == BACK else cfg]
-
-    @property
-    def kernel_in_use(self) -> bool:
-        """True if :meth:`step` and :meth:`output_values` run the compiled kernel's fast path."""
-        return self._kz is not None
-
-    @property
-    def _exc(self):
-        """Per-pair excitation polynomials ``(slot0, ..., slot3, back)`` of the contact functions
-        (each ``(e, e', e'')`` or None; None without excitation sources), read from the kernel's
-        scalars after a kernel step."""
-        if self._exc_k:
-            self._exc_k = False
-            S = self._kS
-            if not S[_kernel.S_EXC_ON]:
-                self._exc_v = None
-            else:
-                v = S[_kernel.S_EXC:_kernel.S_EXC_PRES + 4]
-                self._exc_v = tuple(tuple(v[3 * j:3 * j + 3]) if v[15 + j] else None
-                                    for j in range(4)) + (tuple(v[12:15]),)
-        return self._exc_v
-
-    @_exc.setter
-    def _exc(self, value):
-        self._exc_v = value
-        self._exc_k = False
-        self._kdirty = True
-
-    def _kpush(self):
-        """Hand the Python-side state to the kernel: z into its buffer, the scalars into S."""
-        kz = self._kz
-        z = self._z
-        if z is not kz:
-            kz[:] = z
-            self._z = kz
-        S = self._kS
-        S[_kernel.S_G] = self._g
-        S[_kernel.S_BASE] = self._base
-        S[_kernel.S_CONFIG] = self._config
-        S[_kernel.S_CLOCK] = self._clock
-        S[_kernel.S_LAG_TAU] = self._lag_tau
-        S[_kernel.S_RING] = self._ring
-        S[_kernel.S_FAST_CONTACT] = 1.0 if self._fast_contact else 0.0
-        S[_kernel.S_MAX_ANGLE] = self.max_substep_angle
-        S[_kernel.S_USE_CAREFUL] = 1.0 if self._kcareful else 0.0
-        if not self._exc_k:
-            exc = self._exc_v
-            if exc is None:
-                S[_kernel.S_EXC_ON] = 0.0
-            else:
-                S[_kernel.S_EXC_ON] = 1.0
-                for j in range(4):
-                    ex = exc[j]
-                    o = _kernel.S_EXC + 3 * j
-                    S[_kernel.S_EXC_PRES + j] = 0.0 if ex is None else 1.0
-                    S[o:o + 3] = (0.0, 0.0, 0.0) if ex is None else ex
-                S[_kernel.S_EXC + 12:_kernel.S_EXC + 15] = exc[4]
-        self._kdirty = False
-
-    def _kernel_step(self, tau_in_Nm, tau_load_Nm, h_s, tab):
-        """:meth:`step` through the kernel: its fast path, and Python's careful path for each substep
-        the kernel hands back (then the kernel again for the rest of the step)."""
-        if self._kdirty:
-            self._kpush()
-        if tab is not self._kreg_for:
-            self._ksim.reg = self._kregister(tab)
-            self._kreg_for = tab
-        S = self._kS
-        S[34] = tau_in_Nm        # kernel.S_TAU_IN, S_TAU_LOAD, S_H, S_MODE
-        S[35] = tau_load_Nm
-        S[36] = h_s
-        S[39] = 0.0
-        self._kernel_after(self._kstep(self._ksimp), tau_in_Nm, tau_load_Nm, h_s, tab)
-
-    def _kernel_after(self, rc, tau_in_Nm, tau_load_Nm, h_s, tab):
-        """The rest of a kernel step after its first call returned rc."""
-        S = self._kS
-        self._clock = S[3]
-        self._lag_tau = S[4]
-        self._ring = int(S[5])
-        self._exc_k = True
-        if S[30]:                # kernel.S_CHANGED: the kernel crossed a segment or changed contact
-            self._kpull()
-        if rc == 0:              # kernel.DONE
-            self._time += h_s
-            return
-        if rc == _kernel.PYTHON or rc == _kernel.SWITCH:   # over a broken tooth's gap: the whole step in Python
-            self._kdirty = True
-            self._step_python(self._z, tau_in_Nm, tau_load_Nm, h_s, tab)
-            return
-        while rc == _kernel.CAREFUL or rc == _kernel.RETRY or rc == _kernel.PYREST or rc == _kernel.TABLES:
-            k = int(S[_kernel.S_K])
-            lv = int(S[_kernel.S_LV])
-            mode = 1
-            if rc == _kernel.TABLES:
-                # the kernel's careful path needs tables not built yet: build them, retry the substep
-                # (so that the path a substep takes never depends on what was built before)
-                tab = self._get_tables(self._tab.h, int(S[_kernel.S_NEED_CFG]), self._tab.direction)
-                tab.ensure(int(S[_kernel.S_NEED_G]))
-                mode = 2
-            else:
-                self._kdirty = True
-            if mode == 1:
-                tau = h_s / (1 << lv)
-                z = self._z
-                if rc == _kernel.PYREST:   # the careful path entered a gap segment: the rest in Python
-                    for k in range(k, 1 << lv):
-                        z = self._substep(z, k, tau, lv)
-                    self._finish_step(z, h_s)
-                    return
-                if rc == _kernel.CAREFUL:
-                    z = self._substep_events(z, tau, lv, self._tab)
-                else:
-                    z = self._substep(z, k, tau, lv, refresh=False)
-                k += 1
-                if k == 1 << lv:
-                    self._finish_step(z, h_s)
-                    return
-                self._z = z
-                self._kpush()
-            tab = self._tab
-            if tab is not self._kreg_for:
-                self._ksim.reg = self._kregister(tab)
-                self._kreg_for = tab
-            S[_kernel.S_K0] = k
-            S[_kernel.S_LV_IN] = lv
-            S[_kernel.S_MODE] = mode
-            rc = self._kstep(self._ksimp)
-            self._clock = S[3]
-            self._lag_tau = S[4]
-            self._ring = int(S[5])
-            self._exc_k = True
-            if S[30]:
-                self._kpull()
-        self._time += h_s
-        if rc == _kernel.NONFINITE or rc == _kernel.OMEGA:
-            self._check_finite(self._z)
+        self._init_kernel(use_kernel, len(OUTPUT_NAMES), _OMEGA_LIMIT)
 
     # ---- tables ------------------------------------------------------------------------------
     def _get_tables(self, h, config=None, direction=1):

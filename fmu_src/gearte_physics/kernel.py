@@ -14,7 +14,10 @@ hands a substep back to Python where it meets what it does not cover (a broken t
 reverse rotation, stiff modes, a remainder too stiff for a Taylor series); tables not yet built are
 built by Python on request and the substep retried. The Python code stays the definition (same
 operations in the same order, ``-ffp-contract=off``) and the tests compare the two paths
-(``tests/test_kernel.py``). ``GEARTE_KERNEL=fast`` keeps the careful path in Python. :data:`LIB` is None (the simulator runs the Python path) when
+(``tests/test_kernel.py``). ``GEARTE_KERNEL=fast`` keeps the careful path in Python.
+:class:`KernelDriver` is the simulator's side of it (buffers, the step through the kernel).
+
+:data:`LIB` is None (the simulator runs the Python path) when
 
 - ``GEARTE_KERNEL=0`` is set in the environment,
 - the binary is missing or fails to load (another platform),
@@ -34,7 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["LIB", "STATUS", "ModelKernel", "bind_tables", "source_sha256", "binary_sha256", "enabled"]
+from .mesh_model import BACK
+
+__all__ = ["LIB", "STATUS", "ModelKernel", "KernelDriver", "bind_tables", "source_sha256", "binary_sha256",
+           "enabled", "careful_enabled"]
 
 _DIR = Path(__file__).resolve().parent / "_kernel"
 SOURCE_PATH = _DIR / "step_kernel.c"
@@ -256,3 +262,208 @@ def bind_tables(tab) -> int:
     addr = ctypes.addressof(t)
     tab.kernel_desc = (addr, t, keep)
     return addr
+
+
+class KernelDriver:
+    """Mixin of GearPairSimulator: the kernel's buffers and the step through the kernel.
+
+    While the kernel runs, the state ``self._z`` is one persistent array the kernel advances in place,
+    and the scalars it changes (clock, lag, ring, segment, configuration, excitation polynomials)
+    travel in the array ``self._kS`` (layout ``S_*``); ``_kdirty`` says that Python changed them since
+    (``_kpush`` copies them in), ``_kpull`` takes back what the kernel's careful path changed.
+    """
+
+    def _init_kernel(self, use_kernel, n_outputs, omega_limit):
+        """Set up the kernel's buffers (``self._kz`` None: the Python path).
+
+        While the kernel runs, the state ``self._z`` is one persistent array the kernel advances in
+        place, and the scalars it changes (clock, lag, ring, excitation polynomials) travel in the
+        array ``self._kS``; ``_kdirty`` says that Python changed them since (``_kpush`` copies them in).
+        """
+        self._kz = None
+        self._kdirty = True
+        self._exc_k = False         # the excitation polynomials are the kernel's (S), not _exc_v
+        lib = LIB
+        if use_kernel is False or self.track_energy or lib is None:
+            if use_kernel and lib is None:
+                raise RuntimeError(f"use_kernel=True but the step kernel is unavailable: {STATUS}")
+            if use_kernel and self.track_energy:
+                raise ValueError("use_kernel=True needs track_energy=False (energy tracking runs in Python)")
+            return
+        mm = self.model
+        mk = mm.__dict__.get("kernel")
+        if mk is None:
+            mk = mm.kernel = ModelKernel(mm, omega_limit)
+        self._kmp = mk.ptr
+        self._kz = np.zeros(mm.n)
+        self._kzp = self._kz.ctypes.data
+        self._kS = (ctypes.c_double * S_SIZE)()
+        self._kSp = ctypes.addressof(self._kS)
+        self._kout = np.zeros(n_outputs)
+        self._ksim = Sim(self._kmp, 0, self._kzp, self._kSp, self._kout.ctypes.data)
+        self._ksimp = ctypes.addressof(self._ksim)
+        self._kstep = lib.gk_step
+        self._koutputs = lib.gk_outputs
+        self._kcareful = careful_enabled()
+        self._kregs = {}            # (h, direction) -> (per-configuration table descriptors, the Tables)
+        self._kreg_for = None       # the Tables the registry in _ksim was taken for
+
+    def _kregister(self, tab):
+        """Enter Tables ``tab`` in the kernel's registry of its (h, direction); its address."""
+        key = (tab.h, tab.direction)
+        r = self._kregs.get(key)
+        if r is None:
+            r = self._kregs[key] = ((ctypes.c_void_p * 17)(), [None] * 17)
+        arr, tabs = r
+        ci = 16 if tab.config == BACK else tab.config
+        if tabs[ci] is not tab:
+            tabs[ci] = tab
+            arr[ci] = bind_tables(tab)
+        return ctypes.addressof(arr)
+
+    def _kpull(self):
+        """After the kernel ran the careful path: segment, configuration, tables back to Python."""
+        S = self._kS
+        self._g = int(S[S_G])
+        self._base = S[S_BASE]
+        cfg = self._config = int(S[S_CONFIG])
+        self._fast_contact = bool(S[S_FAST_CONTACT])
+        self._tab = self._kregs[(self._tab.h, self._tab.direction)][1][16 if cfg == BACK else cfg]
+
+    @property
+    def kernel_in_use(self) -> bool:
+        """True if :meth:`step` and :meth:`output_values` run the compiled kernel's fast path."""
+        return self._kz is not None
+
+    @property
+    def _exc(self):
+        """Per-pair excitation polynomials ``(slot0, ..., slot3, back)`` of the contact functions
+        (each ``(e, e', e'')`` or None; None without excitation sources), read from the kernel's
+        scalars after a kernel step."""
+        if self._exc_k:
+            self._exc_k = False
+            S = self._kS
+            if not S[S_EXC_ON]:
+                self._exc_v = None
+            else:
+                v = S[S_EXC:S_EXC_PRES + 4]
+                self._exc_v = tuple(tuple(v[3 * j:3 * j + 3]) if v[15 + j] else None
+                                    for j in range(4)) + (tuple(v[12:15]),)
+        return self._exc_v
+
+    @_exc.setter
+    def _exc(self, value):
+        self._exc_v = value
+        self._exc_k = False
+        self._kdirty = True
+
+    def _kpush(self):
+        """Hand the Python-side state to the kernel: z into its buffer, the scalars into S."""
+        kz = self._kz
+        z = self._z
+        if z is not kz:
+            kz[:] = z
+            self._z = kz
+        S = self._kS
+        S[S_G] = self._g
+        S[S_BASE] = self._base
+        S[S_CONFIG] = self._config
+        S[S_CLOCK] = self._clock
+        S[S_LAG_TAU] = self._lag_tau
+        S[S_RING] = self._ring
+        S[S_FAST_CONTACT] = 1.0 if self._fast_contact else 0.0
+        S[S_MAX_ANGLE] = self.max_substep_angle
+        S[S_USE_CAREFUL] = 1.0 if self._kcareful else 0.0
+        if not self._exc_k:
+            exc = self._exc_v
+            if exc is None:
+                S[S_EXC_ON] = 0.0
+            else:
+                S[S_EXC_ON] = 1.0
+                for j in range(4):
+                    ex = exc[j]
+                    o = S_EXC + 3 * j
+                    S[S_EXC_PRES + j] = 0.0 if ex is None else 1.0
+                    S[o:o + 3] = (0.0, 0.0, 0.0) if ex is None else ex
+                S[S_EXC + 12:S_EXC + 15] = exc[4]
+        self._kdirty = False
+
+    def _kernel_step(self, tau_in_Nm, tau_load_Nm, h_s, tab):
+        """:meth:`step` through the kernel: its fast path, and Python's careful path for each substep
+        the kernel hands back (then the kernel again for the rest of the step)."""
+        if self._kdirty:
+            self._kpush()
+        if tab is not self._kreg_for:
+            self._ksim.reg = self._kregister(tab)
+            self._kreg_for = tab
+        S = self._kS
+        S[34] = tau_in_Nm        # kernel.S_TAU_IN, S_TAU_LOAD, S_H, S_MODE
+        S[35] = tau_load_Nm
+        S[36] = h_s
+        S[39] = 0.0
+        self._kernel_after(self._kstep(self._ksimp), tau_in_Nm, tau_load_Nm, h_s, tab)
+
+    def _kernel_after(self, rc, tau_in_Nm, tau_load_Nm, h_s, tab):
+        """The rest of a kernel step after its first call returned rc."""
+        S = self._kS
+        self._clock = S[3]
+        self._lag_tau = S[4]
+        self._ring = int(S[5])
+        self._exc_k = True
+        if S[30]:                # kernel.S_CHANGED: the kernel crossed a segment or changed contact
+            self._kpull()
+        if rc == 0:              # kernel.DONE
+            self._time += h_s
+            return
+        if rc == PYTHON or rc == SWITCH:   # over a broken tooth's gap: the whole step in Python
+            self._kdirty = True
+            self._step_python(self._z, tau_in_Nm, tau_load_Nm, h_s, tab)
+            return
+        while rc == CAREFUL or rc == RETRY or rc == PYREST or rc == TABLES:
+            k = int(S[S_K])
+            lv = int(S[S_LV])
+            mode = 1
+            if rc == TABLES:
+                # the kernel's careful path needs tables not built yet: build them, retry the substep
+                # (so that the path a substep takes never depends on what was built before)
+                tab = self._get_tables(self._tab.h, int(S[S_NEED_CFG]), self._tab.direction)
+                tab.ensure(int(S[S_NEED_G]))
+                mode = 2
+            else:
+                self._kdirty = True
+            if mode == 1:
+                tau = h_s / (1 << lv)
+                z = self._z
+                if rc == PYREST:   # the careful path entered a gap segment: the rest in Python
+                    for k in range(k, 1 << lv):
+                        z = self._substep(z, k, tau, lv)
+                    self._finish_step(z, h_s)
+                    return
+                if rc == CAREFUL:
+                    z = self._substep_events(z, tau, lv, self._tab)
+                else:
+                    z = self._substep(z, k, tau, lv, refresh=False)
+                k += 1
+                if k == 1 << lv:
+                    self._finish_step(z, h_s)
+                    return
+                self._z = z
+                self._kpush()
+            tab = self._tab
+            if tab is not self._kreg_for:
+                self._ksim.reg = self._kregister(tab)
+                self._kreg_for = tab
+            S[S_K0] = k
+            S[S_LV_IN] = lv
+            S[S_MODE] = mode
+            rc = self._kstep(self._ksimp)
+            self._clock = S[3]
+            self._lag_tau = S[4]
+            self._ring = int(S[5])
+            self._exc_k = True
+            if S[30]:
+                self._kpull()
+        self._time += h_s
+        if rc == NONFINITE or rc == OMEGA:
+            self._check_finite(self._z)
+
