@@ -5,7 +5,9 @@ state save/restore, outputs), and re-exports the public names of the package's d
 :class:`GearPairParameters` (:mod:`gearte_physics.mesh_params`), :class:`MeshModel`,
 :class:`GapTable`, :func:`equilibrium_state` (:mod:`gearte_physics.mesh_model`), ``ENERGY_NAMES``
 (:mod:`gearte_physics.energy`). The careful stepping (jumps, contact events) is
-:mod:`gearte_physics.stepping`, the transition tables :mod:`gearte_physics.exact_step`.
+:mod:`gearte_physics.stepping`, the transition tables :mod:`gearte_physics.exact_step`, the compiled
+kernel that runs :meth:`GearPairSimulator.step` and ``output_values`` when available (and its
+plumbing, :class:`~gearte_physics.kernel.KernelDriver`) :mod:`gearte_physics.kernel`.
 
 The model
 ---------
@@ -88,6 +90,7 @@ import math
 
 import numpy as np
 
+from . import kernel as _kernel
 from .energy import ENERGY_NAMES, EnergyBook
 from .errors import DivergenceError
 from .exact_step import Tables, expm_batch, shared_tables_cache, tables_key  # noqa: F401  (expm_batch: public)
@@ -114,7 +117,7 @@ _CONTACT_LEVEL = 2           # substeps h/2**2 while a present pair is unloaded 
 _HEAD = 10                   # scalars at the head of get_state()'s tail
 
 
-class GearPairSimulator(Stepper, EnergyBook):
+class GearPairSimulator(_kernel.KernelDriver, Stepper, EnergyBook):
     """Fixed-step simulator of the gear pair (see the module docstring for model and method).
 
     Parameters
@@ -127,17 +130,25 @@ class GearPairSimulator(Stepper, EnergyBook):
         Largest pinion rotation per substep (default 0.02 rad); the substep is h/2**l with the
         smallest l meeting it (at most h/8).
     track_energy : bool
-        Accumulate the energy integrals exactly per substep (Van Loan; slow, for tests).
+        Accumulate the energy integrals exactly per substep (Van Loan; slow, for tests). Runs the
+        Python path.
+    use_kernel : bool or None
+        Run the fast path of :meth:`step` and :meth:`output_values` in the compiled kernel
+        (:mod:`gearte_physics.kernel`). None (default): when it is available (not disabled by
+        ``GEARTE_KERNEL=0``, not stale) and ``track_energy`` is off; False: always the Python path;
+        True: as None, but raise RuntimeError if the kernel is unavailable.
     """
 
     def __init__(self, params: GearPairParameters, step_s: float = 1e-4, *,
-                 max_substep_angle_rad: float = 0.02, track_energy: bool = False):
+                 max_substep_angle_rad: float = 0.02, track_energy: bool = False,
+                 use_kernel: bool | None = None):
         if not isinstance(params, GearPairParameters):
             raise TypeError("params must be a GearPairParameters")
         if not (math.isfinite(step_s) and 0 < step_s <= 1e-2):
             raise ValueError(f"step_s must be in (0, 1e-2] s, got {step_s!r}")
         if not (math.isfinite(max_substep_angle_rad) and max_substep_angle_rad > 0):
             raise ValueError(f"max_substep_angle_rad must be > 0 rad, got {max_substep_angle_rad!r}")
+        self._kz = None           # the compiled kernel's state buffer (None: the Python path)
         self.params = params
         self.model = mm = params.model
         self.step_s = float(step_s)
@@ -176,6 +187,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         # flank has none of them set
         self._nominal = [(1 if hk[0] else 0) | (2 if (sl[1] and not cn and hk[1]) else 0)
                          for sl, cn, hk in zip(mm.seg_slots, mm.seg_corner, mm.seg_has_k)]
+        self._init_kernel(use_kernel, len(OUTPUT_NAMES), _OMEGA_LIMIT)
 
     # ---- tables ------------------------------------------------------------------------------
     def _get_tables(self, h, config=None, direction=1):
@@ -197,6 +209,8 @@ class GearPairSimulator(Stepper, EnergyBook):
                 if cache[k] is not self._tab:
                     total -= cache.pop(k).resident_bytes()
         t.ensure(self._g)
+        if self._kz is not None:
+            self._kregister(t)      # the kernel's careful path may switch to it
         return t
 
     # ---- lifecycle ---------------------------------------------------------------------------
@@ -242,6 +256,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         self._K_last = self._coeffs_now()[0]
         self._energy[6] = self.model.stored_energy(z, self._K_last)
         self._stored0 = self._energy[6]
+        self._kdirty = True
 
     def get_state(self) -> np.ndarray:
         """Complete internal state as a flat float array (copy): the augmented state (mechanical,
@@ -294,6 +309,7 @@ class GearPairSimulator(Stepper, EnergyBook):
         if len(self._lag) != len(self._tab.stiff_rates):
             raise ValueError(f"state has {len(self._lag)} stiff-mode lags, the model {len(self._tab.stiff_rates)}")
         self._fast_contact = self._exc is None and cfg == FULL
+        self._kdirty = True
 
     def _need_init(self):
         if self._z is None:
@@ -314,6 +330,18 @@ class GearPairSimulator(Stepper, EnergyBook):
 
         Raises DivergenceError for non-finite inputs or when the state becomes non-finite.
         """
+        if self._kz is not None and not self._kdirty:
+            # the kernel's entry: it checks the inputs, h and the rotation direction itself (SWITCH:
+            # nothing done, the general path below); see _kernel_step for the other return codes
+            S = self._kS
+            S[34] = tau_in_Nm        # kernel.S_TAU_IN, S_TAU_LOAD, S_H, S_MODE
+            S[35] = tau_load_Nm
+            S[36] = h_s
+            S[39] = 0.0
+            rc = self._kstep(self._ksimp)
+            if rc != 8:              # kernel.SWITCH
+                self._kernel_after(rc, tau_in_Nm, tau_load_Nm, h_s, self._tab)
+                return
         z = self._z
         if z is None:
             self._need_init()
@@ -329,6 +357,15 @@ class GearPairSimulator(Stepper, EnergyBook):
             if len(self._lag) != len(tab.stiff_rates):
                 self._lag = [0.0] * len(tab.stiff_rates)
                 self._lag_tau = 0.0
+            self._kdirty = True
+        if self._kz is not None:
+            self._kernel_step(tau_in_Nm, tau_load_Nm, h_s, tab)
+        else:
+            self._step_python(z, tau_in_Nm, tau_load_Nm, h_s, tab)
+
+    def _step_python(self, z, tau_in_Nm, tau_load_Nm, h_s, tab):
+        """The step's definition (the kernel follows it): inputs, excitation, level, substeps."""
+        om = z[OM]
         z[TIN] = tau_in_Nm
         z[TLOAD] = tau_load_Nm
         gapseg = self._gap_seg
@@ -351,58 +388,70 @@ class GearPairSimulator(Stepper, EnergyBook):
             if lv < _CONTACT_LEVEL:
                 lv = _CONTACT_LEVEL
         tau = h_s / (1 << lv)
-        fast = not self.track_energy
-        beta = self.model.beta
-        ext = self.model.extended
         for k in range(1 << lv):
+            z = self._substep(z, k, tau, lv)
+        self._finish_step(z, h_s)
+
+    def _substep(self, z, k, tau, lv, refresh=True):
+        """Substep k (of length tau = h/2**lv) of a step: the excitation refreshed where it is curved
+        (``refresh``), one CF4 step from the tables when it stays inside the segment and no contact
+        function changes sign, else the careful path (:meth:`Stepper._substep_events`)."""
+        if refresh:
+            gapseg = self._gap_seg
             if gapseg is not None and gapseg[self._g]:
                 self._refresh_excitation(z, self._tab)
-            elif ext and k and (self._config & 12 or (self._config & 2 and self.model.seg_corner[self._g])):
+            elif self.model.extended and k and (self._config & 12 or
+                                                (self._config & 2 and self.model.seg_corner[self._g])):
                 self._refresh_excitation(z, self._tab)   # a tip-corner contact carries: its gap is curved
-            tab = self._tab
-            th = z[TH]
-            om = z[OM]
-            start, invdx, mmax, off, end = tab.seginfo[self._g]
-            base = self._base
-            if fast and om > 0.0 and th + 1.02 * om * tau + 2e-4 < base + end:
-                # CF4: exp(tau/2 A(th + 5 om tau/6)) exp(tau/2 A(th + om tau/6)), A interpolated
-                Phh = tab.Phi[lv + 1]
-                Dhh = tab.dPhi(lv + 1)
-                c0 = (th - base - start) * invdx
-                dc = om * tau * invdx
-                c = c0 + dc * 0.16666666666666666
-                i = int(c)
-                if i >= mmax:
-                    i = mmax - 1
-                zm = (Phh[off + i] + (c - i) * Dhh[off + i]) @ z
-                c = c0 + dc * 0.8333333333333334
-                i = int(c)
-                if i >= mmax:
-                    i = mmax - 1
-                zn = (Phh[off + i] + (c - i) * Dhh[off + i]) @ zm
-                # contact functions checked at the end and near the middle (zm ~ the state at tau/2)
-                if zn[TH] < base + end and ((
-                        zn[U] + zn[YP] - zn[YG] + beta * (zn[VU] + zn[VYP] - zn[VYG]) >= 0.0 and
-                        zm[U] + zm[YP] - zm[YG] + beta * (zm[VU] + zm[VYP] - zm[VYG]) >= 0.0)
-                        if self._fast_contact else (self._contact_ok(zn, self._clock + tau) and
-                                                    self._contact_ok(zm, self._clock + 0.5 * tau))):
-                    z = zn
-                    self._clock += tau
-                    self._lag_tau = tau      # lags at the CF4 fixed point (relaxation e^-rate tau ~ 0)
-                    continue
-            z = self._substep_events(z, tau, lv, tab)
+        tab = self._tab
+        th = z[TH]
+        om = z[OM]
+        start, invdx, mmax, off, end = tab.seginfo[self._g]
+        base = self._base
+        if not self.track_energy and om > 0.0 and th + 1.02 * om * tau + 2e-4 < base + end:
+            # CF4: exp(tau/2 A(th + 5 om tau/6)) exp(tau/2 A(th + om tau/6)), A interpolated
+            Phh = tab.Phi[lv + 1]
+            Dhh = tab.dPhi(lv + 1)
+            c0 = (th - base - start) * invdx
+            dc = om * tau * invdx
+            c = c0 + dc * 0.16666666666666666
+            i = int(c)
+            if i >= mmax:
+                i = mmax - 1
+            zm = (Phh[off + i] + (c - i) * Dhh[off + i]) @ z
+            c = c0 + dc * 0.8333333333333334
+            i = int(c)
+            if i >= mmax:
+                i = mmax - 1
+            zn = (Phh[off + i] + (c - i) * Dhh[off + i]) @ zm
+            # contact functions checked at the end and near the middle (zm ~ the state at tau/2)
+            beta = self.model.beta
+            if zn[TH] < base + end and ((
+                    zn[U] + zn[YP] - zn[YG] + beta * (zn[VU] + zn[VYP] - zn[VYG]) >= 0.0 and
+                    zm[U] + zm[YP] - zm[YG] + beta * (zm[VU] + zm[VYP] - zm[VYG]) >= 0.0)
+                    if self._fast_contact else (self._contact_ok(zn, self._clock + tau) and
+                                                self._contact_ok(zm, self._clock + 0.5 * tau))):
+                self._clock += tau
+                self._lag_tau = tau      # lags at the CF4 fixed point (relaxation e^-rate tau ~ 0)
+                return zn
+        return self._substep_events(z, tau, lv, tab)
+
+    def _finish_step(self, z, h_s):
         self._z = z
         self._time += h_s
+        self._check_finite(z)
+        if self.track_energy:
+            K = self._coeffs_now()[0]
+            self._param_jump(z, K)
+            self._energy[6] = self.model.stored_energy(z, self._K_last)
+
+    def _check_finite(self, z):
         if not (math.isfinite(z[TH]) and math.isfinite(z[OM]) and math.isfinite(z[U])
                 and math.isfinite(z[VU])):
             raise DivergenceError(f"state became non-finite at t = {self._time:.6g} s")
         if not -_OMEGA_LIMIT < z[OM] < _OMEGA_LIMIT:
             raise DivergenceError(f"omega_in must stay within +-{_OMEGA_LIMIT:g} rad/s (model range), "
                                   f"got {float(z[OM]):.6g} rad/s at t = {self._time:.6g} s")
-        if not fast:
-            K = self._coeffs_now()[0]
-            self._param_jump(z, K)
-            self._energy[6] = self.model.stored_energy(z, self._K_last)
 
     # ---- outputs -----------------------------------------------------------------------------
     def outputs(self) -> dict:
@@ -437,6 +486,18 @@ class GearPairSimulator(Stepper, EnergyBook):
         z = self._z
         if z is None:
             self._need_init()
+        if self._kz is not None and self._tab.stiff_S is None:
+            if self._kdirty:
+                self._kpush()
+            tab = self._tab
+            if tab is not self._kreg_for:
+                self._ksim.reg = self._kregister(tab)
+                self._kreg_for = tab
+            self._koutputs(self._ksimp)
+            return self._kout.tolist()
+        return self._output_values_python(z)
+
+    def _output_values_python(self, z):
         mm = self.model
         zl = z.tolist()
         xp, yp, xg, yg, u, th, vxp, vyp, vxg, vyg, vu, om = zl[:12]
