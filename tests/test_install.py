@@ -64,7 +64,8 @@ def test_the_wheel_carries_the_fmu_sources_and_no_top_level_script(fresh_venv):
     for f in ("gearte_build/slaves/GearPair.py", "gearte_build/slaves/ServoMotor.py",
               "gearte_build/slaves/PowderBrake.py", "gearte_build/build.py", "gearte_fmi/slave.py",
               "gearte_physics/dynamics.py", "cosim/fmus.py", "gearte_demo/cli.py",
-              "gearte_export/native/linux64/libpythonfmu-export.so"):
+              "gearte_export/native/linux64/libpythonfmu-export.so",
+              "gearte_physics/_kernel/libgearte_step.so", "gearte_physics/_kernel/step_kernel.c"):
         assert f in names, f
     assert "build_fmu.py" not in names
 

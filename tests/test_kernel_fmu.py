@@ -77,3 +77,20 @@ s.terminate(); s.freeInstance()
     assert out["in_use"], out["status"]
     assert str(Path(where) / "resources" / "gearte_physics" / "_kernel") in out["path"]
     assert out["te"] != 0.0
+
+
+def test_fmus_differing_only_in_the_kernel_binary_never_share_a_module(tmp_path):
+    """The private module name hashes every file of the bundled package, the kernel binary included:
+    an FMU whose .py files equal another's but whose binary differs gets its own module (and binary)."""
+    import shutil
+
+    from gearte_fmi.loader import private_module_name
+
+    src = Path(__file__).resolve().parents[1] / "fmu_src" / "gearte_physics"
+    a, b = tmp_path / "a" / "gearte_physics", tmp_path / "b" / "gearte_physics"
+    for d in (a, b):
+        shutil.copytree(src, d, ignore=shutil.ignore_patterns("__pycache__"))
+    assert private_module_name("gearte_physics", a) == private_module_name("gearte_physics", b)
+    so = b / "_kernel" / "libgearte_step.so"
+    so.write_bytes(so.read_bytes() + b"\0")
+    assert private_module_name("gearte_physics", a) != private_module_name("gearte_physics", b)

@@ -53,13 +53,15 @@ __all__ = ["load_bundled", "private_module_name", "PRIVATE_PREFIX"]
 PRIVATE_PREFIX = "_gearte_bundled_"
 
 
-def _py_files(folder: Path) -> list[Path]:
-    return sorted(p for p in folder.rglob("*.py") if "__pycache__" not in p.parts)
+def _package_files(folder: Path) -> list[Path]:
+    """Every file of the bundled package but compiled bytecode: the ``.py`` modules and their data (the
+    step kernel's binary and C source), so two FMUs that differ only in a binary never share a module."""
+    return sorted(p for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
 
 
 def _source_digest(folder: Path) -> str:
     h = hashlib.sha1()
-    for path in _py_files(folder):
+    for path in _package_files(folder):
         h.update(path.relative_to(folder).as_posix().encode() + b"\0")
         h.update(path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
