@@ -248,3 +248,40 @@ def test_kernel_path_does_not_depend_on_built_tables(case):
             rows.append(_row(sim))
         runs.append(np.array(rows))
     assert np.array_equal(runs[0], runs[1])
+
+
+@needs_kernel
+@pytest.mark.parametrize("trial", range(3))
+def test_simulators_stepping_in_parallel_threads_equal_sequential_runs(trial):
+    """Hosts such as libcosim step FMU instances in parallel threads, and ctypes releases the GIL for
+    the kernel call: two simulators on one fresh shared model (its kernel arrays and tables built
+    lazily by whichever thread needs them first) created and stepped concurrently must give bit for
+    bit what each gives alone. (Without exact_step.BUILD_LOCK this hung or differed in most trials:
+    a ModelKernel built twice freed the arrays behind the other thread's address.)"""
+    import threading
+
+    prm = params("rig", mu=0.05, accuracy_grade=6, **GRADE)      # fresh tables, built during the run
+    loads = (29.9, 30.4)
+
+    def run(tau_load, out, barrier=None):
+        sim = GearPairSimulator(prm)
+        sim.initialise(62.83, 10.0, tau_load)
+        if barrier is not None:
+            barrier.wait()
+        for _ in range(1500):
+            sim.step(10.0, tau_load, 1e-4)
+        out.append(np.asarray(sim.get_state()))
+
+    together = [[], []]
+    barrier = threading.Barrier(2)
+    threads = [threading.Thread(target=run, args=(tl, o, barrier), daemon=True)
+               for tl, o in zip(loads, together)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(120)
+        assert not t.is_alive(), "a simulator thread hung"
+    for tl, got in zip(loads, together):
+        alone = []
+        run(tl, alone)
+        assert len(got) == 1 and np.array_equal(got[0], alone[0])

@@ -93,7 +93,7 @@ import numpy as np
 from . import kernel as _kernel
 from .energy import ENERGY_NAMES, EnergyBook
 from .errors import DivergenceError
-from .exact_step import Tables, expm_batch, shared_tables_cache, tables_key  # noqa: F401  (expm_batch: public)
+from .exact_step import BUILD_LOCK, Tables, expm_batch, shared_tables_cache, tables_key  # noqa: F401  (expm_batch: public)
 from .mesh_model import (BACK, E0, E1, E2, FREE, FULL, N_MECH, OM, S0, S1, TH, TIN, TLOAD, U, VU,  # noqa: F401
                          VXG, VXP, VYG, VYP, XG, XP, YG, YP, GapTable, MeshModel, contact_sign,
                          equilibrium_state)
@@ -156,8 +156,9 @@ class GearPairSimulator(_kernel.KernelDriver, Stepper, EnergyBook):
         self.track_energy = bool(track_energy)
         # transition tables live on the (immutable, per-parameters) model, so every simulator built on
         # the same GearPairParameters (fmi2Reset, rollback, repeated runs) shares them
-        if mm.tables_cache is None:
-            mm.tables_cache = shared_tables_cache(tables_key(mm))
+        with BUILD_LOCK:
+            if mm.tables_cache is None:
+                mm.tables_cache = shared_tables_cache(tables_key(mm))
         self._tables_cache = mm.tables_cache
         self._tab = None
         self._config = FULL
@@ -191,27 +192,28 @@ class GearPairSimulator(_kernel.KernelDriver, Stepper, EnergyBook):
 
     # ---- tables ------------------------------------------------------------------------------
     def _get_tables(self, h, config=None, direction=1):
-        config = self._config if config is None else config
-        key = (h, config, direction)
-        cache = self._tables_cache
-        t = cache.pop(key, None)
-        if t is None:
-            t = Tables(self.model, h, direction=direction, config=config)
-        cache[key] = t                      # most recently used last
-        self._budget_calls += 1
-        if len(cache) > 1 and (self._budget_calls & 31) == 0:
-            # least recently used tables go once the cache holds more than TABLES_BUDGET_BYTES (a
-            # rattling pair meets many contact configurations; each is rebuilt lazily if met again)
-            total = sum(x.resident_bytes() for x in cache.values())
-            for k in list(cache)[:-1]:
-                if total <= TABLES_BUDGET_BYTES:
-                    break
-                if cache[k] is not self._tab:
-                    total -= cache.pop(k).resident_bytes()
-        t.ensure(self._g)
-        if self._kz is not None:
-            self._kregister(t)      # the kernel's careful path may switch to it
-        return t
+        with BUILD_LOCK:          # the cache and its tables are shared with other simulators
+            config = self._config if config is None else config
+            key = (h, config, direction)
+            cache = self._tables_cache
+            t = cache.pop(key, None)
+            if t is None:
+                t = Tables(self.model, h, direction=direction, config=config)
+            cache[key] = t                      # most recently used last
+            self._budget_calls += 1
+            if len(cache) > 1 and (self._budget_calls & 31) == 0:
+                # least recently used tables go once the cache holds more than TABLES_BUDGET_BYTES (a
+                # rattling pair meets many contact configurations; each is rebuilt lazily if met again)
+                total = sum(x.resident_bytes() for x in cache.values())
+                for k in list(cache)[:-1]:
+                    if total <= TABLES_BUDGET_BYTES:
+                        break
+                    if cache[k] is not self._tab:
+                        total -= cache.pop(k).resident_bytes()
+            t.ensure(self._g)
+            if self._kz is not None:
+                self._kregister(t)      # the kernel's careful path may switch to it
+            return t
 
     # ---- lifecycle ---------------------------------------------------------------------------
     def initialise(self, omega_in_rad_s: float, tau_in_Nm: float, tau_load_Nm: float, *,

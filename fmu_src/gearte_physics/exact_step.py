@@ -19,10 +19,16 @@ from __future__ import annotations
 
 import hashlib
 import math
+import threading
 
 import numpy as np
 
 from .mesh_model import FREE, FULL, OM, VXG, VXP, VYG, VYP
+
+#: held while anything shared between simulators is built or changed lazily (a model's tables cache,
+#: a segment's transition tables, the kernel's descriptors): hosts step FMU instances in parallel
+#: threads, and the kernel call releases the GIL. Reentrant (ensure calls itself for aliased blocks).
+BUILD_LOCK = threading.RLock()
 
 __all__ = ["expm_batch", "Tables", "N_LEVELS", "tables_key", "shared_tables_cache"]
 
@@ -316,6 +322,11 @@ class Tables:
         use) and its boundary Taylor tables."""
         if self.built[g]:
             return
+        with BUILD_LOCK:            # another thread may be building the same block
+            if not self.built[g]:
+                self._ensure(g)
+
+    def _ensure(self, g: int) -> None:
         g0 = self.canon[g]
         if g0 != g:                 # the block is shared: build it once, then alias its tables
             self.ensure(g0)

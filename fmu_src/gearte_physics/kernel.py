@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .exact_step import BUILD_LOCK
 from .mesh_model import BACK
 
 __all__ = ["LIB", "STATUS", "ModelKernel", "KernelDriver", "bind_tables", "source_sha256", "binary_sha256",
@@ -216,6 +217,11 @@ def bind_tables(tab) -> int:
     d = tab.kernel_desc
     if d is not None:
         return d[0]
+    with BUILD_LOCK:               # two threads binding one Tables must share one descriptor
+        return tab.kernel_desc[0] if tab.kernel_desc is not None else _bind_tables(tab)
+
+
+def _bind_tables(tab) -> int:
     keep = []
 
     def ptr(x, dtype=np.float64):
@@ -291,9 +297,11 @@ class KernelDriver:
                 raise ValueError("use_kernel=True needs track_energy=False (energy tracking runs in Python)")
             return
         mm = self.model
-        mk = mm.__dict__.get("kernel")
-        if mk is None:
-            mk = mm.kernel = ModelKernel(mm, omega_limit)
+        with BUILD_LOCK:           # one ModelKernel per model, whichever thread comes first
+            mk = mm.__dict__.get("kernel")
+            if mk is None:
+                mk = mm.kernel = ModelKernel(mm, omega_limit)
+        self._kmodel = mk           # keeps the arrays behind the address alive
         self._kmp = mk.ptr
         self._kz = np.zeros(mm.n)
         self._kzp = self._kz.ctypes.data
