@@ -205,6 +205,14 @@ def test_env_switch_disables_kernel():
     assert lines == ["False"]
 
 
+def test_unknown_env_switch_warns_naming_the_allowed_values_and_keeps_the_kernel():
+    lines, err = _status_in_child({"GEARTE_KERNEL": "garbage"})
+    assert lines[0] == str(kernel.LIB is not None)      # the default, as if unset
+    assert "GEARTE_KERNEL='garbage'" in err and "0, off" in err and "fast" in err
+    lines, _ = _status_in_child({"GEARTE_KERNEL": "OFF"})
+    assert lines[0] == "False" and "GEARTE_KERNEL=OFF" in lines[1]
+
+
 def test_stale_or_missing_binary_falls_back(tmp_path):
     """A copy of the package whose C source differs from the binary's stamp runs the Python path
     (with one warning); without the binary it runs the Python path too."""

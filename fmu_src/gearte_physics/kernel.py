@@ -99,19 +99,40 @@ def binary_sha256(lib) -> str:
     return lib.gk_source_sha256().decode()
 
 
+#: the values of ``GEARTE_KERNEL`` and what they mean (unset or empty = "1")
+KERNEL_SWITCH = {"1": "kernel", "on": "kernel", "true": "kernel", "yes": "kernel",
+                 "0": "python", "off": "python", "false": "python", "no": "python",
+                 "fast": "kernel fast path only"}
+_warned_switch: set = set()
+
+
+def _switch() -> str:
+    """The meaning of ``GEARTE_KERNEL`` (:data:`KERNEL_SWITCH`); an unknown value warns once, names
+    the allowed ones and keeps the default (an environment variable must never stop an FMU)."""
+    raw = os.environ.get("GEARTE_KERNEL", "").strip()
+    value = raw.lower() or "1"
+    if value not in KERNEL_SWITCH:
+        if raw not in _warned_switch:
+            _warned_switch.add(raw)
+            warnings.warn(f"gearte_physics: GEARTE_KERNEL={raw!r} is not one of "
+                          f"{', '.join(KERNEL_SWITCH)} (or unset); using the kernel", RuntimeWarning, stacklevel=3)
+        value = "1"
+    return KERNEL_SWITCH[value]
+
+
 def enabled() -> bool:
-    """False when the environment disables the kernel (``GEARTE_KERNEL=0``)."""
-    return os.environ.get("GEARTE_KERNEL", "1").strip() not in ("0", "off", "false", "no")
+    """False when the environment disables the kernel (``GEARTE_KERNEL=0``, ``off``, ``false``, ``no``)."""
+    return _switch() != "python"
 
 
 def careful_enabled() -> bool:
     """False with ``GEARTE_KERNEL=fast``: the kernel hands every careful substep back to Python."""
-    return os.environ.get("GEARTE_KERNEL", "1").strip() != "fast"
+    return _switch() == "kernel"
 
 
 def _load():
     if not enabled():
-        return None, "disabled (GEARTE_KERNEL=0): Python path"
+        return None, f"disabled (GEARTE_KERNEL={os.environ.get('GEARTE_KERNEL', '').strip()}): Python path"
     if not LIBRARY_PATH.is_file():
         return None, f"no kernel binary ({LIBRARY_PATH.name} missing): Python path"
     try:
