@@ -176,9 +176,14 @@ def test_sigint_mid_batch_then_resume_keeps_every_result(tmp_path):
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     t0 = time.monotonic()
-    while time.monotonic() - t0 < 60:   # wait for a first finished scenario
-        if (out / "scenarios").is_dir() and any((out / "scenarios").glob("*.npz")):
-            break
+    while time.monotonic() - t0 < 60:   # wait for a first scenario the manifest records as done
+        # (not just its .npz: the file is renamed into place before the manifest records it, and a
+        # signal between the two leaves a file the resume verifies or redoes, with nothing recorded)
+        try:
+            if any(e["status"] == "done" for e in ds.read_manifest(out)["scenarios"]):
+                break
+        except (ds.DatasetError, KeyError):   # not written yet
+            pass
         time.sleep(0.05)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
