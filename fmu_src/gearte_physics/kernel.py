@@ -301,12 +301,7 @@ class KernelDriver:
     """
 
     def _init_kernel(self, use_kernel, n_outputs, omega_limit):
-        """Set up the kernel's buffers (``self._kz`` None: the Python path).
-
-        While the kernel runs, the state ``self._z`` is one persistent array the kernel advances in
-        place, and the scalars it changes (clock, lag, ring, excitation polynomials) travel in the
-        array ``self._kS``; ``_kdirty`` says that Python changed them since (``_kpush`` copies them in).
-        """
+        """Set up the kernel's buffers (``self._kz`` None: the Python path); layout: class docstring."""
         self._kz = None
         self._kdirty = True
         self._exc_k = False         # the excitation polynomials are the kernel's (S), not _exc_v
