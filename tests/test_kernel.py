@@ -190,7 +190,7 @@ def test_contact_loss_case_separates_and_recontacts():
 
 
 def test_committed_binary_matches_source():
-    """The shipped binary is stamped with the SHA-256 of the shipped step_kernel.c."""
+    """The shipped binary is stamped with the SHA-256 of the shipped step_kernel.h + step_kernel.c."""
     import ctypes
 
     assert kernel.LIBRARY_PATH.is_file(), "the linux x86_64 kernel binary must be committed"
@@ -226,21 +226,33 @@ def test_unknown_env_switch_warns_naming_the_allowed_values_and_keeps_the_kernel
     assert lines[0] == "False" and "GEARTE_KERNEL=OFF" in lines[1]
 
 
-def test_stale_or_missing_binary_falls_back(tmp_path):
-    """A copy of the package whose C source differs from the binary's stamp runs the Python path
-    (with one warning); without the binary it runs the Python path too."""
+@pytest.mark.parametrize("edited", ["step_kernel.c", "step_kernel.h"])
+def test_stale_or_missing_binary_falls_back(tmp_path, edited):
+    """A copy of the package whose C source or header differs from the binary's stamp runs the
+    Python path (with one warning); without the binary it runs the Python path too."""
     import shutil
 
     pkg = tmp_path / "gearte_physics"
     shutil.copytree(Path(kernel.__file__).parent, pkg, ignore=shutil.ignore_patterns("__pycache__"))
-    src = pkg / "_kernel" / "step_kernel.c"
-    src.write_text(src.read_text() + "\n/* edited */\n")
     env = {"PYTHONPATH": str(tmp_path)}
+    lines, _ = _status_in_child(env)
+    assert lines[0] == str(kernel.LIB is not None)     # the untouched copy loads as the package does
+    src = pkg / "_kernel" / edited
+    src.write_text(src.read_text() + "\n/* edited */\n")
     lines, err = _status_in_child(env)
     assert lines[0] == "False" and "stale" in lines[1] and "stale" in err
     (pkg / "_kernel" / "libgearte_step.so").unlink()
     lines, _ = _status_in_child(env)
     assert lines[0] == "False" and "missing" in lines[1]
+
+
+def test_stamp_is_header_then_source():
+    """The stamp is the SHA-256 of step_kernel.h's bytes followed by step_kernel.c's (build.sh's order)."""
+    import hashlib
+
+    want = hashlib.sha256(kernel.HEADER_PATH.read_bytes() + kernel.SOURCE_PATH.read_bytes()).hexdigest()
+    assert kernel.source_sha256() == want
+    assert want != hashlib.sha256(kernel.SOURCE_PATH.read_bytes()).hexdigest()
 
 
 def test_python_path_unchanged_without_kernel():

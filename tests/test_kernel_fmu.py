@@ -1,6 +1,6 @@
 """The step kernel travels with GearPair.fmu and with the wheel's build sources, and runs in the FMU.
 
-- the FMU carries the kernel binary, its C source and rebuild script (``resources/gearte_physics/_kernel``);
+- the FMU carries the kernel binary, its C sources (step_kernel.c, step_kernel.h) and rebuild script (``resources/gearte_physics/_kernel``);
 - ``gearte_build``'s source hash (hence ``build_key()`` and the per-user FMU cache) changes when the
   kernel's source or binary changes;
 - the FMU unzipped into a folder named ``dir with space %20 ü`` loads its own kernel through ctypes and
@@ -19,7 +19,8 @@ import pytest
 
 from gearte_physics import kernel
 
-KERNEL_FILES = ("_kernel/libgearte_step.so", "_kernel/step_kernel.c", "_kernel/build.sh", "_kernel/README.md")
+KERNEL_FILES = ("_kernel/libgearte_step.so", "_kernel/step_kernel.c", "_kernel/step_kernel.h", "_kernel/build.sh",
+                "_kernel/README.md")
 
 
 def test_fmu_carries_the_kernel(fmu_paths):
@@ -43,10 +44,13 @@ def test_build_key_covers_the_kernel(tmp_path, monkeypatch):
     src = copy / "_kernel" / "step_kernel.c"
     src.write_text(src.read_text() + "\n")
     after_source = build.source_hash(slave)
+    hdr = copy / "_kernel" / "step_kernel.h"
+    hdr.write_text(hdr.read_text() + "\n")
+    after_header = build.source_hash(slave)
     lib = copy / "_kernel" / "libgearte_step.so"
     lib.write_bytes(lib.read_bytes() + b"\0")
     after_binary = build.source_hash(slave)
-    assert len({before, after_source, after_binary}) == 3
+    assert len({before, after_source, after_header, after_binary}) == 4
 
 
 @pytest.mark.skipif(kernel.LIB is None, reason=f"kernel unavailable: {kernel.STATUS}")

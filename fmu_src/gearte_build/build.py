@@ -83,7 +83,7 @@ SLAVES: list[Slave] = [
 #: wheel installs (pyproject.toml's [tool.setuptools] packages and package-data;
 #: tests/test_fmu_identity.py checks that the two agree). A checkout's other files never count.
 PACKAGE_FILES: dict[str, tuple[str, ...]] = {
-    "gearte_physics": ("*.py", "_kernel/*.so", "_kernel/*.c", "_kernel/build.sh", "_kernel/README.md"),
+    "gearte_physics": ("*.py", "_kernel/*.so", "_kernel/*.c", "_kernel/*.h", "_kernel/build.sh", "_kernel/README.md"),
     "gearte_fmi": ("*.py",),
     "gearte_export": ("*.py", "native/*.patch", "native/build.sh", "native/README.md", "native/linux64/*.so"),
 }

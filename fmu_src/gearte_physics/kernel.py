@@ -1,7 +1,7 @@
 """The compiled step kernel of :class:`~gearte_physics.dynamics.GearPairSimulator` (ctypes, C99).
 
-This module owns the loading of ``_kernel/libgearte_step.so`` (built from ``_kernel/step_kernel.c`` by
-``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
+This module owns the loading of ``_kernel/libgearte_step.so`` (built from ``_kernel/step_kernel.c`` and
+``_kernel/step_kernel.h`` by ``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
 the refusal of a binary that does not match its source, and the flat arrays the kernel reads: one
 :class:`ModelKernel` per :class:`~gearte_physics.mesh_model.MeshModel` (segments, node grids, slot
 stiffnesses, error coefficients, corner tables, tip relief), one table descriptor per
@@ -21,8 +21,8 @@ operations in the same order, ``-ffp-contract=off``) and the tests compare the t
 
 - ``GEARTE_KERNEL=0`` is set in the environment,
 - the binary is missing or fails to load (another platform),
-- the binary is stale: its embedded SHA-256 (``gk_source_sha256()``) differs from the SHA-256 of the
-  shipped ``step_kernel.c`` (a warning, once), or its struct layout differs from this module's.
+- the binary is stale: its embedded SHA-256 (``gk_source_sha256()``) differs from :func:`source_sha256`
+  of the shipped ``step_kernel.h`` and ``step_kernel.c`` (a warning, once), or its struct layout differs from this module's.
 
 :data:`STATUS` says which, in words (``benchmarks/fmu_step.py`` prints it).
 """
@@ -46,9 +46,12 @@ __all__ = ["LIB", "STATUS", "ModelKernel", "KernelDriver", "bind_tables", "sourc
 
 _DIR = Path(__file__).resolve().parent / "_kernel"
 SOURCE_PATH = _DIR / "step_kernel.c"
+HEADER_PATH = _DIR / "step_kernel.h"
+#: the files of the kernel's stamp, in the order their bytes are hashed (build.sh does the same)
+STAMPED_SOURCES = (HEADER_PATH, SOURCE_PATH)
 LIBRARY_PATH = _DIR / "libgearte_step.so"
 
-# the scalar array S (GK_S_* in step_kernel.c)
+# the scalar array S (GK_S_* in step_kernel.h)
 S_G, S_BASE, S_CONFIG, S_CLOCK, S_LAG_TAU, S_RING, S_FAST_CONTACT, S_EXC_ON = range(8)
 S_EXC = 8            # 15 values: slot j (e, e', e'') at S_EXC + 3 j, back flank at S_EXC + 12
 S_EXC_PRES = 23      # 4 flags
@@ -56,9 +59,9 @@ S_LV, S_K, S_MAX_ANGLE, S_CHANGED, S_USE_CAREFUL = 27, 28, 29, 30, 31
 S_NEED_CFG, S_NEED_G = 32, 33
 S_TAU_IN, S_TAU_LOAD, S_H, S_K0, S_LV_IN, S_MODE = range(34, 40)
 S_SIZE = 40
-# gk_step return codes
+# gk_step return codes (GK_* in step_kernel.h)
 DONE, CAREFUL, PYTHON, NONFINITE, OMEGA, RETRY, PYREST, TABLES, SWITCH, BADSTATE = range(10)
-#: why gk_step / gk_outputs returned BADSTATE (the code in S[S_K]; step_kernel.c's bad_state)
+#: why gk_step / gk_outputs returned BADSTATE (the code in S[S_K]; BAD_* in step_kernel.h)
 BAD_STATE_REASONS = {1: "segment index not an integer in [0, n_seg)",
                      2: "contact configuration not one of 0..15 or 16 (back flank)",
                      3: "state vector not finite",
@@ -97,11 +100,15 @@ class Sim(ctypes.Structure):
 
 
 def source_sha256() -> str | None:
-    """SHA-256 (hex) of the shipped ``step_kernel.c`` (None if it is missing)."""
+    """SHA-256 (hex) of the shipped kernel sources: ``step_kernel.h``'s bytes followed by
+    ``step_kernel.c``'s (None if either is missing)."""
+    h = hashlib.sha256()
     try:
-        return hashlib.sha256(SOURCE_PATH.read_bytes()).hexdigest()
+        for path in STAMPED_SOURCES:
+            h.update(path.read_bytes())
     except OSError:
         return None
+    return h.hexdigest()
 
 
 def binary_sha256(lib) -> str:
@@ -157,7 +164,7 @@ def _load():
     stamp = binary_sha256(lib)
     if src is None or stamp != src:
         warnings.warn(f"gearte_physics: {LIBRARY_PATH.name} is stale (built from source sha256 {stamp[:12]}, "
-                      f"step_kernel.c has {(src or 'none')[:12]}); using the Python path. Rebuild with "
+                      f"step_kernel.h + step_kernel.c have {(src or 'none')[:12]}); using the Python path. Rebuild with "
                       f"bash {_DIR / 'build.sh'}", RuntimeWarning, stacklevel=3)
         return None, "stale kernel binary (source hash differs): Python path"
     if lib.gk_abi() != ctypes.sizeof(_Model) * 1000000 + ctypes.sizeof(_Tables) * 1000 + ctypes.sizeof(Sim):

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Rebuild libgearte_step.so (linux x86_64) from step_kernel.c, stamped with the SHA-256 of the source
+# Rebuild libgearte_step.so (linux x86_64) from step_kernel.c and step_kernel.h, stamped with the SHA-256
+# of the two sources (step_kernel.h's bytes, then step_kernel.c's)
 # (gearte_physics.kernel refuses a binary whose stamp differs from the shipped source's hash).
 # Maintainers only: users of `pip install gearte` get the committed binary and never need a compiler.
 #
 #   bash build.sh            (needs gcc; C99, no dependency beyond libm)
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
-SHA=$(sha256sum "$HERE/step_kernel.c" | cut -d' ' -f1)
+# the stamp: SHA-256 of step_kernel.h's bytes followed by step_kernel.c's (kernel.source_sha256)
+SHA=$(cat "$HERE/step_kernel.h" "$HERE/step_kernel.c" | sha256sum | cut -d' ' -f1)
 # -ffp-contract=off: no fused multiply-adds, so the scalar arithmetic is bit-identical to Python's
 gcc -std=c99 -O3 -fPIC -shared -ffp-contract=off -Wall -Wextra \
     -DGK_SOURCE_SHA256="\"$SHA\"" -o "$HERE/libgearte_step.so" "$HERE/step_kernel.c" -lm

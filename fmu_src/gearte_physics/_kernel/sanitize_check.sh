@@ -24,7 +24,8 @@ TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 mkdir "$TMP/gearte_physics"
 (cd "$PKG" && tar --exclude=__pycache__ -cf - .) | (cd "$TMP/gearte_physics" && tar -xf -)
-SHA=$(sha256sum "$HERE/step_kernel.c" | cut -d' ' -f1)
+# the stamp: SHA-256 of step_kernel.h's bytes followed by step_kernel.c's (kernel.source_sha256)
+SHA=$(cat "$HERE/step_kernel.h" "$HERE/step_kernel.c" | sha256sum | cut -d' ' -f1)
 # the product's flags (-ffp-contract=off) plus the sanitizers; stamped like the product so it loads
 gcc -std=c99 -O1 -g -fno-omit-frame-pointer -fPIC -shared -ffp-contract=off -Wall -Wextra \
     -fsanitize=address,undefined -fno-sanitize-recover=all -fsanitize=float-cast-overflow \
