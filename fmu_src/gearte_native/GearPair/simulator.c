@@ -539,12 +539,6 @@ static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_l
             el[ne] = L->w0 + q;
             acc[ne++] = L->w0 + q;
         }
-    if (c[0] == 0.0) {
-        free(A);
-        set_msg(s->msg, GS_MSG, "the start in contact configuration %d has no loaded pair (K = 0): its "
-                "least-squares equilibrium is not native", config);
-        return GS_ERROR;
-    }
     for (int i = 0; i < ne; i++) {
         double v = 0.0;
         for (int j = 0; j < n; j++)
@@ -553,7 +547,52 @@ static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_l
         for (int j = 0; j < ne; j++)
             Msub[i * ne + j] = A[(size_t)acc[i] * n + el[j]];
     }
-    if (solve(Msub, rhs, ne)) {
+    if (c[0] == 0.0) {
+        /* no loaded pair (K = 0): numpy's lstsq, minimum norm. The mesh's rows and columns are then
+         * exactly zero (TE's acceleration feels no mesh force, no force depends on TE): the zero columns'
+         * unknowns are 0 (minimum norm), the zero rows' residual is the same for every solution, and the
+         * rest is square and regular; any other rank deficiency is refused. */
+        int keep_r[NMAX], keep_c[NMAX], nr = 0, nc = 0;
+        for (int i = 0; i < ne; i++) {
+            int zero = 1;
+            for (int j = 0; j < ne && zero; j++)
+                zero = Msub[i * ne + j] == 0.0;
+            if (!zero)
+                keep_r[nr++] = i;
+        }
+        for (int j = 0; j < ne; j++) {
+            int zero = 1;
+            for (int i = 0; i < ne && zero; i++)
+                zero = Msub[i * ne + j] == 0.0;
+            if (!zero)
+                keep_c[nc++] = j;
+        }
+        double *R = malloc(((size_t)nr * (size_t)nr + (size_t)nr) * sizeof(double));
+        if (nr != nc || !R) {
+            free(R);
+            free(A);
+            set_msg(s->msg, GS_MSG, "the start in contact configuration %d has no loaded pair (K = 0) and a "
+                    "rank-deficient equilibrium: its least-squares solution is not native", config);
+            return GS_ERROR;
+        }
+        double *rb = R + (size_t)nr * nr;
+        for (int i = 0; i < nr; i++) {
+            rb[i] = rhs[keep_r[i]];
+            for (int j = 0; j < nr; j++)
+                R[i * nr + j] = Msub[keep_r[i] * ne + keep_c[j]];
+        }
+        int bad = solve(R, rb, nr);
+        for (int j = 0; j < ne; j++)
+            rhs[j] = 0.0;
+        for (int j = 0; j < nr && !bad; j++)
+            rhs[keep_c[j]] = rb[j];
+        free(R);
+        if (bad) {
+            free(A);
+            set_msg(s->msg, GS_MSG, "the static equilibrium of contact configuration %d is singular", config);
+            return GS_ERROR;
+        }
+    } else if (solve(Msub, rhs, ne)) {
         free(A);
         set_msg(s->msg, GS_MSG, "the static equilibrium of contact configuration %d is singular", config);
         return GS_ERROR;
@@ -757,8 +796,8 @@ static const char *bad_state_reason(int64_t k)
 static int not_native(GsSim *s, int64_t rc)
 {
     const char *what = rc == GK_PYTHON || rc == GK_PYREST ? "a broken tooth's gap segment" :
-                       rc == GK_CAREFUL ? "a careful substep with tables the kernel cannot step (stiff modes or no "
-                                          "Taylor tables)" :
+                       rc == GK_CAREFUL ? "a careful substep the kernel hands back (reverse rotation, or tables "
+                                          "without Taylor remainders)" :
                        rc == GK_RETRY ? "a substep the kernel hands back whole" : "an unknown return code";
     set_msg(s->msg, GS_MSG, "the step at t = %.6g s meets %s (kernel code %ld): not native yet", s->time, what,
             (long)rc);
