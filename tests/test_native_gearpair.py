@@ -1,21 +1,20 @@
 """The native GearPair: its simulator in C (GearPair/simulator.c) against GearPairSimulator, and the native
 GearPair.fmu against the pythonfmu one.
 
-Equality criterion. The native build differs from the Python one only in the order of floating-point
-sums: the transition tables' small-matrix products (exact_step.c against numpy's BLAS, equal to
-~1e-15 relative: tests/test_native_tables.py), the equilibrium's linear solve (Gaussian elimination
-against LAPACK's) and the matrix-vector products. Such rounding differences, made at every step, part
-two trajectories by a drift that grows with time; in the accelerations (whose RMS is a small difference
-of large bearing and mesh forces) that drift reaches ~1e-8 of their RMS within 1 s. The Python build
-parts from itself by as much: its own two paths (the compiled kernel's loops against numpy's
-matrix-vector products, the same tables) part by 0.8-0.9 x what the native build does (measured: ay_g
-8.8e-9 against 1.07e-8 of RMS, healthy table2 grade 0, 10 N.m, 1 s). So each output must agree within
-1e-9 of its RMS, or, where the Python build's own paths already part by more, within 4 x their parting
-(two independent rounding perturbations of the same size: their drifts differ by a factor of order 1);
-TE RMS within 0.1 % always. Where a regime amplifies rounding into a different trajectory (rattle at
-0.3 N.m with grade-7 errors), the Python build decorrelates from itself too, and the comparison is
-statistical: TE RMS within 0.1 %... of the Python's own spread (see test_rattle_is_statistical).
-A failure names the first step and output that differ beyond the bound.
+Equality criterion. The native build differs from the Python one in the rounding of its transition
+tables (exact_step.c's small-matrix products against numpy's BLAS: within a few ulps,
+tests/test_native_tables.py), of the equilibrium's linear solve (Gaussian elimination against LAPACK)
+and of the matrix-vector products. Rounding differences made at every step part two trajectories by a
+drift that grows with time; in the accelerations (whose RMS is a small difference of large bearing and
+mesh forces) it reaches 1e-8 of their RMS within 1 s, above the 1e-9 aimed at. The Python build parts
+from itself as fast: with its tables changed by 1 ulp (every entry times 1 +- 2^-52, signs drawn with a
+fixed seed) it parts from its own run by 2e-8 .. 4.5e-7 of the RMS in 1 s, 1 to 25 x what the native
+build does (measured: healthy grade 0 10 N.m 2.0e-7 against 1.1e-8; two-way housing 30 N.m 1.6e-7
+against 5.4e-8; grade 7 one-way housing 30 N.m 4.5e-7 against 1.9e-8). So each output must agree within
+1e-9 of its RMS or, where that is not met, within 4 x the Python's own 1-ulp-table parting of that output
+(observed ratio at most 1.02); TE RMS within 0.1 % always. Where a regime amplifies rounding into
+another trajectory (rattle at 0.3 N.m with grade-7 errors) the comparison is statistical
+(test_rattle_is_statistical). A failure names the first step and output beyond the bound.
 """
 
 from __future__ import annotations
@@ -31,7 +30,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import native_gearpair_sim as ngs  # noqa: E402
 
-from gearte_physics import dynamics, housing as hs  # noqa: E402
+from gearte_physics import dynamics, exact_step, housing as hs  # noqa: E402
 from gearte_physics.faults import parse_fault  # noqa: E402
 from gearte_physics.presets import get_preset  # noqa: E402
 
@@ -64,6 +63,30 @@ def run(sim, tau_in, tau_load, n_steps, h=STEP_S):
     return np.array(rows)
 
 
+def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps):
+    """GearPairSimulator's run with every entry of its transition tables times 1 +- 2^-52 (signs drawn
+    with a fixed seed), on tables of its own (a private TableCache; the process's is untouched)."""
+    rng = np.random.default_rng(20)
+    levels = exact_step.Tables._levels
+
+    def perturbed(self, abal, out=None):
+        res = levels(self, abal, out)
+        for lv in res[1:]:
+            lv *= 1.0 + 2.0 ** -52 * rng.choice((-1.0, 1.0), size=lv.shape)
+        return res
+
+    saved = dynamics.TABLE_CACHE
+    dynamics.TABLE_CACHE = exact_step.TableCache()
+    exact_step.Tables._levels = perturbed
+    try:
+        sim = dynamics.GearPairSimulator(params, STEP_S)
+        sim.initialise(omega, tau_in, tau_load)
+        return run(sim, tau_in, tau_load, n_steps)
+    finally:
+        dynamics.TABLE_CACHE = saved
+        exact_step.Tables._levels = levels
+
+
 def first_difference(ref, got, bound):
     """(step, output name) of the first sample beyond its output's bound, or None."""
     bad = np.abs(got - ref) > bound[None, :]
@@ -90,10 +113,8 @@ def compare(lib, fault="healthy", grade=0, tau=10.0, housing=0, seconds=1.0, ome
     bound = 1e-9 * rms
     dev = np.abs(got - ref).max(axis=0)
     self_dev = np.zeros_like(dev)
-    if np.any(dev > bound):       # the Python's own parting (its numpy path) sets the bound there
-        pn = dynamics.GearPairSimulator(params, STEP_S, use_kernel=False)
-        pn.initialise(omega, tau, tl)
-        other = run(pn, tau, tl, n)
+    if np.any(dev > bound):       # the Python's own parting with 1-ulp tables sets the bound there
+        other = python_with_ulp_tables(params, omega, tau, tl, n)
         self_dev = np.abs(other - ref).max(axis=0)
         bound = np.maximum(bound, 4.0 * self_dev)
     where = first_difference(ref, got, bound)

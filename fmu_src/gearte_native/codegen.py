@@ -34,7 +34,13 @@ spec.loader.exec_module(module)
 # as pythonfmu's builder does (pythonfmu.builder.get_model_description), with the folder holding
 # gearte_physics as the resources
 instance = getattr(module, name)(instance_name="dummyInstance", resources=resources)
-sys.stdout.write(tostring(instance.to_xml(), encoding="unicode"))
+if len(sys.argv) > 3:   # the parameters' rules (gearte_fmi check_parameters) as JSON
+    import json
+    rules = [{"name": p.name, "min": p.min, "max": p.max, "unset": p.unset, "allowed": p.allowed}
+             for p in instance._params.values()]
+    sys.stdout.write(json.dumps(rules))
+else:
+    sys.stdout.write(tostring(instance.to_xml(), encoding="unicode"))
 """
 
 
@@ -54,6 +60,22 @@ def slave_model_description(name: str) -> str:
     return proc.stdout
 
 
+def slave_parameter_rules(name: str) -> list[dict]:
+    """The rules the pythonfmu slave ``name`` checks its parameters by at exitInitializationMode
+    (gearte_fmi ``check_parameters``): per parameter its name, [min, max], the ``unset`` value that
+    means "from preset" (or None) and the text of its allowed values (or None)."""
+    import json
+
+    from gearte_build.build import SLAVE_SRC, package_dir
+    script = SLAVE_SRC / f"{name}.py"
+    resources = str(package_dir("gearte_physics").parent)
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(script), resources, "rules"], capture_output=True,
+                          text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"the parameter rules of slave {name} could not be made:\n{proc.stderr}")
+    return json.loads(proc.stdout)
+
+
 def _without_guid(xml: str) -> bytes:
     root = ET.fromstring(xml)
     root.attrib.pop("guid", None)   # random per instantiation; the build sets it
@@ -66,9 +88,11 @@ def table_digest(xml: str) -> str:
     return hashlib.sha256(_without_guid(xml)).hexdigest()
 
 
-_TYPES = {"Real": "GV_REAL", "Integer": "GV_INTEGER", "Boolean": "GV_BOOLEAN"}
-_CAUSALITIES = {"parameter": "GV_PARAMETER", "input": "GV_INPUT", "output": "GV_OUTPUT"}
-_VARIABILITIES = {"fixed": "GV_FIXED", "tunable": "GV_TUNABLE", "continuous": "GV_CONTINUOUS"}
+_TYPES = {"Real": "GV_REAL", "Integer": "GV_INTEGER", "Boolean": "GV_BOOLEAN", "String": "GV_STRING",
+          "Enumeration": "GV_INTEGER"}
+_CAUSALITIES = {"parameter": "GV_PARAMETER", "input": "GV_INPUT", "output": "GV_OUTPUT", "local": "GV_LOCAL"}
+_VARIABILITIES = {"fixed": "GV_FIXED", "tunable": "GV_TUNABLE", "continuous": "GV_CONTINUOUS",
+                  "discrete": "GV_DISCRETE"}
 
 
 def _c_double(text: str | None, kind: str) -> str:
@@ -85,12 +109,31 @@ def _c_string(text: str) -> str:
     return f'"{text}"'
 
 
-def variables_header(name: str, xml: str | None = None) -> str:
+def _c_text(text: str | None) -> str:
+    """A C string literal of an ASCII text (quotes and backslashes escaped)."""
+    text = text or ""
+    if "\n" in text or not text.isascii():
+        raise ValueError(f"{text!r} cannot be a C string of the variable table")
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _enum_range(root, declared: str) -> tuple[str, str]:
+    for st in root.find("TypeDefinitions") or ():
+        if st.get("name") == declared:
+            values = [int(item.get("value")) for item in st.find("Enumeration")]
+            return str(min(values)), str(max(values))
+    raise ValueError(f"no Enumeration type {declared!r} in the model description")
+
+
+def variables_header(name: str, xml: str | None = None, rules: list | None = None) -> str:
     """``<Name>/variables.h``: the C variable table of slave ``name`` (from ``xml``, its model
-    description, or made now)."""
+    description, or made now) and its parameters' rules (``rules``: slave_parameter_rules, or made now)."""
     xml = slave_model_description(name) if xml is None else xml
+    rules = slave_parameter_rules(name) if rules is None else rules
     root = ET.fromstring(xml)
     rows, defines = [], []
+    n_strings = 0
+    vrs = {}
     for index, sv in enumerate(root.find("ModelVariables")):
         vname, vr = sv.get("name"), int(sv.get("valueReference"))
         if vr != index:
@@ -98,19 +141,34 @@ def variables_header(name: str, xml: str | None = None) -> str:
                              f"layer indexes its values by value reference)")
         (typ,) = [child for child in sv if child.tag in ("Real", "Integer", "Boolean", "String",
                                                          "Enumeration")]
-        if typ.tag not in _TYPES:
-            raise ValueError(f"{name}: variable {vname} is a {typ.tag}: the native layer has Real, Integer "
-                             f"and Boolean only")
         causality, variability = sv.get("causality"), sv.get("variability")
         if causality not in _CAUSALITIES:
             raise ValueError(f"{name}: variable {vname} has causality {causality}: the native layer has "
-                             f"parameters, inputs and outputs only")
+                             f"parameters, inputs, outputs and locals only")
         lo, hi = typ.get("min"), typ.get("max")
-        rows.append("    {%s, %s, %s, %s, %d, %s, %d, %s, %s, %s}," % (
+        kind = typ.tag
+        if kind == "Enumeration":
+            lo, hi = _enum_range(root, typ.get("declaredType"))
+            kind = "Integer"
+        if kind == "String":
+            n_strings += 1
+            start, text = "0.0", typ.get("start") or ""
+        else:
+            start, text = _c_double(typ.get("start"), kind), ""
+        rows.append("    {%s, %s, %s, %s, %d, %s, %d, %s, %s, %s, %s}," % (
             _c_string(vname), _TYPES[typ.tag], _CAUSALITIES[causality], _VARIABILITIES[variability],
-            lo is not None, _c_double(lo, typ.tag), hi is not None, _c_double(hi, typ.tag),
-            _c_double(typ.get("start"), typ.tag), _c_string(typ.get("unit") or "")))
+            lo is not None, _c_double(lo, kind), hi is not None, _c_double(hi, kind),
+            start, _c_string(typ.get("unit") or ""), _c_text(text)))
         defines.append(f"#define VR_{vname} {vr}")
+        vrs[vname] = vr
+    rule_rows = []
+    for r in rules:
+        if r["name"] not in vrs:
+            raise ValueError(f"{name}: parameter {r['name']} of the slave's rules has no variable")
+        rule_rows.append("    {%d, %d, %s, %d, %s, %d, %s, %s}," % (
+            vrs[r["name"]], r["min"] is not None, repr(float(r["min"] or 0)), r["max"] is not None,
+            repr(float(r["max"] or 0)), r["unset"] is not None, repr(float(r["unset"] or 0)),
+            _c_text(r["allowed"])))
     guard = f"GEARTE_{name.upper()}_VARIABLES_H"
     return "\n".join([
         f"/* {name}'s variables: GENERATED by gearte_native.codegen from the variable table of the",
@@ -121,13 +179,20 @@ def variables_header(name: str, xml: str | None = None) -> str:
         "",
         f'#define MODEL_NAME "{name}"',
         f"#define N_VARIABLES {len(rows)}",
+        f"#define N_STRING_VARIABLES {n_strings}",
+        f"#define N_PARAMETER_RULES {len(rule_rows)}",
         *defines,
         "",
         "extern const gv_variable MODEL_VARIABLES[N_VARIABLES];",
+        "extern const gv_rule MODEL_PARAMETER_RULES[N_PARAMETER_RULES];",
         "#ifdef GEARTE_DEFINE_VARIABLES",
-        "/* name, type, causality, variability, has_min, min, has_max, max, start, unit */",
+        "/* name, type, causality, variability, has_min, min, has_max, max, start, unit, start_text */",
         "const gv_variable MODEL_VARIABLES[N_VARIABLES] = {",
         *rows,
+        "};",
+        "/* the slave's check_parameters: vr, has_lo, lo, has_hi, hi, has_unset, unset, allowed text */",
+        "const gv_rule MODEL_PARAMETER_RULES[N_PARAMETER_RULES] = {",
+        *rule_rows,
         "};",
         "#endif",
         "",

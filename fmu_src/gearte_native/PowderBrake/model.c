@@ -4,6 +4,7 @@
  * same floating-point operations in the same order, so the outputs agree with the pythonfmu
  * PowderBrake.fmu to the last bits of libm. The FMI plumbing is src/fmu.c. */
 #include <math.h>
+#include <string.h>
 #include <stdio.h>
 
 #include "fmu.h"
@@ -64,12 +65,19 @@ static double start_torque(const Instance *inst) {
     return t < 0.0 ? 0.0 : (t > TORQUE_MAX_NM ? TORQUE_MAX_NM : t); /* min(max(t, 0), torque_max) */
 }
 
-void model_setup(Instance *inst) {
+void model_reset(Instance *inst) { memset(&inst->m, 0, sizeof inst->m); }
+
+void model_free(Instance *inst) { (void)inst; }
+
+int model_setup(Instance *inst, char *why, size_t n) {
     ModelData *m = &inst->m;
+    (void)why;
+    (void)n;
     build(m, V(time_constant_s), V(omega_smooth_rad_s), V(residual_torque_Nm), V(ripple_1x_frac),
           V(ripple_2x_frac), V(ripple_phase_rad), V(fluctuation_rms_frac), V(fluctuation_bandwidth_Hz),
           V(fluctuation_seed), start_torque(inst));
     V(tau) = output(m, V(omega));
+    return 0;
 }
 
 void model_outputs_before_init(Instance *inst) {
@@ -113,7 +121,11 @@ void model_get_state(const Instance *inst, double *s) {
     gw_get_state(&m->wander, s + 3);
 }
 
-int model_check_state(const double *v, int params_valid, const double *s, char *why, size_t n) {
+int model_check_state(Instance *inst, const double *v, const char (*str)[GV_STRING_SIZE], int phase, int params_valid,
+                      const double *s, char *why, size_t n) {
+    (void)inst;
+    (void)str;
+    (void)phase;
     /* the lag blends setpoints clamped to [0, TORQUE_MAX_NM]; the fluctuation is a sum of
      * GW_N_TONES sines of amplitude rms sqrt(2 / GW_N_TONES) */
     double fl_max = params_valid ? v[VR_fluctuation_rms_frac] * sqrt(2.0 * GW_N_TONES) * (1.0 + 1e-9) : 1.0;

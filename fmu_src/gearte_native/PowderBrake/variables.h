@@ -6,6 +6,8 @@
 
 #define MODEL_NAME "PowderBrake"
 #define N_VARIABLES 14
+#define N_STRING_VARIABLES 0
+#define N_PARAMETER_RULES 11
 #define VR_omega 0
 #define VR_torque_ref 1
 #define VR_torque_Nm 2
@@ -22,23 +24,38 @@
 #define VR_tau 13
 
 extern const gv_variable MODEL_VARIABLES[N_VARIABLES];
+extern const gv_rule MODEL_PARAMETER_RULES[N_PARAMETER_RULES];
 #ifdef GEARTE_DEFINE_VARIABLES
-/* name, type, causality, variability, has_min, min, has_max, max, start, unit */
+/* name, type, causality, variability, has_min, min, has_max, max, start, unit, start_text */
 const gv_variable MODEL_VARIABLES[N_VARIABLES] = {
-    {"omega", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "rad/s"},
-    {"torque_ref", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "N.m"},
-    {"torque_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 50.0, 0.0, "N.m"},
-    {"use_torque_ref", GV_BOOLEAN, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, ""},
-    {"time_constant_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 100.0, 0.05, "s"},
-    {"omega_smooth_rad_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 0, 0.0, 0.5, "rad/s"},
-    {"residual_torque_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 50.0, 0.0, "N.m"},
-    {"ripple_1x_frac", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 0.5, 0.02, "1"},
-    {"ripple_2x_frac", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 0.5, 0.01, "1"},
-    {"ripple_phase_rad", GV_REAL, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, "rad"},
-    {"fluctuation_rms_frac", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 0.2, 0.0, "1"},
-    {"fluctuation_bandwidth_Hz", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 0, 0.0, 3.2, "Hz"},
-    {"fluctuation_seed", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 2147483647.0, 0.0, ""},
-    {"tau", GV_REAL, GV_OUTPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "N.m"},
+    {"omega", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "rad/s", ""},
+    {"torque_ref", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "N.m", ""},
+    {"torque_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 50.0, 0.0, "N.m", ""},
+    {"use_torque_ref", GV_BOOLEAN, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, "", ""},
+    {"time_constant_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 100.0, 0.05, "s", ""},
+    {"omega_smooth_rad_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 0, 0.0, 0.5, "rad/s", ""},
+    {"residual_torque_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 50.0, 0.0, "N.m", ""},
+    {"ripple_1x_frac", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 0.5, 0.02, "1", ""},
+    {"ripple_2x_frac", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 0.5, 0.01, "1", ""},
+    {"ripple_phase_rad", GV_REAL, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, "rad", ""},
+    {"fluctuation_rms_frac", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 0.2, 0.0, "1", ""},
+    {"fluctuation_bandwidth_Hz", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 0, 0.0, 3.2, "Hz", ""},
+    {"fluctuation_seed", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 2147483647.0, 0.0, "", ""},
+    {"tau", GV_REAL, GV_OUTPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "N.m", ""},
+};
+/* the slave's check_parameters: vr, has_lo, lo, has_hi, hi, has_unset, unset, allowed text */
+const gv_rule MODEL_PARAMETER_RULES[N_PARAMETER_RULES] = {
+    {2, 1, 0.0, 1, 50.0, 0, 0.0, ""},
+    {3, 0, 0.0, 0, 0.0, 0, 0.0, ""},
+    {4, 1, 1e-06, 1, 100.0, 0, 0.0, ""},
+    {5, 1, 1e-06, 0, 0.0, 0, 0.0, ""},
+    {6, 1, 0.0, 1, 50.0, 0, 0.0, ""},
+    {7, 1, 0.0, 1, 0.5, 0, 0.0, ""},
+    {8, 1, 0.0, 1, 0.5, 0, 0.0, ""},
+    {9, 0, 0.0, 0, 0.0, 0, 0.0, ""},
+    {10, 1, 0.0, 1, 0.2, 0, 0.0, ""},
+    {11, 1, 1e-06, 0, 0.0, 0, 0.0, ""},
+    {12, 1, 0.0, 1, 2147483647.0, 0, 0.0, ""},
 };
 #endif
 

@@ -4,6 +4,7 @@
  * same floating-point operations in the same order, so the outputs agree with the pythonfmu
  * ServoMotor.fmu to the last bits of libm. The FMI plumbing is src/fmu.c. */
 #include <math.h>
+#include <string.h>
 #include <stdio.h>
 
 #include "fmu.h"
@@ -109,8 +110,14 @@ static double shaft_torque_Nm(const ModelData *m) {
     return m->n_ripple == 0 ? m->tau_Nm : m->tau_Nm + ripple_Nm(m, m->angle_rad);
 }
 
-void model_setup(Instance *inst) {
+void model_reset(Instance *inst) { memset(&inst->m, 0, sizeof inst->m); }
+
+void model_free(Instance *inst) { (void)inst; }
+
+int model_setup(Instance *inst, char *why, size_t n) {
     ModelData *m = &inst->m;
+    (void)why;
+    (void)n;
     m->kp = V(kp_Nm_s_per_rad);
     m->ki = V(kp_Nm_s_per_rad) / V(ti_s);
     m->tc = V(tc_s);
@@ -126,6 +133,7 @@ void model_setup(Instance *inst) {
     gw_set_time(&m->wander, 0.0);
     m->w_set = V(speed_rpm) * RPM_TO_RAD_S;
     V(tau) = shaft_torque_Nm(m);
+    return 0;
 }
 
 void model_outputs_before_init(Instance *inst) {
@@ -185,7 +193,11 @@ void model_get_state(const Instance *inst, double *s) {
     gw_get_state(&m->wander, s + 3);
 }
 
-int model_check_state(const double *v, int params_valid, const double *s, char *why, size_t n) {
+int model_check_state(Instance *inst, const double *v, const char (*str)[GV_STRING_SIZE], int phase, int params_valid,
+                      const double *s, char *why, size_t n) {
+    (void)inst;
+    (void)str;
+    (void)phase;
     /* the lag's output is a convex blend of commands within the limit: |tau| <= tau_max (1e-9 for
      * rounding); before the model is built every slot is 0 or from an earlier run */
     double lim = params_valid ? v[VR_tau_max_Nm] * (1.0 + 1e-9) : INTEGRATOR_BOUND_NM;

@@ -6,6 +6,8 @@
 
 #define MODEL_NAME "ServoMotor"
 #define N_VARIABLES 20
+#define N_STRING_VARIABLES 0
+#define N_PARAMETER_RULES 17
 #define VR_omega 0
 #define VR_omega_ref 1
 #define VR_speed_rpm 2
@@ -28,29 +30,50 @@
 #define VR_tau 19
 
 extern const gv_variable MODEL_VARIABLES[N_VARIABLES];
+extern const gv_rule MODEL_PARAMETER_RULES[N_PARAMETER_RULES];
 #ifdef GEARTE_DEFINE_VARIABLES
-/* name, type, causality, variability, has_min, min, has_max, max, start, unit */
+/* name, type, causality, variability, has_min, min, has_max, max, start, unit, start_text */
 const gv_variable MODEL_VARIABLES[N_VARIABLES] = {
-    {"omega", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "rad/s"},
-    {"omega_ref", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 62.83185307179586, "rad/s"},
-    {"speed_rpm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 6000.0, 600.0, "rpm"},
-    {"use_omega_ref", GV_BOOLEAN, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, ""},
-    {"tau_start_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, -12.0, 1, 12.0, 0.0, "N.m"},
-    {"kp_Nm_s_per_rad", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.2, "N.m.s/rad"},
-    {"ti_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 100.0, 0.02, "s"},
-    {"tc_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 1.0, 0.001, "s"},
-    {"tau_max_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 10000.0, 12.0, "N.m"},
-    {"pole_pairs", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 1.0, 1, 1000.0, 4.0, ""},
-    {"slots", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 1.0, 1, 1000.0, 12.0, ""},
-    {"cogging_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.06, "N.m"},
-    {"ripple_e1_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.02, "N.m"},
-    {"ripple_e2_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.02, "N.m"},
-    {"ripple_e6_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.04, "N.m"},
-    {"ripple_phase_rad", GV_REAL, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, "rad"},
-    {"wander_rms_rad_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.0, "rad/s"},
-    {"wander_bandwidth_Hz", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 0, 0.0, 30.0, "Hz"},
-    {"wander_seed", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 2147483647.0, 0.0, ""},
-    {"tau", GV_REAL, GV_OUTPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "N.m"},
+    {"omega", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "rad/s", ""},
+    {"omega_ref", GV_REAL, GV_INPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 62.83185307179586, "rad/s", ""},
+    {"speed_rpm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 6000.0, 600.0, "rpm", ""},
+    {"use_omega_ref", GV_BOOLEAN, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, "", ""},
+    {"tau_start_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, -12.0, 1, 12.0, 0.0, "N.m", ""},
+    {"kp_Nm_s_per_rad", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.2, "N.m.s/rad", ""},
+    {"ti_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 100.0, 0.02, "s", ""},
+    {"tc_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 1.0, 0.001, "s", ""},
+    {"tau_max_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 1, 10000.0, 12.0, "N.m", ""},
+    {"pole_pairs", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 1.0, 1, 1000.0, 4.0, "", ""},
+    {"slots", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 1.0, 1, 1000.0, 12.0, "", ""},
+    {"cogging_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.06, "N.m", ""},
+    {"ripple_e1_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.02, "N.m", ""},
+    {"ripple_e2_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.02, "N.m", ""},
+    {"ripple_e6_Nm", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.04, "N.m", ""},
+    {"ripple_phase_rad", GV_REAL, GV_PARAMETER, GV_FIXED, 0, 0.0, 0, 0.0, 0.0, "rad", ""},
+    {"wander_rms_rad_s", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 0.0, 0, 0.0, 0.0, "rad/s", ""},
+    {"wander_bandwidth_Hz", GV_REAL, GV_PARAMETER, GV_FIXED, 1, 1e-06, 0, 0.0, 30.0, "Hz", ""},
+    {"wander_seed", GV_INTEGER, GV_PARAMETER, GV_FIXED, 1, 0.0, 1, 2147483647.0, 0.0, "", ""},
+    {"tau", GV_REAL, GV_OUTPUT, GV_CONTINUOUS, 0, 0.0, 0, 0.0, 0.0, "N.m", ""},
+};
+/* the slave's check_parameters: vr, has_lo, lo, has_hi, hi, has_unset, unset, allowed text */
+const gv_rule MODEL_PARAMETER_RULES[N_PARAMETER_RULES] = {
+    {2, 1, 0.0, 1, 6000.0, 0, 0.0, ""},
+    {3, 0, 0.0, 0, 0.0, 0, 0.0, ""},
+    {4, 1, -12.0, 1, 12.0, 0, 0.0, ""},
+    {5, 1, 0.0, 0, 0.0, 0, 0.0, ""},
+    {6, 1, 1e-06, 1, 100.0, 0, 0.0, ""},
+    {7, 1, 1e-06, 1, 1.0, 0, 0.0, ""},
+    {8, 1, 1e-06, 1, 10000.0, 0, 0.0, ""},
+    {9, 1, 1.0, 1, 1000.0, 0, 0.0, ""},
+    {10, 1, 1.0, 1, 1000.0, 0, 0.0, ""},
+    {11, 1, 0.0, 0, 0.0, 0, 0.0, ""},
+    {12, 1, 0.0, 0, 0.0, 0, 0.0, ""},
+    {13, 1, 0.0, 0, 0.0, 0, 0.0, ""},
+    {14, 1, 0.0, 0, 0.0, 0, 0.0, ""},
+    {15, 0, 0.0, 0, 0.0, 0, 0.0, ""},
+    {16, 1, 0.0, 0, 0.0, 0, 0.0, ""},
+    {17, 1, 1e-06, 0, 0.0, 0, 0.0, ""},
+    {18, 1, 0.0, 1, 2147483647.0, 0, 0.0, ""},
 };
 #endif
 

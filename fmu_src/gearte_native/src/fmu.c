@@ -31,8 +31,8 @@ static const char *const LOG_CATEGORIES[] = {"logStatusWarning", "logStatusDisca
                                              "logStatusFatal", "logAll"};
 #define N_LOG_CATEGORIES (sizeof LOG_CATEGORIES / sizeof LOG_CATEGORIES[0])
 
-static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean"};
-static const char *const CAUSALITY_NAMES[] = {"parameter", "input", "output"};
+static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"};
+static const char *const CAUSALITY_NAMES[] = {"parameter", "input", "output", "local"};
 static const char *const PHASE_NAMES[] = {"instantiated", "initialization", "stepping", "terminated"};
 
 /* ------------------------------------------------------------------ messages */
@@ -120,6 +120,7 @@ static int value_problem(const gv_variable *var, double x, const char *what, cha
     int ok;
     fmu_repr_double(x, got, sizeof got);
     switch (var->type) {
+    case GV_STRING: ok = 1; break;
     case GV_REAL: ok = finite(x); break;
     case GV_INTEGER: ok = finite(x) && x == floor(x) && x >= -2147483648.0 && x <= 2147483647.0; break;
     default: ok = x == 0.0 || x == 1.0; break;
@@ -134,21 +135,31 @@ static int value_problem(const gv_variable *var, double x, const char *what, cha
 /* the range problems of every parameter (all of them, "; "-separated), then the model's own rules:
  * 0 if none */
 static int parameter_problems(const double *v, char *why, size_t n) {
-    size_t vr;
+    size_t k;
     why[0] = '\0';
-    for (vr = 0; vr < N_VARIABLES; vr++) {
-        const gv_variable *var = &MODEL_VARIABLES[vr];
-        double x = v[vr];
-        char item[300], range[120], got[40];
-        if (var->causality != GV_PARAMETER || var->type == GV_BOOLEAN) continue;
+    for (k = 0; k < N_PARAMETER_RULES; k++) { /* gearte_fmi check_parameters, in the slave's order */
+        const gv_rule *rule = &MODEL_PARAMETER_RULES[k];
+        const gv_variable *var = &MODEL_VARIABLES[rule->vr];
+        double x = v[rule->vr];
+        char item[600], range[120], got[40];
+        if (var->type != GV_REAL && var->type != GV_INTEGER) continue;
         fmu_repr_double(x, got, sizeof got);
         if (var->type == GV_INTEGER) snprintf(got, sizeof got, "%.0f", x);
         if (var->type == GV_REAL && !finite(x)) {
-            snprintf(item, sizeof item, "parameter %s must be a finite number, got %s", var->name, got);
+            snprintf(item, sizeof item, "parameter %s must be %s, got %s", var->name,
+                     rule->allowed[0] ? rule->allowed : "a finite number", got);
             append(why, n, item);
-        } else if ((var->has_min && !(x >= var->min)) || (var->has_max && !(x <= var->max))) {
-            fmu_range_text(var, range, sizeof range);
-            snprintf(item, sizeof item, "parameter %s must be %s, got %s", var->name, range, got);
+        } else if (rule->has_unset && x == rule->unset) {
+            continue;
+        } else if ((rule->has_lo && !(x >= rule->lo)) || (rule->has_hi && !(x <= rule->hi))) {
+            gv_variable ranged = *var;
+            ranged.has_min = rule->has_lo;
+            ranged.min = rule->lo;
+            ranged.has_max = rule->has_hi;
+            ranged.max = rule->hi;
+            fmu_range_text(&ranged, range, sizeof range);
+            snprintf(item, sizeof item, "parameter %s must be %s, got %s", var->name,
+                     rule->allowed[0] ? rule->allowed : range, got);
             append(why, n, item);
         }
     }
@@ -156,14 +167,34 @@ static int parameter_problems(const double *v, char *why, size_t n) {
     return model_check_parameters(v, why, n);
 }
 
+int fmu_string_slot(int vr) {
+    int k, slot = 0;
+    if (vr < 0 || vr >= N_VARIABLES || MODEL_VARIABLES[vr].type != GV_STRING) return -1;
+    for (k = 0; k < vr; k++)
+        if (MODEL_VARIABLES[k].type == GV_STRING) slot++;
+    return slot;
+}
+
+const char *fmu_string(const Instance *inst, int vr) {
+    int slot = fmu_string_slot(vr);
+    return slot < 0 ? "" : inst->str[slot];
+}
+
+/* a local String's value: the build (the native FMUs run no Python package) */
+#define LOCAL_STRING_TEXT "gearte native (C99) build, sources sha256 " GEARTE_SOURCE_SHA256
+
 static void set_start_values(Instance *inst) {
     size_t vr;
     for (vr = 0; vr < N_VARIABLES; vr++) {
-        inst->v[vr] = MODEL_VARIABLES[vr].start;
+        const gv_variable *var = &MODEL_VARIABLES[vr];
+        inst->v[vr] = var->start;
         inst->bad[vr] = 0;
         inst->bad_value[vr] = 0.0;
+        if (var->type == GV_STRING)
+            snprintf(inst->str[fmu_string_slot((int)vr)], GV_STRING_SIZE, "%s",
+                     var->causality == GV_LOCAL ? LOCAL_STRING_TEXT : var->start_text);
     }
-    memset(&inst->m, 0, sizeof inst->m);
+    model_reset(inst);
     inst->phase = PHASE_INSTANTIATED;
     inst->init_failed = 0;
     inst->step_failed = 0;
@@ -281,6 +312,7 @@ static void *allocate(Instance *inst, size_t size) {
 void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
     if (!inst) return;
+    model_free(inst);
     release(inst, inst->name);
     release(inst, inst);
 }
@@ -342,7 +374,13 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
                       "fix the parameter and reset or re-instantiate.", why, MODEL_NAME);
         return fmi2Error;
     }
-    model_setup(inst);
+    if (model_setup(inst, why, sizeof why - 200)) {
+        inst->init_failed = 1;
+        inst->phase = PHASE_TERMINATED;
+        fmu_log_error(inst, "exitInitializationMode: %s. %s will not step: every doStep returns an error; "
+                      "fix the parameter and reset or re-instantiate.", why, MODEL_NAME);
+        return fmi2Error;
+    }
     inst->phase = PHASE_STEPPING;
     inst->init_failed = 0;
     return fmi2OK;
@@ -427,11 +465,18 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     INSTANCE(c, "fmi2GetString");
     REQUIRE_ARRAY(vr, "getString");
     REQUIRE_ARRAY(value, "getString");
+    fmi2Status status = fmi2OK;
     for (i = 0; i < nvr; i++) {
-        bad_reference(inst, "getString", vr[i], "a String variable", "");
-        value[i] = "";
+        int slot = vr[i] < N_VARIABLES ? fmu_string_slot((int)vr[i]) : -1;
+        if (slot < 0) {
+            bad_reference(inst, "getString", vr[i], "a String variable", "");
+            value[i] = "";
+            status = fmi2Error;
+        } else {
+            value[i] = inst->str[slot];
+        }
     }
-    return nvr > 0 ? fmi2Error : fmi2OK;
+    return status;
 }
 
 /* set one value (already converted to double); 0 if refused (logged) */
@@ -504,8 +549,30 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     INSTANCE(c, "fmi2SetString");
     REQUIRE_ARRAY(vr, "setString");
     REQUIRE_ARRAY(value, "setString");
-    for (i = 0; i < nvr; i++) bad_reference(inst, "setString", vr[i], "a settable String variable", ": ignored");
-    return nvr > 0 ? fmi2Error : fmi2OK;
+    int ok = 1;
+    for (i = 0; i < nvr; i++) {
+        int slot = vr[i] < N_VARIABLES ? fmu_string_slot((int)vr[i]) : -1;
+        const gv_variable *var = slot < 0 ? NULL : &MODEL_VARIABLES[vr[i]];
+        if (!var || var->causality != GV_PARAMETER) {
+            bad_reference(inst, "setString", vr[i], "a settable String variable (a parameter)", ": ignored");
+            ok = 0;
+        } else if (inst->phase != PHASE_INSTANTIATED && inst->phase != PHASE_INITIALIZATION &&
+                   var->variability != GV_TUNABLE) {
+            fmu_log_error(inst, "parameter %s is fixed: it can only be set before exitInitializationMode "
+                          "(got %.80s, ignored)", var->name, value[i] ? value[i] : "NULL");
+            ok = 0;
+        } else if (!value[i]) {
+            fmu_log_error(inst, "setString: the value of %s must be a text, got NULL (ignored)", var->name);
+            ok = 0;
+        } else if (strlen(value[i]) >= GV_STRING_SIZE) {
+            fmu_log_error(inst, "parameter %s must be a text of at most %d bytes natively, got %lu bytes "
+                          "(ignored)", var->name, GV_STRING_SIZE - 1, (unsigned long)strlen(value[i]));
+            ok = 0;
+        } else {
+            snprintf(inst->str[slot], GV_STRING_SIZE, "%s", value[i]);
+        }
+    }
+    return ok ? fmi2OK : fmi2Error;
 }
 
 /* ------------------------------------------------------------------ stepping */
@@ -673,6 +740,7 @@ typedef struct {
     double v[N_VARIABLES];
     unsigned char bad[N_VARIABLES];
     double bad_value[N_VARIABLES];
+    char str[N_STRING_SLOTS][GV_STRING_SIZE];
     double s[N_MODEL_STATE];
 } Snapshot;
 
@@ -680,11 +748,13 @@ typedef struct {
  * (int32 for the ints, IEEE 754 binary64 for the doubles, one byte per flag) */
 #define SERIAL_HEADER "GEARTE-NATIVE-FMUSTATE/1 " MODEL_NAME " " MODEL_GUID "\n"
 #define SERIAL_HEADER_SIZE (sizeof SERIAL_HEADER - 1)
-#define SERIAL_SIZE (SERIAL_HEADER_SIZE + 4 * 4 + 8 * N_VARIABLES + N_VARIABLES + 8 * N_VARIABLES + 8 * N_MODEL_STATE)
+#define SERIAL_SIZE (SERIAL_HEADER_SIZE + 4 * 4 + 8 * N_VARIABLES + N_VARIABLES + 8 * N_VARIABLES + \
+                     (size_t)GV_STRING_SIZE * N_STRING_VARIABLES + 8 * N_MODEL_STATE)
 
 /* why snapshot s cannot be restored into this FMU ("" if it can): every slot checked */
-static int snapshot_problem(const Snapshot *s, char *why, size_t n) {
+static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t n) {
     size_t vr;
+    int k;
     int params_valid;
     if (s->magic != SNAPSHOT_MAGIC) {
         snprintf(why, n, "not an FMU state of %s", MODEL_NAME);
@@ -719,10 +789,16 @@ static int snapshot_problem(const Snapshot *s, char *why, size_t n) {
             return 1;
         }
     }
+    for (k = 0; k < N_STRING_VARIABLES; k++)
+        if (memchr(s->str[k], '\0', GV_STRING_SIZE) == NULL) {
+            snprintf(why, n, "the state's String value %d is not a text of at most %d bytes", k, GV_STRING_SIZE - 1);
+            return 1;
+        }
     if (s->phase == PHASE_STEPPING && parameter_problems(s->v, why, n)) return 1;
     params_valid = !parameter_problems(s->v, why, n);
     why[0] = '\0';
-    return model_check_state(s->v, params_valid, s->s, why, n);
+    return model_check_state(inst, s->v, (const char (*)[GV_STRING_SIZE])s->str, s->phase, params_valid, s->s,
+                             why, n);
 }
 
 static void take_snapshot(const Instance *inst, Snapshot *s) {
@@ -733,6 +809,7 @@ static void take_snapshot(const Instance *inst, Snapshot *s) {
     memcpy(s->v, inst->v, sizeof s->v);
     memcpy(s->bad, inst->bad, sizeof s->bad);
     memcpy(s->bad_value, inst->bad_value, sizeof s->bad_value);
+    memcpy(s->str, inst->str, sizeof s->str);
     model_get_state(inst, s->s);
 }
 
@@ -767,11 +844,12 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
         fmu_log_error(inst, "setFMUstate refused: the state is NULL (instance unchanged)");
         return fmi2Error;
     }
-    if (snapshot_problem(s, why, sizeof why)) {
+    if (snapshot_problem(inst, s, why, sizeof why)) {
         fmu_log_error(inst, "setFMUstate refused: %s (instance unchanged)", why);
         return fmi2Error;
     }
     memcpy(inst->v, s->v, sizeof inst->v);
+    memcpy(inst->str, s->str, sizeof inst->str);
     memcpy(inst->bad, s->bad, sizeof inst->bad);
     memcpy(inst->bad_value, s->bad_value, sizeof inst->bad_value);
     inst->phase = (Phase)s->phase;
@@ -782,7 +860,13 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
         size_t vr;
         double out[N_VARIABLES];
         memcpy(out, s->v, sizeof out);
-        model_setup(inst); /* the model for the state's parameters; then its state and outputs */
+        /* the model for the state's parameters (model_check_state accepted them); then its state, outputs */
+        if (model_setup(inst, why, sizeof why)) {
+            inst->phase = PHASE_TERMINATED;
+            inst->init_failed = 1;
+            fmu_log_error(inst, "setFMUstate failed: %s (the instance is terminated)", why);
+            return fmi2Error;
+        }
         for (vr = 0; vr < N_VARIABLES; vr++) inst->v[vr] = out[vr];
     }
     model_set_state(inst, s->s);
@@ -852,6 +936,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     const Snapshot *s = (const Snapshot *)FMUstate;
     unsigned char *p = (unsigned char *)serializedState;
     size_t i;
+    int k;
     INSTANCE(c, "fmi2SerializeFMUstate");
     if (!s || s->magic != SNAPSHOT_MAGIC || !serializedState || size < SERIAL_SIZE) {
         fmu_log_error(inst, "serializeFMUstate: needs an FMU state of %s and a buffer of %lu bytes (got %lu)",
@@ -867,6 +952,10 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     for (i = 0; i < N_VARIABLES; i++) p = put_double(p, s->v[i]);
     for (i = 0; i < N_VARIABLES; i++) *p++ = s->bad[i];
     for (i = 0; i < N_VARIABLES; i++) p = put_double(p, s->bad_value[i]);
+    for (k = 0; k < N_STRING_VARIABLES; k++) {
+        memcpy(p, s->str[k], GV_STRING_SIZE);
+        p += GV_STRING_SIZE;
+    }
     for (i = 0; i < N_MODEL_STATE; i++) p = put_double(p, s->s[i]);
     return fmi2OK;
 }
@@ -877,6 +966,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     Snapshot tmp, *s;
     unsigned long x;
     size_t i;
+    int k;
     char why[MESSAGE_SIZE - 100];
     INSTANCE(c, "fmi2DeSerializeFMUstate");
     if (!serializedState || !FMUstate) {
@@ -902,8 +992,12 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     for (i = 0; i < N_VARIABLES; i++) p = get_double(p, &tmp.v[i]);
     for (i = 0; i < N_VARIABLES; i++) tmp.bad[i] = *p++;
     for (i = 0; i < N_VARIABLES; i++) p = get_double(p, &tmp.bad_value[i]);
+    for (k = 0; k < N_STRING_VARIABLES; k++) {
+        memcpy(tmp.str[k], p, GV_STRING_SIZE);
+        p += GV_STRING_SIZE;
+    }
     for (i = 0; i < N_MODEL_STATE; i++) p = get_double(p, &tmp.s[i]);
-    if (snapshot_problem(&tmp, why, sizeof why)) {
+    if (snapshot_problem(inst, &tmp, why, sizeof why)) {
         fmu_log_error(inst, "deSerializeFMUstate refused: %s", why);
         return fmi2Error;
     }

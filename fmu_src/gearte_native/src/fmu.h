@@ -20,11 +20,11 @@
 
 #include "fmi2_api.h"
 
-typedef enum { GV_REAL, GV_INTEGER, GV_BOOLEAN } gv_type;
-typedef enum { GV_PARAMETER, GV_INPUT, GV_OUTPUT } gv_causality;
-typedef enum { GV_FIXED, GV_TUNABLE, GV_CONTINUOUS } gv_variability;
+typedef enum { GV_REAL, GV_INTEGER, GV_BOOLEAN, GV_STRING } gv_type;
+typedef enum { GV_PARAMETER, GV_INPUT, GV_OUTPUT, GV_LOCAL } gv_causality;
+typedef enum { GV_FIXED, GV_TUNABLE, GV_CONTINUOUS, GV_DISCRETE } gv_variability;
 
-/* one row of the variable table (variables.h) */
+/* one row of the variable table (variables.h). An Enumeration is an Integer whose range is its items'. */
 typedef struct {
     const char *name;
     gv_type type;
@@ -35,11 +35,32 @@ typedef struct {
     int has_max;
     double max;
     double start;
-    const char *unit; /* "" for none */
+    const char *unit;       /* "" for none */
+    const char *start_text; /* a String's start ("" for none and for the other types) */
 } gv_variable;
+
+/* a parameter's rule as the pythonfmu slave checks it at exitInitializationMode (gearte_fmi
+ * check_parameters): [lo, hi] (has_lo/has_hi), or exactly `unset` where it has one ("0 = from preset"),
+ * and the text of the allowed values in its message ("" = the range's text) */
+typedef struct {
+    int vr;
+    int has_lo;
+    double lo;
+    int has_hi;
+    double hi;
+    int has_unset;
+    double unset;
+    const char *allowed;
+} gv_rule;
+
+/* the longest String value (bytes, with its NUL) the native layer holds */
+#define GV_STRING_SIZE 1024
 
 #include "variables.h"
 #include "config.h"
+
+/* String variables are held apart from v[], by their rank among the String variables */
+#define N_STRING_SLOTS (N_STRING_VARIABLES > 0 ? N_STRING_VARIABLES : 1)
 
 /* the lifecycle (FMI 2.0 CS), as the pythonfmu slaves name it; TERMINATED also after a failed
  * exitInitializationMode */
@@ -61,6 +82,7 @@ typedef struct {
     double v[N_VARIABLES];     /* every variable's value, by value reference */
     unsigned char bad[N_VARIABLES]; /* inputs whose last set value was refused (non-finite) */
     double bad_value[N_VARIABLES];
+    char str[N_STRING_SLOTS][GV_STRING_SIZE]; /* the String variables' values */
     ModelData m;               /* the model's own data (config.h) */
     char msg[MESSAGE_SIZE];    /* scratch for messages */
 } Instance;
@@ -93,22 +115,36 @@ int fmu_time_base_problem(const double *s, int k, char *why, size_t n);
 /* The names of the model's internal state slots (for messages). */
 extern const char *const MODEL_STATE_NAMES[];
 
+/* the value of String variable vr (by value reference) in instance inst, "" for another type */
+const char *fmu_string(const Instance *inst, int vr);
+/* the String slot of variable vr, -1 if it is not a String */
+int fmu_string_slot(int vr);
+
+/* The model's data at instantiation and at fmi2Reset (m is zero at instantiation): its state cleared,
+ * what it may keep for the next setup (a built model) kept. */
+void model_reset(Instance *inst);
+/* Release everything the model holds (fmi2FreeInstance). */
+void model_free(Instance *inst);
+
 /* Rules beyond the table's min/max for the parameter values v (by value reference): 0 if they hold,
  * else 1 with "parameter <name> must be <rule>, got <value>" written to why. */
 int model_check_parameters(const double *v, char *why, size_t n);
-/* Build the model from the parameters (exitInitializationMode, checked) and set the outputs. */
-void model_setup(Instance *inst);
+/* Build the model from the parameters (exitInitializationMode, checked) and set the outputs: 0, or 1
+ * with why written (a parameter set the model refuses, naming the parameter). */
+int model_setup(Instance *inst, char *why, size_t n);
 /* The outputs before exitInitializationMode (from the start values, parameters unchecked). */
 void model_outputs_before_init(Instance *inst);
 /* Advance by h (s) from time t (s) with the inputs held; set the outputs. 0, or 1 with why written. */
 int model_step(Instance *inst, double t, double h, char *why, size_t n);
 /* The internal state, N_MODEL_STATE doubles. */
 void model_get_state(const Instance *inst, double *s);
-/* 0 if state s can be the internal state of a model with parameters v, else 1 with why written
- * (naming the slot and its range): called before anything is restored. params_valid: v passed every
- * parameter rule (else the model was never built from them and its slots must hold what an unbuilt
- * model may: finite, within the bounds that need no parameter). */
-int model_check_state(const double *v, int params_valid, const double *s, char *why, size_t n);
+/* 0 if state s can be the internal state of a model with parameters v and Strings str (by String
+ * slot) in lifecycle phase `phase`, else 1 with why written (naming the slot and its range): called
+ * before anything is restored (the model may build, for inst, what the state's parameters need).
+ * params_valid: v passed every parameter rule (else the model was never built from them and its
+ * slots must hold what an unbuilt model may: finite, within the bounds that need no parameter). */
+int model_check_state(Instance *inst, const double *v, const char (*str)[GV_STRING_SIZE], int phase,
+                      int params_valid, const double *s, char *why, size_t n);
 /* Restore the internal state (after model_setup for the same parameters). */
 void model_set_state(Instance *inst, const double *s);
 
