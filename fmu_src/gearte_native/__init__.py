@@ -107,12 +107,21 @@ def main(argv=None) -> int:
         from .codegen import faults_constants_header
 
         sys.stdout.write(faults_constants_header())
+    elif args == ["housing-constants"]:
+        from .codegen import housing_constants_header
+
+        sys.stdout.write(housing_constants_header())
+    elif args == ["pytext-constants"]:
+        from .codegen import pytext_constants_header
+
+        sys.stdout.write(pytext_constants_header())
     elif args == ["stiffness-constants"]:
         from .codegen import stiffness_constants_header
 
         sys.stdout.write(stiffness_constants_header())
     else:
         print("usage: python -m gearte_native sha256 | guid NAME SHA256 | header NAME | stiffness-constants | faults-constants | "
+          "housing-constants | pytext-constants | "
           "ziggurat-tables",
           file=sys.stderr)
         return 2

@@ -9,6 +9,7 @@
 
 #include "faults.h"
 #include "faults_constants.h"
+#include "pytext.h"
 #include "roots.h"
 
 #define PI 3.141592653589793
@@ -18,62 +19,8 @@ static int finite(double x) { return x - x == 0.0; }
 static double np_min(double a, double b) { return a != a ? a : (b != b ? b : (a < b ? a : b)); }
 static double np_max(double a, double b) { return a != a ? a : (b != b ? b : (a > b ? a : b)); }
 
-/* ---- Python's text forms of values, for the messages -------------------------------------------- */
-void gf_float_repr(double x, char *out, size_t n) {
-    char buf[40], digits[24];
-    int p, exp10, nd = 0, i;
-    const char *c;
-    if (x != x) {
-        snprintf(out, n, "nan");
-        return;
-    }
-    if (!finite(x)) {
-        snprintf(out, n, x > 0 ? "inf" : "-inf");
-        return;
-    }
-    if (x == 0.0) {
-        snprintf(out, n, signbit(x) ? "-0.0" : "0.0");
-        return;
-    }
-    for (p = 1; p <= 17; p++) { /* the shortest round-tripping digits, as repr */
-        snprintf(buf, sizeof buf, "%.*e", p - 1, x);
-        if (strtod(buf, NULL) == x) break;
-    }
-    for (c = buf; *c && *c != 'e'; c++)
-        if (*c >= '0' && *c <= '9') digits[nd++] = *c;
-    while (nd > 1 && digits[nd - 1] == '0') nd--;
-    digits[nd] = '\0';
-    exp10 = atoi(c + 1);
-    {
-        char txt[64];
-        size_t k = 0;
-        if (x < 0) txt[k++] = '-';
-        if (exp10 >= -4 && exp10 < 16) { /* fixed notation, at least one digit after the point */
-            if (exp10 < 0) {
-                txt[k++] = '0';
-                txt[k++] = '.';
-                for (i = 0; i < -exp10 - 1; i++) txt[k++] = '0';
-                for (i = 0; i < nd; i++) txt[k++] = digits[i];
-            } else {
-                for (i = 0; i <= exp10; i++) txt[k++] = i < nd ? digits[i] : '0';
-                txt[k++] = '.';
-                if (nd > exp10 + 1)
-                    for (i = exp10 + 1; i < nd; i++) txt[k++] = digits[i];
-                else
-                    txt[k++] = '0';
-            }
-            txt[k] = '\0';
-        } else { /* d[.ddd]e+XX */
-            txt[k++] = digits[0];
-            if (nd > 1) {
-                txt[k++] = '.';
-                for (i = 1; i < nd; i++) txt[k++] = digits[i];
-            }
-            snprintf(txt + k, sizeof txt - k, "e%c%02d", exp10 < 0 ? '-' : '+', exp10 < 0 ? -exp10 : exp10);
-        }
-        snprintf(out, n, "%s", txt);
-    }
-}
+/* ---- Python's text forms of values, for the messages (pytext.c) -------------------------------- */
+void gf_float_repr(double x, char *out, size_t n) { pt_float_repr(x, out, n); }
 
 /* Python's round(x, 4), then its repr */
 static void round4_repr(double x, char *out, size_t n) {
@@ -82,47 +29,8 @@ static void round4_repr(double x, char *out, size_t n) {
     gf_float_repr(strtod(buf, NULL), out, n);
 }
 
-/* Python's repr of a str (quotes, escapes; non-ASCII bytes kept as they are), cut with "..." at n - 1 chars */
-static void str_repr(const char *s, size_t len, char *out, size_t n) {
-    size_t i, k = 0;
-    int has1 = memchr(s, '\'', len) != NULL, has2 = memchr(s, '"', len) != NULL;
-    char q = (has1 && !has2) ? '"' : '\'';
-    if (n == 0) return;
-#define PUT(ch) do { if (k + 1 < n) out[k++] = (ch); } while (0)
-    PUT(q);
-    for (i = 0; i < len; i++) {
-        unsigned char c = (unsigned char)s[i];
-        if (c == '\\' || c == (unsigned char)q) {
-            PUT('\\');
-            PUT((char)c);
-        } else if (c == '\n') {
-            PUT('\\');
-            PUT('n');
-        } else if (c == '\r') {
-            PUT('\\');
-            PUT('r');
-        } else if (c == '\t') {
-            PUT('\\');
-            PUT('t');
-        } else if (c < 0x20 || c == 0x7f) {
-            char hx[5];
-            snprintf(hx, sizeof hx, "\\x%02x", c);
-            PUT(hx[0]);
-            PUT(hx[1]);
-            PUT(hx[2]);
-            PUT(hx[3]);
-        } else {
-            PUT((char)c);
-        }
-    }
-    PUT(q);
-#undef PUT
-    out[k] = '\0';
-    if (k + 1 >= n && n > 4) { /* cut at the buffer: say so (Python's message would go on) */
-        out[n - 4] = out[n - 3] = out[n - 2] = '.';
-        out[n - 1] = '\0';
-    }
-}
+/* Python's repr of a str, cut with "..." at n - 1 bytes */
+static void str_repr(const char *s, size_t len, char *out, size_t n) { pt_str_repr(s, len, out, n); }
 
 /* ValueError(f"{name} must be {allowed}, got {repr}") */
 static int err(char *why, size_t n, const char *name, const char *allowed, const char *got) {
