@@ -12,8 +12,9 @@ Layout (as modelica/Reference-FMUs):
 - ``GearPair/``: GearPair's C physics so far, a library not yet an FMU, one file per gearte_physics
   module: the gear geometry, Brent's method, the faults and their grammar, the potential-energy mesh
   stiffness of every fault, the corner gaps and their tables, specimens and mountings from their
-  numbers, the pair-error table (tested against gearte_physics by tests/test_native_stiffness.py,
-  test_native_faults.py, test_native_gaps.py, test_native_specimens.py);
+  numbers, the pair-error table, the mesh model's matrices, the housing chain and its ``housing_modes``
+  grammar (tested against gearte_physics by tests/test_native_stiffness.py, test_native_faults.py,
+  test_native_gaps.py, test_native_specimens.py, test_native_mesh_model.py, test_native_housing.py);
 - ``host/gearte_host.c``: a small FMI 2.0 CS importer in C for the tests (dlopen/LoadLibrary, set,
   step, CSV);
 - ``binaries/linux64``, ``binaries/win64``: the committed builds (gcc, mingw-w64), rebuilt by

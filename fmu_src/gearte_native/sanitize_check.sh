@@ -43,7 +43,8 @@ gcc $SAN -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/gearte_host" "$HERE/host/gea
     "$ROOT/tests/test_native_rng.py" "$ROOT/tests/test_native_stiffness.py" \
     "$ROOT/tests/test_native_faults.py" "$ROOT/tests/test_native_gaps.py" \
     "$ROOT/tests/test_native_specimens.py" "$ROOT/tests/test_native_exact_step.py" \
-    "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" -k "not win64"
+    "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" "$ROOT/tests/test_native_housing.py" \
+    -k "not win64"
 cd "$ROOT"
 rc=0
 # -s: pytest must not capture stderr (a host killed by a sanitizer would lose the report); it is kept
