@@ -22,10 +22,12 @@ import math
 import platform
 import random
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import gearte_build
 import gearte_native
 from gearte_native import codegen
 from gearte_physics import housing as H
@@ -317,7 +319,7 @@ def test_seat_stiffness_problem_of_random_modes_is_pythons(lib):
 
 def _slave_housing_chain():
     spec = importlib.util.spec_from_file_location(
-        "GearPair_slave", gearte_native.HERE.parent / "gearte_build" / "slaves" / "GearPair.py")
+        "GearPair_slave", Path(gearte_build.__file__).parent / "slaves" / "GearPair.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.GearPair.housing_chain
