@@ -12,8 +12,9 @@ Layout (as modelica/Reference-FMUs):
 - ``GearPair/``: GearPair's C physics so far, a library not yet an FMU, one file per gearte_physics
   module: the gear geometry, Brent's method, the faults and their grammar, the potential-energy mesh
   stiffness of every fault, the corner gaps and their tables, specimens and mountings from their
-  numbers, the pair-error table (tested against gearte_physics by tests/test_native_stiffness.py,
-  test_native_faults.py, test_native_gaps.py, test_native_specimens.py);
+  numbers, the pair-error table, the mesh model's matrices, the housing chain and its ``housing_modes``
+  grammar (tested against gearte_physics by tests/test_native_stiffness.py, test_native_faults.py,
+  test_native_gaps.py, test_native_specimens.py, test_native_mesh_model.py, test_native_housing.py);
 - ``host/gearte_host.c``: a small FMI 2.0 CS importer in C for the tests (dlopen/LoadLibrary, set,
   step, CSV);
 - ``binaries/linux64``, ``binaries/win64``: the committed builds (gcc, mingw-w64), rebuilt by
@@ -107,12 +108,21 @@ def main(argv=None) -> int:
         from .codegen import faults_constants_header
 
         sys.stdout.write(faults_constants_header())
+    elif args == ["housing-constants"]:
+        from .codegen import housing_constants_header
+
+        sys.stdout.write(housing_constants_header())
+    elif args == ["pytext-constants"]:
+        from .codegen import pytext_constants_header
+
+        sys.stdout.write(pytext_constants_header())
     elif args == ["stiffness-constants"]:
         from .codegen import stiffness_constants_header
 
         sys.stdout.write(stiffness_constants_header())
     else:
         print("usage: python -m gearte_native sha256 | guid NAME SHA256 | header NAME | stiffness-constants | faults-constants | "
+          "housing-constants | pytext-constants | "
           "ziggurat-tables",
           file=sys.stderr)
         return 2
