@@ -1,0 +1,156 @@
+/* From the GearPair FMU's parameter values to everything gearte_physics.mesh_model.MeshModel holds, in
+ * C99: the slave's effective_preset / fault_text / tip_relief_options / setup
+ * (gearte_build/slaves/GearPair.py), GearPairParameters.from_preset and its checks (mesh_params.py),
+ * the tip relief's age terms (tip_relief.py), the pair curves of the mesh stiffness (stiffness.py
+ * PairCurves), and MeshModel.__init__: the segments, their gap branch, slots, corner flags and relief
+ * flags, the node grid, the slots' stiffness and friction terms, the node coefficients of every contact
+ * configuration, k_mean, beta, the system matrices (mesh_model.c), and the flat arrays the step kernel
+ * reads (kernel.py ModelKernel: the kernel's gk_model). The same floating-point operations in the same
+ * order as the Python; refusals with the Python's messages. No FMI here. */
+#ifndef GEARTE_PAIR_MODEL_H
+#define GEARTE_PAIR_MODEL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "faults.h"
+#include "gaps.h"
+#include "geometry.h"
+#include "mesh_model.h"
+#include "pair_errors.h"
+
+/* ---- the step kernel's model struct -------------------------------------------------------------
+ * TODO(step_kernel.h split): this is a copy of gk_model as it is in
+ * fmu_src/gearte_physics/_kernel/step_kernel.c; it is replaced by #include "step_kernel.h" once that
+ * header is merged into main (then this block goes). */
+#ifndef GEARTE_STEP_KERNEL_H
+typedef struct {
+    int64_t n, n_seg, z1, n_err, has_sources, extended, has_runout, has_gap;
+    int64_t flex_in, flex_out, a_in, va_in, a_out, va_out, has_obs, corner_n, n_relief;
+    double beta, backlash, mu, Rb1, Rb2, P, D, two_pi;
+    double runout_p, runout_g, runout_ph_p, runout_ph_g;
+    double mp, mg, kp, cp, kg, cg;
+    double corner_span, corner_dx, corner_inv_dx, omega_limit, theta_limit;
+    const double *relief;
+    const int64_t *seg_n;
+    const double *seg_a;
+    const double *seg_start;
+    const double *seg_end;
+    const int64_t *seg_slots;
+    const int64_t *seg_has_k;
+    const int64_t *seg_corner, *seg_gap, *nominal;
+    const int64_t *node_off;
+    const double *node_phi;
+    const double *slot_k;
+    const double *err_coef;
+    const double *corner;
+    const double *c_obs;
+    const double *c_bear;
+} gk_model;
+#endif
+
+/* contact configurations (contact.py): bit j = slot j loaded (0..15), GP_BACK the back flank */
+#define GP_N_SLOTS 4
+#define GP_FULL 15
+#define GP_FREE 0
+#define GP_BACK 16
+#define GP_N_CONFIGS 17
+
+/* The GearPair FMU's parameter values, one field per variable, named as the variable (Strings as
+ * NUL-terminated texts, Enumerations and Integers as int). The FMI layer has checked each against its
+ * declared range before gp_model_new (gearte_fmi check_parameters, fmu.c); gp_model_new refuses what
+ * the slave's setup refuses, and out-of-range or non-finite values defensively. */
+typedef struct {
+    const char *preset;   /* "table2" | "rig" (used when preset_id = 0) */
+    int preset_id;        /* 0 = the String preset, 1.. = presets.PRESET_NAMES[preset_id - 1] */
+    const char *fault;    /* the fault grammar (used when fault_class = 0) */
+    int fault_class;      /* 0 = the String fault, 1.. = faults.FAULT_CLASS_FORMS[fault_class - 1] */
+    double fault_severity;
+    int fault_tooth;
+    double omega_in_start; /* not used by the model (the simulator's initial speed) */
+    double mu, zeta_mesh;
+    int points_per_mesh;
+    double runout_p, runout_phase_p, runout_g, runout_phase_g;
+    /* 0 = from preset */
+    double module;
+    int z_p, z_g;
+    double pressure_angle, addendum_coef, clearance_coef, width_p, width_g, bore_radius_p, bore_radius_g;
+    double E, nu, density, I_p, I_g, m_p, m_g, k_bearing, c_bearing, J_shaft_in, J_shaft_out;
+    /* -1 = from preset */
+    double backlash, k_shaft_in, k_shaft_out;
+    double tip_relief_p, tip_relief_length_p, tip_relief_g, tip_relief_length_g;
+    int tip_relief_shape; /* tip_relief.RELIEF_SHAPES index: 0 linear, 1 parabolic */
+    int accuracy_grade, pinion_specimen, gear_specimen;
+    int housing;               /* 0 off, 1 two-way, 2 one-way */
+    const char *housing_modes; /* housing.MODES_GRAMMAR ("" = the default modes) */
+    int mounting;
+} GpSettings;
+
+/* The scalars of the model (MeshModel's attributes of the same meaning). */
+typedef struct {
+    const char *preset_name;  /* the preset chosen (preset_name()) */
+    int z1, z2;               /* teeth */
+    int points_per_mesh;
+    double Rb1, Rb2;          /* base radii (m) */
+    double loa_length;        /* (Rb1 + Rb2) tan(pressure angle) (m) */
+    double P, D, dphi;        /* mesh period, double-contact angle, sample spacing P / ppm (rad) */
+    double s_A, s_pitch, phi_pitch; /* contact point of a pair at entry, pitch point (m), age at it (rad) */
+    double mp, mg, Ip, Ig;    /* masses (kg), inertias (kg m^2) */
+    double kp, kg, cp, cg;    /* bearings (N/m, N s/m) */
+    double mu, me, k_mean, beta, backlash;
+    double zeta_mesh;
+    double runout_p, runout_g, runout_ph_p, runout_ph_g;
+    int has_runout, has_sources, extended, flex_in, flex_out;
+    /* drive line (MeshModel params: the preset's or the parameter's) */
+    double k_shaft_in, c_shaft_in, J_shaft_in, k_shaft_out, c_shaft_out, J_shaft_out;
+    int n_seg, seg_per_period;
+    size_t n_nodes;           /* the node grid's length over all segments */
+    int n_relief;             /* tip relief terms (0, 1 or 2 rows of (a0, q, C, parabolic)) */
+    double relief[2][4];
+    int n_broken;             /* broken pinion teeth (sorted) */
+    int broken[GF_MAX_FAULTS];
+    int housing;              /* 0, 1 two-way, 2 one-way */
+} GpInfo;
+
+typedef struct GpModel GpModel;
+
+/* The model of the FMU's parameter values: NULL and a message (msg_size bytes, cut with "..." if
+ * longer) naming the parameter and its allowed range where the slave's setup refuses them (the Python's
+ * text), or where a parameter set cannot be offered natively (the JSON fault form; housing > 0 until
+ * the housing chain lands natively), saying so and why. Stiff modes are met only when the simulator
+ * builds the tables (exact_step.h ge_tables_init refuses them). omega_limit_rad_s, theta_limit_rad: the
+ * kernel struct's (dynamics._OMEGA_LIMIT, THETA_LIMIT_RAD: 1e4, 1e9). Thread-safe (no globals). */
+GpModel *gp_model_new(const GpSettings *s, double omega_limit_rad_s, double theta_limit_rad, char *msg,
+                      size_t msg_size);
+void gp_model_free(GpModel *m);
+
+const GpInfo *gp_info(const GpModel *m);
+/* the kernel's struct, every pointer into arrays owned by m (kernel.py ModelKernel) */
+const gk_model *gp_kernel_model(const GpModel *m);
+/* MeshModel's system matrices: the parameters gm_build took, its layout and matrices (owned by m) */
+const GmParams *gp_mesh_params(const GpModel *m);
+const GmLayout *gp_layout(const GpModel *m);
+const GmMatrices *gp_matrices(const GpModel *m);
+/* node_coefficients(config) concatenated over the segments (gp_info n_nodes each; segment g's nodes are
+ * node_off[g] .. node_off[g + 1] - 1 of gp_kernel_model): K, Kf, Kfp, Kfg (mu applied; config GP_BACK
+ * = 16 has no friction). 0, or -1 for a config outside 0..16. */
+int gp_node_coefficients(const GpModel *m, int config, const double **K, const double **Kf, const double **Kfp,
+                         const double **Kfg);
+/* per slot j < 4 the node arrays of node_slot (k, lam k, lam k s_p, lam k s_g), zeros where the slot is
+ * absent (seg_slots says where) */
+void gp_slot_terms(const GpModel *m, int slot, const double **k, const double **lk, const double **lks_p,
+                   const double **lks_g);
+/* the effective geometry, the pinion's faults, the mesh stiffness of the revolution (k_pair: 2 per sample,
+ * Z1 ppm samples; bridges 3 Z1 as ms_mesh_stiffness gives them) */
+const gg_pair *gp_pair(const GpModel *m);
+const gf_fault_set *gp_faults(const GpModel *m);
+const double *gp_k_pair(const GpModel *m);
+/* the broken tooth's gap table (NULL without a broken tooth), the corner table (NULL unless extended),
+ * the pair-error table (NULL for accuracy_grade 0) */
+const gt_gap_table *gp_gap_table(const GpModel *m);
+const gt_corner_table *gp_corner_table(const GpModel *m);
+const gp_error_table *gp_errors(const GpModel *m);
+/* MeshModel.segment_of(theta_rad): the segment holding theta (mod 2 pi, right-continuous) */
+int gp_segment_of(const GpModel *m, double theta_rad);
+
+#endif
