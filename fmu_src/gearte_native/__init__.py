@@ -107,12 +107,17 @@ def main(argv=None) -> int:
         from .codegen import faults_constants_header
 
         sys.stdout.write(faults_constants_header())
+    elif args == ["presets-constants"]:
+        from .codegen import presets_constants_header
+
+        sys.stdout.write(presets_constants_header())
     elif args == ["stiffness-constants"]:
         from .codegen import stiffness_constants_header
 
         sys.stdout.write(stiffness_constants_header())
     else:
         print("usage: python -m gearte_native sha256 | guid NAME SHA256 | header NAME | stiffness-constants | faults-constants | "
+          "presets-constants | "
           "ziggurat-tables",
           file=sys.stderr)
         return 2

@@ -6,7 +6,7 @@
 #                                               or python3; needs gcc, and x86_64-w64-mingw32-gcc for win64)
 #
 # 1. regenerates <Model>/variables.h from the pythonfmu slaves' variable table, and
-#    GearPair/stiffness_constants.h and faults_constants.h from gearte_physics (gearte_native.codegen); src/ziggurat_tables.h
+#    GearPair/stiffness_constants.h, faults_constants.h and presets_constants.h from gearte_physics (gearte_native.codegen); src/ziggurat_tables.h
 #    (numpy's normal sampler's tables, recovered from numpy's draws) only if absent or REGENERATE_ZIGGURAT=1;
 # 2. hashes the sources (gearte_native.source_sha256) and derives each FMU's GUID from that hash;
 # 3. compiles binaries/linux64/<Model>.so and binaries/win64/<Model>.dll (C99, -Wall -Wextra -pedantic
@@ -33,7 +33,7 @@ if [ ! -f "$HERE/src/ziggurat_tables.h" ] || [ "${REGENERATE_ZIGGURAT:-0}" = "1"
     "$PYTHON" -m gearte_native ziggurat-tables > "$HERE/src/ziggurat_tables.h.new"
     mv "$HERE/src/ziggurat_tables.h.new" "$HERE/src/ziggurat_tables.h"
 fi
-for part in stiffness faults; do
+for part in stiffness faults presets; do
     "$PYTHON" -m gearte_native $part-constants > "$HERE/GearPair/${part}_constants.h.new"
     mv "$HERE/GearPair/${part}_constants.h.new" "$HERE/GearPair/${part}_constants.h"
 done

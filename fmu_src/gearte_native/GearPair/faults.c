@@ -124,6 +124,8 @@ static void str_repr(const char *s, size_t len, char *out, size_t n) {
     }
 }
 
+void gf_str_repr(const char *s, size_t len, char *out, size_t n) { str_repr(s, len, out, n); }
+
 /* ValueError(f"{name} must be {allowed}, got {repr}") */
 static int err(char *why, size_t n, const char *name, const char *allowed, const char *got) {
     snprintf(why, n, "%s must be %s, got %s", name, allowed, got);

@@ -78,5 +78,8 @@ int gf_parse_fault(const char *spec, const gg_pair *pair, const char *preset_nam
 
 /* Python's repr of a float (the shortest text that reads back to x), as the messages print values */
 void gf_float_repr(double x, char *out, size_t n);
+/* Python's repr of a str of len bytes (quotes, escapes; non-ASCII bytes kept as they are), cut with "..."
+ * at n - 1 characters */
+void gf_str_repr(const char *s, size_t len, char *out, size_t n);
 
 #endif

@@ -150,6 +150,9 @@ const double *gp_k_pair(const GpModel *m);
 const gt_gap_table *gp_gap_table(const GpModel *m);
 const gt_corner_table *gp_corner_table(const GpModel *m);
 const gp_error_table *gp_errors(const GpModel *m);
+/* MeshModel.seg_relief: per segment 1 where a nominal drive pair is inside a tip relief over it (the
+ * simulator refreshes the excitation in every substep there), else 0 */
+const int64_t *gp_seg_relief(const GpModel *m);
 /* MeshModel.segment_of(theta_rad): the segment holding theta (mod 2 pi, right-continuous) */
 int gp_segment_of(const GpModel *m, double theta_rad);
 

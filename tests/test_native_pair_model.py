@@ -1,0 +1,465 @@
+"""GearPair's model from the FMU's parameter values in C (gearte_native/GearPair/pair_model.c, presets.c)
+against the pythonfmu slave's setup: the effective preset, the fault, the tip relief, from_preset's
+parameters, and everything MeshModel holds (segments, slots, corner and relief flags, node grid, slot
+terms, node coefficients of every contact configuration 0..15 and the back flank, k_mean, beta, the
+system matrices) and every array of the kernel's struct (kernel.ModelKernel).
+
+The Python side is the slave itself (``gearte_build/slaves/GearPair.py``, instantiated in-process), its
+``setup`` run with the simulator replaced by a stub that keeps the GearPairParameters (the model is
+``params.model``; no transition tables are built).
+
+Tolerances from the numerics. The C does the Python's operations in the same order (``-ffp-contract=off``)
+on its own geometry and mesh stiffness, which equal the Python's to 1e-12 relative (their tests;
+observed 7e-16), and on its own libm calls (tan, the stiffness's trigonometry). So:
+
+- flags, counts, indices (segments' slots, corner, gap branch, nominal, has_k, node offsets, relief
+  flags) are equal;
+- angles (segment bounds, node grid, P, D, the pitch crossing, relief ages) agree to
+  ``DELTA_GEO |x|``-relative rounding of the geometry's 1e-12 bound: ``|d| <= DELTA_GEO * 2 pi``;
+- stiffness values (slot terms, node coefficients: sums of at most four pair stiffnesses interpolated
+  between two samples each, with weights in [0, 1] of the node's place) agree to ``4 DELTA_K max|k|`` of
+  the stiffness's 1e-12 relative bound (a linear interpolant's value moves by at most the largest change
+  of its two ends, three terms of the sum at a node, with the slope through the node grid's angle error),
+  times the friction arms (``loa_length``) for the moments;
+- k_mean, beta and the matrices built from them (``AK .. Afg`` carry ``beta`` in ``w``) agree to
+  ``DELTA_K`` relative (a mean of values each within it), beta to half of it (a square root);
+- the error table's cubics within the bound of tests/test_native_specimens.py (2 cond(V) eps 63 of the
+  largest error), the corner tables within tests/test_native_gaps.py's (1e-15 m, Markov's inequality for
+  the derivatives).
+
+Observed: everything bit-identical but the error table's and corner tables' rounding (see the failures'
+text for the largest differences). Refusals: the C's message equals the Python setup's text for a hostile
+list of values (out of range, NaN, combinations the geometry, the fault grammar, the tip relief or the
+parameter set refuse); the FMI layer's own range check (check_parameters, fmu.c) precedes both and is
+not this module's.
+"""
+
+import ctypes
+import importlib.util
+import math
+import platform
+
+import numpy as np
+import pytest
+
+import gearte_native
+from gearte_build.build import SLAVE_SRC, package_dir
+from gearte_physics import kernel as K
+from gearte_physics.contact import BACK
+
+from test_native_stiffness import LIB_PATH
+
+pytestmark = pytest.mark.skipif(platform.system() != "Linux" or platform.machine() != "x86_64",
+                                reason="the committed test library is a linux x86_64 build")
+f64p = ctypes.POINTER(ctypes.c_double)
+i64p = ctypes.POINTER(ctypes.c_int64)
+EPS = np.finfo(float).eps
+DELTA_GEO = 1e-12          # the C geometry's documented bound (tests/test_native_stiffness.py)
+DELTA_K = 1e-12            # the C mesh stiffness's documented bound (tests/test_native_stiffness.py)
+OMEGA_LIMIT, THETA_LIMIT = 1e4, 1e9
+
+_D, _I, _S = ctypes.c_double, ctypes.c_int, ctypes.c_char_p
+#: GpSettings (pair_model.h), field by field
+SETTINGS = ([("preset", _S), ("preset_id", _I), ("fault", _S), ("fault_class", _I), ("fault_severity", _D),
+             ("fault_tooth", _I), ("omega_in_start", _D), ("mu", _D), ("zeta_mesh", _D), ("points_per_mesh", _I)]
+            + [(n, _D) for n in ("runout_p", "runout_phase_p", "runout_g", "runout_phase_g", "module")]
+            + [("z_p", _I), ("z_g", _I)]
+            + [(n, _D) for n in ("pressure_angle", "addendum_coef", "clearance_coef", "width_p", "width_g",
+                                 "bore_radius_p", "bore_radius_g", "E", "nu", "density", "I_p", "I_g", "m_p", "m_g",
+                                 "k_bearing", "c_bearing", "J_shaft_in", "J_shaft_out", "backlash", "k_shaft_in",
+                                 "k_shaft_out", "tip_relief_p", "tip_relief_length_p", "tip_relief_g",
+                                 "tip_relief_length_g")]
+            + [(n, _I) for n in ("tip_relief_shape", "accuracy_grade", "pinion_specimen", "gear_specimen",
+                                 "housing")]
+            + [("housing_modes", _S), ("mounting", _I)])
+
+
+class GpSettings(ctypes.Structure):
+    _fields_ = SETTINGS
+
+
+class GpInfo(ctypes.Structure):
+    _fields_ = ([("preset_name", _S), ("z1", _I), ("z2", _I), ("points_per_mesh", _I)]
+                + [(n, _D) for n in ("Rb1", "Rb2", "loa_length", "P", "D", "dphi", "s_A", "s_pitch", "phi_pitch",
+                                     "mp", "mg", "Ip", "Ig", "kp", "kg", "cp", "cg", "mu", "me", "k_mean", "beta",
+                                     "backlash", "zeta_mesh", "runout_p", "runout_g", "runout_ph_p", "runout_ph_g")]
+                + [(n, _I) for n in ("has_runout", "has_sources", "extended", "flex_in", "flex_out")]
+                + [(n, _D) for n in ("k_shaft_in", "c_shaft_in", "J_shaft_in", "k_shaft_out", "c_shaft_out",
+                                     "J_shaft_out")]
+                + [("n_seg", _I), ("seg_per_period", _I), ("n_nodes", ctypes.c_size_t), ("n_relief", _I),
+                   ("relief", _D * 8), ("n_broken", _I), ("broken", _I * 16), ("housing", _I)])
+
+
+class GmLayout(ctypes.Structure):
+    _fields_ = [(s, _I) for s in ("n", "a_in", "va_in", "a_out", "va_out", "w0", "n_obs", "n_obs_out", "two_way")]
+
+
+MATRICES = ("A0", "AK", "Af", "Afp", "Afg", "C_bearing", "C_obs", "seat_rows", "m_row", "md_row", "w_row", "scale")
+
+
+class GmMatrices(ctypes.Structure):
+    _fields_ = [(s, f64p) for s in MATRICES] + [("beta_s", _D)]
+
+
+@pytest.fixture(scope="module")
+def lib():
+    lib = ctypes.CDLL(str(LIB_PATH))
+    lib.gp_model_new.restype = ctypes.c_void_p
+    lib.gp_model_new.argtypes = [ctypes.POINTER(GpSettings), _D, _D, ctypes.c_char_p, ctypes.c_size_t]
+    lib.gp_model_free.argtypes = [ctypes.c_void_p]
+    for name, t in (("gp_info", GpInfo), ("gp_kernel_model", K._Model), ("gp_layout", GmLayout),
+                    ("gp_matrices", GmMatrices)):
+        getattr(lib, name).restype = ctypes.POINTER(t)
+        getattr(lib, name).argtypes = [ctypes.c_void_p]
+    lib.gp_node_coefficients.argtypes = [ctypes.c_void_p, _I] + [ctypes.POINTER(f64p)] * 4
+    lib.gp_slot_terms.argtypes = [ctypes.c_void_p, _I] + [ctypes.POINTER(f64p)] * 4
+    lib.gp_slot_terms.restype = None
+    lib.gp_seg_relief.restype = i64p
+    lib.gp_seg_relief.argtypes = [ctypes.c_void_p]
+    lib.gp_segment_of.restype = _I
+    lib.gp_segment_of.argtypes = [ctypes.c_void_p, _D]
+    return lib
+
+
+@pytest.fixture(scope="module")
+def slave_module():
+    spec = importlib.util.spec_from_file_location("GearPair_for_native_test", SLAVE_SRC / "GearPair.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+class _StubSimulator:
+    """What setup needs of GearPairSimulator (the tables are not this module's)."""
+
+    def __init__(self, params):
+        self.params = params
+
+    def initialise(self, *args):
+        pass
+
+    def output_values(self):
+        return [0.0] * 27
+
+
+@pytest.fixture(scope="module")
+def slave(slave_module):
+    s = slave_module.GearPair(instance_name="native-pair-model", resources=str(package_dir("gearte_physics").parent),
+                              visible=False, fmi2_status_protocol=1)
+    return s
+
+
+@pytest.fixture(scope="module")
+def starts(slave):
+    return {n: slave.__dict__[n] for n in slave._params}
+
+
+def python_model(slave_module, slave, starts, values, monkeypatch):
+    """(params, None) from the slave's setup with ``values`` over the starts, or (None, message)."""
+    made = {}
+
+    def shared(dyn, key, make_params):
+        made["params"] = make_params()
+        return _StubSimulator(made["params"])
+
+    monkeypatch.setattr(slave_module, "_shared_model", shared)
+    slave.__dict__.update(starts)
+    slave.__dict__.update(values)
+    try:
+        slave.setup()
+    except ValueError as e:
+        return None, str(e)
+    return made["params"], None
+
+
+def c_settings(starts, values):
+    v = dict(starts, **values)
+    keep = []
+    kw = {}
+    for name, t in SETTINGS:
+        x = v[name]
+        if t is _S:
+            b = x.encode() if isinstance(x, str) else x
+            keep.append(b)
+            kw[name] = b
+        else:
+            kw[name] = x
+    return GpSettings(**kw), keep
+
+
+def c_model(lib, starts, values):
+    s, keep = c_settings(starts, values)
+    msg = ctypes.create_string_buffer(4096)
+    m = lib.gp_model_new(ctypes.byref(s), OMEGA_LIMIT, THETA_LIMIT, msg, 4096)
+    return m, msg.value.decode()
+
+
+def _a(ptr, n, dtype=float):
+    return np.ctypeslib.as_array(ptr, shape=(n,)).astype(dtype) if n else np.zeros(0, dtype)
+
+
+def _bits(a, b, what):
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape, f"{what}: shapes {a.shape} {b.shape}"
+    bad = ~((a == b) | (np.isnan(a) & np.isnan(b)))
+    assert not bad.any(), f"{what}: {int(bad.sum())} differ, first at {np.argwhere(bad)[0]}: {a[bad][0]!r} vs {b[bad][0]!r}"
+
+
+def _close(a, b, tol, what):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape, f"{what}: shapes {a.shape} {b.shape}"
+    d = float(np.max(np.abs(a - b))) if a.size else 0.0
+    assert d <= tol, f"{what}: largest difference {d:.3g} > {tol:.3g}"
+    return d
+
+
+def compare(lib, m, params):
+    """Every value of the C model against the Python's (the bounds of the module docstring)."""
+    mm = params.model
+    mk = K.ModelKernel(mm, OMEGA_LIMIT, THETA_LIMIT)
+    pk, ck = mk.struct, lib.gp_kernel_model(m).contents
+    info = lib.gp_info(m).contents
+    n, n_seg = mm.n, mm.n_seg
+    two_pi = 2.0 * math.pi
+    ang = DELTA_GEO * two_pi
+    kmax = max(float(np.max(np.abs(np.asarray(params.stiffness.k_pair_N_per_m)))), 1.0)
+    ktol = 4.0 * DELTA_K * kmax
+    # ---- integers and flags: equal ----
+    for f in ("n", "n_seg", "z1", "n_err", "has_sources", "extended", "has_runout", "has_gap", "flex_in", "flex_out",
+              "a_in", "va_in", "a_out", "va_out", "has_obs", "corner_n", "n_relief"):
+        assert getattr(ck, f) == getattr(pk, f), f
+    for f, cnt in (("seg_n", n_seg), ("seg_slots", 4 * n_seg), ("seg_has_k", 4 * n_seg), ("seg_corner", n_seg),
+                   ("seg_gap", n_seg), ("nominal", n_seg), ("node_off", n_seg + 1)):
+        _bits(_a(ctypes.cast(getattr(ck, f), i64p), cnt, np.int64),
+              _a(ctypes.cast(getattr(pk, f), i64p), cnt, np.int64), f)
+    _bits(_a(lib.gp_seg_relief(m), n_seg, np.int64), np.array(mm.seg_relief, dtype=np.int64), "seg_relief")
+    assert info.seg_per_period == mm.seg_per_period and info.n_nodes == sum(len(x) for x in mm.node_phi)
+    assert info.extended == int(mm.extended) and info.flex_in == int(mm.flex_in)
+    # ---- scalars ----
+    for f, tol in (("Rb1", DELTA_GEO), ("Rb2", DELTA_GEO), ("P", DELTA_GEO), ("D", DELTA_GEO), ("mp", DELTA_GEO),
+                   ("mg", DELTA_GEO), ("kp", 0), ("cp", 0), ("kg", 0), ("cg", 0), ("mu", 0), ("backlash", DELTA_GEO),
+                   ("beta", DELTA_K), ("runout_p", 0), ("runout_g", 0), ("runout_ph_p", 0), ("runout_ph_g", 0),
+                   ("two_pi", 0), ("omega_limit", 0), ("theta_limit", 0), ("corner_span", DELTA_GEO),
+                   ("corner_dx", DELTA_GEO), ("corner_inv_dx", DELTA_GEO)):
+        a, b = getattr(ck, f), getattr(pk, f)
+        assert abs(a - b) <= tol * abs(b), (f, a, b)
+    for f, py, tol in (("s_A", mm.s_A, DELTA_GEO), ("s_pitch", mm.s_pitch, DELTA_GEO),
+                       ("phi_pitch", mm.phi_pitch, 1e3 * DELTA_GEO), ("k_mean", mm.k_mean, DELTA_K),
+                       ("me", mm.me, DELTA_GEO), ("Ip", mm.Ip, DELTA_GEO), ("Ig", mm.Ig, DELTA_GEO),
+                       ("loa_length", mm.loa_length, DELTA_GEO), ("dphi", mm.dphi, DELTA_GEO)):
+        assert abs(getattr(info, f) - py) <= tol * abs(py), (f, getattr(info, f), py)
+    # ---- angles ----
+    for f, cnt in (("seg_a", n_seg), ("seg_start", n_seg), ("seg_end", n_seg)):
+        _close(_a(ctypes.cast(getattr(ck, f), f64p), cnt), _a(ctypes.cast(getattr(pk, f), f64p), cnt), ang, f)
+    tot = int(info.n_nodes)
+    _close(_a(ctypes.cast(ck.node_phi, f64p), tot), np.concatenate(mm.node_phi), ang, "node_phi")
+    rel = np.asarray(mm._relief or np.zeros((0, 4)), dtype=float).reshape(-1)
+    crel = _a(ctypes.cast(ck.relief, f64p), rel.size)
+    if rel.size:      # (a0 rad, q 1/rad, C m, parabolic): a0 from P, D and the length, q = Rb1 / L
+        _close(crel, rel, 1e3 * DELTA_GEO * np.max(np.abs(rel[1::4])), "relief")
+        _bits(crel[2::4], rel[2::4], "relief amounts")
+        _bits(crel[3::4], rel[3::4], "relief shapes")
+    # ---- stiffness ----
+    _close(_a(ctypes.cast(ck.slot_k, f64p), 4 * tot), _a(ctypes.cast(pk.slot_k, f64p), 4 * tot), ktol, "slot_k")
+    arms = max(mm.loa_length, 1.0)
+    for slot in range(4):
+        ptrs = [f64p() for _ in range(4)]
+        lib.gp_slot_terms(m, slot, *[ctypes.byref(p) for p in ptrs])
+        c_terms = [_a(p, tot) for p in ptrs]
+        for t in range(4):
+            py = np.concatenate([sl[slot][t] if sl[slot] is not None else np.zeros(len(x))
+                                 for sl, x in zip(mm.node_slot, mm.node_phi)])
+            _close(c_terms[t], py, ktol * (arms if t >= 2 else 1.0), f"slot {slot} term {t}")
+    for config in list(range(16)) + [BACK]:
+        ptrs = [f64p() for _ in range(4)]
+        assert lib.gp_node_coefficients(m, 16 if config == BACK else config, *[ctypes.byref(p) for p in ptrs]) == 0
+        py = mm.node_coefficients(config)
+        for t in range(4):
+            _close(_a(ptrs[t], tot), np.concatenate([c[t] for c in py]), ktol * (arms if t >= 2 else 1.0),
+                   f"node coefficients config {config} term {t}")
+    assert lib.gp_node_coefficients(m, 17, *[ctypes.byref(f64p()) for _ in range(4)]) == -1
+    # ---- error table, corner tables ----
+    if mm._err_coef is not None:
+        py = np.asarray(mm._err_coef, dtype=float)
+        c = _a(ctypes.cast(ck.err_coef, f64p), py.size).reshape(py.shape)
+        P = mm.P
+        scaled = lambda x: x * P ** np.arange(4)    # noqa: E731  (coefficients in u / P)
+        er = mm.errors
+        emax = np.max(np.abs(er.evaluate(np.linspace(0.0, er.n_cycles * P, 20001))[0]))
+        from gearte_physics import pair_errors as PE
+        nodes = PE._CHEB_NODES
+        vander = (nodes * P)[:, None] ** np.arange(4)[None, :]
+        weights = np.abs(np.linalg.inv(nodes[:, None] ** np.arange(4)[None, :])).sum(axis=1).max()
+        tol = 2.0 * np.linalg.cond(vander) * EPS * weights * emax
+        _close(scaled(c), scaled(py), tol, "err_coef")
+    if mm.corner is not None:
+        cn = int(pk.corner_n) + 1
+        rows = [mm.corner.tab["leave"][i] for i in range(3)] + [mm.corner.tab["enter"][i] for i in range(3)]
+        c = _a(ctypes.cast(ck.corner, f64p), 6 * cn).reshape(6, cn)
+        for r in range(6):
+            k = r % 3
+            tol = 1e-15 * (2.0 * 48 ** 2 / mm.corner.span) ** k    # tests/test_native_gaps.py's bound
+            _close(c[r], rows[r], tol, f"corner row {r}")
+    # ---- system matrices ----
+    lay = lib.gp_layout(m).contents
+    mats = lib.gp_matrices(m).contents
+    assert lay.n == n and lay.w0 == mm.W0 and lay.n_obs == mm.n_obs
+    scale = np.abs(mm.A0).max()
+    for name, py in (("A0", mm.A0), ("AK", mm.AK), ("Af", mm.Af), ("Afp", mm.Afp), ("Afg", mm.Afg),
+                     ("C_bearing", mm.C_bearing), ("m_row", mm.m_row), ("md_row", mm.md_row), ("w_row", mm.w_row),
+                     ("seat_rows", mm.seat_rows)):
+        py = np.asarray(py, dtype=float)
+        c = _a(getattr(mats, name), py.size).reshape(py.shape)
+        # the geometry's and stiffness's relative bounds through one product of entries (beta in w)
+        tol = 4.0 * (DELTA_GEO + DELTA_K) * max(np.abs(py).max(), EPS * scale)
+        _close(c, py, tol, name)
+    sc = _a(mats.scale, n)
+    assert np.all(np.abs(sc - mm.scale) <= 4.0 * (DELTA_GEO + DELTA_K) * np.abs(mm.scale)), "scale"
+    _close(_a(ctypes.cast(ck.c_bear, f64p), 4 * n), np.asarray(mm.C_bearing).reshape(-1), 0.0, "c_bear")
+    # ---- segment_of ----
+    for th in np.linspace(-7.0, 13.0, 97):
+        assert lib.gp_segment_of(m, th) == mm.segment_of(th), th
+    return mm
+
+
+PRESETS = ("rig", "table2")
+FAULTS = {   # (String fault) or (fault_class, severity, tooth): both forms, every kind
+    "healthy": dict(fault="healthy"),
+    "crack": dict(fault="crack:50@3"),
+    "pitting": dict(fault="pitting:50@7"),
+    "broken": dict(fault="broken@2"),
+    "double-crack": dict(fault_class=5, fault_severity=30.0, fault_tooth=1),
+}
+EXTRAS = {
+    "plain": dict(),
+    "relief": dict(tip_relief_p=10e-6, tip_relief_g=5e-6),
+    "friction": dict(mu=0.08),
+    "shafts": "flexible",
+    "relief, friction, shafts": "all",
+}
+
+
+def _extras(preset, key):
+    v = EXTRAS[key]
+    shafts = dict(k_shaft_in=2e4, J_shaft_in=2e-3, k_shaft_out=3e4, J_shaft_out=5e-3)
+    if preset == "rig":
+        shafts_off = dict(k_shaft_in=0.0, k_shaft_out=0.0)
+    if v == "flexible":
+        return shafts if preset == "table2" else {}
+    if v == "all":
+        return dict(EXTRAS["relief"], **EXTRAS["friction"], **(shafts if preset == "table2" else {}),
+                    tip_relief_length_p=1.5e-3, tip_relief_shape=1)
+    return dict(v, **(shafts_off if preset == "rig" else {}))
+
+
+@pytest.mark.parametrize("extra", list(EXTRAS))
+@pytest.mark.parametrize("grade", [0, 3, 7])
+@pytest.mark.parametrize("fault", list(FAULTS))
+@pytest.mark.parametrize("preset", PRESETS)
+def test_the_model_equals_the_pythons(lib, slave_module, slave, starts, monkeypatch, preset, fault, grade, extra):
+    values = dict(preset=preset, accuracy_grade=grade, pinion_specimen=3, gear_specimen=5, mounting=2,
+                  points_per_mesh=40, **FAULTS[fault], **_extras(preset, extra))
+    params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    assert why is None, why
+    m, msg = c_model(lib, starts, values)
+    assert m, msg
+    try:
+        mm = compare(lib, m, params)
+        assert mm.n_seg == mm.z1 * mm.seg_per_period
+    finally:
+        lib.gp_model_free(m)
+
+
+NAN = float("nan")
+#: hostile values over the starts (preset table2 unless given): (label, values)
+HOSTILE = [
+    ("unknown preset", dict(preset="xyz")),
+    ("empty preset", dict(preset="")),
+    ("preset with a quote", dict(preset="ri'g")),
+    ("preset with a space", dict(preset="rig ")),
+    ("preset_id 2 = rig", dict(preset="xyz", preset_id=2)),
+    ("module NaN", dict(module=NAN)),
+    ("module large for the bores", dict(module=0.05, preset="rig")),
+    ("undercut", dict(z_p=18, addendum_coef=1.1, pressure_angle=0.34)),
+    ("bore above the root", dict(bore_radius_p=0.4)),
+    ("gear bore above the root", dict(preset="rig", bore_radius_g=0.4)),
+    ("contact ratio", dict(z_p=200, z_g=1000, addendum_coef=1.1, pressure_angle=0.34)),
+    ("width NaN", dict(width_g=NAN)),
+    ("E NaN", dict(E=NAN)),
+    ("nu out", dict(nu=0.5)),
+    ("density NaN", dict(density=NAN, preset="rig")),
+    ("negative inertia", dict(I_p=-1.0)),
+    ("infinite mass", dict(m_p=float("inf"))),
+    ("points_per_mesh low", dict(points_per_mesh=5)),
+    ("points_per_mesh high", dict(points_per_mesh=3000)),
+    ("mu 1", dict(mu=1.0)),
+    ("mu NaN", dict(mu=NAN)),
+    ("mu 0.995 (the physics accepts)", dict(mu=0.995, points_per_mesh=20)),
+    ("zeta 3", dict(zeta_mesh=3.0)),
+    ("runout 2 mm", dict(runout_p=2e-3)),
+    ("runout phase NaN", dict(runout_phase_g=NAN)),
+    ("backlash 0.5 m", dict(backlash=0.5)),
+    ("flexible shaft without its inertia", dict(k_shaft_in=1e3)),
+    ("flexible output shaft without its inertia", dict(k_shaft_out=1e3)),
+    ("shaft stiffness NaN", dict(k_shaft_in=NAN)),
+    ("crack 150 %", dict(fault="crack:150")),
+    ("crack text", dict(fault="crack:abc")),
+    ("pitting 40", dict(fault="pitting:40")),
+    ("tooth 99", dict(fault="broken@99")),
+    ("tooth -1", dict(fault="crack:10@-1")),
+    ("bare crack on table2", dict(fault="crack")),
+    ("JSON fault (not native)", dict(fault='{"faults": [{"kind": "broken", "tooth": 1}]}')),
+    ("control characters", dict(fault="crack:\t5\n")),
+    ("unknown word", dict(fault="wear:10")),
+    ("class crack severity 0 on table2", dict(fault_class=2)),
+    ("class crack severity 0 on rig (physical)", dict(fault_class=2, preset="rig", points_per_mesh=20)),
+    ("class broken severity 5", dict(fault_class=4, fault_severity=5.0)),
+    ("class crack tooth 60", dict(fault_class=2, fault_severity=10.0, fault_tooth=60)),
+    ("class crack tooth -1", dict(fault_class=2, fault_severity=10.0, fault_tooth=-1)),
+    ("class with a String fault", dict(fault_class=2, fault_severity=10.0, fault="crack")),
+    ("class pitting 40", dict(fault_class=3, fault_severity=40.0)),
+    ("class crack 12.345678901", dict(fault_class=2, fault_severity=12.345678901, points_per_mesh=20)),
+    ("class crack severity NaN", dict(fault_class=2, fault_severity=NAN)),
+    ("class healthy, tooth ignored", dict(fault_class=1, fault_tooth=999, points_per_mesh=20)),
+    ("class healthy, fault ' HEALTHY '", dict(fault_class=1, fault=" HEALTHY ", points_per_mesh=20)),
+    ("relief below its minimum", dict(tip_relief_p=5e-13)),
+    ("relief above its maximum", dict(tip_relief_g=2e-4)),
+    ("relief NaN", dict(tip_relief_p=NAN)),
+    ("relief length beyond the path", dict(tip_relief_p=10e-6, tip_relief_length_p=0.4)),
+    ("relief too steep", dict(tip_relief_p=10e-6, tip_relief_length_p=1e-5)),
+    ("long parabolic relief too steep", dict(preset="rig", tip_relief_g=1e-4, tip_relief_shape=1)),
+    ("long relief too steep", dict(preset="rig", tip_relief_p=1e-4, tip_relief_length_p=0.0, tip_relief_g=0.0)),
+    ("a length without relief", dict(tip_relief_length_g=0.4, points_per_mesh=20)),
+    ("grade 13", dict(accuracy_grade=13)),
+    ("grade -1", dict(accuracy_grade=-1)),
+    ("specimen -1", dict(accuracy_grade=5, pinion_specimen=-1)),
+    ("mounting -1", dict(accuracy_grade=5, mounting=-1)),
+    ("ISO scope: a 50 m gear", dict(module=0.05, z_g=1000, bore_radius_g=0.3, bore_radius_p=0.3, accuracy_grade=5)),
+    ("shape 2", dict(tip_relief_shape=2)),
+]
+
+
+@pytest.mark.parametrize("label", [h[0] for h in HOSTILE])
+def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatch, label):
+    """The C refuses what the slave's setup refuses, with its text; what it accepts, the C builds equal."""
+    values = dict(HOSTILE)[label]
+    try:
+        params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    except Exception as e:     # not a ValueError (e.g. an IndexError): the C must refuse, naming the parameter
+        params, why = None, f"<{type(e).__name__}: {e}>"
+    m, msg = c_model(lib, starts, values)
+    try:
+        if params is None:
+            assert not m, f"the C accepts what the Python refuses: {why}"
+            if "(not native)" in label:     # a form the C does not offer: refused, saying so
+                assert "natively" in msg and msg.startswith("parameter "), msg
+            elif why.startswith("<"):
+                assert msg.startswith("parameter "), msg
+            else:
+                assert msg == why
+        else:
+            assert m, f"the C refuses what the Python accepts: {msg}"
+            compare(lib, m, params)
+    finally:
+        if m:
+            lib.gp_model_free(m)
