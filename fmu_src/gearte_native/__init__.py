@@ -116,6 +116,10 @@ def main(argv=None) -> int:
         from .codegen import pytext_constants_header
 
         sys.stdout.write(pytext_constants_header())
+    elif args == ["presets-constants"]:
+        from .codegen import presets_constants_header
+
+        sys.stdout.write(presets_constants_header())
     elif args == ["stiffness-constants"]:
         from .codegen import stiffness_constants_header
 
@@ -123,6 +127,7 @@ def main(argv=None) -> int:
     else:
         print("usage: python -m gearte_native sha256 | guid NAME SHA256 | header NAME | stiffness-constants | faults-constants | "
           "housing-constants | pytext-constants | "
+          "presets-constants | "
           "ziggurat-tables",
           file=sys.stderr)
         return 2
