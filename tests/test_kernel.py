@@ -13,7 +13,13 @@ states, segment, configuration, clock, excitation polynomials, lags) and every o
   Python path started a few ulps away moves by as much. So the bound is
   ``|kernel - python| <= 1e-12 scale + 10 |python(ulps off) - python|`` (maxima over the run and
   over four patterns of 1-2 ulp offsets of the state: the round-off sensitivity of the Python path).
-- *free-running* (the non-chaotic cases): the same bound on the two trajectories.
+- *free-running* (the non-chaotic cases): the same bound on the two trajectories, with the Python
+  path's round-off sensitivity measured twice: runs started 1-2 ulps away (one perturbation), and runs
+  nudged by 1-2 ulps at every step (``_ulps_off`` before each step, the pattern cycling). The kernel's
+  other order of summation perturbs every step, not only the first: where the regime lets per-step
+  perturbations add up instead of decaying (reverse rotation rattling between free flight and the back
+  flank, where TE drifts freely between impacts) only the nudged runs show how far such a trajectory
+  moves (the kernel stays within ~3 times their spread there, and ~20 times the started-away runs').
 
 A wrong term in the kernel (a missed refresh, a sign, a table index) shows up far above both
 (a 1e-9 relative change of one excitation coefficient is ~1e3 times the bound in the smooth cases).
@@ -84,7 +90,24 @@ CASES = {
                              62.83, 0.1, 0.3, (1e-4,), True),
     "table2_broken_tip_relief": (lambda: params("table2", "broken", tip_relief_pinion_m=1.5e-6,
                                                 tip_relief_gear_m=0.5e-6), 62.83, 10.0, 10.0 * 48 / 19, (1e-4,), False),
+    # the broken tooth's gap segments (the kernel runs them: gap excitation per substep, level 3) on
+    # the rig at the three loads (tau_load 0.3, 10, 30 N·m, the pinion a third), with grade-7 specimens
+    # (corner contacts next to the gap) and without; 2000 steps = two passes over the broken tooth
+    **{f"rig_broken_{tl:g}Nm": (lambda: params("rig", "broken"), 62.83, tl / 3, tl, (1e-4,), tl < 1.0)
+       for tl in (0.3, 10.0, 30.0)},
+    **{f"rig_broken_grade7_{tl:g}Nm": (lambda: params("rig", "broken", accuracy_grade=7, **GRADE), 62.83, tl / 3,
+                                       tl, (1e-4,), True) for tl in (0.3, 10.0, 30.0)},
+    # reverse rotation without friction (direction +1 tables) and with it (direction -1), on the drive
+    # flank (torques as forward: the pair decelerates nothing, the flank carries) and over the gap
+    "rig_reverse_drive_flank_mu0": (lambda: params("rig"), -31.4, 10.0, 30.0, (1e-4,), False),
+    "rig_reverse_drive_flank_mu0.05": (lambda: params("rig", mu=0.05), -31.4, 10.0, 30.0, (1e-4,), False),
+    "rig_mu0_negative_speed": (lambda: params("rig"), -31.4, -5.0, -15.0, (1e-4,), False),
+    "rig_broken_reverse_mu0.05_10Nm": (lambda: params("rig", "broken", mu=0.05), -62.83, 10.0 / 3, 10.0, (1e-4,),
+                                       False),
 }
+#: the cases whose steps the kernel must run wholly by itself (no hand-back to Python)
+NO_HANDBACK = [c for c in CASES if c.startswith(("rig_broken", "rig_reverse", "table2_broken"))
+               or "negative_speed" in c]
 
 
 def _row(sim):
@@ -151,6 +174,8 @@ def test_kernel_equals_python_step_by_step(case):
     assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + 1e-300))})"
     if om > 0:     # the kernel did run (reverse rotation: the fast path never applies, in Python neither)
         assert handed_back < N_STEPS
+    if case in NO_HANDBACK:     # ... and ran every step by itself
+        assert handed_back == 0
 
 
 @needs_kernel
@@ -162,17 +187,110 @@ def test_kernel_equals_python_free_running(case):
     offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
     for pattern, off in zip(PATTERNS, offs):
         off.set_state(_ulps_off(off.get_state(), off._n, pattern))
-    sims = [py, ker] + offs
+    walks = [_start(make, om, ti, tl, False) for _ in range(2)]    # nudged at every step
+    sims = [py, ker] + offs + walks
     rows = {id(s): [] for s in sims}
     for i in range(N_STEPS):
         h = hs[i % len(hs)]
+        for q, w in enumerate(walks):
+            w.set_state(_ulps_off(w.get_state(), w._n, (i + q) % len(PATTERNS)))
         for s in sims:
             s.step(ti, tl, h)
             rows[id(s)].append(_row(s))
     P, K = (np.array(rows[id(s)]) for s in (py, ker))
-    E = np.max([np.abs(np.array(rows[id(s)]) - P).max(axis=0) for s in offs], axis=0)
+    E = np.max([np.abs(np.array(rows[id(s)]) - P).max(axis=0) for s in offs + walks], axis=0)
     ok, worst = _bound_holds(np.abs(K - P).max(axis=0), E, np.abs(P).max(axis=0))
     assert ok, f"{case}: kernel trajectory differs from Python's by {worst:.3g} x the bound"
+
+
+def _count_codes(sim):
+    """Wrap the simulator's gk_step so that it counts the kernel's return codes (an instrumented loop:
+    the product code is not touched)."""
+    codes = {}
+    raw = sim._kstep
+
+    def counting(p):
+        rc = raw(p)
+        codes[rc] = codes.get(rc, 0) + 1
+        return rc
+
+    sim._kstep = counting
+    return codes
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", NO_HANDBACK)
+def test_kernel_runs_every_step_itself(case):
+    """Over a broken tooth's gap segments and in reverse rotation (with friction: direction -1 tables)
+    the kernel runs every step by itself: gk_step returns only DONE (and TABLES, where the caller
+    builds tables the careful path meets first and the kernel retries), never PYTHON, PYREST, RETRY or
+    CAREFUL, and the path the case is there for is really taken (gap segments met, omega < 0)."""
+    make, om, ti, tl, hs, _chaotic = CASES[case]
+    sim = _start(make, om, ti, tl, True)
+    codes = _count_codes(sim)
+    gap_steps = reverse_steps = 0
+    for i in range(N_STEPS):
+        sim.step(ti, tl, hs[i % len(hs)])
+        gap_steps += sim.model.seg_gap[sim._g] != 0
+        reverse_steps += sim._z[11] < 0.0
+    assert set(codes) <= {kernel.DONE, kernel.TABLES}, codes
+    assert codes[kernel.DONE] == N_STEPS
+    if "broken" in case:
+        assert gap_steps > 0
+    if om < 0:
+        assert reverse_steps == N_STEPS
+
+
+def _wrapped_index_state(cells_before):
+    """A table2 simulator pair (Python path, kernel) whose state has theta_p ``cells_before`` node
+    cells (plus the substep's own advance) before the start of segment 0, written straight into the
+    state (set_state refuses it: it is outside its segment by more than 1e-6 rad). No stepping gets
+    there (a crossing lands within 1e-13 s of the boundary), but it is where the Python fast path's
+    ``i = int(c)`` (clipped above only) gives a negative node index off + i, which numpy reads from
+    the end of the table."""
+    make = lambda: params("table2")   # noqa: E731
+    py, ker = _start(make, 62.83, 10.0, 10.0 * 48 / 19, False), _start(make, 62.83, 10.0, 10.0 * 48 / 19, True)
+    for _ in range(5):
+        py.step(10.0, 10.0 * 48 / 19, 1e-4)
+    s = py.get_state()
+    n = py._n
+    g0 = int(s[n])
+    assert g0 == 0
+    ker.set_state(s)
+    for sim in (py, ker):
+        for g in range(sim.model.n_seg):     # every block built: the wrapped read meets real matrices
+            sim._tab.ensure(g)
+    start, invdx, _mmax, off, _end = py._tab.seginfo[0]
+    assert off == 0
+    dc = s[11] * 1e-4 * invdx            # the substep's advance in cells (level 0)
+    th = s[n + 1] + start - (cells_before + dc) / invdx
+    py._z[5] = th
+    ker._z[5] = th
+    return py, ker, (th - s[n + 1] - start) * invdx + dc * 0.8333333333333334, py._tab.A.shape[0]
+
+
+@needs_kernel
+def test_kernel_reads_a_negative_table_index_as_python_does():
+    """A fast-path node index before the table's start (Python: from its end) is read the same way by
+    the kernel instead of being handed back (RETRY); the step agrees with Python's to 1e-12 of each
+    component's scale (one step, matrix-vector sums in another order). One that lies before the
+    table's start by more than its length fails in Python (IndexError) and the kernel hands it back
+    so that Python raises it: the same error, never a read outside the table."""
+    py, ker, c_last, n_nodes = _wrapped_index_state(3.0)
+    assert c_last <= -1.0            # both CF4 lookups at a negative node index
+    codes = _count_codes(ker)
+    py.step(10.0, 10.0 * 48 / 19, 1e-4)
+    ker.step(10.0, 10.0 * 48 / 19, 1e-4)
+    assert set(codes) <= {kernel.DONE, kernel.TABLES}, codes
+    p, k = _row(py), _row(ker)
+    assert np.all(np.isfinite(p))
+    assert np.all(np.abs(k - p) <= 1e-12 * np.abs(p) + 1e-300), np.max(np.abs(k - p) / (np.abs(p) + 1e-300))
+    py, ker, _, _ = _wrapped_index_state(n_nodes + 2.0)
+    codes = _count_codes(ker)
+    for sim in (py, ker):
+        with pytest.raises(IndexError):
+            sim.step(10.0, 10.0 * 48 / 19, 1e-4)
+    assert codes == {kernel.RETRY: 1}
 
 
 @needs_kernel

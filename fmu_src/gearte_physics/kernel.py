@@ -9,10 +9,10 @@ stiffnesses, error coefficients, corner tables, tip relief), one table descripto
 and the layout of the per-simulator scalar array ``S`` (the ``S_*`` indices, as ``GK_S_*`` in the C).
 
 The kernel runs ``GearPairSimulator.step`` and ``output_values``: the fast path, and the careful path
-(``stepping.Stepper._substep_events``: segment crossings, contact events) for forward rotation; it
-hands a substep back to Python where it meets what it does not cover (a broken tooth's gap segment,
-reverse rotation, stiff modes, a remainder too stiff for a Taylor series); tables not yet built are
-built by Python on request and the substep retried. The Python code stays the definition (same
+(``stepping.Stepper._substep_events``: segment crossings, contact events) in either direction of
+rotation, over a broken tooth's gap segments too; it hands a substep back to Python only where the
+tables carry stiff modes or are too stiff for a Taylor series (``CAREFUL``); tables not yet built are
+built by Python on request and the substep retried (``TABLES``). The Python code stays the definition (same
 operations in the same order, ``-ffp-contract=off``) and the tests compare the two paths
 (``tests/test_kernel.py``). ``GEARTE_KERNEL=fast`` keeps the careful path in Python.
 :class:`KernelDriver` is the simulator's side of it (buffers, the step through the kernel).
@@ -83,7 +83,9 @@ class _Model(ctypes.Structure):
                                      "omega_limit theta_limit").split()]
                 + [("relief", _P)]
                 + [(f, _P) for f in ("seg_n seg_a seg_start seg_end seg_slots seg_has_k seg_corner seg_gap "
-                                     "nominal node_off node_phi slot_k err_coef corner c_obs c_bear").split()])
+                                     "nominal node_off node_phi slot_k err_coef corner c_obs c_bear").split()]
+                + [("gap_n", _I)] + [(f, _D) for f in "gap_P gap_D gap_W gap_dx gap_inv_dx".split()]
+                + [("gap", _P)])
 
 
 class _Tables(ctypes.Structure):
@@ -248,6 +250,14 @@ class ModelKernel:
             m.corner_span, m.corner_dx, m.corner_inv_dx = c.span, c.dx, c.inv_dx
         else:
             m.corner = ptr(np.zeros(6))
+        if mm.gap is not None:     # contact.GapTable: branch 1 (leave), branch 2 (enter)
+            gp = mm.gap
+            rows = [gp.tab[1][i] for i in range(3)] + [gp.tab[2][i] for i in range(3)]
+            m.gap = ptr(rows)
+            m.gap_n = len(rows[0]) - 1
+            m.gap_P, m.gap_D, m.gap_W, m.gap_dx, m.gap_inv_dx = gp.P, gp.D, gp.W, gp.dx, gp.inv_dx
+        else:
+            m.gap = ptr(np.zeros(6))
         m.c_obs = ptr(mm.C_obs[0] if mm.n_obs else np.zeros(mm.n))
         m.c_bear = ptr(mm.C_bearing)
         self._keep = keep

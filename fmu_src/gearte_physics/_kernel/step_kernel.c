@@ -5,14 +5,18 @@
  * arithmetic is bit-identical and only the matrix-vector products (numpy's BLAS vs the loops below)
  * differ in their order of summation. What is ported (names of the Python originals):
  *
- *   gk_step       GearPairSimulator.step: level selection, the excitation refresh per step and per
- *                 substep (Stepper._refresh_excitation, non-fresh, no energy booking, with
- *                 MeshModel.slot_excitation, excitation_state, pair_stiffness_slope, runout_terms,
- *                 CornerTable.at, tip_relief.relief_terms), the CF4 substeps from the interpolated
- *                 tables, both contact checks (the linear one of _fast_contact and
- *                 contact.contact_ok), the lag bookkeeping, the
- *                 divergence checks. A substep the fast path cannot take is handed back to Python
- *                 (return GK_CAREFUL) with every quantity as the Python path has it at that point.
+ *   gk_step       GearPairSimulator.step (_step_python, _substep): level selection (_near_gap's gap level
+ *                 included), the excitation refresh per step and per substep (Stepper._refresh_excitation,
+ *                 no energy booking, with MeshModel.slot_excitation, excitation_state,
+ *                 pair_stiffness_slope, runout_terms, gap_terms / GapTable.local, CornerTable.at,
+ *                 tip_relief.relief_terms; over a broken tooth's gap segment in every substep), the
+ *                 CF4 substeps from the interpolated tables (a negative node index read from the
+ *                 table's end, as numpy does), both contact checks (the linear one of _fast_contact
+ *                 and contact.contact_ok), the lag bookkeeping, the divergence checks, and the careful
+ *                 path (Stepper._substep_events in either direction of rotation: segment crossings,
+ *                 contact events, segment_transition). What it leaves to the caller: tables with
+ *                 stiff modes or too stiff for Taylor series (GK_CAREFUL), tables not built yet
+ *                 (GK_TABLES), another h or direction (GK_SWITCH); see step_kernel.h.
  *   gk_outputs    GearPairSimulator.output_values (no stiff-mode projection: Python does that case).
  *
  * Safety: no double is cast to an integer unless it is finite and in range (index_of; C99 6.3.1.4
@@ -126,6 +130,32 @@ static void corner_at(const gk_model *M, int side, double d, double *out)
     out[2] = g2;
 }
 
+/* GapTable.local (MeshModel.gap_terms): the broken tooth's gap on branch 1 (leave) or 2 (enter) at
+ * stretch angle phi, (g, dg/dphi, d2g/dphi2) */
+static void gap_local(const gk_model *M, int64_t branch, double phi, double *out)
+{
+    double d, s;
+    if (branch == 1) {
+        d = phi - M->gap_D;
+        s = 1.0;
+    } else {
+        d = M->gap_P - phi;
+        s = -1.0;
+    }
+    if (d <= 0.0)
+        d = 0.0;
+    else if (d > M->gap_W)
+        d = M->gap_W;
+    int64_t i = index_of(d * M->gap_inv_dx + 0.5, 0, M->gap_n);   /* (NaN: Python raises; bad_state) */
+    int64_t nn = M->gap_n + 1;
+    const double *G = M->gap + (branch == 1 ? 0 : 3) * nn, *G1 = G + nn, *G2 = G1 + nn;
+    double t = d - (double)i * M->gap_dx;
+    double g2 = G2[i];
+    out[0] = G[i] + t * (G1[i] + 0.5 * t * g2);
+    out[1] = s * (G1[i] + t * g2);
+    out[2] = g2;
+}
+
 /* tip_relief.relief_terms: the relief's separation at pair age `age` (rad) and its two derivatives,
  * each relief's piece picked at `piece_age` (an age inside the segment evaluated) */
 static void relief_terms(const gk_model *M, double age, double piece_age, double *out)
@@ -175,7 +205,7 @@ static int relief_varies(const gk_model *M, int64_t g)
     return 0;
 }
 
-/* MeshModel.slot_excitation (no gap segment): drive[3 j..], back[3 j..], presence flags */
+/* MeshModel.slot_excitation: drive[3 j..], back[3 j..], presence flags */
 static void slot_excitation(const gk_model *M, int64_t g, int64_t cycle, double th, double om,
                             double alpha, double thg, double omg, double *drive, int *dpres,
                             double *back, int *bpres)
@@ -239,7 +269,10 @@ static void slot_excitation(const gk_model *M, int64_t g, int64_t cycle, double 
         }
         int have = 0;
         double gt[3];
-        if (slot == 2) {
+        if (slot == 0 && M->seg_gap[g]) {   /* gap_terms: the same local angle as phi */
+            gap_local(M, M->seg_gap[g], phi, gt);
+            have = 1;
+        } else if (slot == 2) {
             double c[3];
             corner_at(M, 1, M->P - phi, c);
             gt[0] = c[0]; gt[1] = -c[1]; gt[2] = c[2];
@@ -391,9 +424,8 @@ static int64_t mesh_cycle(const gk_model *M, int64_t g, double base)
     return py_imod(py_imod(rev, M->n_err) * py_imod(M->z1, M->n_err) + M->seg_n[g], M->n_err);
 }
 
-/* Stepper._refresh_excitation(z, tab, book, fresh) without energy tracking. Returns -1 (nothing
- * done) over a broken tooth's gap segment (gap_terms stays in Python). */
-static int refresh_excitation(const gk_model *M, const gk_tables *T, double *z, double *S, int fresh)
+/* Stepper._refresh_excitation(z, tab, book, fresh) without energy tracking. */
+static void refresh_excitation(const gk_model *M, const gk_tables *T, double *z, double *S, int fresh)
 {
     int64_t g = (int64_t)S[GK_S_G], n = M->n;
     double base = S[GK_S_BASE];
@@ -404,10 +436,8 @@ static int refresh_excitation(const gk_model *M, const gk_tables *T, double *z, 
         z[E1] = 0.0;
         z[E2] = 0.0;
         S[GK_S_EXC_ON] = 0.0;
-        return 0;
+        return;
     }
-    if (M->has_gap && M->seg_gap[g])
-        return -1;
     S[GK_S_CLOCK] = 0.0;
     double th = z[TH], om = z[OM];
     double thg = (M->Rb1 * th - z[U]) / M->Rb2;
@@ -457,7 +487,6 @@ static int refresh_excitation(const gk_model *M, const gk_tables *T, double *z, 
             S[GK_S_EXC + 3 * j + q] = dpres[j] ? drive[3 * j + q] : 0.0;
     }
     S[GK_S_EXC_ON] = 1.0;
-    return 0;
 }
 
 /* contact.contact_ok */
@@ -551,10 +580,11 @@ static int near_gap(const gk_model *M, int64_t g, double base, double th, double
 }
 
 /* ================================================================================================
- * The careful path (stepping.Stepper._substep_events and what it calls), forward rotation, no stiff
+ * The careful path (stepping.Stepper._substep_events and what it calls), either direction, no stiff
  * modes, Taylor tables present. It runs on copies of the state and the scalars: where it meets what it
- * does not cover (tables of a configuration not yet built or met, a gap segment, reverse rotation) it
- * sets bail and the caller discards the copies, so Python takes that substep from the same state.
+ * does not cover (tables of a configuration not yet built, tables with stiff modes or too stiff for a
+ * Taylor series) it sets bail and the caller discards the copies, so that the substep is taken again
+ * (after the tables are built) or by Python from the same state.
  * ================================================================================================ */
 
 enum { SIDE_NONE, SIDE_END, SIDE_START, SIDE_FROM_START, SIDE_FROM_END };
@@ -1060,8 +1090,7 @@ static void set_fast_contact(careful *c)
 
 static void refresh(careful *c, double *z, int fresh)
 {
-    if (refresh_excitation(c->M, c->T, z, c->S, fresh) < 0)
-        c->bail = 1;
+    refresh_excitation(c->M, c->T, z, c->S, fresh);
 }
 
 /* Stepper._switch_config (book_as "contact") */
@@ -1163,8 +1192,9 @@ static void advance_c(careful *c, const double *zin, double dt, int64_t lv, int 
     advance(c, z, dt, lv, side, out);
 }
 
-/* contact.segment_transition, forward only: new configuration, slots to test */
-static int64_t segment_transition(careful *c, int64_t gp, int64_t gn, int64_t config, int *test, int *ntest)
+/* contact.segment_transition: new configuration, slots to test */
+static int64_t segment_transition(careful *c, int64_t gp, int64_t gn, int forward, int64_t config, int *test,
+                                  int *ntest)
 {
     const gk_model *M = c->M;
     *ntest = 0;
@@ -1172,15 +1202,20 @@ static int64_t segment_transition(careful *c, int64_t gp, int64_t gn, int64_t co
         return BACK;
     const int64_t *sp = M->seg_slots + 4 * gp, *sn = M->seg_slots + 4 * gn;
     const int64_t *kp = M->seg_has_k + 4 * gp, *kn = M->seg_has_k + 4 * gn;
-    int entry = M->seg_a[gn] == 0.0;
+    /* MeshModel.seg_is_entry: the segment starts where a pair enters */
+    int entry_fwd = forward && M->seg_a[gn] == 0.0, entry_back = !forward && M->seg_a[gp] == 0.0;
     int64_t nw;
     if (!M->extended) {
         int prev_k[2];
-        if (entry) {
+        if (entry_fwd) {
             nw = ((config & 1) << 1) | 1;
             test[(*ntest)++] = 0;
             prev_k[0] = 0;
             prev_k[1] = kp[0] != 0;
+        } else if (entry_back) {
+            nw = (config >> 1) & 1;
+            prev_k[0] = sp[1] && kp[1];
+            prev_k[1] = 0;
         } else {
             nw = config & 3;
             prev_k[0] = kp[0] != 0;
@@ -1198,7 +1233,7 @@ static int64_t segment_transition(careful *c, int64_t gp, int64_t gn, int64_t co
         return nw;
     }
     int carry[4];
-    if (entry) {
+    if (entry_fwd) {
         nw = ((config & 1) << 1) | (((config >> 1) & 1) << 3);
         carry[0] = 0;
         carry[1] = kp[0] != 0;
@@ -1211,6 +1246,12 @@ static int64_t segment_transition(careful *c, int64_t gp, int64_t gn, int64_t co
             nw |= 1;
             test[(*ntest)++] = 0;
         }
+    } else if (entry_back) {   /* the reverse: 1 -> 0, 3 -> 1, 0 -> 2 */
+        nw = ((config >> 1) & 1) | (((config >> 3) & 1) << 1) | ((config & 1) << 2);
+        carry[0] = sp[1] && kp[1];
+        carry[1] = sp[3] && kp[3];
+        carry[2] = kp[0] != 0;
+        carry[3] = 0;
     } else {
         nw = config & 15;
         for (int j = 0; j < 4; j++)
@@ -1230,15 +1271,24 @@ static int64_t segment_transition(careful *c, int64_t gp, int64_t gn, int64_t co
     return nw;
 }
 
-/* Stepper._next_segment(forward=True) and _on_segment_change(z, True) */
-static void next_segment(careful *c, double *z)
+/* Stepper._next_segment(forward) and _on_segment_change(z, forward) */
+static void next_segment(careful *c, double *z, int forward)
 {
     const gk_model *M = c->M;
     double *S = c->S;
-    int64_t g = (int64_t)S[GK_S_G] + 1;
-    if (g >= M->n_seg) {
-        g = 0;
-        S[GK_S_BASE] += M->two_pi;
+    int64_t g = (int64_t)S[GK_S_G];
+    if (forward) {
+        g += 1;
+        if (g >= M->n_seg) {
+            g = 0;
+            S[GK_S_BASE] += M->two_pi;
+        }
+    } else {
+        g -= 1;
+        if (g < 0) {
+            g = M->n_seg - 1;
+            S[GK_S_BASE] -= M->two_pi;
+        }
     }
     S[GK_S_G] = (double)g;
     if (!c->T->built[g]) {
@@ -1247,10 +1297,10 @@ static void next_segment(careful *c, double *z)
         c->need_g = g;
         return;
     }
-    int64_t gp = g == 0 ? M->n_seg - 1 : g - 1;
+    int64_t gp = forward ? (g == 0 ? M->n_seg - 1 : g - 1) : (g + 1 == M->n_seg ? 0 : g + 1);
     int64_t cfg = (int64_t)S[GK_S_CONFIG];
     int test[4], ntest;
-    int64_t nw = segment_transition(c, gp, g, cfg, test, &ntest);
+    int64_t nw = segment_transition(c, gp, g, forward, cfg, test, &ntest);
     if (nw != cfg) {
         S[GK_S_CONFIG] = (double)nw;
         c->T = tables_for(c, nw);
@@ -1293,7 +1343,7 @@ static void next_segment(careful *c, double *z)
     set_fast_contact(c);
 }
 
-/* Stepper._substep_events, forward rotation */
+/* Stepper._substep_events (either direction of rotation) */
 static void substep_events(careful *c, const double *zin, double tau, int64_t lv, double *out)
 {
     const gk_model *M = c->M;
@@ -1309,13 +1359,19 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
             break;
         double th = z[TH], om = z[OM];
         int64_t g = (int64_t)S[GK_S_G];
-        if (!(om > 0.0)) {
-            c->bail = 1;
-            return;
+        double b = 0.0;
+        int near = 0, side = SIDE_NONE, fwd = 1;
+        if (om > 0.0) {
+            b = S[GK_S_BASE] + M->seg_end[g];
+            near = th + om * rem * 1.05 + 2e-4 >= b;
+            side = SIDE_END;
+            fwd = 1;
+        } else if (om < 0.0) {
+            b = S[GK_S_BASE] + M->seg_start[g];
+            near = th + om * rem * 1.05 - 2e-4 <= b;
+            side = SIDE_START;
+            fwd = 0;
         }
-        double b = S[GK_S_BASE] + M->seg_end[g];
-        int near = th + om * rem * 1.05 + 2e-4 >= b;
-        int side = SIDE_END;
         if (!near) {
             advance_c(c, z, rem, lv, after, zr);
             vcopy(z, zr, n);
@@ -1328,7 +1384,7 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
             advance_c(c, z, rem, lv, after, zr);
             if (c->bail)
                 return;
-            if (zr[TH] < b) {
+            if (fwd ? zr[TH] < b : zr[TH] > b) {
                 vcopy(z, zr, n);
                 break;
             }
@@ -1352,17 +1408,18 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
                     S[GK_S_CLOCK] += rem - t1;
                 }
                 t1 = rem;
-                crossed = z[TH] >= b;
+                crossed = fwd ? z[TH] >= b : z[TH] <= b;
                 if (crossed)
                     continue;
                 break;
             }
             if (r < 0.0 && t1 + r < 0.0)
                 r = -t1;
+            /* (Python's re-propagation for r < 0 without taylor_ok: such tables never get here) */
             if (fabs(r) > c->T->quantum)
                 apply_taylor(c, z, z[TH] + 0.5 * z[OM] * r, r, zr);
             else
-                boundary_step(c, z, 1, r, zr);
+                boundary_step(c, z, fwd, r, zr);
             vcopy(z, zr, n);
             t1 += r;
             S[GK_S_CLOCK] += r;
@@ -1372,10 +1429,10 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
         t += t1;
         if (!crossed)
             break;
-        next_segment(c, z);
+        next_segment(c, z, fwd);
         if (c->bail)
             return;
-        after = SIDE_FROM_START;
+        after = fwd ? SIDE_FROM_START : SIDE_FROM_END;
     }
     vcopy(out, z, n);
 }
@@ -1402,11 +1459,9 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
         int64_t direction = (om < 0.0 && M->mu > 0.0) ? -1 : 1;
         if (!(isfinite(tau_in) && isfinite(tau_load)) || h != T->h || direction != T->direction)
             return GK_SWITCH;
-        if (M->has_gap && M->seg_gap[g])
-            return GK_PYTHON;
         z[TIN] = tau_in;
         z[TLOAD] = tau_load;
-        if (M->has_sources)
+        if (M->has_sources && !(M->has_gap && M->seg_gap[g]))   /* (a gap segment: per substep below) */
             refresh_excitation(M, T, z, S, 0);
         lv = 0;
         double adv = om > 0 ? om * h : -om * h;
@@ -1426,21 +1481,21 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
         }
     } else {
         lv = lv_in;
-        if (M->has_gap && M->seg_gap[g]) {   /* the careful path entered a gap segment */
-            S[GK_S_K] = (double)k0;
-            S[GK_S_LV] = (double)lv;
-            return GK_PYREST;
-        }
     }
     double tau = h / (double)(1 << lv);
     double beta = M->beta;
     double zm[NMAX], zn[NMAX];
     int can_careful = !T->has_stiff && T->taylor_ok;
+    int64_t n_nodes = T->n_nodes;
     for (int64_t k = k0; k < (1 << lv); k++) {
+        /* _substep's refresh: over a gap segment in every substep (the first too: the step's entry
+         * skipped it); in the later ones where a tip-corner contact carries or a pair is inside its
+         * tip relief. (mode 2: substep k0's refresh is done.) */
+        int gap_refresh = M->has_gap && M->seg_gap[g];
         int corner_refresh = M->extended && ((config & 12) || ((config & 2) && M->seg_corner[g]));
         if (!corner_refresh && relief_varies(M, g))
             corner_refresh = 1;   /* a pair inside its tip relief: the excitation refreshed per substep */
-        if (corner_refresh && k && !(mode == 2 && k == k0))
+        if ((gap_refresh || (corner_refresh && k)) && !(mode == 2 && k == k0))
             refresh_excitation(M, T, z, S, 0);
         double th = z[TH], om = z[OM];
         double start = T->seg_start[g], invdx = T->seg_invdx[g], end = T->seg_end[g];
@@ -1450,22 +1505,26 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
         if (om > 0.0 && th + 1.02 * om * tau + 2e-4 < base + end) {
             double c0 = (th - base - start) * invdx;
             double dc = om * tau * invdx;
+            /* Python: i = int(c), clipped above only; a negative node index off + i reads from the
+             * end of the arrays (node n_nodes + off + i), one before -n_nodes raises IndexError */
             double c = c0 + dc * 0.16666666666666666;
-            int64_t i = index_of(c, -off - 1, mmax - 1);
-            if (off + i < 0) {   /* (Python would index from the end: let it) */
+            int64_t i = index_of(c, -off - n_nodes - 1, mmax - 1);
+            int64_t node = off + i < 0 ? off + i + n_nodes : off + i;
+            if (node < 0) {
                 S[GK_S_K] = (double)k;
                 S[GK_S_LV] = (double)lv;
                 return GK_RETRY;
             }
-            interp_apply(Phh + (off + i) * n * n, Dhh + (off + i) * n * n, c - (double)i, z, zm, n);
+            interp_apply(Phh + node * n * n, Dhh + node * n * n, c - (double)i, z, zm, n);
             c = c0 + dc * 0.8333333333333334;
-            i = index_of(c, -off - 1, mmax - 1);
-            if (off + i < 0) {
+            i = index_of(c, -off - n_nodes - 1, mmax - 1);
+            node = off + i < 0 ? off + i + n_nodes : off + i;
+            if (node < 0) {
                 S[GK_S_K] = (double)k;
                 S[GK_S_LV] = (double)lv;
                 return GK_RETRY;
             }
-            interp_apply(Phh + (off + i) * n * n, Dhh + (off + i) * n * n, c - (double)i, zm, zn, n);
+            interp_apply(Phh + node * n * n, Dhh + node * n * n, c - (double)i, zm, zn, n);
             int ok = 0;
             if (zn[TH] < base + end) {
                 double clock = S[GK_S_CLOCK];
@@ -1507,11 +1566,7 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
                 g = (int64_t)S[GK_S_G];
                 config = (int64_t)S[GK_S_CONFIG];
                 can_careful = !T->has_stiff && T->taylor_ok;
-                if (M->has_gap && M->seg_gap[g] && k + 1 < (1 << lv)) {
-                    S[GK_S_K] = (double)(k + 1);
-                    S[GK_S_LV] = (double)lv;
-                    return GK_PYREST;
-                }
+                n_nodes = T->n_nodes;
                 continue;
             }
             if (cc.bail == 2) {

@@ -32,18 +32,24 @@ enum {
     GK_S_SIZE = 40
 };
 
-/* return codes of gk_step */
+/* return codes of gk_step. With S[GK_S_USE_CAREFUL] = 1 the kernel runs every step by itself except
+ * where the tables carry stiff modes (has_stiff) or are too stiff for Taylor series (!taylor_ok, or a
+ * remainder with |r| omega_max > 1): GK_CAREFUL there. GK_TABLES and GK_SWITCH ask the caller for
+ * tables and change nothing it must redo. */
 #define GK_DONE 0          /* the step is complete */
-#define GK_CAREFUL 1       /* substep S[GK_S_K] of level S[GK_S_LV] needs the careful path, then the rest */
-#define GK_PYTHON 2        /* nothing done: Python runs the whole step (over a broken tooth's gap) */
+#define GK_CAREFUL 1       /* substep S[GK_S_K] of level S[GK_S_LV] needs the careful path, then the rest
+                            * (stiff modes, a remainder too stiff for a Taylor series; or S[GK_S_USE_CAREFUL] = 0) */
+#define GK_PYTHON 2        /* nothing done: the current configuration has no tables in the registry, or
+                            * the state is larger than NMAX */
 #define GK_NONFINITE 3     /* the step is complete and the state is not finite */
 #define GK_OMEGA 4         /* the step is complete and omega_p is out of range */
-#define GK_RETRY 5         /* substep S[GK_S_K]: Python runs it whole (fast attempt included) */
-#define GK_PYREST 6        /* substeps S[GK_S_K]... of level S[GK_S_LV]: Python runs them (a gap segment) */
+#define GK_RETRY 5         /* substep S[GK_S_K]: its table index lies before the table's first node by more
+                            * than the table's length, where the Python definition fails (IndexError) */
+#define GK_PYREST 6        /* (no longer returned) */
 #define GK_SWITCH 8        /* nothing done: non-finite inputs, or the step needs other tables (h, direction) */
 #define GK_BADSTATE 9      /* nothing done: the state is not one the model can have (reason in S[GK_S_K]) */
 #define GK_TABLES 7        /* substep S[GK_S_K] needs the tables of configuration S[GK_S_NEED_CFG] built for
-                            * segment S[GK_S_NEED_G]: Python builds them and retries (mode 2), so which
+                            * segment S[GK_S_NEED_G]: the caller builds them and retries (mode 2), so which
                             * path runs a substep never depends on what was built before */
 
 typedef struct {
@@ -68,6 +74,11 @@ typedef struct {
     const double *corner;       /* 6 rows of corner_n + 1: leave G, G1, G2, enter G, G1, G2 */
     const double *c_obs;        /* n */
     const double *c_bear;       /* 4 x n: the bearing forces on the housing (centre - seat), MeshModel.C_bearing */
+    /* the broken tooth's gap (contact.GapTable; has_gap): its own P, D, W = P - D, cell size and inverse,
+     * gap_n cells; gap: 6 rows of gap_n + 1 values, branch 1 (leave) G, G1, G2, branch 2 (enter) G, G1, G2 */
+    int64_t gap_n;
+    double gap_P, gap_D, gap_W, gap_dx, gap_inv_dx;
+    const double *gap;
 } gk_model;
 
 typedef struct {
