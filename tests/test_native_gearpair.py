@@ -7,12 +7,13 @@ tests/test_native_tables.py), of the equilibrium's linear solve (Gaussian elimin
 and of the matrix-vector products. Rounding differences made at every step part two trajectories by a
 drift that grows with time; in the accelerations (whose RMS is a small difference of large bearing and
 mesh forces) it reaches 1e-8 of their RMS within 1 s, above the 1e-9 aimed at. The Python build parts
-from itself as fast: with its tables changed by 1 ulp (every entry times 1 +- 2^-52, signs drawn with a
-fixed seed) it parts from its own run by 2e-8 .. 4.5e-7 of the RMS in 1 s, 1 to 25 x what the native
+from itself as fast: with its tables and its start state changed by 1 ulp (every entry times
+1 +- 2^-52, signs drawn with a fixed seed) it parts from its own run by 2e-8 .. 4.5e-7 of the RMS in 1 s, 1 to 25 x what the native
 build does (measured: healthy grade 0 10 N.m 2.0e-7 against 1.1e-8; two-way housing 30 N.m 1.6e-7
 against 5.4e-8; grade 7 one-way housing 30 N.m 4.5e-7 against 1.9e-8). So each output must agree within
 1e-9 of its RMS or, where that is not met, within 4 x the Python's own 1-ulp-table parting of that output
-(observed ratio at most 1.02); TE RMS within 0.1 % always. Where a regime amplifies rounding into
+(observed ratio at most 1.02; the equilibrium's solve alone parts the first accelerations by 1e-9 of
+their RMS with the two-way housing); TE RMS within 0.1 % always. Where a regime amplifies rounding into
 another trajectory (rattle at 0.3 N.m with grade-7 errors) the comparison is statistical
 (test_rattle_is_statistical). A failure names the first step and output beyond the bound.
 """
@@ -64,8 +65,9 @@ def run(sim, tau_in, tau_load, n_steps, h=STEP_S):
 
 
 def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps):
-    """GearPairSimulator's run with every entry of its transition tables times 1 +- 2^-52 (signs drawn
-    with a fixed seed), on tables of its own (a private TableCache; the process's is untouched)."""
+    """GearPairSimulator's run with every entry of its transition tables and of its start state times
+    1 +- 2^-52 (signs drawn with a fixed seed), on tables of its own (a private TableCache; the
+    process's is untouched)."""
     rng = np.random.default_rng(20)
     levels = exact_step.Tables._levels
 
@@ -81,6 +83,10 @@ def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps):
     try:
         sim = dynamics.GearPairSimulator(params, STEP_S)
         sim.initialise(omega, tau_in, tau_load)
+        state = sim.get_state()       # and its start state: every value of z changed by 1 ulp
+        n = params.model.n
+        state[:n] *= 1.0 + 2.0 ** -52 * rng.choice((-1.0, 1.0), size=n)
+        sim.set_state(state)
         return run(sim, tau_in, tau_load, n_steps)
     finally:
         dynamics.TABLE_CACHE = saved
@@ -140,10 +146,10 @@ def test_native_simulator_grade7_one_way_housing_and_30Nm(lib):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fault", FAULTS[:4])
+@pytest.mark.parametrize("fault", FAULTS)
 def test_native_simulator_matrix(lib, fault):
-    """The matrix of faults x grades 0/3/7 x 0.3/10/30 N.m x housing off/on (rattle cases: see
-    test_rattle_is_statistical; the broken tooth: test_broken_tooth_is_refused_until_native)."""
+    """The matrix of faults x grades 0/3/7 x 0.3/10/30 N.m x housing off/on (the rattle cases: see
+    test_rattle_is_statistical)."""
     for grade in (0, 3, 7):
         for tau in (0.3, 10.0, 30.0):
             if grade == 7 and tau == 0.3:
@@ -192,19 +198,28 @@ def compare_or_refused(lib, *args, **kw):
 
 
 def test_reverse_rotation(lib):
-    """Reverse rotation with friction (the tables of direction -1): -600 rpm, -10 N.m, mu 0.05; the
-    start's configuration search passes through free flight (K = 0: the least-squares equilibrium)."""
-    compare_or_refused(lib, "healthy", 0, -10.0, 0, omega=-OMEGA0, mu=0.05, seconds=0.3)
+    """Reverse rotation with friction (the tables of direction -1, the sliding reversed): -600 rpm with
+    the balanced 10 N.m on the drive flank, mu 0.05, grade 3 (errors), two-way housing; 0.5 s (friction
+    slows the pair to -21 rad/s by 1 s, where a contact decision flips under a 1-ulp change of the
+    Python's own tables: both builds then take other trajectories)."""
+    assert compare_or_refused(lib, "healthy", 3, 10.0, 1, omega=-OMEGA0, mu=0.05, seconds=0.5)
+
+
+def test_negative_torque_start_in_the_backlash(lib):
+    """-10 N.m at -600 rpm: the start's configuration search passes through free flight (K = 0: the
+    least-squares equilibrium) and the pair flies onto the back flank: the first 2 ms (its impacts then
+    amplify rounding as any rattle does: test_rattle_is_statistical)."""
+    assert compare_or_refused(lib, "healthy", 0, -10.0, 0, omega=-OMEGA0, mu=0.05, seconds=0.002)
 
 
 def test_broken_tooth(lib):
-    """The broken tooth's gap segments (the C kernel's former Python path)."""
-    compare_or_refused(lib, "broken", 0, 10.0, 0)
+    """The broken tooth's gap segments (the C kernel's former Python path), housing on."""
+    assert compare_or_refused(lib, "broken", 0, 10.0, 1)
 
 
 def test_stiff_bearing(lib):
     """A stiff bearing (1e10 N/m: tables with the fastest modes; no overdamped ones)."""
-    compare_or_refused(lib, "healthy", 0, 10.0, 0, bearing_stiffness_N_per_m=1e10, seconds=0.3)
+    assert compare_or_refused(lib, "healthy", 0, 10.0, 0, bearing_stiffness_N_per_m=1e10, seconds=0.3)
 
 
 def test_overdamped_bearing_is_refused(lib):

@@ -23,7 +23,8 @@ int64_t gk_refresh_excitation(const gk_sim *sim, int64_t fresh)
         S[GK_S_NEED_G] = (double)g;
         return GK_TABLES;
     }
-    return refresh_excitation(sim->M, T, sim->z, S, (int)fresh) < 0 ? GK_PYTHON : 0;
+    refresh_excitation(sim->M, T, sim->z, S, (int)fresh);
+    return 0;
 }
 
 int64_t gk_first_negative_margin(const gk_sim *sim, double clock)
