@@ -463,3 +463,66 @@ def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatc
     finally:
         if m:
             lib.gp_model_free(m)
+
+
+def test_settings_have_one_field_per_fmu_parameter(starts):
+    """GpSettings names every parameter of the slave as the variable is named, and nothing else."""
+    assert sorted(n for n, _t in SETTINGS) == sorted(starts)
+    kinds = {str: _S, int: _I, float: _D}
+    assert all(kinds[type(starts[n])] is t for n, t in SETTINGS), "a field's C type is not its variable's"
+
+
+def test_presets_constants_are_generated_from_the_python():
+    from gearte_native.codegen import presets_constants_header
+
+    path = gearte_native.HERE / "GearPair" / "presets_constants.h"
+    assert path.read_text() == presets_constants_header(), "run bash fmu_src/gearte_native/build.sh"
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_the_fmu_defaults_equal_the_pythons(lib, slave_module, slave, starts, monkeypatch, preset):
+    """The starts themselves (100 points per mesh), and the preset's grade with friction and both reliefs."""
+    for values in (dict(preset=preset), dict(preset=preset, accuracy_grade=6, mu=0.05, tip_relief_p=4e-6,
+                                             tip_relief_g=4e-6, fault="broken@7", runout_p=2e-5, runout_g=1e-5)):
+        params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+        assert why is None, why
+        m, msg = c_model(lib, starts, values)
+        assert m, msg
+        try:
+            compare(lib, m, params)
+        finally:
+            lib.gp_model_free(m)
+
+
+@pytest.mark.parametrize("values", [dict(housing=1), dict(housing=2), dict(housing_modes="f=1200")])
+def test_the_housing_is_refused_until_it_is_native(lib, starts, values):
+    """The housing chain's C port is not in this build: refused with a message saying so (never silently
+    dropped)."""
+    m, msg = c_model(lib, starts, values)
+    assert not m and "natively" in msg and ("housing" in msg), msg
+
+
+def test_models_build_in_threads_alike(lib, starts):
+    """No globals: models built in parallel threads (ctypes releases the GIL) equal one built alone."""
+    import threading
+
+    values = dict(preset="rig", accuracy_grade=7, fault="crack:30@4", mu=0.1, points_per_mesh=30)
+    ref, msg = c_model(lib, starts, values)
+    assert ref, msg
+    n_ref = lib.gp_info(ref).contents.n_nodes
+    ref_k = _a(ctypes.cast(lib.gp_kernel_model(ref).contents.slot_k, f64p), 4 * n_ref).copy()
+    out = []
+
+    def work():
+        m, _ = c_model(lib, starts, values)
+        k = _a(ctypes.cast(lib.gp_kernel_model(m).contents.slot_k, f64p), 4 * n_ref).copy()
+        lib.gp_model_free(m)
+        out.append(k)
+
+    threads = [threading.Thread(target=work) for _ in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    lib.gp_model_free(ref)
+    assert len(out) == 6 and all(np.array_equal(k, ref_k) for k in out)

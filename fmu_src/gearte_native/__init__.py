@@ -46,6 +46,10 @@ STAMP = HERE / "SOURCES.sha256"
 SOURCE_PATTERNS = ("build.sh", "codegen.py", "src/*.h", "src/*.c", "host/*.c",
                    *(f"{m}/{ext}" for m in (*MODELS, *NOT_YET_NATIVE) for ext in ("*.h", "*.c")))
 
+#: files outside this folder the binaries are built from (relative to it), hashed after the patterns'
+#: files: the step kernel's shared header (GearPair/pair_model.h includes it for the kernel's gk_model)
+SHARED_SOURCES = ("../gearte_physics/_kernel/step_kernel.h",)
+
 #: the namespace of the native FMUs' GUIDs (a different FMU from the pythonfmu one of the same name)
 GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "urn:gearte:fmu:native")
 
@@ -55,7 +59,7 @@ def source_files() -> list[Path]:
     files = []
     for pattern in SOURCE_PATTERNS:
         files += sorted(HERE.glob(pattern))
-    return files
+    return files + [HERE / name for name in SHARED_SOURCES]
 
 
 def source_sha256() -> str:
@@ -63,7 +67,7 @@ def source_sha256() -> str:
     each binary reports (``gearte_native_source_sha256``)."""
     h = hashlib.sha256()
     for path in source_files():
-        h.update(path.relative_to(HERE).as_posix().encode() + b"\0")
+        h.update(Path(*path.parts[len(HERE.parts):]).as_posix().encode() + b"\0")   # "../x" for a shared one
         h.update(path.read_bytes() + b"\0")
     return h.hexdigest()
 

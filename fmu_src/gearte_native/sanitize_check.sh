@@ -22,6 +22,10 @@ TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 mkdir "$TMP/gearte_native"
 (cd "$HERE" && tar --exclude=__pycache__ -cf - .) | (cd "$TMP/gearte_native" && tar -xf -)
+# the shared sources outside the folder (gearte_native.SHARED_SOURCES: the copy's source hash reads them);
+# a folder without __init__.py, so the regular gearte_physics later on the path is still the one imported
+mkdir -p "$TMP/gearte_physics/_kernel"
+cp "$ROOT/fmu_src/gearte_physics/_kernel/step_kernel.h" "$TMP/gearte_physics/_kernel/"
 export PYTHONPATH="$ROOT/fmu_src${PYTHONPATH:+:$PYTHONPATH}"
 SHA=$("$PY" -m gearte_native sha256)
 [ "$SHA" = "$(cat "$HERE/SOURCES.sha256")" ] || { echo "sanitize_check: run build.sh first (stale binaries)" >&2; exit 2; }
@@ -43,7 +47,8 @@ gcc $SAN -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/gearte_host" "$HERE/host/gea
     "$ROOT/tests/test_native_rng.py" "$ROOT/tests/test_native_stiffness.py" \
     "$ROOT/tests/test_native_faults.py" "$ROOT/tests/test_native_gaps.py" \
     "$ROOT/tests/test_native_specimens.py" "$ROOT/tests/test_native_exact_step.py" \
-    "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" -k "not win64"
+    "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" \
+    "$ROOT/tests/test_native_pair_model.py" -k "not win64"
 cd "$ROOT"
 rc=0
 # -s: pytest must not capture stderr (a host killed by a sanitizer would lose the report); it is kept

@@ -1293,3 +1293,4 @@ const gt_gap_table *gp_gap_table(const GpModel *m) { return m->gap; }
 const gt_corner_table *gp_corner_table(const GpModel *m) { return m->corner; }
 const gp_error_table *gp_errors(const GpModel *m) { return m->has_errors ? &m->errors : NULL; }
 const int64_t *gp_seg_relief(const GpModel *m) { return m->seg_relief; }
+const double *gp_seg_b(const GpModel *m) { return m->seg_b; }

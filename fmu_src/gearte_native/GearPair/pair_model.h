@@ -19,40 +19,15 @@
 #include "mesh_model.h"
 #include "pair_errors.h"
 
-/* ---- the step kernel's model struct -------------------------------------------------------------
- * TODO(step_kernel.h split): this is a copy of gk_model as it is in
- * fmu_src/gearte_physics/_kernel/step_kernel.c; it is replaced by #include "step_kernel.h" once that
- * header is merged into main (then this block goes). */
-#ifndef GEARTE_STEP_KERNEL_H
-typedef struct {
-    int64_t n, n_seg, z1, n_err, has_sources, extended, has_runout, has_gap;
-    int64_t flex_in, flex_out, a_in, va_in, a_out, va_out, has_obs, corner_n, n_relief;
-    double beta, backlash, mu, Rb1, Rb2, P, D, two_pi;
-    double runout_p, runout_g, runout_ph_p, runout_ph_g;
-    double mp, mg, kp, cp, kg, cg;
-    double corner_span, corner_dx, corner_inv_dx, omega_limit, theta_limit;
-    const double *relief;
-    const int64_t *seg_n;
-    const double *seg_a;
-    const double *seg_start;
-    const double *seg_end;
-    const int64_t *seg_slots;
-    const int64_t *seg_has_k;
-    const int64_t *seg_corner, *seg_gap, *nominal;
-    const int64_t *node_off;
-    const double *node_phi;
-    const double *slot_k;
-    const double *err_coef;
-    const double *corner;
-    const double *c_obs;
-    const double *c_bear;
-} gk_model;
-#endif
+/* the step kernel's model struct gk_model: the kernel's shared header (its stamp covers it) */
+#include "../../gearte_physics/_kernel/step_kernel.h"
 
-/* contact configurations (contact.py): bit j = slot j loaded (0..15), GP_BACK the back flank */
+/* contact configurations (contact.py): bit j = slot j loaded (0..15; FULL = 3 the nominal pairs, ALL_DRIVE
+ * = 15 every slot), GP_BACK the back flank (step_kernel.h's FREE, FULL, BACK) */
 #define GP_N_SLOTS 4
-#define GP_FULL 15
 #define GP_FREE 0
+#define GP_FULL 3
+#define GP_ALL_DRIVE 15
 #define GP_BACK 16
 #define GP_N_CONFIGS 17
 
@@ -150,6 +125,8 @@ const double *gp_k_pair(const GpModel *m);
 const gt_gap_table *gp_gap_table(const GpModel *m);
 const gt_corner_table *gp_corner_table(const GpModel *m);
 const gp_error_table *gp_errors(const GpModel *m);
+/* per segment its local end phi_b (MeshModel.segments[g][2]; phi_a is gk_model's seg_a) */
+const double *gp_seg_b(const GpModel *m);
 /* MeshModel.seg_relief: per segment 1 where a nominal drive pair is inside a tip relief over it (the
  * simulator refreshes the excitation in every substep there), else 0 */
 const int64_t *gp_seg_relief(const GpModel *m);
