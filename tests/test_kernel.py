@@ -293,6 +293,120 @@ def test_kernel_reads_a_negative_table_index_as_python_does():
     assert codes == {kernel.RETRY: 1}
 
 
+#: contact keys of gk_first_negative_margin / gk_config_after (step_kernel.h) as contact.py spells them
+_KEYS = [("r", 0), ("r", 1), ("r", 2), ("r", 3), ("e", 0), ("e", 1), ("e", 2), ("e", 3), ("rb",), ("eb",)]
+
+
+@needs_kernel
+def test_excitation_state_entry_equals_python():
+    """gk_excitation_state (slot_excitation + excitation_state, for a C caller's equilibrium start)
+    equals MeshModel's bit for bit: scalar arithmetic in the same order, no matrix products. Over the
+    broken tooth's gap segments with grade-7 errors and corner contacts, every configuration, angles
+    across the revolution, with speed and acceleration."""
+    import ctypes
+
+    from gearte_physics.mesh_model import BACK
+
+    sim = _start(lambda: params("rig", "broken", accuracy_grade=7, **GRADE), 62.83, 10.0 / 3, 10.0, True)
+    mm = sim.model
+    out = (ctypes.c_double * 3)()
+    rng = np.random.default_rng(5)
+    gap_seen = 0
+    for g in range(mm.n_seg):
+        for th in np.linspace(mm.seg_start[g], mm.seg_end[g], 4) + 2 * np.pi * 3:
+            om, alpha = 62.83 * (1 + 0.1 * rng.standard_normal()), 300.0 * rng.standard_normal()
+            thg, omg = th * mm.Rb1 / mm.Rb2 + 1e-6, om * mm.Rb1 / mm.Rb2
+            cyc = int(th // mm.P)
+            drive, back = mm.slot_excitation(g, cyc, th, om, alpha, thg, omg)
+            for cfg in list(range(16)) + [BACK]:
+                want = mm.excitation_state(g, cfg, th, om, drive, back)
+                kernel.LIB.gk_excitation_state(sim._kmp, g, cyc, cfg, th, om, alpha, thg, omg, out)
+                assert tuple(out) == tuple(want), (g, th, cfg, tuple(out), want)
+            gap_seen += mm.seg_gap[g] != 0
+    assert gap_seen
+    kernel.LIB.gk_excitation_state(sim._kmp, mm.n_seg, 0, 3, 0.0, 1.0, 0.0, 0.0, 1.0, out)
+    assert all(np.isnan(list(out)))          # a segment out of range: NaN, no read outside the model
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", ["rig_broken_grade7_10Nm", "rig_broken_grade7_0.3Nm", "rig_mu0_negative_speed"])
+def test_init_entries_equal_python(case):
+    """gk_refresh_excitation, gk_first_negative_margin, gk_config_after and gk_switch_config (the
+    pieces of initialise a C caller needs) against Stepper's methods on a Python-path simulator set
+    to the same state, at states along a run: the excitation states and polynomials to 1e-12 of their
+    scale (the pinion acceleration's row product sums in another order, as in the step), the margin
+    keys, configurations, ring and fast-contact flag exactly. Tables not built yet: TABLES, naming the
+    configuration and segment, and nothing changed."""
+    from gearte_physics.mesh_model import BACK, config_after
+
+    make, om, ti, tl, hs, _ = CASES[case]
+    sim = _start(make, om, ti, tl, True)
+    py = GearPairSimulator(make(), use_kernel=False)
+    lib = kernel.LIB
+    S = sim._kS
+
+    def exc_flat(exc):
+        return None if exc is None else [v for ex in exc[:4] for v in (ex or (0.0, 0.0, 0.0))] + list(exc[4])
+
+    def close(a, b):
+        a, b = np.asarray(a), np.asarray(b)
+        return np.all(np.abs(a - b) <= 1e-12 * (np.abs(b).max() + 1e-300))
+
+    def same_state(zk, zp):      # the excitation states to 1e-12 of their scale, the rest untouched
+        return close(zk[14:17], zp[14:17]) and np.array_equal(np.delete(zk, [14, 15, 16]),
+                                                              np.delete(zp, [14, 15, 16]))
+
+    for c in list(range(16)) + [BACK]:
+        for key, name in enumerate(_KEYS):
+            assert lib.gk_config_after(c, key) == config_after(c, name)
+    checked = tables_asked = 0
+    for i in range(400):
+        sim.step(ti, tl, hs[0])
+        if i % 25:
+            continue
+        s = sim.get_state()
+        g = sim._g
+        for fresh in (0, 1):
+            sim.set_state(s)
+            sim._kpush()
+            assert lib.gk_refresh_excitation(sim._ksimp, fresh) == kernel.DONE
+            py.set_state(s)
+            py._refresh_excitation(py._z, py._tab, book=False, fresh=bool(fresh))
+            assert same_state(sim._kz, py._z)
+            assert bool(S[kernel.S_EXC_ON]) == (py._exc is not None)
+            if py._exc is not None:
+                assert close(S[kernel.S_EXC:kernel.S_EXC + 15], exc_flat(py._exc))
+                assert [bool(S[kernel.S_EXC_PRES + j]) for j in range(4)] == [x is not None for x in py._exc[:4]]
+        sim.set_state(s)
+        sim._kpush()
+        py.set_state(s)
+        for clock in (0.0, 3e-5):
+            key = lib.gk_first_negative_margin(sim._ksimp, clock)
+            bad = [k for k, v in py._margins(py._z, clock) if v < 0.0]
+            assert (_KEYS[key] if key >= 0 else None) == (bad[0] if bad else None)
+        for new in (0, 1, 2, 3, BACK):
+            sim.set_state(s)
+            sim._kpush()
+            cfg = int(S[kernel.S_CONFIG])
+            rc = lib.gk_switch_config(sim._ksimp, new)
+            if rc == kernel.TABLES:
+                tables_asked += 1
+                assert (S[kernel.S_NEED_CFG], S[kernel.S_NEED_G], S[kernel.S_CONFIG]) == (new, g, cfg)
+                sim._get_tables(sim._tab.h, new, sim._tab.direction)     # (built, and entered in the registry)
+                rc = lib.gk_switch_config(sim._ksimp, new)
+            assert rc == kernel.DONE
+            py.set_state(s)
+            py._switch_config(py._z, new)
+            assert (S[kernel.S_CONFIG], S[kernel.S_RING], bool(S[kernel.S_FAST_CONTACT])) == \
+                (py._config, py._ring, py._fast_contact)
+            assert same_state(sim._kz, py._z)
+            if py._exc is not None:
+                assert close(S[kernel.S_EXC:kernel.S_EXC + 15], exc_flat(py._exc))
+            checked += 1
+        sim.set_state(s)          # the run goes on from its own state
+    assert checked >= 50 and tables_asked > 0
+
+
 @needs_kernel
 def test_contact_loss_case_separates_and_recontacts():
     """The grade-7 light-load case exercises what it is there for: separations and re-contacts."""

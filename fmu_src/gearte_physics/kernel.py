@@ -175,6 +175,17 @@ def _load():
     lib.gk_step.argtypes = [_P]
     lib.gk_outputs.restype = _I
     lib.gk_outputs.argtypes = [_P]
+    # the entries a C caller initialises a simulator with (step_kernel.h; tests/test_kernel.py checks
+    # them against the Python they follow)
+    lib.gk_excitation_state.restype = None
+    lib.gk_excitation_state.argtypes = [_P, _I, _I, _I, _D, _D, _D, _D, _D, _P]
+    for name in ("gk_refresh_excitation", "gk_switch_config"):
+        getattr(lib, name).restype = _I
+        getattr(lib, name).argtypes = [_P, _I]
+    lib.gk_first_negative_margin.restype = _I
+    lib.gk_first_negative_margin.argtypes = [_P, _D]
+    lib.gk_config_after.restype = _I
+    lib.gk_config_after.argtypes = [_I, _I]
     return lib, f"compiled kernel {LIBRARY_PATH.name} (source sha256 {stamp[:12]})"
 
 

@@ -1648,6 +1648,100 @@ int64_t gk_step(const gk_sim *sim)
                 mode == 0 ? 0 : (int64_t)S[GK_S_K0], mode == 0 ? 0 : (int64_t)S[GK_S_LV_IN], mode);
 }
 
+/* ================================================================================================
+ * Entries for a caller in C that initialises a simulator itself (the native GearPair FMU): the pieces
+ * of GearPairSimulator.initialise and equilibrium_state that the step uses too.
+ * ================================================================================================ */
+
+/* slot_excitation + excitation_state (ks from pair_stiffness_slope at the local angle of th) */
+void gk_excitation_state(const gk_model *M, int64_t g, int64_t cycle, int64_t config, double th, double om,
+                         double alpha, double thg, double omg, double *E3)
+{
+    E3[0] = E3[1] = E3[2] = NAN;
+    if (!(g >= 0 && g < M->n_seg && ((config >= 0 && config <= 15) || config == BACK)))
+        return;
+    if (M->n_err)   /* (slot_excitation takes cycle +- 1 modulo n_err: the same, and no overflow) */
+        cycle = py_imod(cycle, M->n_err);
+    double ks[8], drive[12], back[12];
+    int dpres[4], bpres[4];
+    pair_stiffness_slope(M, g, local_angle(M, g, th), ks);
+    slot_excitation(M, g, cycle, th, om, alpha, thg, omg, drive, dpres, back, bpres);
+    excitation_state(M, config, om, drive, dpres, back, bpres, ks, E3);
+}
+
+/* the tables of the simulator's current configuration if they are there and built for its segment,
+ * else NULL with S[GK_S_NEED_CFG], S[GK_S_NEED_G] saying which */
+static const gk_tables *built_tables(const gk_sim *sim, int64_t config)
+{
+    int64_t g = (int64_t)sim->S[GK_S_G];
+    const gk_tables *T = sim->reg[config == BACK ? 16 : config];
+    if (T == NULL || !T->built[g]) {
+        sim->S[GK_S_NEED_CFG] = (double)config;
+        sim->S[GK_S_NEED_G] = (double)g;
+        return NULL;
+    }
+    return T;
+}
+
+int64_t gk_refresh_excitation(const gk_sim *sim, int64_t fresh)
+{
+    int64_t why = bad_state(sim->M, sim->z, sim->S, 1);
+    if (why) {
+        sim->S[GK_S_K] = (double)why;
+        return GK_BADSTATE;
+    }
+    const gk_tables *T = built_tables(sim, (int64_t)sim->S[GK_S_CONFIG]);
+    if (T == NULL)
+        return GK_TABLES;
+    refresh_excitation(sim->M, T, sim->z, sim->S, fresh != 0);
+    return GK_DONE;
+}
+
+int64_t gk_first_negative_margin(const gk_sim *sim, double clock)
+{
+    if (bad_state(sim->M, sim->z, sim->S, 1))
+        return -1;
+    careful c = {sim->M, sim->reg, NULL, sim->S, 0, 0, 0, NULL};
+    int keys[8];
+    double vals[8];
+    int m = margins(&c, sim->z, clock, keys, vals);
+    for (int q = 0; q < m; q++)
+        if (vals[q] < 0.0)
+            return keys[q];
+    return -1;
+}
+
+int64_t gk_config_after(int64_t config, int64_t key)
+{
+    if (!(key >= 0 && key <= 9))
+        return config;
+    return config_after(config, (int)key);
+}
+
+int64_t gk_switch_config(const gk_sim *sim, int64_t new_config)
+{
+    double *S = sim->S;
+    int64_t why = bad_state(sim->M, sim->z, S, 1);
+    if (!why && !((new_config >= 0 && new_config <= 15) || new_config == BACK))
+        why = BAD_CONFIG;
+    if (why) {
+        S[GK_S_K] = (double)why;
+        return GK_BADSTATE;
+    }
+    int64_t cfg = (int64_t)S[GK_S_CONFIG];
+    if (new_config == cfg)
+        return GK_DONE;
+    const gk_tables *T = built_tables(sim, new_config);
+    if (T == NULL)
+        return GK_TABLES;       /* (nothing changed: the caller builds them and calls again) */
+    if (new_config == FREE || new_config == BACK || cfg == FREE || cfg == BACK)
+        S[GK_S_RING] = RING_STEPS;
+    S[GK_S_CONFIG] = (double)new_config;
+    refresh_excitation(sim->M, T, sim->z, S, 1);
+    S[GK_S_FAST_CONTACT] = (S[GK_S_EXC_ON] == 0.0 && new_config == FULL) ? 1.0 : 0.0;
+    return GK_DONE;
+}
+
 /* GearPairSimulator.output_values without the stiff-mode projection (T->has_stiff: Python) */
 static void outputs(const gk_model *M, const gk_tables *T, const double *z, const double *S, double *out)
 {

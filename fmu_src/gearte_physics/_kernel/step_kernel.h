@@ -121,4 +121,28 @@ int64_t gk_abi(void);
 /* the SHA-256 (hex) of step_kernel.h followed by step_kernel.c that the binary was built from */
 const char *gk_source_sha256(void);
 
+
+/* For a caller in C that initialises the simulator itself (GearPairSimulator.initialise): */
+/* MeshModel.slot_excitation + excitation_state at pinion angle th (segment g, mesh cycle `cycle`, pinion
+ * acceleration alpha, gear angle and speed thg, omg), ks from pair_stiffness_slope at th's local
+ * angle: (E0, E1, E2) into E3 (NaN for a segment or configuration out of range) */
+void gk_excitation_state(const gk_model *M, int64_t g, int64_t cycle, int64_t config, double th, double om,
+                         double alpha, double thg, double omg, double *E3);
+/* Stepper._refresh_excitation(z, book=False, fresh) on sim->z and sim->S with the current
+ * configuration's tables: GK_DONE, GK_TABLES (those tables absent or not built for the segment:
+ * S[GK_S_NEED_CFG], S[GK_S_NEED_G] say which; nothing changed) or GK_BADSTATE (segment or
+ * configuration out of range, reason in S[GK_S_K]) */
+int64_t gk_refresh_excitation(const gk_sim *sim, int64_t fresh);
+/* the key of the first negative contact function of Stepper._margins at sim->z, `clock` s after the
+ * last refresh, or -1 if none: 0..3 ("r", j) loaded pair j releases, 4..7 ("e", j) unloaded pair j
+ * engages, 8 ("rb",) the back flank releases, 9 ("eb",) the back flank engages */
+int64_t gk_first_negative_margin(const gk_sim *sim, double clock);
+/* contact.config_after: the configuration after event `key` (keys as above; another key: config) */
+int64_t gk_config_after(int64_t config, int64_t key);
+/* Stepper._switch_config(z, new_config, book_as="contact"): ring after an impact or a separation,
+ * the excitation refreshed afresh, the fast-contact flag; GK_DONE, GK_TABLES (the new configuration's
+ * tables absent or not built for the segment: S[GK_S_NEED_CFG], S[GK_S_NEED_G]; nothing changed) or
+ * GK_BADSTATE */
+int64_t gk_switch_config(const gk_sim *sim, int64_t new_config);
+
 #endif
