@@ -43,7 +43,10 @@ class Instance:
                                modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.slave.instantiate(callbacks=self.log.callbacks, loggingOn=False)
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
+        # the Real outputs, then the Integer ones (GearPair's contact), read as such
+        self.real_outputs = [v.name for v in self.md.modelVariables if v.causality == "output" and v.type == "Real"]
+        self.int_outputs = [v.name for v in self.md.modelVariables if v.causality == "output" and v.type != "Real"]
+        self.outputs = self.real_outputs + self.int_outputs
 
     def set(self, name, value):
         v = self.vars[name]
@@ -56,7 +59,14 @@ class Instance:
             self.slave.setInteger(vr, [int(value)])
 
     def get_outputs(self) -> list:
-        return self.slave.getReal([self.vars[n].valueReference for n in self.outputs])
+        values = self.slave.getReal([self.vars[n].valueReference for n in self.real_outputs])
+        if self.int_outputs:
+            values = list(values) + [float(x) for x in
+                                     self.slave.getInteger([self.vars[n].valueReference for n in self.int_outputs])]
+        return values
+
+    def set_string(self, name, value):
+        self.slave.setString([self.vars[name].valueReference], [value])
 
     def close(self):
         try:
@@ -77,7 +87,10 @@ def run(fmu, parameters: dict, inputs: dict, stop_s: float = 1.0, h_s: float = 1
         s = inst.slave
         s.setupExperiment(startTime=0.0)
         for name, value in parameters.items():
-            inst.set(name, value)
+            if isinstance(value, str):
+                inst.set_string(name, value)
+            else:
+                inst.set(name, value)
         for name, f in inputs.items():
             inst.set(name, f(0.0))
         s.enterInitializationMode()

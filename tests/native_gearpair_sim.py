@@ -26,7 +26,7 @@ def simulator_sources() -> list[Path]:
     """The C sources of the simulator library: the simulator, the tables' numerics, the kernel (with its
     initialisation entries)."""
     g = NATIVE / "GearPair"
-    kernel = [g / "kernel_init_shim.c"] if (g / "kernel_init_shim.c").exists() else [KERNEL_DIR / "step_kernel.c"]
+    kernel = [KERNEL_DIR / "step_kernel.c"]
     return [g / "simulator.c", g / "exact_step.c", g / "eigen.c"] + kernel
 
 

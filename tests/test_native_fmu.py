@@ -297,7 +297,8 @@ def test_mutated_states_are_refused_or_restored_and_step(name, native_fmus):
     try:
         s = inst.slave
         s.setupExperiment(startTime=0.0)
-        inst.set("omega", 40.0)
+        if "omega" in inst.vars:     # ServoMotor, PowderBrake (GearPair: its default torques)
+            inst.set("omega", 40.0)
         s.enterInitializationMode()
         s.exitInitializationMode()
         _stepped(inst, 50)

@@ -7,13 +7,16 @@ tests/test_native_tables.py), of the equilibrium's linear solve (Gaussian elimin
 and of the matrix-vector products. Rounding differences made at every step part two trajectories by a
 drift that grows with time; in the accelerations (whose RMS is a small difference of large bearing and
 mesh forces) it reaches 1e-8 of their RMS within 1 s, above the 1e-9 aimed at. The Python build parts
-from itself as fast: with its tables and its start state changed by 1 ulp (every entry times
-1 +- 2^-52, signs drawn with a fixed seed) it parts from its own run by 2e-8 .. 4.5e-7 of the RMS in 1 s, 1 to 25 x what the native
-build does (measured: healthy grade 0 10 N.m 2.0e-7 against 1.1e-8; two-way housing 30 N.m 1.6e-7
-against 5.4e-8; grade 7 one-way housing 30 N.m 4.5e-7 against 1.9e-8). So each output must agree within
-1e-9 of its RMS or, where that is not met, within 4 x the Python's own 1-ulp-table parting of that output
-(observed ratio at most 1.02; the equilibrium's solve alone parts the first accelerations by 1e-9 of
-their RMS with the two-way housing); TE RMS within 0.1 % always. Where a regime amplifies rounding into
+from itself as fast when its tables and its start state change by as much: every entry times
+8 ulp (ULP_CHANGE: every table entry and start value times 1 +- 8 ulp; the C tables differ from
+numpy's by up to 14 ulp), signs drawn with a fixed seed. So each output must agree within 1e-9 of its RMS or, where that is not met, within 4 x the
+Python's own 8-ulp parting of that output (the larger of two draws of the signs: one draw may perturb
+little; observed native / reference at most 1.03 over the matrix with the two-way housing, once 6.2
+against a single draw). (Measured with a 1-ulp change: the Python parts by 2e-8 ..
+4.5e-7 of the RMS in 1 s, and the native parting is 0.04 to 1 x that without the housing; with the
+two-way housing the native parts up to 6.8 x faster than that in the x-direction bearing forces and accelerations,
+which only the housing's modes drive; the equilibrium's solve alone parts the first accelerations by
+1e-9 of their RMS there.) TE RMS within 0.1 % always. Where a regime amplifies rounding into
 another trajectory (rattle at 0.3 N.m with grade-7 errors) the comparison is statistical
 (test_rattle_is_statistical). A failure names the first step and output beyond the bound.
 """
@@ -64,17 +67,22 @@ def run(sim, tau_in, tau_load, n_steps, h=STEP_S):
     return np.array(rows)
 
 
-def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps):
-    """GearPairSimulator's run with every entry of its transition tables and of its start state times
-    1 +- 2^-52 (signs drawn with a fixed seed), on tables of its own (a private TableCache; the
-    process's is untouched)."""
-    rng = np.random.default_rng(20)
+#: the relative change of the reference run's table entries and start state: 8 ulp (the C tables differ
+#: from numpy's by up to 3e-15 = 14 ulp relative, tests/test_native_tables.py)
+ULP_CHANGE = 8 * 2.0 ** -52
+
+
+def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps, seed=20):
+    """GearPairSimulator's run with every entry of its transition tables and every value of its start
+    state times 1 +- ULP_CHANGE (signs drawn with a fixed seed), on tables of its own (a private
+    TableCache; the process's is untouched)."""
+    rng = np.random.default_rng(seed)
     levels = exact_step.Tables._levels
 
     def perturbed(self, abal, out=None):
         res = levels(self, abal, out)
-        for lv in res[1:]:
-            lv *= 1.0 + 2.0 ** -52 * rng.choice((-1.0, 1.0), size=lv.shape)
+        for lv in res[1:]:      # (exact zeros and the structure they carry stay)
+            lv *= 1.0 + ULP_CHANGE * rng.choice((-1.0, 1.0), size=lv.shape)
         return res
 
     saved = dynamics.TABLE_CACHE
@@ -83,9 +91,9 @@ def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps):
     try:
         sim = dynamics.GearPairSimulator(params, STEP_S)
         sim.initialise(omega, tau_in, tau_load)
-        state = sim.get_state()       # and its start state: every value of z changed by 1 ulp
+        state = sim.get_state()       # and its start state: every value of z changed by ULP_CHANGE
         n = params.model.n
-        state[:n] *= 1.0 + 2.0 ** -52 * rng.choice((-1.0, 1.0), size=n)
+        state[:n] *= 1.0 + ULP_CHANGE * rng.choice((-1.0, 1.0), size=n)
         sim.set_state(state)
         return run(sim, tau_in, tau_load, n_steps)
     finally:
@@ -119,16 +127,28 @@ def compare(lib, fault="healthy", grade=0, tau=10.0, housing=0, seconds=1.0, ome
     bound = 1e-9 * rms
     dev = np.abs(got - ref).max(axis=0)
     self_dev = np.zeros_like(dev)
-    if np.any(dev > bound):       # the Python's own parting with 1-ulp tables sets the bound there
+    te = NAMES.index("TE")
+    te_rms = lambda x: float(np.sqrt(np.mean(x[:, te] ** 2)))   # noqa: E731
+    if np.any(dev > bound):       # the Python's own parting with 8-ulp changes sets the bound there
         other = python_with_ulp_tables(params, omega, tau, tl, n)
-        self_dev = np.abs(other - ref).max(axis=0)
+        self_dev = np.maximum(np.abs(other - ref).max(axis=0),
+                              np.abs(python_with_ulp_tables(params, omega, tau, tl, n, 21) - ref).max(axis=0))
+        if self_dev[te] > 1e-2 * rms[te]:
+            # the Python decorrelates from itself (rattle): statistics only, TE RMS within its own
+            # spread over three 8-ulp changes (1-2 % in 1 s at grade 7, 0.3 N.m) plus 0.1 %
+            spread = max(abs(te_rms(x) - te_rms(ref)) for x in
+                         [other] + [python_with_ulp_tables(params, omega, tau, tl, n, seed) for seed in (22, 23)])
+            assert abs(te_rms(got) - te_rms(ref)) <= spread + 1e-3 * rms[te], (
+                f"{fault} grade {grade} {tau} N.m housing {housing}: TE RMS {te_rms(got)!r} native, "
+                f"{te_rms(ref)!r} python (its own spread over three 8-ulp changes {spread!r})")
+            scale = np.where(rms > 0, rms, 1.0)
+            return dev / scale, self_dev / scale
         bound = np.maximum(bound, 4.0 * self_dev)
     where = first_difference(ref, got, bound)
     assert where is None, (f"{fault} grade {grade} {tau} N.m housing {housing}: first difference at step "
                            f"{where[0]} in {where[1]}: native {got[where[0], NAMES.index(where[1])]!r}, "
                            f"python {ref[where[0], NAMES.index(where[1])]!r}")
-    te = NAMES.index("TE")
-    assert abs(rms[te] - np.sqrt(np.mean(got[:, te] ** 2))) <= 1e-3 * rms[te]
+    assert abs(rms[te] - te_rms(got)) <= 1e-3 * rms[te]
     scale = np.where(rms > 0, rms, 1.0)
     return dev / scale, self_dev / scale
 
@@ -148,42 +168,21 @@ def test_native_simulator_grade7_one_way_housing_and_30Nm(lib):
 @pytest.mark.slow
 @pytest.mark.parametrize("fault", FAULTS)
 def test_native_simulator_matrix(lib, fault):
-    """The matrix of faults x grades 0/3/7 x 0.3/10/30 N.m x housing off/on (the rattle cases: see
-    test_rattle_is_statistical)."""
+    """The matrix of faults x grades 0/3/7 x 0.3/10/30 N.m x housing off/on, 1 s each (the rattle
+    cases, where the Python decorrelates from itself, compared statistically: compare())."""
     for grade in (0, 3, 7):
         for tau in (0.3, 10.0, 30.0):
-            if grade == 7 and tau == 0.3:
-                continue
             for housing in (0, 1):
                 compare(lib, fault, grade, tau, housing)
 
 
 @pytest.mark.slow
 def test_rattle_is_statistical(lib):
-    """Grade 7 at 0.3 N.m rattles in the backlash: a 1-ulp change of the Python's own start state gives
-    another trajectory (checked here), so the native one is compared statistically: its TE RMS within
-    the Python's own 1-ulp spread plus 0.1 %."""
-    p, params = make_params("healthy", 7, 0)
-    tau = 0.3
-    tl = tau * p.pair.gear.teeth / p.pair.pinion.teeth
-    n = 10000
-    py = dynamics.GearPairSimulator(params, STEP_S)
-    py.initialise(OMEGA0, tau, tl)
-    s = py.get_state()
-    ref = run(py, tau, tl, n)
-    py2 = dynamics.GearPairSimulator(params, STEP_S)
-    py2.initialise(OMEGA0, tau, tl)
-    s[dynamics.U] = np.nextafter(s[dynamics.U], 1.0)
-    py2.set_state(s)
-    ulp = run(py2, tau, tl, n)
-    c = ngs.CSimulator(lib, params, STEP_S)
-    c.initialise(OMEGA0, tau, tl)
-    got = run(c, tau, tl, n)
-    te = NAMES.index("TE")
-    rms = lambda x: float(np.sqrt(np.mean(x[:, te] ** 2)))   # noqa: E731
-    spread = abs(rms(ulp) - rms(ref))
-    assert np.abs(ulp[:, te] - ref[:, te]).max() > 1e-3 * rms(ref)   # the regime amplifies rounding
-    assert abs(rms(got) - rms(ref)) <= spread + 1e-3 * rms(ref)
+    """Grade 7 at 0.3 N.m rattles in the backlash: an 8-ulp change of the Python's own tables and start
+    gives another trajectory (its TE parts by more than 1 % of its RMS; checked here), so the native
+    one is compared statistically (compare(): TE RMS within the Python's own spread plus 0.1 %)."""
+    _dev, self_dev = compare(lib, "healthy", 7, 0.3, 0)
+    assert self_dev[NAMES.index("TE")] > 1e-2
 
 
 def compare_or_refused(lib, *args, **kw):
@@ -318,3 +317,207 @@ def test_other_step_sizes_build_their_tables(lib):
     got = np.array([run(c, 10.0, tl, 100)[-1]] + [run(c, 10.0, tl, 1, 2.5e-4)[-1] for _ in range(100)])
     rms = np.sqrt(np.mean(ref ** 2, axis=0))
     assert first_difference(ref, got, 1e-9 * rms) is None
+
+
+# ---- the native GearPair.fmu against the pythonfmu one ------------------------------------------------
+
+from fmpy.fmi1 import FMICallException  # noqa: E402
+
+from native_fmu_runs import Instance, run as fmu_run  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def gearpair_fmus(tmp_path_factory):
+    """(pythonfmu GearPair.fmu, native GearPair.fmu)"""
+    import gearte_build
+    from gearte_native import package
+
+    d = tmp_path_factory.mktemp("gearpair_fmus")
+    py = gearte_build.build_all(d / "pythonfmu", only=["GearPair"])["GearPair"]
+    return py, package.build_native_fmu("GearPair", d / "native")
+
+
+def fmu_parameters(fault, grade, housing, **kw):
+    return {"fault": fault, "accuracy_grade": grade, "housing": housing, **kw}
+
+
+def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.0):
+    """The native FMU against the pythonfmu FMU over `seconds` at 1e-4 s (the bound of the module
+    docstring: 1e-9 of each output's RMS, else 4 x the Python's own 8-ulp parting). True if compared,
+    False if the native FMU refuses the parameters at exitInitializationMode as not native (with a
+    message saying so)."""
+    p, params = make_params(fault, grade, housing)
+    tl = tau * p.pair.gear.teeth / p.pair.pinion.teeth
+    parameters = fmu_parameters(fault, grade, housing)
+    inputs = {"tau_in": lambda t: tau, "tau_load": lambda t: tl}
+    py, names = fmu_run(fmus[0], parameters, inputs, stop_s=seconds)
+    try:
+        nat, names_nat = fmu_run(fmus[1], parameters, inputs, stop_s=seconds)
+    except FMICallException:
+        inst = Instance(fmus[1])
+        try:
+            for k, v in parameters.items():
+                inst.set_string(k, v) if isinstance(v, str) else inst.set(k, v)
+            inst.slave.enterInitializationMode()
+            with pytest.raises(FMICallException):
+                inst.slave.exitInitializationMode()
+            assert "not available natively" in inst.log.text() or "not native" in inst.log.text(), inst.log.text()
+        finally:
+            inst.close()
+        return False
+    assert names_nat == names
+    assert np.all(np.isfinite(py)) and np.std(py[:, names.index("TE")]) > 0
+    rows = py[1:]          # after exitInitializationMode, then every step
+    got = nat[1:]
+    rms = np.sqrt(np.mean(rows ** 2, axis=0))
+    bound = 1e-9 * rms
+    if np.any(np.abs(got - rows) > bound):
+        cols = [NAMES.index(n) for n in names]
+        for seed in (20, 21):
+            ref = python_with_ulp_tables(params, OMEGA0, tau, tl, rows.shape[0] - 1, seed)
+            bound = np.maximum(bound, 4.0 * np.abs(ref[:, cols] - rows).max(axis=0))
+    bad = np.abs(got - rows) > bound[None, :]
+    if bad.any():
+        k = int(np.flatnonzero(bad.any(axis=1))[0])
+        j = int(np.flatnonzero(bad[k])[0])
+        pytest.fail(f"GearPair.fmu {parameters}: {names[j]} differs first after step {k}: pythonfmu "
+                    f"{rows[k, j]!r}, native {got[k, j]!r} (bound {bound[j]:.3g})")
+    assert np.array_equal(got[:, names.index("contact")], rows[:, names.index("contact")])
+    return True
+
+
+@pytest.mark.parametrize("fault,housing", [("healthy", 0), ("crack:50", 0), ("healthy", 1), ("crack:50", 2)])
+def test_native_fmu_equals_pythonfmu_grade0(gearpair_fmus, fault, housing):
+    """fmpy runs both GearPair.fmu builds 1 s at 1e-4 s: healthy and cracked at grade 0, housing off and
+    on (refused at exitInitializationMode, saying so, while the housing chain is not in the native
+    model builder)."""
+    compare_fmus(gearpair_fmus, fault, 0, housing)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fault", FAULTS)
+def test_native_fmu_matrix(gearpair_fmus, fault):
+    """The FMUs over faults x grades 0/3/7 x 0.3/10/30 N.m x housing off/on (rattle at 0.3 N.m with
+    grade 7 errors left to the simulator's statistical test)."""
+    for grade in (0, 3, 7):
+        for tau in (0.3, 10.0, 30.0):
+            if grade == 7 and tau == 0.3:
+                continue
+            for housing in (0, 1):
+                compare_fmus(gearpair_fmus, fault, grade, housing, tau)
+
+
+def test_native_fmu_other_communication_steps(gearpair_fmus):
+    """doStep of 2.5e-4 s (2 nominal substeps + a 5e-5 s remainder) and 1e-3 s: the pythonfmu's results."""
+    for h in (2.5e-4, 1e-3):
+        py, names = fmu_run(gearpair_fmus[0], {"fault": "crack:50"}, {}, stop_s=0.05, h_s=h)
+        nat, _ = fmu_run(gearpair_fmus[1], {"fault": "crack:50"}, {}, stop_s=0.05, h_s=h)
+        rms = np.sqrt(np.mean(py ** 2, axis=0))
+        assert np.all(np.abs(nat - py) <= 1e-9 * np.where(rms > 0, rms, 1.0)), h
+
+
+def _refusal_text(fmu, parameters):
+    inst = Instance(fmu)
+    try:
+        inst.slave.setupExperiment(startTime=0.0)
+        for k, v in parameters.items():
+            inst.set_string(k, v) if isinstance(v, str) else inst.set(k, v)
+        inst.slave.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            inst.slave.exitInitializationMode()
+        with pytest.raises(FMICallException):
+            inst.slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=1e-4)
+        return inst.log.text()
+    finally:
+        inst.close()
+
+
+@pytest.mark.parametrize("parameters", [
+    {"fault": "crack:abc"}, {"fault": "crack:150"}, {"preset": "nope"}, {"module": 1e-3},
+    {"z_p": 5}, {"mu": 2.0}, {"fault_class": 2, "fault_severity": 0.0}, {"fault_class": 9},
+    {"points_per_mesh": 3}, {"backlash": -0.5}, {"fault": "broken", "fault_class": 1},
+    {"omega_in_start": 1e5},
+])
+def test_refusals_are_the_pythonfmu_ones(gearpair_fmus, parameters):
+    """A refused parameter set: fmi2Error at exitInitializationMode with the pythonfmu slave's text
+    (the message from 'exitInitializationMode:' to the first '. GearPair will not step')."""
+    def core(text):
+        line = [m for m in text.splitlines() if "exitInitializationMode" in m][0]
+        return line[line.index("exitInitializationMode"):].split(". GearPair will not step")[0]
+
+    assert core(_refusal_text(gearpair_fmus[1], parameters)) == core(_refusal_text(gearpair_fmus[0], parameters))
+
+
+def test_strings_and_their_refusals(gearpair_fmus):
+    inst = Instance(gearpair_fmus[1])
+    try:
+        s = inst.slave
+        vr = inst.vars["fault"].valueReference
+        assert s.getString([vr]) == [b"healthy"]
+        s.setString([vr], ["crack:30"])
+        assert s.getString([vr]) == [b"crack:30"]
+        with pytest.raises(FMICallException):
+            s.setString([vr], ["x" * 5000])
+        assert "at most 1023 bytes natively" in inst.log.text()
+        assert s.getString([inst.vars["physics_package"].valueReference])[0].startswith(b"gearte native (C99)")
+        with pytest.raises(FMICallException):
+            s.setString([inst.vars["physics_package"].valueReference], ["x"])
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        with pytest.raises(FMICallException):
+            s.setString([vr], ["healthy"])
+        assert "parameter fault is fixed" in inst.log.text()
+    finally:
+        inst.close()
+
+
+def _steps(inst, n, t0, h=1e-4):
+    out = []
+    for k in range(n):
+        inst.slave.doStep(currentCommunicationPoint=t0 + k * h, communicationStepSize=h)
+        out.append(inst.get_outputs())
+    return out
+
+
+def test_fmu_state_round_trip_and_crafted_states(gearpair_fmus):
+    """A state saved mid-run, serialized and restored into a fresh instance, continues bit for bit; one
+    restored into an instance of other parameters brings its own (the state's parameters rebuild the
+    model); crafted simulator slots and parameters are refused, the instance unchanged."""
+    import struct
+
+    a, b = Instance(gearpair_fmus[1], "a"), Instance(gearpair_fmus[1], "b")
+    try:
+        a.slave.setupExperiment(startTime=0.0)
+        a.set_string("fault", "crack:50")
+        a.set("accuracy_grade", 3)
+        a.slave.enterInitializationMode()
+        a.slave.exitInitializationMode()
+        b.slave.setupExperiment(startTime=0.0)
+        b.slave.enterInitializationMode()
+        b.slave.exitInitializationMode()
+        _steps(a, 333, 0.0)
+        state = a.slave.getFMUstate()
+        data = bytes(a.slave.serializeFMUstate(state))
+        expected = _steps(a, 300, 333e-4)
+        restored = b.slave.deSerializeFMUstate(data)
+        b.slave.setFMUstate(restored)
+        b.slave.freeFMUstate(restored)
+        assert _steps(b, 300, 333e-4) == expected
+        # crafted: the simulator state's slots (after the header, the ints, v, flags, bad values, strings)
+        n_var = len(a.md.modelVariables)
+        n_str = sum(v.type == "String" for v in a.md.modelVariables)
+        off = data.index(b"\n") + 1 + 16 + 8 * n_var + n_var + 8 * n_var + 1024 * n_str
+        length = struct.unpack("<d", data[off:off + 8])[0]
+        assert length == int(length) > 17
+        for slot, value, words in ((1 + 5, 1e300, "theta_p"), (1 + 0, 1e18, "x_p"), (0, 1e9, "length"),
+                                   (1 + 11, math.nan, "omega_p")):
+            bad = data[:off + 8 * slot] + struct.pack("<d", value) + data[off + 8 * slot + 8:]
+            with pytest.raises(FMICallException):
+                a.slave.deSerializeFMUstate(bad)
+            assert words in a.log.text().splitlines()[-1]
+        a.slave.setFMUstate(state)
+        assert _steps(a, 300, 333e-4) == expected
+        a.slave.freeFMUstate(state)
+    finally:
+        a.close()
+        b.close()

@@ -6,11 +6,11 @@ Layout (as modelica/Reference-FMUs):
   ranges, FMU state get/set/serialize with every slot validated), numpy's random streams in C
   (``rng.c``: SeedSequence + PCG64, random, uniform, standard_normal, normal: bit-identical draws) and
   the seeded wander (``wander.c``);
-- one folder per model (``ServoMotor/``, ``PowderBrake/``): ``model.c`` (the equations, a port of
-  ``gearte_physics``), ``config.h`` (its data), ``variables.h`` (GENERATED from the pythonfmu slave's
-  variable table by :mod:`gearte_native.codegen`);
-- ``GearPair/``: GearPair's C physics so far, a library not yet an FMU, one file per gearte_physics
-  module: the gear geometry, Brent's method, the faults and their grammar, the potential-energy mesh
+- one folder per model (``ServoMotor/``, ``PowderBrake/``, ``GearPair/``): ``model.c`` (the equations, a
+  port of ``gearte_physics`` and of the slave), ``config.h`` (its data), ``variables.h`` (GENERATED from
+  the pythonfmu slave's variable table by :mod:`gearte_native.codegen`);
+- ``GearPair/`` also holds GearPair's C physics, one file per gearte_physics module (the simulator,
+  ``simulator.c``, runs the step kernel ``gearte_physics/_kernel/step_kernel.c``): the gear geometry, Brent's method, the faults and their grammar, the potential-energy mesh
   stiffness of every fault, the corner gaps and their tables, specimens and mountings from their
   numbers, the pair-error table, the mesh model's matrices, the housing chain and its ``housing_modes``
   grammar (tested against gearte_physics by tests/test_native_stiffness.py, test_native_faults.py,
@@ -20,7 +20,7 @@ Layout (as modelica/Reference-FMUs):
 - ``binaries/linux64``, ``binaries/win64``: the committed builds (gcc, mingw-w64), rebuilt by
   ``build.sh`` and stamped with :func:`source_sha256` in ``SOURCES.sha256``.
 
-GearPair has no native build yet: :data:`NOT_YET_NATIVE`.
+Every gearte FMU has a native build (:data:`NOT_YET_NATIVE` is empty).
 
 This module imports only the standard library (``build.sh`` runs it with any Python 3).
 """
@@ -34,9 +34,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 #: the models built natively (one folder each)
-MODELS = ("ServoMotor", "PowderBrake")
+MODELS = ("ServoMotor", "PowderBrake", "GearPair")
 #: the gearte FMUs that have no native build yet (the pythonfmu build is the only one)
-NOT_YET_NATIVE = ("GearPair",)
+NOT_YET_NATIVE = ()
 #: what the binaries are built for: FMI platform folder -> binary suffix
 PLATFORMS = {"linux64": ".so", "win64": ".dll"}
 #: the host's executables per platform
@@ -48,8 +48,9 @@ SOURCE_PATTERNS = ("build.sh", "codegen.py", "src/*.h", "src/*.c", "host/*.c",
                    *(f"{m}/{ext}" for m in (*MODELS, *NOT_YET_NATIVE) for ext in ("*.h", "*.c")))
 
 #: files outside this folder the binaries are built from (relative to it), hashed after the patterns'
-#: files: the step kernel's shared header (GearPair/pair_model.h includes it for the kernel's gk_model)
-SHARED_SOURCES = ("../gearte_physics/_kernel/step_kernel.h",)
+#: files: the step kernel (GearPair/pair_model.h includes its header for gk_model; GearPair.so/.dll
+#: compile its step_kernel.c: the simulator's step)
+SHARED_SOURCES = ("../gearte_physics/_kernel/step_kernel.h", "../gearte_physics/_kernel/step_kernel.c")
 
 #: the namespace of the native FMUs' GUIDs (a different FMU from the pythonfmu one of the same name)
 GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "urn:gearte:fmu:native")

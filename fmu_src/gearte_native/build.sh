@@ -20,8 +20,9 @@
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
+KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"
 PYTHON=${PYTHON:-$( [ -x "$ROOT/.venv/bin/python" ] && echo "$ROOT/.venv/bin/python" || echo python3 )}
-MODELS="ServoMotor PowderBrake"
+MODELS="ServoMotor PowderBrake GearPair"
 CFLAGS="-std=c99 -O2 -ffp-contract=off -Wall -Wextra -pedantic -Werror"
 export PYTHONPATH="$ROOT/fmu_src${PYTHONPATH:+:$PYTHONPATH}"
 
@@ -45,11 +46,19 @@ build() {  # build <cc> <platform> <suffix> <extra flags...>
     local out="$HERE/binaries/$platform"
     mkdir -p "$out"
     for m in $MODELS; do
-        local guid
+        local guid flags=$CFLAGS
+        local sources=("$HERE/src/fmu.c" "$HERE/$m/model.c" "$HERE/src/wander.c" "$HERE/src/rng.c")
+        if [ "$m" = GearPair ]; then
+            # GearPair's C physics, the simulator and the step kernel; -O3 as its library (vectorised
+            # small-matrix products, the arithmetic -O2's); mingw's own printf (correctly rounded, as
+            # glibc's: the remainder of a communication step is rounded to 1 ps through it)
+            sources=("$HERE/src/fmu.c" "$HERE"/GearPair/*.c "$KERNEL/step_kernel.c" "$HERE/src/wander.c" "$HERE/src/rng.c")
+            flags="${CFLAGS/-O2/-O3} -D__USE_MINGW_ANSI_STDIO=1"
+        fi
         guid=$("$PYTHON" -m gearte_native guid "$m" "$SHA")
-        "$cc" $CFLAGS -shared -DMODEL_GUID="\"$guid\"" \
+        "$cc" $flags -shared -DMODEL_GUID="\"$guid\"" \
             -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/$m" -I"$HERE/src" "$@" \
-            -o "$out/$m$suffix" "$HERE/src/fmu.c" "$HERE/$m/model.c" "$HERE/src/wander.c" "$HERE/src/rng.c" -lm
+            -o "$out/$m$suffix" "${sources[@]}" -lm
     done
 }
 
@@ -60,7 +69,7 @@ gcc $CFLAGS -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SH
 # gaps and tables, specimens and mountings from their numbers, the pair-error table, the mesh model's
 # system matrices, the exact step's tables): a library
 # for the tests, not an FMU (tests/test_native_build.py compiles its sources with mingw-w64 too)
-GEARPAIR_SOURCES=("$HERE"/GearPair/*.c "$HERE/src/rng.c")
+GEARPAIR_SOURCES=($(ls "$HERE"/GearPair/*.c | grep -v '/model\.c$') "$KERNEL/step_kernel.c" "$HERE/src/rng.c")
 # -O3: the small-matrix products of the tables (exact_step.c) vectorise fully; no -ffast-math, so the
 # arithmetic is -O2's
 gcc ${CFLAGS/-O2/-O3} -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \

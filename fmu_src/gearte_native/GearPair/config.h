@@ -3,8 +3,8 @@
 #ifndef GEARPAIR_CONFIG_H
 #define GEARPAIR_CONFIG_H
 
-#include "pair_model.h"
 #include "simulator.h"
+#include "pair_model.h"
 
 /* internal state slots: the simulator state's length L (0: no simulator state), then its L values
  * (GearPairSimulator.get_state's layout, gs_get_state), zeros after them */

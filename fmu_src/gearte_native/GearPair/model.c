@@ -196,6 +196,7 @@ void model_outputs_before_init(Instance *inst) {
     int id = (int)V(preset_id), zp, zg;
     const gp_preset *p = id == 0 ? gp_preset_by_name(fmu_string(inst, VR_preset)) : gp_preset_at(id - 1);
     V(omega_in) = V(omega_in_start);
+    V(contact) = 1.0; /* the slave's start: drive flank */
     if (!p) return; /* a bad preset is reported at exitInitializationMode */
     zp = V(z_p) != 0.0 ? (int)V(z_p) : p->pair.pinion.teeth;
     zg = V(z_g) != 0.0 ? (int)V(z_g) : p->pair.gear.teeth;

@@ -9,14 +9,6 @@
 
 #include "exact_step.h"
 
-/* the kernel's entries of the initialisation (step_kernel.h) */
-void gk_excitation_state(const gk_model *M, int64_t g, int64_t cycle, int64_t config, double th, double om,
-                         double alpha, double thg, double omg, double *E3);
-int64_t gk_refresh_excitation(const gk_sim *sim, int64_t fresh);
-int64_t gk_first_negative_margin(const gk_sim *sim, double clock);
-int64_t gk_config_after(int64_t config, int64_t key);
-int64_t gk_switch_config(const gk_sim *sim, int64_t new_config);
-
 #define TWO_PI 6.283185307179586
 #define DISPLACEMENT_LIMIT_M 1.0   /* dynamics._DISPLACEMENT_LIMIT_M */
 

@@ -37,15 +37,17 @@ static const char *const PHASE_NAMES[] = {"instantiated", "initialization", "ste
 
 /* ------------------------------------------------------------------ messages */
 
-/* the message as a printf format with no conversion left: a '%' of a text becomes '?' */
-static void no_percent(char *s) {
-    for (; *s; s++)
-        if (*s == '%') *s = '?';
-}
-
-static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name, char *msg) {
-    no_percent(msg);
-    logger(env, name ? name : "", fmi2Error, "logStatusError", msg);
+/* the message as a printf format with no conversion left, as the pythonfmu slaves pass it: each '%' of
+ * the text doubled (the logger's printf then shows it once; a host that prints the raw text shows %%) */
+static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name, const char *msg) {
+    char out[2 * MESSAGE_SIZE + 1];
+    size_t i = 0;
+    for (; *msg && i + 2 < sizeof out; msg++) {
+        out[i++] = *msg;
+        if (*msg == '%') out[i++] = '%';
+    }
+    out[i] = '\0';
+    logger(env, name ? name : "", fmi2Error, "logStatusError", out);
 }
 
 void fmu_log_error(Instance *inst, const char *fmt, ...) {
@@ -754,7 +756,6 @@ typedef struct {
 /* why snapshot s cannot be restored into this FMU ("" if it can): every slot checked */
 static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t n) {
     size_t vr;
-    int k;
     int params_valid;
     if (s->magic != SNAPSHOT_MAGIC) {
         snprintf(why, n, "not an FMU state of %s", MODEL_NAME);
@@ -789,11 +790,21 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
             return 1;
         }
     }
-    for (k = 0; k < N_STRING_VARIABLES; k++)
+#if N_STRING_VARIABLES > 0 /* (the models without Strings: no loop to warn about) */
+    for (int k = 0; k < N_STRING_VARIABLES; k++)
         if (memchr(s->str[k], '\0', GV_STRING_SIZE) == NULL) {
             snprintf(why, n, "the state's String value %d is not a text of at most %d bytes", k, GV_STRING_SIZE - 1);
             return 1;
         }
+#endif
+#if N_STRING_VARIABLES > 0
+    for (vr = 0; vr < N_VARIABLES; vr++)
+        if (MODEL_VARIABLES[vr].type == GV_STRING && MODEL_VARIABLES[vr].causality == GV_LOCAL &&
+            strcmp(s->str[fmu_string_slot((int)vr)], LOCAL_STRING_TEXT) != 0) {
+            snprintf(why, n, "the state's %s must be this build's (%s)", MODEL_VARIABLES[vr].name, LOCAL_STRING_TEXT);
+            return 1;
+        }
+#endif
     if (s->phase == PHASE_STEPPING && parameter_problems(s->v, why, n)) return 1;
     params_valid = !parameter_problems(s->v, why, n);
     why[0] = '\0';
@@ -936,7 +947,6 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     const Snapshot *s = (const Snapshot *)FMUstate;
     unsigned char *p = (unsigned char *)serializedState;
     size_t i;
-    int k;
     INSTANCE(c, "fmi2SerializeFMUstate");
     if (!s || s->magic != SNAPSHOT_MAGIC || !serializedState || size < SERIAL_SIZE) {
         fmu_log_error(inst, "serializeFMUstate: needs an FMU state of %s and a buffer of %lu bytes (got %lu)",
@@ -952,10 +962,12 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     for (i = 0; i < N_VARIABLES; i++) p = put_double(p, s->v[i]);
     for (i = 0; i < N_VARIABLES; i++) *p++ = s->bad[i];
     for (i = 0; i < N_VARIABLES; i++) p = put_double(p, s->bad_value[i]);
-    for (k = 0; k < N_STRING_VARIABLES; k++) {
+#if N_STRING_VARIABLES > 0 /* (the models without Strings: no loop to warn about) */
+    for (int k = 0; k < N_STRING_VARIABLES; k++) {
         memcpy(p, s->str[k], GV_STRING_SIZE);
         p += GV_STRING_SIZE;
     }
+#endif
     for (i = 0; i < N_MODEL_STATE; i++) p = put_double(p, s->s[i]);
     return fmi2OK;
 }
@@ -966,7 +978,6 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     Snapshot tmp, *s;
     unsigned long x;
     size_t i;
-    int k;
     char why[MESSAGE_SIZE - 100];
     INSTANCE(c, "fmi2DeSerializeFMUstate");
     if (!serializedState || !FMUstate) {
@@ -992,10 +1003,12 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     for (i = 0; i < N_VARIABLES; i++) p = get_double(p, &tmp.v[i]);
     for (i = 0; i < N_VARIABLES; i++) tmp.bad[i] = *p++;
     for (i = 0; i < N_VARIABLES; i++) p = get_double(p, &tmp.bad_value[i]);
-    for (k = 0; k < N_STRING_VARIABLES; k++) {
+#if N_STRING_VARIABLES > 0 /* (the models without Strings: no loop to warn about) */
+    for (int k = 0; k < N_STRING_VARIABLES; k++) {
         memcpy(tmp.str[k], p, GV_STRING_SIZE);
         p += GV_STRING_SIZE;
     }
+#endif
     for (i = 0; i < N_MODEL_STATE; i++) p = get_double(p, &tmp.s[i]);
     if (snapshot_problem(inst, &tmp, why, sizeof why)) {
         fmu_log_error(inst, "deSerializeFMUstate refused: %s", why);
