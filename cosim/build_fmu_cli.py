@@ -3,9 +3,11 @@
 Without --out, into this version's per-user cache (`cosim.fmus`), where `simulate`, `batch` and
 `demo` look for them; with --out, into DIR (then pass `--fmu-dir DIR` or set GEARTE_FMU_DIR).
 
-With --native (needs --out): the native C builds that exist (`gearte_native.MODELS`: ServoMotor,
-PowderBrake; no Python in the process), the pythonfmu build of the others (GearPair: its native build
-does not exist yet, and the command says so in one line), and GearRig.ssp over that set.
+With --native (needs --out): the native C builds (`gearte_native.MODELS`: GearPair, ServoMotor,
+PowderBrake; linux64 and win64 binaries, no Python in the process; a parameter set the native GearPair
+cannot offer yet is refused at its exitInitializationMode with a message saying so), the pythonfmu
+build of any model without one (`gearte_native.NOT_YET_NATIVE`, said in one line), and GearRig.ssp
+over that set.
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Folder to build into (default: the per-user cache; GEARTE_CACHE_DIR moves it).")
     p.add_argument("--force", action="store_true", help="Rebuild even if the sources are unchanged.")
     p.add_argument("--native", action="store_true",
-                   help="Build the native C FMUs that exist (ServoMotor, PowderBrake: linux64 and win64 "
-                        "binaries, no Python needed); GearPair stays the pythonfmu build. Needs --out.")
+                   help="Build the native C FMUs (GearPair, ServoMotor, PowderBrake: linux64 and win64 "
+                        "binaries, no Python needed) and GearRig.ssp over them. Needs --out.")
     return p
 
 
@@ -42,7 +44,8 @@ def _run_native(out) -> int:
         if name in gearte_native.NOT_YET_NATIVE:
             print(f"{name}: the native {name} is not yet available; the pythonfmu {name}.fmu is used "
                   f"(it needs Python with numpy and scipy in the host process)")
-    paths.update(gearte_build.build_all(out, only=others))
+    if others:     # (build_all's only=[] would mean every slave)
+        paths.update(gearte_build.build_all(out, only=others))
     paths["GearRig"] = Path(build_ssp(out))
     for name in ["GearPair", "ServoMotor", "PowderBrake", "GearRig"]:
         kind = "native" if name in gearte_native.MODELS else ("SSP" if name == "GearRig" else "pythonfmu")
