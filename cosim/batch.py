@@ -64,6 +64,7 @@ import numpy as np
 from cosim import dataset as ds
 from cosim import scatter as _scatter
 from cosim import sensors
+from cosim.scenario import Scenario
 from cosim.ssp import RIG_STEP_RANGE_S
 
 logger = logging.getLogger(__name__)
@@ -286,8 +287,9 @@ def _specimen_units(obj: dict[str, Any], values: dict[str, list[Any]], problems:
     return units
 
 
-def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
-    """Validate a grid (the parsed TOML object) and return its scenarios' canonical parameters.
+def expand_grid(obj: dict[str, Any]) -> list[Scenario]:
+    """Validate a grid (the parsed TOML object) and return its scenarios (`cosim.scenario.Scenario`,
+    normalised here once: the batch, its workers and the dataset writer share them).
 
     Crossed keys (top level): preset, fault, speed_rpm, load_Nm, duration_s, seed, residual_drag_Nm,
     accuracy_grade, pinion_specimen, gear_specimen, mounting, tip_relief_um, tip_relief_length_mm,
@@ -406,8 +408,8 @@ def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
         for preset in values["preset"]:
             for unit in units:
                 for combo in itertools.product(*(values[k] for k in rest)):
-                    p = ds.normalise_params({"preset": preset, **unit, **dict(zip(rest, combo)), **options})
-                    sid = ds.scenario_id(p)
+                    p = Scenario.from_params({"preset": preset, **unit, **dict(zip(rest, combo)), **options})
+                    sid = p.id
                     raw = dict(zip(rest, combo))
                     if sid in seen and seen[sid] == p and float(raw["tip_relief_um"]) == 0.0 and any(
                             raw[k] != ds.RELIEF_PARAMS[k] for k in ("tip_relief_length_mm", "tip_relief_shape")):
@@ -446,7 +448,7 @@ def _baseline_key(params: dict[str, Any]) -> tuple:
     return tuple(sorted((k, frozen(v)) for k, v in params.items() if k not in BASELINE_EXCLUDED))
 
 
-def add_baselines(scenarios: list[dict[str, Any]], seeds: Any, problems: list[str]) -> list[dict[str, Any]]:
+def add_baselines(scenarios: list[Scenario], seeds: Any, problems: list[str]) -> list[Scenario]:
     """Grid key ``baseline_seeds``: each scenario gets healthy repeats of itself as its baseline.
 
     For every distinct (preset, specimens, mounting, speed, load, duration, options) of `scenarios`,
@@ -477,22 +479,20 @@ def add_baselines(scenarios: list[dict[str, Any]], seeds: Any, problems: list[st
     for p in scenarios:
         key = _baseline_key(p)
         if key not in added:
-            reps = [ds.normalise_params({**p, "fault": "healthy", "seed": s}) for s in good]
-            reps = [{k: v for k, v in r.items() if k != "baseline_of"} for r in reps]
-            added[key] = reps
-        out.append({**p, "baseline_of": ds.scenario_id(added[key][0])})
-    ids = {ds.scenario_id(p) for p in out}
+            added[key] = [p.replace(fault="healthy", seed=s, baseline_of=None) for s in good]
+        out.append(dataclasses.replace(p, baseline_of=added[key][0].id))   # no derived field changes
+    ids = {p.id for p in out}
     for reps in added.values():
         for r in reps:
-            if ds.scenario_id(r) in ids:
-                problems.append(f"baseline {ds.scenario_id(r)} is also a scenario of the grid")
+            if r.id in ids:
+                problems.append(f"baseline {r.id} is also a scenario of the grid")
                 return scenarios
             out.append(r)
     return out
 
 
-def load_grid(path: str | os.PathLike) -> list[dict[str, Any]]:
-    """Read and validate a grid TOML file (docs/batch.md); returns the scenarios' parameters."""
+def load_grid(path: str | os.PathLike) -> list[Scenario]:
+    """Read and validate a grid TOML file (docs/batch.md); returns its scenarios (`expand_grid`)."""
     from ._toml import tomllib
 
     p = Path(path)
@@ -562,7 +562,7 @@ def gear_teeth(preset: str) -> tuple[int, int]:
         return {"rig": (50, 150), "table2": (19, 48)}[preset]
 
 
-def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
+def scenario_arrays(rig_out: dict[str, np.ndarray], params: Scenario | dict[str, Any]
                     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Rig outputs → dataset arrays (channels of docs/dataset.md) and the extra meta entries.
 
@@ -576,7 +576,7 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
     accelerometer gain, noise and quantisation, the counter clock's error), drawn from the seed and
     recorded in the meta.
     """
-    p = ds.normalise_params(params)
+    p = Scenario.of(params)
     run_scatter, run_draw = scatter_of(p)
     missing = [k for k in ("time_s", "theta_in", "theta_out") if k not in rig_out]
     if "ay_p" not in rig_out and "a_housing" not in rig_out:
@@ -595,17 +595,17 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
         channel, unit = ds.RIG_CHANNELS.get(name, (name, "unknown"))
         arrays[channel], units[channel] = a, unit
     arrays["time_s"] = arrays["time_s"] - arrays["time_s"][0]
-    z1, z2 = gear_teeth(p["preset"])
-    rng = np.random.default_rng(p["seed"])
+    z1, z2 = gear_teeth(p.preset)
+    rng = np.random.default_rng(p.seed)
     off_in, off_out = (float(x) for x in rng.uniform(-0.5, 0.5, 2))
-    cpr = sensors.QUADRATURE * p["encoder_ppr"]
-    m_in, m_out = sensors.encoder_mountings(p["mounting"]) if p["encoder_errors"] else (None, None)
+    cpr = sensors.QUADRATURE * p.encoder_ppr
+    m_in, m_out = sensors.encoder_mountings(p.mounting) if p.encoder_errors else (None, None)
     enc = sensors.encoders(arrays["theta_in_rad"], arrays["theta_out_rad"], z1, z2, counts_per_rev=cpr,
-                           offset_in_counts=off_in, offset_out_counts=off_out, fs_hz=1.0 / p["step_s"],
+                           offset_in_counts=off_in, offset_out_counts=off_out, fs_hz=1.0 / p.step_s,
                            mounting_in=m_in, mounting_out=m_out, clock_hz=_scatter.timer_clock_hz(run_draw))
     for k in ds.ENCODER_CHANNELS:
         arrays[k], units[k] = enc[k], ds.UNITS[k]
-    fs = 1.0 / p["step_s"]
+    fs = 1.0 / p.step_s
     measures = "a_housing" if "a_housing" in arrays else "ay_p"
     acc_kw = _scatter.accelerometer_kwargs(run_scatter, run_draw)
     sens = accel_sensitivity_of(p)
@@ -616,7 +616,7 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
     extra = {"fs_hz": fs, "accel_fs_hz": sensors.ACCEL_FS_HZ, "z1": z1, "z2": z2, "units": units,
              "encoder_counts_per_rev": cpr,
              "encoder_offset_counts": {"in": off_in, "out": off_out},
-             "encoder_mounting": None if m_in is None else {"mounting": p["mounting"], "in": m_in.to_dict(),
+             "encoder_mounting": None if m_in is None else {"mounting": p.mounting, "in": m_in.to_dict(),
                                                             "out": m_out.to_dict()},
              "te_sign": "TE = theta_in*z1/z2 - theta_out (> 0: output lags)",
              "run_scatter": None if run_draw is None else {"magnitudes": run_scatter.to_dict(),
@@ -721,10 +721,10 @@ def housing_seat_problem(preset: str, modes_text: str) -> str | None:
     return f"{why} (preset {preset})" if why else None
 
 
-def housing_gear_values(params: dict[str, Any]) -> dict[str, Any]:
+def housing_gear_values(params: Scenario | dict[str, Any]) -> dict[str, Any]:
     """GearPair parameters of a scenario's ``[housing]`` table: ``housing_modes`` and ``housing``
     (2 for one-way); {} without the table (the FMU's defaults: two-way, default modes)."""
-    h = ds.normalise_params(params).get("housing") or {}
+    h = dict(Scenario.of(params).housing)
     out: dict[str, Any] = {}
     if "modes" in h:
         out["housing_modes"] = h["modes"]
@@ -733,36 +733,37 @@ def housing_gear_values(params: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def accel_sensitivity_of(params: dict[str, Any]) -> float:
+def accel_sensitivity_of(params: Scenario | dict[str, Any]) -> float:
     """The accelerometer's sensitivity of a scenario (V per m/s²): its ``[housing]`` value or the paper's."""
-    h = ds.normalise_params(params).get("housing") or {}
+    h = dict(Scenario.of(params).housing)
     return float(h.get("accel_sensitivity_V_per_m_per_s2", sensors.ACCEL_SENSITIVITY_V_PER_M_PER_S2))
 
 
-def scatter_of(params: dict[str, Any]) -> tuple[_scatter.RunScatter, _scatter.RunDraw | None]:
+def scatter_of(params: Scenario | dict[str, Any]) -> tuple[_scatter.RunScatter, _scatter.RunDraw | None]:
     """The run-to-run scatter of a scenario (`RunScatter.rig`, with the grid's ``[scatter]``
     magnitudes, when `run_scatter`; else none) and its draws (None without scatter): from the
     scenario's seed and its id, so two scenarios are two independent measurements, and the same
     scenario gives the same bytes."""
-    p = ds.normalise_params(params)
-    if not p["run_scatter"]:
+    p = Scenario.of(params)
+    if not p.run_scatter:
         sc = _scatter.RunScatter.none()
     else:
         rig = _scatter.RunScatter.rig()
-        over = {k: type(getattr(rig, k))(v) for k, v in p.get("scatter", {}).items()}
+        over = {k: type(getattr(rig, k))(v) for k, v in p.scatter}
         sc = dataclasses.replace(rig, **over)
-    return sc, _scatter.draw(sc, p["seed"], key=ds.scenario_id(p))   # every scenario its own measurement
+    return sc, _scatter.draw(sc, p.seed, key=p.id)   # every scenario its own measurement
 
 
-def gear_parameters(params: dict[str, Any]) -> dict[str, int | float]:
+def gear_parameters(params: Scenario | dict[str, Any]) -> dict[str, int | float]:
     """The GearPair parameters a scenario sets from its grid keys: `GEAR_PARAMETER_KEYS` (same names)
     and, when set, the tip relief keys (`ds.RELIEF_PARAMS`: both gears' ``tip_relief_p`` /
     ``tip_relief_g`` in m, ``tip_relief_length_p`` / ``_g`` in m, ``tip_relief_shape`` its index)."""
-    p = ds.normalise_params(params)
-    out: dict[str, int | float] = {k: int(p[k]) for k in GEAR_PARAMETER_KEYS}
-    if any(k in p for k in ds.RELIEF_PARAMS):
+    p = Scenario.of(params)
+    out: dict[str, int | float] = {k: int(getattr(p, k)) for k in GEAR_PARAMETER_KEYS}
+    given = {k: getattr(p, k) for k in ds.RELIEF_PARAMS if getattr(p, k) is not None}
+    if given:
         from gearte_physics.tip_relief import RELIEF_SHAPES
-        r = {**ds.RELIEF_PARAMS, **{k: p[k] for k in ds.RELIEF_PARAMS if k in p}}
+        r = {**ds.RELIEF_PARAMS, **given}
         for g in ("p", "g"):
             out[f"tip_relief_{g}"] = float(r["tip_relief_um"]) * 1e-6
             out[f"tip_relief_length_{g}"] = float(r["tip_relief_length_mm"]) * 1e-3
@@ -806,20 +807,21 @@ def gate_gear_parameters(gear_params: dict[str, int], known: set[str] | None) ->
     return out
 
 
-def run_scenario(params: dict[str, Any], scenario: str | Callable | None = None,
+def run_scenario(params: Scenario | dict[str, Any], scenario: str | Callable | None = None,
                  fmu_dir: str | None = None, fmu_guids: dict[str, str] | None = None,
                  project_version: str | None = None) -> dict[str, Any]:
     """Run one scenario; never raises. Returns {"id", "status", "data" (npz bytes), "sha256",
-    "error", "wall_s"}; status "done" or "failed" (error = "ExceptionType: message")."""
+    "error", "wall_s"}; status "done" or "failed" (error = "ExceptionType: message"). `params` is
+    the batch's `Scenario` (a dict is normalised first)."""
     t0 = time.perf_counter()
-    p = ds.normalise_params(params)
-    sid = ds.scenario_id(p)
+    p = Scenario.of(params)
+    sid = p.id
     try:
         fn = resolve_scenario(scenario)
-        kwargs = dict(preset=p["preset"], fault=p["fault"], speed_rpm=p["speed_rpm"], load_Nm=p["load_Nm"],
-                      duration_s=p["duration_s"], settle_s=p["settle_s"], step_s=p["step_s"],
-                      residual_drag_Nm=p["residual_drag_Nm"], drive_ripple=p["drive_ripple"])
-        runout = assembly_runout(p["assembly_runout_um"], p["seed"])
+        kwargs = dict(preset=p.preset, fault=p.fault, speed_rpm=p.speed_rpm, load_Nm=p.load_Nm,
+                      duration_s=p.duration_s, settle_s=p.settle_s, step_s=p.step_s,
+                      residual_drag_Nm=p.residual_drag_Nm, drive_ripple=p.drive_ripple)
+        runout = assembly_runout(p.assembly_runout_um, p.seed)
         kwargs.update(runout)   # GearPair parameters (none when the option is 0)
         run_scatter, run_draw = scatter_of(p)
         kwargs.update(_scatter.gear_values(run_scatter, run_draw))    # the run's friction coefficient
@@ -1012,7 +1014,7 @@ def _lock(out: Path):
     return f
 
 
-def _other_entries(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, str],
+def _other_entries(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[str, str],
                    sums: dict[str, str] | None = None) -> list[dict]:
     """The entries of an earlier grid in `out` that this grid does not run (kept: merged).
 
@@ -1020,7 +1022,7 @@ def _other_entries(out: Path, scenarios: list[dict], old: dict | None, guids: di
     one manifest describes one set of FMUs, so such a dataset cannot take this grid."""
     if old is None:
         return []
-    ids = {ds.scenario_id(p) for p in scenarios}
+    ids = {p.id for p in scenarios}
     other = [e for e in old.get("scenarios", []) if e.get("id") not in ids]
     if other and other_fmus(old, sums or {}, guids):
         raise ValueError(f"out: dataset {out} holds {len(other)} scenarios of another grid made with other "
@@ -1037,8 +1039,8 @@ def scenario_name(scenario: str | Callable | None) -> str:
     return str(scenario)
 
 
-def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, str], adopt: bool = True,
-          sums: dict[str, str] | None = None) -> tuple[list[dict], list[dict], int, list[str]]:
+def _plan(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[str, str], adopt: bool = True,
+          sums: dict[str, str] | None = None) -> tuple[list[dict], list[Scenario], int, list[str]]:
     """Entries for every scenario (kept ones 'done', others 'pending'), the list to run, the number
     kept and the ids of done files whose content no longer matches their recorded sha256 (rerun).
 
@@ -1051,9 +1053,9 @@ def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, s
     adopt = adopt and same_fmus   # a file left by a run with other FMUs is theirs: never adopted
     entries, to_run, kept, changed = [], [], 0, []
     for p in scenarios:
-        sid = ds.scenario_id(p)
+        sid = p.id
         e = old_entries.get(sid)
-        if e is not None and e.get("params") == p and ds.verify_entry(out, e):
+        if e is not None and p == e.get("params") and ds.verify_entry(out, e):
             entries.append(e)
             kept += 1
             continue
@@ -1061,12 +1063,12 @@ def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, s
         recorded = e is not None and e.get("status") == "done" and bool(e.get("sha256"))
         if path.is_file():
             if recorded:  # the manifest recorded another content: never adopt it
-                if e.get("params") == p:
+                if p == e.get("params"):
                     changed.append(sid)
             elif adopt:  # written before the manifest was updated (killed run): adopt if it reads back
                 try:
                     sc = ds.read_scenario(path)
-                    if sc.meta.get("params") == p and (not guids or sc.meta.get("fmu_guids") == guids):
+                    if p == sc.meta.get("params") and (not guids or sc.meta.get("fmu_guids") == guids):
                         entries.append(ds.scenario_entry(p, "done", sha256=ds.sha256_file(path),
                                                          wall_s=None, adopted=True))
                         kept += 1
@@ -1109,7 +1111,7 @@ def _watch_parent(parent_pid: int) -> None:  # in worker processes: exit when th
     threading.Thread(target=loop, daemon=True).start()
 
 
-def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *,
+def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.PathLike, *,
               workers: int | None = None, scheduler: str | Any | None = None,
               scenario: str | Callable | None = None, fmu_dir: str | os.PathLike | None = None,
               progress: bool = True, grid_text: str | None = None, processes: bool = True,
@@ -1118,7 +1120,8 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
 
     Parameters
     ----------
-    scenarios : canonical parameters (`expand_grid` / `load_grid`).
+    scenarios : the scenarios (`expand_grid` / `load_grid`: `cosim.scenario.Scenario`; a dict of
+        parameters is normalised here, once).
     out_dir : the dataset folder (created).
     workers : parallel worker processes (default: CPU count); ignored with a scheduler.
     scheduler : Dask scheduler address ("tcp://host:port"), or a `distributed.Client`. The batch
@@ -1143,7 +1146,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
     from cosim.outpaths import check_output_dir
 
     t_start = time.perf_counter()
-    scenarios = [ds.normalise_params(p) for p in scenarios]
+    scenarios = [Scenario.of(p) for p in scenarios]   # the one normalisation of a caller's dicts
     out = check_output_dir(out_dir, "out")
     workers = int(workers or os.cpu_count() or 1)
     if workers < 1:
@@ -1192,7 +1195,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
         old_source = None if old is None else old.get("scenario", DEFAULT_SCENARIO)
         if old is not None and old_source != source:
             # one manifest describes one scenario function: never keep (or adopt) another's results
-            ids = {ds.scenario_id(p) for p in scenarios}
+            ids = {p.id for p in scenarios}
             n_other = sum(e.get("id") not in ids for e in old.get("scenarios", []))
             if n_other:
                 raise ValueError(f"out: dataset {out} holds {n_other} scenarios of another grid made by the "
@@ -1221,6 +1224,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
         if grid_text is not None:
             _write_grid_text(out, grid_text)
         index = {e["id"]: i for i, e in enumerate(entries)}
+        by_id = {p.id: p for p in scenarios}
         version = manifest["project_version"]
 
         def save():
@@ -1234,7 +1238,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
         def record(res: dict[str, Any]) -> None:
             nonlocal n_failed
             i = index[res["id"]]
-            p = entries[i]["params"]
+            p = by_id[res["id"]]
             if res["status"] == "done":
                 sha = ds.write_scenario_bytes(out / ds.scenario_relpath(res["id"]), res["data"])
                 entries[i] = ds.scenario_entry(p, "done", sha256=sha, wall_s=round(res["wall_s"], 3))
@@ -1348,12 +1352,12 @@ def _progress(total: int, initial: int, enabled: bool):
 AFFINITY = True
 
 
-def model_key(p: dict[str, Any]) -> tuple:
+def model_key(p: Scenario) -> tuple:
     """What a GearPair model (and its transition tables, seconds to build) depends on in a scenario:
     preset, fault, step and the assembly's eccentricities (drawn from the seed only when
     ``assembly_runout_um`` > 0). Speed, load and the sensors' seed do not change the model."""
-    runout = p.get("assembly_runout_um") or 0.0
-    return (p["preset"], p["fault"], p["step_s"], runout, p["seed"] if runout else None)
+    runout = p.assembly_runout_um or 0.0
+    return (p.preset, p.fault, p.step_s, runout, p.seed if runout else None)
 
 
 class _Affinity:
@@ -1478,7 +1482,7 @@ def _run_processes(to_run: list[dict], args: tuple, workers: int, record: Callab
             try:
                 record(ex.submit(run_scenario, p, *args).result())
             except BrokenProcessPool as exc:
-                record({"id": ds.scenario_id(p), "status": "failed", "wall_s": None,
+                record({"id": p.id, "status": "failed", "wall_s": None,
                         "error": f"WorkerDied: the worker process running this scenario died ({exc})"})
     if rest:
         _run_processes(rest, args, workers, record)
@@ -1542,14 +1546,14 @@ def shipped_fmu_dir(key: str, ssp_bytes: bytes) -> str:
     return str(target)
 
 
-def run_scenario_shipped(params: dict[str, Any], scenario, shipped: tuple[str, bytes],
+def run_scenario_shipped(params: Scenario | dict[str, Any], scenario, shipped: tuple[str, bytes],
                          fmu_guids: dict[str, str] | None = None,
                          project_version: str | None = None) -> dict[str, Any]:
     """`run_scenario` on a worker that has no FMUs of its own: ``shipped`` = (key, SSP bytes)."""
     try:
         fmu_dir = shipped_fmu_dir(*shipped)
     except Exception as exc:  # a full disk on the worker ...
-        return {"id": ds.scenario_id(ds.normalise_params(params)), "status": "failed", "data": None,
+        return {"id": Scenario.of(params).id, "status": "failed", "data": None,
                 "sha256": None, "error": f"{type(exc).__name__}: cannot store the shipped FMUs ({exc})",
                 "wall_s": 0.0}
     return run_scenario(params, scenario, fmu_dir, fmu_guids, project_version)
@@ -1571,18 +1575,18 @@ def _run_dask(to_run: list[dict], args: tuple, client: Any, record: Callable,
 
         def submit(p):
             return client.submit(run_scenario_shipped, p, scenario, shipped, guids, version, pure=False,
-                                 key=f"gearte-{ds.scenario_id(p)}-{os.getpid()}-{time.time_ns()}")
+                                 key=f"gearte-{p.id}-{os.getpid()}-{time.time_ns()}")
     else:
         def submit(p):
             return client.submit(run_scenario, p, *args, pure=False,
-                                 key=f"gearte-{ds.scenario_id(p)}-{os.getpid()}-{time.time_ns()}")
+                                 key=f"gearte-{p.id}-{os.getpid()}-{time.time_ns()}")
     futs = {submit(p): p for p in to_run}
     for fut in as_completed(list(futs), loop=client.loop):
         p = futs[fut]
         try:
             res = fut.result()
         except Exception as exc:  # KilledWorker, lost connection ...
-            res = {"id": ds.scenario_id(p), "status": "failed", "wall_s": None,
+            res = {"id": p.id, "status": "failed", "wall_s": None,
                    "error": f"{type(exc).__name__}: {exc}"}
         record(res)
         fut.release()

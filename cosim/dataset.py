@@ -193,49 +193,13 @@ def normalise_params(params: dict[str, Any]) -> dict[str, Any]:
     given; `baseline_of`
     (the id of the scenario's healthy baseline, grid key ``baseline_seeds``) only when given. Does
     not check physical validity (the batch's grid validation does). A measured recording (preset
-    `MEASURED_PRESET`) carries none of `SIMULATOR_PARAMS`.
+    `MEASURED_PRESET`) carries none of `SIMULATOR_PARAMS`. The same as
+    ``cosim.scenario.Scenario.from_params(params).params()``: code that keeps the scenario uses that
+    value (`Scenario`) and normalises once.
     """
-    missing = [k for k in ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed")
-               if k not in params]
-    if missing:
-        raise ValueError(f"params must contain {', '.join(missing)}")
-    fault = str(params["fault"]).strip()
-    out = {
-        "preset": str(params["preset"]),
-        "fault": fault,
-        "fault_class": fault_class(fault),
-        "severity_pct": fault_severity_pct(fault),
-        "speed_rpm": float(params["speed_rpm"]),
-        "load_Nm": float(params["load_Nm"]),
-        "duration_s": float(params["duration_s"]),
-        "seed": int(params["seed"]),
-        "settle_s": float(params.get("settle_s", DEFAULT_SETTLE_S)),
-        "step_s": float(params.get("step_s", DEFAULT_STEP_S)),
-        "encoder_ppr": int(params.get("encoder_ppr", DEFAULT_ENCODER_PPR)),
-        "assembly_runout_um": float(params.get("assembly_runout_um", DEFAULT_ASSEMBLY_RUNOUT_UM)),
-        "encoder_errors": bool(params.get("encoder_errors", DEFAULT_ENCODER_ERRORS)),
-        "drive_ripple": bool(params.get("drive_ripple", DEFAULT_DRIVE_RIPPLE)),
-        "run_scatter": bool(params.get("run_scatter", DEFAULT_RUN_SCATTER)),
-        "residual_drag_Nm": float(params.get("residual_drag_Nm", default_residual_drag_Nm())),
-    }
-    if float(params.get("tip_relief_um", 0.0)) != 0.0:   # only with relief: unmodified gears' params
-        for k, d in RELIEF_PARAMS.items():               # stay as they were (length, shape mean nothing)
-            v = params.get(k, d)
-            if v != d:
-                out[k] = str(v) if isinstance(d, str) else float(v)
-    for k, d in SPECIMEN_PARAMS.items():
-        out[k] = int(params.get(k, d))
-    if out["preset"] == MEASURED_PRESET:   # a real rig's recording: no simulator settings, no defaults of them
-        for k in SIMULATOR_PARAMS:
-            out.pop(k, None)
-    if params.get("baseline_of"):   # only when set: older datasets' params stay as they were
-        out["baseline_of"] = str(params["baseline_of"])
-    if params.get("scatter"):       # the grid's [scatter] overrides of `cosim.scatter.RunScatter`, when any
-        out["scatter"] = {str(k): float(v) for k, v in sorted(dict(params["scatter"]).items())}
-    if params.get("housing"):       # the grid's [housing] table (modes, coupling, sensor), when any
-        out["housing"] = {str(k): (v if isinstance(v, str) else float(v))
-                          for k, v in sorted(dict(params["housing"]).items())}
-    return out
+    from cosim.scenario import Scenario   # the one normalisation (cosim.scenario imports this module)
+
+    return Scenario.from_params(params).params()
 
 
 def default_residual_drag_Nm() -> float:
@@ -308,8 +272,11 @@ def scenario_meta(params: dict[str, Any], *, fs_hz: float | None = None,
 
     ``source`` is ``"measured"`` for a measured recording (preset `MEASURED_PRESET`), else ``"twin"``;
     a measured one has no ``fmu_guids`` and an ``accel_fs_hz`` only when given (no accelerometer: none),
-    a twin one the accelerometer card's 10.24 kHz by default."""
-    p = normalise_params(params)
+    a twin one the accelerometer card's 10.24 kHz by default. `params` is a `cosim.scenario.Scenario`
+    (a dict is normalised first)."""
+    from cosim.scenario import Scenario
+
+    p = Scenario.of(params).params()
     measured = p["preset"] == MEASURED_PRESET
     meta = {
         "schema": SCHEMA,
@@ -842,11 +809,13 @@ def new_manifest(fmu_guids: dict[str, str] | None = None, project_version: str |
 
 def scenario_entry(params: dict[str, Any], status: str = "pending", sha256: str | None = None,
                    error: str | None = None, wall_s: float | None = None, **extra: Any) -> dict:
-    """One manifest entry."""
+    """One manifest entry of a `cosim.scenario.Scenario` (a dict is normalised first)."""
+    from cosim.scenario import Scenario
+
     if status not in STATUSES:
         raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
-    p = normalise_params(params)
-    sid = scenario_id(p)
+    sc = Scenario.of(params)
+    p, sid = sc.params(), sc.id
     e = {"id": sid, "status": status, "params": p,
          "file": scenario_relpath(sid) if status == "done" else None,
          "sha256": sha256, "error": error, "wall_s": wall_s}

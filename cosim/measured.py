@@ -50,6 +50,7 @@ Example
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -65,6 +66,7 @@ import numpy as np
 from cosim import dataset as ds
 from cosim import sensors
 from cosim.outpaths import check_output_dir
+from cosim.scenario import Scenario
 
 SOURCE_PRESET = ds.MEASURED_PRESET
 """The ``preset`` of an imported recording's parameters (it names no twin preset)."""
@@ -562,8 +564,9 @@ def load_spec(path: str | os.PathLike) -> tuple[dict, list[dict]]:
     return rig, out
 
 
-def _params(rec: dict, duration_s: float, fs_hz: float) -> dict[str, Any]:
-    return ds.normalise_params({
+def _params(rec: dict, duration_s: float, fs_hz: float) -> Scenario:
+    """The recording's scenario (normalised here, where it enters gearte)."""
+    return Scenario.from_params({
         "preset": SOURCE_PRESET, "fault": rec["label"], "speed_rpm": rec["speed_rpm"],
         "load_Nm": rec["load_Nm"], "duration_s": round(duration_s, 6), "seed": rec.get("seed", 0),
         "step_s": 1.0 / fs_hz,
@@ -688,7 +691,7 @@ def import_recordings(spec_path: str | os.PathLike, out_dir: str | os.PathLike) 
     for i, rec in enumerate(recs):
         where = f"{spec}: recording {i + 1}" + (f" ({rec['id']})" if rec.get("id") else "")
         params, arrays, extra = _recording(rec, base, where)
-        sid = ds.scenario_id(params)
+        sid = params.id
         if sid in ids:
             raise MeasuredDataError(f"{where}: same label, speed, load, seed, specimens and mounting as {ids[sid]} "
                                     f"(scenario {sid}): give the repeat a different seed")
@@ -703,9 +706,9 @@ def import_recordings(spec_path: str | os.PathLike, out_dir: str | os.PathLike) 
             baseline = rec.get("baseline_of")
             entry_extra = {"baseline_id": by_recording_id[baseline]} if baseline else {}
             if baseline:     # as a batch's baseline_seeds does: params name the baseline scenario too
-                params = ds.normalise_params({**params, "baseline_of": by_recording_id[baseline]})
+                params = dataclasses.replace(params, baseline_of=by_recording_id[baseline])
             meta = ds.scenario_meta(params, **{**extra, **entry_extra})
-            sid = ds.scenario_id(params)
+            sid = params.id
             sha = ds.write_scenario_bytes(tmp / ds.scenario_relpath(sid), ds.encode_scenario(arrays, meta))
             manifest["scenarios"].append(ds.scenario_entry(params, status="done", sha256=sha,
                                                            recording_id=rec.get("id"), **entry_extra))
