@@ -307,19 +307,22 @@ def expand_grid(obj: dict[str, Any]) -> list[Scenario]:
     Table ``[housing]`` (`HOUSING_KEYS`): the housing modes as text (an impact-hammer fit,
     `gearte_physics.housing.MODES_GRAMMAR`), the coupling and the accelerometer's sensitivity, for
     every scenario (the id gets a ``-hs<hash>`` suffix).
+    Key ``fmu_build`` (one value, `cosim.fmus.FMU_BUILDS`): the FMU build the grid runs on (default
+    `cosim.fmus.DEFAULT_FMU_BUILD`), carried by each scenario as a run setting (`Scenario.fmu_build`),
+    not a parameter: it changes neither the ids nor the params.
     Raises GridError listing every problem (unknown key, unknown fault word, impossible value,
     duplicate scenario).
     """
     if not isinstance(obj, dict):
         raise GridError(f"grid must be a table of keys, got {type(obj).__name__}")
     problems: list[str] = []
-    allowed = set(GRID_KEYS) | {"options", "specimens", "baseline_seeds", "scatter", "housing"}
+    allowed = set(GRID_KEYS) | {"options", "specimens", "baseline_seeds", "scatter", "housing", "fmu_build"}
     for k in obj:
         if k not in allowed:
             close = difflib.get_close_matches(k, sorted(allowed), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             problems.append(f"{k}: unknown grid key{hint}; allowed: {', '.join(GRID_KEYS)}, "
-                            f"[[specimens]], [options], [scatter], [housing]")
+                            f"baseline_seeds, fmu_build, [[specimens]], [options], [scatter], [housing]")
     options = dict(OPTION_DEFAULTS)
     opt_obj = obj.get("options", {})
     if not isinstance(opt_obj, dict):
@@ -353,6 +356,14 @@ def expand_grid(obj: dict[str, Any]) -> list[Scenario]:
     housing = housing_table(obj.get("housing", {}), problems)
     if housing:
         options["housing"] = housing
+    if "fmu_build" in obj:          # one build per grid: a dataset is made by one FMU set
+        from cosim.fmus import fmu_build_problem
+
+        why = fmu_build_problem(obj["fmu_build"])
+        if why:
+            problems.append(why + (" (one build per grid)" if isinstance(obj["fmu_build"], list) else ""))
+        else:
+            options["fmu_build"] = obj["fmu_build"]
 
     values: dict[str, list[Any]] = {}
     for k in GRID_KEYS:
@@ -809,10 +820,11 @@ def gate_gear_parameters(gear_params: dict[str, int], known: set[str] | None) ->
 
 def run_scenario(params: Scenario | dict[str, Any], scenario: str | Callable | None = None,
                  fmu_dir: str | None = None, fmu_guids: dict[str, str] | None = None,
-                 project_version: str | None = None) -> dict[str, Any]:
+                 project_version: str | None = None, fmu_build: str | None = None) -> dict[str, Any]:
     """Run one scenario; never raises. Returns {"id", "status", "data" (npz bytes), "sha256",
     "error", "wall_s"}; status "done" or "failed" (error = "ExceptionType: message"). `params` is
-    the batch's `Scenario` (a dict is normalised first)."""
+    the batch's `Scenario` (a dict is normalised first); `fmu_build`, the build of the FMUs in
+    `fmu_dir`, is recorded in the file's meta (none: no FMU ran)."""
     t0 = time.perf_counter()
     p = Scenario.of(params)
     sid = p.id
@@ -842,6 +854,8 @@ def run_scenario(params: Scenario | dict[str, Any], scenario: str | Callable | N
         extra["gear_parameters"] = gear
         if runout:
             extra["assembly_runout"] = runout
+        if fmu_build is not None:
+            extra["fmu_build"] = fmu_build
         meta = ds.scenario_meta(p, fmu_guids=fmu_guids, project_version=project_version, **extra)
         data = ds.encode_scenario(arrays, meta)
         import hashlib
@@ -969,16 +983,31 @@ def fmu_checksums(fmu_dir: str | os.PathLike | None) -> dict[str, str]:
     return {f.stem: ds.sha256_file(f) for f in sorted(Path(fmu_dir).glob("*.fmu")) if f.is_file()}
 
 
-def other_fmus(old: dict | None, sums: dict[str, str], guids: dict[str, str]) -> bool:
-    """Whether the manifest ``old`` was made with other FMUs than those of checksums ``sums``.
+def other_fmus(old: dict | None, sums: dict[str, str], guids: dict[str, str], build: str | None = None) -> bool:
+    """Whether the manifest ``old`` was made with other FMUs than those of checksums ``sums`` (and of
+    FMU build ``build``: another build is other FMUs, whatever else).
 
     A manifest written before gearte recorded FMU checksums (no ``fmu_sha256``) is compared by its
     GUIDs, its identity then; no FMUs on this side (a synthetic scenario) never differ."""
     if old is None or not sums:
         return False
+    if other_build(old, build):
+        return True
     if "fmu_sha256" in old:
         return old.get("fmu_sha256") != sums
     return old.get("fmu_guids", {}) != guids
+
+
+def other_build(old: dict | None, build: str | None) -> str | None:
+    """The FMU build the manifest ``old`` records when it is another than ``build`` (else None; a
+    manifest from before builds were recorded names none: its checksums tell)."""
+    was = (old or {}).get("fmu_build")
+    return was if was is not None and build is not None and was != build else None
+
+
+def _other_fmus_text(old: dict, build: str | None) -> str:
+    was = other_build(old, build)
+    return (f"the {was} FMUs, this batch runs the {build} FMUs" if was else "other FMUs (other FMU checksums)")
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -1015,7 +1044,7 @@ def _lock(out: Path):
 
 
 def _other_entries(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[str, str],
-                   sums: dict[str, str] | None = None) -> list[dict]:
+                   sums: dict[str, str] | None = None, build: str | None = None) -> list[dict]:
     """The entries of an earlier grid in `out` that this grid does not run (kept: merged).
 
     Raises ValueError (one line, before anything is written) when they were made with other FMUs:
@@ -1024,9 +1053,9 @@ def _other_entries(out: Path, scenarios: list[Scenario], old: dict | None, guids
         return []
     ids = {p.id for p in scenarios}
     other = [e for e in old.get("scenarios", []) if e.get("id") not in ids]
-    if other and other_fmus(old, sums or {}, guids):
-        raise ValueError(f"out: dataset {out} holds {len(other)} scenarios of another grid made with other "
-                         f"FMUs (other FMU checksums); write this grid into a new folder")
+    if other and other_fmus(old, sums or {}, guids, build):
+        raise ValueError(f"out: dataset {out} holds {len(other)} scenarios of another grid made with "
+                         f"{_other_fmus_text(old, build)}; write this grid into a new folder")
     return other
 
 
@@ -1040,7 +1069,8 @@ def scenario_name(scenario: str | Callable | None) -> str:
 
 
 def _plan(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[str, str], adopt: bool = True,
-          sums: dict[str, str] | None = None) -> tuple[list[dict], list[Scenario], int, list[str]]:
+          sums: dict[str, str] | None = None, build: str | None = None
+          ) -> tuple[list[dict], list[Scenario], int, list[str]]:
     """Entries for every scenario (kept ones 'done', others 'pending'), the list to run, the number
     kept and the ids of done files whose content no longer matches their recorded sha256 (rerun).
 
@@ -1048,7 +1078,7 @@ def _plan(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[st
     file on disk without a done manifest entry (a run killed between writing the file and the
     manifest) is adopted if it reads back with the same parameters; a file whose done entry
     records another sha256 is never adopted: it changed after it was written, so it is rerun."""
-    same_fmus = not other_fmus(old, sums or {}, guids)
+    same_fmus = not other_fmus(old, sums or {}, guids, build)
     old_entries = {e.get("id"): e for e in (old or {}).get("scenarios", [])} if same_fmus else {}
     adopt = adopt and same_fmus   # a file left by a run with other FMUs is theirs: never adopted
     entries, to_run, kept, changed = [], [], 0, []
@@ -1068,7 +1098,8 @@ def _plan(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[st
             elif adopt:  # written before the manifest was updated (killed run): adopt if it reads back
                 try:
                     sc = ds.read_scenario(path)
-                    if p == sc.meta.get("params") and (not guids or sc.meta.get("fmu_guids") == guids):
+                    if p == sc.meta.get("params") and (not guids or sc.meta.get("fmu_guids") == guids) \
+                            and sc.meta.get("fmu_build", build) == build:
                         entries.append(ds.scenario_entry(p, "done", sha256=ds.sha256_file(path),
                                                          wall_s=None, adopted=True))
                         kept += 1
@@ -1080,6 +1111,20 @@ def _plan(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[st
         entries.append(ds.scenario_entry(p, "pending"))
         to_run.append(p)
     return entries, to_run, kept, changed
+
+
+def _batch_fmu_build(asked: str | None, scenarios: list[Scenario]) -> str | None:
+    """The FMU build a batch is asked for: `asked` (``fmu_build=``, ``--fmu-build``), else the one its
+    scenarios carry (the grid key), else None (the folder's, or `cosim.fmus.DEFAULT_FMU_BUILD`)."""
+    from cosim.fmus import check_fmu_build
+
+    if asked is not None:
+        return check_fmu_build(asked)
+    wanted = sorted({p.fmu_build for p in scenarios if p.fmu_build is not None})
+    if len(wanted) > 1:
+        raise ValueError(f"fmu_build: the scenarios ask for {' and '.join(wanted)}; one dataset is made by one "
+                         f"FMU build (run them into two folders)")
+    return wanted[0] if wanted else None
 
 
 def _write_grid_text(out: Path, text: str) -> Path:
@@ -1115,7 +1160,8 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
               workers: int | None = None, scheduler: str | Any | None = None,
               scenario: str | Callable | None = None, fmu_dir: str | os.PathLike | None = None,
               progress: bool = True, grid_text: str | None = None, processes: bool = True,
-              worker_timeout_s: float = 60.0, connect_timeout_s: float = 10.0) -> BatchResult:
+              worker_timeout_s: float = 60.0, connect_timeout_s: float = 10.0,
+              fmu_build: str | None = None) -> BatchResult:
     """Run scenarios into a dataset folder (resumable). See the module docstring.
 
     Parameters
@@ -1130,7 +1176,12 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
     scenario : the scenario function, callable or "module:function" (default `simulate_rig`);
         "module:function" text is what travels best to other processes.
     fmu_dir : folder with the FMUs and GearRig.ssp (default: `cosim.fmus.resolve_fmu_dir`,
-        the per-user cache, built on first use).
+        the per-user cache of the FMU build, built on first use).
+    fmu_build : the FMU build to run, one of `cosim.fmus.FMU_BUILDS` (default: the scenarios'
+        `fmu_build`, the grid key, else, with `fmu_dir`, the build it holds, else
+        `cosim.fmus.DEFAULT_FMU_BUILD`). The dataset records it (manifest and every file's meta
+        ``fmu_build``); a dataset made with another build is one made with other FMUs: its
+        scenarios are rerun, and another grid's are refused.
     progress : show a tqdm progress bar (done, failed, time left) on stderr.
     grid_text : the grid's TOML text, copied to `out_dir/grid.toml`.
     processes : False runs in this process, one scenario after another (debugging, doctests).
@@ -1147,6 +1198,7 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
 
     t_start = time.perf_counter()
     scenarios = [Scenario.of(p) for p in scenarios]   # the one normalisation of a caller's dicts
+    fmu_build = _batch_fmu_build(fmu_build, scenarios)
     out = check_output_dir(out_dir, "out")
     workers = int(workers or os.cpu_count() or 1)
     if workers < 1:
@@ -1161,13 +1213,19 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
             from gearte_physics.exact_step import table_cache_bound_from_env
 
             table_cache_bound_from_env()
-    guid_dir = None
+    guid_dir, build = None, None
     if rig_scenario:
-        from cosim.fmus import resolve_fmu_dir
+        from cosim.fmus import resolve_fmu_dir, resolved_fmu_build
 
-        guid_dir = resolve_fmu_dir(fmu_dir)  # ValueError naming the folder; the cache is built here
+        # ValueError naming the folder (or one of another build); the cache is built here
+        guid_dir = resolve_fmu_dir(fmu_dir, build=fmu_build)
+        build = resolved_fmu_build(guid_dir, fmu_dir)
     elif fmu_dir is not None:
+        from cosim.fmus import resolved_fmu_build
+
         guid_dir = Path(fmu_dir)
+        with contextlib.suppress(ValueError):   # a scenario function's own FMUs, whatever they are
+            build = resolved_fmu_build(guid_dir, fmu_dir)
     guids, sums = fmu_guids(guid_dir), fmu_checksums(guid_dir)
     fmu_arg = str(guid_dir) if guid_dir is not None else None
     client, own_client = (None, False) if scheduler is None else \
@@ -1205,18 +1263,19 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
                 logger.warning(f"the scenario function changed since the last run into {out} "
                                f"({old_source} -> {source}): rerunning every scenario")
             old = {**old, "scenarios": []}
-        other = _other_entries(out, scenarios, old, guids, sums)
+        other = _other_entries(out, scenarios, old, guids, sums, build)
         entries, to_run, kept, changed = _plan(out, scenarios, old, guids,
-                                               adopt=old_source in (None, source), sums=sums)
-        if other_fmus(old, sums, guids) and old.get("scenarios"):
-            logger.warning(f"the FMUs changed since the last run into {out} (other FMU checksums): "
-                           f"rerunning every scenario")
+                                               adopt=old_source in (None, source), sums=sums, build=build)
+        if other_fmus(old, sums, guids, build) and old.get("scenarios"):
+            was = other_build(old, build)
+            why = f"the {was} FMUs then, the {build} FMUs now" if was else "other FMU checksums"
+            logger.warning(f"the FMUs changed since the last run into {out} ({why}): rerunning every scenario")
         if changed:
             logger.warning(f"{len(changed)} done file(s) changed since they were written (their content "
                            f"differs from what the manifest's sha256 recorded), rerunning: {', '.join(changed)}")
         if other:
             logger.info(f"keeping the {len(other)} scenario(s) of earlier grids in {out} (merged)")
-        manifest = ds.new_manifest(fmu_guids=guids, fmu_sha256=sums, scenario=source)
+        manifest = ds.new_manifest(fmu_guids=guids, fmu_sha256=sums, fmu_build=build, scenario=source)
         if old is not None and old.get("created_utc"):
             manifest["created_utc"] = old["created_utc"]
         entries = other + entries
@@ -1250,7 +1309,7 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
             bar.set_postfix(done=sum(e["status"] == "done" for e in entries), failed=n_failed, refresh=False)
             bar.update(1)
 
-        args = (scenario, fmu_arg, guids, version)
+        args = (scenario, fmu_arg, guids, version, build)
         try:
             if not to_run:
                 pass
@@ -1548,7 +1607,7 @@ def shipped_fmu_dir(key: str, ssp_bytes: bytes) -> str:
 
 def run_scenario_shipped(params: Scenario | dict[str, Any], scenario, shipped: tuple[str, bytes],
                          fmu_guids: dict[str, str] | None = None,
-                         project_version: str | None = None) -> dict[str, Any]:
+                         project_version: str | None = None, fmu_build: str | None = None) -> dict[str, Any]:
     """`run_scenario` on a worker that has no FMUs of its own: ``shipped`` = (key, SSP bytes)."""
     try:
         fmu_dir = shipped_fmu_dir(*shipped)
@@ -1556,7 +1615,7 @@ def run_scenario_shipped(params: Scenario | dict[str, Any], scenario, shipped: t
         return {"id": Scenario.of(params).id, "status": "failed", "data": None,
                 "sha256": None, "error": f"{type(exc).__name__}: cannot store the shipped FMUs ({exc})",
                 "wall_s": 0.0}
-    return run_scenario(params, scenario, fmu_dir, fmu_guids, project_version)
+    return run_scenario(params, scenario, fmu_dir, fmu_guids, project_version, fmu_build)
 
 
 def _run_dask(to_run: list[dict], args: tuple, client: Any, record: Callable,
@@ -1567,14 +1626,14 @@ def _run_dask(to_run: list[dict], args: tuple, client: Any, record: Callable,
 
     from distributed import as_completed
 
-    scenario, fmu_arg, guids, version = args
+    scenario, fmu_arg, guids, version, build = args
     if ship is not None:
         data = ship.read_bytes()
         key = f"{guids.get('GearPair', 'rig')}-{hashlib.sha256(data).hexdigest()[:12]}"
         shipped = client.scatter((key, data), broadcast=True, hash=False)
 
         def submit(p):
-            return client.submit(run_scenario_shipped, p, scenario, shipped, guids, version, pure=False,
+            return client.submit(run_scenario_shipped, p, scenario, shipped, guids, version, build, pure=False,
                                  key=f"gearte-{p.id}-{os.getpid()}-{time.time_ns()}")
     else:
         def submit(p):

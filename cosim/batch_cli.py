@@ -31,6 +31,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="with --scheduler: seconds to try to reach the scheduler (default 10)")
     p.add_argument("--fmu-dir", default=None,
                    help="folder with the FMUs and GearRig.ssp (default: the per-user cache, built on first use)")
+    p.add_argument("--fmu-build", default=None, metavar="{native,pythonfmu}",
+                   help="FMU build to run: native (the native C FMUs that exist, pythonfmu the others) or "
+                        "pythonfmu (default: the grid's fmu_build, else the --fmu-dir folder's build, else "
+                        f"{_default_build()}); a dataset made with another build is rerun, not merged")
     p.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
                    help="scenario function with simulate_rig's signature (default cosim.rig:simulate_rig; "
                         "cosim.batch:synthetic_rig is a fast analytic stand-in, not the physics)")
@@ -38,14 +42,23 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _default_build() -> str:
+    from cosim.fmus import DEFAULT_FMU_BUILD
+
+    return DEFAULT_FMU_BUILD
+
+
 def run(args: argparse.Namespace) -> int:
     from cosim import batch
+    from cosim.fmus import check_fmu_build
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     for name, v in (("--worker-timeout", args.worker_timeout), ("--connect-timeout", args.connect_timeout)):
         if not v > 0:
             raise ValueError(f"{name} must be > 0 s, got {v}")
+    if args.fmu_build is not None:
+        check_fmu_build(args.fmu_build, "--fmu-build")
     scenarios = batch.load_grid(args.grid)
     batch.resolve_scenario(args.scenario)   # a bad --scenario is refused before anything is announced
     grid_text = Path(args.grid).read_text()
@@ -53,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     r = batch.run_batch(scenarios, args.out, workers=args.workers, scheduler=args.scheduler,
                         scenario=args.scenario, fmu_dir=args.fmu_dir, progress=not args.no_progress,
                         grid_text=grid_text, worker_timeout_s=args.worker_timeout,
-                        connect_timeout_s=args.connect_timeout)
+                        connect_timeout_s=args.connect_timeout, fmu_build=args.fmu_build)
     print(f"{r.n_done}/{r.n_total} done ({r.n_kept} kept from a previous run), {r.n_failed} failed, "
           f"{r.wall_s:.1f} s; manifest: {Path(args.out) / 'manifest.json'}")
     for e in r.failed:

@@ -3,9 +3,11 @@
 Without --out, into this version's per-user cache (`cosim.fmus`), where `simulate`, `batch` and
 `demo` look for them; with --out, into DIR (then pass `--fmu-dir DIR` or set GEARTE_FMU_DIR).
 
-With --native (needs --out): the native C builds that exist (`gearte_native.MODELS`: ServoMotor,
-PowderBrake; no Python in the process), the pythonfmu build of the others (GearPair: its native build
-does not exist yet, and the command says so in one line), and GearRig.ssp over that set.
+With --native: the native FMU set (`cosim.fmus`, build "native"): the native C builds that exist
+(`gearte_native.MODELS`; no Python in the process), the pythonfmu build of the others
+(`gearte_native.NOT_YET_NATIVE`: the command says so in one line each), and GearRig.ssp over that
+set; without --out into this version's native cache, where `simulate --fmu-build native` and a
+batch with ``fmu_build = "native"`` find it.
 """
 
 from __future__ import annotations
@@ -24,26 +26,32 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Folder to build into (default: the per-user cache; GEARTE_CACHE_DIR moves it).")
     p.add_argument("--force", action="store_true", help="Rebuild even if the sources are unchanged.")
     p.add_argument("--native", action="store_true",
-                   help="Build the native C FMUs that exist (ServoMotor, PowderBrake: linux64 and win64 "
-                        "binaries, no Python needed); GearPair stays the pythonfmu build. Needs --out.")
+                   help="Build the native FMU set: the native C FMUs that exist (linux64 and win64 binaries, "
+                        "no Python needed) and the pythonfmu build of the others (each named in one line), "
+                        "into the native cache (what --fmu-build native runs) or --out.")
     return p
 
 
-def _run_native(out) -> int:
+def _run_native(out: Path | None, force: bool) -> int:
     import gearte_build
     import gearte_native
-    from gearte_native import package
 
-    from cosim.ssp import build_ssp
+    from cosim import fmus
 
-    paths = package.build_native_fmus(out)
-    others = [s.name for s in gearte_build.SLAVES if s.name not in paths]
-    for name in others:
+    for name in (s.name for s in gearte_build.SLAVES):
         if name in gearte_native.NOT_YET_NATIVE:
             print(f"{name}: the native {name} is not yet available; the pythonfmu {name}.fmu is used "
                   f"(it needs Python with numpy and scipy in the host process)")
-    paths.update(gearte_build.build_all(out, only=others))
-    paths["GearRig"] = Path(build_ssp(out))
+    if out is None and not force:
+        folder = fmus.ensure_cached(build="native")   # logs the one-line notice when it builds
+        paths = {s.name: folder / f"{s.name}.fmu" for s in gearte_build.SLAVES}
+        paths["GearRig"] = folder / "GearRig.ssp"
+    else:
+        folder = out if out is not None else fmus.cached_fmu_dir("native")
+        fmus.logger.info(fmus.building_notice(folder, cache=out is None, build="native"))
+        paths = fmus.build_fmus(folder, force=force, build="native")
+        if out is None:   # the cache folder, complete again
+            (folder / fmus._COMPLETE).write_text(fmus.version_key("native") + "\n")
     for name in ["GearPair", "ServoMotor", "PowderBrake", "GearRig"]:
         kind = "native" if name in gearte_native.MODELS else ("SSP" if name == "GearRig" else "pythonfmu")
         print(f"{name}: {paths[name]} ({kind})")
@@ -54,12 +62,9 @@ def run(args: argparse.Namespace) -> int:
     from cosim import fmus
 
     if args.native:
-        if args.out is None:
-            raise ValueError("--native needs --out DIR (the per-user cache holds the pythonfmu FMUs that "
-                             "simulate, batch and demo run)")
         from cosim.outpaths import check_output_dir
 
-        return _run_native(check_output_dir(args.out, "--out"))
+        return _run_native(check_output_dir(args.out, "--out") if args.out is not None else None, args.force)
 
     if args.out is None and not args.force:
         folder = fmus.ensure_cached()   # logs the one-line notice when it builds

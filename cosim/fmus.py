@@ -13,6 +13,14 @@ Resolution order of the FMU folder (:func:`resolve_fmu_dir`):
    (:func:`gearte_build.build_key`) and ``cosim/ssp.py``. A new version of the sources is a new
    folder; an unchanged one is built once and reused by every later run. Concurrent first runs
    serialise on a lock file; the folder is marked complete only after the SSP is written.
+
+Two builds of the FMU set exist (:data:`FMU_BUILDS`): ``"pythonfmu"`` (every FMU a pythonfmu build:
+Python with numpy and scipy in the host process) and ``"native"`` (the native C builds that exist,
+`gearte_native.MODELS`, and the pythonfmu build of the others, `gearte_native.NOT_YET_NATIVE`).
+:data:`DEFAULT_FMU_BUILD` is the one run unless a grid (``fmu_build``) or a CLI (``--fmu-build``)
+says otherwise. The native set is cached the same way, in ``<cache>/fmu-native/<key>/``, its key
+covering the native sources' stamp too. An explicit folder holds one build or the other
+(:func:`fmu_set_build` tells which from the FMUs' model descriptions).
 """
 
 from __future__ import annotations
@@ -32,6 +40,27 @@ CACHE_ENV = "GEARTE_CACHE_DIR"
 FMU_DIR_ENV = "GEARTE_FMU_DIR"
 _COMPLETE = ".complete"
 
+FMU_BUILDS = ("native", "pythonfmu")
+"""The builds of the rig's FMU set: the native C FMUs (where they exist), or every FMU by pythonfmu."""
+DEFAULT_FMU_BUILD = "pythonfmu"
+"""The build `simulate`, `batch` and the demo run unless told otherwise (grid key ``fmu_build``,
+``--fmu-build``)."""
+
+
+def fmu_build_problem(value, name: str = "fmu_build") -> str | None:
+    """Why `value` is not an FMU build (None if it is one of :data:`FMU_BUILDS`), naming `name`."""
+    if isinstance(value, str) and value in FMU_BUILDS:
+        return None
+    return f"{name} must be one of {', '.join(FMU_BUILDS)}, got {value!r}"
+
+
+def check_fmu_build(value, name: str = "fmu_build") -> str:
+    """`value` if it is an FMU build, else a ValueError naming `name` and the allowed values."""
+    why = fmu_build_problem(value, name)
+    if why:
+        raise ValueError(why)
+    return value
+
 
 def cache_root() -> Path:
     """``$GEARTE_CACHE_DIR``, else the platform's per-user cache folder for gearte."""
@@ -44,35 +73,91 @@ def cache_root() -> Path:
 
 
 @functools.lru_cache(maxsize=None)
-def version_key() -> str:
-    """16 hex digits naming this version of the FMU set and its SSP (sources, builder, pythonfmu)."""
+def version_key(build: str = "pythonfmu") -> str:
+    """16 hex digits naming this version of the FMU set of `build` and its SSP (sources, builder,
+    pythonfmu; for the native set also the native sources' stamp and which models are native)."""
     import gearte_build
 
     from cosim import ssp
 
     h = hashlib.sha256(gearte_build.build_key().encode())
     h.update(Path(ssp.__file__).read_bytes())
+    if check_fmu_build(build) == "native":
+        import gearte_native
+
+        h.update(f"\0native\0{gearte_native.stamp()}\0{','.join(gearte_native.MODELS)}".encode())
     return h.hexdigest()[:16]
 
 
-def cached_fmu_dir() -> Path:
-    """The cache folder of this version (it may not be built yet: see :func:`ensure_fmus`)."""
-    return cache_root() / "fmu" / version_key()
+def cached_fmu_dir(build: str = DEFAULT_FMU_BUILD) -> Path:
+    """The cache folder of this version of `build` (it may not be built yet: see :func:`ensure_cached`)."""
+    return cache_root() / ("fmu" if check_fmu_build(build) == "pythonfmu" else "fmu-native") / version_key(build)
 
 
-def build_fmus(out_dir: str | os.PathLike, force: bool = False) -> dict[str, Path]:
-    """Build every FMU that is missing or stale in ``out_dir``, then write ``GearRig.ssp`` from them.
+def native_models() -> tuple[str, ...]:
+    """The FMUs of the native set built natively (`gearte_native.MODELS`); the others are pythonfmu."""
+    import gearte_native
 
-    Returns ``{name: path}`` for the FMUs and ``"GearRig"``.
+    return tuple(gearte_native.MODELS)
+
+
+def build_fmus(out_dir: str | os.PathLike, force: bool = False, build: str = "pythonfmu") -> dict[str, Path]:
+    """Build the FMU set of `build` into ``out_dir`` (those missing or stale), then write
+    ``GearRig.ssp`` from them.
+
+    ``build="native"``: the native FMUs (`gearte_native.package.build_native_fmus`, always packed
+    anew: deterministic bytes) and the pythonfmu build of the others. Returns ``{name: path}`` for the
+    FMUs and ``"GearRig"``.
     """
     import gearte_build
 
     from cosim.ssp import build_ssp
 
     out_dir = Path(out_dir)
-    paths = gearte_build.build_all(out_dir, force=force)
+    if check_fmu_build(build) == "native":
+        from gearte_native import package
+
+        paths = package.build_native_fmus(out_dir)
+        others = [sl.name for sl in gearte_build.SLAVES if sl.name not in paths]
+        if others:   # (only=[] would mean every slave: the native ones overwritten)
+            paths.update(gearte_build.build_all(out_dir, force=force, only=others))
+    else:
+        paths = gearte_build.build_all(out_dir, force=force)
     paths["GearRig"] = Path(build_ssp(out_dir))
     return paths
+
+
+def fmu_kind(fmu_path: str | os.PathLike) -> str | None:
+    """``"native"`` or ``"pythonfmu"``: which build an FMU file is (its modelDescription's
+    generationTool); None when it cannot be read."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(fmu_path) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return None
+    tool = (root.get("generationTool") or "").lower()
+    return "native" if tool.startswith("gearte native") else "pythonfmu"
+
+
+def fmu_set_build(folder: str | os.PathLike) -> str:
+    """Which build the FMU set in `folder` is: ``"native"`` when every FMU that has a native build
+    (:func:`native_models`) is native there, ``"pythonfmu"`` when none of its FMUs is; a ValueError
+    naming the folder for a mix of both (or no FMU)."""
+    kinds = {f.stem: fmu_kind(f) for f in sorted(Path(folder).glob("*.fmu"))}
+    natives = sorted(k for k, v in kinds.items() if v == "native")
+    if kinds and not natives:
+        return "pythonfmu"
+    if natives and all(kinds.get(m) == "native" for m in native_models()):
+        return "native"
+    if not kinds:
+        raise ValueError(f"{folder} holds no FMU (.fmu files)")
+    others = sorted(m for m in native_models() if kinds.get(m) != "native")
+    raise ValueError(f"{folder} holds a mix of native ({', '.join(natives)}) and pythonfmu ({', '.join(others)}) "
+                     f"FMUs: rebuild it with `gear-cosim build-fmu --native --out {folder}` or "
+                     f"`gear-cosim build-fmu --out {folder}`")
 
 
 @contextlib.contextmanager
@@ -103,38 +188,52 @@ def project_version() -> str:
         return __version__
 
 
-def building_notice(folder: Path, cache: bool = True) -> str:
+def building_notice(folder: Path, cache: bool = True, build: str = "pythonfmu") -> str:
     """The one line logged before a build (it takes seconds to a minute)."""
     once = "once per version, " if cache else ""
-    return f"building the FMUs for gearte {project_version()} into {folder} ({once}a few seconds)"
+    which = "the native FMUs" if build == "native" else "the FMUs"
+    return f"building {which} for gearte {project_version()} into {folder} ({once}a few seconds)"
 
 
-def up_to_date(out_dir: str | os.PathLike) -> bool:
-    """Whether every FMU in ``out_dir`` is built from the current sources and GearRig.ssp exists."""
+def resolved_fmu_build(folder: str | os.PathLike, fmu_dir: str | os.PathLike | None = None) -> str:
+    """:func:`fmu_set_build` of the folder :func:`resolve_fmu_dir` gave for `fmu_dir`, its ValueError
+    naming where the folder came from (``--fmu-dir``, ``$GEARTE_FMU_DIR``)."""
+    try:
+        return fmu_set_build(folder)
+    except ValueError as exc:
+        explicit = fmu_dir is not None or os.environ.get(FMU_DIR_ENV)
+        where = ("--fmu-dir" if fmu_dir is not None else FMU_DIR_ENV) if explicit else "the FMU cache"
+        raise ValueError(f"{where} {exc}") from None
+
+
+def up_to_date(out_dir: str | os.PathLike, build: str = "pythonfmu") -> bool:
+    """Whether every FMU in ``out_dir`` is built from the current sources and GearRig.ssp exists (for
+    the native set: the pythonfmu ones; the native ones are packed anew by every build)."""
     import gearte_build
 
     from cosim.ssp import SSP_NAME
 
     out_dir = Path(out_dir)
+    native = native_models() if check_fmu_build(build) == "native" else ()
     return (out_dir / SSP_NAME).is_file() and all(gearte_build.is_up_to_date(s, out_dir)
-                                                  for s in gearte_build.SLAVES)
+                                                  for s in gearte_build.SLAVES if s.name not in native)
 
 
-def ensure_cached(log=None) -> Path:
-    """The cache folder of this version, built first if it is not complete; returns its path.
+def ensure_cached(log=None, build: str = DEFAULT_FMU_BUILD) -> Path:
+    """The cache folder of this version of `build`, built first if it is not complete; returns its path.
 
     A build logs :func:`building_notice` at INFO on the ``cosim.fmus`` logger (the CLIs show it), or
     passes it to ``log`` if given. An unwritable or full cache folder is a ValueError naming the
     file and the way out; no partial file stays behind (the folder is marked complete last)."""
-    folder = cached_fmu_dir()
+    folder = cached_fmu_dir(build)
     if (folder / _COMPLETE).is_file():
         return folder
     try:
         with _file_lock(folder.with_name(folder.name + ".lock")):
             if not (folder / _COMPLETE).is_file():
-                (log or logger.info)(building_notice(folder))
-                build_fmus(folder)
-                (folder / _COMPLETE).write_text(version_key() + "\n")
+                (log or logger.info)(building_notice(folder, build=build))
+                build_fmus(folder, build=build)
+                (folder / _COMPLETE).write_text(version_key(build) + "\n")
     except OSError as exc:  # an unwritable or full cache folder: say where, and how to move it
         where = f" writing {exc.filename}" if exc.filename else ""
         raise ValueError(f"cannot build the FMUs into the cache {folder} ({exc.strerror or exc}{where}); set "
@@ -142,18 +241,24 @@ def ensure_cached(log=None) -> Path:
     return folder
 
 
-def resolve_fmu_dir(fmu_dir: str | os.PathLike | None = None, log=None) -> Path:
+def resolve_fmu_dir(fmu_dir: str | os.PathLike | None = None, log=None, build: str | None = None) -> Path:
     """The folder holding the rig's FMUs and ``GearRig.ssp`` (see the module docstring's order).
+
+    `build` (one of :data:`FMU_BUILDS`): the cache folder of that build (None: of
+    :data:`DEFAULT_FMU_BUILD`); an explicit folder must then hold that build (None: any one).
 
     Raises
     ------
     ValueError
-        ``fmu_dir`` (or ``$GEARTE_FMU_DIR``) is given but holds no ``GearRig.ssp``.
+        ``fmu_dir`` (or ``$GEARTE_FMU_DIR``) is given but holds no ``GearRig.ssp``, or another build
+        than `build`; `build` is none of :data:`FMU_BUILDS`.
     """
+    if build is not None:
+        check_fmu_build(build)
     explicit, source = (fmu_dir, "--fmu-dir") if fmu_dir is not None else \
         (os.environ.get(FMU_DIR_ENV) or None, FMU_DIR_ENV)
     if explicit is None:
-        folder = ensure_cached(log=log)
+        folder = ensure_cached(log=log, build=build or DEFAULT_FMU_BUILD)
         from cosim.ssp import SSP_NAME
 
         problem = ssp_problem(folder / SSP_NAME)
@@ -163,6 +268,17 @@ def resolve_fmu_dir(fmu_dir: str | os.PathLike | None = None, log=None) -> Path:
         return folder
     folder = Path(explicit)
     from cosim.ssp import SSP_NAME
+
+    if build is not None and (folder / SSP_NAME).is_file():
+        try:
+            held = fmu_set_build(folder)
+        except ValueError as exc:
+            raise ValueError(f"{source} {exc}") from None
+        if held != build:
+            how = "--native " if build == "native" else ""
+            raise ValueError(f"{source} {folder} holds the {held} FMUs, not the {build} ones asked for: "
+                             f"build those with `gear-cosim build-fmu {how}--out DIR`, or leave {source} unset "
+                             f"to use the cache")
 
     if not (folder / SSP_NAME).is_file():
         raise ValueError(f"{source} {folder} holds no {SSP_NAME}: build it with "

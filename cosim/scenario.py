@@ -48,6 +48,11 @@ class Scenario(Mapping):
     tip relief fields are None where the scenario's params leave them out (no relief, or that key at
     its default); `scatter` and `housing` are the grid's ``[scatter]`` / ``[housing]`` tables as
     sorted (key, value) pairs, empty when not given.
+
+    `fmu_build` is a run setting, not a parameter: the FMU build the grid asks for (grid key
+    ``fmu_build``, one of `cosim.fmus.FMU_BUILDS`; None: not said). It is not in :meth:`params`, the
+    id or the comparison: a dataset records its build once (manifest and scenario files' meta
+    ``fmu_build``), and a resume or merge with another build is one with other FMUs.
     """
 
     preset: str
@@ -76,6 +81,7 @@ class Scenario(Mapping):
     baseline_of: str | None = None
     scatter: tuple[tuple[str, float], ...] = ()
     housing: tuple[tuple[str, float | str], ...] = ()
+    fmu_build: str | None = None
 
     # ---- construction: the one normalisation -------------------------------------------------
 
@@ -126,6 +132,10 @@ class Scenario(Mapping):
         if params.get("housing"):       # the grid's [housing] table (modes, coupling, sensor)
             v["housing"] = tuple((str(k), (x if isinstance(x, str) else float(x)))
                                  for k, x in sorted(dict(params["housing"]).items()))
+        if params.get("fmu_build") is not None:   # a run setting of the grid, not a parameter
+            from cosim.fmus import check_fmu_build
+
+            v["fmu_build"] = check_fmu_build(params["fmu_build"])
         return cls(**v)
 
     of = from_params
@@ -134,7 +144,7 @@ class Scenario(Mapping):
     def replace(self, **changes: Any) -> "Scenario":
         """This scenario with some parameters changed, normalised again (a new fault gets its label);
         ``baseline_of=None`` removes the baseline."""
-        p = {**self.params(), **changes}
+        p = {"fmu_build": self.fmu_build, **self.params(), **changes}
         if changes.get("baseline_of", "") is None:
             p.pop("baseline_of")
         return Scenario.from_params(p)

@@ -6,7 +6,8 @@
 The CSV has one header row: `time_s`, every channel `cosim.rig.simulate_rig` recorded (the FMU
 output names of docs/architecture.md, plus `tau_in`, `tau_load`), then the encoder channels
 `encoder_in_counts`, `encoder_out_counts`, `te_count_rad`, `te_timed_rad` (cosim.sensors; TE = theta_in Z1/Z2 - theta_out), and `a_housing` when the GearPair FMU has it. Units are in the sidecar
-`<out stem>.units.json` ({"units": {column: unit}, "params": {...}, "fs_hz": ..., "channel_range":
+`<out stem>.units.json` ({"units": {column: unit}, "params": {...}, "fs_hz": ..., "fmu_build": "native" or
+"pythonfmu" (the FMU build that ran, `--fmu-build`), "channel_range":
 {"a_housing": [-487.8.., 487.8..]} (the accelerometer's range in m/s²; the column itself is not
 clipped) and "clipped_fraction": {"a_housing": fraction of the column's samples with v <= lo or
 v >= hi}, both null without a_housing}). The
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +55,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="roll length of both tip reliefs, mm (default 0: long relief)")
     p.add_argument("--tip-relief-shape", default="linear", help="shape of both tip reliefs: linear (default) or parabolic")
     p.add_argument("--fmu-dir", default=None,
-                   help="folder with GearRig.ssp (default: the per-user cache, built on first use)")
+                   help="folder with GearRig.ssp (default: the per-user cache of the FMU build, built on first use)")
+    from cosim.fmus import DEFAULT_FMU_BUILD
+
+    p.add_argument("--fmu-build", default=None, metavar="{native,pythonfmu}",
+                   help="FMU build to run: native (the native C FMUs that exist, pythonfmu the others) or "
+                        f"pythonfmu (default: the --fmu-dir folder's build, else {DEFAULT_FMU_BUILD})")
     p.add_argument("--out", required=True, help="CSV file to write")
     p.add_argument("--plot", default=None, help="PNG to write: TE and vibration (Figure 24 style)")
     return p
@@ -76,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.batch import LIMITS, run_length_problem
 
+    from cosim.fmus import check_fmu_build
+
+    if args.fmu_build is not None:
+        check_fmu_build(args.fmu_build, "--fmu-build")
     if not (np.isfinite(args.speed_rpm) and args.speed_rpm > 0):
         raise ValueError(f"--speed-rpm must be > 0, got {args.speed_rpm}")
     for name, key, v in (("--duration", "duration_s", args.duration), ("--settle", "settle_s", args.settle),
@@ -121,10 +132,17 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(units_sidecar_path(args.out), "--out (its units sidecar)", create_parent=True)
     if args.plot:
         check_output_file(args.plot, "--plot", create_parent=True)
+    from cosim.fmus import DEFAULT_FMU_BUILD, FMU_DIR_ENV, resolve_fmu_dir, resolved_fmu_build
+
+    if args.fmu_build is not None or args.fmu_dir is not None or os.environ.get(FMU_DIR_ENV):
+        fmu_dir = resolve_fmu_dir(args.fmu_dir, build=args.fmu_build)   # the build's cache, built on first use
+        fmu_build = resolved_fmu_build(fmu_dir, args.fmu_dir)
+    else:   # the rig resolves (and builds) the default build's cache itself
+        fmu_dir, fmu_build = None, DEFAULT_FMU_BUILD
     try:
         out = simulate_rig(preset=args.preset, fault=args.fault, speed_rpm=args.speed_rpm,
                            load_Nm=args.load_nm, duration_s=args.duration, settle_s=args.settle,
-                           step_s=args.step, fmu_dir=args.fmu_dir, **relief)
+                           step_s=args.step, fmu_dir=fmu_dir, **relief)
     except FileNotFoundError as exc:
         raise ValueError(f"--fmu-dir: {exc}") from None
     z1, z2 = gear_teeth(args.preset)
@@ -159,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
         np.char.mod(REAL_FORMAT, np.asarray(out["a_housing"], dtype=float)).astype(float), *rails)}
         if "a_housing" in out else None)
     ds.atomic_write_bytes(side, (json.dumps({"units": units, "params": params, "fs_hz": 1.0 / args.step,
-                                "columns": names, "z1": z1, "z2": z2,
+                                "columns": names, "z1": z1, "z2": z2, "fmu_build": fmu_build,
                                 "encoder_counts_per_rev": sensors.COUNTS_PER_REV,
                                 "clipped_fraction": clipped,
                                 "channel_range": None if clipped is None else {"a_housing": rails},

@@ -1,0 +1,151 @@
+"""Which FMU build runs: grid key ``fmu_build``, ``--fmu-build`` on simulate and batch, the native set
+built and cached as the pythonfmu set is, every dataset recording its build, and a resume or merge
+across builds treated as one with other FMUs."""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+from pathlib import Path
+
+import pytest
+
+import gearte_native
+from cosim import batch, fmus
+from cosim import dataset as ds
+from cosim.cli import main
+
+GRID = {"fault": "healthy", "speed_rpm": 600, "load_Nm": 2, "duration_s": 0.02, "options": {"settle_s": 0.01}}
+
+
+@pytest.fixture(scope="module")
+def native_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("native") / "set"
+    assert main(["build-fmu", "--native", "--out", str(out)]) == 0
+    return out
+
+
+def test_the_default_is_one_of_the_builds():
+    assert fmus.DEFAULT_FMU_BUILD in fmus.FMU_BUILDS == ("native", "pythonfmu")
+
+
+def test_grid_key_is_a_run_setting_not_a_parameter():
+    plain = batch.expand_grid(GRID)
+    native = batch.expand_grid({**GRID, "fault": ["healthy", "crack"], "baseline_seeds": [7], "fmu_build": "native"})
+    assert [s.fmu_build for s in native] == ["native"] * 3 and plain[0].fmu_build is None
+    assert native[0] == plain[0].replace(baseline_of=native[0].baseline_of) and "fmu_build" not in native[0].params()
+    for bad in ("Native", "", ["native"], 1):
+        with pytest.raises(batch.GridError, match=r"fmu_build must be one of native, pythonfmu, got "):
+            batch.expand_grid({**GRID, "fmu_build": bad})
+
+
+@pytest.mark.parametrize("command", ["simulate", "batch"])
+def test_bad_fmu_build_is_one_line_exit_2_nothing_written(command, tmp_path, capsys):
+    grid = tmp_path / "g.toml"
+    grid.write_text('fault = "healthy"\nspeed_rpm = 600\n')
+    out = tmp_path / ("run.csv" if command == "simulate" else "ds")
+    args = ["--out", str(out), "--fmu-build", "pythonFMU"] + (["--grid", str(grid)] if command == "batch" else [])
+    assert main([command, *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--fmu-build must be one of native, pythonfmu, got 'pythonFMU'" in err
+    assert not out.exists()
+
+
+def test_which_build_a_folder_holds(native_dir, fmu_dir, tmp_path):
+    assert fmus.fmu_set_build(native_dir) == "native" and fmus.fmu_set_build(fmu_dir) == "pythonfmu"
+    for name in gearte_native.MODELS:
+        assert fmus.fmu_kind(native_dir / f"{name}.fmu") == "native"
+    for name in gearte_native.NOT_YET_NATIVE:
+        assert fmus.fmu_kind(native_dir / f"{name}.fmu") == "pythonfmu"
+    mixed = tmp_path / "mixed"
+    shutil.copytree(native_dir, mixed)
+    shutil.copy(fmu_dir / f"{gearte_native.MODELS[0]}.fmu", mixed)
+    with pytest.raises(ValueError, match=r"holds a mix of native .* and pythonfmu .* FMUs: rebuild it"):
+        fmus.fmu_set_build(mixed)
+    with pytest.raises(ValueError, match=r"^--fmu-dir .* holds the pythonfmu FMUs, not the native ones asked for"):
+        fmus.resolve_fmu_dir(fmu_dir, build="native")
+    assert fmus.resolve_fmu_dir(native_dir, build="native") == native_dir == fmus.resolve_fmu_dir(native_dir)
+
+
+def test_native_set_is_cached_like_the_pythonfmu_set(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv(fmus.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.delenv(fmus.FMU_DIR_ENV, raising=False)
+    assert main(["build-fmu", "--native"]) == 0
+    out = capsys.readouterr().out
+    folder = fmus.cached_fmu_dir("native")
+    assert folder.parent.name == "fmu-native" and folder != fmus.cached_fmu_dir("pythonfmu")
+    assert f"GearRig: {folder / 'GearRig.ssp'} (SSP)" in out
+    stamp = (folder / "GearRig.ssp").stat().st_mtime_ns
+    assert fmus.resolve_fmu_dir(build="native") == folder and fmus.fmu_set_build(folder) == "native"
+    assert (folder / "GearRig.ssp").stat().st_mtime_ns == stamp          # complete: not built again
+    r = batch.run_batch(batch.expand_grid({**GRID, "fmu_build": "native"}), tmp_path / "ds", processes=False,
+                        progress=False)                                   # the grid's build, from the cache
+    m = _manifest(tmp_path / "ds")
+    assert r.n_done == 1 and m["fmu_build"] == "native" and m["fmu_sha256"] == batch.fmu_checksums(folder)
+    with pytest.raises(ValueError, match=r"^--fmu-dir .* holds the native FMUs, not the pythonfmu ones"):
+        batch.run_batch(batch.expand_grid({**GRID, "fmu_build": "native"}), tmp_path / "ds2", fmu_dir=folder,
+                        fmu_build="pythonfmu", processes=False, progress=False)   # the argument (CLI) wins
+
+
+def _manifest(d: Path) -> dict:
+    return json.loads((d / ds.MANIFEST_NAME).read_text())
+
+
+def test_dataset_records_its_build_and_other_builds_are_other_fmus(native_dir, fmu_dir, tmp_path, caplog):
+    """A native dataset says so (manifest and file meta, the native GUIDs); rerun on the pythonfmu set
+    every scenario is rerun (one warning naming both builds); another grid's merge is refused in
+    one line naming both; a manifest from before builds were recorded resumes on the same FMUs."""
+    out = tmp_path / "ds"
+    grid = batch.expand_grid({**GRID, "fmu_build": "native"})
+    r = batch.run_batch(grid, out, fmu_dir=native_dir, processes=False, progress=False)
+    assert (r.n_done, r.n_failed) == (1, 0), r.failed
+    m = _manifest(out)
+    meta = ds.read_meta(out / m["scenarios"][0]["file"])
+    assert m["fmu_build"] == meta["fmu_build"] == "native"
+    assert m["fmu_guids"]["ServoMotor"] == gearte_native.model_guid("ServoMotor") == meta["fmu_guids"]["ServoMotor"]
+    assert set(m["fmu_sha256"]) == {"GearPair", "ServoMotor", "PowderBrake"}
+    r = batch.run_batch(grid, out, fmu_dir=native_dir, processes=False, progress=False)
+    assert r.n_kept == 1
+    with pytest.raises(ValueError, match="holds the native FMUs, not the pythonfmu ones"):
+        batch.run_batch(grid, out, fmu_dir=native_dir, fmu_build="pythonfmu", processes=False, progress=False)
+    with caplog.at_level(logging.WARNING, logger="cosim.batch"):
+        r = batch.run_batch(grid, out, fmu_dir=fmu_dir, fmu_build="pythonfmu", processes=False, progress=False)
+    assert (r.n_kept, r.n_done) == (0, 1)
+    assert "(the native FMUs then, the pythonfmu FMUs now): rerunning every scenario" in caplog.text
+    assert _manifest(out)["fmu_build"] == "pythonfmu"
+    other = batch.expand_grid({**GRID, "fault": "crack"})
+    with pytest.raises(ValueError, match=r"^out: dataset .* holds 1 scenarios of another grid made with the "
+                                         r"pythonfmu FMUs, this batch runs the native FMUs; write this grid"):
+        batch.run_batch(other, out, fmu_dir=native_dir, processes=False, progress=False)
+    m = _manifest(out)
+    del m["fmu_build"]                      # as written before builds were recorded
+    ds.write_manifest(out, m)
+    r = batch.run_batch(grid, out, fmu_dir=fmu_dir, fmu_build="pythonfmu", processes=False, progress=False)
+    assert r.n_kept == 1 and _manifest(out)["fmu_build"] == "pythonfmu"
+
+
+def test_simulate_records_the_build(native_dir, tmp_path, capsys):
+    csv = tmp_path / "run.csv"
+    assert main(["simulate", "--fmu-dir", str(native_dir), "--fmu-build", "native", "--duration", "0.02",
+                 "--settle", "0.01", "--out", str(csv)]) == 0
+    assert json.loads(csv.with_name("run.units.json").read_text())["fmu_build"] == "native"
+
+
+def test_a_native_set_with_every_fmu_native_builds_no_pythonfmu_one(fmu_dir, tmp_path, monkeypatch):
+    """When every FMU has a native build (the native GearPair landed), the native set is those alone:
+    no pythonfmu build is asked for (``build_all(only=[])`` would build every slave over them)."""
+    import gearte_build
+    from gearte_native import package
+
+    names = [s.name for s in gearte_build.SLAVES]
+    calls = []
+
+    def all_native(out):
+        out.mkdir(parents=True, exist_ok=True)
+        return {n: Path(shutil.copy(fmu_dir / f"{n}.fmu", out)) for n in names}   # stand-ins for the files
+
+    monkeypatch.setattr(package, "build_native_fmus", all_native)
+    monkeypatch.setattr(gearte_build, "build_all", lambda *a, **kw: calls.append(kw) or {})
+    paths = fmus.build_fmus(tmp_path / "set", build="native")
+    assert calls == [] and set(paths) == {*names, "GearRig"} and (tmp_path / "set" / "GearRig.ssp").is_file()
