@@ -78,31 +78,34 @@ def baseline_duration_s(speed_rpm: float, duration_s: float, preset: str = "rig"
     return min(float(duration_s), math.ceil(round(revs * 60.0 / float(speed_rpm) * 100, 6)) / 100)
 
 
-def demo_scenarios(grid: dict, repeat_duration_s: float) -> list[dict]:
+def demo_scenarios(grid: dict, repeat_duration_s: float) -> list:
     """The grid's scenarios (`cosim.batch.expand_grid`), the baseline repeats recorded for
     `repeat_duration_s` instead of the grid's `duration_s` (each recording's ``baseline_of`` names
     its shortened first repeat; the repeats differ from it only in their seed)."""
+    import dataclasses
+
     from cosim import batch
-    from cosim import dataset as ds
 
     scenarios = batch.expand_grid(grid)
     renamed, out = {}, []
     for p in scenarios:
-        if not p.get("baseline_of"):          # a repeat
-            q = ds.normalise_params({**p, "duration_s": float(repeat_duration_s)})
-            renamed[ds.scenario_id(p)] = ds.scenario_id(q)
+        if not p.baseline_of:          # a repeat
+            q = p.replace(duration_s=float(repeat_duration_s))
+            renamed[p.id] = q.id
             out.append(q)
         else:
             out.append(p)
-    return [{**p, "baseline_of": renamed[p["baseline_of"]]} if p.get("baseline_of") else p for p in out]
+    return [dataclasses.replace(p, baseline_of=renamed[p.baseline_of]) if p.baseline_of else p for p in out]
 
 
 def recordings_only(scenarios: list) -> list:
-    """The recordings of a dataset (`cosim.dataset.Scenario`s or manifest params), without the
-    baseline repeats: when any scenario names a baseline (``baseline_of``), those that name none
-    are repeats (docs/batch.md `baseline_seeds`)."""
+    """The recordings of a dataset (`cosim.dataset.Scenario`s read back, or `cosim.scenario.Scenario`s
+    or manifest params), without the baseline repeats: when any scenario names a baseline
+    (``baseline_of``), those that name none are repeats (docs/batch.md `baseline_seeds`)."""
+    from collections.abc import Mapping
+
     def params(s):
-        return s.params if hasattr(s, "params") else s
+        return s if isinstance(s, Mapping) else s.params
 
     if not any(params(s).get("baseline_of") for s in scenarios):
         return list(scenarios)
