@@ -273,8 +273,8 @@ def shaft_tsa(arrays, meta: Mapping[str, Any] | None = None, channel: str = "te_
 
     Parameters
     ----------
-    arrays : mapping or cosim.dataset.Scenario
-        Channel name -> array, as in a scenario ``.npz`` (docs/dataset.md); a `cosim.dataset.Scenario`
+    arrays : mapping or cosim.dataset.Recording
+        Channel name -> array, as in a scenario ``.npz`` (docs/dataset.md); a `cosim.dataset.Recording`
         (then ``meta`` may be omitted).
     meta : mapping
         The scenario's ``meta_json``: ``fs_hz``, ``accel_fs_hz``, ``z1``, ``z2`` and
@@ -312,7 +312,7 @@ def _recording(arrays, meta):
         if hasattr(arrays, "arrays") and hasattr(arrays, "meta"):
             return arrays.arrays, arrays.meta
         raise ValueError("meta must be the scenario's meta_json (a mapping) unless arrays is a "
-                         "cosim.dataset.Scenario")
+                         "cosim.dataset.Recording")
     return arrays, meta
 
 

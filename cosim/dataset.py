@@ -428,8 +428,9 @@ def write_scenario_bytes(path: str | os.PathLike, data: bytes) -> str:
 
 
 @dataclass
-class Scenario:
-    """One scenario file: its arrays (channel name -> array) and its meta object."""
+class Recording:
+    """One scenario file read back: its arrays (channel name -> array) and its meta object (the
+    scenario itself, before it runs, is `cosim.scenario.Scenario`)."""
 
     arrays: dict[str, np.ndarray]
     meta: dict[str, Any]
@@ -473,7 +474,7 @@ def check_schema(obj: dict[str, Any], where: str) -> None:
 
 
 def read_scenario(path: str | os.PathLike, channels: list[str] | tuple[str, ...] | None = None,
-                  sha256: str | None = None) -> Scenario:
+                  sha256: str | None = None) -> Recording:
     """Read one scenario file (no pickles).
 
     Parameters
@@ -505,7 +506,7 @@ def read_scenario(path: str | os.PathLike, channels: list[str] | tuple[str, ...]
             raise
         why = "not a zip of plain numpy arrays" if "pickle" in str(exc) else exc
         raise DatasetError(f"{path}: unreadable scenario file ({why})") from exc
-    return Scenario(arrays=arrays, meta=meta, path=path)
+    return Recording(arrays=arrays, meta=meta, path=path)
 
 
 def clipped_fractions(meta: dict[str, Any]) -> dict[str, float] | None:
@@ -640,7 +641,7 @@ def read_meta(path: str | os.PathLike) -> dict[str, Any]:
     return read_scenario(path, channels=[]).meta
 
 
-def read_entry(dataset_dir: str | os.PathLike, entry: dict[str, Any], channels=None) -> Scenario:
+def read_entry(dataset_dir: str | os.PathLike, entry: dict[str, Any], channels=None) -> Recording:
     """The scenario file of a manifest entry, its sha256 verified (`verify_file`) and its embedded
     meta compared with the entry (`check_entry_meta`)."""
     sc = read_scenario(entry_path(dataset_dir, entry), channels, sha256=entry.get("sha256") or "")
@@ -716,8 +717,8 @@ def _entry_problem(e: Any) -> str | None:
 
 
 def iter_scenarios(dataset_dir: str | os.PathLike, channels=None, status: str = "done",
-                   verify: bool = True, **param_filter: Any) -> Iterator[tuple[dict, Scenario]]:
-    """Yield (manifest entry, Scenario) for the scenarios of a dataset with the given status.
+                   verify: bool = True, **param_filter: Any) -> Iterator[tuple[dict, Recording]]:
+    """Yield (manifest entry, Recording) for the scenarios of a dataset with the given status.
 
     `param_filter` keeps only entries whose params equal the given values (e.g. ``load_Nm=10.0``,
     ``fault_class="crack"``). With `verify` (the default), each file's sha256 is checked against
@@ -739,7 +740,7 @@ def iter_scenarios(dataset_dir: str | os.PathLike, channels=None, status: str = 
 
 
 def load_dataset(dataset_dir: str | os.PathLike, channels=None, verify: bool = True,
-                 **param_filter: Any) -> list[Scenario]:
+                 **param_filter: Any) -> list[Recording]:
     """All finished scenarios of a dataset (see `iter_scenarios`)."""
     return [s for _, s in iter_scenarios(dataset_dir, channels, "done", verify, **param_filter)]
 
@@ -845,7 +846,7 @@ def write_manifest(dataset_dir: str | os.PathLike, manifest: dict[str, Any]) -> 
 __all__ = [
     "SCHEMA", "SCHEMA_VERSION", "MANIFEST_NAME", "SCENARIO_DIR", "FAULT_CLASSES", "RIG_CHANNELS",
     "MEASURED_PRESET", "SIMULATOR_PARAMS", "SOURCES",
-    "SENSOR_CHANNELS", "UNITS", "ACCEL_CHANNELS", "PARAM_KEYS", "DatasetError", "Scenario",
+    "SENSOR_CHANNELS", "UNITS", "ACCEL_CHANNELS", "PARAM_KEYS", "DatasetError", "Recording",
     "clipped_fractions", "clipping_summary", "dataset_clipping",
     "fault_class", "fault_severity_pct", "normalise_params", "scenario_id", "scenario_relpath",
     "scenario_meta", "sha256_file", "atomic_write_bytes", "remove_stale_tmp", "encode_scenario",

@@ -99,7 +99,7 @@ def demo_scenarios(grid: dict, repeat_duration_s: float) -> list:
 
 
 def recordings_only(scenarios: list) -> list:
-    """The recordings of a dataset (`cosim.dataset.Scenario`s read back, or `cosim.scenario.Scenario`s
+    """The recordings of a dataset (`cosim.dataset.Recording`s read back, or `cosim.scenario.Scenario`s
     or manifest params), without the baseline repeats: when any scenario names a baseline
     (``baseline_of``), those that name none are repeats (docs/batch.md `baseline_seeds`)."""
     from collections.abc import Mapping

@@ -750,7 +750,7 @@ def _csv_columns_text(columns: dict[str, np.ndarray]) -> str:
     return ",".join(columns) + "\n" + "\n".join(",".join(row) for row in zip(*cols)) + "\n"
 
 
-def export_twin_recording(scenario: ds.Scenario, folder: str | os.PathLike, stem: str,
+def export_twin_recording(scenario: ds.Recording, folder: str | os.PathLike, stem: str,
                           zero: bool = True) -> dict[str, Any]:
     """Write a twin recording as a rig's files: ``<stem>_edges.csv`` (both encoders' edge time-stamps)
     and ``<stem>_accel.csv`` (``accel_time_s``, ``accel_m_per_s2``), and return its ``[[recording]]``
