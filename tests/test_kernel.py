@@ -146,9 +146,22 @@ def _bound_holds(D, E, scale):
 @needs_kernel
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_kernel_equals_python_step_by_step(case):
+    _step_by_step(case, careful=True)
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", ["rig_broken_10Nm", "rig_broken_grade7_0.3Nm", "rig_reverse_drive_flank_mu0.05"])
+def test_fast_path_kernel_equals_python_step_by_step(case):
+    """GEARTE_KERNEL=fast (the careful path handed back to Python, S_USE_CAREFUL = 0): over the gap
+    and in reverse rotation the kernel and Python share each step's substeps, within the same bound."""
+    _step_by_step(case, careful=False)
+
+
+def _step_by_step(case, careful):
     make, om, ti, tl, hs, _chaotic = CASES[case]
     py = _start(make, om, ti, tl, False)
     ker = _start(make, om, ti, tl, True)
+    ker._kcareful = careful
     offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
     assert ker.kernel_in_use and not py.kernel_in_use
     n = py._n
@@ -174,7 +187,7 @@ def test_kernel_equals_python_step_by_step(case):
     assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + 1e-300))})"
     if om > 0:     # the kernel did run (reverse rotation: the fast path never applies, in Python neither)
         assert handed_back < N_STEPS
-    if case in NO_HANDBACK:     # ... and ran every step by itself
+    if case in NO_HANDBACK and careful:     # ... and ran every step by itself
         assert handed_back == 0
 
 

@@ -490,7 +490,7 @@ class KernelDriver:
         if rc == 0:              # kernel.DONE
             self._time += h_s
             return
-        if rc == PYTHON or rc == SWITCH:   # over a broken tooth's gap: the whole step in Python
+        if rc == PYTHON or rc == SWITCH:   # (no tables registered, a state over NMAX): the step in Python
             self._kdirty = True
             self._step_python(self._z, tau_in_Nm, tau_load_Nm, h_s, tab)
             return
@@ -509,7 +509,7 @@ class KernelDriver:
             if mode == 1:
                 tau = h_s / (1 << lv)
                 z = self._z
-                if rc == PYREST:   # the careful path entered a gap segment: the rest in Python
+                if rc == PYREST:   # (gk_step no longer returns it)
                     for k in range(k, 1 << lv):
                         z = self._substep(z, k, tau, lv)
                     self._finish_step(z, h_s)
