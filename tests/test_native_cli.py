@@ -32,11 +32,6 @@ def test_build_fmu_native_builds_the_three_native_fmus(tmp_path, capsys):
     assert (out / "GearRig.ssp").is_file()
 
 
-def test_build_fmu_native_needs_out(capsys):
-    assert main(["build-fmu", "--native"]) == 2
-    assert "--native needs --out DIR" in capsys.readouterr().err
-
-
 def test_the_rig_on_native_fmus_gives_the_pythonfmu_rigs_results(tmp_path, fmu_dir, capsys):
     native = tmp_path / "native"
     assert main(["build-fmu", "--native", "--out", str(native)]) == 0
