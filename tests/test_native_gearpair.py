@@ -134,11 +134,13 @@ def compare(lib, fault="healthy", grade=0, tau=10.0, housing=0, seconds=1.0, ome
         self_dev = np.maximum(np.abs(other - ref).max(axis=0),
                               np.abs(python_with_ulp_tables(params, omega, tau, tl, n, 21) - ref).max(axis=0))
         if self_dev[te] > 1e-2 * rms[te]:
-            # the Python decorrelates from itself (rattle): statistics only, TE RMS within its own
-            # spread over three 8-ulp changes (1-2 % in 1 s at grade 7, 0.3 N.m) plus 0.1 %
+            # the Python decorrelates from itself (rattle): statistics only. The native run is one
+            # more realisation of the rattle: its TE RMS within 3 x the Python's own spread (the largest
+            # |change| over three 8-ulp draws: ~1.3 sigma of a normal spread, so 3 x is ~4 sigma; 0.5-2 %
+            # in 1 s at grade 7, 0.3 N.m) plus 0.1 %
             spread = max(abs(te_rms(x) - te_rms(ref)) for x in
                          [other] + [python_with_ulp_tables(params, omega, tau, tl, n, seed) for seed in (22, 23)])
-            assert abs(te_rms(got) - te_rms(ref)) <= spread + 1e-3 * rms[te], (
+            assert abs(te_rms(got) - te_rms(ref)) <= 3.0 * spread + 1e-3 * rms[te], (
                 f"{fault} grade {grade} {tau} N.m housing {housing}: TE RMS {te_rms(got)!r} native, "
                 f"{te_rms(ref)!r} python (its own spread over three 8-ulp changes {spread!r})")
             scale = np.where(rms > 0, rms, 1.0)
@@ -180,7 +182,7 @@ def test_native_simulator_matrix(lib, fault):
 def test_rattle_is_statistical(lib):
     """Grade 7 at 0.3 N.m rattles in the backlash: an 8-ulp change of the Python's own tables and start
     gives another trajectory (its TE parts by more than 1 % of its RMS; checked here), so the native
-    one is compared statistically (compare(): TE RMS within the Python's own spread plus 0.1 %)."""
+    one is compared statistically (compare(): TE RMS within 3 x the Python's own spread plus 0.1 %)."""
     _dev, self_dev = compare(lib, "healthy", 7, 0.3, 0)
     assert self_dev[NAMES.index("TE")] > 1e-2
 
@@ -518,6 +520,33 @@ def test_fmu_state_round_trip_and_crafted_states(gearpair_fmus):
         a.slave.setFMUstate(state)
         assert _steps(a, 300, 333e-4) == expected
         a.slave.freeFMUstate(state)
+    finally:
+        a.close()
+        b.close()
+
+
+def test_reset_starts_afresh_on_the_kept_model(gearpair_fmus):
+    """fmi2Reset keeps the built model for the same parameters and starts as a new instance does: after
+    a run at another communication step, the same outputs to the last bit."""
+    def steps(inst, n, h):
+        return [inst.get_outputs() for _ in
+                [inst.slave.doStep(currentCommunicationPoint=k * h, communicationStepSize=h) for k in range(n)]]
+
+    def init(inst):
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.set_string("fault", "pitting:50")
+        inst.set("accuracy_grade", 3)
+        inst.slave.enterInitializationMode()
+        inst.slave.exitInitializationMode()
+
+    a, b = Instance(gearpair_fmus[1], "a"), Instance(gearpair_fmus[1], "b")
+    try:
+        init(a)
+        steps(a, 40, 2.5e-4)
+        a.slave.reset()
+        init(a)
+        init(b)
+        assert steps(a, 100, 1e-4) == steps(b, 100, 1e-4)
     finally:
         a.close()
         b.close()

@@ -25,30 +25,35 @@ mkdir "$TMP/gearte_native"
 # the shared sources outside the folder (gearte_native.SHARED_SOURCES: the copy's source hash reads them);
 # a folder without __init__.py, so the regular gearte_physics later on the path is still the one imported
 mkdir -p "$TMP/gearte_physics/_kernel"
-cp "$ROOT/fmu_src/gearte_physics/_kernel/step_kernel.h" "$TMP/gearte_physics/_kernel/"
+cp "$ROOT/fmu_src/gearte_physics/_kernel/step_kernel.h" "$ROOT/fmu_src/gearte_physics/_kernel/step_kernel.c" \
+    "$TMP/gearte_physics/_kernel/"
+KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"
 export PYTHONPATH="$ROOT/fmu_src${PYTHONPATH:+:$PYTHONPATH}"
 SHA=$("$PY" -m gearte_native sha256)
 [ "$SHA" = "$(cat "$HERE/SOURCES.sha256")" ] || { echo "sanitize_check: run build.sh first (stale binaries)" >&2; exit 2; }
 SAN="-std=c99 -O1 -g -fno-omit-frame-pointer -ffp-contract=off -Wall -Wextra -pedantic -Werror \
      -fsanitize=address,undefined -fno-sanitize-recover=all -fsanitize=float-cast-overflow"
 OUT="$TMP/gearte_native/binaries/linux64"
-for m in ServoMotor PowderBrake; do
+for m in ServoMotor PowderBrake GearPair; do
     guid=$("$PY" -m gearte_native guid "$m" "$SHA")
+    sources=("$HERE/src/fmu.c" "$HERE/$m/model.c" "$HERE/src/wander.c" "$HERE/src/rng.c")
+    [ "$m" != GearPair ] || sources=("$HERE/src/fmu.c" "$HERE"/GearPair/*.c "$KERNEL/step_kernel.c" \
+                                     "$HERE/src/wander.c" "$HERE/src/rng.c")
     gcc $SAN -shared -fPIC -fvisibility=hidden -DMODEL_GUID="\"$guid\"" -DGEARTE_SOURCE_SHA256="\"$SHA\"" \
-        -I"$HERE/$m" -I"$HERE/src" -o "$OUT/$m.so" "$HERE/src/fmu.c" "$HERE/$m/model.c" "$HERE/src/wander.c" \
-        "$HERE/src/rng.c" -lm
+        -I"$HERE/$m" -I"$HERE/src" -o "$OUT/$m.so" "${sources[@]}" -lm
 done
 gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/src" -o "$OUT/libgearte_rng.so" \
     "$HERE/src/rng.c" "$HERE/src/wander.c" "$HERE/host/rng_exports.c" -lm
 gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \
-    -o "$OUT/libgearte_stiffness.so" "$HERE"/GearPair/*.c "$HERE/src/rng.c" "$HERE/host/stiffness_exports.c" -lm
+    -o "$OUT/libgearte_stiffness.so" $(ls "$HERE"/GearPair/*.c | grep -v '/model\.c$') "$KERNEL/step_kernel.c" \
+    "$HERE/src/rng.c" "$HERE/host/stiffness_exports.c" -lm
 gcc $SAN -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/gearte_host" "$HERE/host/gearte_host.c" -ldl -lm
 [ $# -gt 0 ] || set -- "$ROOT/tests/test_native_fmu.py" "$ROOT/tests/test_native_host.py" \
     "$ROOT/tests/test_native_rng.py" "$ROOT/tests/test_native_stiffness.py" \
     "$ROOT/tests/test_native_faults.py" "$ROOT/tests/test_native_gaps.py" \
     "$ROOT/tests/test_native_specimens.py" "$ROOT/tests/test_native_exact_step.py" \
     "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" "$ROOT/tests/test_native_housing.py" \
-    "$ROOT/tests/test_native_pair_model.py" -k "not win64"
+    "$ROOT/tests/test_native_pair_model.py" "$ROOT/tests/test_native_gearpair.py" -k "not win64"
 cd "$ROOT"
 rc=0
 # -s: pytest must not capture stderr (a host killed by a sanitizer would lose the report); it is kept

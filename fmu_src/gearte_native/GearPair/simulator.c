@@ -707,6 +707,12 @@ int gs_initialise(GsSim *s, double omega, double tau_in, double tau_load)
         return GS_ERROR;
     }
     memcpy(keepS, s->S, sizeof keepS);
+    double h0 = s->h_cur;
+    int d0 = s->dir_cur;
+    /* a fresh start, as a new GearPairSimulator's: the tables of step_s, forward (an instance reused
+     * after fmi2Reset starts as the pythonfmu slave's new simulator does) */
+    s->h_cur = s->step_s;
+    s->dir_cur = 1;
     s->initialised = 0;
     s->S[GK_S_G] = (double)segment_of(&s->V, 0.0);
     s->S[GK_S_BASE] = 0.0;
@@ -749,6 +755,8 @@ int gs_initialise(GsSim *s, double omega, double tau_in, double tau_load)
     return GS_OK;
 fail:
     memcpy(s->S, keepS, sizeof keepS);
+    s->h_cur = h0;
+    s->dir_cur = d0;
     free(z);
     return GS_ERROR;
 }

@@ -78,7 +78,8 @@ typedef struct {
 GsSim *gs_new(const GpModelView *V, double step_s, double max_substep_angle_rad, char *msg, size_t msg_size);
 void gs_free(GsSim *s);
 
-/* GearPairSimulator.initialise(omega_in, tau_in, tau_load) (theta_in 0, no TE offset) */
+/* GearPairSimulator.initialise(omega_in, tau_in, tau_load) (theta_in 0, no TE offset) of a new
+ * simulator: on the tables of step_s, forward, whatever the instance stepped before */
 int gs_initialise(GsSim *s, double omega_in_rad_s, double tau_in_Nm, double tau_load_Nm);
 /* GearPairSimulator.step(tau_in, tau_load, h): GS_OK, or GS_ERROR (the state diverged, a state the
  * kernel refuses, a path not native: the message says which) */
