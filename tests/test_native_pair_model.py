@@ -436,6 +436,12 @@ HOSTILE = [
     ("mounting -1", dict(accuracy_grade=5, mounting=-1)),
     ("ISO scope: a 50 m gear", dict(module=0.05, z_g=1000, bore_radius_g=0.3, bore_radius_p=0.3, accuracy_grade=5)),
     ("shape 2", dict(tip_relief_shape=2)),
+    ("class healthy, fault with Unicode spaces", dict(fault_class=1, fault="\u00a0healthy\u2003", points_per_mesh=20)),
+    ("class healthy, fault with a zero-width space", dict(fault_class=1, fault="healthy\u200b")),
+    ("long fault text", dict(fault="x" * 3000)),
+    ("long fault text after a valid one", dict(fault="crack:50" + " " * 2100 + "x")),
+    ("long fault text, class form", dict(fault_class=2, fault_severity=10.0, fault="crack" * 600)),
+    ("long preset text", dict(preset="p" * 3000)),
 ]
 
 
@@ -455,6 +461,8 @@ def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatc
                 assert "natively" in msg and msg.startswith("parameter "), msg
             elif why.startswith("<"):
                 assert msg.startswith("parameter "), msg
+            elif label.startswith("long ") and " text" in label:     # a long text: both cut it, each at its own buffer (the C with "...")
+                assert msg[:200] == why[:200] and "..." in msg, (msg[:300], why[:300])
             else:
                 assert msg == why
         else:

@@ -82,7 +82,41 @@ static void round4_repr(double x, char *out, size_t n) {
     gf_float_repr(strtod(buf, NULL), out, n);
 }
 
-/* Python's repr of a str (quotes, escapes; non-ASCII bytes kept as they are), cut with "..." at n - 1 chars */
+/* the code point of the UTF-8 sequence at s (its length in *len), or -1 for a byte that starts none */
+static long utf8_at(const unsigned char *s, size_t avail, size_t *len) {
+    long c;
+    size_t k, need;
+    if (s[0] < 0xc2 || s[0] > 0xf4) return -1;
+    need = s[0] < 0xe0 ? 2 : (s[0] < 0xf0 ? 3 : 4);
+    if (avail < need) return -1;
+    c = s[0] & (need == 2 ? 0x1f : need == 3 ? 0x0f : 0x07);
+    for (k = 1; k < need; k++) {
+        if ((s[k] & 0xc0) != 0x80) return -1;
+        c = (c << 6) | (s[k] & 0x3f);
+    }
+    if ((need == 3 && c < 0x800) || (need == 4 && (c < 0x10000 || c > 0x10ffff)) || (c >= 0xd800 && c <= 0xdfff))
+        return -1;
+    *len = need;
+    return c;
+}
+
+/* str.isprintable() for a non-ASCII code point, as far as it is not version-dependent: false for the C1
+ * controls, the separators (Zs, Zl, Zp), the format characters (Cf) and private use (Co); unassigned
+ * code points (Cn, which Python escapes too) are taken as printable */
+static int py_printable(long c) {
+    static const long cf[][2] = {{0x80, 0xa0}, {0xad, 0xad}, {0x600, 0x605}, {0x61c, 0x61c}, {0x6dd, 0x6dd},
+        {0x70f, 0x70f}, {0x890, 0x891}, {0x8e2, 0x8e2}, {0x1680, 0x1680}, {0x180e, 0x180e}, {0x2000, 0x200f},
+        {0x2028, 0x202f}, {0x205f, 0x2064}, {0x2066, 0x206f}, {0x3000, 0x3000}, {0xe000, 0xf8ff}, {0xfeff, 0xfeff},
+        {0xfff9, 0xfffb}, {0x110bd, 0x110bd}, {0x110cd, 0x110cd}, {0x13430, 0x1343f}, {0x1bca0, 0x1bca3},
+        {0x1d173, 0x1d17a}, {0xe0001, 0xe0001}, {0xe0020, 0xe007f}, {0xf0000, 0x10ffff}};
+    size_t i;
+    for (i = 0; i < sizeof cf / sizeof cf[0]; i++)
+        if (c >= cf[i][0] && c <= cf[i][1]) return 0;
+    return 1;
+}
+
+/* Python's repr of a str (quotes, escapes: \xhh, \uhhhh, \Uhhhhhhhh for what str.isprintable() refuses,
+ * py_printable; bytes that are no UTF-8 kept as they are), cut with "..." at n - 1 chars */
 static void str_repr(const char *s, size_t len, char *out, size_t n) {
     size_t i, k = 0;
     int has1 = memchr(s, '\'', len) != NULL, has2 = memchr(s, '"', len) != NULL;
@@ -111,6 +145,17 @@ static void str_repr(const char *s, size_t len, char *out, size_t n) {
             PUT(hx[1]);
             PUT(hx[2]);
             PUT(hx[3]);
+        } else if (c >= 0x80) {
+            size_t ul = 0, b;
+            long cp = utf8_at((const unsigned char *)s + i, len - i, &ul);
+            if (cp < 0 || py_printable(cp)) {
+                for (b = 0; b < (cp < 0 ? 1 : ul); b++) PUT(s[i + b]);
+            } else {
+                char hx[12];
+                snprintf(hx, sizeof hx, cp < 0x100 ? "\\x%02lx" : cp < 0x10000 ? "\\u%04lx" : "\\U%08lx", cp);
+                for (b = 0; hx[b]; b++) PUT(hx[b]);
+            }
+            if (cp >= 0) i += ul - 1;
         } else {
             PUT((char)c);
         }

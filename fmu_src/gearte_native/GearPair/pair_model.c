@@ -81,9 +81,11 @@ static double py_floordiv(double vx, double wx) {
 /* vsnprintf into a WHY-byte message buffer (texts longer than it are cut) */
 static void wfmt(char *why, const char *fmt, ...) {
     va_list ap;
+    int n;
     va_start(ap, fmt);
-    vsnprintf(why, WHY, fmt, ap);
+    n = vsnprintf(why, WHY, fmt, ap);
     va_end(ap);
+    if (n >= WHY) why[WHY - 4] = why[WHY - 3] = why[WHY - 2] = '.'; /* cut: say so */
 }
 
 static int oom(char *why) {
@@ -211,7 +213,6 @@ static void curve_stiffness(const GpModel *m, int tooth, const double *phi, size
         const double *br = m->bridges + 3 * tooth;
         double p0 = br[0], k0 = br[1], sl = br[2];
         double xs[2], ks[2];
-        double end = m->curve_phi[m->n_samp];
         if (mid < I->D) { /* 0 over its first double contact */
             for (i = 0; i < n; i++) out[i] = 0.0;
         } else if (mid < I->P) { /* the neighbours' bridge */
@@ -221,7 +222,6 @@ static void curve_stiffness(const GpModel *m, int tooth, const double *phi, size
             ks[1] = k0 + sl * (I->P - p0);
             for (i = 0; i < n; i++) out[i] = np_interp1(phi[i], xs, ks, 2);
         } else { /* 0 over its second double contact (the last piece: any mid beyond) */
-            (void)end;
             for (i = 0; i < n; i++) out[i] = 0.0;
         }
         return;
@@ -237,7 +237,7 @@ static double signed_pick(double v, double preset_value) { return v < 0.0 ? pres
 
 /* GearGeometry.__post_init__ */
 static int gear_problem(const gg_gear *g, char *why) {
-    char r[40], allowed[96];
+    char allowed[96];
     int zmin;
     if (check_float(why, finite_(g->module_m) && g->module_m > 0.0, "module_m", g->module_m, "> 0 m")) return 1;
     if (check_float(why, g->pressure_angle_rad > 0.0 && g->pressure_angle_rad < 45.0 * (PI / 180.0),
@@ -260,7 +260,6 @@ static int gear_problem(const gg_gear *g, char *why) {
     if (check_float(why, g->bore_radius_m > 0.0 && g->bore_radius_m < gg_root_radius_m(g), "bore_radius_m",
                     g->bore_radius_m, allowed))
         return 1;
-    (void)r;
     return 0;
 }
 
@@ -302,7 +301,7 @@ static int pair_problem(const gg_pair *p, char *why) {
 static int effective_preset(const GpSettings *s, gp_preset *eff, char *why) {
     const gp_preset *base;
     const char *name;
-    char e[WHY], r[256];
+    char e[WHY], r[WHY];
     double rho;
     if (s->preset_id == 0) {
         name = s->preset ? s->preset : "";
@@ -372,22 +371,39 @@ static int effective_preset(const GpSettings *s, gp_preset *eff, char *why) {
 }
 
 /* ---- the fault (GearPair.fault_text, setup's parse) ----------------------------------------------- */
-static int is_py_space(unsigned char c) { return c == ' ' || (c >= 0x09 && c <= 0x0d) || (c >= 0x1c && c <= 0x1f); }
+/* the length of the whitespace character str.isspace() sees at s (UTF-8), 0 if none: ASCII \t..\r,
+ * \x1c..\x1f, space; U+0085, U+00A0, U+1680, U+2000..U+200A, U+2028, U+2029, U+202F, U+205F, U+3000 */
+static size_t py_space_at(const unsigned char *s, const unsigned char *end) {
+    size_t n = (size_t)(end - s);
+    if (n >= 1 && (s[0] == ' ' || (s[0] >= 0x09 && s[0] <= 0x0d) || (s[0] >= 0x1c && s[0] <= 0x1f))) return 1;
+    if (n >= 2 && s[0] == 0xc2 && (s[1] == 0x85 || s[1] == 0xa0)) return 2;
+    if (n >= 3 && s[0] == 0xe1 && s[1] == 0x9a && s[2] == 0x80) return 3;
+    if (n >= 3 && s[0] == 0xe2 && s[1] == 0x80 &&
+        ((s[2] >= 0x80 && s[2] <= 0x8a) || s[2] == 0xa8 || s[2] == 0xa9 || s[2] == 0xaf))
+        return 3;
+    if (n >= 3 && s[0] == 0xe2 && s[1] == 0x81 && s[2] == 0x9f) return 3;
+    if (n >= 3 && s[0] == 0xe3 && s[1] == 0x80 && s[2] == 0x80) return 3;
+    return 0;
+}
 
-/* fault.strip().lower() == "healthy" for an ASCII text */
+/* fault.strip().lower() == "healthy" (no other character lowers to one of its letters) */
 static int is_healthy_text(const char *f) {
-    const char *a = f ? f : "", *b;
-    size_t n, i;
+    const unsigned char *a = (const unsigned char *)(f ? f : ""), *b = a + strlen((const char *)a);
     const char *w = "healthy";
-    while (*a && is_py_space((unsigned char)*a)) a++;
-    b = a + strlen(a);
-    while (b > a && is_py_space((unsigned char)b[-1])) b--;
-    n = (size_t)(b - a);
-    if (n != 7) return 0;
-    for (i = 0; i < n; i++) {
-        char c = a[i];
-        if (c >= 'A' && c <= 'Z') c = (char)(c - 'A' + 'a');
-        if (c != w[i]) return 0;
+    size_t i, k;
+    while ((k = py_space_at(a, b)) > 0) a += k;
+    for (;;) { /* strip from the end: the longest whitespace character ending at b */
+        size_t back = 0;
+        for (k = 1; k <= 3 && k <= (size_t)(b - a); k++)
+            if (py_space_at(b - k, b) == k) back = k;
+        if (!back) break;
+        b -= back;
+    }
+    if (b - a != 7) return 0;
+    for (i = 0; i < 7; i++) {
+        unsigned char c = a[i];
+        if (c >= 'A' && c <= 'Z') c = (unsigned char)(c - 'A' + 'a');
+        if (c != (unsigned char)w[i]) return 0;
     }
     return 1;
 }
@@ -404,11 +420,11 @@ static int has_physical_fault(const char *word, const gp_preset *preset) {
 /* faults.fault_from_class after fault_text's checks: the text into out; 0, or 1 with the message */
 static int fault_text(const GpSettings *s, const gp_preset *preset, char *out, size_t out_n, char *why) {
     const char *word;
-    char allowed[256], got[256], detail[256];
+    char allowed[256], got[WHY], detail[256];
     double sev = s->fault_severity;
     int z_p = preset->pair.pinion.teeth, bad, fc = s->fault_class;
-    if (fc == 0) {
-        snprintf(out, out_n, "%s", s->fault ? s->fault : "");
+    if (fc == 0) { /* the String fault itself (the caller parses s->fault) */
+        if (out_n) out[0] = '\0';
         return 0;
     }
     if (fc < 0 || fc > GP_N_FAULT_CLASSES) {
@@ -790,7 +806,7 @@ int gp_segment_of(const GpModel *M, double theta_rad) {
 static int build(GpModel *M, const GpSettings *s, double omega_limit, double theta_limit, char *why) {
     GpInfo *I = &M->info;
     gp_preset eff;
-    char ftext[512], e[WHY];
+    char ftext[256], e[WHY];
     double lengths[2];
     int fail = 0, ppm, z1, i, g, rc;
     size_t rows;
@@ -800,8 +816,10 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     I->preset_name = M->preset_name;
     M->pair = eff.pair;
     if (fault_text(s, &eff, ftext, sizeof ftext, why)) return 1;
-    if (gf_parse_fault(ftext, &M->pair, eff.name, &M->faults, e, sizeof e)) {
-        char r[600];
+    /* the String fault as it is (never a copy cut at a buffer), or the class form's text */
+    if (gf_parse_fault(s->fault_class == 0 ? (s->fault ? s->fault : "") : ftext, &M->pair, eff.name, &M->faults, e,
+                       sizeof e)) {
+        char r[WHY];
         if (s->fault_class == 0) {
             srepr(s->fault, r, sizeof r);
             wfmt(why, "parameter fault=%s is invalid: %s", r, e);
