@@ -304,15 +304,21 @@ def compare(lib, m, params):
     lay = lib.gp_layout(m).contents
     mats = lib.gp_matrices(m).contents
     assert lay.n == n and lay.w0 == mm.W0 and lay.n_obs == mm.n_obs
-    scale = np.abs(mm.A0).max()
+    blas = np.zeros((n, n))     # numpy's BLAS sums B_h C_b in the two-way seat columns (module docstring)
+    if mm.n_obs:
+        Bh = np.asarray(params.observer[1], dtype=float)
+        blas[mm.W0:mm.W0 + mm.n_obs] = 9.0 * EPS * (np.abs(Bh) @ np.abs(mm.C_bearing)) + 2.0 * EPS * np.abs(
+            mm.A0[mm.W0:mm.W0 + mm.n_obs])
+    rel = 4.0 * (DELTA_GEO + DELTA_K)     # the geometry's and stiffness's bounds through a product (beta in w)
     for name, py in (("A0", mm.A0), ("AK", mm.AK), ("Af", mm.Af), ("Afp", mm.Afp), ("Afg", mm.Afg),
                      ("C_bearing", mm.C_bearing), ("m_row", mm.m_row), ("md_row", mm.md_row), ("w_row", mm.w_row),
-                     ("seat_rows", mm.seat_rows)):
+                     ("seat_rows", mm.seat_rows)) + ((("C_obs", mm.C_obs),) if mm.n_obs else ()):
         py = np.asarray(py, dtype=float)
         c = _a(getattr(mats, name), py.size).reshape(py.shape)
-        # the geometry's and stiffness's relative bounds through one product of entries (beta in w)
-        tol = 4.0 * (DELTA_GEO + DELTA_K) * max(np.abs(py).max(), EPS * scale)
-        _close(c, py, tol, name)
+        tol = rel * np.abs(py) + (blas if name == "A0" else 0.0)
+        worst = np.max(np.abs(c - py) - tol)
+        assert worst <= 0.0, f"{name}: beyond the bound by {worst:.3g} (largest difference {np.max(np.abs(c - py)):.3g})"
+    _close(_a(ctypes.cast(ck.c_obs, f64p), n), mm.C_obs[0] if mm.n_obs else np.zeros(n), 0.0, "c_obs")
     sc = _a(mats.scale, n)
     assert np.all(np.abs(sc - mm.scale) <= 4.0 * (DELTA_GEO + DELTA_K) * np.abs(mm.scale)), "scale"
     _close(_a(ctypes.cast(ck.c_bear, f64p), 4 * n), np.asarray(mm.C_bearing).reshape(-1), 0.0, "c_bear")
@@ -436,6 +442,10 @@ HOSTILE = [
     ("mounting -1", dict(accuracy_grade=5, mounting=-1)),
     ("ISO scope: a 50 m gear", dict(module=0.05, z_g=1000, bore_radius_g=0.3, bore_radius_p=0.3, accuracy_grade=5)),
     ("shape 2", dict(tip_relief_shape=2)),
+    ("housing modes text", dict(housing_modes="f=1200")),
+    ("housing modes text, housing off", dict(housing=0, housing_modes="f=abc")),
+    ("housing modes with a soft seat", dict(housing=1, k_bearing=1e11)),
+    ("housing modes with a soft seat, housing off", dict(k_bearing=1e11)),
     ("class healthy, fault with Unicode spaces", dict(fault_class=1, fault="\u00a0healthy\u2003", points_per_mesh=20)),
     ("class healthy, fault with a zero-width space", dict(fault_class=1, fault="healthy\u200b")),
     ("long fault text", dict(fault="x" * 3000)),
@@ -502,12 +512,24 @@ def test_the_fmu_defaults_equal_the_pythons(lib, slave_module, slave, starts, mo
             lib.gp_model_free(m)
 
 
-@pytest.mark.parametrize("values", [dict(housing=1), dict(housing=2), dict(housing_modes="f=1200")])
-def test_the_housing_is_refused_until_it_is_native(lib, starts, values):
-    """The housing chain's C port is not in this build: refused with a message saying so (never silently
-    dropped)."""
+@pytest.mark.parametrize("values", [
+    dict(housing=1), dict(housing=2, preset="rig", fault="broken@3", accuracy_grade=7),
+    dict(housing=1, preset="table2", fault="crack:50", mu=0.1, k_shaft_in=2e4, J_shaft_in=2e-3, tip_relief_p=8e-6),
+    dict(housing=2, housing_modes="f=1500 zeta=0.03 m=4 seats=1,0.5,0.2,0.1 sensor=1; f=3100 zeta=0.02 m=2 "
+                                  "seats=0.2,1,0.1,0.3 sensor=-0.5")])
+def test_the_housing_chain_equals_the_pythons(lib, slave_module, slave, starts, monkeypatch, values):
+    """The two-way and one-way chains (housing.c) in the model: A0's chain rows within BLAS's bound."""
+    values = dict(values, points_per_mesh=30)
+    params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    assert why is None, why
     m, msg = c_model(lib, starts, values)
-    assert not m and "natively" in msg and ("housing" in msg), msg
+    assert m, msg
+    try:
+        mm = compare(lib, m, params)
+        assert mm.n_obs > 0 and mm.two_way == (values["housing"] == 1)
+        assert lib.gp_layout(m).contents.two_way == int(mm.two_way)
+    finally:
+        lib.gp_model_free(m)
 
 
 def test_models_build_in_threads_alike(lib, starts):

@@ -47,7 +47,7 @@ gcc $SAN -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/gearte_host" "$HERE/host/gea
     "$ROOT/tests/test_native_rng.py" "$ROOT/tests/test_native_stiffness.py" \
     "$ROOT/tests/test_native_faults.py" "$ROOT/tests/test_native_gaps.py" \
     "$ROOT/tests/test_native_specimens.py" "$ROOT/tests/test_native_exact_step.py" \
-    "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" \
+    "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" "$ROOT/tests/test_native_housing.py" \
     "$ROOT/tests/test_native_pair_model.py" -k "not win64"
 cd "$ROOT"
 rc=0

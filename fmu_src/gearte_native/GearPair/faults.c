@@ -9,6 +9,7 @@
 
 #include "faults.h"
 #include "faults_constants.h"
+#include "pytext.h"
 #include "roots.h"
 
 #define PI 3.141592653589793
@@ -18,62 +19,8 @@ static int finite(double x) { return x - x == 0.0; }
 static double np_min(double a, double b) { return a != a ? a : (b != b ? b : (a < b ? a : b)); }
 static double np_max(double a, double b) { return a != a ? a : (b != b ? b : (a > b ? a : b)); }
 
-/* ---- Python's text forms of values, for the messages -------------------------------------------- */
-void gf_float_repr(double x, char *out, size_t n) {
-    char buf[40], digits[24];
-    int p, exp10, nd = 0, i;
-    const char *c;
-    if (x != x) {
-        snprintf(out, n, "nan");
-        return;
-    }
-    if (!finite(x)) {
-        snprintf(out, n, x > 0 ? "inf" : "-inf");
-        return;
-    }
-    if (x == 0.0) {
-        snprintf(out, n, signbit(x) ? "-0.0" : "0.0");
-        return;
-    }
-    for (p = 1; p <= 17; p++) { /* the shortest round-tripping digits, as repr */
-        snprintf(buf, sizeof buf, "%.*e", p - 1, x);
-        if (strtod(buf, NULL) == x) break;
-    }
-    for (c = buf; *c && *c != 'e'; c++)
-        if (*c >= '0' && *c <= '9') digits[nd++] = *c;
-    while (nd > 1 && digits[nd - 1] == '0') nd--;
-    digits[nd] = '\0';
-    exp10 = atoi(c + 1);
-    {
-        char txt[64];
-        size_t k = 0;
-        if (x < 0) txt[k++] = '-';
-        if (exp10 >= -4 && exp10 < 16) { /* fixed notation, at least one digit after the point */
-            if (exp10 < 0) {
-                txt[k++] = '0';
-                txt[k++] = '.';
-                for (i = 0; i < -exp10 - 1; i++) txt[k++] = '0';
-                for (i = 0; i < nd; i++) txt[k++] = digits[i];
-            } else {
-                for (i = 0; i <= exp10; i++) txt[k++] = i < nd ? digits[i] : '0';
-                txt[k++] = '.';
-                if (nd > exp10 + 1)
-                    for (i = exp10 + 1; i < nd; i++) txt[k++] = digits[i];
-                else
-                    txt[k++] = '0';
-            }
-            txt[k] = '\0';
-        } else { /* d[.ddd]e+XX */
-            txt[k++] = digits[0];
-            if (nd > 1) {
-                txt[k++] = '.';
-                for (i = 1; i < nd; i++) txt[k++] = digits[i];
-            }
-            snprintf(txt + k, sizeof txt - k, "e%c%02d", exp10 < 0 ? '-' : '+', exp10 < 0 ? -exp10 : exp10);
-        }
-        snprintf(out, n, "%s", txt);
-    }
-}
+/* ---- Python's text forms of values, for the messages (pytext.c) -------------------------------- */
+void gf_float_repr(double x, char *out, size_t n) { pt_float_repr(x, out, n); }
 
 /* Python's round(x, 4), then its repr */
 static void round4_repr(double x, char *out, size_t n) {
@@ -82,94 +29,8 @@ static void round4_repr(double x, char *out, size_t n) {
     gf_float_repr(strtod(buf, NULL), out, n);
 }
 
-/* the code point of the UTF-8 sequence at s (its length in *len), or -1 for a byte that starts none */
-static long utf8_at(const unsigned char *s, size_t avail, size_t *len) {
-    long c;
-    size_t k, need;
-    if (s[0] < 0xc2 || s[0] > 0xf4) return -1;
-    need = s[0] < 0xe0 ? 2 : (s[0] < 0xf0 ? 3 : 4);
-    if (avail < need) return -1;
-    c = s[0] & (need == 2 ? 0x1f : need == 3 ? 0x0f : 0x07);
-    for (k = 1; k < need; k++) {
-        if ((s[k] & 0xc0) != 0x80) return -1;
-        c = (c << 6) | (s[k] & 0x3f);
-    }
-    if ((need == 3 && c < 0x800) || (need == 4 && (c < 0x10000 || c > 0x10ffff)) || (c >= 0xd800 && c <= 0xdfff))
-        return -1;
-    *len = need;
-    return c;
-}
-
-/* str.isprintable() for a non-ASCII code point, as far as it is not version-dependent: false for the C1
- * controls, the separators (Zs, Zl, Zp), the format characters (Cf) and private use (Co); unassigned
- * code points (Cn, which Python escapes too) are taken as printable */
-static int py_printable(long c) {
-    static const long cf[][2] = {{0x80, 0xa0}, {0xad, 0xad}, {0x600, 0x605}, {0x61c, 0x61c}, {0x6dd, 0x6dd},
-        {0x70f, 0x70f}, {0x890, 0x891}, {0x8e2, 0x8e2}, {0x1680, 0x1680}, {0x180e, 0x180e}, {0x2000, 0x200f},
-        {0x2028, 0x202f}, {0x205f, 0x2064}, {0x2066, 0x206f}, {0x3000, 0x3000}, {0xe000, 0xf8ff}, {0xfeff, 0xfeff},
-        {0xfff9, 0xfffb}, {0x110bd, 0x110bd}, {0x110cd, 0x110cd}, {0x13430, 0x1343f}, {0x1bca0, 0x1bca3},
-        {0x1d173, 0x1d17a}, {0xe0001, 0xe0001}, {0xe0020, 0xe007f}, {0xf0000, 0x10ffff}};
-    size_t i;
-    for (i = 0; i < sizeof cf / sizeof cf[0]; i++)
-        if (c >= cf[i][0] && c <= cf[i][1]) return 0;
-    return 1;
-}
-
-/* Python's repr of a str (quotes, escapes: \xhh, \uhhhh, \Uhhhhhhhh for what str.isprintable() refuses,
- * py_printable; bytes that are no UTF-8 kept as they are), cut with "..." at n - 1 chars */
-static void str_repr(const char *s, size_t len, char *out, size_t n) {
-    size_t i, k = 0;
-    int has1 = memchr(s, '\'', len) != NULL, has2 = memchr(s, '"', len) != NULL;
-    char q = (has1 && !has2) ? '"' : '\'';
-    if (n == 0) return;
-#define PUT(ch) do { if (k + 1 < n) out[k++] = (ch); } while (0)
-    PUT(q);
-    for (i = 0; i < len; i++) {
-        unsigned char c = (unsigned char)s[i];
-        if (c == '\\' || c == (unsigned char)q) {
-            PUT('\\');
-            PUT((char)c);
-        } else if (c == '\n') {
-            PUT('\\');
-            PUT('n');
-        } else if (c == '\r') {
-            PUT('\\');
-            PUT('r');
-        } else if (c == '\t') {
-            PUT('\\');
-            PUT('t');
-        } else if (c < 0x20 || c == 0x7f) {
-            char hx[5];
-            snprintf(hx, sizeof hx, "\\x%02x", c);
-            PUT(hx[0]);
-            PUT(hx[1]);
-            PUT(hx[2]);
-            PUT(hx[3]);
-        } else if (c >= 0x80) {
-            size_t ul = 0, b;
-            long cp = utf8_at((const unsigned char *)s + i, len - i, &ul);
-            if (cp < 0 || py_printable(cp)) {
-                for (b = 0; b < (cp < 0 ? 1 : ul); b++) PUT(s[i + b]);
-            } else {
-                char hx[12];
-                snprintf(hx, sizeof hx, cp < 0x100 ? "\\x%02lx" : cp < 0x10000 ? "\\u%04lx" : "\\U%08lx", cp);
-                for (b = 0; hx[b]; b++) PUT(hx[b]);
-            }
-            if (cp >= 0) i += ul - 1;
-        } else {
-            PUT((char)c);
-        }
-    }
-    PUT(q);
-#undef PUT
-    out[k] = '\0';
-    if (k + 1 >= n && n > 4) { /* cut at the buffer: say so (Python's message would go on) */
-        out[n - 4] = out[n - 3] = out[n - 2] = '.';
-        out[n - 1] = '\0';
-    }
-}
-
-void gf_str_repr(const char *s, size_t len, char *out, size_t n) { str_repr(s, len, out, n); }
+/* Python's repr of a str, cut with "..." at n - 1 bytes */
+static void str_repr(const char *s, size_t len, char *out, size_t n) { pt_str_repr(s, len, out, n); }
 
 /* ValueError(f"{name} must be {allowed}, got {repr}") */
 static int err(char *why, size_t n, const char *name, const char *allowed, const char *got) {

@@ -11,6 +11,8 @@
 #include "pair_model.h"
 #include "presets.h"
 #include "presets_constants.h"
+#include "pytext.h"
+#include "housing.h"
 #include "stiffness.h"
 
 #define PI 3.141592653589793 /* math.pi */
@@ -46,6 +48,7 @@ struct GpModel {
     GmMatrices mats;
     double *mat_buf;
     double *c_obs0;
+    hc_matrices *housing; /* the housing chain's matrices (housing > 0), GmParams' observer points into them */
     gk_model km;
 };
 
@@ -93,9 +96,15 @@ static int oom(char *why) {
     return 1;
 }
 
-static void frepr(double x, char *out, size_t n) { gf_float_repr(x, out, n); }
+static void frepr(double x, char *out, size_t n) { pt_float_repr(x, out, n); }
 
-static void srepr(const char *s, char *out, size_t n) { gf_str_repr(s ? s : "", s ? strlen(s) : 0, out, n); }
+static void srepr(const char *s, char *out, size_t n) { pt_str_repr(s ? s : "", s ? strlen(s) : 0, out, n); }
+
+/* format(x, f".{p}g") into buf (the exponent as Python prints it, whatever the C library does) */
+static const char *fg(double x, int p, char *buf, size_t n) {
+    pt_format_g(x, p, buf, n);
+    return buf;
+}
 
 /* the message into the caller's buffer, cut with "..." where it does not fit */
 static void put_msg(char *msg, size_t size, const char *text) {
@@ -136,14 +145,14 @@ static void bound_text(double x, int up, double slack, char *out, size_t n) {
     double near, y;
     int ok, e10, i, nd, neg, inexact = 0;
     if (x == 0.0 || !finite_(x)) {
-        snprintf(out, n, "%g", x);
+        pt_format_g(x, 6, out, n);
         return;
     }
     snprintf(buf, sizeof buf, "%.6g", x);
     near = strtod(buf, NULL);
     ok = up ? near >= x * (1.0 - slack) : near <= x * (1.0 + slack);
     if (ok) {
-        snprintf(out, n, "%.6g", near);
+        pt_format_g(near, 6, out, n);
         return;
     }
     /* Decimal(x).quantize(10^(adjusted - 5), ROUND_CEILING if up else ROUND_FLOOR) */
@@ -168,7 +177,7 @@ static void bound_text(double x, int up, double slack, char *out, size_t n) {
         snprintf(buf, sizeof buf, "%s%llde%d", neg ? "-" : "", q, e10 - 5);
     }
     y = strtod(buf, NULL);
-    snprintf(out, n, "%.6g", y);
+    pt_format_g(y, 6, out, n);
 }
 
 /* ---- np.interp (numpy's arr_interp for an increasing xp) ---------------------------------------- */
@@ -237,7 +246,7 @@ static double signed_pick(double v, double preset_value) { return v < 0.0 ? pres
 
 /* GearGeometry.__post_init__ */
 static int gear_problem(const gg_gear *g, char *why) {
-    char allowed[96];
+    char allowed[96], b[40];
     int zmin;
     if (check_float(why, finite_(g->module_m) && g->module_m > 0.0, "module_m", g->module_m, "> 0 m")) return 1;
     if (check_float(why, g->pressure_angle_rad > 0.0 && g->pressure_angle_rad < 45.0 * (PI / 180.0),
@@ -256,7 +265,7 @@ static int gear_problem(const gg_gear *g, char *why) {
         return 1;
     }
     if (check_float(why, finite_(g->width_m) && g->width_m > 0.0, "width_m", g->width_m, "> 0 m")) return 1;
-    snprintf(allowed, sizeof allowed, "in (0, %.6g) m (below the root radius)", gg_root_radius_m(g));
+    snprintf(allowed, sizeof allowed, "in (0, %s) m (below the root radius)", fg(gg_root_radius_m(g), 6, b, sizeof b));
     if (check_float(why, g->bore_radius_m > 0.0 && g->bore_radius_m < gg_root_radius_m(g), "bore_radius_m",
                     g->bore_radius_m, allowed))
         return 1;
@@ -371,41 +380,27 @@ static int effective_preset(const GpSettings *s, gp_preset *eff, char *why) {
 }
 
 /* ---- the fault (GearPair.fault_text, setup's parse) ----------------------------------------------- */
-/* the length of the whitespace character str.isspace() sees at s (UTF-8), 0 if none: ASCII \t..\r,
- * \x1c..\x1f, space; U+0085, U+00A0, U+1680, U+2000..U+200A, U+2028, U+2029, U+202F, U+205F, U+3000 */
-static size_t py_space_at(const unsigned char *s, const unsigned char *end) {
-    size_t n = (size_t)(end - s);
-    if (n >= 1 && (s[0] == ' ' || (s[0] >= 0x09 && s[0] <= 0x0d) || (s[0] >= 0x1c && s[0] <= 0x1f))) return 1;
-    if (n >= 2 && s[0] == 0xc2 && (s[1] == 0x85 || s[1] == 0xa0)) return 2;
-    if (n >= 3 && s[0] == 0xe1 && s[1] == 0x9a && s[2] == 0x80) return 3;
-    if (n >= 3 && s[0] == 0xe2 && s[1] == 0x80 &&
-        ((s[2] >= 0x80 && s[2] <= 0x8a) || s[2] == 0xa8 || s[2] == 0xa9 || s[2] == 0xaf))
-        return 3;
-    if (n >= 3 && s[0] == 0xe2 && s[1] == 0x81 && s[2] == 0x9f) return 3;
-    if (n >= 3 && s[0] == 0xe3 && s[1] == 0x80 && s[2] == 0x80) return 3;
-    return 0;
-}
-
-/* fault.strip().lower() == "healthy" (no other character lowers to one of its letters) */
+/* fault.strip().lower() == "healthy" (str.strip's Unicode spaces; no other character lowers to one of
+ * its letters) */
 static int is_healthy_text(const char *f) {
-    const unsigned char *a = (const unsigned char *)(f ? f : ""), *b = a + strlen((const char *)a);
+    const char *t = f ? f : "";
+    size_t len = strlen(t), n, a = 0, b, i;
+    uint32_t *cp = (uint32_t *)malloc((len ? len : 1) * sizeof *cp);
     const char *w = "healthy";
-    size_t i, k;
-    while ((k = py_space_at(a, b)) > 0) a += k;
-    for (;;) { /* strip from the end: the longest whitespace character ending at b */
-        size_t back = 0;
-        for (k = 1; k <= 3 && k <= (size_t)(b - a); k++)
-            if (py_space_at(b - k, b) == k) back = k;
-        if (!back) break;
-        b -= back;
+    int ok = 1;
+    if (!cp) return 0;
+    n = pt_utf8_decode(t, len, cp, NULL);
+    b = n;
+    while (a < b && pt_isspace(cp[a])) a++;
+    while (b > a && pt_isspace(cp[b - 1])) b--;
+    if (b - a != 7) ok = 0;
+    for (i = 0; ok && i < 7; i++) {
+        uint32_t c = cp[a + i];
+        if (c >= 'A' && c <= 'Z') c = c - 'A' + 'a';
+        if (c != (uint32_t)w[i]) ok = 0;
     }
-    if (b - a != 7) return 0;
-    for (i = 0; i < 7; i++) {
-        unsigned char c = a[i];
-        if (c >= 'A' && c <= 'Z') c = (unsigned char)(c - 'A' + 'a');
-        if (c != (unsigned char)w[i]) return 0;
-    }
-    return 1;
+    free(cp);
+    return ok;
 }
 
 static int has_physical_fault(const char *word, const gp_preset *preset) {
@@ -469,7 +464,7 @@ static int fault_text(const GpSettings *s, const gp_preset *preset, char *out, s
         if (sev == 0.0) {
             snprintf(text, sizeof text, "%s", word);
         } else {
-            snprintf(level, sizeof level, "%g", sev); /* _level_text: :g if it reads back, else repr */
+            pt_format_g(sev, 6, level, sizeof level); /* _level_text: :g if it reads back, else repr */
             if (strtod(level, NULL) != sev) frepr(sev, level, sizeof level);
             snprintf(text, sizeof text, "%s:%s", word, level);
         }
@@ -486,11 +481,11 @@ static double long_relief_length_m(const gg_pair *p) { return (gg_contact_ratio(
 
 /* tip_relief.amount_problem: 1 with the text (no "parameter " prefix) */
 static int amount_problem(double v, const char *name, char *why) {
-    char r[40];
+    char r[40], lo[40], hi[40];
     if (finite_(v) && (v == 0.0 || (GP_MIN_RELIEF_M <= v && v <= GP_MAX_RELIEF_M))) return 0;
     frepr(v, r, sizeof r);
-    wfmt(why, "%s must be 0 (unmodified) or a finite number in [%g, %g] m, got %s", name, GP_MIN_RELIEF_M,
-             GP_MAX_RELIEF_M, r);
+    wfmt(why, "%s must be 0 (unmodified) or a finite number in [%s, %s] m, got %s", name,
+         fg(GP_MIN_RELIEF_M, 6, lo, sizeof lo), fg(GP_MAX_RELIEF_M, 6, hi, sizeof hi), r);
     return 1;
 }
 
@@ -502,22 +497,23 @@ static double relief_slope(double amount, double length, int shape) {
 static int slope_problem(double amount, double length, int shape, const char *amount_name, const char *length_name,
                          int is_long, char *why) {
     double slope;
-    char given[96], bound[48], r[40];
+    char given[96], bound[48], r[40], f1[40], f2[40], f3[40], f4[40];
     if (!(amount > 0.0)) return 0;
     slope = relief_slope(amount, length, shape);
     if (slope <= GP_MAX_RELIEF_SLOPE * (1.0 + GP_RELIEF_SLOPE_SLACK)) return 0;
     if (is_long) {
-        snprintf(given, sizeof given, "0 (long relief, %.6g m)", length / 1.0);
+        snprintf(given, sizeof given, "0 (long relief, %s m)", fg(length / 1.0, 6, f1, sizeof f1));
     } else {
         frepr(length / 1.0, r, sizeof r);
         snprintf(given, sizeof given, "%s m", r);
     }
     bound_text(relief_slope(amount, GP_MAX_RELIEF_SLOPE, shape) / 1.0, 1, 1e-13, bound, sizeof bound);
     wfmt(why,
-             "%s = %s is too short for %s = %.10g m (%s): the relief's slope %s = %.4g exceeds %g, the bound of the "
+             "%s = %s is too short for %s = %s m (%s): the relief's slope %s = %s exceeds %s, the bound of the "
              "first-order relief model (docs/physics.md, 'Tip relief'); give %s >= %s m or a smaller %s",
-             length_name, given, amount_name, amount / 1.0, GP_RELIEF_SHAPES[shape],
-             shape == GP_PARABOLIC_SHAPE ? "2C/L" : "C/L", slope, GP_MAX_RELIEF_SLOPE, length_name, bound,
+             length_name, given, amount_name, fg(amount / 1.0, 10, f2, sizeof f2), GP_RELIEF_SHAPES[shape],
+             shape == GP_PARABOLIC_SHAPE ? "2C/L" : "C/L", fg(slope, 4, f3, sizeof f3),
+             fg(GP_MAX_RELIEF_SLOPE, 6, f4, sizeof f4), length_name, bound,
              amount_name);
     return 1;
 }
@@ -572,8 +568,8 @@ static int finite_pos(const char *name, double v, const char *unit, char *why) {
 }
 
 static int finite_nonneg(const char *name, double v, const char *unit, double hi, char *why) {
-    char allowed[96];
-    snprintf(allowed, sizeof allowed, "a finite number in [0, %g] %s", hi, unit);
+    char allowed[96], b[40];
+    snprintf(allowed, sizeof allowed, "a finite number in [0, %s] %s", fg(hi, 6, b, sizeof b), unit);
     return check_float(why, finite_(v) && 0.0 <= v && v <= hi, name, v, allowed);
 }
 
@@ -697,6 +693,7 @@ void gp_model_free(GpModel *m) {
     free(m->corner_rows);
     free(m->mat_buf);
     free(m->c_obs0);
+    free(m->housing);
     free(m);
 }
 
@@ -825,7 +822,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
             wfmt(why, "parameter fault=%s is invalid: %s", r, e);
         } else {
             char sev[48];
-            snprintf(sev, sizeof sev, "%g", s->fault_severity);
+            pt_format_g(s->fault_severity, 6, sev, sizeof sev);
             srepr(ftext, r, sizeof r);
             wfmt(why,
                      "parameters fault_class=%d (%s), fault_severity=%s, fault_tooth=%d give fault %s, which is "
@@ -835,20 +832,23 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         return 1;
     }
     if (tip_relief(s, &eff, lengths, why)) return 1;
-    /* housing_chain(preset) */
-    if (s->housing != 0) {
-        /* TODO(housing.c): hc_from_fmu_parameters / hc_build / hc_gm_observer (GearPair/housing.h) once the
-         * housing chain's C port is merged; until then the native model refuses housing > 0 */
-        wfmt(why, "parameter housing = %d is not available natively yet: the housing chain's C port "
-                 "(GearPair/housing.c) is not in this build; use housing = 0 or the pythonfmu GearPair.fmu",
-                 s->housing);
-        return 1;
-    }
-    if (s->housing_modes && s->housing_modes[strspn(s->housing_modes, " \t\n\r\f\v")] != '\0') {
-        /* TODO(housing.c): housing_modes is checked whatever housing is (hc_from_fmu_parameters) */
-        wfmt(why, "parameter housing_modes is not checked natively yet (the housing chain's C port, "
-                 "GearPair/housing.c, is not in this build): leave it empty or use the pythonfmu GearPair.fmu");
-        return 1;
+    /* housing_chain(preset): housing_modes checked whatever housing is, each seat against the bearings */
+    {
+        hc_chain chain;
+        char he[HC_MSG_SIZE];
+        if (hc_from_fmu_parameters(s->housing_modes, s->housing, eff.bearing_stiffness_N_per_m, &chain, he,
+                                   sizeof he)) {
+            wfmt(why, "%s", he);
+            return 1;
+        }
+        if (s->housing > 0) {
+            M->housing = (hc_matrices *)xcalloc(1, sizeof *M->housing, &fail);
+            if (fail) return oom(why);
+            if (hc_build(&chain, M->housing, he, sizeof he)) {
+                wfmt(why, "%s", he);
+                return 1;
+            }
+        }
     }
     /* GearPairParameters.from_preset */
     if (finite_pos("density_kg_per_m3", eff.density_kg_per_m3, "kg/m^3", why)) return 1;
@@ -965,8 +965,8 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         I->P = P;
         I->D = D;
         if (!(0.0 < D && D < P)) {
-            char r[40], allowed[64];
-            snprintf(allowed, sizeof allowed, "in (0, %.6g) rad", P);
+            char r[40], allowed[64], b[40];
+            snprintf(allowed, sizeof allowed, "in (0, %s) rad", fg(P, 6, b, sizeof b));
             frepr(D, r, sizeof r);
             wfmt(why, "stiffness.double_contact_rad must be %s, got %s", allowed, r);
             return 1;
@@ -1144,7 +1144,8 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         p->k_shaft_out_Nm_per_rad = I->k_shaft_out;
         p->c_shaft_out_Nms_per_rad = I->c_shaft_out;
         p->inertia_shaft_out_kgm2 = I->J_shaft_out;
-        p->n_obs = 0; /* TODO(housing.c): hc_gm_observer(&housing_matrices, p) with housing > 0 */
+        p->n_obs = 0;
+        if (M->housing) hc_gm_observer(M->housing, p); /* mesh_params.housing_observer's tuple */
         if (gm_layout(p, &M->lay, e, sizeof e)) { wfmt(why, "%s", e); return 1; }
         n = (size_t)M->lay.n;
         nn = n * n;
@@ -1312,3 +1313,4 @@ const gt_corner_table *gp_corner_table(const GpModel *m) { return m->corner; }
 const gp_error_table *gp_errors(const GpModel *m) { return m->has_errors ? &m->errors : NULL; }
 const int64_t *gp_seg_relief(const GpModel *m) { return m->seg_relief; }
 const double *gp_seg_b(const GpModel *m) { return m->seg_b; }
+const hc_matrices *gp_housing(const GpModel *m) { return m->housing; }
