@@ -442,6 +442,9 @@ HOSTILE = [
     ("mounting -1", dict(accuracy_grade=5, mounting=-1)),
     ("ISO scope: a 50 m gear", dict(module=0.05, z_g=1000, bore_radius_g=0.3, bore_radius_p=0.3, accuracy_grade=5)),
     ("shape 2", dict(tip_relief_shape=2)),
+    ("negative relief length", dict(tip_relief_p=10e-6, tip_relief_length_p=-1.0)),
+    ("negative length without relief", dict(tip_relief_length_g=-1e-3)),
+    ("relief length NaN", dict(tip_relief_g=5e-6, tip_relief_length_g=NAN)),
     ("housing modes text", dict(housing_modes="f=1200")),
     ("housing modes text, housing off", dict(housing=0, housing_modes="f=abc")),
     ("housing modes with a soft seat", dict(housing=1, k_bearing=1e11)),
@@ -556,3 +559,61 @@ def test_models_build_in_threads_alike(lib, starts):
         t.join()
     lib.gp_model_free(ref)
     assert len(out) == 6 and all(np.array_equal(k, ref_k) for k in out)
+
+
+N_RANDOM = 150
+
+
+def _random_sets(n_sets, seed):
+    """Parameter sets of 1-3 parameters each at hostile or ordinary values (fixed draws)."""
+    rng = np.random.default_rng(seed)
+    reals = [n for n, t in SETTINGS if t is _D and n != "omega_in_start"]
+    ints = ["z_p", "z_g", "fault_class", "fault_tooth", "accuracy_grade", "tip_relief_shape", "points_per_mesh",
+            "pinion_specimen", "mounting", "preset_id", "housing"]
+    faults = ["healthy", "crack:30@2", "pitting:80", "broken@1", "double-crack:20@3", "crack", "pitting", "x",
+              "crack:0", "broken:5", "crack:50@", "@3", "crack:1e-3"]
+    specials = [0.0, -1.0, NAN, float("inf"), -float("inf"), 1e-300, 1e300, 0.5, 2e-3, 1e-5, 3e-3, 1e9, 0.3]
+    out = []
+    for _ in range(n_sets):
+        v = dict(preset=str(rng.choice(["rig", "table2"])), points_per_mesh=int(rng.choice([12, 20])))
+        for _k in range(int(rng.integers(1, 4))):
+            kind = rng.integers(0, 4)
+            if kind == 0:
+                v[str(rng.choice(reals))] = float(rng.choice(specials)) * float(rng.choice([1.0, rng.uniform(0.5, 2)]))
+            elif kind == 1:
+                v[str(rng.choice(ints))] = int(rng.choice([-1, 0, 1, 2, 3, 5, 7, 13, 19, 60, 250, 2500]))
+            elif kind == 2:
+                v["fault"] = str(rng.choice(faults))
+            else:
+                v["fault_severity"] = float(rng.choice([0.0, 10.0, 30.0, 50.0, 100.0, 150.0, -5.0, NAN]))
+        out.append(v)
+    return out
+
+
+@pytest.mark.parametrize("block", range(4))
+def test_random_parameter_sets_refused_or_built_alike(lib, slave_module, slave, starts, monkeypatch, block):
+    """N_RANDOM random sets per block (fixed draws): the C refuses with the slave's text what its setup refuses
+    (where the Python raises another exception, e.g. OverflowError for a module of 1e300, the C refuses too),
+    and builds equal models of the rest.
+    A set outside the declared ranges (refused by the FMI layer before either model, check_parameters) may
+    be refused by the C where Python's setup goes on (a negative Enumeration indexes Python's tuples from
+    the end; a density of 1e300 overflows the effective mass, which the C's gm_layout refuses)."""
+    for values in _random_sets(N_RANDOM, 1000 + block):
+        fmi = slave.check_parameters(dict(starts, **values))
+        try:
+            params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+        except Exception as e:
+            params, why = None, f"<{type(e).__name__}: {e}>"
+        m, msg = c_model(lib, starts, values)
+        try:
+            if fmi and not m:
+                continue            # the C's own refusal of a set the FMI layer refuses anyway
+            if params is None:
+                assert not m, (values, why)
+                assert why.startswith("<") or msg == why, (values, msg, why)   # <...>: Python raised no ValueError
+            else:
+                assert m, (values, msg)
+                compare(lib, m, params)
+        finally:
+            if m:
+                lib.gp_model_free(m)

@@ -560,6 +560,36 @@ static int tip_relief(const GpSettings *s, const gp_preset *preset, double lengt
     return 0;
 }
 
+/* TipRelief.make's checks of the lengths (from_preset, after tip_relief_options): a relieved gear's in
+ * (0, active path], another's in (0, inf) or 0 = long relief; 0, or 1 with the message */
+static int relief_lengths_problem(const GpSettings *s, const gp_preset *preset, char *why) {
+    const gg_pair *pair = &preset->pair;
+    double act = gg_loa_end_m(pair) - gg_loa_start_m(pair);
+    int gi;
+    for (gi = 0; gi < 2; gi++) {
+        double c = gi == 0 ? preset->tip_relief_pinion_m : preset->tip_relief_gear_m;
+        double L = gi == 0 ? s->tip_relief_length_p : s->tip_relief_length_g;
+        const char *name = gi == 0 ? "tip_relief_length_pinion_m" : "tip_relief_length_gear_m";
+        char got[40], hi[48], lr[40];
+        if (L == 0.0) continue;
+        pt_float_repr(L, got, sizeof got);
+        if (c == 0.0) {
+            if (!(finite_(L) && L > 0.0)) {
+                wfmt(why, "%s must be a finite number in (0, inf] m (0 = long relief), got %s", name, got);
+                return 1;
+            }
+            continue;
+        }
+        if (!(finite_(L) && L > 0.0 && L <= act)) {
+            bound_text(act, 0, 0.0, hi, sizeof hi);
+            wfmt(why, "%s must be a finite number in (0, %s] m (0 = long relief, %s m; at most the active path of "
+                 "contact), got %s", name, hi, fg(long_relief_length_m(pair), 6, lr, sizeof lr), got);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 /* ---- GearPairParameters.__post_init__'s checks ---------------------------------------------------- */
 static int finite_pos(const char *name, double v, const char *unit, char *why) {
     char allowed[96];
@@ -805,7 +835,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     gp_preset eff;
     char ftext[256], e[WHY];
     double lengths[2];
-    int fail = 0, ppm, z1, i, g, rc;
+    int fail = 0, ppm, z1, i, g, rc, inf_E;
     size_t rows;
     /* GearPair.setup: effective_preset, fault_text, parse_fault */
     if (effective_preset(s, &eff, why)) return 1;
@@ -863,7 +893,10 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     M->k_pair = (double *)xcalloc(2 * rows, sizeof(double), &fail);
     M->bridges = (double *)xcalloc(3 * (size_t)z1, sizeof(double), &fail);
     if (fail) return oom(why);
-    rc = ms_mesh_stiffness(&M->pair, &M->faults, ppm, M->k_total, M->k_pair, M->bridges, e, sizeof e);
+    /* an infinite Young's modulus passes the geometry's check (> 0) and gives the Python non-finite pair
+     * stiffnesses, refused by __post_init__ below: the same refusal, there */
+    inf_E = !finite_(M->pair.youngs_modulus_Pa);
+    rc = inf_E ? 0 : ms_mesh_stiffness(&M->pair, &M->faults, ppm, M->k_total, M->k_pair, M->bridges, e, sizeof e);
     if (rc) {
         wfmt(why, "%s", rc == -2 ? "out of memory" : e);
         return 1;
@@ -877,6 +910,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         }
         M->has_errors = rc == 0;
     }
+    if (relief_lengths_problem(s, &eff, why)) return 1; /* TipRelief.make */
     /* the parameter set (GearPairParameters fields) */
     I->z1 = z1;
     I->z2 = M->pair.gear.teeth;
@@ -907,7 +941,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     {
         double ksum = 0.0;
         for (i = 0; i < (int)(2 * rows); i++) {
-            if (!(finite_(M->k_pair[i]) && M->k_pair[i] >= 0.0)) {
+            if (inf_E || !(finite_(M->k_pair[i]) && M->k_pair[i] >= 0.0)) {
                 wfmt(why, "stiffness.k_pair_N_per_m must be finite and >= 0 N/m, got '(contains negative or "
                          "non-finite values)'");
                 return 1;
