@@ -27,8 +27,9 @@ observed 7e-16), and on its own libm calls (tan, the stiffness's trigonometry). 
   largest error), the corner tables within tests/test_native_gaps.py's (1e-15 m, Markov's inequality for
   the derivatives).
 
-Observed: everything bit-identical but the error table's and corner tables' rounding (see the failures'
-text for the largest differences). Refusals: the C's message equals the Python setup's text for a hostile
+Observed: the node grid bit-identical but next to a broken tooth's kink phi_x (Brent's root, 1.6e-15 rad),
+the slot stiffnesses within 5e-16 relative (the C stiffness's own last bits, 2e-7 N/m of 4e8), the
+matrices bit-identical, the error table within 7e-11 relative of its small coefficients. Refusals: the C's message equals the Python setup's text for a hostile
 list of values (out of range, NaN, combinations the geometry, the fault grammar, the tip relief or the
 parameter set refuse); the FMI layer's own range check (check_parameters, fmu.c) precedes both and is
 not this module's.
@@ -590,6 +591,7 @@ def _random_sets(n_sets, seed):
     return out
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")     # the Python physics on overflowing values
 @pytest.mark.parametrize("block", range(4))
 def test_random_parameter_sets_refused_or_built_alike(lib, slave_module, slave, starts, monkeypatch, block):
     """N_RANDOM random sets per block (fixed draws): the C refuses with the slave's text what its setup refuses
