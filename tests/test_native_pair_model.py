@@ -117,6 +117,8 @@ def lib():
     lib.gp_slot_terms.restype = None
     lib.gp_seg_relief.restype = i64p
     lib.gp_seg_relief.argtypes = [ctypes.c_void_p]
+    lib.gp_coefficients.argtypes = [ctypes.c_void_p, _I, _D, _I, f64p]
+    lib.gp_pair_stiffness_slope.argtypes = [ctypes.c_void_p, _I, _D, f64p, f64p]
     lib.gp_segment_of.restype = _I
     lib.gp_segment_of.argtypes = [ctypes.c_void_p, _D]
     return lib
@@ -619,3 +621,43 @@ def test_random_parameter_sets_refused_or_built_alike(lib, slave_module, slave, 
         finally:
             if m:
                 lib.gp_model_free(m)
+
+
+@pytest.mark.parametrize("values", [dict(preset="rig", fault="broken@3", accuracy_grade=7, mu=0.1),
+                                    dict(preset="table2", fault="crack:70@1", tip_relief_p=10e-6, mu=0.2)])
+def test_interpolated_coefficients_and_pair_slopes_equal_the_pythons(lib, slave_module, slave, starts, monkeypatch,
+                                                                      values):
+    """MeshModel.coefficients and pair_stiffness_slope (what equilibrium_state and the excitation read)
+    at random angles in and just outside each segment, every configuration: within the stiffness's bound
+    (a slope: the difference of two node values over the cell, plus the cell's angle error)."""
+    values = dict(values, points_per_mesh=30)
+    params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    assert why is None, why
+    m, msg = c_model(lib, starts, values)
+    assert m, msg
+    try:
+        mm = params.model
+        rng = np.random.default_rng(7)
+        kmax = float(np.max(np.asarray(params.stiffness.k_pair_N_per_m)))
+        ktol = 4.0 * DELTA_K * kmax
+        out = (ctypes.c_double * 4)()
+        k, dk = (ctypes.c_double * 4)(), (ctypes.c_double * 4)()
+        for g in range(mm.n_seg):
+            _n, a, b = mm.segments[g]
+            x = mm.node_phi[g]
+            for phi in list(rng.uniform(a - 0.05 * (b - a), b + 0.05 * (b - a), 5)) + [a, b, float(x[1])]:
+                for config in (0, 1, 3, 5, 15, BACK):
+                    assert lib.gp_coefficients(m, g, phi, 16 if config == BACK else config, out) == 0
+                    py = mm.coefficients(g, phi, config)
+                    arms = (1.0, 1.0, max(mm.loa_length, 1.0), max(mm.loa_length, 1.0))
+                    for t in range(4):
+                        assert abs(out[t] - float(py[t])) <= ktol * arms[t], (g, phi, config, t, out[t], py[t])
+                assert lib.gp_pair_stiffness_slope(m, g, phi, k, dk) == 0
+                for slot, (pk, pdk) in enumerate(mm.pair_stiffness_slope(g, phi)):
+                    cell = float(np.min(np.diff(x)))
+                    assert abs(k[slot] - pk) <= 2.0 * ktol, (g, phi, slot, k[slot], pk)
+                    tol = 2.0 * ktol / cell + abs(pdk) * 4.0 * DELTA_GEO * 2.0 * math.pi / cell
+                    assert abs(dk[slot] - pdk) <= tol, (g, phi, slot, dk[slot], pdk)
+        assert lib.gp_coefficients(m, mm.n_seg, 0.0, 0, out) == -1 and lib.gp_coefficients(m, 0, 0.0, 17, out) == -1
+    finally:
+        lib.gp_model_free(m)

@@ -1348,3 +1348,43 @@ const gp_error_table *gp_errors(const GpModel *m) { return m->has_errors ? &m->e
 const int64_t *gp_seg_relief(const GpModel *m) { return m->seg_relief; }
 const double *gp_seg_b(const GpModel *m) { return m->seg_b; }
 const hc_matrices *gp_housing(const GpModel *m) { return m->housing; }
+
+int gp_coefficients(const GpModel *m, int g, double phi_local, int config, double out[4]) {
+    size_t a, len, tot = m->info.n_nodes;
+    int t;
+    if (g < 0 || g >= m->info.n_seg || config < 0 || config >= GP_N_CONFIGS) return -1;
+    a = (size_t)m->node_off[g];
+    len = (size_t)(m->node_off[g + 1] - m->node_off[g]);
+    for (t = 0; t < 4; t++)
+        out[t] = np_interp1(phi_local, m->node_phi + a, m->coef + ((size_t)config * 4 + (size_t)t) * tot + a, len);
+    return 0;
+}
+
+int gp_pair_stiffness_slope(const GpModel *m, int g, double phi, double k[4], double dk[4]) {
+    size_t a, mcells, i, tot = m->info.n_nodes;
+    const double *x;
+    double c, w, dx, ci;
+    int slot;
+    if (g < 0 || g >= m->info.n_seg) return -1;
+    a = (size_t)m->node_off[g];
+    mcells = (size_t)(m->node_off[g + 1] - m->node_off[g]) - 1;
+    x = m->node_phi + a;
+    c = (phi - x[0]) / (x[mcells] - x[0]) * (double)mcells;
+    /* min(max(int(c), 0), m - 1): int() truncates toward zero; clamped before the conversion */
+    ci = c < 0.0 ? ceil(c) : floor(c);
+    if (!(ci > 0.0)) ci = 0.0; /* NaN too: Python's int(nan) raises; never reached from finite angles */
+    if (ci > (double)(mcells - 1)) ci = (double)(mcells - 1);
+    i = (size_t)ci;
+    w = c - (double)i;
+    dx = x[i + 1] - x[i];
+    for (slot = 0; slot < GP_N_SLOTS; slot++) {
+        const double *ks = m->slot_k + (size_t)slot * tot + a;
+        if (!m->seg_slots[4 * g + slot]) {
+            k[slot] = dk[slot] = 0.0;
+            continue;
+        }
+        k[slot] = ks[i] + w * (ks[i + 1] - ks[i]);
+        dk[slot] = (ks[i + 1] - ks[i]) / dx;
+    }
+    return 0;
+}

@@ -135,6 +135,12 @@ const int64_t *gp_seg_relief(const GpModel *m);
 /* the housing chain's matrices (HousingChain.observer(): a_housing = C w over the chain's states from
  * gp_layout's w0), NULL with housing = 0 */
 const hc_matrices *gp_housing(const GpModel *m);
+/* MeshModel.coefficients(g, phi_local, config): (K, Kf, Kfp, Kfg) at local angle phi_local (rad from the
+ * start of segment g's mesh period), np.interp on the segment's nodes; 0, or -1 for g or config out of range */
+int gp_coefficients(const GpModel *m, int g, double phi_local, int config, double out[4]);
+/* MeshModel.pair_stiffness_slope(g, phi): per slot the pair stiffness (N/m) and its slope (N/m/rad) of the
+ * node cell holding phi (0, 0 where the slot is absent); 0, or -1 for g out of range */
+int gp_pair_stiffness_slope(const GpModel *m, int g, double phi, double k[4], double dk[4]);
 /* MeshModel.segment_of(theta_rad): the segment holding theta (mod 2 pi, right-continuous) */
 int gp_segment_of(const GpModel *m, double theta_rad);
 
