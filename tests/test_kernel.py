@@ -13,7 +13,13 @@ states, segment, configuration, clock, excitation polynomials, lags) and every o
   Python path started a few ulps away moves by as much. So the bound is
   ``|kernel - python| <= 1e-12 scale + 10 |python(ulps off) - python|`` (maxima over the run and
   over four patterns of 1-2 ulp offsets of the state: the round-off sensitivity of the Python path).
-- *free-running* (the non-chaotic cases): the same bound on the two trajectories.
+- *free-running* (the non-chaotic cases): the same bound on the two trajectories, with the Python
+  path's round-off sensitivity measured twice: runs started 1-2 ulps away (one perturbation), and runs
+  nudged by 1-2 ulps at every step (``_ulps_off`` before each step, the pattern cycling). The kernel's
+  other order of summation perturbs every step, not only the first: where the regime lets per-step
+  perturbations add up instead of decaying (reverse rotation rattling between free flight and the back
+  flank, where TE drifts freely between impacts) only the nudged runs show how far such a trajectory
+  moves (the kernel stays within ~3 times their spread there, and ~20 times the started-away runs').
 
 A wrong term in the kernel (a missed refresh, a sign, a table index) shows up far above both
 (a 1e-9 relative change of one excitation coefficient is ~1e3 times the bound in the smooth cases).
@@ -84,7 +90,24 @@ CASES = {
                              62.83, 0.1, 0.3, (1e-4,), True),
     "table2_broken_tip_relief": (lambda: params("table2", "broken", tip_relief_pinion_m=1.5e-6,
                                                 tip_relief_gear_m=0.5e-6), 62.83, 10.0, 10.0 * 48 / 19, (1e-4,), False),
+    # the broken tooth's gap segments (the kernel runs them: gap excitation per substep, level 3) on
+    # the rig at the three loads (tau_load 0.3, 10, 30 N·m, the pinion a third), with grade-7 specimens
+    # (corner contacts next to the gap) and without; 2000 steps = two passes over the broken tooth
+    **{f"rig_broken_{tl:g}Nm": (lambda: params("rig", "broken"), 62.83, tl / 3, tl, (1e-4,), tl < 1.0)
+       for tl in (0.3, 10.0, 30.0)},
+    **{f"rig_broken_grade7_{tl:g}Nm": (lambda: params("rig", "broken", accuracy_grade=7, **GRADE), 62.83, tl / 3,
+                                       tl, (1e-4,), True) for tl in (0.3, 10.0, 30.0)},
+    # reverse rotation without friction (direction +1 tables) and with it (direction -1), on the drive
+    # flank (torques as forward: the pair decelerates nothing, the flank carries) and over the gap
+    "rig_reverse_drive_flank_mu0": (lambda: params("rig"), -31.4, 10.0, 30.0, (1e-4,), False),
+    "rig_reverse_drive_flank_mu0.05": (lambda: params("rig", mu=0.05), -31.4, 10.0, 30.0, (1e-4,), False),
+    "rig_mu0_negative_speed": (lambda: params("rig"), -31.4, -5.0, -15.0, (1e-4,), False),
+    "rig_broken_reverse_mu0.05_10Nm": (lambda: params("rig", "broken", mu=0.05), -62.83, 10.0 / 3, 10.0, (1e-4,),
+                                       False),
 }
+#: the cases whose steps the kernel must run wholly by itself (no hand-back to Python)
+NO_HANDBACK = [c for c in CASES if c.startswith(("rig_broken", "rig_reverse", "table2_broken"))
+               or "negative_speed" in c]
 
 
 def _row(sim):
@@ -123,9 +146,22 @@ def _bound_holds(D, E, scale):
 @needs_kernel
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_kernel_equals_python_step_by_step(case):
+    _step_by_step(case, careful=True)
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", ["rig_broken_10Nm", "rig_broken_grade7_0.3Nm", "rig_reverse_drive_flank_mu0.05"])
+def test_fast_path_kernel_equals_python_step_by_step(case):
+    """GEARTE_KERNEL=fast (the careful path handed back to Python, S_USE_CAREFUL = 0): over the gap
+    and in reverse rotation the kernel and Python share each step's substeps, within the same bound."""
+    _step_by_step(case, careful=False)
+
+
+def _step_by_step(case, careful):
     make, om, ti, tl, hs, _chaotic = CASES[case]
     py = _start(make, om, ti, tl, False)
     ker = _start(make, om, ti, tl, True)
+    ker._kcareful = careful
     offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
     assert ker.kernel_in_use and not py.kernel_in_use
     n = py._n
@@ -151,6 +187,8 @@ def test_kernel_equals_python_step_by_step(case):
     assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + 1e-300))})"
     if om > 0:     # the kernel did run (reverse rotation: the fast path never applies, in Python neither)
         assert handed_back < N_STEPS
+    if case in NO_HANDBACK and careful:     # ... and ran every step by itself
+        assert handed_back == 0
 
 
 @needs_kernel
@@ -162,17 +200,224 @@ def test_kernel_equals_python_free_running(case):
     offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
     for pattern, off in zip(PATTERNS, offs):
         off.set_state(_ulps_off(off.get_state(), off._n, pattern))
-    sims = [py, ker] + offs
+    walks = [_start(make, om, ti, tl, False) for _ in range(2)]    # nudged at every step
+    sims = [py, ker] + offs + walks
     rows = {id(s): [] for s in sims}
     for i in range(N_STEPS):
         h = hs[i % len(hs)]
+        for q, w in enumerate(walks):
+            w.set_state(_ulps_off(w.get_state(), w._n, (i + q) % len(PATTERNS)))
         for s in sims:
             s.step(ti, tl, h)
             rows[id(s)].append(_row(s))
     P, K = (np.array(rows[id(s)]) for s in (py, ker))
-    E = np.max([np.abs(np.array(rows[id(s)]) - P).max(axis=0) for s in offs], axis=0)
+    E = np.max([np.abs(np.array(rows[id(s)]) - P).max(axis=0) for s in offs + walks], axis=0)
     ok, worst = _bound_holds(np.abs(K - P).max(axis=0), E, np.abs(P).max(axis=0))
     assert ok, f"{case}: kernel trajectory differs from Python's by {worst:.3g} x the bound"
+
+
+def _count_codes(sim):
+    """Wrap the simulator's gk_step so that it counts the kernel's return codes (an instrumented loop:
+    the product code is not touched)."""
+    codes = {}
+    raw = sim._kstep
+
+    def counting(p):
+        rc = raw(p)
+        codes[rc] = codes.get(rc, 0) + 1
+        return rc
+
+    sim._kstep = counting
+    return codes
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", NO_HANDBACK)
+def test_kernel_runs_every_step_itself(case):
+    """Over a broken tooth's gap segments and in reverse rotation (with friction: direction -1 tables)
+    the kernel runs every step by itself: gk_step returns only DONE (and TABLES, where the caller
+    builds tables the careful path meets first and the kernel retries), never PYTHON, PYREST, RETRY or
+    CAREFUL, and the path the case is there for is really taken (gap segments met, omega < 0)."""
+    make, om, ti, tl, hs, _chaotic = CASES[case]
+    sim = _start(make, om, ti, tl, True)
+    codes = _count_codes(sim)
+    gap_steps = reverse_steps = 0
+    for i in range(N_STEPS):
+        sim.step(ti, tl, hs[i % len(hs)])
+        gap_steps += sim.model.seg_gap[sim._g] != 0
+        reverse_steps += sim._z[11] < 0.0
+    assert set(codes) <= {kernel.DONE, kernel.TABLES}, codes
+    assert codes[kernel.DONE] == N_STEPS
+    if "broken" in case:
+        assert gap_steps > 0
+    if om < 0:
+        assert reverse_steps == N_STEPS
+
+
+def _wrapped_index_state(cells_before):
+    """A table2 simulator pair (Python path, kernel) whose state has theta_p ``cells_before`` node
+    cells (plus the substep's own advance) before the start of segment 0, written straight into the
+    state (set_state refuses it: it is outside its segment by more than 1e-6 rad). No stepping gets
+    there (a crossing lands within 1e-13 s of the boundary), but it is where the Python fast path's
+    ``i = int(c)`` (clipped above only) gives a negative node index off + i, which numpy reads from
+    the end of the table."""
+    make = lambda: params("table2")   # noqa: E731
+    py, ker = _start(make, 62.83, 10.0, 10.0 * 48 / 19, False), _start(make, 62.83, 10.0, 10.0 * 48 / 19, True)
+    for _ in range(5):
+        py.step(10.0, 10.0 * 48 / 19, 1e-4)
+    s = py.get_state()
+    n = py._n
+    g0 = int(s[n])
+    assert g0 == 0
+    ker.set_state(s)
+    for sim in (py, ker):
+        for g in range(sim.model.n_seg):     # every block built: the wrapped read meets real matrices
+            sim._tab.ensure(g)
+    start, invdx, _mmax, off, _end = py._tab.seginfo[0]
+    assert off == 0
+    dc = s[11] * 1e-4 * invdx            # the substep's advance in cells (level 0)
+    th = s[n + 1] + start - (cells_before + dc) / invdx
+    py._z[5] = th
+    ker._z[5] = th
+    return py, ker, (th - s[n + 1] - start) * invdx + dc * 0.8333333333333334, py._tab.A.shape[0]
+
+
+@needs_kernel
+def test_kernel_reads_a_negative_table_index_as_python_does():
+    """A fast-path node index before the table's start (Python: from its end) is read the same way by
+    the kernel instead of being handed back (RETRY); the step agrees with Python's to 1e-12 of each
+    component's scale (one step, matrix-vector sums in another order). One that lies before the
+    table's start by more than its length fails in Python (IndexError) and the kernel hands it back
+    so that Python raises it: the same error, never a read outside the table."""
+    py, ker, c_last, n_nodes = _wrapped_index_state(3.0)
+    assert c_last <= -1.0            # both CF4 lookups at a negative node index
+    codes = _count_codes(ker)
+    py.step(10.0, 10.0 * 48 / 19, 1e-4)
+    ker.step(10.0, 10.0 * 48 / 19, 1e-4)
+    assert set(codes) <= {kernel.DONE, kernel.TABLES}, codes
+    p, k = _row(py), _row(ker)
+    assert np.all(np.isfinite(p))
+    assert np.all(np.abs(k - p) <= 1e-12 * np.abs(p) + 1e-300), np.max(np.abs(k - p) / (np.abs(p) + 1e-300))
+    py, ker, _, _ = _wrapped_index_state(n_nodes + 2.0)
+    codes = _count_codes(ker)
+    for sim in (py, ker):
+        with pytest.raises(IndexError):
+            sim.step(10.0, 10.0 * 48 / 19, 1e-4)
+    assert codes == {kernel.RETRY: 1}
+
+
+#: contact keys of gk_first_negative_margin / gk_config_after (step_kernel.h) as contact.py spells them
+_KEYS = [("r", 0), ("r", 1), ("r", 2), ("r", 3), ("e", 0), ("e", 1), ("e", 2), ("e", 3), ("rb",), ("eb",)]
+
+
+@needs_kernel
+def test_excitation_state_entry_equals_python():
+    """gk_excitation_state (slot_excitation + excitation_state, for a C caller's equilibrium start)
+    equals MeshModel's bit for bit: scalar arithmetic in the same order, no matrix products. Over the
+    broken tooth's gap segments with grade-7 errors and corner contacts, every configuration, angles
+    across the revolution, with speed and acceleration."""
+    import ctypes
+
+    from gearte_physics.mesh_model import BACK
+
+    sim = _start(lambda: params("rig", "broken", accuracy_grade=7, **GRADE), 62.83, 10.0 / 3, 10.0, True)
+    mm = sim.model
+    out = (ctypes.c_double * 3)()
+    rng = np.random.default_rng(5)
+    gap_seen = 0
+    for g in range(mm.n_seg):
+        for th in np.linspace(mm.seg_start[g], mm.seg_end[g], 4) + 2 * np.pi * 3:
+            om, alpha = 62.83 * (1 + 0.1 * rng.standard_normal()), 300.0 * rng.standard_normal()
+            thg, omg = th * mm.Rb1 / mm.Rb2 + 1e-6, om * mm.Rb1 / mm.Rb2
+            cyc = int(th // mm.P)
+            drive, back = mm.slot_excitation(g, cyc, th, om, alpha, thg, omg)
+            for cfg in list(range(16)) + [BACK]:
+                want = mm.excitation_state(g, cfg, th, om, drive, back)
+                kernel.LIB.gk_excitation_state(sim._kmp, g, cyc, cfg, th, om, alpha, thg, omg, out)
+                assert tuple(out) == tuple(want), (g, th, cfg, tuple(out), want)
+            gap_seen += mm.seg_gap[g] != 0
+    assert gap_seen
+    kernel.LIB.gk_excitation_state(sim._kmp, mm.n_seg, 0, 3, 0.0, 1.0, 0.0, 0.0, 1.0, out)
+    assert all(np.isnan(list(out)))          # a segment out of range: NaN, no read outside the model
+
+
+@needs_kernel
+@pytest.mark.parametrize("case", ["rig_broken_grade7_10Nm", "rig_broken_grade7_0.3Nm", "rig_mu0_negative_speed"])
+def test_init_entries_equal_python(case):
+    """gk_refresh_excitation, gk_first_negative_margin, gk_config_after and gk_switch_config (the
+    pieces of initialise a C caller needs) against Stepper's methods on a Python-path simulator set
+    to the same state, at states along a run: the excitation states and polynomials to 1e-12 of their
+    scale (the pinion acceleration's row product sums in another order, as in the step), the margin
+    keys, configurations, ring and fast-contact flag exactly. Tables not built yet: TABLES, naming the
+    configuration and segment, and nothing changed."""
+    from gearte_physics.mesh_model import BACK, config_after
+
+    make, om, ti, tl, hs, _ = CASES[case]
+    sim = _start(make, om, ti, tl, True)
+    py = GearPairSimulator(make(), use_kernel=False)
+    lib = kernel.LIB
+    S = sim._kS
+
+    def exc_flat(exc):
+        return None if exc is None else [v for ex in exc[:4] for v in (ex or (0.0, 0.0, 0.0))] + list(exc[4])
+
+    def close(a, b):
+        a, b = np.asarray(a), np.asarray(b)
+        return np.all(np.abs(a - b) <= 1e-12 * (np.abs(b).max() + 1e-300))
+
+    def same_state(zk, zp):      # the excitation states to 1e-12 of their scale, the rest untouched
+        return close(zk[14:17], zp[14:17]) and np.array_equal(np.delete(zk, [14, 15, 16]),
+                                                              np.delete(zp, [14, 15, 16]))
+
+    for c in list(range(16)) + [BACK]:
+        for key, name in enumerate(_KEYS):
+            assert lib.gk_config_after(c, key) == config_after(c, name)
+    checked = tables_asked = 0
+    for i in range(400):
+        sim.step(ti, tl, hs[0])
+        if i % 25:
+            continue
+        s = sim.get_state()
+        g = sim._g
+        for fresh in (0, 1):
+            sim.set_state(s)
+            sim._kpush()
+            assert lib.gk_refresh_excitation(sim._ksimp, fresh) == kernel.DONE
+            py.set_state(s)
+            py._refresh_excitation(py._z, py._tab, book=False, fresh=bool(fresh))
+            assert same_state(sim._kz, py._z)
+            assert bool(S[kernel.S_EXC_ON]) == (py._exc is not None)
+            if py._exc is not None:
+                assert close(S[kernel.S_EXC:kernel.S_EXC + 15], exc_flat(py._exc))
+                assert [bool(S[kernel.S_EXC_PRES + j]) for j in range(4)] == [x is not None for x in py._exc[:4]]
+        sim.set_state(s)
+        sim._kpush()
+        py.set_state(s)
+        for clock in (0.0, 3e-5):
+            key = lib.gk_first_negative_margin(sim._ksimp, clock)
+            bad = [k for k, v in py._margins(py._z, clock) if v < 0.0]
+            assert (_KEYS[key] if key >= 0 else None) == (bad[0] if bad else None)
+        for new in (0, 1, 2, 3, BACK):
+            sim.set_state(s)
+            sim._kpush()
+            cfg = int(S[kernel.S_CONFIG])
+            rc = lib.gk_switch_config(sim._ksimp, new)
+            if rc == kernel.TABLES:
+                tables_asked += 1
+                assert (S[kernel.S_NEED_CFG], S[kernel.S_NEED_G], S[kernel.S_CONFIG]) == (new, g, cfg)
+                sim._get_tables(sim._tab.h, new, sim._tab.direction)     # (built, and entered in the registry)
+                rc = lib.gk_switch_config(sim._ksimp, new)
+            assert rc == kernel.DONE
+            py.set_state(s)
+            py._switch_config(py._z, new)
+            assert (S[kernel.S_CONFIG], S[kernel.S_RING], bool(S[kernel.S_FAST_CONTACT])) == \
+                (py._config, py._ring, py._fast_contact)
+            assert same_state(sim._kz, py._z)
+            if py._exc is not None:
+                assert close(S[kernel.S_EXC:kernel.S_EXC + 15], exc_flat(py._exc))
+            checked += 1
+        sim.set_state(s)          # the run goes on from its own state
+    assert checked >= 50 and tables_asked > 0
 
 
 @needs_kernel
