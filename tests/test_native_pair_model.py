@@ -281,7 +281,10 @@ def compare(lib, m, params):
             _close(_a(ptrs[t], tot), np.concatenate([c[t] for c in py]), ktol * (arms if t >= 2 else 1.0),
                    f"node coefficients config {config} term {t}")
     assert lib.gp_node_coefficients(m, 17, *[ctypes.byref(f64p()) for _ in range(4)]) == -1
-    # ---- error table, corner tables ----
+    # ---- error table, corner and gap tables ----
+    # a gap is a difference of flank values of order Rb, ~10 ulp(Rb) each (tests/test_native_gaps.py:
+    # 1e-15 m for its gears; the FMU's out-of-range geometries of the random sets scale it)
+    gap_abs = max(1e-15, 20.0 * EPS * max(mm.Rb1, mm.Rb2))
     if mm._err_coef is not None:
         py = np.asarray(mm._err_coef, dtype=float)
         c = _a(ctypes.cast(ck.err_coef, f64p), py.size).reshape(py.shape)
@@ -301,8 +304,19 @@ def compare(lib, m, params):
         c = _a(ctypes.cast(ck.corner, f64p), 6 * cn).reshape(6, cn)
         for r in range(6):
             k = r % 3
-            tol = 1e-15 * (2.0 * 48 ** 2 / mm.corner.span) ** k    # tests/test_native_gaps.py's bound
+            tol = gap_abs * (2.0 * 48 ** 2 / mm.corner.span) ** k    # tests/test_native_gaps.py's bound
             _close(c[r], rows[r], tol, f"corner row {r}")
+    assert ck.gap_n == pk.gap_n
+    if mm.gap is not None:
+        gp = mm.gap
+        for f in ("gap_P", "gap_D", "gap_W", "gap_dx", "gap_inv_dx"):
+            assert abs(getattr(ck, f) - getattr(pk, f)) <= DELTA_GEO * abs(getattr(pk, f)), f
+        ng = int(pk.gap_n) + 1
+        rows = [gp.tab[1][i] for i in range(3)] + [gp.tab[2][i] for i in range(3)]
+        c = _a(ctypes.cast(ck.gap, f64p), 6 * ng).reshape(6, ng)
+        for r in range(6):
+            tol = gap_abs * (2.0 * 32 ** 2 / gp.W) ** (r % 3)    # tests/test_native_gaps.py's bound
+            _close(c[r], rows[r], tol, f"gap row {r}")
     # ---- system matrices ----
     lay = lib.gp_layout(m).contents
     mats = lib.gp_matrices(m).contents

@@ -43,6 +43,7 @@ struct GpModel {
     gt_gap_table *gap;
     gt_corner_table *corner;
     double *corner_rows;
+    double *gap_rows;
     GmParams gmp;
     GmLayout lay;
     GmMatrices mats;
@@ -721,6 +722,7 @@ void gp_model_free(GpModel *m) {
     free(m->gap);
     free(m->corner);
     free(m->corner_rows);
+    free(m->gap_rows);
     free(m->mat_buf);
     free(m->c_obs0);
     free(m->housing);
@@ -1279,6 +1281,22 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
             k->corner_inv_dx = M->corner->inv_dx;
         } else {
             k->corner = M->zeros8;
+        }
+        if (M->gap) { /* contact.GapTable: branch 1 (leave), branch 2 (enter): gaps.c's branches 0, 1 */
+            size_t ng = GT_GAP_CELLS + 1, b, q;
+            M->gap_rows = (double *)xcalloc(6 * ng, sizeof(double), &fail);
+            if (fail) return oom(why);
+            for (b = 0; b < 2; b++)
+                for (q = 0; q < 3; q++) memcpy(M->gap_rows + (b * 3 + q) * ng, M->gap->tab[b][q], ng * sizeof(double));
+            k->gap = M->gap_rows;
+            k->gap_n = GT_GAP_CELLS;
+            k->gap_P = M->gap->P;
+            k->gap_D = M->gap->D;
+            k->gap_W = M->gap->W;
+            k->gap_dx = M->gap->dx;
+            k->gap_inv_dx = M->gap->inv_dx;
+        } else {
+            k->gap = M->zeros8;
         }
         k->c_obs = M->c_obs0;
         k->c_bear = M->mats.C_bearing;
