@@ -115,6 +115,8 @@ def lib():
     lib.gp_node_coefficients.argtypes = [ctypes.c_void_p, _I] + [ctypes.POINTER(f64p)] * 4
     lib.gp_slot_terms.argtypes = [ctypes.c_void_p, _I] + [ctypes.POINTER(f64p)] * 4
     lib.gp_slot_terms.restype = None
+    lib.gp_seg_b.restype = f64p
+    lib.gp_seg_b.argtypes = [ctypes.c_void_p]
     lib.gp_seg_relief.restype = i64p
     lib.gp_seg_relief.argtypes = [ctypes.c_void_p]
     lib.gp_coefficients.argtypes = [ctypes.c_void_p, _I, _D, _I, f64p]
@@ -254,6 +256,7 @@ def compare(lib, m, params):
     # ---- angles ----
     for f, cnt in (("seg_a", n_seg), ("seg_start", n_seg), ("seg_end", n_seg)):
         _close(_a(ctypes.cast(getattr(ck, f), f64p), cnt), _a(ctypes.cast(getattr(pk, f), f64p), cnt), ang, f)
+    _close(_a(lib.gp_seg_b(m), n_seg), [sg[2] for sg in mm.segments], ang, "seg_b")
     tot = int(info.n_nodes)
     _close(_a(ctypes.cast(ck.node_phi, f64p), tot), np.concatenate(mm.node_phi), ang, "node_phi")
     rel = np.asarray(mm._relief or np.zeros((0, 4)), dtype=float).reshape(-1)
@@ -683,3 +686,15 @@ def test_interpolated_coefficients_and_pair_slopes_equal_the_pythons(lib, slave_
         assert lib.gp_coefficients(m, mm.n_seg, 0.0, 0, out) == -1 and lib.gp_coefficients(m, 0, 0.0, 17, out) == -1
     finally:
         lib.gp_model_free(m)
+
+
+#: the kernel struct's fields compare() checks (a field the kernel adds must be filled and compared)
+COMPARED = set(("n n_seg z1 n_err has_sources extended has_runout has_gap flex_in flex_out a_in va_in a_out va_out "
+                "has_obs corner_n n_relief beta backlash mu Rb1 Rb2 P D two_pi runout_p runout_g runout_ph_p "
+                "runout_ph_g mp mg kp cp kg cg corner_span corner_dx corner_inv_dx omega_limit theta_limit relief "
+                "seg_n seg_a seg_start seg_end seg_slots seg_has_k seg_corner seg_gap nominal node_off node_phi "
+                "slot_k err_coef corner c_obs c_bear gap_n gap_P gap_D gap_W gap_dx gap_inv_dx gap").split())
+
+
+def test_every_kernel_field_is_compared():
+    assert {f for f, _t in K._Model._fields_} == COMPARED
