@@ -27,8 +27,9 @@ observed 7e-16), and on its own libm calls (tan, the stiffness's trigonometry). 
   largest error), the corner tables within tests/test_native_gaps.py's (1e-15 m, Markov's inequality for
   the derivatives).
 
-Observed: everything bit-identical but the error table's and corner tables' rounding (see the failures'
-text for the largest differences). Refusals: the C's message equals the Python setup's text for a hostile
+Observed: the node grid bit-identical but next to a broken tooth's kink phi_x (Brent's root, 1.6e-15 rad),
+the slot stiffnesses within 5e-16 relative (the C stiffness's own last bits, 2e-7 N/m of 4e8), the
+matrices bit-identical, the error table within 7e-11 relative of its small coefficients. Refusals: the C's message equals the Python setup's text for a hostile
 list of values (out of range, NaN, combinations the geometry, the fault grammar, the tip relief or the
 parameter set refuse); the FMI layer's own range check (check_parameters, fmu.c) precedes both and is
 not this module's.
@@ -114,8 +115,12 @@ def lib():
     lib.gp_node_coefficients.argtypes = [ctypes.c_void_p, _I] + [ctypes.POINTER(f64p)] * 4
     lib.gp_slot_terms.argtypes = [ctypes.c_void_p, _I] + [ctypes.POINTER(f64p)] * 4
     lib.gp_slot_terms.restype = None
+    lib.gp_seg_b.restype = f64p
+    lib.gp_seg_b.argtypes = [ctypes.c_void_p]
     lib.gp_seg_relief.restype = i64p
     lib.gp_seg_relief.argtypes = [ctypes.c_void_p]
+    lib.gp_coefficients.argtypes = [ctypes.c_void_p, _I, _D, _I, f64p]
+    lib.gp_pair_stiffness_slope.argtypes = [ctypes.c_void_p, _I, _D, f64p, f64p]
     lib.gp_segment_of.restype = _I
     lib.gp_segment_of.argtypes = [ctypes.c_void_p, _D]
     return lib
@@ -251,6 +256,7 @@ def compare(lib, m, params):
     # ---- angles ----
     for f, cnt in (("seg_a", n_seg), ("seg_start", n_seg), ("seg_end", n_seg)):
         _close(_a(ctypes.cast(getattr(ck, f), f64p), cnt), _a(ctypes.cast(getattr(pk, f), f64p), cnt), ang, f)
+    _close(_a(lib.gp_seg_b(m), n_seg), [sg[2] for sg in mm.segments], ang, "seg_b")
     tot = int(info.n_nodes)
     _close(_a(ctypes.cast(ck.node_phi, f64p), tot), np.concatenate(mm.node_phi), ang, "node_phi")
     rel = np.asarray(mm._relief or np.zeros((0, 4)), dtype=float).reshape(-1)
@@ -278,7 +284,10 @@ def compare(lib, m, params):
             _close(_a(ptrs[t], tot), np.concatenate([c[t] for c in py]), ktol * (arms if t >= 2 else 1.0),
                    f"node coefficients config {config} term {t}")
     assert lib.gp_node_coefficients(m, 17, *[ctypes.byref(f64p()) for _ in range(4)]) == -1
-    # ---- error table, corner tables ----
+    # ---- error table, corner and gap tables ----
+    # a gap is a difference of flank values of order Rb, ~10 ulp(Rb) each (tests/test_native_gaps.py:
+    # 1e-15 m for its gears; the FMU's out-of-range geometries of the random sets scale it)
+    gap_abs = max(1e-15, 20.0 * EPS * max(mm.Rb1, mm.Rb2))
     if mm._err_coef is not None:
         py = np.asarray(mm._err_coef, dtype=float)
         c = _a(ctypes.cast(ck.err_coef, f64p), py.size).reshape(py.shape)
@@ -298,21 +307,38 @@ def compare(lib, m, params):
         c = _a(ctypes.cast(ck.corner, f64p), 6 * cn).reshape(6, cn)
         for r in range(6):
             k = r % 3
-            tol = 1e-15 * (2.0 * 48 ** 2 / mm.corner.span) ** k    # tests/test_native_gaps.py's bound
+            tol = gap_abs * (2.0 * 48 ** 2 / mm.corner.span) ** k    # tests/test_native_gaps.py's bound
             _close(c[r], rows[r], tol, f"corner row {r}")
+    assert ck.gap_n == pk.gap_n
+    if mm.gap is not None:
+        gp = mm.gap
+        for f in ("gap_P", "gap_D", "gap_W", "gap_dx", "gap_inv_dx"):
+            assert abs(getattr(ck, f) - getattr(pk, f)) <= DELTA_GEO * abs(getattr(pk, f)), f
+        ng = int(pk.gap_n) + 1
+        rows = [gp.tab[1][i] for i in range(3)] + [gp.tab[2][i] for i in range(3)]
+        c = _a(ctypes.cast(ck.gap, f64p), 6 * ng).reshape(6, ng)
+        for r in range(6):
+            tol = gap_abs * (2.0 * 32 ** 2 / gp.W) ** (r % 3)    # tests/test_native_gaps.py's bound
+            _close(c[r], rows[r], tol, f"gap row {r}")
     # ---- system matrices ----
     lay = lib.gp_layout(m).contents
     mats = lib.gp_matrices(m).contents
     assert lay.n == n and lay.w0 == mm.W0 and lay.n_obs == mm.n_obs
-    scale = np.abs(mm.A0).max()
+    blas = np.zeros((n, n))     # numpy's BLAS sums B_h C_b in the two-way seat columns (module docstring)
+    if mm.n_obs:
+        Bh = np.asarray(params.observer[1], dtype=float)
+        blas[mm.W0:mm.W0 + mm.n_obs] = 9.0 * EPS * (np.abs(Bh) @ np.abs(mm.C_bearing)) + 2.0 * EPS * np.abs(
+            mm.A0[mm.W0:mm.W0 + mm.n_obs])
+    rel = 4.0 * (DELTA_GEO + DELTA_K)     # the geometry's and stiffness's bounds through a product (beta in w)
     for name, py in (("A0", mm.A0), ("AK", mm.AK), ("Af", mm.Af), ("Afp", mm.Afp), ("Afg", mm.Afg),
                      ("C_bearing", mm.C_bearing), ("m_row", mm.m_row), ("md_row", mm.md_row), ("w_row", mm.w_row),
-                     ("seat_rows", mm.seat_rows)):
+                     ("seat_rows", mm.seat_rows)) + ((("C_obs", mm.C_obs),) if mm.n_obs else ()):
         py = np.asarray(py, dtype=float)
         c = _a(getattr(mats, name), py.size).reshape(py.shape)
-        # the geometry's and stiffness's relative bounds through one product of entries (beta in w)
-        tol = 4.0 * (DELTA_GEO + DELTA_K) * max(np.abs(py).max(), EPS * scale)
-        _close(c, py, tol, name)
+        tol = rel * np.abs(py) + (blas if name == "A0" else 0.0)
+        worst = np.max(np.abs(c - py) - tol)
+        assert worst <= 0.0, f"{name}: beyond the bound by {worst:.3g} (largest difference {np.max(np.abs(c - py)):.3g})"
+    _close(_a(ctypes.cast(ck.c_obs, f64p), n), mm.C_obs[0] if mm.n_obs else np.zeros(n), 0.0, "c_obs")
     sc = _a(mats.scale, n)
     assert np.all(np.abs(sc - mm.scale) <= 4.0 * (DELTA_GEO + DELTA_K) * np.abs(mm.scale)), "scale"
     _close(_a(ctypes.cast(ck.c_bear, f64p), 4 * n), np.asarray(mm.C_bearing).reshape(-1), 0.0, "c_bear")
@@ -436,6 +462,27 @@ HOSTILE = [
     ("mounting -1", dict(accuracy_grade=5, mounting=-1)),
     ("ISO scope: a 50 m gear", dict(module=0.05, z_g=1000, bore_radius_g=0.3, bore_radius_p=0.3, accuracy_grade=5)),
     ("shape 2", dict(tip_relief_shape=2)),
+    ("negative relief length", dict(tip_relief_p=10e-6, tip_relief_length_p=-1.0)),
+    ("negative length without relief", dict(tip_relief_length_g=-1e-3)),
+    ("relief length NaN", dict(tip_relief_g=5e-6, tip_relief_length_g=NAN)),
+    ("points_per_mesh 8", dict(points_per_mesh=8, fault="broken@4", accuracy_grade=4)),
+    ("points_per_mesh 2000", dict(points_per_mesh=2000, preset="rig", fault="pitting@2", mu=0.3)),
+    ("the declared ends of the geometry", dict(module=1.5e-3, z_p=200, z_g=1000, pressure_angle=0.4363,
+                                               addendum_coef=0.8, clearance_coef=0.5, width_p=1.0, width_g=1e-4,
+                                               bore_radius_p=3e-3, bore_radius_g=0.4, points_per_mesh=8)),
+    ("another geometry and material", dict(preset="rig", module=2e-3, z_p=23, z_g=61, E=1e9, nu=0.49, density=500.0,
+                                           points_per_mesh=16, fault="crack:40@22", accuracy_grade=12)),
+    ("the inertial ends", dict(I_p=1e-7, I_g=100.0, m_p=1e-3, m_g=1e4, k_bearing=1e5, c_bearing=1e7, points_per_mesh=8)),
+    ("housing modes text", dict(housing_modes="f=1200")),
+    ("housing modes text, housing off", dict(housing=0, housing_modes="f=abc")),
+    ("housing modes with a soft seat", dict(housing=1, k_bearing=1e11)),
+    ("housing modes with a soft seat, housing off", dict(k_bearing=1e11)),
+    ("class healthy, fault with Unicode spaces", dict(fault_class=1, fault="\u00a0healthy\u2003", points_per_mesh=20)),
+    ("class healthy, fault with a zero-width space", dict(fault_class=1, fault="healthy\u200b")),
+    ("long fault text", dict(fault="x" * 3000)),
+    ("long fault text after a valid one", dict(fault="crack:50" + " " * 2100 + "x")),
+    ("long fault text, class form", dict(fault_class=2, fault_severity=10.0, fault="crack" * 600)),
+    ("long preset text", dict(preset="p" * 3000)),
 ]
 
 
@@ -455,6 +502,8 @@ def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatc
                 assert "natively" in msg and msg.startswith("parameter "), msg
             elif why.startswith("<"):
                 assert msg.startswith("parameter "), msg
+            elif label.startswith("long ") and " text" in label:     # a long text: both cut it, each at its own buffer (the C with "...")
+                assert msg[:200] == why[:200] and "..." in msg, (msg[:300], why[:300])
             else:
                 assert msg == why
         else:
@@ -494,12 +543,24 @@ def test_the_fmu_defaults_equal_the_pythons(lib, slave_module, slave, starts, mo
             lib.gp_model_free(m)
 
 
-@pytest.mark.parametrize("values", [dict(housing=1), dict(housing=2), dict(housing_modes="f=1200")])
-def test_the_housing_is_refused_until_it_is_native(lib, starts, values):
-    """The housing chain's C port is not in this build: refused with a message saying so (never silently
-    dropped)."""
+@pytest.mark.parametrize("values", [
+    dict(housing=1), dict(housing=2, preset="rig", fault="broken@3", accuracy_grade=7),
+    dict(housing=1, preset="table2", fault="crack:50", mu=0.1, k_shaft_in=2e4, J_shaft_in=2e-3, tip_relief_p=8e-6),
+    dict(housing=2, housing_modes="f=1500 zeta=0.03 m=4 seats=1,0.5,0.2,0.1 sensor=1; f=3100 zeta=0.02 m=2 "
+                                  "seats=0.2,1,0.1,0.3 sensor=-0.5")])
+def test_the_housing_chain_equals_the_pythons(lib, slave_module, slave, starts, monkeypatch, values):
+    """The two-way and one-way chains (housing.c) in the model: A0's chain rows within BLAS's bound."""
+    values = dict(values, points_per_mesh=30)
+    params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    assert why is None, why
     m, msg = c_model(lib, starts, values)
-    assert not m and "natively" in msg and ("housing" in msg), msg
+    assert m, msg
+    try:
+        mm = compare(lib, m, params)
+        assert mm.n_obs > 0 and mm.two_way == (values["housing"] == 1)
+        assert lib.gp_layout(m).contents.two_way == int(mm.two_way)
+    finally:
+        lib.gp_model_free(m)
 
 
 def test_models_build_in_threads_alike(lib, starts):
@@ -526,3 +587,114 @@ def test_models_build_in_threads_alike(lib, starts):
         t.join()
     lib.gp_model_free(ref)
     assert len(out) == 6 and all(np.array_equal(k, ref_k) for k in out)
+
+
+N_RANDOM = 150
+
+
+def _random_sets(n_sets, seed):
+    """Parameter sets of 1-3 parameters each at hostile or ordinary values (fixed draws)."""
+    rng = np.random.default_rng(seed)
+    reals = [n for n, t in SETTINGS if t is _D and n != "omega_in_start"]
+    ints = ["z_p", "z_g", "fault_class", "fault_tooth", "accuracy_grade", "tip_relief_shape", "points_per_mesh",
+            "pinion_specimen", "mounting", "preset_id", "housing"]
+    faults = ["healthy", "crack:30@2", "pitting:80", "broken@1", "double-crack:20@3", "crack", "pitting", "x",
+              "crack:0", "broken:5", "crack:50@", "@3", "crack:1e-3"]
+    specials = [0.0, -1.0, NAN, float("inf"), -float("inf"), 1e-300, 1e300, 0.5, 2e-3, 1e-5, 3e-3, 1e9, 0.3]
+    out = []
+    for _ in range(n_sets):
+        v = dict(preset=str(rng.choice(["rig", "table2"])), points_per_mesh=int(rng.choice([12, 20])))
+        for _k in range(int(rng.integers(1, 4))):
+            kind = rng.integers(0, 4)
+            if kind == 0:
+                v[str(rng.choice(reals))] = float(rng.choice(specials)) * float(rng.choice([1.0, rng.uniform(0.5, 2)]))
+            elif kind == 1:
+                v[str(rng.choice(ints))] = int(rng.choice([-1, 0, 1, 2, 3, 5, 7, 13, 19, 60, 250, 2500]))
+            elif kind == 2:
+                v["fault"] = str(rng.choice(faults))
+            else:
+                v["fault_severity"] = float(rng.choice([0.0, 10.0, 30.0, 50.0, 100.0, 150.0, -5.0, NAN]))
+        out.append(v)
+    return out
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")     # the Python physics on overflowing values
+@pytest.mark.parametrize("block", range(4))
+def test_random_parameter_sets_refused_or_built_alike(lib, slave_module, slave, starts, monkeypatch, block):
+    """N_RANDOM random sets per block (fixed draws): the C refuses with the slave's text what its setup refuses
+    (where the Python raises another exception, e.g. OverflowError for a module of 1e300, the C refuses too),
+    and builds equal models of the rest.
+    A set outside the declared ranges (refused by the FMI layer before either model, check_parameters) may
+    be refused by the C where Python's setup goes on (a negative Enumeration indexes Python's tuples from
+    the end; a density of 1e300 overflows the effective mass, which the C's gm_layout refuses)."""
+    for values in _random_sets(N_RANDOM, 1000 + block):
+        fmi = slave.check_parameters(dict(starts, **values))
+        try:
+            params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+        except Exception as e:
+            params, why = None, f"<{type(e).__name__}: {e}>"
+        m, msg = c_model(lib, starts, values)
+        try:
+            if fmi and not m:
+                continue            # the C's own refusal of a set the FMI layer refuses anyway
+            if params is None:
+                assert not m, (values, why)
+                assert why.startswith("<") or msg == why, (values, msg, why)   # <...>: Python raised no ValueError
+            else:
+                assert m, (values, msg)
+                compare(lib, m, params)
+        finally:
+            if m:
+                lib.gp_model_free(m)
+
+
+@pytest.mark.parametrize("values", [dict(preset="rig", fault="broken@3", accuracy_grade=7, mu=0.1),
+                                    dict(preset="table2", fault="crack:70@1", tip_relief_p=10e-6, mu=0.2)])
+def test_interpolated_coefficients_and_pair_slopes_equal_the_pythons(lib, slave_module, slave, starts, monkeypatch,
+                                                                      values):
+    """MeshModel.coefficients and pair_stiffness_slope (what equilibrium_state and the excitation read)
+    at random angles in and just outside each segment, every configuration: within the stiffness's bound
+    (a slope: the difference of two node values over the cell, plus the cell's angle error)."""
+    values = dict(values, points_per_mesh=30)
+    params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    assert why is None, why
+    m, msg = c_model(lib, starts, values)
+    assert m, msg
+    try:
+        mm = params.model
+        rng = np.random.default_rng(7)
+        kmax = float(np.max(np.asarray(params.stiffness.k_pair_N_per_m)))
+        ktol = 4.0 * DELTA_K * kmax
+        out = (ctypes.c_double * 4)()
+        k, dk = (ctypes.c_double * 4)(), (ctypes.c_double * 4)()
+        for g in range(mm.n_seg):
+            _n, a, b = mm.segments[g]
+            x = mm.node_phi[g]
+            for phi in list(rng.uniform(a - 0.05 * (b - a), b + 0.05 * (b - a), 5)) + [a, b, float(x[1])]:
+                for config in (0, 1, 3, 5, 15, BACK):
+                    assert lib.gp_coefficients(m, g, phi, 16 if config == BACK else config, out) == 0
+                    py = mm.coefficients(g, phi, config)
+                    arms = (1.0, 1.0, max(mm.loa_length, 1.0), max(mm.loa_length, 1.0))
+                    for t in range(4):
+                        assert abs(out[t] - float(py[t])) <= ktol * arms[t], (g, phi, config, t, out[t], py[t])
+                assert lib.gp_pair_stiffness_slope(m, g, phi, k, dk) == 0
+                for slot, (pk, pdk) in enumerate(mm.pair_stiffness_slope(g, phi)):
+                    cell = float(np.min(np.diff(x)))
+                    assert abs(k[slot] - pk) <= 2.0 * ktol, (g, phi, slot, k[slot], pk)
+                    tol = 2.0 * ktol / cell + abs(pdk) * 4.0 * DELTA_GEO * 2.0 * math.pi / cell
+                    assert abs(dk[slot] - pdk) <= tol, (g, phi, slot, dk[slot], pdk)
+        assert lib.gp_coefficients(m, mm.n_seg, 0.0, 0, out) == -1 and lib.gp_coefficients(m, 0, 0.0, 17, out) == -1
+    finally:
+        lib.gp_model_free(m)
+
+
+#: the kernel struct's fields compare() checks (a field the kernel adds must be filled and compared)
+COMPARED = set(("n n_seg z1 n_err has_sources extended has_runout has_gap flex_in flex_out a_in va_in a_out va_out "
+                "has_obs corner_n n_relief beta backlash mu Rb1 Rb2 P D two_pi runout_p runout_g runout_ph_p "
+                "runout_ph_g mp mg kp cp kg cg corner_span corner_dx corner_inv_dx omega_limit theta_limit relief "
+                "seg_n seg_a seg_start seg_end seg_slots seg_has_k seg_corner seg_gap nominal node_off node_phi "
+                "slot_k err_coef corner c_obs c_bear gap_n gap_P gap_D gap_W gap_dx gap_inv_dx gap").split())
+
+
+def test_every_kernel_field_is_compared():
+    assert {f for f, _t in K._Model._fields_} == COMPARED

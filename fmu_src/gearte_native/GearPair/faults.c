@@ -32,8 +32,6 @@ static void round4_repr(double x, char *out, size_t n) {
 /* Python's repr of a str, cut with "..." at n - 1 bytes */
 static void str_repr(const char *s, size_t len, char *out, size_t n) { pt_str_repr(s, len, out, n); }
 
-void gf_str_repr(const char *s, size_t len, char *out, size_t n) { str_repr(s, len, out, n); }
-
 /* ValueError(f"{name} must be {allowed}, got {repr}") */
 static int err(char *why, size_t n, const char *name, const char *allowed, const char *got) {
     snprintf(why, n, "%s must be %s, got %s", name, allowed, got);

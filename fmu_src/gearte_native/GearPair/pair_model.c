@@ -11,6 +11,8 @@
 #include "pair_model.h"
 #include "presets.h"
 #include "presets_constants.h"
+#include "pytext.h"
+#include "housing.h"
 #include "stiffness.h"
 
 #define PI 3.141592653589793 /* math.pi */
@@ -41,11 +43,13 @@ struct GpModel {
     gt_gap_table *gap;
     gt_corner_table *corner;
     double *corner_rows;
+    double *gap_rows;
     GmParams gmp;
     GmLayout lay;
     GmMatrices mats;
     double *mat_buf;
     double *c_obs0;
+    hc_matrices *housing; /* the housing chain's matrices (housing > 0), GmParams' observer points into them */
     gk_model km;
 };
 
@@ -81,9 +85,11 @@ static double py_floordiv(double vx, double wx) {
 /* vsnprintf into a WHY-byte message buffer (texts longer than it are cut) */
 static void wfmt(char *why, const char *fmt, ...) {
     va_list ap;
+    int n;
     va_start(ap, fmt);
-    vsnprintf(why, WHY, fmt, ap);
+    n = vsnprintf(why, WHY, fmt, ap);
     va_end(ap);
+    if (n >= WHY) why[WHY - 4] = why[WHY - 3] = why[WHY - 2] = '.'; /* cut: say so */
 }
 
 static int oom(char *why) {
@@ -91,9 +97,15 @@ static int oom(char *why) {
     return 1;
 }
 
-static void frepr(double x, char *out, size_t n) { gf_float_repr(x, out, n); }
+static void frepr(double x, char *out, size_t n) { pt_float_repr(x, out, n); }
 
-static void srepr(const char *s, char *out, size_t n) { gf_str_repr(s ? s : "", s ? strlen(s) : 0, out, n); }
+static void srepr(const char *s, char *out, size_t n) { pt_str_repr(s ? s : "", s ? strlen(s) : 0, out, n); }
+
+/* format(x, f".{p}g") into buf (the exponent as Python prints it, whatever the C library does) */
+static const char *fg(double x, int p, char *buf, size_t n) {
+    pt_format_g(x, p, buf, n);
+    return buf;
+}
 
 /* the message into the caller's buffer, cut with "..." where it does not fit */
 static void put_msg(char *msg, size_t size, const char *text) {
@@ -134,14 +146,14 @@ static void bound_text(double x, int up, double slack, char *out, size_t n) {
     double near, y;
     int ok, e10, i, nd, neg, inexact = 0;
     if (x == 0.0 || !finite_(x)) {
-        snprintf(out, n, "%g", x);
+        pt_format_g(x, 6, out, n);
         return;
     }
     snprintf(buf, sizeof buf, "%.6g", x);
     near = strtod(buf, NULL);
     ok = up ? near >= x * (1.0 - slack) : near <= x * (1.0 + slack);
     if (ok) {
-        snprintf(out, n, "%.6g", near);
+        pt_format_g(near, 6, out, n);
         return;
     }
     /* Decimal(x).quantize(10^(adjusted - 5), ROUND_CEILING if up else ROUND_FLOOR) */
@@ -166,7 +178,7 @@ static void bound_text(double x, int up, double slack, char *out, size_t n) {
         snprintf(buf, sizeof buf, "%s%llde%d", neg ? "-" : "", q, e10 - 5);
     }
     y = strtod(buf, NULL);
-    snprintf(out, n, "%.6g", y);
+    pt_format_g(y, 6, out, n);
 }
 
 /* ---- np.interp (numpy's arr_interp for an increasing xp) ---------------------------------------- */
@@ -211,7 +223,6 @@ static void curve_stiffness(const GpModel *m, int tooth, const double *phi, size
         const double *br = m->bridges + 3 * tooth;
         double p0 = br[0], k0 = br[1], sl = br[2];
         double xs[2], ks[2];
-        double end = m->curve_phi[m->n_samp];
         if (mid < I->D) { /* 0 over its first double contact */
             for (i = 0; i < n; i++) out[i] = 0.0;
         } else if (mid < I->P) { /* the neighbours' bridge */
@@ -221,7 +232,6 @@ static void curve_stiffness(const GpModel *m, int tooth, const double *phi, size
             ks[1] = k0 + sl * (I->P - p0);
             for (i = 0; i < n; i++) out[i] = np_interp1(phi[i], xs, ks, 2);
         } else { /* 0 over its second double contact (the last piece: any mid beyond) */
-            (void)end;
             for (i = 0; i < n; i++) out[i] = 0.0;
         }
         return;
@@ -237,7 +247,7 @@ static double signed_pick(double v, double preset_value) { return v < 0.0 ? pres
 
 /* GearGeometry.__post_init__ */
 static int gear_problem(const gg_gear *g, char *why) {
-    char r[40], allowed[96];
+    char allowed[96], b[40];
     int zmin;
     if (check_float(why, finite_(g->module_m) && g->module_m > 0.0, "module_m", g->module_m, "> 0 m")) return 1;
     if (check_float(why, g->pressure_angle_rad > 0.0 && g->pressure_angle_rad < 45.0 * (PI / 180.0),
@@ -256,11 +266,10 @@ static int gear_problem(const gg_gear *g, char *why) {
         return 1;
     }
     if (check_float(why, finite_(g->width_m) && g->width_m > 0.0, "width_m", g->width_m, "> 0 m")) return 1;
-    snprintf(allowed, sizeof allowed, "in (0, %.6g) m (below the root radius)", gg_root_radius_m(g));
+    snprintf(allowed, sizeof allowed, "in (0, %s) m (below the root radius)", fg(gg_root_radius_m(g), 6, b, sizeof b));
     if (check_float(why, g->bore_radius_m > 0.0 && g->bore_radius_m < gg_root_radius_m(g), "bore_radius_m",
                     g->bore_radius_m, allowed))
         return 1;
-    (void)r;
     return 0;
 }
 
@@ -302,7 +311,7 @@ static int pair_problem(const gg_pair *p, char *why) {
 static int effective_preset(const GpSettings *s, gp_preset *eff, char *why) {
     const gp_preset *base;
     const char *name;
-    char e[WHY], r[256];
+    char e[WHY], r[WHY];
     double rho;
     if (s->preset_id == 0) {
         name = s->preset ? s->preset : "";
@@ -372,24 +381,27 @@ static int effective_preset(const GpSettings *s, gp_preset *eff, char *why) {
 }
 
 /* ---- the fault (GearPair.fault_text, setup's parse) ----------------------------------------------- */
-static int is_py_space(unsigned char c) { return c == ' ' || (c >= 0x09 && c <= 0x0d) || (c >= 0x1c && c <= 0x1f); }
-
-/* fault.strip().lower() == "healthy" for an ASCII text */
+/* fault.strip().lower() == "healthy" (str.strip's Unicode spaces; no other character lowers to one of
+ * its letters) */
 static int is_healthy_text(const char *f) {
-    const char *a = f ? f : "", *b;
-    size_t n, i;
+    const char *t = f ? f : "";
+    size_t len = strlen(t), n, a = 0, b, i;
+    uint32_t *cp = (uint32_t *)malloc((len ? len : 1) * sizeof *cp);
     const char *w = "healthy";
-    while (*a && is_py_space((unsigned char)*a)) a++;
-    b = a + strlen(a);
-    while (b > a && is_py_space((unsigned char)b[-1])) b--;
-    n = (size_t)(b - a);
-    if (n != 7) return 0;
-    for (i = 0; i < n; i++) {
-        char c = a[i];
-        if (c >= 'A' && c <= 'Z') c = (char)(c - 'A' + 'a');
-        if (c != w[i]) return 0;
+    int ok = 1;
+    if (!cp) return 0;
+    n = pt_utf8_decode(t, len, cp, NULL);
+    b = n;
+    while (a < b && pt_isspace(cp[a])) a++;
+    while (b > a && pt_isspace(cp[b - 1])) b--;
+    if (b - a != 7) ok = 0;
+    for (i = 0; ok && i < 7; i++) {
+        uint32_t c = cp[a + i];
+        if (c >= 'A' && c <= 'Z') c = c - 'A' + 'a';
+        if (c != (uint32_t)w[i]) ok = 0;
     }
-    return 1;
+    free(cp);
+    return ok;
 }
 
 static int has_physical_fault(const char *word, const gp_preset *preset) {
@@ -404,11 +416,11 @@ static int has_physical_fault(const char *word, const gp_preset *preset) {
 /* faults.fault_from_class after fault_text's checks: the text into out; 0, or 1 with the message */
 static int fault_text(const GpSettings *s, const gp_preset *preset, char *out, size_t out_n, char *why) {
     const char *word;
-    char allowed[256], got[256], detail[256];
+    char allowed[256], got[WHY], detail[256];
     double sev = s->fault_severity;
     int z_p = preset->pair.pinion.teeth, bad, fc = s->fault_class;
-    if (fc == 0) {
-        snprintf(out, out_n, "%s", s->fault ? s->fault : "");
+    if (fc == 0) { /* the String fault itself (the caller parses s->fault) */
+        if (out_n) out[0] = '\0';
         return 0;
     }
     if (fc < 0 || fc > GP_N_FAULT_CLASSES) {
@@ -453,7 +465,7 @@ static int fault_text(const GpSettings *s, const gp_preset *preset, char *out, s
         if (sev == 0.0) {
             snprintf(text, sizeof text, "%s", word);
         } else {
-            snprintf(level, sizeof level, "%g", sev); /* _level_text: :g if it reads back, else repr */
+            pt_format_g(sev, 6, level, sizeof level); /* _level_text: :g if it reads back, else repr */
             if (strtod(level, NULL) != sev) frepr(sev, level, sizeof level);
             snprintf(text, sizeof text, "%s:%s", word, level);
         }
@@ -470,11 +482,11 @@ static double long_relief_length_m(const gg_pair *p) { return (gg_contact_ratio(
 
 /* tip_relief.amount_problem: 1 with the text (no "parameter " prefix) */
 static int amount_problem(double v, const char *name, char *why) {
-    char r[40];
+    char r[40], lo[40], hi[40];
     if (finite_(v) && (v == 0.0 || (GP_MIN_RELIEF_M <= v && v <= GP_MAX_RELIEF_M))) return 0;
     frepr(v, r, sizeof r);
-    wfmt(why, "%s must be 0 (unmodified) or a finite number in [%g, %g] m, got %s", name, GP_MIN_RELIEF_M,
-             GP_MAX_RELIEF_M, r);
+    wfmt(why, "%s must be 0 (unmodified) or a finite number in [%s, %s] m, got %s", name,
+         fg(GP_MIN_RELIEF_M, 6, lo, sizeof lo), fg(GP_MAX_RELIEF_M, 6, hi, sizeof hi), r);
     return 1;
 }
 
@@ -486,22 +498,23 @@ static double relief_slope(double amount, double length, int shape) {
 static int slope_problem(double amount, double length, int shape, const char *amount_name, const char *length_name,
                          int is_long, char *why) {
     double slope;
-    char given[96], bound[48], r[40];
+    char given[96], bound[48], r[40], f1[40], f2[40], f3[40], f4[40];
     if (!(amount > 0.0)) return 0;
     slope = relief_slope(amount, length, shape);
     if (slope <= GP_MAX_RELIEF_SLOPE * (1.0 + GP_RELIEF_SLOPE_SLACK)) return 0;
     if (is_long) {
-        snprintf(given, sizeof given, "0 (long relief, %.6g m)", length / 1.0);
+        snprintf(given, sizeof given, "0 (long relief, %s m)", fg(length / 1.0, 6, f1, sizeof f1));
     } else {
         frepr(length / 1.0, r, sizeof r);
         snprintf(given, sizeof given, "%s m", r);
     }
     bound_text(relief_slope(amount, GP_MAX_RELIEF_SLOPE, shape) / 1.0, 1, 1e-13, bound, sizeof bound);
     wfmt(why,
-             "%s = %s is too short for %s = %.10g m (%s): the relief's slope %s = %.4g exceeds %g, the bound of the "
+             "%s = %s is too short for %s = %s m (%s): the relief's slope %s = %s exceeds %s, the bound of the "
              "first-order relief model (docs/physics.md, 'Tip relief'); give %s >= %s m or a smaller %s",
-             length_name, given, amount_name, amount / 1.0, GP_RELIEF_SHAPES[shape],
-             shape == GP_PARABOLIC_SHAPE ? "2C/L" : "C/L", slope, GP_MAX_RELIEF_SLOPE, length_name, bound,
+             length_name, given, amount_name, fg(amount / 1.0, 10, f2, sizeof f2), GP_RELIEF_SHAPES[shape],
+             shape == GP_PARABOLIC_SHAPE ? "2C/L" : "C/L", fg(slope, 4, f3, sizeof f3),
+             fg(GP_MAX_RELIEF_SLOPE, 6, f4, sizeof f4), length_name, bound,
              amount_name);
     return 1;
 }
@@ -548,6 +561,36 @@ static int tip_relief(const GpSettings *s, const gp_preset *preset, double lengt
     return 0;
 }
 
+/* TipRelief.make's checks of the lengths (from_preset, after tip_relief_options): a relieved gear's in
+ * (0, active path], another's in (0, inf) or 0 = long relief; 0, or 1 with the message */
+static int relief_lengths_problem(const GpSettings *s, const gp_preset *preset, char *why) {
+    const gg_pair *pair = &preset->pair;
+    double act = gg_loa_end_m(pair) - gg_loa_start_m(pair);
+    int gi;
+    for (gi = 0; gi < 2; gi++) {
+        double c = gi == 0 ? preset->tip_relief_pinion_m : preset->tip_relief_gear_m;
+        double L = gi == 0 ? s->tip_relief_length_p : s->tip_relief_length_g;
+        const char *name = gi == 0 ? "tip_relief_length_pinion_m" : "tip_relief_length_gear_m";
+        char got[40], hi[48], lr[40];
+        if (L == 0.0) continue;
+        pt_float_repr(L, got, sizeof got);
+        if (c == 0.0) {
+            if (!(finite_(L) && L > 0.0)) {
+                wfmt(why, "%s must be a finite number in (0, inf] m (0 = long relief), got %s", name, got);
+                return 1;
+            }
+            continue;
+        }
+        if (!(finite_(L) && L > 0.0 && L <= act)) {
+            bound_text(act, 0, 0.0, hi, sizeof hi);
+            wfmt(why, "%s must be a finite number in (0, %s] m (0 = long relief, %s m; at most the active path of "
+                 "contact), got %s", name, hi, fg(long_relief_length_m(pair), 6, lr, sizeof lr), got);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 /* ---- GearPairParameters.__post_init__'s checks ---------------------------------------------------- */
 static int finite_pos(const char *name, double v, const char *unit, char *why) {
     char allowed[96];
@@ -556,8 +599,8 @@ static int finite_pos(const char *name, double v, const char *unit, char *why) {
 }
 
 static int finite_nonneg(const char *name, double v, const char *unit, double hi, char *why) {
-    char allowed[96];
-    snprintf(allowed, sizeof allowed, "a finite number in [0, %g] %s", hi, unit);
+    char allowed[96], b[40];
+    snprintf(allowed, sizeof allowed, "a finite number in [0, %s] %s", fg(hi, 6, b, sizeof b), unit);
     return check_float(why, finite_(v) && 0.0 <= v && v <= hi, name, v, allowed);
 }
 
@@ -679,8 +722,10 @@ void gp_model_free(GpModel *m) {
     free(m->gap);
     free(m->corner);
     free(m->corner_rows);
+    free(m->gap_rows);
     free(m->mat_buf);
     free(m->c_obs0);
+    free(m->housing);
     free(m);
 }
 
@@ -790,9 +835,9 @@ int gp_segment_of(const GpModel *M, double theta_rad) {
 static int build(GpModel *M, const GpSettings *s, double omega_limit, double theta_limit, char *why) {
     GpInfo *I = &M->info;
     gp_preset eff;
-    char ftext[512], e[WHY];
+    char ftext[256], e[WHY];
     double lengths[2];
-    int fail = 0, ppm, z1, i, g, rc;
+    int fail = 0, ppm, z1, i, g, rc, inf_E;
     size_t rows;
     /* GearPair.setup: effective_preset, fault_text, parse_fault */
     if (effective_preset(s, &eff, why)) return 1;
@@ -800,14 +845,16 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     I->preset_name = M->preset_name;
     M->pair = eff.pair;
     if (fault_text(s, &eff, ftext, sizeof ftext, why)) return 1;
-    if (gf_parse_fault(ftext, &M->pair, eff.name, &M->faults, e, sizeof e)) {
-        char r[600];
+    /* the String fault as it is (never a copy cut at a buffer), or the class form's text */
+    if (gf_parse_fault(s->fault_class == 0 ? (s->fault ? s->fault : "") : ftext, &M->pair, eff.name, &M->faults, e,
+                       sizeof e)) {
+        char r[WHY];
         if (s->fault_class == 0) {
             srepr(s->fault, r, sizeof r);
             wfmt(why, "parameter fault=%s is invalid: %s", r, e);
         } else {
             char sev[48];
-            snprintf(sev, sizeof sev, "%g", s->fault_severity);
+            pt_format_g(s->fault_severity, 6, sev, sizeof sev);
             srepr(ftext, r, sizeof r);
             wfmt(why,
                      "parameters fault_class=%d (%s), fault_severity=%s, fault_tooth=%d give fault %s, which is "
@@ -817,20 +864,23 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         return 1;
     }
     if (tip_relief(s, &eff, lengths, why)) return 1;
-    /* housing_chain(preset) */
-    if (s->housing != 0) {
-        /* TODO(housing.c): hc_from_fmu_parameters / hc_build / hc_gm_observer (GearPair/housing.h) once the
-         * housing chain's C port is merged; until then the native model refuses housing > 0 */
-        wfmt(why, "parameter housing = %d is not available natively yet: the housing chain's C port "
-                 "(GearPair/housing.c) is not in this build; use housing = 0 or the pythonfmu GearPair.fmu",
-                 s->housing);
-        return 1;
-    }
-    if (s->housing_modes && s->housing_modes[strspn(s->housing_modes, " \t\n\r\f\v")] != '\0') {
-        /* TODO(housing.c): housing_modes is checked whatever housing is (hc_from_fmu_parameters) */
-        wfmt(why, "parameter housing_modes is not checked natively yet (the housing chain's C port, "
-                 "GearPair/housing.c, is not in this build): leave it empty or use the pythonfmu GearPair.fmu");
-        return 1;
+    /* housing_chain(preset): housing_modes checked whatever housing is, each seat against the bearings */
+    {
+        hc_chain chain;
+        char he[HC_MSG_SIZE];
+        if (hc_from_fmu_parameters(s->housing_modes, s->housing, eff.bearing_stiffness_N_per_m, &chain, he,
+                                   sizeof he)) {
+            wfmt(why, "%s", he);
+            return 1;
+        }
+        if (s->housing > 0) {
+            M->housing = (hc_matrices *)xcalloc(1, sizeof *M->housing, &fail);
+            if (fail) return oom(why);
+            if (hc_build(&chain, M->housing, he, sizeof he)) {
+                wfmt(why, "%s", he);
+                return 1;
+            }
+        }
     }
     /* GearPairParameters.from_preset */
     if (finite_pos("density_kg_per_m3", eff.density_kg_per_m3, "kg/m^3", why)) return 1;
@@ -845,7 +895,10 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     M->k_pair = (double *)xcalloc(2 * rows, sizeof(double), &fail);
     M->bridges = (double *)xcalloc(3 * (size_t)z1, sizeof(double), &fail);
     if (fail) return oom(why);
-    rc = ms_mesh_stiffness(&M->pair, &M->faults, ppm, M->k_total, M->k_pair, M->bridges, e, sizeof e);
+    /* an infinite Young's modulus passes the geometry's check (> 0) and gives the Python non-finite pair
+     * stiffnesses, refused by __post_init__ below: the same refusal, there */
+    inf_E = !finite_(M->pair.youngs_modulus_Pa);
+    rc = inf_E ? 0 : ms_mesh_stiffness(&M->pair, &M->faults, ppm, M->k_total, M->k_pair, M->bridges, e, sizeof e);
     if (rc) {
         wfmt(why, "%s", rc == -2 ? "out of memory" : e);
         return 1;
@@ -859,6 +912,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         }
         M->has_errors = rc == 0;
     }
+    if (relief_lengths_problem(s, &eff, why)) return 1; /* TipRelief.make */
     /* the parameter set (GearPairParameters fields) */
     I->z1 = z1;
     I->z2 = M->pair.gear.teeth;
@@ -889,7 +943,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     {
         double ksum = 0.0;
         for (i = 0; i < (int)(2 * rows); i++) {
-            if (!(finite_(M->k_pair[i]) && M->k_pair[i] >= 0.0)) {
+            if (inf_E || !(finite_(M->k_pair[i]) && M->k_pair[i] >= 0.0)) {
                 wfmt(why, "stiffness.k_pair_N_per_m must be finite and >= 0 N/m, got '(contains negative or "
                          "non-finite values)'");
                 return 1;
@@ -947,8 +1001,8 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         I->P = P;
         I->D = D;
         if (!(0.0 < D && D < P)) {
-            char r[40], allowed[64];
-            snprintf(allowed, sizeof allowed, "in (0, %.6g) rad", P);
+            char r[40], allowed[64], b[40];
+            snprintf(allowed, sizeof allowed, "in (0, %s) rad", fg(P, 6, b, sizeof b));
             frepr(D, r, sizeof r);
             wfmt(why, "stiffness.double_contact_rad must be %s, got %s", allowed, r);
             return 1;
@@ -1126,7 +1180,8 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         p->k_shaft_out_Nm_per_rad = I->k_shaft_out;
         p->c_shaft_out_Nms_per_rad = I->c_shaft_out;
         p->inertia_shaft_out_kgm2 = I->J_shaft_out;
-        p->n_obs = 0; /* TODO(housing.c): hc_gm_observer(&housing_matrices, p) with housing > 0 */
+        p->n_obs = 0;
+        if (M->housing) hc_gm_observer(M->housing, p); /* mesh_params.housing_observer's tuple */
         if (gm_layout(p, &M->lay, e, sizeof e)) { wfmt(why, "%s", e); return 1; }
         n = (size_t)M->lay.n;
         nn = n * n;
@@ -1227,6 +1282,22 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         } else {
             k->corner = M->zeros8;
         }
+        if (M->gap) { /* contact.GapTable: branch 1 (leave), branch 2 (enter): gaps.c's branches 0, 1 */
+            size_t ng = GT_GAP_CELLS + 1, b, q;
+            M->gap_rows = (double *)xcalloc(6 * ng, sizeof(double), &fail);
+            if (fail) return oom(why);
+            for (b = 0; b < 2; b++)
+                for (q = 0; q < 3; q++) memcpy(M->gap_rows + (b * 3 + q) * ng, M->gap->tab[b][q], ng * sizeof(double));
+            k->gap = M->gap_rows;
+            k->gap_n = GT_GAP_CELLS;
+            k->gap_P = M->gap->P;
+            k->gap_D = M->gap->D;
+            k->gap_W = M->gap->W;
+            k->gap_dx = M->gap->dx;
+            k->gap_inv_dx = M->gap->inv_dx;
+        } else {
+            k->gap = M->zeros8;
+        }
         k->c_obs = M->c_obs0;
         k->c_bear = M->mats.C_bearing;
     }
@@ -1294,3 +1365,44 @@ const gt_corner_table *gp_corner_table(const GpModel *m) { return m->corner; }
 const gp_error_table *gp_errors(const GpModel *m) { return m->has_errors ? &m->errors : NULL; }
 const int64_t *gp_seg_relief(const GpModel *m) { return m->seg_relief; }
 const double *gp_seg_b(const GpModel *m) { return m->seg_b; }
+const hc_matrices *gp_housing(const GpModel *m) { return m->housing; }
+
+int gp_coefficients(const GpModel *m, int g, double phi_local, int config, double out[4]) {
+    size_t a, len, tot = m->info.n_nodes;
+    int t;
+    if (g < 0 || g >= m->info.n_seg || config < 0 || config >= GP_N_CONFIGS) return -1;
+    a = (size_t)m->node_off[g];
+    len = (size_t)(m->node_off[g + 1] - m->node_off[g]);
+    for (t = 0; t < 4; t++)
+        out[t] = np_interp1(phi_local, m->node_phi + a, m->coef + ((size_t)config * 4 + (size_t)t) * tot + a, len);
+    return 0;
+}
+
+int gp_pair_stiffness_slope(const GpModel *m, int g, double phi, double k[4], double dk[4]) {
+    size_t a, mcells, i, tot = m->info.n_nodes;
+    const double *x;
+    double c, w, dx, ci;
+    int slot;
+    if (g < 0 || g >= m->info.n_seg) return -1;
+    a = (size_t)m->node_off[g];
+    mcells = (size_t)(m->node_off[g + 1] - m->node_off[g]) - 1;
+    x = m->node_phi + a;
+    c = (phi - x[0]) / (x[mcells] - x[0]) * (double)mcells;
+    /* min(max(int(c), 0), m - 1): int() truncates toward zero; clamped before the conversion */
+    ci = c < 0.0 ? ceil(c) : floor(c);
+    if (!(ci > 0.0)) ci = 0.0; /* NaN too: Python's int(nan) raises; never reached from finite angles */
+    if (ci > (double)(mcells - 1)) ci = (double)(mcells - 1);
+    i = (size_t)ci;
+    w = c - (double)i;
+    dx = x[i + 1] - x[i];
+    for (slot = 0; slot < GP_N_SLOTS; slot++) {
+        const double *ks = m->slot_k + (size_t)slot * tot + a;
+        if (!m->seg_slots[4 * g + slot]) {
+            k[slot] = dk[slot] = 0.0;
+            continue;
+        }
+        k[slot] = ks[i] + w * (ks[i + 1] - ks[i]);
+        dk[slot] = (ks[i + 1] - ks[i]) / dx;
+    }
+    return 0;
+}

@@ -15,6 +15,7 @@
 
 #include "faults.h"
 #include "gaps.h"
+#include "housing.h"
 #include "geometry.h"
 #include "mesh_model.h"
 #include "pair_errors.h"
@@ -57,7 +58,7 @@ typedef struct {
     int tip_relief_shape; /* tip_relief.RELIEF_SHAPES index: 0 linear, 1 parabolic */
     int accuracy_grade, pinion_specimen, gear_specimen;
     int housing;               /* 0 off, 1 two-way, 2 one-way */
-    const char *housing_modes; /* housing.MODES_GRAMMAR ("" = the default modes) */
+    const char *housing_modes; /* housing.MODES_GRAMMAR ("" = the default modes), checked whatever housing is */
     int mounting;
 } GpSettings;
 
@@ -91,10 +92,11 @@ typedef struct GpModel GpModel;
 
 /* The model of the FMU's parameter values: NULL and a message (msg_size bytes, cut with "..." if
  * longer) naming the parameter and its allowed range where the slave's setup refuses them (the Python's
- * text), or where a parameter set cannot be offered natively (the JSON fault form; housing > 0 until
- * the housing chain lands natively), saying so and why. Stiff modes are met only when the simulator
- * builds the tables (exact_step.h ge_tables_init refuses them). omega_limit_rad_s, theta_limit_rad: the
- * kernel struct's (dynamics._OMEGA_LIMIT, THETA_LIMIT_RAD: 1e4, 1e9). Thread-safe (no globals). */
+ * text), or where a parameter set cannot be offered natively (the JSON fault form of the String fault:
+ * faults.c), saying so and why. The housing chain (housing > 0: housing.c) is GmParams' observer. Stiff
+ * modes are met only when the simulator builds the tables (exact_step.h ge_tables_init refuses them).
+ * omega_limit_rad_s, theta_limit_rad: the kernel struct's (dynamics._OMEGA_LIMIT, THETA_LIMIT_RAD: 1e4,
+ * 1e9). Thread-safe (no globals). The FMI layer checks each parameter's declared range first (fmu.c). */
 GpModel *gp_model_new(const GpSettings *s, double omega_limit_rad_s, double theta_limit_rad, char *msg,
                       size_t msg_size);
 void gp_model_free(GpModel *m);
@@ -130,6 +132,15 @@ const double *gp_seg_b(const GpModel *m);
 /* MeshModel.seg_relief: per segment 1 where a nominal drive pair is inside a tip relief over it (the
  * simulator refreshes the excitation in every substep there), else 0 */
 const int64_t *gp_seg_relief(const GpModel *m);
+/* the housing chain's matrices (HousingChain.observer(): a_housing = C w over the chain's states from
+ * gp_layout's w0), NULL with housing = 0 */
+const hc_matrices *gp_housing(const GpModel *m);
+/* MeshModel.coefficients(g, phi_local, config): (K, Kf, Kfp, Kfg) at local angle phi_local (rad from the
+ * start of segment g's mesh period), np.interp on the segment's nodes; 0, or -1 for g or config out of range */
+int gp_coefficients(const GpModel *m, int g, double phi_local, int config, double out[4]);
+/* MeshModel.pair_stiffness_slope(g, phi): per slot the pair stiffness (N/m) and its slope (N/m/rad) of the
+ * node cell holding phi (0, 0 where the slot is absent); 0, or -1 for g out of range */
+int gp_pair_stiffness_slope(const GpModel *m, int g, double phi, double k[4], double dk[4]);
 /* MeshModel.segment_of(theta_rad): the segment holding theta (mod 2 pi, right-continuous) */
 int gp_segment_of(const GpModel *m, double theta_rad);
 
