@@ -3,7 +3,7 @@
 The rig over that set must give the pythonfmu rig's results: the native FMUs equal the pythonfmu ones
 (test_native_fmu.py, test_native_gearpair.py) and the rig is a damped, loaded case at 10 N·m over
 0.1 s, short enough that rounding has not yet parted the builds: every recorded channel agrees within
-1e-9 of its RMS.
+1e-9 of its RMS or one unit of the CSV's 10th significant digit.
 """
 
 import zipfile
@@ -51,5 +51,9 @@ def test_the_rig_on_native_fmus_gives_the_pythonfmu_rigs_results(tmp_path, fmu_d
     a, b = runs["pythonfmu"], runs["native"]
     for name in a.dtype.names:
         rms = np.sqrt(np.mean(a[name] ** 2))
-        assert np.max(np.abs(a[name] - b[name])) <= 1e-9 * (rms if rms > 0 else 1.0), name
+        # the CSV holds 10 significant digits: two values equal to 1e-9 of the RMS may still print one
+        # unit of their 10th digit apart
+        digit = 10.0 ** (np.floor(np.log10(np.maximum(np.abs(a[name]), 1e-300))) - 9)
+        bound = np.maximum(1e-9 * (rms if rms > 0 else 1.0), 1.0000001 * digit)
+        assert np.all(np.abs(a[name] - b[name]) <= bound), name
     assert np.std(a["TE"]) > 0

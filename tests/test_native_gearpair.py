@@ -390,23 +390,22 @@ def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.
 
 @pytest.mark.parametrize("fault,housing", [("healthy", 0), ("crack:50", 0), ("healthy", 1), ("crack:50", 2)])
 def test_native_fmu_equals_pythonfmu_grade0(gearpair_fmus, fault, housing):
-    """fmpy runs both GearPair.fmu builds 1 s at 1e-4 s: healthy and cracked at grade 0, housing off and
-    on (refused at exitInitializationMode, saying so, while the housing chain is not in the native
-    model builder)."""
-    compare_fmus(gearpair_fmus, fault, 0, housing)
+    """fmpy runs both GearPair.fmu builds 1 s at 1e-4 s: healthy and cracked at grade 0, housing off,
+    two-way and one-way."""
+    assert compare_fmus(gearpair_fmus, fault, 0, housing)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("fault", FAULTS)
 def test_native_fmu_matrix(gearpair_fmus, fault):
-    """The FMUs over faults x grades 0/3/7 x 0.3/10/30 N.m x housing off/on (rattle at 0.3 N.m with
-    grade 7 errors left to the simulator's statistical test)."""
+    """The FMUs over faults x grades 0/3/7 x 0.3/10/30 N.m x housing off/on (the rattle at 0.3 N.m with
+    grade 7 errors, and the broken tooth's at 0.3 N.m, left to the simulator's statistical test)."""
     for grade in (0, 3, 7):
         for tau in (0.3, 10.0, 30.0):
-            if grade == 7 and tau == 0.3:
+            if tau == 0.3 and (grade == 7 or fault == "broken"):
                 continue
             for housing in (0, 1):
-                compare_fmus(gearpair_fmus, fault, grade, housing, tau)
+                assert compare_fmus(gearpair_fmus, fault, grade, housing, tau)
 
 
 def test_native_fmu_other_communication_steps(gearpair_fmus):
@@ -441,6 +440,7 @@ def _refusal_text(fmu, parameters):
     {"omega_in_start": 1e5},
 ])
 def test_refusals_are_the_pythonfmu_ones(gearpair_fmus, parameters):
+    # (the native-only refusals, a JSON fault and overdamped bearings: test_not_native_is_said)
     """A refused parameter set: fmi2Error at exitInitializationMode with the pythonfmu slave's text
     (the message from 'exitInitializationMode:' to the first '. GearPair will not step')."""
     def core(text):
@@ -550,3 +550,13 @@ def test_reset_starts_afresh_on_the_kept_model(gearpair_fmus):
     finally:
         a.close()
         b.close()
+
+
+@pytest.mark.parametrize("parameters,words", [
+    ({"fault": '{"kind": "crack", "depth_pct": 30}'}, "not parsed natively"),
+    ({"c_bearing": 1.8e5}, "not native"),
+])
+def test_not_native_is_said(gearpair_fmus, parameters, words):
+    """What the native GearPair cannot offer yet is refused at exitInitializationMode with a message
+    saying so (never run otherwise)."""
+    assert words in _refusal_text(gearpair_fmus[1], parameters)
