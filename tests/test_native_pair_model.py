@@ -121,6 +121,8 @@ def lib():
     lib.gp_seg_relief.argtypes = [ctypes.c_void_p]
     lib.gp_coefficients.argtypes = [ctypes.c_void_p, _I, _D, _I, f64p]
     lib.gp_pair_stiffness_slope.argtypes = [ctypes.c_void_p, _I, _D, f64p, f64p]
+    lib.gp_check_stiff.argtypes = [ctypes.c_void_p, _D, ctypes.c_char_p, ctypes.c_size_t]
+    lib.gp_stiff_problem.argtypes = [ctypes.c_void_p, _D, _I, _I, ctypes.c_char_p, ctypes.c_size_t]
     lib.gp_segment_of.restype = _I
     lib.gp_segment_of.argtypes = [ctypes.c_void_p, _D]
     return lib
@@ -698,3 +700,47 @@ COMPARED = set(("n n_seg z1 n_err has_sources extended has_runout has_gap flex_i
 
 def test_every_kernel_field_is_compared():
     assert {f for f, _t in K._Model._fields_} == COMPARED
+
+
+def _python_stiff_seen(mm, h, direction, config):
+    """exact_step.Tables' test on its sample of nodes: real modes below -5/h (the sample and the
+    criterion of Tables.__init__, on its node blocks); True also wherever Tables builds its projection."""
+    from gearte_physics.exact_step import Tables
+
+    tab = Tables(mm, h, direction, config)
+    K, Kf, Kfp, Kfg = tab._coef
+    sample = np.arange(0, K.size, max(1, K.size // 16))
+    lam = np.linalg.eigvals(mm.matrices(K[sample], Kf[sample], Kfp[sample], Kfg[sample]))
+    seen = bool(np.any((lam.real < -5.0 / h) & (np.abs(lam.imag) < 1e-6 * np.abs(lam.real) + 1e-9)))
+    assert seen or tab.stiff_S is None
+    return seen
+
+
+@pytest.mark.parametrize("values", [dict(preset="table2"), dict(preset="rig", mu=0.1, accuracy_grade=5, housing=1),
+                                    dict(preset="table2", c_bearing=1.8e5), dict(preset="table2", zeta_mesh=2.0),
+                                    dict(preset="rig", c_bearing=3e4, mu=0.2)])
+def test_stiff_models_are_refused_as_not_native(lib, slave_module, slave, starts, monkeypatch, values):
+    """gp_stiff_problem finds the real modes faster than 5/h where the Python's Tables sample does (its
+    eigenvalues within rounding of numpy's: the cases are far from -5/h); gp_check_stiff refuses such a
+    model (table2's original bearing damping 1.8e5 N s/m) with a message saying it is not native and why."""
+    values = dict(values, points_per_mesh=24)
+    params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    assert why is None, why
+    m, msg = c_model(lib, starts, values)
+    assert m, msg
+    try:
+        mm = params.model
+        buf = ctypes.create_string_buffer(2000)
+        any_stiff = False
+        for config in (0, 1, 2, 3, 15, 16) if mm.extended else (0, 1, 2, 3, 16):
+            for direction in (1, -1):
+                seen = _python_stiff_seen(mm, 1e-4, direction, config)
+                any_stiff |= seen
+                rc = lib.gp_stiff_problem(m, 1e-4, direction, 16 if config == BACK else config, buf, 2000)
+                assert rc == int(seen), (config, direction, rc, seen, buf.value)
+                if rc:
+                    assert "not available natively" in buf.value.decode() and "5/h" in buf.value.decode()
+        rc = lib.gp_check_stiff(m, 1e-4, buf, 2000)
+        assert rc == int(any_stiff), buf.value
+    finally:
+        lib.gp_model_free(m)

@@ -1406,3 +1406,78 @@ int gp_pair_stiffness_slope(const GpModel *m, int g, double phi, double k[4], do
     }
     return 0;
 }
+
+int gp_stiff_problem(const GpModel *m, double h_s, int direction, int config, char *msg, size_t msg_size) {
+    const GpInfo *I = &m->info;
+    size_t tot = I->n_nodes, N = 0, nn, n;
+    const double *coef;
+    double *buf, *K, *Kf, *Kfp, *Kfg, *work, *scale;
+    int g, g0, t, rc;
+    GeTablesInfo info;
+    char e[WHY];
+    if (config < 0 || config >= GP_N_CONFIGS) {
+        put_msg(msg, msg_size, "config must be in [0, 16]");
+        return -1;
+    }
+    coef = m->coef + (size_t)config * 4 * tot;
+    n = (size_t)m->lay.n;
+    nn = n * n;
+    buf = (double *)malloc((4 * tot + 4 * nn + 4 * n) * sizeof(double));
+    if (!buf) {
+        put_msg(msg, msg_size, "out of memory");
+        return -1;
+    }
+    K = buf;
+    Kf = K + tot;
+    Kfp = Kf + tot;
+    Kfg = Kfp + tot;
+    scale = Kfg + tot;
+    work = scale + n;
+    /* the blocks: the first segment of each (a, b, m, coefficients) owns one */
+    for (g = 0; g < I->n_seg; g++) {
+        size_t a = (size_t)m->node_off[g], len = (size_t)(m->node_off[g + 1] - m->node_off[g]);
+        int owner = 1;
+        for (g0 = 0; g0 < g && owner; g0++) {
+            size_t a0 = (size_t)m->node_off[g0], len0 = (size_t)(m->node_off[g0 + 1] - m->node_off[g0]);
+            int same = len0 == len && m->seg_a[g0] == m->seg_a[g] && m->seg_b[g0] == m->seg_b[g];
+            for (t = 0; t < 4 && same; t++)
+                same = memcmp(coef + (size_t)t * tot + a0, coef + (size_t)t * tot + a, len * sizeof(double)) == 0;
+            if (same) owner = 0;
+        }
+        if (!owner) continue;
+        memcpy(K + N, coef + a, len * sizeof(double));
+        memcpy(Kf + N, coef + tot + a, len * sizeof(double));
+        memcpy(Kfp + N, coef + 2 * tot + a, len * sizeof(double));
+        memcpy(Kfg + N, coef + 3 * tot + a, len * sizeof(double));
+        N += len;
+    }
+    info.state_scale = scale;
+    rc = ge_tables_init(&m->mats, (int)n, K, Kf, Kfp, Kfg, N, direction, h_s, config == GP_FREE, &info, work, e,
+                        sizeof e);
+    free(buf);
+    if (rc == 1) {
+        char cb[40], z[40], hs[40], inner[WHY];
+        memcpy(inner, e, sizeof e);
+        wfmt(e, "the parameters give a model that is not available natively: in contact configuration %d (%s), %s "
+             "(c_bearing = %s N s/m, zeta_mesh = %s, step h = %s s); use the pythonfmu GearPair.fmu", config,
+             direction < 0 ? "reverse rotation" : "forward rotation", inner, fg(I->cp, 6, cb, sizeof cb),
+             fg(I->zeta_mesh, 6, z, sizeof z), fg(h_s, 6, hs, sizeof hs));
+    }
+    if (rc) put_msg(msg, msg_size, e);
+    return rc;
+}
+
+int gp_check_stiff(const GpModel *m, double h_s, char *msg, size_t msg_size) {
+    int config, dir, rc;
+    for (config = 0; config < GP_N_CONFIGS; config++) {
+        /* a configuration loads only slots the model has somewhere: 2 and 3 exist with errors only */
+        if (config != GP_BACK && (config & 12) && !m->info.extended) continue;
+        for (dir = 1; dir >= -1; dir -= 2) {
+            if (dir < 0 && !(m->info.mu > 0.0)) break; /* no friction: reverse is the same matrix */
+            rc = gp_stiff_problem(m, h_s, dir, config, msg, msg_size);
+            if (rc) return rc;
+        }
+    }
+    if (msg && msg_size) msg[0] = '\0';
+    return 0;
+}

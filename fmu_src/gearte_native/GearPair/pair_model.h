@@ -18,6 +18,7 @@
 #include "housing.h"
 #include "geometry.h"
 #include "mesh_model.h"
+#include "exact_step.h"
 #include "pair_errors.h"
 
 /* the step kernel's model struct gk_model: the kernel's shared header (its stamp covers it) */
@@ -141,6 +142,18 @@ int gp_coefficients(const GpModel *m, int g, double phi_local, int config, doubl
 /* MeshModel.pair_stiffness_slope(g, phi): per slot the pair stiffness (N/m) and its slope (N/m/rad) of the
  * node cell holding phi (0, 0 where the slot is absent); 0, or -1 for g out of range */
 int gp_pair_stiffness_slope(const GpModel *m, int g, double phi, double k[4], double dk[4]);
+/* Tables(mm, h, direction, config)'s node blocks (segments of identical local stretch and coefficients
+ * share one) and its stiff-mode test on their sample (exact_step.h ge_tables_init): 0, or 1 with a message
+ * saying that the model's real modes faster than 5/h are not available natively (their slow-manifold
+ * projection needs eigenvectors), -1 with a message on a numerical failure. gp_check_stiff runs it for
+ * every configuration the model can meet (0..15 as its slots allow, the back flank) and both directions
+ * with friction (forward only without): what the FMU calls at initialisation with its step h (1e-4 s),
+ * so a stiff model is refused there, never at a later table. The test is ge_tables_init's (the sample
+ * shows a real mode below -5/h), as the native tables refuse; the Python projects the stiff modes only
+ * where every node of the configuration has one and runs the plain tables otherwise (e.g. table2 with
+ * zeta_mesh = 2 in configuration 2, which both refuse natively in configuration 3 anyway). */
+int gp_stiff_problem(const GpModel *m, double h_s, int direction, int config, char *msg, size_t msg_size);
+int gp_check_stiff(const GpModel *m, double h_s, char *msg, size_t msg_size);
 /* MeshModel.segment_of(theta_rad): the segment holding theta (mod 2 pi, right-continuous) */
 int gp_segment_of(const GpModel *m, double theta_rad);
 
