@@ -29,7 +29,9 @@ observed 7e-16), and on its own libm calls (tan, the stiffness's trigonometry). 
 
 Observed: the node grid bit-identical but next to a broken tooth's kink phi_x (Brent's root, 1.6e-15 rad),
 the slot stiffnesses within 5e-16 relative (the C stiffness's own last bits, 2e-7 N/m of 4e8), the
-matrices bit-identical, the error table within 7e-11 relative of its small coefficients. Refusals: the C's message equals the Python setup's text for a hostile
+matrices bit-identical, the error table within 7e-11 relative of its small coefficients.
+
+Refusals: the C's message equals the Python setup's text for a hostile
 list of values (out of range, NaN, combinations the geometry, the fault grammar, the tip relief or the
 parameter set refuse); the FMI layer's own range check (check_parameters, fmu.c) precedes both and is
 not this module's.
@@ -504,7 +506,8 @@ def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatc
                 assert "natively" in msg and msg.startswith("parameter "), msg
             elif why.startswith("<"):
                 assert msg.startswith("parameter "), msg
-            elif label.startswith("long ") and " text" in label:     # a long text: both cut it, each at its own buffer (the C with "...")
+            elif label.startswith("long ") and " text" in label:
+                # a long text: both cut it, each at its own buffer (the C with "...")
                 assert msg[:200] == why[:200] and "..." in msg, (msg[:300], why[:300])
             else:
                 assert msg == why

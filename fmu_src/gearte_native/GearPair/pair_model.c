@@ -1151,7 +1151,8 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
             }
             free(work);
         }
-        for (j = 0; j < 4; j++) memcpy(M->slot_k + (size_t)j * tot, M->slot_terms + (size_t)j * 4 * tot, tot * sizeof(double));
+        for (j = 0; j < 4; j++)
+            memcpy(M->slot_k + (size_t)j * tot, M->slot_terms + (size_t)j * 4 * tot, tot * sizeof(double));
         for (g = 0; g < I->n_seg; g++)
             M->nominal[g] = (M->seg_has_k[4 * g] ? 1 : 0) |
                             ((M->seg_slots[4 * g + 1] && !M->seg_corner[g] && M->seg_has_k[4 * g + 1]) ? 2 : 0);
