@@ -29,7 +29,11 @@ FMU C functions are called directly through ctypes prototypes taking raw address
 references in prebuilt ctypes arrays and the values read and written in place in the record array
 (no per-call array building, no copies); the statuses of each component's calls are OR-ed and
 checked once (any status above fmi2Warning raises :class:`FMUStepError` with the FMU's log).
-The step loop is generated once per topology as straight-line Python (one line per C call).
+The step loop is planned once per topology (:meth:`Master.step_plan`) and run either in C
+(`cosim.rig_loop`: ``libgearte_rigloop.so``, one call per chunk of steps, the default) or as
+straight-line Python generated from the same plan (one line per C call; ``loop="python"`` or
+``GEARTE_RIG_LOOP=python``). Both make the same FMI calls in the same order, so they give the same
+arrays on the same FMUs.
 """
 
 from __future__ import annotations
@@ -141,11 +145,13 @@ class _Instance:
         self._alive = True
         self.component = self.fmu.component  # c_void_p
         dll = self.fmu.dll
-        addr = lambda fn: ctypes.cast(getattr(dll, fn), ctypes.c_void_p).value  # noqa: E731
-        self.set_real = _SET_GET_REAL(addr("fmi2SetReal"))
-        self.get_real = _SET_GET_REAL(addr("fmi2GetReal"))
-        self.get_integer = _SET_GET_REAL(addr("fmi2GetInteger"))  # same prototype (void* values)
-        self.do_step = _DO_STEP(addr("fmi2DoStep"))
+        #: the FMU binary's entry points of the step loop, as addresses (the C loop calls them)
+        self.addresses = {fn: ctypes.cast(getattr(dll, fn), ctypes.c_void_p).value
+                          for fn in ("fmi2SetReal", "fmi2GetReal", "fmi2GetInteger", "fmi2DoStep")}
+        self.set_real = _SET_GET_REAL(self.addresses["fmi2SetReal"])
+        self.get_real = _SET_GET_REAL(self.addresses["fmi2GetReal"])
+        self.get_integer = _SET_GET_REAL(self.addresses["fmi2GetInteger"])  # same prototype (void* values)
+        self.do_step = _DO_STEP(self.addresses["fmi2DoStep"])
 
     def var(self, name: str):
         try:
@@ -214,6 +220,9 @@ class Master:
     logging_on : bool
         Instantiate the FMUs with logging on (default), so their error messages reach
         :class:`FMUStepError`.
+    loop : {"c", "python"}, optional
+        The step loop: the C loop (`cosim.rig_loop`, default where it loads) or the generated Python
+        one; default ``$GEARTE_RIG_LOOP``, else "c". Both give the same record arrays.
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -221,7 +230,9 @@ class Master:
     def __init__(self, topology: SystemTopology, fmu_paths: Mapping[str, os.PathLike | str],
                  record: Sequence[str] | None = None, parameters: Mapping[str, Value] | None = None,
                  step_s: float | None = None, order: Sequence[str] | None = None,
-                 coupling: str = "gauss-seidel", logging_on: bool = True) -> None:
+                 coupling: str = "gauss-seidel", logging_on: bool = True, loop: str | None = None) -> None:
+        from cosim.rig_loop import resolve_loop
+
         if coupling not in ("gauss-seidel", "jacobi"):
             raise ValueError(f"coupling must be 'gauss-seidel' or 'jacobi', got {coupling!r}")
         self.topology = topology.with_parameters(parameters) if parameters else topology
@@ -229,6 +240,8 @@ class Master:
         if not (self.step_s > 0.0):
             raise ValueError(f"step_s must be > 0, got {self.step_s}")
         self.coupling = coupling
+        #: the step loop that runs: "c" or "python" (`cosim.rig_loop.resolve_loop`)
+        self.loop = resolve_loop(loop)
         names = [c.name for c in self.topology.components]
         self.order = list(order) if order is not None else names
         if sorted(self.order) != sorted(names):
@@ -342,8 +355,41 @@ class Master:
             raise FMUStepError(f"{n}: {what} failed ({exc}){self._instances[n].log_tail()}") from exc
 
     # -- the step loop ---------------------------------------------------------------------
+    def step_plan(self):
+        """The plan of one communication step (:class:`cosim.rig_loop.StepPlan`): per component in
+        stepping order, its inputs grouped into runs of consecutive record columns (from row k, or
+        row k + 1 for a source stepped earlier in the step under Gauss-Seidel), its Real output block
+        and its Integer output block. Both loops (Python and C) execute this one plan."""
+        from cosim.rig_loop import ComponentPlan, StepPlan
+
+        inst = self._instances
+        stepped: set[str] = set()
+        comps = []
+        for n in self.order:
+            i = inst[n]
+            ins = []
+            for (end, var), (src, out) in self._sources.items():
+                if end != n:
+                    continue
+                row = 1 if (self.coupling == "gauss-seidel" and src in stepped) else 0
+                ins.append((row, self._col[(src, out)], i.var(var).valueReference))
+            ins.sort()
+            runs: list[list[tuple[int, int, int]]] = []
+            for item in ins:
+                if runs and runs[-1][-1][0] == item[0] and runs[-1][-1][1] + 1 == item[1]:
+                    runs[-1].append(item)
+                else:
+                    runs.append([item])
+            comps.append(ComponentPlan(
+                name=n, runs=tuple((run[0][0], run[0][1], tuple(r[2] for r in run)) for run in runs),
+                out_col=self._block_start[n], out_vrs=tuple(i.var(v).valueReference for v in self._blocks[n]),
+                iout_col=self._iblock_start[n],
+                iout_vrs=tuple(i.var(v).valueReference for v in self._iblocks[n])))
+            stepped.add(n)
+        return StepPlan(tuple(comps))
+
     def _compile(self, rec: np.ndarray, irec: np.ndarray):
-        """Generate the straight-line step loop for this topology and record arrays (Real, Integer)."""
+        """Generate the straight-line Python step loop of :meth:`step_plan` for these record arrays."""
         inst = self._instances
         env: dict[str, object] = {}
         lines = ["def loop(k0, k1, t0, h):",
@@ -356,53 +402,47 @@ class Master:
         env["base"] = rec.ctypes.data
         env["ibase"] = irec.ctypes.data
         self._keep = []
-        stepped: set[str] = set()
-        for ci, n in enumerate(self.order):
-            i = inst[n]
+        for ci, p in enumerate(self.step_plan().components):
+            i = inst[p.name]
             env[f"c{ci}"] = getattr(i.component, "value", i.component)
             env[f"set{ci}"], env[f"get{ci}"], env[f"step{ci}"] = i.set_real, i.get_real, i.do_step
             env[f"geti{ci}"] = i.get_integer
             calls = []
-            # inputs of n, sorted by where their source value lives, grouped into contiguous runs
-            ins = []
-            for (end, var), (src, out) in self._sources.items():
-                if end != n:
-                    continue
-                row = "r1" if (self.coupling == "gauss-seidel" and src in stepped) else "r0"
-                ins.append((row, self._col[(src, out)], i.var(var).valueReference))
-            ins.sort()
-            runs: list[list[tuple[str, int, int]]] = []
-            for item in ins:
-                if runs and runs[-1][-1][0] == item[0] and runs[-1][-1][1] + 1 == item[1]:
-                    runs[-1].append(item)
-                else:
-                    runs.append([item])
-            for ri, run in enumerate(runs):
-                vr = (ctypes.c_uint * len(run))(*[r[2] for r in run])
+            for ri, (row, col, vrs) in enumerate(p.runs):
+                vr = (ctypes.c_uint * len(vrs))(*vrs)
                 self._keep.append(vr)
                 env[f"vi{ci}_{ri}"] = ctypes.addressof(vr)
-                calls.append(f"set{ci}(c{ci}, vi{ci}_{ri}, {len(run)}, {run[0][0]} + {8 * run[0][1]})")
+                calls.append(f"set{ci}(c{ci}, vi{ci}_{ri}, {len(vrs)}, {('r0', 'r1')[row]} + {8 * col})")
             calls.append(f"step{ci}(c{ci}, t, h, 1)")
-            block = self._blocks[n]
-            if block:
-                vr = (ctypes.c_uint * len(block))(*[i.var(v).valueReference for v in block])
+            if p.out_vrs:
+                vr = (ctypes.c_uint * len(p.out_vrs))(*p.out_vrs)
                 self._keep.append(vr)
                 env[f"vo{ci}"] = ctypes.addressof(vr)
-                calls.append(f"get{ci}(c{ci}, vo{ci}, {len(block)}, r1 + {8 * self._block_start[n]})")
-            iblock = self._iblocks[n]
-            if iblock:
-                vr = (ctypes.c_uint * len(iblock))(*[i.var(v).valueReference for v in iblock])
+                calls.append(f"get{ci}(c{ci}, vo{ci}, {len(p.out_vrs)}, r1 + {8 * p.out_col})")
+            if p.iout_vrs:
+                vr = (ctypes.c_uint * len(p.iout_vrs))(*p.iout_vrs)
                 self._keep.append(vr)
                 env[f"voi{ci}"] = ctypes.addressof(vr)
-                calls.append(f"geti{ci}(c{ci}, voi{ci}, {len(iblock)}, i1 + {4 * self._iblock_start[n]})")
+                calls.append(f"geti{ci}(c{ci}, voi{ci}, {len(p.iout_vrs)}, i1 + {4 * p.iout_col})")
             lines.append("        s = " + " | ".join(calls))
             lines.append(f"        if s > 1: return k, {ci}, s")
-            stepped.add(n)
         lines.append("    return k1, -1, 0")
         src = "\n".join(lines)
         exec(compile(src, f"<gearte master loop {self.topology.name}>", "exec"), env)  # noqa: S102
         self.loop_source = src
         return env["loop"]
+
+    def _c_loop(self, rec: np.ndarray, irec: np.ndarray):
+        """The C loop (:class:`cosim.rig_loop.CLoop`) of :meth:`step_plan` over these record arrays."""
+        from cosim.rig_loop import CLoop
+
+        functions = []
+        for n in self.order:
+            i = self._instances[n]
+            functions.append((getattr(i.component, "value", i.component), i.addresses["fmi2SetReal"],
+                              i.addresses["fmi2GetReal"], i.addresses["fmi2GetInteger"],
+                              i.addresses["fmi2DoStep"]))
+        return CLoop(self.step_plan(), functions, rec, irec).run
 
     def run(self, n_steps: int) -> np.ndarray:
         """Advance ``n_steps`` communication steps; return the record array (n_steps + 1 rows)."""
@@ -425,7 +465,7 @@ class Master:
                 irec[0, s:s + len(iblock)] = inst[n].fmu.getInteger(
                     [inst[n].var(v).valueReference for v in iblock])
         self._irec = irec
-        loop = self._compile(rec, irec)
+        loop = self._c_loop(rec, irec) if self.loop == "c" else self._compile(rec, irec)
         h = self.step_s
         t0 = self.time_s
         k, ci, status = loop(0, n_steps, t0, h)
@@ -478,7 +518,8 @@ class Master:
 def simulate(topology: SystemTopology, fmu_paths: Mapping[str, os.PathLike | str], duration_s: float,
              settle_s: float = 0.0, record: Sequence[str] | None = None,
              parameters: Mapping[str, Value] | None = None, step_s: float | None = None,
-             order: Sequence[str] | None = None, coupling: str = "gauss-seidel") -> dict[str, np.ndarray]:
+             order: Sequence[str] | None = None, coupling: str = "gauss-seidel",
+             loop: str | None = None) -> dict[str, np.ndarray]:
     """Run a topology and return the recorded channels after the settle time.
 
     The record holds ``round(duration_s / h)`` samples at t = settle_s + j h (j = 0, 1, ...), keyed
@@ -489,7 +530,7 @@ def simulate(topology: SystemTopology, fmu_paths: Mapping[str, os.PathLike | str
     if not (settle_s >= 0.0):
         raise ValueError(f"settle_s must be >= 0, got {settle_s}")
     with Master(topology, fmu_paths, record=record, parameters=parameters, step_s=step_s,
-                order=order, coupling=coupling) as m:
+                order=order, coupling=coupling, loop=loop) as m:
         h = m.step_s
         n_settle = int(round(settle_s / h))
         n_rec = int(round(duration_s / h))

@@ -11,7 +11,8 @@
 # 2. hashes the sources (gearte_native.source_sha256) and derives each FMU's GUID from that hash;
 # 3. compiles binaries/linux64/<Model>.so and binaries/win64/<Model>.dll (C99, -Wall -Wextra -pedantic
 #    -Werror: no warning), the host gearte_host / gearte_host.exe, and the test libraries of the RNG and
-#    of GearPair's C physics so far (libgearte_rng.so, libgearte_stiffness.so);
+#    of GearPair's C physics so far (libgearte_rng.so, libgearte_stiffness.so), and the master's C step
+#    loop libgearte_rigloop.so (cosim/rig_loop.py);
 # 4. writes the hash to SOURCES.sha256 (tests/test_native_build.py checks stamp, sources and binaries).
 # Flags: -ffp-contract=off (no fused multiply-add: the arithmetic is the Python build's), -O2 (-O3 for
 # GearPair's library), and the
@@ -64,6 +65,10 @@ GEARPAIR_SOURCES=("$HERE"/GearPair/*.c "$HERE/src/rng.c")
 # arithmetic is -O2's
 gcc ${CFLAGS/-O2/-O3} -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \
     -o "$HERE/binaries/linux64/libgearte_stiffness.so" "${GEARPAIR_SOURCES[@]}" "$HERE/host/stiffness_exports.c" -lm
+# the co-simulation master's step loop (cosim/rig_loop.py): calls the FMUs' fmi2 functions through the
+# pointers it is handed, nothing else
+gcc $CFLAGS -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" \
+    -Wl,--no-as-needed -o "$HERE/binaries/linux64/libgearte_rigloop.so" "$HERE/host/rig_loop.c" -lc
 gcc $CFLAGS -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$HERE/binaries/linux64/gearte_host" "$HERE/host/gearte_host.c" -ldl -lm
 strip --strip-unneeded "$HERE"/binaries/linux64/*.so
 strip "$HERE/binaries/linux64/gearte_host"
