@@ -6,6 +6,9 @@ Without --out, into this version's per-user cache (`cosim.fmus`), where `simulat
 With --native (needs --out): the native C builds that exist (`gearte_native.MODELS`: ServoMotor,
 PowderBrake; no Python in the process), the pythonfmu build of the others (GearPair: its native build
 does not exist yet, and the command says so in one line), and GearRig.ssp over that set.
+
+Either way GearRig.fmu is written beside GearRig.ssp: the rig as one FMU over the same three FMUs
+(`cosim.rig_fmu`; linux64).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ def _run_native(out) -> int:
     import gearte_native
     from gearte_native import package
 
+    from cosim.rig_fmu import build_next_to_ssp
     from cosim.ssp import build_ssp
 
     paths = package.build_native_fmus(out)
@@ -44,9 +48,12 @@ def _run_native(out) -> int:
                   f"(it needs Python with numpy and scipy in the host process)")
     paths.update(gearte_build.build_all(out, only=others))
     paths["GearRig"] = Path(build_ssp(out))
+    rig_fmu = build_next_to_ssp(out)
     for name in ["GearPair", "ServoMotor", "PowderBrake", "GearRig"]:
         kind = "native" if name in gearte_native.MODELS else ("SSP" if name == "GearRig" else "pythonfmu")
         print(f"{name}: {paths[name]} ({kind})")
+    if rig_fmu is not None:
+        print(f"GearRig: {rig_fmu} (the rig as one FMU over these three)")
     return 0
 
 
@@ -74,4 +81,6 @@ def run(args: argparse.Namespace) -> int:
     # CLI's run_command); nothing partial is left in `out`
     for name, path in fmus.build_fmus(out, force=args.force).items():
         print(f"{name}: {path}")
+    if (Path(out) / "GearRig.fmu").is_file():
+        print(f"GearRig: {Path(out) / 'GearRig.fmu'} (the rig as one FMU)")
     return 0

@@ -61,17 +61,21 @@ def cached_fmu_dir() -> Path:
 
 
 def build_fmus(out_dir: str | os.PathLike, force: bool = False) -> dict[str, Path]:
-    """Build every FMU that is missing or stale in ``out_dir``, then write ``GearRig.ssp`` from them.
+    """Build every FMU that is missing or stale in ``out_dir``, then write ``GearRig.ssp`` from them,
+    and ``GearRig.fmu`` (the rig as one FMU, `cosim.rig_fmu`; linux64) beside it.
 
-    Returns ``{name: path}`` for the FMUs and ``"GearRig"``.
+    Returns ``{name: path}`` for the FMUs and ``"GearRig"`` (the SSP).
     """
     import gearte_build
 
     from cosim.ssp import build_ssp
 
+    from cosim.rig_fmu import build_next_to_ssp
+
     out_dir = Path(out_dir)
     paths = gearte_build.build_all(out_dir, force=force)
     paths["GearRig"] = Path(build_ssp(out_dir))
+    build_next_to_ssp(out_dir)   # GearRig.fmu: the rig as one FMU (linux64), beside the SSP
     return paths
 
 

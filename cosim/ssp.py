@@ -539,16 +539,9 @@ def default_rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rp
         raise ValueError(f"load_Nm must be >= 0, got {load_Nm}")
     if ratio is None:
         ratio = preset_ratio(preset)
-    try:
-        from gearte_physics.powder_brake import PowderBrakeParameters
-        from gearte_physics.servo_motor import ServoMotorParameters
-    except ImportError:  # pragma: no cover - part of the project; the FMUs then report it
-        pass
-    else:
-        brake_max = PowderBrakeParameters().torque_max_Nm
-        motor_max = ServoMotorParameters().torque_limit_Nm
-        # the servo also carries the residual drag at the start (motor.tau_start_Nm below)
-        limit = min(brake_max, motor_max / ratio - residual_drag_Nm)
+    limits = rig_load_limits(ratio, residual_drag_Nm)
+    if limits is not None:
+        limit, brake_max, motor_max = limits
         if load_Nm > limit:
             raise ValueError(f"load_Nm must be <= {limit:g} N·m (brake {brake_max:g} N·m; servo torque "
                              f"limit {motor_max:g} N·m at ratio Z1/Z2 = {ratio:.4g}, less the residual drag "
@@ -569,6 +562,20 @@ def default_rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rp
         "brake.torque_Nm": float(load_Nm),
         "brake.residual_torque_Nm": float(residual_drag_Nm),
     }
+
+
+def rig_load_limits(ratio: float, residual_drag_Nm: float) -> tuple[float, float, float] | None:
+    """(the largest load in N·m, the brake's rating, the servo's torque limit) at ratio Z1/Z2 and the
+    residual drag: the brake's rating, or the servo's limit over the ratio less the drag (the servo also
+    carries the drag at the start), whichever is lower. None without the physics package."""
+    try:
+        from gearte_physics.powder_brake import PowderBrakeParameters
+        from gearte_physics.servo_motor import ServoMotorParameters
+    except ImportError:  # pragma: no cover - part of the project; the FMUs then report it
+        return None
+    brake_max = PowderBrakeParameters().torque_max_Nm
+    motor_max = ServoMotorParameters().torque_limit_Nm
+    return min(brake_max, motor_max / ratio - residual_drag_Nm), brake_max, motor_max
 
 
 def preset_ratio(preset: str) -> float:

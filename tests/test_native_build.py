@@ -80,5 +80,6 @@ def test_sources_compile_as_c99_without_warnings(cc, tmp_path):
         for opt in ("-O2", "-O3"):      # (build.sh builds GearPair's library at -O3)
             subprocess.run([cc, *flags, opt, f"-I{here / 'GearPair'}", f"-I{here / 'src'}", "-o", str(tmp_path / "g.o"),
                             str(src)], check=True)
-    subprocess.run([cc, *flags, '-DGEARTE_SOURCE_SHA256="x"', "-o", str(tmp_path / "h.o"),
-                    str(here / "host" / "gearte_host.c")], check=True)
+    for host in ("gearte_host.c", "rig_loop.c", "rig_fmu.c"):   # the C host, the master's loop, GearRig.fmu
+        subprocess.run([cc, *flags, '-DGEARTE_SOURCE_SHA256="x"', "-o", str(tmp_path / "h.o"),
+                        str(here / "host" / host)], check=True)

@@ -12,7 +12,7 @@
 # 3. compiles binaries/linux64/<Model>.so and binaries/win64/<Model>.dll (C99, -Wall -Wextra -pedantic
 #    -Werror: no warning), the host gearte_host / gearte_host.exe, and the test libraries of the RNG and
 #    of GearPair's C physics so far (libgearte_rng.so, libgearte_stiffness.so), and the master's C step
-#    loop libgearte_rigloop.so (cosim/rig_loop.py);
+#    loop libgearte_rigloop.so (cosim/rig_loop.py) and GearRig.fmu's binary GearRig.so (cosim/rig_fmu.py);
 # 4. writes the hash to SOURCES.sha256 (tests/test_native_build.py checks stamp, sources and binaries).
 # Flags: -ffp-contract=off (no fused multiply-add: the arithmetic is the Python build's), -O2 (-O3 for
 # GearPair's library), and the
@@ -69,6 +69,10 @@ gcc ${CFLAGS/-O2/-O3} -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE
 # pointers it is handed, nothing else
 gcc $CFLAGS -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" \
     -Wl,--no-as-needed -o "$HERE/binaries/linux64/libgearte_rigloop.so" "$HERE/host/rig_loop.c" -lc
+# GearRig.fmu's binary (cosim/rig_fmu.py packages it with the three FMUs): the rig as one FMU. libdl's
+# first versions of dlopen/dlsym (rig_fmu.c) and libdl.so.2 named, so it loads with glibc >= 2.14
+gcc $CFLAGS -shared -fPIC -fvisibility=hidden -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SHA256="\"$SHA\"" \
+    -o "$HERE/binaries/linux64/GearRig.so" "$HERE/host/rig_fmu.c" -Wl,--no-as-needed -l:libdl.so.2 -lm -static-libgcc
 gcc $CFLAGS -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$HERE/binaries/linux64/gearte_host" "$HERE/host/gearte_host.c" -ldl -lm
 strip --strip-unneeded "$HERE"/binaries/linux64/*.so
 strip "$HERE/binaries/linux64/gearte_host"

@@ -1,0 +1,757 @@
+/* GearRig.fmu's binary: the rig (ServoMotor, PowderBrake, GearPair) as one FMI 2.0 co-simulation FMU.
+ *
+ * The three FMUs are unpacked inside this FMU's resources (resources/<component>/, each a whole FMU:
+ * its own binaries, resources and model description); resources/rig.txt, written by cosim/rig_fmu.py
+ * from GearRig.ssp, lists them, the values bound to their variables, the connections and this FMU's
+ * outputs, and this GearRig's GUID. This binary loads each component's own binary (dlopen / LoadLibrary), instantiates it
+ * with this FMU's callbacks (its log messages go to this FMU's logger, prefixed with the component's
+ * name), and does what the project's master (cosim/master.py) does, in the same order:
+ *
+ * - at fmi2ExitInitializationMode: per component (stepping order) fmi2SetupExperiment(t0) and the
+ *   bound values, then the values that follow from this FMU's parameters speed_rpm and load_Nm
+ *   (gear.omega_in_start = speed_rpm 2 pi / 60, motor.speed_rpm, motor.tau_start_Nm = (load_Nm +
+ *   drag) Z1/Z2, brake.torque_Nm, as cosim.ssp.default_rig_parameters computes them), every
+ *   fmi2EnterInitializationMode, the connections propagated once per component, every
+ *   fmi2ExitInitializationMode;
+ * - per inner step k (t_k = t0 + k h, h the rig's step): per component, its inputs set from the newest
+ *   values of their sources (Gauss-Seidel: a source stepped earlier in this step gives its new value),
+ *   fmi2DoStep(t_k, h), its outputs read. A communication step H runs round(H / h) inner steps and must
+ *   be a whole number of them (within 1e-9 relative), from the communication point reached.
+ *
+ * So on the same FMUs it gives the master's arrays (the FMUs do the arithmetic). A component's status
+ * above fmi2Warning stops the step with fmi2Error, the message naming the component, the step and t.
+ * No FMU state (canGetAndSetFMUstate false). */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#if defined(_WIN32)
+#include <windows.h>
+#define SUFFIX ".dll"
+#define PLATFORM "win64"
+#else
+#include <dlfcn.h>
+#define SUFFIX ".so"
+#define PLATFORM "linux64"
+#if defined(__linux__) && defined(__x86_64__)
+/* libdl's first versions (glibc >= 2.34 moved them into libc under a new version): loads with glibc >= 2.14 */
+__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
+__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
+#endif
+#endif
+
+#include "../src/fmi2_api.h"
+
+#ifndef GEARTE_SOURCE_SHA256
+#error GEARTE_SOURCE_SHA256 must be defined by the build (gearte_native/build.sh)
+#endif
+
+FMI2_EXPORT const char *gearte_native_source_sha256(void);
+const char *gearte_native_source_sha256(void) { return GEARTE_SOURCE_SHA256; }
+
+#define MAX_COMPONENTS 8
+#define MAX_ITEMS 512
+#define TEXT_SIZE 4096
+#define RESOURCES_SIZE 3072   /* the resources folder's path; TEXT_SIZE holds it plus a component's names */
+#define GUID_SIZE 128
+
+typedef fmi2Component (*Instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                       const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+typedef void (*FreeInstance_t)(fmi2Component);
+typedef fmi2Status (*SetupExperiment_t)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real);
+typedef fmi2Status (*Lifecycle_t)(fmi2Component);
+typedef fmi2Status (*SetReal_t)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+typedef fmi2Status (*SetInteger_t)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[]);
+typedef fmi2Status (*SetString_t)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[]);
+typedef fmi2Status (*GetReal_t)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
+typedef fmi2Status (*GetInteger_t)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
+typedef fmi2Status (*DoStep_t)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+typedef void (*function_t)(void);
+
+struct Rig;
+
+typedef struct {
+    struct Rig *rig;
+    char name[64];
+    char model[128];
+    char guid[GUID_SIZE];
+    void *lib;
+    fmi2Component c;
+    Instantiate_t instantiate;
+    FreeInstance_t free_instance;
+    SetupExperiment_t setup;
+    Lifecycle_t enter_init, exit_init, terminate;
+    SetReal_t set_real;
+    SetInteger_t set_integer, set_boolean;
+    SetString_t set_string;
+    GetReal_t get_real;
+    GetInteger_t get_integer;
+    DoStep_t do_step;
+    fmi2CallbackFunctions callbacks;
+    /* after each step: Real outputs fetched into slots, Integer outputs into islots */
+    size_t n_fetch, n_ifetch;
+    fmi2ValueReference fetch_vr[64], ifetch_vr[64];
+    size_t fetch_slot[64], ifetch_slot[64];
+    double fetched[64];
+    int ifetched[64];
+} Comp;
+
+typedef struct { int ci; char type; fmi2ValueReference vr; double real; int integer; char *text; } Bind;
+typedef struct { int ci; fmi2ValueReference vr; int kind; } Derived;   /* kind: 0 rpm, 1 rad/s, 2 N.m, 3 start N.m */
+typedef struct { int dst; fmi2ValueReference dst_vr; size_t slot; int src; fmi2ValueReference src_vr; } Conn;
+
+enum { INSTANTIATED, INITIALISATION, STEPPING, FAILED, TERMINATED };
+
+typedef struct Rig {
+    char instance_name[128];
+    char guid[GUID_SIZE];          /* this GearRig's GUID (rig.txt: it depends on the FMUs inside) */
+    const fmi2CallbackFunctions *host;
+    int logging_on;
+    int state;
+    double h, t0;
+    long k;                        /* inner steps done */
+    double speed_rpm, load_Nm, speed_lo, speed_hi, load_lo, load_hi, ratio, drag_Nm;
+    int n_comps;
+    Comp comps[MAX_COMPONENTS];
+    int n_binds, n_derived, n_conns;
+    Bind binds[MAX_ITEMS];
+    Derived derived[16];
+    Conn conns[64];
+    size_t n_slots, n_islots;
+    double slots[MAX_ITEMS];
+    int islots[MAX_ITEMS];
+    size_t n_out, n_iout;          /* own outputs: Real vr 2 + i -> slots[out_slot[i]]; Integer vr i */
+    size_t out_slot[MAX_ITEMS], iout_slot[MAX_ITEMS];
+} Rig;
+
+/* -------------------------------------------------------------------------------------- logging */
+
+static void rig_log(Rig *r, fmi2Status status, const char *category, const char *fmt, ...) {
+    char msg[TEXT_SIZE];
+    va_list ap;
+    if (!r || !r->host || !r->host->logger) return;
+    if (!r->logging_on && status < fmi2Warning) return;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    r->host->logger(r->host->componentEnvironment, r->instance_name, status, category, msg);
+}
+
+/* a component's log message, to the host's logger as "<component>: <message>" */
+static void comp_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                        fmi2String message, ...) {
+    Comp *c = (Comp *)env;
+    char text[TEXT_SIZE];
+    va_list ap;
+    (void)name;
+    if (!c || !c->rig || !c->rig->host || !c->rig->host->logger) return;
+    va_start(ap, message);
+    vsnprintf(text, sizeof text, message ? message : "", ap);
+    va_end(ap);
+    rig_log(c->rig, status, category ? category : "", "%s: %s", c->name, text);
+}
+
+/* ------------------------------------------------------------------------------ loading components */
+
+static void *load(const char *path) {
+#if defined(_WIN32)
+    return (void *)LoadLibraryA(path);
+#else
+    return dlopen(path, RTLD_NOW | RTLD_LOCAL);
+#endif
+}
+
+static function_t symbol(void *lib, const char *name) {
+    function_t f;
+#if defined(_WIN32)
+    FARPROC p = GetProcAddress((HMODULE)lib, name);
+#else
+    void *p = dlsym(lib, name);
+#endif
+    memcpy(&f, &p, sizeof f);
+    return f;
+}
+
+#define BIND(field, fn)                                                                      \
+    do {                                                                                           \
+        function_t f_ = symbol(c->lib, fn);                                                        \
+        if (!f_) { rig_log(r, fmi2Error, "logStatusError", "%s: %s has no %s", c->name, path, fn);   \
+                   return 0; }                                                                     \
+        memcpy(&c->field, &f_, sizeof f_);                                                         \
+    } while (0)
+
+static int load_component(Rig *r, Comp *c, const char *resources) {
+    char path[TEXT_SIZE];
+    snprintf(path, sizeof path, "%s/%s/binaries/" PLATFORM "/%s" SUFFIX, resources, c->name, c->model);
+    c->lib = load(path);
+    if (!c->lib) {
+        rig_log(r, fmi2Error, "logStatusError", "%s: cannot load %s", c->name, path);
+        return 0;
+    }
+    BIND(instantiate, "fmi2Instantiate");
+    BIND(free_instance, "fmi2FreeInstance");
+    BIND(setup, "fmi2SetupExperiment");
+    BIND(enter_init, "fmi2EnterInitializationMode");
+    BIND(exit_init, "fmi2ExitInitializationMode");
+    BIND(terminate, "fmi2Terminate");
+    BIND(set_real, "fmi2SetReal");
+    BIND(set_integer, "fmi2SetInteger");
+    BIND(set_boolean, "fmi2SetBoolean");
+    BIND(set_string, "fmi2SetString");
+    BIND(get_real, "fmi2GetReal");
+    BIND(get_integer, "fmi2GetInteger");
+    BIND(do_step, "fmi2DoStep");
+    return 1;
+}
+
+/* "file:///a/b%20c/" -> "/a/b c" (no trailing slash); 0 if not a file URI */
+static int uri_to_path(const char *uri, char *out, size_t size) {
+    const char *p = uri;
+    size_t n = 0;
+    if (!uri || strncmp(p, "file:", 5) != 0) return 0;
+    p += 5;
+    if (strncmp(p, "//localhost/", 12) == 0) p += 11;
+    else if (strncmp(p, "///", 3) == 0) p += 2;
+    else if (strncmp(p, "//", 2) == 0) return 0;        /* another host */
+#if defined(_WIN32)
+    if (p[0] == '/' && p[1] && p[2] == ':') p++;        /* file:///C:/x */
+#endif
+    while (*p && n + 1 < size) {
+        if (p[0] == '%' && p[1] && p[2]) {
+            char hex[3] = {p[1], p[2], 0};
+            out[n++] = (char)strtol(hex, NULL, 16);
+            p += 3;
+        } else {
+            out[n++] = *p++;
+        }
+    }
+    while (n > 0 && (out[n - 1] == '/' || out[n - 1] == '\\')) n--;
+    out[n] = 0;
+    return n > 0;
+}
+
+/* --------------------------------------------------------------------------------- configuration */
+
+static size_t slot_of(Rig *r, int ci, fmi2ValueReference vr, int integer) {
+    Comp *c = &r->comps[ci];
+    size_t i;
+    if (integer) {
+        for (i = 0; i < c->n_ifetch; i++)
+            if (c->ifetch_vr[i] == vr) return c->ifetch_slot[i];
+        c->ifetch_vr[c->n_ifetch] = vr;
+        c->ifetch_slot[c->n_ifetch] = r->n_islots;
+        c->n_ifetch++;
+        return r->n_islots++;
+    }
+    for (i = 0; i < c->n_fetch; i++)
+        if (c->fetch_vr[i] == vr) return c->fetch_slot[i];
+    c->fetch_vr[c->n_fetch] = vr;
+    c->fetch_slot[c->n_fetch] = r->n_slots;
+    c->n_fetch++;
+    return r->n_slots++;
+}
+
+static int read_config(Rig *r, const char *resources) {
+    char path[TEXT_SIZE], line[TEXT_SIZE], word[64];
+    FILE *f;
+    int ok = 1, lineno = 0;
+    snprintf(path, sizeof path, "%s/rig.txt", resources);
+    f = fopen(path, "r");
+    if (!f) {
+        rig_log(r, fmi2Error, "logStatusError", "cannot read %s", path);
+        return 0;
+    }
+    while (ok && fgets(line, sizeof line, f)) {
+        int ci, n = 0;
+        unsigned vr, vr2;
+        char type, kind[16];
+        size_t len = strlen(line);
+        lineno++;
+        while (len > 0 && (line[len - 1] == '\n' || line[len - 1] == '\r')) line[--len] = 0;
+        if (len == 0 || line[0] == '#') continue;
+        if (sscanf(line, "%63s%n", word, &n) != 1) continue;
+        if (!strcmp(word, "guid")) ok = sscanf(line + n, "%127s", r->guid) == 1;
+        else if (!strcmp(word, "step_s")) ok = sscanf(line + n, "%lf", &r->h) == 1 && r->h > 0;
+        else if (!strcmp(word, "start_s")) ok = sscanf(line + n, "%lf", &r->t0) == 1;
+        else if (!strcmp(word, "speed_rpm")) ok = sscanf(line + n, "%lf %lf %lf", &r->speed_rpm, &r->speed_lo,
+                                                         &r->speed_hi) == 3;
+        else if (!strcmp(word, "load_Nm")) ok = sscanf(line + n, "%lf %lf %lf", &r->load_Nm, &r->load_lo,
+                                                       &r->load_hi) == 3;
+        else if (!strcmp(word, "ratio")) ok = sscanf(line + n, "%lf", &r->ratio) == 1;
+        else if (!strcmp(word, "drag_Nm")) ok = sscanf(line + n, "%lf", &r->drag_Nm) == 1;
+        else if (!strcmp(word, "component")) {
+            Comp *c = &r->comps[r->n_comps];
+            ok = r->n_comps < MAX_COMPONENTS &&
+                 sscanf(line + n, "%63s %127s %127s", c->name, c->model, c->guid) == 3;
+            if (ok) { c->rig = r; r->n_comps++; }
+        } else if (!strcmp(word, "bind")) {
+            Bind *b = &r->binds[r->n_binds];
+            int m = 0;
+            ok = r->n_binds < MAX_ITEMS && sscanf(line + n, "%d %c %u %n", &ci, &type, &vr, &m) == 3 &&
+                 ci >= 0 && ci < r->n_comps;
+            if (ok) {
+                const char *v = line + n + m;
+                b->ci = ci; b->type = type; b->vr = vr; b->text = NULL;
+                if (type == 'R') ok = sscanf(v, "%lf", &b->real) == 1;
+                else if (type == 'I' || type == 'B') ok = sscanf(v, "%d", &b->integer) == 1;
+                else if (type == 'S') {
+                    b->text = (char *)malloc(strlen(v) + 1);
+                    ok = b->text != NULL;
+                    if (ok) strcpy(b->text, v);
+                } else ok = 0;
+                if (ok) r->n_binds++;
+            }
+        } else if (!strcmp(word, "derived")) {
+            Derived *d = &r->derived[r->n_derived];
+            ok = r->n_derived < 16 && sscanf(line + n, "%d %u %15s", &ci, &vr, kind) == 3 && ci >= 0 &&
+                 ci < r->n_comps;
+            if (ok) {
+                d->ci = ci; d->vr = vr;
+                d->kind = !strcmp(kind, "rpm") ? 0 : !strcmp(kind, "rad_s") ? 1 : !strcmp(kind, "Nm") ? 2
+                        : !strcmp(kind, "start_Nm") ? 3 : -1;
+                ok = d->kind >= 0;
+                if (ok) r->n_derived++;
+            }
+        } else if (!strcmp(word, "connect")) {
+            int src;
+            Conn *cn = &r->conns[r->n_conns];
+            ok = r->n_conns < 64 && sscanf(line + n, "%d %u %d %u", &ci, &vr, &src, &vr2) == 4 && ci >= 0 &&
+                 ci < r->n_comps && src >= 0 && src < r->n_comps;
+            if (ok) {
+                cn->dst = ci; cn->dst_vr = vr; cn->src = src; cn->src_vr = vr2;
+                cn->slot = slot_of(r, src, vr2, 0);
+                r->n_conns++;
+            }
+        } else if (!strcmp(word, "output")) {
+            ok = sscanf(line + n, " %c %d %u", &type, &ci, &vr) == 3 && ci >= 0 && ci < r->n_comps &&
+                 (type == 'R' || type == 'I');
+            if (ok && type == 'R') r->out_slot[r->n_out++] = slot_of(r, ci, vr, 0);
+            else if (ok) r->iout_slot[r->n_iout++] = slot_of(r, ci, vr, 1);
+        } else ok = 0;
+        if (r->n_slots > MAX_ITEMS - 1 || r->n_islots > MAX_ITEMS - 1) ok = 0;
+    }
+    fclose(f);
+    if (!ok) rig_log(r, fmi2Error, "logStatusError", "%s, line %d: not understood", path, lineno);
+    else if (r->n_comps < 1 || !(r->h > 0)) {
+        rig_log(r, fmi2Error, "logStatusError", "%s names no component or no step", path);
+        ok = 0;
+    }
+    return ok;
+}
+
+/* ------------------------------------------------------------------------------------ lifecycle */
+
+static void free_rig(Rig *r) {
+    int i;
+    for (i = r->n_comps - 1; i >= 0; i--) {
+        Comp *c = &r->comps[i];
+        if (c->c && c->free_instance) c->free_instance(c->c);
+        c->c = NULL;
+        /* the libraries stay loaded: a component's binary may keep threads or atexit handlers */
+    }
+    for (i = 0; i < r->n_binds; i++) free(r->binds[i].text);
+    free(r);
+}
+
+FMI2_EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+FMI2_EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String location,
+                                          const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                                          fmi2Boolean logging_on) {
+    char resources[RESOURCES_SIZE], uri[TEXT_SIZE];
+    Rig *r;
+    int i;
+    (void)visible;
+    if (!functions || !functions->logger) return NULL;
+    r = (Rig *)calloc(1, sizeof *r);
+    if (!r) return NULL;
+    snprintf(r->instance_name, sizeof r->instance_name, "%s", name ? name : "");
+    r->host = functions;
+    r->logging_on = logging_on != 0;
+    if (type != fmi2CoSimulation) {
+        rig_log(r, fmi2Error, "logStatusError", "GearRig is a co-simulation FMU only");
+        free(r);
+        return NULL;
+    }
+    if (!uri_to_path(location, resources, sizeof resources)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmuResourceLocation must be a file URI, got %s",
+                location ? location : "(null)");
+        free(r);
+        return NULL;
+    }
+    if (!read_config(r, resources)) {
+        free_rig(r);
+        return NULL;
+    }
+    if (!guid || strcmp(guid, r->guid) != 0) {
+        rig_log(r, fmi2Error, "logStatusError", "wrong GUID %s (this GearRig is %s)", guid ? guid : "(null)",
+                r->guid);
+        free_rig(r);
+        return NULL;
+    }
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *c = &r->comps[i];
+        fmi2CallbackFunctions cb = {comp_logger, functions->allocateMemory, functions->freeMemory, NULL, c};
+        char inst[256];
+        memcpy(&c->callbacks, &cb, sizeof cb);
+        if (!load_component(r, c, resources)) {
+            free_rig(r);
+            return NULL;
+        }
+        snprintf(uri, sizeof uri, "file://%s%s/%s/resources", resources[0] == '/' ? "" : "/", resources, c->name);
+        snprintf(inst, sizeof inst, "%s.%s", r->instance_name, c->name);
+        c->c = c->instantiate(inst, fmi2CoSimulation, c->guid, uri, &c->callbacks, fmi2False, logging_on);
+        if (!c->c) {
+            rig_log(r, fmi2Error, "logStatusError", "%s (%s): fmi2Instantiate failed", c->name, c->model);
+            free_rig(r);
+            return NULL;
+        }
+    }
+    r->state = INSTANTIATED;
+    return r;
+}
+
+FMI2_EXPORT void fmi2FreeInstance(fmi2Component c) {
+    if (c) free_rig((Rig *)c);
+}
+
+FMI2_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
+    (void)n; (void)cat;
+    if (!c) return fmi2Error;
+    ((Rig *)c)->logging_on = on != 0;
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defined, fmi2Real tol, fmi2Real start,
+                                           fmi2Boolean stop_defined, fmi2Real stop) {
+    Rig *r = (Rig *)c;
+    (void)tol_defined; (void)tol; (void)stop_defined; (void)stop;
+    if (!r || r->state != INSTANTIATED) return fmi2Error;
+    if (!isfinite(start)) {
+        rig_log(r, fmi2Error, "logStatusError", "startTime must be finite, got %g", start);
+        return fmi2Error;
+    }
+    r->t0 = start;
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    Rig *r = (Rig *)c;
+    if (!r || r->state != INSTANTIATED) return fmi2Error;
+    r->state = INITIALISATION;
+    return fmi2OK;
+}
+
+static int checked(Rig *r, Comp *c, const char *what, fmi2Status s) {
+    if (s > fmi2Warning) {
+        rig_log(r, fmi2Error, "logStatusError", "%s (%s): %s returned status %d", c->name, c->model, what, (int)s);
+        r->state = FAILED;
+        return 0;
+    }
+    return 1;
+}
+
+static int fetch(Rig *r, Comp *c) {
+    size_t i;
+    int s = 0;
+    if (c->n_fetch) {
+        s |= c->get_real(c->c, c->fetch_vr, c->n_fetch, c->fetched);
+        for (i = 0; i < c->n_fetch; i++) r->slots[c->fetch_slot[i]] = c->fetched[i];
+    }
+    if (c->n_ifetch) {
+        s |= c->get_integer(c->c, c->ifetch_vr, c->n_ifetch, c->ifetched);
+        for (i = 0; i < c->n_ifetch; i++) r->islots[c->ifetch_slot[i]] = c->ifetched[i];
+    }
+    return s;
+}
+
+FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    Rig *r = (Rig *)c;
+    int i, j, pass;
+    if (!r || (r->state != INSTANTIATED && r->state != INITIALISATION)) return fmi2Error;
+    if (!(r->speed_rpm >= r->speed_lo && r->speed_rpm <= r->speed_hi) || !(r->speed_rpm > 0)) {
+        rig_log(r, fmi2Error, "logStatusError", "parameter speed_rpm must be in (%.10g, %.10g] rpm, got %.17g",
+                r->speed_lo, r->speed_hi, r->speed_rpm);
+        r->state = FAILED;
+        return fmi2Error;
+    }
+    if (!(r->load_Nm >= r->load_lo && r->load_Nm <= r->load_hi)) {
+        rig_log(r, fmi2Error, "logStatusError", "parameter load_Nm must be in [%.10g, %.10g] N.m, got %.17g",
+                r->load_lo, r->load_hi, r->load_Nm);
+        r->state = FAILED;
+        return fmi2Error;
+    }
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        if (!checked(r, cp, "fmi2SetupExperiment", cp->setup(cp->c, fmi2False, 0.0, r->t0, fmi2False, 0.0)))
+            return fmi2Error;
+        for (j = 0; j < r->n_binds; j++) {
+            Bind *b = &r->binds[j];
+            fmi2Status s;
+            if (b->ci != i) continue;
+            if (b->type == 'R') s = cp->set_real(cp->c, &b->vr, 1, &b->real);
+            else if (b->type == 'I') s = cp->set_integer(cp->c, &b->vr, 1, &b->integer);
+            else if (b->type == 'B') s = cp->set_boolean(cp->c, &b->vr, 1, &b->integer);
+            else { fmi2String t = b->text; s = cp->set_string(cp->c, &b->vr, 1, &t); }
+            if (!checked(r, cp, "setting a bound value", s)) return fmi2Error;
+        }
+        for (j = 0; j < r->n_derived; j++) {
+            Derived *d = &r->derived[j];
+            double v;
+            if (d->ci != i) continue;
+            /* cosim.ssp.default_rig_parameters, operation for operation */
+            if (d->kind == 0) v = r->speed_rpm;
+            else if (d->kind == 1) v = r->speed_rpm * 2.0 * 3.141592653589793 / 60.0;
+            else if (d->kind == 2) v = r->load_Nm;
+            else v = (r->load_Nm + r->drag_Nm) * r->ratio;
+            if (!checked(r, cp, "setting the speed or load", cp->set_real(cp->c, &d->vr, 1, &v))) return fmi2Error;
+        }
+    }
+    for (i = 0; i < r->n_comps; i++)
+        if (!checked(r, &r->comps[i], "fmi2EnterInitializationMode", r->comps[i].enter_init(r->comps[i].c)))
+            return fmi2Error;
+    for (pass = 0; pass < r->n_comps; pass++) {
+        for (i = 0; i < r->n_comps; i++) {
+            for (j = 0; j < r->n_conns; j++) {
+                Conn *cn = &r->conns[j];
+                double v;
+                if (cn->dst != i) continue;
+                if (!checked(r, &r->comps[cn->src], "fmi2GetReal",
+                             r->comps[cn->src].get_real(r->comps[cn->src].c, &cn->src_vr, 1, &v)) ||
+                    !checked(r, &r->comps[i], "fmi2SetReal", r->comps[i].set_real(r->comps[i].c, &cn->dst_vr, 1, &v)))
+                    return fmi2Error;
+            }
+        }
+    }
+    for (i = 0; i < r->n_comps; i++)
+        if (!checked(r, &r->comps[i], "fmi2ExitInitializationMode", r->comps[i].exit_init(r->comps[i].c)))
+            return fmi2Error;
+    for (i = 0; i < r->n_comps; i++)
+        if (!checked(r, &r->comps[i], "reading outputs", (fmi2Status)fetch(r, &r->comps[i]))) return fmi2Error;
+    r->k = 0;
+    r->state = STEPPING;
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real H, fmi2Boolean no_prior) {
+    Rig *r = (Rig *)c;
+    double n_real, t_reached;
+    long n, j;
+    int i;
+    size_t m;
+    (void)no_prior;
+    if (!r) return fmi2Error;
+    if (r->state != STEPPING) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DoStep called %s", r->state == FAILED
+                ? "after an error" : "outside step mode (call fmi2ExitInitializationMode first)");
+        return fmi2Error;
+    }
+    n_real = H / r->h;
+    n = (long)floor(n_real + 0.5);
+    t_reached = r->t0 + (double)r->k * r->h;
+    if (!(H > 0) || !isfinite(H) || n < 1 || fabs(n_real - (double)n) > 1e-9 * n_real) {
+        rig_log(r, fmi2Error, "logStatusError", "communication step %.10g s must be a whole number (>= 1) of the "
+                "rig's step %.10g s", H, r->h);
+        return fmi2Error;
+    }
+    if (!(fabs(t - t_reached) <= 1e-9 * (fabs(t_reached) + r->h))) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DoStep from t = %.10g s, the rig is at t = %.10g s", t,
+                t_reached);
+        return fmi2Error;
+    }
+    for (j = 0; j < n; j++) {
+        const double tk = r->t0 + (double)r->k * r->h;
+        for (i = 0; i < r->n_comps; i++) {
+            Comp *cp = &r->comps[i];
+            int s = 0;
+            for (m = 0; m < (size_t)r->n_conns; m++) {
+                Conn *cn = &r->conns[m];
+                if (cn->dst == i) s |= cp->set_real(cp->c, &cn->dst_vr, 1, &r->slots[cn->slot]);
+            }
+            s |= cp->do_step(cp->c, tk, r->h, fmi2True);
+            s |= fetch(r, cp);
+            if (s > fmi2Warning) {
+                rig_log(r, fmi2Error, "logStatusError", "%s (%s) returned status %d in the step from t = %.6g s "
+                        "(step %ld, h = %g s)", cp->name, cp->model, s, tk, r->k, r->h);
+                r->state = FAILED;
+                return fmi2Error;
+            }
+        }
+        r->k++;
+    }
+    return fmi2OK;
+}
+
+/* ---------------------------------------------------------------------------------- variables */
+
+#define VR_SPEED 0
+#define VR_LOAD 1
+#define VR_FIRST_OUTPUT 2
+
+FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    Rig *r = (Rig *)c;
+    size_t i;
+    if (!r) return fmi2Error;
+    for (i = 0; i < n; i++) {
+        if (vr[i] != VR_SPEED && vr[i] != VR_LOAD) {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: value reference %u is not a parameter (speed_rpm "
+                    "is 0, load_Nm 1)", vr[i]);
+            return fmi2Error;
+        }
+        if (r->state != INSTANTIATED && r->state != INITIALISATION) {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: %s is a fixed parameter, set before "
+                    "fmi2ExitInitializationMode", vr[i] == VR_SPEED ? "speed_rpm" : "load_Nm");
+            return fmi2Error;
+        }
+        if (!isfinite(v[i])) {
+            rig_log(r, fmi2Error, "logStatusError", "parameter %s must be finite, got %g",
+                    vr[i] == VR_SPEED ? "speed_rpm" : "load_Nm", v[i]);
+            return fmi2Error;
+        }
+        if (vr[i] == VR_SPEED) r->speed_rpm = v[i];
+        else r->load_Nm = v[i];
+    }
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    Rig *r = (Rig *)c;
+    size_t i;
+    if (!r) return fmi2Error;
+    for (i = 0; i < n; i++) {
+        if (vr[i] == VR_SPEED) v[i] = r->speed_rpm;
+        else if (vr[i] == VR_LOAD) v[i] = r->load_Nm;
+        else if (vr[i] >= VR_FIRST_OUTPUT && vr[i] - VR_FIRST_OUTPUT < r->n_out)
+            v[i] = r->state == STEPPING || r->state == FAILED ? r->slots[r->out_slot[vr[i] - VR_FIRST_OUTPUT]] : 0.0;
+        else {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2GetReal: unknown value reference %u", vr[i]);
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    Rig *r = (Rig *)c;
+    size_t i;
+    if (!r) return fmi2Error;
+    for (i = 0; i < n; i++) {
+        if (vr[i] >= r->n_iout) {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2GetInteger: unknown value reference %u", vr[i]);
+            return fmi2Error;
+        }
+        v[i] = r->state == STEPPING || r->state == FAILED ? r->islots[r->iout_slot[vr[i]]] : 0;
+    }
+    return fmi2OK;
+}
+
+static fmi2Status no_such(fmi2Component c, const char *what, size_t n) {
+    if (n == 0) return fmi2OK;
+    rig_log((Rig *)c, fmi2Error, "logStatusError", "%s: GearRig has no such variable", what);
+    return fmi2Error;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    (void)vr; (void)v;
+    return no_such(c, "fmi2GetBoolean", n);
+}
+FMI2_EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
+    (void)vr; (void)v;
+    return no_such(c, "fmi2GetString", n);
+}
+FMI2_EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    (void)vr; (void)v;
+    return no_such(c, "fmi2SetInteger (the Integer variables are outputs)", n);
+}
+FMI2_EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    (void)vr; (void)v;
+    return no_such(c, "fmi2SetBoolean", n);
+}
+FMI2_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    (void)vr; (void)v;
+    return no_such(c, "fmi2SetString", n);
+}
+
+FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
+    Rig *r = (Rig *)c;
+    int i;
+    fmi2Status worst = fmi2OK;
+    if (!r) return fmi2Error;
+    if (r->state == STEPPING || r->state == FAILED)
+        for (i = 0; i < r->n_comps; i++) {
+            fmi2Status s = r->comps[i].terminate(r->comps[i].c);
+            if (s > worst) worst = s;
+        }
+    r->state = TERMINATED;
+    return worst > fmi2Warning ? fmi2Error : fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+    rig_log((Rig *)c, fmi2Error, "logStatusError", "fmi2Reset is not supported: instantiate GearRig again");
+    return fmi2Error;
+}
+
+static fmi2Status unsupported(fmi2Component c, const char *what) {
+    rig_log((Rig *)c, fmi2Error, "logStatusError", "%s is not supported by GearRig", what);
+    return fmi2Error;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2GetFMUstate"); }
+FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return unsupported(c, "fmi2SetFMUstate"); }
+FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2FreeFMUstate"); }
+FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {
+    (void)s; (void)n;
+    return unsupported(c, "fmi2SerializedFMUstateSize");
+}
+FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
+    (void)s; (void)b; (void)n;
+    return unsupported(c, "fmi2SerializeFMUstate");
+}
+FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
+    (void)s; (void)b; (void)n;
+    return unsupported(c, "fmi2DeSerializeFMUstate");
+}
+FMI2_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                                    const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],
+                                                    fmi2Real dz[]) {
+    (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
+    return unsupported(c, "fmi2GetDirectionalDerivative");
+}
+FMI2_EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                                   const fmi2Integer o[], const fmi2Real v[]) {
+    (void)vr; (void)n; (void)o; (void)v;
+    return unsupported(c, "fmi2SetRealInputDerivatives");
+}
+FMI2_EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                                    const fmi2Integer o[], fmi2Real v[]) {
+    (void)vr; (void)n; (void)o; (void)v;
+    return unsupported(c, "fmi2GetRealOutputDerivatives");
+}
+FMI2_EXPORT fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+FMI2_EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
+    (void)k; (void)v;
+    return unsupported(c, "fmi2GetStatus");
+}
+FMI2_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    Rig *r = (Rig *)c;
+    if (r && k == fmi2LastSuccessfulTime && v) {
+        *v = r->t0 + (double)r->k * r->h;
+        return fmi2OK;
+    }
+    return unsupported(c, "fmi2GetRealStatus other than fmi2LastSuccessfulTime");
+}
+FMI2_EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
+    (void)k; (void)v;
+    return unsupported(c, "fmi2GetIntegerStatus");
+}
+FMI2_EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    (void)k; (void)v;
+    return unsupported(c, "fmi2GetBooleanStatus");
+}
+FMI2_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
+    (void)k; (void)v;
+    return unsupported(c, "fmi2GetStringStatus");
+}

@@ -1,0 +1,169 @@
+"""``GearRig.fmu`` (`cosim.rig_fmu`): the rig as one FMU, in fmpy and libcosim, against the master.
+
+GearRig.fmu runs the same three FMUs with the master's coupling (Gauss-Seidel, motor, brake, gear) and
+initialisation, and computes the values that follow from its speed and load as
+`cosim.ssp.default_rig_parameters` does; the FMUs do the arithmetic, so its channels must equal the
+master's. The requirement is TE within 1e-9 of its RMS (asserted for every channel); observed: bit
+for bit. Checked at another speed and load than the FMU's defaults, on the pythonfmu FMUs and on the
+native ones that exist, in fmpy (``simulate_fmu``) and in libcosim (a child process: libcosim ends
+its process on an FMU error). Bad values are refused through the logger with fmi2Error, naming them.
+"""
+
+import json
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+
+from cosim import rig_fmu
+from cosim.rig import rig_parameters, simulate_rig
+
+pytestmark = pytest.mark.skipif(not rig_fmu.binary_path().is_file() or not sys.platform.startswith("linux"),
+                                reason="GearRig.fmu's binary is built for linux64 only")
+
+SPEED, LOAD, N = 900.0, 5.0, 400      # not the FMU's defaults (600 rpm, 10 N·m): the derived values are used
+CHANNELS = ("TE", "DTE", "omega_in", "omega_out", "k_mesh", "F_mesh", "tau_in", "tau_load", "a_housing", "contact")
+
+
+@pytest.fixture(scope="module")
+def native_dir(tmp_path_factory, fmu_dir):
+    from cosim.cli import main
+
+    out = tmp_path_factory.mktemp("native")
+    assert main(["build-fmu", "--native", "--out", str(out)]) == 0
+    assert (out / "GearRig.fmu").is_file()      # written beside GearRig.ssp
+    return out
+
+
+def _rig_fmu(folder, tmp_path):
+    return rig_fmu.build_rig_fmu(folder / "GearRig.ssp", tmp_path / "GearRig.fmu",
+                                 parameters=rig_parameters(fault="crack", load_Nm=10.0))
+
+
+def _master(folder):
+    return simulate_rig(fault="crack", speed_rpm=SPEED, load_Nm=LOAD, duration_s=(N + 1) * 1e-4, settle_s=0.0,
+                        fmu_dir=folder)
+
+
+def _close(got, ref, name):
+    rms = float(np.sqrt(np.mean(np.asarray(ref, dtype=float) ** 2)))
+    d = float(np.max(np.abs(np.asarray(got, dtype=float) - ref)))
+    assert d <= 1e-9 * rms, f"{name}: GearRig.fmu and the master differ by {d:.3g} (RMS {rms:.3g})"
+
+
+@pytest.mark.parametrize("which", ["pythonfmu", "native"])
+def test_gearrig_fmu_in_fmpy_gives_the_masters_channels(which, fmu_dir, native_dir, tmp_path):
+    folder = fmu_dir if which == "pythonfmu" else native_dir
+    fmu = _rig_fmu(folder, tmp_path)
+    res = simulate_fmu(str(fmu), stop_time=N * 1e-4, output_interval=1e-4,
+                       start_values={"speed_rpm": SPEED, "load_Nm": LOAD})
+    ref = _master(folder)
+    assert len(res) == N + 1
+    for name in CHANNELS:
+        _close(res[name], ref[name][:N + 1], name)
+    assert np.std(res["TE"]) > 0 and abs(np.mean(res["omega_in"][200:]) - SPEED * np.pi / 30) < 1.0
+
+
+def test_gearrig_fmu_description_and_validation(fmu_dir, tmp_path):
+    from fmpy.validation import validate_fmu
+
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    names = [v.name for v in md.modelVariables]
+    assert names[:2] == ["speed_rpm", "load_Nm"] and set(CHANNELS) <= set(names)
+    assert md.coSimulation.needsExecutionTool is True          # the pythonfmu GearPair inside needs Python
+    members = set(zipfile.ZipFile(fmu).namelist())
+    assert {"binaries/linux64/GearRig.so", "resources/rig.txt", "resources/gear/modelDescription.xml"} <= members
+
+
+def test_gearrig_fmu_in_libcosim_gives_the_masters_te(fmu_dir, tmp_path):
+    pytest.importorskip("libcosimpy")
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    code = f"""
+import json
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimSlave import CosimLocalSlave
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimEnums import CosimVariableType
+from libcosimpy.CosimLogging import log_output_level, CosimLogLevel
+log_output_level(CosimLogLevel.ERROR)
+ex = CosimExecution.from_step_size(step_size=100_000)
+idx = ex.add_local_slave(CosimLocalSlave(fmu_path={str(fmu)!r}, instance_name="rig"))
+vr = {{v.name.decode(): v.reference for v in ex.slave_variables(idx)}}
+ex.real_initial_value(idx, vr["speed_rpm"], {SPEED!r})
+ex.real_initial_value(idx, vr["load_Nm"], {LOAD!r})
+obs = CosimObserver.create_time_series()
+ex.add_observer(obs)
+obs.start_time_series(idx, vr["TE"], CosimVariableType.REAL)
+ok = ex.step({N})
+times, _, values = obs.time_series_real_samples(idx, vr["TE"], 0, {N} + 1)
+print(json.dumps({{"ok": ok, "t_ns": list(times), "TE": list(values)}}))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["ok"] and len(out["TE"]) >= N - 1
+    rows = np.round(np.array(out["t_ns"]) / 1e5).astype(int)     # the communication points, in steps
+    ref = _master(fmu_dir)["TE"]
+    _close(np.array(out["TE"]), ref[rows], "TE (libcosim)")
+
+
+def _instance(fmu, tmp_path, name="rig"):
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from native_fmu_runs import Logged
+
+    md = read_model_description(str(fmu))
+    log = Logged()
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu), str(tmp_path / name)),
+                  modelIdentifier="GearRig", instanceName=name)
+    s.instantiate(callbacks=log.callbacks, loggingOn=False)
+    return s, log
+
+
+def test_gearrig_fmu_refuses_bad_values_naming_them(fmu_dir, tmp_path):
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    for k, (vr, value, text) in enumerate([(0, 7000.0, "parameter speed_rpm must be in (0, 6000] rpm, got 7000"),
+                                           (1, 40.0, "parameter load_Nm must be in [0, 35.7] N.m, got 40"),
+                                           (1, -1.0, "parameter load_Nm must be in [0, ")]):
+        s, log = _instance(fmu, tmp_path, f"bad{k}")
+        s.setupExperiment(startTime=0.0)
+        s.setReal([vr], [value])
+        s.enterInitializationMode()
+        with pytest.raises(FMICallException):
+            s.exitInitializationMode()
+        assert text in log.text() and log.messages[-1][0] == 3, log.text()
+        with pytest.raises(FMICallException):       # and it does not step after that
+            s.doStep(0.0, 1e-4)
+        s.freeInstance()
+    s, log = _instance(fmu, tmp_path, "nan")
+    with pytest.raises(FMICallException):
+        s.setReal([0], [float("nan")])
+    assert "parameter speed_rpm must be finite" in log.text()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        s.doStep(0.0, 1.5e-4)
+    assert "communication step 0.00015 s must be a whole number (>= 1) of the rig's step 0.0001 s" in log.text()
+    with pytest.raises(FMICallException):
+        s.setReal([1], [3.0])
+    assert "load_Nm is a fixed parameter" in log.text()
+    s.doStep(0.0, 1e-3)                                # ten rig steps in one communication step
+    assert s.getReal([2])[0] != 0.0
+    with pytest.raises(FMICallException):              # not from where the rig is
+        s.doStep(0.0, 1e-4)
+    assert "fmi2DoStep from t = 0 s, the rig is at t = 0.001 s" in log.text()
+    with pytest.raises(FMICallException):
+        s.getReal([999])
+    assert "fmi2GetReal: unknown value reference 999" in log.text()
+    s.terminate()
+    s.freeInstance()
