@@ -30,7 +30,12 @@ process and one machine state:
    native-FMU measurements (crack, 10 N·m, 600 rpm, grade 7, housing chain on) up to its first rig
    step: wall seconds from process start to just before that step, and the parts (imports, SSP
    extraction, FMU instantiation, initialisation); beside it a fresh ``python -c "import numpy"``,
-   the floor any process pays. Target <= 0.5 s.
+   the floor any process pays. Target <= 0.5 s;
+9. builds and loops: the same grid (``--builds-seeds`` seeds per fault at ``--duration`` s) on one
+   worker, on the pythonfmu FMUs and on the native ones that exist (``gear-cosim build-fmu --native``
+   into a temp folder), each with the master's C step loop and its Python loop (``GEARTE_RIG_LOOP``,
+   inherited by the workers): wall and CPU seconds, CPU seconds per simulated second, simulated
+   seconds per wall second, and the CPU ratios native / pythonfmu and C / Python.
 
 Besides wall time, the CPU seconds of the batch process and its workers are counted
 (``getrusage``): on a machine shared with other jobs the wall-clock speedup measures the load, while
@@ -42,7 +47,7 @@ Figures: ``s_per_sim_s_per_worker`` = wall x workers / simulated seconds (settle
 simulates it), for (1) and (3); ``speedup_2_workers`` = wall(1) / wall(3) (and for (4)). Targets:
 <= 0.5 s per simulated second per worker, >= 1.85x from 2 workers. The machine may be shared: the
 ratios are measured in one run; absolute seconds move with the load. ``--only memory,setup`` runs
-only those parts (any of throughput, breakdown, memory, setup). Ends with one JSON line.
+only those parts (any of throughput, breakdown, memory, setup, builds). Ends with one JSON line.
 """
 
 from __future__ import annotations
@@ -220,6 +225,45 @@ def setup_case(fmu_dir: Path, rounds: int = 3) -> dict:
     return best
 
 
+def builds_case(args, faults, fmu_dir: Path, tmp: Path) -> dict:
+    """Part 9: one-worker batches of the same grid per (FMU build, master loop); printed and as figures."""
+    from cosim.cli import main as cli_main
+    from cosim.rig_loop import LOOP_ENV
+
+    native_dir = tmp / "native_fmus"
+    if cli_main(["build-fmu", "--native", "--out", str(native_dir)]) != 0:
+        raise RuntimeError("gear-cosim build-fmu --native failed")
+    scenarios = grid(faults, args.builds_seeds, args.duration, args.settle)
+    sim = len(scenarios) * (args.duration + args.settle)
+    old = os.environ.get(LOOP_ENV)
+    res = {}
+    try:
+        for build, folder in (("pythonfmu", fmu_dir), ("native", native_dir)):
+            for loop in ("python", "c"):
+                os.environ[LOOP_ENV] = loop
+                res[(build, loop)] = timed_batch(scenarios, 1, folder, tmp, f"builds_{build}_{loop}")
+    finally:
+        if old is None:
+            os.environ.pop(LOOP_ENV, None)
+        else:
+            os.environ[LOOP_ENV] = old
+    print(f"builds x loops: {len(scenarios)} scenarios of {args.duration:g} s (+{args.settle:g} s settle), one worker:")
+    table = {}
+    for (build, loop), (wall, cpu) in res.items():
+        table[f"{build}+{loop}"] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+                                    "cpu_s_per_sim_s": round(cpu / sim, 4), "sim_s_per_wall_s": round(sim / wall, 3)}
+        print(f"  {build:>9} FMUs, {loop:>6} loop: {wall:6.1f} s wall, {cpu:6.1f} CPU s, {cpu / sim:.3f} CPU s per "
+              f"simulated s, {sim / wall:.2f} simulated s per wall s")
+    ratios = {f"native/pythonfmu ({lp} loop)": res[("native", lp)][1] / res[("pythonfmu", lp)][1]
+              for lp in ("python", "c")}
+    ratios.update({f"c/python ({b} FMUs)": res[(b, "c")][1] / res[(b, "python")][1] for b in ("pythonfmu", "native")})
+    ratios["native+c / pythonfmu+python"] = res[("native", "c")][1] / res[("pythonfmu", "python")][1]
+    for k, v in ratios.items():
+        print(f"  CPU ratio {k}: {v:.3f}")
+    return {"builds_scenarios": len(scenarios), "builds_loops": table,
+            "builds_cpu_ratios": {k: round(v, 4) for k, v in ratios.items()}}
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["--memory-child"]:
@@ -231,14 +275,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=4, help="seeds per fault (4)")
     ap.add_argument("--memory-pinions", type=int, default=60, help="distinct pinions of the memory case (60)")
     ap.add_argument("--memory-duration", type=float, default=1.0, help="seconds per memory-case scenario (1.0)")
-    ap.add_argument("--only", default="throughput,breakdown,memory,setup",
-                    help="parts to run (default all): throughput, breakdown, memory, setup")
+    ap.add_argument("--only", default="throughput,breakdown,memory,setup,builds",
+                    help="parts to run (default all): throughput, breakdown, memory, setup, builds")
+    ap.add_argument("--builds-seeds", type=int, default=1, help="seeds per fault of the builds x loops part (1)")
     ap.add_argument("--fmu-dir", default=None, help="FMU folder (default: the per-user cache)")
     args = ap.parse_args(argv)
     parts_on = set(args.only.split(","))
-    unknown = parts_on - {"throughput", "breakdown", "memory", "setup"}
+    unknown = parts_on - {"throughput", "breakdown", "memory", "setup", "builds"}
     if unknown:
-        ap.error(f"--only: unknown part(s) {sorted(unknown)}; allowed: throughput, breakdown, memory, setup")
+        ap.error(f"--only: unknown part(s) {sorted(unknown)}; allowed: throughput, breakdown, memory, setup, builds")
     faults = args.faults.split(",")
     fmu_dir = resolve_fmu_dir(args.fmu_dir)
     figures: dict = {"benchmark": "batch"}
@@ -276,6 +321,8 @@ def main(argv=None) -> int:
                             "setup_imports_s": round(su["imports_s"], 3),
                             "setup_import_numpy_process_s": round(su["import_numpy_process_s"], 3),
                             "setup_heavy_imports": su["heavy_imports"]})
+        if "builds" in parts_on:
+            figures.update(builds_case(args, faults, fmu_dir, tmp))
         if "throughput" in parts_on or "breakdown" in parts_on:
             figures.update(throughput(args, faults, fmu_dir, tmp, "throughput" in parts_on,
                                       "breakdown" in parts_on))
