@@ -950,7 +950,7 @@ def fmu_guids(fmu_dir: str | os.PathLike | None) -> dict[str, str]:
     out: dict[str, str] = {}
     if fmu_dir is None or not Path(fmu_dir).is_dir():
         return out
-    for f in sorted(Path(fmu_dir).glob("*.fmu")):
+    for f in _run_fmus(fmu_dir):
         with contextlib.suppress(Exception):
             with zipfile.ZipFile(f) as z:
                 root = ET.fromstring(z.read("modelDescription.xml"))
@@ -964,7 +964,15 @@ def fmu_checksums(fmu_dir: str | os.PathLike | None) -> dict[str, str]:
     the same version built twice (the cache, ``build-fmu --out``, another machine) has the same."""
     if fmu_dir is None or not Path(fmu_dir).is_dir():
         return {}
-    return {f.stem: ds.sha256_file(f) for f in sorted(Path(fmu_dir).glob("*.fmu")) if f.is_file()}
+    return {f.stem: ds.sha256_file(f) for f in _run_fmus(fmu_dir) if f.is_file()}
+
+
+def _run_fmus(fmu_dir: str | os.PathLike) -> list[Path]:
+    """The `.fmu` files of `fmu_dir` a batch runs: all but ``GearRig.fmu``, the rig as one FMU over the
+    same three (`cosim.rig_fmu`), which the master does not run."""
+    from cosim.rig_fmu import FMU_NAME
+
+    return [f for f in sorted(Path(fmu_dir).glob("*.fmu")) if f.name != FMU_NAME]
 
 
 def other_fmus(old: dict | None, sums: dict[str, str], guids: dict[str, str]) -> bool:

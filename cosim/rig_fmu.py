@@ -145,23 +145,37 @@ def build_rig_fmu(ssp_path: os.PathLike | str, out_path: os.PathLike | str | Non
 
     xml = _model_description(guid, resolved, speed, load, load_hi, topology,
                              needs_tool=any(mds[n].coSimulation.needsExecutionTool for n in names))
+    entries = {"modelDescription.xml": xml.encode(), f"binaries/linux64/{MODEL_IDENTIFIER}.so": binary.read_bytes(),
+               "resources/rig.txt": config.encode()}
+    for n in names:
+        with zipfile.ZipFile(fmus[n]) as inner:
+            for item in inner.infolist():
+                if not item.is_dir():
+                    entries[f"resources/{n}/{item.filename}"] = inner.read(item)
+    _write_zip(entries, out_path)
+    return out_path
+
+
+def _write_zip(entries: dict[str, bytes], out_path: Path) -> None:
+    """The archive as the project's FMUs are written (docs/fmu.md, "FMU identity"): entries sorted,
+    dated `gearte_export.ZIP_DATE`, mode 0755 for binaries and 0644 else, so the same FMUs give the
+    same bytes; to a temporary name, then renamed (a reader never sees half a file)."""
+    from gearte_export import ZIP_DATE
+
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_name(f".{out_path.name}.{os.getpid()}.tmp")
     try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", xml)
-            z.write(binary, f"binaries/linux64/{MODEL_IDENTIFIER}.so")
-            z.writestr("resources/rig.txt", config)
-            for n in names:
-                with zipfile.ZipFile(fmus[n]) as inner:
-                    for item in inner.infolist():
-                        if not item.is_dir():
-                            z.writestr(f"resources/{n}/{item.filename}", inner.read(item))
+        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=9) as z:
+            for name in sorted(entries):
+                info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+                binary = "binaries/" in name or name.endswith((".so", ".dll", ".dylib"))
+                info.external_attr = (0o100755 if binary else 0o100644) << 16
+                info.create_system, info.compress_type = 3, zipfile.ZIP_DEFLATED
+                z.writestr(info, entries[name], compresslevel=9)
         os.replace(tmp, out_path)
     finally:
         if tmp.exists():
             tmp.unlink()
-    return out_path
 
 
 def _model_description(guid, channels, speed, load, load_hi, topology, needs_tool: bool) -> str:

@@ -167,3 +167,19 @@ def test_gearrig_fmu_refuses_bad_values_naming_them(fmu_dir, tmp_path):
     assert "fmi2GetReal: unknown value reference 999" in log.text()
     s.terminate()
     s.freeInstance()
+
+
+def test_gearrig_fmu_is_the_same_bytes_when_built_again(fmu_dir, tmp_path):
+    """As every FMU of the project (docs/fmu.md, "FMU identity"): no build time or path inside, so the
+    same SSP gives the same file and GUID; another bound value gives another GUID."""
+    import hashlib
+
+    a = rig_fmu.build_rig_fmu(fmu_dir / "GearRig.ssp", tmp_path / "a" / "GearRig.fmu")
+    b = rig_fmu.build_rig_fmu(fmu_dir / "GearRig.ssp", tmp_path / "b" / "GearRig.fmu")
+    c = rig_fmu.build_rig_fmu(fmu_dir / "GearRig.ssp", tmp_path / "c" / "GearRig.fmu",
+                              parameters={"gear.fault": "pitting"})
+    digest = [hashlib.sha256(p.read_bytes()).hexdigest() for p in (a, b, c)]
+    assert digest[0] == digest[1] != digest[2]
+    guids = [read_model_description(str(p)).guid for p in (a, b, c)]
+    assert guids[0] == guids[1] != guids[2]
+    assert (fmu_dir / "GearRig.fmu").is_file()        # build_fmus writes it beside GearRig.ssp
