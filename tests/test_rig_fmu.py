@@ -183,3 +183,62 @@ def test_gearrig_fmu_is_the_same_bytes_when_built_again(fmu_dir, tmp_path):
     guids = [read_model_description(str(p)).guid for p in (a, b, c)]
     assert guids[0] == guids[1] != guids[2]
     assert (fmu_dir / "GearRig.fmu").is_file()        # build_fmus writes it beside GearRig.ssp
+
+
+def test_gearrig_fmu_hostile_hosts_and_a_failing_component(fmu_dir, tmp_path):
+    """A wrong GUID (NULL, with the message), a folder whose name holds a space and a literal "%20"
+    (the components' resource URIs are percent-encoded), two instances stepped in turn (each as if
+    alone), a step after fmi2Terminate, and a component that refuses its parameter: its own message
+    reaches the host's logger, prefixed with the component's name."""
+    from fmpy import extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from native_fmu_runs import Logged
+
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    md = read_model_description(str(fmu))
+    log = Logged()
+    s = FMU2Slave(guid="{not-this-one}", unzipDirectory=extract(str(fmu), str(tmp_path / "g")),
+                  modelIdentifier="GearRig", instanceName="g")
+    with pytest.raises(Exception):
+        s.instantiate(callbacks=log.callbacks, loggingOn=False)
+    assert f"wrong GUID {{not-this-one}} (this GearRig is {md.guid})" in log.text()
+
+    def run(name, folder, steps, load=None):
+        s, log = _instance(fmu, folder, name)
+        s.setupExperiment(startTime=0.0)
+        if load is not None:
+            s.setReal([rig_fmu.VR_LOAD], [load])
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        return s, log
+
+    te_vr = 2 + [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"].index("TE")
+    alone, _ = run("alone", tmp_path / "with space %20 dir", 0)
+    a, _ = run("a", tmp_path, 0)
+    b, _ = run("b", tmp_path, 0, load=20.0)
+    te = {"alone": [], "a": [], "b": []}
+    for k in range(100):
+        for key, s in (("alone", alone), ("a", a), ("b", b)):
+            s.doStep(k * 1e-4, 1e-4)
+            te[key].append(s.getReal([te_vr])[0])
+    assert te["a"] == te["alone"] and te["b"] != te["a"]
+    for s in (alone, a, b):
+        s.terminate()
+    with pytest.raises(FMICallException):
+        a.doStep(0.01, 1e-4)
+    for s in (alone, a, b):
+        s.freeInstance()
+
+    bad = rig_fmu.build_rig_fmu(fmu_dir / "GearRig.ssp", tmp_path / "bad" / "GearRig.fmu",
+                                parameters={"gear.zeta_mesh": 5.0})
+    s, log = _instance(bad, tmp_path / "bad", "bad")
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    with pytest.raises(FMICallException):
+        s.exitInitializationMode()
+    assert "gear: exitInitializationMode: parameter zeta_mesh must be in [0, 2], got 5.0" in log.text()
+    assert "gear (GearPair): fmi2ExitInitializationMode returned status 3" in log.text()
+    s.freeInstance()

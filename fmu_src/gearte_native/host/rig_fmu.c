@@ -232,6 +232,41 @@ static int uri_to_path(const char *uri, char *out, size_t size) {
     return n > 0;
 }
 
+/* "file://" + path percent-encoded (every byte outside A-Z a-z 0-9 - . _ ~ /; Windows: \ as /), as an
+ * FMU's fmuResourceLocation (tail appended, encoded likewise); 0 if it does not fit */
+static int path_to_uri(const char *path, const char *tail, char *out, size_t size) {
+    static const char hex[] = "0123456789ABCDEF";
+    size_t n = 0;
+    const char *parts[2];
+    int i;
+    parts[0] = path;
+    parts[1] = tail;
+    if (size < 9) return 0;
+    memcpy(out, path[0] == '/' ? "file://" : "file:///", path[0] == '/' ? 7 : 8);
+    n = path[0] == '/' ? 7 : 8;
+    for (i = 0; i < 2; i++) {
+        const unsigned char *p = (const unsigned char *)parts[i];
+        for (; *p; p++) {
+            int plain = (*p >= 'A' && *p <= 'Z') || (*p >= 'a' && *p <= 'z') || (*p >= '0' && *p <= '9') ||
+                        *p == '-' || *p == '.' || *p == '_' || *p == '~' || *p == '/';
+#if defined(_WIN32)
+            if (*p == '\\') { if (n + 1 >= size) return 0; out[n++] = '/'; continue; }
+#endif
+            if (plain) {
+                if (n + 1 >= size) return 0;
+                out[n++] = (char)*p;
+            } else {
+                if (n + 3 >= size) return 0;
+                out[n++] = '%';
+                out[n++] = hex[*p >> 4];
+                out[n++] = hex[*p & 15];
+            }
+        }
+    }
+    out[n] = 0;
+    return 1;
+}
+
 /* --------------------------------------------------------------------------------- configuration */
 
 static size_t slot_of(Rig *r, int ci, fmi2ValueReference vr, int integer) {
@@ -401,7 +436,12 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
             free_rig(r);
             return NULL;
         }
-        snprintf(uri, sizeof uri, "file://%s%s/%s/resources", resources[0] == '/' ? "" : "/", resources, c->name);
+        snprintf(inst, sizeof inst, "/%s/resources", c->name);
+        if (!path_to_uri(resources, inst, uri, sizeof uri)) {
+            rig_log(r, fmi2Error, "logStatusError", "%s: the resource path is too long", c->name);
+            free_rig(r);
+            return NULL;
+        }
         snprintf(inst, sizeof inst, "%s.%s", r->instance_name, c->name);
         c->c = c->instantiate(inst, fmi2CoSimulation, c->guid, uri, &c->callbacks, fmi2False, logging_on);
         if (!c->c) {
@@ -545,8 +585,9 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real H, fmi2B
     (void)no_prior;
     if (!r) return fmi2Error;
     if (r->state != STEPPING) {
-        rig_log(r, fmi2Error, "logStatusError", "fmi2DoStep called %s", r->state == FAILED
-                ? "after an error" : "outside step mode (call fmi2ExitInitializationMode first)");
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DoStep called %s", r->state == FAILED ? "after an error"
+                : r->state == TERMINATED ? "after fmi2Terminate"
+                : "before fmi2ExitInitializationMode");
         return fmi2Error;
     }
     n_real = H / r->h;
