@@ -242,3 +242,31 @@ def test_gearrig_fmu_hostile_hosts_and_a_failing_component(fmu_dir, tmp_path):
     assert "gear: exitInitializationMode: parameter zeta_mesh must be in [0, 2], got 5.0" in log.text()
     assert "gear (GearPair): fmi2ExitInitializationMode returned status 3" in log.text()
     s.freeInstance()
+
+
+@pytest.mark.parametrize("edit, line", [
+    (lambda t: t + "wobble 1\n", "not understood"),
+    (lambda t: t + "bind 9 R 0 1.0\n", "not understood"),                    # no component 9
+    (lambda t: t + "".join(f"output R 2 {1000 + i}\n" for i in range(70)), "not understood"),  # > 64 outputs
+    (lambda t: t + "output R 2 0\n" * 600, "not understood"),                # > 512 own outputs
+    (lambda t: t.replace("step_s ", "step_s -"), "not understood"),
+])
+def test_gearrig_fmu_refuses_a_damaged_rig_txt(fmu_dir, tmp_path, edit, line):
+    """resources/rig.txt edited by hand: fmi2Instantiate returns NULL with the line that is wrong,
+    never reads or writes past its tables."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from native_fmu_runs import Logged
+
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    md = read_model_description(str(fmu))
+    folder = extract(str(fmu), str(tmp_path / "x"))
+    txt = __import__("pathlib").Path(folder) / "resources" / "rig.txt"
+    txt.write_text(edit(txt.read_text()))
+    log = Logged()
+    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="GearRig", instanceName="x")
+    with pytest.raises(Exception):
+        s.instantiate(callbacks=log.callbacks, loggingOn=False)
+    assert "rig.txt, line" in log.text() and line in log.text(), log.text()

@@ -52,6 +52,7 @@ FMI2_EXPORT const char *gearte_native_source_sha256(void);
 const char *gearte_native_source_sha256(void) { return GEARTE_SOURCE_SHA256; }
 
 #define MAX_COMPONENTS 8
+#define MAX_FETCH 64    /* outputs read from one component after its step */
 #define MAX_ITEMS 512
 #define TEXT_SIZE 4096
 #define RESOURCES_SIZE 3072   /* the resources folder's path; TEXT_SIZE holds it plus a component's names */
@@ -92,10 +93,10 @@ typedef struct {
     fmi2CallbackFunctions callbacks;
     /* after each step: Real outputs fetched into slots, Integer outputs into islots */
     size_t n_fetch, n_ifetch;
-    fmi2ValueReference fetch_vr[64], ifetch_vr[64];
-    size_t fetch_slot[64], ifetch_slot[64];
-    double fetched[64];
-    int ifetched[64];
+    fmi2ValueReference fetch_vr[MAX_FETCH], ifetch_vr[MAX_FETCH];
+    size_t fetch_slot[MAX_FETCH], ifetch_slot[MAX_FETCH];
+    double fetched[MAX_FETCH];
+    int ifetched[MAX_FETCH];
 } Comp;
 
 typedef struct { int ci; char type; fmi2ValueReference vr; double real; int integer; char *text; } Bind;
@@ -269,12 +270,14 @@ static int path_to_uri(const char *path, const char *tail, char *out, size_t siz
 
 /* --------------------------------------------------------------------------------- configuration */
 
+/* the slot holding output vr of component ci (a new one if needed); (size_t)-1 when full */
 static size_t slot_of(Rig *r, int ci, fmi2ValueReference vr, int integer) {
     Comp *c = &r->comps[ci];
     size_t i;
     if (integer) {
         for (i = 0; i < c->n_ifetch; i++)
             if (c->ifetch_vr[i] == vr) return c->ifetch_slot[i];
+        if (c->n_ifetch >= MAX_FETCH || r->n_islots >= MAX_ITEMS) return (size_t)-1;
         c->ifetch_vr[c->n_ifetch] = vr;
         c->ifetch_slot[c->n_ifetch] = r->n_islots;
         c->n_ifetch++;
@@ -282,6 +285,7 @@ static size_t slot_of(Rig *r, int ci, fmi2ValueReference vr, int integer) {
     }
     for (i = 0; i < c->n_fetch; i++)
         if (c->fetch_vr[i] == vr) return c->fetch_slot[i];
+    if (c->n_fetch >= MAX_FETCH || r->n_slots >= MAX_ITEMS) return (size_t)-1;
     c->fetch_vr[c->n_fetch] = vr;
     c->fetch_slot[c->n_fetch] = r->n_slots;
     c->n_fetch++;
@@ -357,15 +361,19 @@ static int read_config(Rig *r, const char *resources) {
             if (ok) {
                 cn->dst = ci; cn->dst_vr = vr; cn->src = src; cn->src_vr = vr2;
                 cn->slot = slot_of(r, src, vr2, 0);
-                r->n_conns++;
+                ok = cn->slot != (size_t)-1;
+                if (ok) r->n_conns++;
             }
         } else if (!strcmp(word, "output")) {
             ok = sscanf(line + n, " %c %d %u", &type, &ci, &vr) == 3 && ci >= 0 && ci < r->n_comps &&
                  (type == 'R' || type == 'I');
-            if (ok && type == 'R') r->out_slot[r->n_out++] = slot_of(r, ci, vr, 0);
-            else if (ok) r->iout_slot[r->n_iout++] = slot_of(r, ci, vr, 1);
+            if (ok) {
+                const size_t slot = slot_of(r, ci, vr, type == 'I');
+                ok = slot != (size_t)-1 && (type == 'R' ? r->n_out : r->n_iout) < MAX_ITEMS;
+                if (ok && type == 'R') r->out_slot[r->n_out++] = slot;
+                else if (ok) r->iout_slot[r->n_iout++] = slot;
+            }
         } else ok = 0;
-        if (r->n_slots > MAX_ITEMS - 1 || r->n_islots > MAX_ITEMS - 1) ok = 0;
     }
     fclose(f);
     if (!ok) rig_log(r, fmi2Error, "logStatusError", "%s, line %d: not understood", path, lineno);
