@@ -161,3 +161,18 @@ def test_c_loop_refuses_a_plan_that_does_not_fit_its_arrays():
                               [(1, 1, 1, 1, 1)], rec, irec)
     with pytest.raises(ValueError, match="do not fit a record of 4 rows"):
         loop.run(0, 4, 0.0, 1e-4)
+
+
+def test_under_sanitize_check_the_sanitized_loop_and_rig_fmu_run():
+    """sanitize_check.sh puts an ASan/UBSan copy of gearte_native first: the loop and GearRig.fmu's
+    binary must come from it (else the check would test the committed builds)."""
+    import os
+    from pathlib import Path
+
+    from cosim import rig_fmu
+
+    where = os.environ.get("GEARTE_SANITIZED_NATIVE")
+    if not where:
+        pytest.skip("not under fmu_src/gearte_native/sanitize_check.sh")
+    root = Path(where).resolve()
+    assert root in rig_loop.library_path().parents and root in rig_fmu.binary_path().parents

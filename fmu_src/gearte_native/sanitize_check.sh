@@ -2,7 +2,8 @@
 # Run the native FMUs' tests against -fsanitize=address,undefined builds of their C sources; exit
 # non-zero on any sanitizer finding or failing test. Maintainers' check after changing the C (needs gcc
 # with its ASan/UBSan runtimes). The committed binaries are not touched: the sanitizer builds (the
-# FMUs' linux64 libraries, the C host, the RNG and stiffness test libraries, stamped with the same
+# FMUs' linux64 libraries, the C host, the RNG and stiffness test libraries, the master's step loop and
+# GearRig.fmu's binary, stamped with the same
 # source hash and GUIDs) go into a temporary copy of gearte_native, put first on PYTHONPATH
 # (tests/test_native_fmu.py checks that it is the copy that runs).
 #
@@ -39,11 +40,16 @@ gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/src" -o "$OUT/
 gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \
     -o "$OUT/libgearte_stiffness.so" "$HERE"/GearPair/*.c "$HERE/src/rng.c" "$HERE/host/stiffness_exports.c" -lm
 gcc $SAN -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/gearte_host" "$HERE/host/gearte_host.c" -ldl -lm
+gcc $SAN -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/libgearte_rigloop.so" \
+    "$HERE/host/rig_loop.c"
+gcc $SAN -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/GearRig.so" \
+    "$HERE/host/rig_fmu.c" -ldl -lm
 [ $# -gt 0 ] || set -- "$ROOT/tests/test_native_fmu.py" "$ROOT/tests/test_native_host.py" \
     "$ROOT/tests/test_native_rng.py" "$ROOT/tests/test_native_stiffness.py" \
     "$ROOT/tests/test_native_faults.py" "$ROOT/tests/test_native_gaps.py" \
     "$ROOT/tests/test_native_specimens.py" "$ROOT/tests/test_native_exact_step.py" \
     "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" "$ROOT/tests/test_native_housing.py" \
+    "$ROOT/tests/test_rig_loop.py" "$ROOT/tests/test_rig_fmu.py" \
     -k "not win64"
 cd "$ROOT"
 rc=0
