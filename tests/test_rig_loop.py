@@ -34,8 +34,8 @@ def native_dir(tmp_path_factory, fmu_dir):
     return out
 
 
-def _run(topology, fmus, loop, n_steps, **params):
-    with master.Master(topology, fmus, parameters=params, loop=loop) as m:
+def _run(topology, fmus, loop, n_steps, coupling="gauss-seidel", **params):
+    with master.Master(topology, fmus, parameters=params, loop=loop, coupling=coupling) as m:
         assert m.loop == loop
         m.initialise()
         rec = m.run(n_steps).copy()
@@ -54,6 +54,17 @@ def test_c_loop_gives_the_python_loops_arrays_bit_for_bit(which, fmu_dir, native
     assert np.array_equal(py[1], c[1])
     assert py[2] == c[2]
     assert np.std(c[0][100:, 0]) > 0       # a real run, not zeros
+
+
+def test_c_loop_gives_the_python_loops_arrays_under_jacobi_coupling(fmu_dir):
+    """Jacobi: every input from the step's start row (the plan's runs all read row k)."""
+    topology, fmus = extract_ssp(fmu_dir / "GearRig.ssp")
+    params = rig_parameters(fault="broken", load_Nm=10.0)
+    py = _run(topology, fmus, "python", 200, coupling="jacobi", **params)
+    c = _run(topology, fmus, "c", 200, coupling="jacobi", **params)
+    gs = _run(topology, fmus, "c", 200, **params)
+    assert np.array_equal(py[0], c[0]) and np.array_equal(py[1], c[1])
+    assert not np.array_equal(c[0], gs[0])          # the coupling does change the run
 
 
 def test_c_loop_chunks_give_the_same_arrays(fmu_dir, monkeypatch):
