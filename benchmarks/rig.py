@@ -5,7 +5,8 @@ Beside it, in the same run and with the same master, the same topology and the s
 channels, the floor: three EMPTY pythonfmu FMUs with exactly the rig FMUs' interfaces (generated
 here from their model descriptions; ``do_step`` returns at once). The floor is what the FMI calls
 themselves cost (3 x setReal/doStep/getReal per step through pythonfmu), so the ratio tells how much
-the models' own work adds.
+the models' own work adds. Both run under the master's default step loop (C; ``GEARTE_RIG_LOOP=python``
+for the Python one).
 
     python benchmarks/rig.py [--fmu-dir build/fmu] [--repeats 5] [--sim-s 1.0] [--all-on] [--builds-only]
 
