@@ -64,6 +64,7 @@ import numpy as np
 from cosim import dataset as ds
 from cosim import scatter as _scatter
 from cosim import sensors
+from cosim.scenario import Scenario
 from cosim.ssp import RIG_STEP_RANGE_S
 
 logger = logging.getLogger(__name__)
@@ -286,8 +287,9 @@ def _specimen_units(obj: dict[str, Any], values: dict[str, list[Any]], problems:
     return units
 
 
-def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
-    """Validate a grid (the parsed TOML object) and return its scenarios' canonical parameters.
+def expand_grid(obj: dict[str, Any]) -> list[Scenario]:
+    """Validate a grid (the parsed TOML object) and return its scenarios (`cosim.scenario.Scenario`,
+    normalised here once: the batch, its workers and the dataset writer share them).
 
     Crossed keys (top level): preset, fault, speed_rpm, load_Nm, duration_s, seed, residual_drag_Nm,
     accuracy_grade, pinion_specimen, gear_specimen, mounting, tip_relief_um, tip_relief_length_mm,
@@ -305,19 +307,22 @@ def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
     Table ``[housing]`` (`HOUSING_KEYS`): the housing modes as text (an impact-hammer fit,
     `gearte_physics.housing.MODES_GRAMMAR`), the coupling and the accelerometer's sensitivity, for
     every scenario (the id gets a ``-hs<hash>`` suffix).
+    Key ``fmu_build`` (one value, `cosim.fmus.FMU_BUILDS`): the FMU build the grid runs on (default
+    `cosim.fmus.DEFAULT_FMU_BUILD`), carried by each scenario as a run setting (`Scenario.fmu_build`),
+    not a parameter: it changes neither the ids nor the params.
     Raises GridError listing every problem (unknown key, unknown fault word, impossible value,
     duplicate scenario).
     """
     if not isinstance(obj, dict):
         raise GridError(f"grid must be a table of keys, got {type(obj).__name__}")
     problems: list[str] = []
-    allowed = set(GRID_KEYS) | {"options", "specimens", "baseline_seeds", "scatter", "housing"}
+    allowed = set(GRID_KEYS) | {"options", "specimens", "baseline_seeds", "scatter", "housing", "fmu_build"}
     for k in obj:
         if k not in allowed:
             close = difflib.get_close_matches(k, sorted(allowed), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             problems.append(f"{k}: unknown grid key{hint}; allowed: {', '.join(GRID_KEYS)}, "
-                            f"[[specimens]], [options], [scatter], [housing]")
+                            f"baseline_seeds, fmu_build, [[specimens]], [options], [scatter], [housing]")
     options = dict(OPTION_DEFAULTS)
     opt_obj = obj.get("options", {})
     if not isinstance(opt_obj, dict):
@@ -351,6 +356,14 @@ def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
     housing = housing_table(obj.get("housing", {}), problems)
     if housing:
         options["housing"] = housing
+    if "fmu_build" in obj:          # one build per grid: a dataset is made by one FMU set
+        from cosim.fmus import fmu_build_problem
+
+        why = fmu_build_problem(obj["fmu_build"])
+        if why:
+            problems.append(why + (" (one build per grid)" if isinstance(obj["fmu_build"], list) else ""))
+        else:
+            options["fmu_build"] = obj["fmu_build"]
 
     values: dict[str, list[Any]] = {}
     for k in GRID_KEYS:
@@ -406,8 +419,8 @@ def expand_grid(obj: dict[str, Any]) -> list[dict[str, Any]]:
         for preset in values["preset"]:
             for unit in units:
                 for combo in itertools.product(*(values[k] for k in rest)):
-                    p = ds.normalise_params({"preset": preset, **unit, **dict(zip(rest, combo)), **options})
-                    sid = ds.scenario_id(p)
+                    p = Scenario.from_params({"preset": preset, **unit, **dict(zip(rest, combo)), **options})
+                    sid = p.id
                     raw = dict(zip(rest, combo))
                     if sid in seen and seen[sid] == p and float(raw["tip_relief_um"]) == 0.0 and any(
                             raw[k] != ds.RELIEF_PARAMS[k] for k in ("tip_relief_length_mm", "tip_relief_shape")):
@@ -446,7 +459,7 @@ def _baseline_key(params: dict[str, Any]) -> tuple:
     return tuple(sorted((k, frozen(v)) for k, v in params.items() if k not in BASELINE_EXCLUDED))
 
 
-def add_baselines(scenarios: list[dict[str, Any]], seeds: Any, problems: list[str]) -> list[dict[str, Any]]:
+def add_baselines(scenarios: list[Scenario], seeds: Any, problems: list[str]) -> list[Scenario]:
     """Grid key ``baseline_seeds``: each scenario gets healthy repeats of itself as its baseline.
 
     For every distinct (preset, specimens, mounting, speed, load, duration, options) of `scenarios`,
@@ -477,22 +490,20 @@ def add_baselines(scenarios: list[dict[str, Any]], seeds: Any, problems: list[st
     for p in scenarios:
         key = _baseline_key(p)
         if key not in added:
-            reps = [ds.normalise_params({**p, "fault": "healthy", "seed": s}) for s in good]
-            reps = [{k: v for k, v in r.items() if k != "baseline_of"} for r in reps]
-            added[key] = reps
-        out.append({**p, "baseline_of": ds.scenario_id(added[key][0])})
-    ids = {ds.scenario_id(p) for p in out}
+            added[key] = [p.replace(fault="healthy", seed=s, baseline_of=None) for s in good]
+        out.append(dataclasses.replace(p, baseline_of=added[key][0].id))   # no derived field changes
+    ids = {p.id for p in out}
     for reps in added.values():
         for r in reps:
-            if ds.scenario_id(r) in ids:
-                problems.append(f"baseline {ds.scenario_id(r)} is also a scenario of the grid")
+            if r.id in ids:
+                problems.append(f"baseline {r.id} is also a scenario of the grid")
                 return scenarios
             out.append(r)
     return out
 
 
-def load_grid(path: str | os.PathLike) -> list[dict[str, Any]]:
-    """Read and validate a grid TOML file (docs/batch.md); returns the scenarios' parameters."""
+def load_grid(path: str | os.PathLike) -> list[Scenario]:
+    """Read and validate a grid TOML file (docs/batch.md); returns its scenarios (`expand_grid`)."""
     from ._toml import tomllib
 
     p = Path(path)
@@ -562,7 +573,7 @@ def gear_teeth(preset: str) -> tuple[int, int]:
         return {"rig": (50, 150), "table2": (19, 48)}[preset]
 
 
-def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
+def scenario_arrays(rig_out: dict[str, np.ndarray], params: Scenario | dict[str, Any]
                     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Rig outputs → dataset arrays (channels of docs/dataset.md) and the extra meta entries.
 
@@ -576,7 +587,7 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
     accelerometer gain, noise and quantisation, the counter clock's error), drawn from the seed and
     recorded in the meta.
     """
-    p = ds.normalise_params(params)
+    p = Scenario.of(params)
     run_scatter, run_draw = scatter_of(p)
     missing = [k for k in ("time_s", "theta_in", "theta_out") if k not in rig_out]
     if "ay_p" not in rig_out and "a_housing" not in rig_out:
@@ -595,17 +606,17 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
         channel, unit = ds.RIG_CHANNELS.get(name, (name, "unknown"))
         arrays[channel], units[channel] = a, unit
     arrays["time_s"] = arrays["time_s"] - arrays["time_s"][0]
-    z1, z2 = gear_teeth(p["preset"])
-    rng = np.random.default_rng(p["seed"])
+    z1, z2 = gear_teeth(p.preset)
+    rng = np.random.default_rng(p.seed)
     off_in, off_out = (float(x) for x in rng.uniform(-0.5, 0.5, 2))
-    cpr = sensors.QUADRATURE * p["encoder_ppr"]
-    m_in, m_out = sensors.encoder_mountings(p["mounting"]) if p["encoder_errors"] else (None, None)
+    cpr = sensors.QUADRATURE * p.encoder_ppr
+    m_in, m_out = sensors.encoder_mountings(p.mounting) if p.encoder_errors else (None, None)
     enc = sensors.encoders(arrays["theta_in_rad"], arrays["theta_out_rad"], z1, z2, counts_per_rev=cpr,
-                           offset_in_counts=off_in, offset_out_counts=off_out, fs_hz=1.0 / p["step_s"],
+                           offset_in_counts=off_in, offset_out_counts=off_out, fs_hz=1.0 / p.step_s,
                            mounting_in=m_in, mounting_out=m_out, clock_hz=_scatter.timer_clock_hz(run_draw))
     for k in ds.ENCODER_CHANNELS:
         arrays[k], units[k] = enc[k], ds.UNITS[k]
-    fs = 1.0 / p["step_s"]
+    fs = 1.0 / p.step_s
     measures = "a_housing" if "a_housing" in arrays else "ay_p"
     acc_kw = _scatter.accelerometer_kwargs(run_scatter, run_draw)
     sens = accel_sensitivity_of(p)
@@ -616,7 +627,7 @@ def scenario_arrays(rig_out: dict[str, np.ndarray], params: dict[str, Any]
     extra = {"fs_hz": fs, "accel_fs_hz": sensors.ACCEL_FS_HZ, "z1": z1, "z2": z2, "units": units,
              "encoder_counts_per_rev": cpr,
              "encoder_offset_counts": {"in": off_in, "out": off_out},
-             "encoder_mounting": None if m_in is None else {"mounting": p["mounting"], "in": m_in.to_dict(),
+             "encoder_mounting": None if m_in is None else {"mounting": p.mounting, "in": m_in.to_dict(),
                                                             "out": m_out.to_dict()},
              "te_sign": "TE = theta_in*z1/z2 - theta_out (> 0: output lags)",
              "run_scatter": None if run_draw is None else {"magnitudes": run_scatter.to_dict(),
@@ -721,10 +732,10 @@ def housing_seat_problem(preset: str, modes_text: str) -> str | None:
     return f"{why} (preset {preset})" if why else None
 
 
-def housing_gear_values(params: dict[str, Any]) -> dict[str, Any]:
+def housing_gear_values(params: Scenario | dict[str, Any]) -> dict[str, Any]:
     """GearPair parameters of a scenario's ``[housing]`` table: ``housing_modes`` and ``housing``
     (2 for one-way); {} without the table (the FMU's defaults: two-way, default modes)."""
-    h = ds.normalise_params(params).get("housing") or {}
+    h = dict(Scenario.of(params).housing)
     out: dict[str, Any] = {}
     if "modes" in h:
         out["housing_modes"] = h["modes"]
@@ -733,36 +744,37 @@ def housing_gear_values(params: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def accel_sensitivity_of(params: dict[str, Any]) -> float:
+def accel_sensitivity_of(params: Scenario | dict[str, Any]) -> float:
     """The accelerometer's sensitivity of a scenario (V per m/s²): its ``[housing]`` value or the paper's."""
-    h = ds.normalise_params(params).get("housing") or {}
+    h = dict(Scenario.of(params).housing)
     return float(h.get("accel_sensitivity_V_per_m_per_s2", sensors.ACCEL_SENSITIVITY_V_PER_M_PER_S2))
 
 
-def scatter_of(params: dict[str, Any]) -> tuple[_scatter.RunScatter, _scatter.RunDraw | None]:
+def scatter_of(params: Scenario | dict[str, Any]) -> tuple[_scatter.RunScatter, _scatter.RunDraw | None]:
     """The run-to-run scatter of a scenario (`RunScatter.rig`, with the grid's ``[scatter]``
     magnitudes, when `run_scatter`; else none) and its draws (None without scatter): from the
     scenario's seed and its id, so two scenarios are two independent measurements, and the same
     scenario gives the same bytes."""
-    p = ds.normalise_params(params)
-    if not p["run_scatter"]:
+    p = Scenario.of(params)
+    if not p.run_scatter:
         sc = _scatter.RunScatter.none()
     else:
         rig = _scatter.RunScatter.rig()
-        over = {k: type(getattr(rig, k))(v) for k, v in p.get("scatter", {}).items()}
+        over = {k: type(getattr(rig, k))(v) for k, v in p.scatter}
         sc = dataclasses.replace(rig, **over)
-    return sc, _scatter.draw(sc, p["seed"], key=ds.scenario_id(p))   # every scenario its own measurement
+    return sc, _scatter.draw(sc, p.seed, key=p.id)   # every scenario its own measurement
 
 
-def gear_parameters(params: dict[str, Any]) -> dict[str, int | float]:
+def gear_parameters(params: Scenario | dict[str, Any]) -> dict[str, int | float]:
     """The GearPair parameters a scenario sets from its grid keys: `GEAR_PARAMETER_KEYS` (same names)
     and, when set, the tip relief keys (`ds.RELIEF_PARAMS`: both gears' ``tip_relief_p`` /
     ``tip_relief_g`` in m, ``tip_relief_length_p`` / ``_g`` in m, ``tip_relief_shape`` its index)."""
-    p = ds.normalise_params(params)
-    out: dict[str, int | float] = {k: int(p[k]) for k in GEAR_PARAMETER_KEYS}
-    if any(k in p for k in ds.RELIEF_PARAMS):
+    p = Scenario.of(params)
+    out: dict[str, int | float] = {k: int(getattr(p, k)) for k in GEAR_PARAMETER_KEYS}
+    given = {k: getattr(p, k) for k in ds.RELIEF_PARAMS if getattr(p, k) is not None}
+    if given:
         from gearte_physics.tip_relief import RELIEF_SHAPES
-        r = {**ds.RELIEF_PARAMS, **{k: p[k] for k in ds.RELIEF_PARAMS if k in p}}
+        r = {**ds.RELIEF_PARAMS, **given}
         for g in ("p", "g"):
             out[f"tip_relief_{g}"] = float(r["tip_relief_um"]) * 1e-6
             out[f"tip_relief_length_{g}"] = float(r["tip_relief_length_mm"]) * 1e-3
@@ -806,20 +818,22 @@ def gate_gear_parameters(gear_params: dict[str, int], known: set[str] | None) ->
     return out
 
 
-def run_scenario(params: dict[str, Any], scenario: str | Callable | None = None,
+def run_scenario(params: Scenario | dict[str, Any], scenario: str | Callable | None = None,
                  fmu_dir: str | None = None, fmu_guids: dict[str, str] | None = None,
-                 project_version: str | None = None) -> dict[str, Any]:
+                 project_version: str | None = None, fmu_build: str | None = None) -> dict[str, Any]:
     """Run one scenario; never raises. Returns {"id", "status", "data" (npz bytes), "sha256",
-    "error", "wall_s"}; status "done" or "failed" (error = "ExceptionType: message")."""
+    "error", "wall_s"}; status "done" or "failed" (error = "ExceptionType: message"). `params` is
+    the batch's `Scenario` (a dict is normalised first); `fmu_build`, the build of the FMUs in
+    `fmu_dir`, is recorded in the file's meta (none: no FMU ran)."""
     t0 = time.perf_counter()
-    p = ds.normalise_params(params)
-    sid = ds.scenario_id(p)
+    p = Scenario.of(params)
+    sid = p.id
     try:
         fn = resolve_scenario(scenario)
-        kwargs = dict(preset=p["preset"], fault=p["fault"], speed_rpm=p["speed_rpm"], load_Nm=p["load_Nm"],
-                      duration_s=p["duration_s"], settle_s=p["settle_s"], step_s=p["step_s"],
-                      residual_drag_Nm=p["residual_drag_Nm"], drive_ripple=p["drive_ripple"])
-        runout = assembly_runout(p["assembly_runout_um"], p["seed"])
+        kwargs = dict(preset=p.preset, fault=p.fault, speed_rpm=p.speed_rpm, load_Nm=p.load_Nm,
+                      duration_s=p.duration_s, settle_s=p.settle_s, step_s=p.step_s,
+                      residual_drag_Nm=p.residual_drag_Nm, drive_ripple=p.drive_ripple)
+        runout = assembly_runout(p.assembly_runout_um, p.seed)
         kwargs.update(runout)   # GearPair parameters (none when the option is 0)
         run_scatter, run_draw = scatter_of(p)
         kwargs.update(_scatter.gear_values(run_scatter, run_draw))    # the run's friction coefficient
@@ -840,6 +854,8 @@ def run_scenario(params: dict[str, Any], scenario: str | Callable | None = None,
         extra["gear_parameters"] = gear
         if runout:
             extra["assembly_runout"] = runout
+        if fmu_build is not None:
+            extra["fmu_build"] = fmu_build
         meta = ds.scenario_meta(p, fmu_guids=fmu_guids, project_version=project_version, **extra)
         data = ds.encode_scenario(arrays, meta)
         import hashlib
@@ -975,16 +991,31 @@ def _run_fmus(fmu_dir: str | os.PathLike) -> list[Path]:
     return [f for f in sorted(Path(fmu_dir).glob("*.fmu")) if f.name != FMU_NAME]
 
 
-def other_fmus(old: dict | None, sums: dict[str, str], guids: dict[str, str]) -> bool:
-    """Whether the manifest ``old`` was made with other FMUs than those of checksums ``sums``.
+def other_fmus(old: dict | None, sums: dict[str, str], guids: dict[str, str], build: str | None = None) -> bool:
+    """Whether the manifest ``old`` was made with other FMUs than those of checksums ``sums`` (and of
+    FMU build ``build``: another build is other FMUs, whatever else).
 
     A manifest written before gearte recorded FMU checksums (no ``fmu_sha256``) is compared by its
     GUIDs, its identity then; no FMUs on this side (a synthetic scenario) never differ."""
     if old is None or not sums:
         return False
+    if other_build(old, build):
+        return True
     if "fmu_sha256" in old:
         return old.get("fmu_sha256") != sums
     return old.get("fmu_guids", {}) != guids
+
+
+def other_build(old: dict | None, build: str | None) -> str | None:
+    """The FMU build the manifest ``old`` records when it is another than ``build`` (else None; a
+    manifest from before builds were recorded names none: its checksums tell)."""
+    was = (old or {}).get("fmu_build")
+    return was if was is not None and build is not None and was != build else None
+
+
+def _other_fmus_text(old: dict, build: str | None) -> str:
+    was = other_build(old, build)
+    return (f"the {was} FMUs, this batch runs the {build} FMUs" if was else "other FMUs (other FMU checksums)")
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -1020,19 +1051,19 @@ def _lock(out: Path):
     return f
 
 
-def _other_entries(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, str],
-                   sums: dict[str, str] | None = None) -> list[dict]:
+def _other_entries(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[str, str],
+                   sums: dict[str, str] | None = None, build: str | None = None) -> list[dict]:
     """The entries of an earlier grid in `out` that this grid does not run (kept: merged).
 
     Raises ValueError (one line, before anything is written) when they were made with other FMUs:
     one manifest describes one set of FMUs, so such a dataset cannot take this grid."""
     if old is None:
         return []
-    ids = {ds.scenario_id(p) for p in scenarios}
+    ids = {p.id for p in scenarios}
     other = [e for e in old.get("scenarios", []) if e.get("id") not in ids]
-    if other and other_fmus(old, sums or {}, guids):
-        raise ValueError(f"out: dataset {out} holds {len(other)} scenarios of another grid made with other "
-                         f"FMUs (other FMU checksums); write this grid into a new folder")
+    if other and other_fmus(old, sums or {}, guids, build):
+        raise ValueError(f"out: dataset {out} holds {len(other)} scenarios of another grid made with "
+                         f"{_other_fmus_text(old, build)}; write this grid into a new folder")
     return other
 
 
@@ -1045,8 +1076,9 @@ def scenario_name(scenario: str | Callable | None) -> str:
     return str(scenario)
 
 
-def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, str], adopt: bool = True,
-          sums: dict[str, str] | None = None) -> tuple[list[dict], list[dict], int, list[str]]:
+def _plan(out: Path, scenarios: list[Scenario], old: dict | None, guids: dict[str, str], adopt: bool = True,
+          sums: dict[str, str] | None = None, build: str | None = None
+          ) -> tuple[list[dict], list[Scenario], int, list[str]]:
     """Entries for every scenario (kept ones 'done', others 'pending'), the list to run, the number
     kept and the ids of done files whose content no longer matches their recorded sha256 (rerun).
 
@@ -1054,14 +1086,14 @@ def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, s
     file on disk without a done manifest entry (a run killed between writing the file and the
     manifest) is adopted if it reads back with the same parameters; a file whose done entry
     records another sha256 is never adopted: it changed after it was written, so it is rerun."""
-    same_fmus = not other_fmus(old, sums or {}, guids)
+    same_fmus = not other_fmus(old, sums or {}, guids, build)
     old_entries = {e.get("id"): e for e in (old or {}).get("scenarios", [])} if same_fmus else {}
     adopt = adopt and same_fmus   # a file left by a run with other FMUs is theirs: never adopted
     entries, to_run, kept, changed = [], [], 0, []
     for p in scenarios:
-        sid = ds.scenario_id(p)
+        sid = p.id
         e = old_entries.get(sid)
-        if e is not None and e.get("params") == p and ds.verify_entry(out, e):
+        if e is not None and p == e.get("params") and ds.verify_entry(out, e):
             entries.append(e)
             kept += 1
             continue
@@ -1069,12 +1101,13 @@ def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, s
         recorded = e is not None and e.get("status") == "done" and bool(e.get("sha256"))
         if path.is_file():
             if recorded:  # the manifest recorded another content: never adopt it
-                if e.get("params") == p:
+                if p == e.get("params"):
                     changed.append(sid)
             elif adopt:  # written before the manifest was updated (killed run): adopt if it reads back
                 try:
                     sc = ds.read_scenario(path)
-                    if sc.meta.get("params") == p and (not guids or sc.meta.get("fmu_guids") == guids):
+                    if p == sc.meta.get("params") and (not guids or sc.meta.get("fmu_guids") == guids) \
+                            and sc.meta.get("fmu_build", build) == build:
                         entries.append(ds.scenario_entry(p, "done", sha256=ds.sha256_file(path),
                                                          wall_s=None, adopted=True))
                         kept += 1
@@ -1086,6 +1119,20 @@ def _plan(out: Path, scenarios: list[dict], old: dict | None, guids: dict[str, s
         entries.append(ds.scenario_entry(p, "pending"))
         to_run.append(p)
     return entries, to_run, kept, changed
+
+
+def _batch_fmu_build(asked: str | None, scenarios: list[Scenario]) -> str | None:
+    """The FMU build a batch is asked for: `asked` (``fmu_build=``, ``--fmu-build``), else the one its
+    scenarios carry (the grid key), else None (the folder's, or `cosim.fmus.DEFAULT_FMU_BUILD`)."""
+    from cosim.fmus import check_fmu_build
+
+    if asked is not None:
+        return check_fmu_build(asked)
+    wanted = sorted({p.fmu_build for p in scenarios if p.fmu_build is not None})
+    if len(wanted) > 1:
+        raise ValueError(f"fmu_build: the scenarios ask for {' and '.join(wanted)}; one dataset is made by one "
+                         f"FMU build (run them into two folders)")
+    return wanted[0] if wanted else None
 
 
 def _write_grid_text(out: Path, text: str) -> Path:
@@ -1117,16 +1164,18 @@ def _watch_parent(parent_pid: int) -> None:  # in worker processes: exit when th
     threading.Thread(target=loop, daemon=True).start()
 
 
-def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *,
+def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.PathLike, *,
               workers: int | None = None, scheduler: str | Any | None = None,
               scenario: str | Callable | None = None, fmu_dir: str | os.PathLike | None = None,
               progress: bool = True, grid_text: str | None = None, processes: bool = True,
-              worker_timeout_s: float = 60.0, connect_timeout_s: float = 10.0) -> BatchResult:
+              worker_timeout_s: float = 60.0, connect_timeout_s: float = 10.0,
+              fmu_build: str | None = None) -> BatchResult:
     """Run scenarios into a dataset folder (resumable). See the module docstring.
 
     Parameters
     ----------
-    scenarios : canonical parameters (`expand_grid` / `load_grid`).
+    scenarios : the scenarios (`expand_grid` / `load_grid`: `cosim.scenario.Scenario`; a dict of
+        parameters is normalised here, once).
     out_dir : the dataset folder (created).
     workers : parallel worker processes (default: CPU count); ignored with a scheduler.
     scheduler : Dask scheduler address ("tcp://host:port"), or a `distributed.Client`. The batch
@@ -1135,7 +1184,12 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
     scenario : the scenario function, callable or "module:function" (default `simulate_rig`);
         "module:function" text is what travels best to other processes.
     fmu_dir : folder with the FMUs and GearRig.ssp (default: `cosim.fmus.resolve_fmu_dir`,
-        the per-user cache, built on first use).
+        the per-user cache of the FMU build, built on first use).
+    fmu_build : the FMU build to run, one of `cosim.fmus.FMU_BUILDS` (default: the scenarios'
+        `fmu_build`, the grid key, else, with `fmu_dir`, the build it holds, else
+        `cosim.fmus.DEFAULT_FMU_BUILD`). The dataset records it (manifest and every file's meta
+        ``fmu_build``); a dataset made with another build is one made with other FMUs: its
+        scenarios are rerun, and another grid's are refused.
     progress : show a tqdm progress bar (done, failed, time left) on stderr.
     grid_text : the grid's TOML text, copied to `out_dir/grid.toml`.
     processes : False runs in this process, one scenario after another (debugging, doctests).
@@ -1151,7 +1205,8 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
     from cosim.outpaths import check_output_dir
 
     t_start = time.perf_counter()
-    scenarios = [ds.normalise_params(p) for p in scenarios]
+    scenarios = [Scenario.of(p) for p in scenarios]   # the one normalisation of a caller's dicts
+    fmu_build = _batch_fmu_build(fmu_build, scenarios)
     out = check_output_dir(out_dir, "out")
     workers = int(workers or os.cpu_count() or 1)
     if workers < 1:
@@ -1166,13 +1221,19 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
             from gearte_physics.exact_step import table_cache_bound_from_env
 
             table_cache_bound_from_env()
-    guid_dir = None
+    guid_dir, build = None, None
     if rig_scenario:
-        from cosim.fmus import resolve_fmu_dir
+        from cosim.fmus import resolve_fmu_dir, resolved_fmu_build
 
-        guid_dir = resolve_fmu_dir(fmu_dir)  # ValueError naming the folder; the cache is built here
+        # ValueError naming the folder (or one of another build); the cache is built here
+        guid_dir = resolve_fmu_dir(fmu_dir, build=fmu_build)
+        build = resolved_fmu_build(guid_dir, fmu_dir)
     elif fmu_dir is not None:
+        from cosim.fmus import resolved_fmu_build
+
         guid_dir = Path(fmu_dir)
+        with contextlib.suppress(ValueError):   # a scenario function's own FMUs, whatever they are
+            build = resolved_fmu_build(guid_dir, fmu_dir)
     guids, sums = fmu_guids(guid_dir), fmu_checksums(guid_dir)
     fmu_arg = str(guid_dir) if guid_dir is not None else None
     client, own_client = (None, False) if scheduler is None else \
@@ -1200,7 +1261,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
         old_source = None if old is None else old.get("scenario", DEFAULT_SCENARIO)
         if old is not None and old_source != source:
             # one manifest describes one scenario function: never keep (or adopt) another's results
-            ids = {ds.scenario_id(p) for p in scenarios}
+            ids = {p.id for p in scenarios}
             n_other = sum(e.get("id") not in ids for e in old.get("scenarios", []))
             if n_other:
                 raise ValueError(f"out: dataset {out} holds {n_other} scenarios of another grid made by the "
@@ -1210,18 +1271,19 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
                 logger.warning(f"the scenario function changed since the last run into {out} "
                                f"({old_source} -> {source}): rerunning every scenario")
             old = {**old, "scenarios": []}
-        other = _other_entries(out, scenarios, old, guids, sums)
+        other = _other_entries(out, scenarios, old, guids, sums, build)
         entries, to_run, kept, changed = _plan(out, scenarios, old, guids,
-                                               adopt=old_source in (None, source), sums=sums)
-        if other_fmus(old, sums, guids) and old.get("scenarios"):
-            logger.warning(f"the FMUs changed since the last run into {out} (other FMU checksums): "
-                           f"rerunning every scenario")
+                                               adopt=old_source in (None, source), sums=sums, build=build)
+        if other_fmus(old, sums, guids, build) and old.get("scenarios"):
+            was = other_build(old, build)
+            why = f"the {was} FMUs then, the {build} FMUs now" if was else "other FMU checksums"
+            logger.warning(f"the FMUs changed since the last run into {out} ({why}): rerunning every scenario")
         if changed:
             logger.warning(f"{len(changed)} done file(s) changed since they were written (their content "
                            f"differs from what the manifest's sha256 recorded), rerunning: {', '.join(changed)}")
         if other:
             logger.info(f"keeping the {len(other)} scenario(s) of earlier grids in {out} (merged)")
-        manifest = ds.new_manifest(fmu_guids=guids, fmu_sha256=sums, scenario=source)
+        manifest = ds.new_manifest(fmu_guids=guids, fmu_sha256=sums, fmu_build=build, scenario=source)
         if old is not None and old.get("created_utc"):
             manifest["created_utc"] = old["created_utc"]
         entries = other + entries
@@ -1229,6 +1291,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
         if grid_text is not None:
             _write_grid_text(out, grid_text)
         index = {e["id"]: i for i, e in enumerate(entries)}
+        by_id = {p.id: p for p in scenarios}
         version = manifest["project_version"]
 
         def save():
@@ -1242,7 +1305,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
         def record(res: dict[str, Any]) -> None:
             nonlocal n_failed
             i = index[res["id"]]
-            p = entries[i]["params"]
+            p = by_id[res["id"]]
             if res["status"] == "done":
                 sha = ds.write_scenario_bytes(out / ds.scenario_relpath(res["id"]), res["data"])
                 entries[i] = ds.scenario_entry(p, "done", sha256=sha, wall_s=round(res["wall_s"], 3))
@@ -1254,7 +1317,7 @@ def run_batch(scenarios: Iterable[dict[str, Any]], out_dir: str | os.PathLike, *
             bar.set_postfix(done=sum(e["status"] == "done" for e in entries), failed=n_failed, refresh=False)
             bar.update(1)
 
-        args = (scenario, fmu_arg, guids, version)
+        args = (scenario, fmu_arg, guids, version, build)
         try:
             if not to_run:
                 pass
@@ -1356,12 +1419,12 @@ def _progress(total: int, initial: int, enabled: bool):
 AFFINITY = True
 
 
-def model_key(p: dict[str, Any]) -> tuple:
+def model_key(p: Scenario) -> tuple:
     """What a GearPair model (and its transition tables, seconds to build) depends on in a scenario:
     preset, fault, step and the assembly's eccentricities (drawn from the seed only when
     ``assembly_runout_um`` > 0). Speed, load and the sensors' seed do not change the model."""
-    runout = p.get("assembly_runout_um") or 0.0
-    return (p["preset"], p["fault"], p["step_s"], runout, p["seed"] if runout else None)
+    runout = p.assembly_runout_um or 0.0
+    return (p.preset, p.fault, p.step_s, runout, p.seed if runout else None)
 
 
 class _Affinity:
@@ -1486,7 +1549,7 @@ def _run_processes(to_run: list[dict], args: tuple, workers: int, record: Callab
             try:
                 record(ex.submit(run_scenario, p, *args).result())
             except BrokenProcessPool as exc:
-                record({"id": ds.scenario_id(p), "status": "failed", "wall_s": None,
+                record({"id": p.id, "status": "failed", "wall_s": None,
                         "error": f"WorkerDied: the worker process running this scenario died ({exc})"})
     if rest:
         _run_processes(rest, args, workers, record)
@@ -1550,17 +1613,17 @@ def shipped_fmu_dir(key: str, ssp_bytes: bytes) -> str:
     return str(target)
 
 
-def run_scenario_shipped(params: dict[str, Any], scenario, shipped: tuple[str, bytes],
+def run_scenario_shipped(params: Scenario | dict[str, Any], scenario, shipped: tuple[str, bytes],
                          fmu_guids: dict[str, str] | None = None,
-                         project_version: str | None = None) -> dict[str, Any]:
+                         project_version: str | None = None, fmu_build: str | None = None) -> dict[str, Any]:
     """`run_scenario` on a worker that has no FMUs of its own: ``shipped`` = (key, SSP bytes)."""
     try:
         fmu_dir = shipped_fmu_dir(*shipped)
     except Exception as exc:  # a full disk on the worker ...
-        return {"id": ds.scenario_id(ds.normalise_params(params)), "status": "failed", "data": None,
+        return {"id": Scenario.of(params).id, "status": "failed", "data": None,
                 "sha256": None, "error": f"{type(exc).__name__}: cannot store the shipped FMUs ({exc})",
                 "wall_s": 0.0}
-    return run_scenario(params, scenario, fmu_dir, fmu_guids, project_version)
+    return run_scenario(params, scenario, fmu_dir, fmu_guids, project_version, fmu_build)
 
 
 def _run_dask(to_run: list[dict], args: tuple, client: Any, record: Callable,
@@ -1571,26 +1634,26 @@ def _run_dask(to_run: list[dict], args: tuple, client: Any, record: Callable,
 
     from distributed import as_completed
 
-    scenario, fmu_arg, guids, version = args
+    scenario, fmu_arg, guids, version, build = args
     if ship is not None:
         data = ship.read_bytes()
         key = f"{guids.get('GearPair', 'rig')}-{hashlib.sha256(data).hexdigest()[:12]}"
         shipped = client.scatter((key, data), broadcast=True, hash=False)
 
         def submit(p):
-            return client.submit(run_scenario_shipped, p, scenario, shipped, guids, version, pure=False,
-                                 key=f"gearte-{ds.scenario_id(p)}-{os.getpid()}-{time.time_ns()}")
+            return client.submit(run_scenario_shipped, p, scenario, shipped, guids, version, build, pure=False,
+                                 key=f"gearte-{p.id}-{os.getpid()}-{time.time_ns()}")
     else:
         def submit(p):
             return client.submit(run_scenario, p, *args, pure=False,
-                                 key=f"gearte-{ds.scenario_id(p)}-{os.getpid()}-{time.time_ns()}")
+                                 key=f"gearte-{p.id}-{os.getpid()}-{time.time_ns()}")
     futs = {submit(p): p for p in to_run}
     for fut in as_completed(list(futs), loop=client.loop):
         p = futs[fut]
         try:
             res = fut.result()
         except Exception as exc:  # KilledWorker, lost connection ...
-            res = {"id": ds.scenario_id(p), "status": "failed", "wall_s": None,
+            res = {"id": p.id, "status": "failed", "wall_s": None,
                    "error": f"{type(exc).__name__}: {exc}"}
         record(res)
         fut.release()
