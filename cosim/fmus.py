@@ -149,7 +149,9 @@ def fmu_set_build(folder: str | os.PathLike) -> str:
     """Which build the FMU set in `folder` is: ``"native"`` when every FMU that has a native build
     (:func:`native_models`) is native there, ``"pythonfmu"`` when none of its FMUs is; a ValueError
     naming the folder for a mix of both (or no FMU)."""
-    kinds = {f.stem: fmu_kind(f) for f in sorted(Path(folder).glob("*.fmu"))}
+    from cosim.rig_fmu import FMU_NAME   # the rig as one FMU over the set: not one of its members
+
+    kinds = {f.stem: fmu_kind(f) for f in sorted(Path(folder).glob("*.fmu")) if f.name != FMU_NAME}
     natives = sorted(k for k, v in kinds.items() if v == "native")
     if kinds and not natives:
         return "pythonfmu"
