@@ -8,6 +8,9 @@ With --native: the native FMU set (`cosim.fmus`, build "native"): the native C b
 (`gearte_native.NOT_YET_NATIVE`: the command says so in one line each), and GearRig.ssp over that
 set; without --out into this version's native cache, where `simulate --fmu-build native` and a
 batch with ``fmu_build = "native"`` find it.
+
+Either way GearRig.fmu is written beside GearRig.ssp: the rig as one FMU over the same three FMUs
+(`cosim.rig_fmu`; linux64).
 """
 
 from __future__ import annotations
@@ -55,7 +58,15 @@ def _run_native(out: Path | None, force: bool) -> int:
     for name in ["GearPair", "ServoMotor", "PowderBrake", "GearRig"]:
         kind = "native" if name in gearte_native.MODELS else ("SSP" if name == "GearRig" else "pythonfmu")
         print(f"{name}: {paths[name]} ({kind})")
+    _print_rig_fmu(Path(paths["GearRig"]).parent)
     return 0
+
+
+def _print_rig_fmu(folder: Path) -> None:
+    from cosim.rig_fmu import FMU_NAME
+
+    if (folder / FMU_NAME).is_file():
+        print(f"GearRig: {folder / FMU_NAME} (the rig as one FMU over these three)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -79,4 +90,5 @@ def run(args: argparse.Namespace) -> int:
     # CLI's run_command); nothing partial is left in `out`
     for name, path in fmus.build_fmus(out, force=args.force).items():
         print(f"{name}: {path}")
+    _print_rig_fmu(Path(out))
     return 0
