@@ -747,3 +747,23 @@ def test_stiff_models_are_refused_as_not_native(lib, slave_module, slave, starts
         assert rc == int(any_stiff), buf.value
     finally:
         lib.gp_model_free(m)
+
+
+def test_null_texts_and_settings_are_refused_not_crashed(lib, starts):
+    """A host may hand NULL for a String (no value): refused as the empty text or Python's None would be,
+    never dereferenced; NULL settings are refused."""
+    msg = ctypes.create_string_buffer(512)
+    assert not lib.gp_model_new(None, OMEGA_LIMIT, THETA_LIMIT, msg, 512) and msg.value
+    for name in ("preset", "housing_modes", "fault"):
+        s, _keep = c_settings(starts, {})
+        setattr(s, name, None)
+        m = lib.gp_model_new(ctypes.byref(s), OMEGA_LIMIT, THETA_LIMIT, msg, 512)
+        if m:                   # fault NULL = "" is no fault of the grammar; the others are refused too
+            lib.gp_model_free(m)
+        assert not m and msg.value.decode().startswith("parameter "), (name, msg.value)
+    s, _keep = c_settings(starts, {})
+    m = lib.gp_model_new(ctypes.byref(s), OMEGA_LIMIT, THETA_LIMIT, None, 0)      # no message buffer: built
+    assert m
+    lib.gp_model_free(m)
+    s.preset = b"xyz"
+    assert not lib.gp_model_new(ctypes.byref(s), OMEGA_LIMIT, THETA_LIMIT, None, 0)  # refused, nothing written
