@@ -103,7 +103,8 @@ def native_models() -> tuple[str, ...]:
 
 def build_fmus(out_dir: str | os.PathLike, force: bool = False, build: str = "pythonfmu") -> dict[str, Path]:
     """Build the FMU set of `build` into ``out_dir`` (those missing or stale), then write
-    ``GearRig.ssp`` from them.
+    ``GearRig.ssp`` from them, and ``GearRig.fmu`` (the rig as one FMU over the same set,
+    `cosim.rig_fmu`; linux64) beside it.
 
     ``build="native"``: the native FMUs (`gearte_native.package.build_native_fmus`, always packed
     anew: deterministic bytes) and the pythonfmu build of the others. Returns ``{name: path}`` for the
@@ -111,6 +112,7 @@ def build_fmus(out_dir: str | os.PathLike, force: bool = False, build: str = "py
     """
     import gearte_build
 
+    from cosim.rig_fmu import build_next_to_ssp
     from cosim.ssp import build_ssp
 
     out_dir = Path(out_dir)
@@ -124,6 +126,7 @@ def build_fmus(out_dir: str | os.PathLike, force: bool = False, build: str = "py
     else:
         paths = gearte_build.build_all(out_dir, force=force)
     paths["GearRig"] = Path(build_ssp(out_dir))
+    build_next_to_ssp(out_dir)   # GearRig.fmu: the rig as one FMU (linux64), beside the SSP
     return paths
 
 
@@ -146,7 +149,9 @@ def fmu_set_build(folder: str | os.PathLike) -> str:
     """Which build the FMU set in `folder` is: ``"native"`` when every FMU that has a native build
     (:func:`native_models`) is native there, ``"pythonfmu"`` when none of its FMUs is; a ValueError
     naming the folder for a mix of both (or no FMU)."""
-    kinds = {f.stem: fmu_kind(f) for f in sorted(Path(folder).glob("*.fmu"))}
+    from cosim.rig_fmu import FMU_NAME   # the rig as one FMU over the set: not one of its members
+
+    kinds = {f.stem: fmu_kind(f) for f in sorted(Path(folder).glob("*.fmu")) if f.name != FMU_NAME}
     natives = sorted(k for k, v in kinds.items() if v == "native")
     if kinds and not natives:
         return "pythonfmu"

@@ -29,7 +29,9 @@ observed 7e-16), and on its own libm calls (tan, the stiffness's trigonometry). 
 
 Observed: the node grid bit-identical but next to a broken tooth's kink phi_x (Brent's root, 1.6e-15 rad),
 the slot stiffnesses within 5e-16 relative (the C stiffness's own last bits, 2e-7 N/m of 4e8), the
-matrices bit-identical, the error table within 7e-11 relative of its small coefficients. Refusals: the C's message equals the Python setup's text for a hostile
+matrices bit-identical, the error table within 7e-11 relative of its small coefficients.
+
+Refusals: the C's message equals the Python setup's text for a hostile
 list of values (out of range, NaN, combinations the geometry, the fault grammar, the tip relief or the
 parameter set refuse); the FMI layer's own range check (check_parameters, fmu.c) precedes both and is
 not this module's.
@@ -121,6 +123,8 @@ def lib():
     lib.gp_seg_relief.argtypes = [ctypes.c_void_p]
     lib.gp_coefficients.argtypes = [ctypes.c_void_p, _I, _D, _I, f64p]
     lib.gp_pair_stiffness_slope.argtypes = [ctypes.c_void_p, _I, _D, f64p, f64p]
+    lib.gp_check_stiff.argtypes = [ctypes.c_void_p, _D, ctypes.c_char_p, ctypes.c_size_t]
+    lib.gp_stiff_problem.argtypes = [ctypes.c_void_p, _D, _I, _I, ctypes.c_char_p, ctypes.c_size_t]
     lib.gp_segment_of.restype = _I
     lib.gp_segment_of.argtypes = [ctypes.c_void_p, _D]
     return lib
@@ -502,7 +506,8 @@ def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatc
                 assert "natively" in msg and msg.startswith("parameter "), msg
             elif why.startswith("<"):
                 assert msg.startswith("parameter "), msg
-            elif label.startswith("long ") and " text" in label:     # a long text: both cut it, each at its own buffer (the C with "...")
+            elif label.startswith("long ") and " text" in label:
+                # a long text: both cut it, each at its own buffer (the C with "...")
                 assert msg[:200] == why[:200] and "..." in msg, (msg[:300], why[:300])
             else:
                 assert msg == why
@@ -698,3 +703,67 @@ COMPARED = set(("n n_seg z1 n_err has_sources extended has_runout has_gap flex_i
 
 def test_every_kernel_field_is_compared():
     assert {f for f, _t in K._Model._fields_} == COMPARED
+
+
+def _python_stiff_seen(mm, h, direction, config):
+    """exact_step.Tables' test on its sample of nodes: real modes below -5/h (the sample and the
+    criterion of Tables.__init__, on its node blocks); True also wherever Tables builds its projection."""
+    from gearte_physics.exact_step import Tables
+
+    tab = Tables(mm, h, direction, config)
+    K, Kf, Kfp, Kfg = tab._coef
+    sample = np.arange(0, K.size, max(1, K.size // 16))
+    lam = np.linalg.eigvals(mm.matrices(K[sample], Kf[sample], Kfp[sample], Kfg[sample]))
+    seen = bool(np.any((lam.real < -5.0 / h) & (np.abs(lam.imag) < 1e-6 * np.abs(lam.real) + 1e-9)))
+    assert seen or tab.stiff_S is None
+    return seen
+
+
+@pytest.mark.parametrize("values", [dict(preset="table2"), dict(preset="rig", mu=0.1, accuracy_grade=5, housing=1),
+                                    dict(preset="table2", c_bearing=1.8e5), dict(preset="table2", zeta_mesh=2.0),
+                                    dict(preset="rig", c_bearing=3e4, mu=0.2)])
+def test_stiff_models_are_refused_as_not_native(lib, slave_module, slave, starts, monkeypatch, values):
+    """gp_stiff_problem finds the real modes faster than 5/h where the Python's Tables sample does (its
+    eigenvalues within rounding of numpy's: the cases are far from -5/h); gp_check_stiff refuses such a
+    model (table2's original bearing damping 1.8e5 N s/m) with a message saying it is not native and why."""
+    values = dict(values, points_per_mesh=24)
+    params, why = python_model(slave_module, slave, starts, values, monkeypatch)
+    assert why is None, why
+    m, msg = c_model(lib, starts, values)
+    assert m, msg
+    try:
+        mm = params.model
+        buf = ctypes.create_string_buffer(2000)
+        any_stiff = False
+        for config in (0, 1, 2, 3, 15, 16) if mm.extended else (0, 1, 2, 3, 16):
+            for direction in (1, -1):
+                seen = _python_stiff_seen(mm, 1e-4, direction, config)
+                any_stiff |= seen
+                rc = lib.gp_stiff_problem(m, 1e-4, direction, 16 if config == BACK else config, buf, 2000)
+                assert rc == int(seen), (config, direction, rc, seen, buf.value)
+                if rc:
+                    assert "not available natively" in buf.value.decode() and "5/h" in buf.value.decode()
+        rc = lib.gp_check_stiff(m, 1e-4, buf, 2000)
+        assert rc == int(any_stiff), buf.value
+    finally:
+        lib.gp_model_free(m)
+
+
+def test_null_texts_and_settings_are_refused_not_crashed(lib, starts):
+    """A host may hand NULL for a String (no value): refused as the empty text or Python's None would be,
+    never dereferenced; NULL settings are refused."""
+    msg = ctypes.create_string_buffer(512)
+    assert not lib.gp_model_new(None, OMEGA_LIMIT, THETA_LIMIT, msg, 512) and msg.value
+    for name in ("preset", "housing_modes", "fault"):
+        s, _keep = c_settings(starts, {})
+        setattr(s, name, None)
+        m = lib.gp_model_new(ctypes.byref(s), OMEGA_LIMIT, THETA_LIMIT, msg, 512)
+        if m:                   # fault NULL = "" is no fault of the grammar; the others are refused too
+            lib.gp_model_free(m)
+        assert not m and msg.value.decode().startswith("parameter "), (name, msg.value)
+    s, _keep = c_settings(starts, {})
+    m = lib.gp_model_new(ctypes.byref(s), OMEGA_LIMIT, THETA_LIMIT, None, 0)      # no message buffer: built
+    assert m
+    lib.gp_model_free(m)
+    s.preset = b"xyz"
+    assert not lib.gp_model_new(ctypes.byref(s), OMEGA_LIMIT, THETA_LIMIT, None, 0)  # refused, nothing written
