@@ -127,6 +127,10 @@ static int build(GpBuilt *b, const double *v, const char (*str)[GV_STRING_SIZE],
     settings(v, str, &st);
     b->model = gp_model_new(&st, GS_OMEGA_LIMIT, GS_THETA_LIMIT, why, n);
     if (!b->model) return 1;
+    if (gp_check_stiff(b->model, STEP_S, why, n)) { /* stiff modes: refused now, never at a later table */
+        built_free(b);
+        return 1;
+    }
     info = gp_info(b->model);
     gp = gp_mesh_params(b->model);
     memset(&view, 0, sizeof view);
