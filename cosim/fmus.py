@@ -42,7 +42,7 @@ _COMPLETE = ".complete"
 
 FMU_BUILDS = ("native", "pythonfmu")
 """The builds of the rig's FMU set: the native C FMUs (where they exist), or every FMU by pythonfmu."""
-DEFAULT_FMU_BUILD = "pythonfmu"
+DEFAULT_FMU_BUILD = "native"
 """The build `simulate`, `batch` and the demo run unless told otherwise (grid key ``fmu_build``,
 ``--fmu-build``)."""
 
