@@ -1,53 +1,42 @@
 #!/usr/bin/env python3
-"""Benchmark: batch throughput, a grid of 2 s rig scenarios with sensors and writing, 1 and 2 workers.
+"""Benchmark: the rig's fast path (native FMUs + C loop) against pythonfmu FMUs + Python master, whole
+runs and batches, memory and set-up; and batch throughput with 1 and 2 workers.
 
-    nice python benchmarks/batch.py [--duration 2.0] [--faults healthy,crack,pitting,broken,double-crack] [--seeds 4]
+    nice python benchmarks/batch.py [--only runs,batch32,memory,tables,setup] [--batch-slow-pinions N]
 
-Each run is a real `cosim.batch.run_batch` (spawned worker processes, the rig FMUs, encoders and
-accelerometer, the `.npz` files and the manifest written atomically), into a fresh folder, in one
-process and one machine state:
+The default parts measure, in one run, the fast path's figures (CPU seconds are the figures: on a
+shared machine wall time moves with the load, printed at the start and the end; fastest of
+interleaved rounds where repeated):
 
-1. one worker, the grid at ``--duration`` s;
-2. one worker, the same grid at 0.2 s: with (1), a straight line wall = fixed + slope x simulated s
-   per scenario gives the fixed cost per scenario (worker start, FMU instantiation, the GearPair
-   transition tables for a new fault, sensors, writing, amortised) and the marginal cost per
-   simulated second;
-3. two workers, scenarios handed out with model affinity (`cosim.batch`: a worker gets a scenario
-   whose GearPair model it already built, so the tables are built once per fault, not per worker);
-4. two workers, plain first-come scheduling (what the batch did before), for comparison;
-5. one worker, a single 0.01 s scenario: the batch's start (spawning the worker, its imports of
-   numpy, scipy.signal and fmpy, extracting the SSP, instantiating the FMUs, one fault's tables),
-   a serial cost that bounds the speedup of a small batch;
-6. in this process, where one scenario's time goes: the rig run (`simulate_rig`, tables already
-   built), the sensors (`scenario_arrays`), encoding the `.npz` and writing it;
-7. memory: ``--memory-pinions`` (60) distinct grade-7 pinions (healthy, 600 rpm, 10 N·m) of
-   ``--memory-duration`` (1 s) on one worker, in a fresh batch process: the worker's peak RSS (the
-   kernel's ``ru_maxrss`` of the batch process's children, i.e. its one worker) under the default
-   table-cache bound (``GEARTE_TABLE_CACHE_MB``, `gearte_physics.exact_step`), target <= 600 MB;
-   and the first four of those scenarios again with the cache unbounded: their files must be
-   byte-identical (same sha256) to the bounded run's;
-8. set-up: a fresh process (``python -c``, `SETUP_CHILD`) runs the rig case of the
-   native-FMU measurements (crack, 10 N·m, 600 rpm, grade 7, housing chain on) up to its first rig
-   step: wall seconds from process start to just before that step, and the parts (imports, SSP
-   extraction, FMU instantiation, initialisation); beside it a fresh ``python -c "import numpy"``,
-   the floor any process pays. Target <= 0.5 s;
-9. builds and loops: the same grid (``--builds-seeds`` seeds per fault at ``--duration`` s) on one
-   worker, on the pythonfmu FMUs and on the native ones that exist (``gear-cosim build-fmu --native``
-   into a temp folder), each with the master's C step loop and its Python loop (``GEARTE_RIG_LOOP``,
-   inherited by the workers): wall and CPU seconds, CPU seconds per simulated second, simulated
-   seconds per wall second, and the CPU ratios native / pythonfmu and C / Python.
+* ``runs``: a whole ``--run-duration`` (4) s rig run as a user runs it, in a fresh process
+  (`RUN_CHILD`: interpreter, imports, SSP, FMU set-up, tables, the run with the default 0.2 s
+  settle, the arrays: set-up included), crack, 10 N·m, 600 rpm, the housing chain, at grade 0 and
+  at grade 7 (`SETUP_CASE`), on the fast and the slow path: CPU of the child (``RUSAGE_CHILDREN``),
+  wall, the real-time factor; targets fast / slow <= 1/4 at grade 7, <= 1/8 at grade 0;
+* ``batch32``: a batch (`cosim.batch.run_batch`: workers, sensors, files) of ``--batch-pinions``
+  (32) distinct grade-7 pinions x ``--batch-duration`` (4) s with ``--batch-workers`` (2) on the fast
+  path, and its first ``--batch-slow-pinions`` scenarios (default all) on the slow path: simulated
+  seconds per wall second (the batch's real-time factor) and per CPU second; target >= 4x;
+* ``memory``: ``--memory-pinions`` (60) distinct grade-7 pinions (healthy, 600 rpm, 10 N·m) of
+  ``--memory-duration`` (1 s) on one worker of the default FMU build, in a fresh batch process: the
+  worker's peak RSS (``ru_maxrss`` of the batch process's children), target <= 600 MB; the first four
+  again with ``GEARTE_TABLE_CACHE_MB=inf`` (the pythonfmu build's table cache unbounded; the native
+  GearPair has no such cache): their files must be byte-identical;
+* ``tables``: the native GearPair's own tables (per instance, no byte bound): a fresh process runs one
+  instance at a time for four distinct grade-7 pinions and reads its VmRSS before each, after 1, 2
+  and 4 s of its run and after it is freed;
+* ``setup``: a fresh process (`SETUP_CHILD`) of the grade-7 rig case up to its first rig step on the
+  default build: wall from process start and CPU, the parts (imports, SSP extraction, FMU
+  instantiation, initialisation); beside it a fresh ``python -c "import numpy"``. Target <= 0.5 s.
 
-Besides wall time, the CPU seconds of the batch process and its workers are counted
-(``getrusage``): on a machine shared with other jobs the wall-clock speedup measures the load, while
-CPU seconds per simulated second, and the CPU work two workers do against one, do not depend on it.
-``speedup_2_workers_cpu_bound`` = 2 x CPU(1 worker) / CPU(2 workers) is the speedup two free cores
-would give if the work splits evenly (it shows work duplicated between workers, e.g. tables).
-
-Figures: ``s_per_sim_s_per_worker`` = wall x workers / simulated seconds (settle included, the rig
-simulates it), for (1) and (3); ``speedup_2_workers`` = wall(1) / wall(3) (and for (4)). Targets:
-<= 0.5 s per simulated second per worker, >= 1.85x from 2 workers. The machine may be shared: the
-ratios are measured in one run; absolute seconds move with the load. ``--only memory,setup`` runs
-only those parts (any of throughput, breakdown, memory, setup, builds). Ends with one JSON line.
+Selectable parts (``--only``): ``builds``: a grid of one seed per fault at ``--duration`` s on one
+worker per (FMU build, master loop): CPU ratios; ``throughput``: the grid (``--faults`` x ``--seeds``)
+with one worker at ``--duration`` and at 0.2 s (fixed cost per scenario and marginal cost per
+simulated second), with two workers by model affinity and first-come, and the batch's start (one
+0.01 s scenario); ``breakdown``: one scenario's parts in this process (rig, sensors, encoding,
+writing). ``speedup_2_workers_cpu_bound`` = 2 x CPU(1 worker) / CPU(2 workers) is the speedup two
+free cores would give. Ends with one JSON line (``targets``: each figure, its target and whether it
+is met; ``load_average``: start and end).
 """
 
 from __future__ import annotations
@@ -66,7 +55,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from cosim import batch  # noqa: E402
-from cosim.fmus import resolve_fmu_dir  # noqa: E402
+from cosim.fmus import fmu_set_build, resolve_fmu_dir  # noqa: E402
 
 
 def grid(faults, seeds: int, duration_s: float, settle_s: float):
@@ -225,6 +214,161 @@ def setup_case(fmu_dir: Path, rounds: int = 3) -> dict:
     return best
 
 
+# ---- the native fast path against the pythonfmu FMUs + Python master: whole runs, a batch, tables ----
+
+#: the two paths compared: (FMU build, master loop)
+FAST = ("native", "c")
+SLOW = ("pythonfmu", "python")
+
+#: a fresh process running one 4-s rig run as a user does (``simulate_rig``, default settle 0.2 s):
+#: prints its CPU seconds after the imports and at the end, as one JSON line
+RUN_CHILD = """
+import time
+c0 = time.process_time()
+import json, sys
+ROOT, FMU_DIR, CASE, DURATION = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), float(sys.argv[4])
+sys.path.insert(0, ROOT)
+from cosim.rig import simulate_rig
+c1 = time.process_time()
+out = simulate_rig(fmu_dir=FMU_DIR, duration_s=DURATION, **CASE)
+c2 = time.process_time()
+print(json.dumps({"import_cpu_s": c1, "run_cpu_s": c2 - c1, "samples": len(out["time_s"])}))
+"""
+
+
+def _kids_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _loop_env(loop: str) -> dict:
+    from cosim.rig_loop import LOOP_ENV
+
+    return {**os.environ, LOOP_ENV: loop}
+
+
+def runs_case(dirs: dict, duration_s: float, rounds: int) -> dict:
+    """Whole 4-s runs in fresh processes (interpreter start, imports, SSP, FMU set-up, the run's
+    tables, stepping, the recorded arrays: what ``python -c "... simulate_rig(...)"`` costs), per
+    grade on the fast and the slow path, interleaved rounds, the fastest of ``rounds``; CPU of the
+    child from the kernel (``RUSAGE_CHILDREN``), wall from outside."""
+    cases = {"grade 0": {k: v for k, v in SETUP_CASE.items() if k in ("preset", "fault", "speed_rpm", "load_Nm")},
+             "grade 7": dict(SETUP_CASE)}
+    res: dict = {}
+    for _ in range(rounds):
+        for case, kw in cases.items():
+            for path in (SLOW, FAST):
+                c0, t0 = _kids_cpu(), time.perf_counter()
+                out = subprocess.run([sys.executable, "-c", RUN_CHILD, str(ROOT), str(dirs[path[0]]), json.dumps(kw),
+                                      str(duration_s)], capture_output=True, text=True, env=_loop_env(path[1]))
+                wall, cpu = time.perf_counter() - t0, _kids_cpu() - c0
+                if out.returncode:
+                    raise RuntimeError(f"run {case} {path}: {out.stderr[-2000:]}")
+                d = json.loads(out.stdout.strip().splitlines()[-1])
+                best = res.setdefault((case, path), None)
+                if best is None or cpu < best["cpu_s"]:
+                    res[(case, path)] = {"cpu_s": cpu, "wall_s": wall, **d}
+    return res
+
+
+def batch32_case(dirs: dict, tmp: Path, n_pinions: int, n_slow: int, duration_s: float, workers: int) -> dict:
+    """A batch of ``n_pinions`` distinct grade-7 pinions (healthy, 600 rpm, 10 N·m) x ``duration_s`` on
+    ``workers`` workers on the fast path, and its first ``n_slow`` scenarios on the slow path: wall, CPU
+    (batch process and workers), simulated seconds per wall and per CPU second."""
+    res = {}
+    for path, n in ((FAST, n_pinions), (SLOW, n_slow)):
+        scenarios = batch.expand_grid({"preset": "rig", "fault": "healthy", "speed_rpm": 600.0, "load_Nm": 10.0,
+                                       "duration_s": duration_s, "accuracy_grade": 7,
+                                       "pinion_specimen": list(range(n)), "seed": 0, "fmu_build": path[0]})
+        sim = sum(p.duration_s + p.settle_s for p in scenarios)
+        from cosim.rig_loop import LOOP_ENV
+
+        old = os.environ.get(LOOP_ENV)
+        os.environ[LOOP_ENV] = path[1]
+        try:
+            wall, cpu = timed_batch(scenarios, workers, dirs[path[0]], tmp, f"batch_{path[0]}_{path[1]}")
+        finally:
+            if old is None:
+                os.environ.pop(LOOP_ENV, None)
+            else:
+                os.environ[LOOP_ENV] = old
+        res[path] = {"scenarios": n, "sim_s": sim, "wall_s": wall, "cpu_s": cpu, "sim_s_per_wall_s": sim / wall,
+                     "sim_s_per_cpu_s": sim / cpu}
+    return res
+
+
+#: a fresh process: one native GearPair instance at a time (the rig, C loop) for distinct grade-7
+#: pinions; its resident set (VmRSS) before each instance, at each checkpoint of its run and after it is
+#: freed, as one JSON line
+TABLES_CHILD = """
+import ctypes, json, sys
+ROOT, FMU_DIR, PINIONS, CHECKPOINTS = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), json.loads(sys.argv[4])
+sys.path.insert(0, ROOT)
+from cosim import master as cm
+from cosim.rig import rig_parameters
+from cosim.ssp import extract_ssp
+
+class MallInfo2(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_size_t) for n in ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks",
+                                               "fsmblks", "uordblks", "fordblks", "keepcost")]
+libc = ctypes.CDLL(None)
+mallinfo2 = getattr(libc, "mallinfo2", None)
+if mallinfo2 is not None:
+    mallinfo2.restype = MallInfo2
+def heap_mb():
+    # bytes malloc has handed out and not got back (small blocks + mmapped ones); None without mallinfo2
+    if mallinfo2 is None:
+        return None
+    m = mallinfo2()
+    return (m.uordblks + m.hblkhd) / 2 ** 20
+def rss_mb():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+def mem():
+    return {"rss_MB": rss_mb(), "heap_MB": heap_mb()}
+topology, fmus = extract_ssp(FMU_DIR + "/GearRig.ssp")
+def master(k):
+    values = rig_parameters("rig", "healthy", 600.0, 10.0, accuracy_grade=7, pinion_specimen=k)
+    m = cm.Master(topology, fmus, record=["gear.TE"], parameters=values, step_s=1e-4)
+    m.initialise()
+    return m
+rows = []
+for k in PINIONS:                      # one instance at a time
+    row = {"pinion": k, "before": mem()}
+    m = master(k)
+    done = 0
+    for t in CHECKPOINTS:
+        n = int(round(t / 1e-4))
+        m.run(n - done)
+        done = n
+        row[f"at_{t:g}_s"] = mem()
+    m.close()
+    row["after_free"] = mem()
+    rows.append(row)
+alive = {"before": mem()}              # the same pinions' instances alive together, 1 s each
+ms = []
+for k in PINIONS:
+    ms.append(master(k))
+    ms[-1].run(int(round(1.0 / 1e-4)))
+    alive[f"with_{len(ms)}"] = mem()
+for m in ms:
+    m.close()
+alive["after_free"] = mem()
+print(json.dumps({"one_at_a_time": rows, "alive_together": alive}))
+"""
+
+
+def tables_case(fmu_dir: Path, pinions: list[int], checkpoints: list[float]) -> dict:
+    """`TABLES_CHILD` in a fresh process on the FMUs of ``fmu_dir``."""
+    out = subprocess.run([sys.executable, "-c", TABLES_CHILD, str(ROOT), str(fmu_dir), json.dumps(pinions),
+                          json.dumps(checkpoints)], capture_output=True, text=True, env=_loop_env("c"))
+    if out.returncode:
+        raise RuntimeError(f"tables case failed: {out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def builds_case(args, faults, fmu_dir: Path, tmp: Path) -> dict:
     """Part 9: one-worker batches of the same grid per (FMU build, master loop); printed and as figures."""
     from cosim.cli import main as cli_main
@@ -238,7 +382,7 @@ def builds_case(args, faults, fmu_dir: Path, tmp: Path) -> dict:
     old = os.environ.get(LOOP_ENV)
     res = {}
     try:
-        for build, folder in (("pythonfmu", fmu_dir), ("native", native_dir)):
+        for build, folder in (("pythonfmu", resolve_fmu_dir(build="pythonfmu")), ("native", native_dir)):
             for loop in ("python", "c"):
                 os.environ[LOOP_ENV] = loop
                 res[(build, loop)] = timed_batch(scenarios, 1, folder, tmp, f"builds_{build}_{loop}")
@@ -264,6 +408,84 @@ def builds_case(args, faults, fmu_dir: Path, tmp: Path) -> dict:
             "builds_cpu_ratios": {k: round(v, 4) for k, v in ratios.items()}}
 
 
+PARTS = ("runs", "batch32", "memory", "tables", "setup", "builds", "throughput", "breakdown")
+#: the parts run by default: the figures of the fast path's targets
+DEFAULT_PARTS = ("runs", "batch32", "memory", "tables", "setup")
+
+
+def print_runs(res: dict, args, targets: dict) -> dict:
+    """Print the whole-run part; its figures (and targets) for the JSON line."""
+    sim = args.run_duration + 0.2
+    print(f"a whole {args.run_duration:g}-s run as a user runs it (a fresh `python -c` process: interpreter, imports, "
+          f"SSP, FMU set-up, tables, {args.run_duration:g} s + the default 0.2 s settle, the arrays; crack, 10 N·m, "
+          f"600 rpm, housing chain; fastest of {args.run_rounds} interleaved rounds), CPU s (wall s):")
+    out = {}
+    for case in ("grade 0", "grade 7"):
+        if (case, FAST) not in res:
+            continue
+        row = {}
+        for path in (SLOW, FAST):
+            r = res[(case, path)]
+            name = f"{path[0]}+{path[1]}"
+            row[name] = {"cpu_s": round(r["cpu_s"], 3), "wall_s": round(r["wall_s"], 3),
+                         "import_cpu_s": round(r["import_cpu_s"], 3), "run_cpu_s": round(r["run_cpu_s"], 3),
+                         "real_time_factor": round(sim / r["wall_s"], 3),
+                         "sim_s_per_cpu_s": round(sim / r["cpu_s"], 3)}
+            print(f"  {case}, {name:>16}: {r['cpu_s']:6.2f} CPU s ({r['wall_s']:.2f} s wall; imports "
+                  f"{r['import_cpu_s']:.2f}, simulate_rig {r['run_cpu_s']:.2f} CPU s); real-time factor "
+                  f"{sim / r['wall_s']:.2f} (wall), {sim / r['cpu_s']:.2f} simulated s per CPU s")
+        ratio = res[(case, FAST)]["cpu_s"] / res[(case, SLOW)]["cpu_s"]
+        need = 1 / 4 if case == "grade 7" else 1 / 8
+        print(f"  {case}: fast / slow CPU = {ratio:.3f} (target <= {need:g}; 1/{1 / ratio:.2f})")
+        targets[f"{case} {args.run_duration:g}-s run: fast / slow CPU <= {need:g}"] = (round(ratio, 4), ratio <= need)
+        row["fast_over_slow_cpu"] = round(ratio, 4)
+        out[case] = row
+    return {"whole_runs": out, "whole_run_duration_s": args.run_duration, "whole_run_settle_s": 0.2}
+
+
+def print_batch32(res: dict, args, targets: dict) -> dict:
+    """Print the batch part; its figures (and targets) for the JSON line."""
+    print(f"a batch of distinct grade-7 pinions x {args.batch_duration:g} s (+0.2 s settle), healthy, 600 rpm, 10 N·m, "
+          f"{args.batch_workers} workers, sensors and files written:")
+    out = {}
+    for path in (FAST, SLOW):
+        r = res[path]
+        name = f"{path[0]}+{path[1]}"
+        print(f"  {name:>16}: {r['scenarios']} scenarios, {r['wall_s']:.1f} s wall, {r['cpu_s']:.1f} CPU s: "
+              f"{r['sim_s_per_wall_s']:.2f} simulated s per wall s (real-time factor of the batch), "
+              f"{r['sim_s_per_cpu_s']:.2f} per CPU s")
+        out[name] = {k: (round(v, 3) if isinstance(v, float) else v) for k, v in r.items()}
+    wall_x = res[FAST]["sim_s_per_wall_s"] / res[SLOW]["sim_s_per_wall_s"]
+    cpu_x = res[FAST]["sim_s_per_cpu_s"] / res[SLOW]["sim_s_per_cpu_s"]
+    frac = "" if res[SLOW]["scenarios"] == res[FAST]["scenarios"] else \
+        f" (the slow batch ran the first {res[SLOW]['scenarios']} of the {res[FAST]['scenarios']} scenarios)"
+    print(f"  throughput fast / slow: {wall_x:.2f}x per wall s, {cpu_x:.2f}x per CPU s (target >= 4){frac}")
+    targets[f"batch of {args.batch_pinions} pinions: throughput fast / slow >= 4x (per CPU s)"] = (round(cpu_x, 3),
+                                                                                               cpu_x >= 4)
+    return {"batch": out, "batch_throughput_fast_over_slow_wall": round(wall_x, 3),
+            "batch_throughput_fast_over_slow_cpu": round(cpu_x, 3)}
+
+
+def print_tables(d: dict) -> dict:
+    """Print the native tables part; its figures for the JSON line."""
+    def f(m):
+        heap = f", heap {m['heap_MB']:.0f}" if m["heap_MB"] is not None else ""
+        return f"RSS {m['rss_MB']:.0f}{heap}"
+
+    rows = d["one_at_a_time"]
+    print("the native GearPair's own tables (per instance, no byte bound; a fresh process, the rig on native FMUs "
+          "+ C loop, grade-7 healthy pinions, 600 rpm, 10 N·m), MB (heap = malloc's bytes in use, mallinfo2):")
+    for r in rows:
+        grow = (r["at_4_s"]["heap_MB"] - r["before"]["heap_MB"]) if r["before"]["heap_MB"] is not None else None
+        print(f"  pinion {r['pinion']} alone: before {f(r['before'])}; after 1 s {f(r['at_1_s'])}; 2 s {f(r['at_2_s'])}; "
+              f"4 s {f(r['at_4_s'])}; after freeInstance {f(r['after_free'])}"
+              + (f" (the instance: {grow:.0f} MB of heap at 4 s)" if grow is not None else ""))
+    a = d["alive_together"]
+    print("  the same instances alive together (1 s each): " + "; ".join(f"{k.replace('_', ' ')} {f(v)}"
+                                                                         for k, v in a.items()))
+    return {"native_tables_MB": d}
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["--memory-child"]:
@@ -275,20 +497,43 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=4, help="seeds per fault (4)")
     ap.add_argument("--memory-pinions", type=int, default=60, help="distinct pinions of the memory case (60)")
     ap.add_argument("--memory-duration", type=float, default=1.0, help="seconds per memory-case scenario (1.0)")
-    ap.add_argument("--only", default="throughput,breakdown,memory,setup,builds",
-                    help="parts to run (default all): throughput, breakdown, memory, setup, builds")
+    ap.add_argument("--only", default=",".join(DEFAULT_PARTS),
+                    help=f"parts to run (default {','.join(DEFAULT_PARTS)}; any of {', '.join(PARTS)})")
+    ap.add_argument("--run-duration", type=float, default=4.0, help="seconds of the whole-run part (4.0)")
+    ap.add_argument("--run-rounds", type=int, default=2, help="rounds of the whole-run part (fastest; 2)")
+    ap.add_argument("--batch-pinions", type=int, default=32, help="distinct pinions of the batch part (32)")
+    ap.add_argument("--batch-slow-pinions", type=int, default=32,
+                    help="of those, how many the pythonfmu + Python master batch runs (default all 32)")
+    ap.add_argument("--batch-duration", type=float, default=4.0, help="seconds per batch-part scenario (4.0)")
+    ap.add_argument("--batch-workers", type=int, default=2, help="workers of the batch part (2)")
     ap.add_argument("--builds-seeds", type=int, default=1, help="seeds per fault of the builds x loops part (1)")
     ap.add_argument("--fmu-dir", default=None, help="FMU folder (default: the per-user cache)")
     args = ap.parse_args(argv)
     parts_on = set(args.only.split(","))
-    unknown = parts_on - {"throughput", "breakdown", "memory", "setup", "builds"}
+    unknown = parts_on - set(PARTS)
     if unknown:
-        ap.error(f"--only: unknown part(s) {sorted(unknown)}; allowed: throughput, breakdown, memory, setup, builds")
+        ap.error(f"--only: unknown part(s) {sorted(unknown)}; allowed: {', '.join(PARTS)}")
+    if not 1 <= args.batch_slow_pinions <= args.batch_pinions:
+        ap.error(f"--batch-slow-pinions must be in [1, --batch-pinions = {args.batch_pinions}], "
+                 f"got {args.batch_slow_pinions}")
     faults = args.faults.split(",")
     fmu_dir = resolve_fmu_dir(args.fmu_dir)
+    dirs = {"native": resolve_fmu_dir(build="native"), "pythonfmu": resolve_fmu_dir(build="pythonfmu")}
+    load0 = os.getloadavg()
+    print(f"load average at the start {load0[0]:.1f} {load0[1]:.1f} {load0[2]:.1f} (a shared machine: CPU seconds "
+          f"are the figures, wall moves with the load); fast path = native FMUs + C loop, slow path = pythonfmu "
+          f"FMUs + Python master")
     figures: dict = {"benchmark": "batch"}
+    targets: dict = {}
     with tempfile.TemporaryDirectory(prefix="gearte_bench_batch_") as t:
         tmp = Path(t)
+        if "runs" in parts_on:
+            figures.update(print_runs(runs_case(dirs, args.run_duration, args.run_rounds), args, targets))
+        if "batch32" in parts_on:
+            figures.update(print_batch32(batch32_case(dirs, tmp, args.batch_pinions, args.batch_slow_pinions,
+                                                      args.batch_duration, args.batch_workers), args, targets))
+        if "tables" in parts_on:
+            figures.update(print_tables(tables_case(dirs["native"], [0, 1, 2, 3], [1.0, 2.0, 4.0])))
         if "memory" in parts_on:
             n_cmp = min(4, args.memory_pinions)
             mem = memory_case(args.memory_pinions, args.memory_duration, fmu_dir, tmp)
@@ -296,11 +541,17 @@ def main(argv=None) -> int:
             same = mem["sha256"][:n_cmp] == ref["sha256"]
             from gearte_physics.exact_step import TABLE_CACHE_DEFAULT_MB
 
-            print(f"memory: {args.memory_pinions} distinct grade-7 pinions x {args.memory_duration:g} s on one worker "
-                  f"(table cache {os.environ.get('GEARTE_TABLE_CACHE_MB', TABLE_CACHE_DEFAULT_MB)} MB): worker peak "
+            bound = (f"the Python physics' table cache {os.environ.get('GEARTE_TABLE_CACHE_MB', TABLE_CACHE_DEFAULT_MB)}"
+                     f" MB" if fmu_set_build(fmu_dir) == "pythonfmu" else
+                     "native GearPair: tables per instance, no byte bound; GEARTE_TABLE_CACHE_MB does not apply")
+            print(f"memory: {args.memory_pinions} distinct grade-7 pinions x {args.memory_duration:g} s on one worker, "
+                  f"{fmu_set_build(fmu_dir)} FMUs ({bound}): worker peak "
                   f"RSS {mem['peak_worker_rss_MB']:.0f} MB (target <= 600), {mem['wall_s']:.0f} s; the first {n_cmp} "
                   f"unbounded: peak {ref['peak_worker_rss_MB']:.0f} MB, files identical: {same}")
-            figures.update({"memory_pinions": args.memory_pinions, "memory_duration_s": args.memory_duration,
+            targets["memory: worker peak RSS <= 600 MB"] = (round(mem["peak_worker_rss_MB"], 1),
+                                                            mem["peak_worker_rss_MB"] <= 600)
+            figures.update({"memory_fmu_build": fmu_set_build(fmu_dir),
+                            "memory_pinions": args.memory_pinions, "memory_duration_s": args.memory_duration,
                             "memory_peak_worker_rss_MB": round(mem["peak_worker_rss_MB"], 1),
                             "memory_wall_s": round(mem["wall_s"], 1),
                             "memory_unbounded_first_n": n_cmp,
@@ -314,7 +565,11 @@ def main(argv=None) -> int:
                   f"instantiation {su['instantiate_s']:.2f}, initialisation {su['initialise_s']:.2f}; a fresh "
                   f"'import numpy' process: {su['import_numpy_process_s']:.2f} s; scipy.signal/optimize/linalg, "
                   f"torch imported: {su['heavy_imports'] or 'none'}")
-            figures.update({"setup_to_first_rig_step_s": round(su["to_first_step_s"], 3),
+            targets["set-up: wall to the first rig step <= 0.5 s"] = (round(su["to_first_step_s"], 3),
+                                                                      su["to_first_step_s"] <= 0.5)
+            targets["set-up: CPU to the first rig step <= 0.5 s"] = (round(su["cpu_s"], 3), su["cpu_s"] <= 0.5)
+            figures.update({"setup_fmu_build": fmu_set_build(fmu_dir),
+                            "setup_to_first_rig_step_s": round(su["to_first_step_s"], 3),
                             "setup_cpu_s": round(su["cpu_s"], 3),
                             "setup_instantiate_s": round(su["instantiate_s"], 3),
                             "setup_initialise_s": round(su["initialise_s"], 3),
@@ -326,7 +581,14 @@ def main(argv=None) -> int:
         if "throughput" in parts_on or "breakdown" in parts_on:
             figures.update(throughput(args, faults, fmu_dir, tmp, "throughput" in parts_on,
                                       "breakdown" in parts_on))
-    figures["load_average_1min"] = round(os.getloadavg()[0], 2)
+    if targets:
+        print("targets:")
+        for k, (v, ok) in targets.items():
+            print(f"  {'met   ' if ok else 'MISSED'} {k}: {v}")
+    load1 = os.getloadavg()
+    print(f"load average at the end {load1[0]:.1f} {load1[1]:.1f} {load1[2]:.1f}")
+    figures["targets"] = {k: {"value": v, "met": ok} for k, (v, ok) in targets.items()}
+    figures["load_average"] = [round(x, 2) for x in (*load0, *load1)]
     print(json.dumps(figures))
     return 0
 
