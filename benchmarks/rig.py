@@ -22,8 +22,8 @@ of interleaved rounds.
 2. The rig, ``--sim-s`` per run, on the pythonfmu FMUs and on the native ones (``gear-cosim
    build-fmu --native`` into a temp folder), each under the C loop (`cosim.rig_loop`) and the Python
    loop (``loop="python"``): CPU and wall µs per step of the run right after ``initialise`` (``first``:
-   a fresh native GearPair builds its transition tables then, per instance) and of the next run of
-   the same instance (``steady``), the real-time factor, and the CPU speed-ups. Targets: native against
+   a fresh native GearPair builds its transition tables then, per instance) and of the same
+   instance's third run (``steady``), the real-time factor, and the CPU speed-ups. Targets: native against
    pythonfmu under the Python master >= 2.5x at grade 0, >= 1.8x at grade 7 (steady).
 3. ``--floor``: the rig on the pythonfmu FMUs against three EMPTY pythonfmu FMUs with the rig FMUs'
    interfaces (generated here; what pythonfmu's FMI calls cost by themselves), first case only.
@@ -145,7 +145,8 @@ def time_builds_and_loops(topology, fmus_by_build, record, parameters, n_steps: 
     Each run is a fresh ``Master`` on the combination's FMUs: ``first`` is ``Master.run(n_steps)``
     right after ``initialise`` (what a fresh instance costs: the native GearPair builds its transition
     tables per instance, the pythonfmu one takes them from its process-wide cache once a first
-    instance built them), ``steady`` the next ``n_steps`` of the same instance (every table built).
+    instance built them), ``steady`` the same instance's ``n_steps`` after ``n_steps`` more, untimed
+    (at grade 7 a few tables are still met in the second simulated second).
     A round before the timed ones is run untimed (the pythonfmu build's process-wide tables)."""
     combos = [(b, lp) for b in fmus_by_build for lp in ("python", "c")]
     times = {c: {"first": [], "steady": []} for c in combos}
@@ -155,10 +156,10 @@ def time_builds_and_loops(topology, fmus_by_build, record, parameters, n_steps: 
                 if m.loop != loop:
                     raise RuntimeError(f"the {loop} loop was asked for, {m.loop} ran")
                 m.initialise()
-                for part in ("first", "steady"):
+                for part in ("first", None, "steady"):
                     w0, c0 = time.perf_counter(), time.process_time()
                     m.run(n_steps)
-                    if r:
+                    if r and part:
                         times[(build, loop)][part].append((time.process_time() - c0, time.perf_counter() - w0))
     return {c: {part: min(v) for part, v in t.items()} for c, t in times.items()}
 
@@ -422,8 +423,10 @@ def gear_alone(topology, fmus: dict, tmp: Path, cases: dict, steps: int, rounds:
         nat = NativeGear(md, unzip, gear_values, ti[0], tl[0], "gear")
         emp = NativeGear(md, empty_unzip, gear_values, ti[0], tl[0], "empty")
         ker = KernelGear(values, ti[0], tl[0])
+        ker_out = KernelGear(values, ti[0], tl[0])   # the same, for the split with gk_outputs
         nat.run(ti[:warmup], tl[:warmup])
         ker.warm(ti[:warmup], tl[:warmup])
+        ker_out.warm(ti[:warmup], tl[:warmup])
         v_n, v_k = nat.check_values(), ker.check_values()
         rel = max(abs(a - b) / max(abs(a), abs(b), 1e-300) for a, b in zip(v_n, v_k))
         t = {"native": [], "empty": [], "kernel": [], "kernel_outputs": [], "call": []}
@@ -432,7 +435,7 @@ def gear_alone(topology, fmus: dict, tmp: Path, cases: dict, steps: int, rounds:
             t["native"].append(nat.run(a, b))
             t["empty"].append(emp.run(a, b))
             t["kernel"].append(ker.run(a, b))
-            t["kernel_outputs"].append(ker.run_with_outputs(a, b))
+            t["kernel_outputs"].append(ker_out.run_with_outputs(a, b))
             t["call"].append(ker.run_call_floor(a, b))
         us = {k: 1e6 * min(v) / steps for k, v in t.items()}
         for g in (nat, emp):
@@ -441,7 +444,7 @@ def gear_alone(topology, fmus: dict, tmp: Path, cases: dict, steps: int, rounds:
         kern = us["kernel"] - us["call"]
         out[case] = {"native_doStep_us": us["native"], "empty_doStep_us": us["empty"], "model_work_us": model,
                      "gk_step_us": us["kernel"], "ctypes_call_us": us["call"], "kernel_step_us": kern,
-                     "model_over_kernel": model / kern, "handed_back": ker.handed_back,
+                     "model_over_kernel": model / kern, "handed_back": ker.handed_back + ker_out.handed_back,
                      "kernel_step_outputs_us": us["kernel_outputs"] - us["call"],
                      "model_over_kernel_outputs": model / (us["kernel_outputs"] - us["call"]),
                      "check_native": dict(zip(CHECK_OUTPUTS, v_n)), "check_max_rel_diff": rel,
@@ -521,7 +524,8 @@ def main(argv=None) -> int:
             fmpy_floor = time_fmpy_api_floor(topology, empty, record, n_steps) / args.sim_s
     print(f"the rig, {args.sim_s:g} s per run ({n_steps} steps), native FMUs: {', '.join(native_names) or 'none'}; "
           f"CPU us per step (wall), fastest of {args.repeats} interleaved rounds; 'first' = the {args.sim_s:g} s "
-          f"after initialise (a fresh native GearPair builds its tables then), 'steady' = the next {args.sim_s:g} s:")
+          f"after initialise (a fresh native GearPair builds its tables then), 'steady' = the same instance's "
+          f"{args.sim_s:g} s after {args.sim_s:g} s more:")
     table, ratios = {}, {}
     for case, res in rig.items():
         table[case] = {}
