@@ -270,3 +270,32 @@ def test_gearrig_fmu_refuses_a_damaged_rig_txt(fmu_dir, tmp_path, edit, line):
     with pytest.raises(Exception):
         s.instantiate(callbacks=log.callbacks, loggingOn=False)
     assert "rig.txt, line" in log.text() and line in log.text(), log.text()
+
+
+def test_gearrig_fmu_messages_leave_the_host_no_printf_conversion(fmu_dir, tmp_path):
+    """The logger's message is a printf format (fmpy's logger proxy, libcosim format it with the
+    variadic arguments, here none): a '%' of a path in a message must not reach the host as a
+    conversion. A folder named with "%s%n" and no rig.txt, in a child process with fmpy's own
+    callbacks (a host reading arguments that are not there would crash it): one refusal, the '%'
+    shown as '?', the host alive."""
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    folder = tmp_path / "rig %s%s%s%s%n"
+    code = f"""
+import os
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description({str(fmu)!r})
+d = extract({str(fmu)!r}, {str(folder)!r})
+os.remove(os.path.join(d, "resources", "rig.txt"))
+s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="GearRig", instanceName="x")
+try:
+    s.instantiate(loggingOn=False)   # fmpy's default callbacks: its logger proxy formats the message
+except Exception as exc:
+    print("refused:", exc)
+print("host alive")
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, (proc.returncode, proc.stdout[-2000:], proc.stderr[-2000:])
+    assert "[ERROR] cannot read " in proc.stdout and "rig ?s?s?s?s?n/resources/rig.txt" in proc.stdout
+    assert proc.stdout.rstrip().endswith("host alive")
+

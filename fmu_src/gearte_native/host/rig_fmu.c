@@ -129,14 +129,20 @@ typedef struct Rig {
 
 /* -------------------------------------------------------------------------------------- logging */
 
+/* The logger's message is a printf format (hosts such as fmpy's logger proxy and libcosim format it
+ * with the variadic arguments, here none): a '%' of a text (a path, a percent-encoded URI, a
+ * component's message) becomes '?', as the components' own messages do (src/fmu.c), so that no
+ * conversion is left for the host to read arguments that are not there. */
 static void rig_log(Rig *r, fmi2Status status, const char *category, const char *fmt, ...) {
-    char msg[TEXT_SIZE];
+    char msg[TEXT_SIZE], *p;
     va_list ap;
     if (!r || !r->host || !r->host->logger) return;
     if (!r->logging_on && status < fmi2Warning) return;
     va_start(ap, fmt);
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
+    for (p = msg; *p; p++)
+        if (*p == '%') *p = '?';
     r->host->logger(r->host->componentEnvironment, r->instance_name, status, category, msg);
 }
 
