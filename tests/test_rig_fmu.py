@@ -299,3 +299,76 @@ print("host alive")
     assert "[ERROR] cannot read " in proc.stdout and "rig ?s?s?s?s?n/resources/rig.txt" in proc.stdout
     assert proc.stdout.rstrip().endswith("host alive")
 
+
+def test_gearrig_fmu_calling_sequence_refusals(fmu_dir, tmp_path):
+    """FMI 2.0's calling sequence: a call in a state where it is not allowed is fmi2Error with one
+    message naming the call and the state (never a silent fmi2Error, never fmi2OK); a communication
+    step that is no whole number of rig steps, NaN, infinite or beyond any count of steps is refused
+    before it is converted to a step count (under sanitize_check.sh, UBSan checks the conversion);
+    a refused fmi2SetReal changes nothing; the outputs read after fmi2Terminate are the last step's
+    (FMI 2.0 allows fmi2GetReal there)."""
+    import ctypes
+
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    s, log = _instance(fmu, tmp_path, "seq")
+
+    def refused(call, *args, text):
+        n = len(log.messages)
+        assert getattr(s.dll, call)(s.component, *args) == 3, call
+        new = [m for st, m in log.messages[n:] if st == 3]
+        assert len(new) == 1 and text in new[0], (call, log.messages[n:])
+
+    d = ctypes.c_double
+    refused("fmi2ExitInitializationMode", text="fmi2ExitInitializationMode called in state 'instantiated': "
+                                               "refused (allowed after fmi2EnterInitializationMode only")
+    refused("fmi2DoStep", d(0.0), d(1e-4), 1, text="fmi2DoStep called before fmi2ExitInitializationMode")
+    vr, v = (ctypes.c_uint * 2)(rig_fmu.VR_LOAD, 7), (d * 2)(20.0, 1.0)
+    refused("fmi2SetReal", vr, 2, v, text="value reference 7 is not a parameter")
+    assert s.getReal([rig_fmu.VR_LOAD]) == [10.0]          # the load of the refused call was not taken
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    refused("fmi2EnterInitializationMode", text="fmi2EnterInitializationMode called in state 'initialization'")
+    refused("fmi2SetupExperiment", 0, d(0.0), d(0.0), 0, d(0.0),
+            text="fmi2SetupExperiment called in state 'initialization': refused (allowed after fmi2Instantiate only")
+    s.exitInitializationMode()
+    refused("fmi2ExitInitializationMode", text="fmi2ExitInitializationMode called in state 'stepping'")
+    for h in (float("nan"), float("inf"), -1e-4, 0.0, 1e300, 1e-9):
+        refused("fmi2DoStep", d(0.0), d(h), 1, text="must be a whole number (>= 1) of the rig's step 0.0001 s")
+    s.doStep(0.0, 1e-3)
+    last = s.getReal([2, 3])
+    s.terminate()
+    assert s.getReal([2, 3]) == last and last != [0.0, 0.0]
+    with pytest.raises(FMICallException):
+        s.doStep(1e-3, 1e-4)
+    refused("fmi2ExitInitializationMode", text="fmi2ExitInitializationMode called in state 'terminated'")
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("form", ["file://{path}", "file://localhost{path}", "file:{path}"])
+def test_gearrig_fmu_takes_a_resources_uri_as_hosts_write_it(fmu_dir, tmp_path, form):
+    """fmuResourceLocation as hosts write it: not percent-encoded (a literal '%' that starts no %XX,
+    a space), with "localhost", or "file:/path" (RFC 8089); only a valid %XX is decoded, so the
+    folder "a %zz b" is found as it is (a stray '%' once became a NUL and cut the path short)."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from native_fmu_runs import Logged
+
+    fmu = _rig_fmu(fmu_dir, tmp_path)
+    md = read_model_description(str(fmu))
+    folder = extract(str(fmu), str(tmp_path / "a %zz b"))
+    log = Logged()
+    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="GearRig", instanceName="u")
+    s.callbacks = log.callbacks
+    uri = form.format(path=f"{folder}/resources").encode()
+    s.component = s.fmi2Instantiate(b"u", 1, md.guid.encode(), uri, __import__("ctypes").byref(log.callbacks), 0, 0)
+    assert s.component is not None, log.text()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    s.doStep(0.0, 1e-3)
+    s.terminate()
+    s.freeInstance()

@@ -21,6 +21,7 @@
  * So on the same FMUs it gives the master's arrays (the FMUs do the arithmetic). A component's status
  * above fmi2Warning stops the step with fmi2Error, the message naming the component, the step and t.
  * No FMU state (canGetAndSetFMUstate false). */
+#include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -104,6 +105,7 @@ typedef struct { int ci; fmi2ValueReference vr; int kind; } Derived;   /* kind: 
 typedef struct { int dst; fmi2ValueReference dst_vr; size_t slot; int src; fmi2ValueReference src_vr; } Conn;
 
 enum { INSTANTIATED, INITIALISATION, STEPPING, FAILED, TERMINATED };
+static const char *const STATE_NAMES[] = {"instantiated", "initialization", "stepping", "failed", "terminated"};
 
 typedef struct Rig {
     char instance_name[128];
@@ -111,6 +113,7 @@ typedef struct Rig {
     const fmi2CallbackFunctions *host;
     int logging_on;
     int state;
+    int outputs_valid;             /* the outputs were read after fmi2ExitInitializationMode (kept after fmi2Terminate) */
     double h, t0;
     long k;                        /* inner steps done */
     double speed_rpm, load_Nm, speed_lo, speed_hi, load_lo, load_hi, ratio, drag_Nm;
@@ -226,7 +229,8 @@ static int uri_to_path(const char *uri, char *out, size_t size) {
     if (p[0] == '/' && p[1] && p[2] == ':') p++;        /* file:///C:/x */
 #endif
     while (*p && n + 1 < size) {
-        if (p[0] == '%' && p[1] && p[2]) {
+        if (p[0] == '%' && isxdigit((unsigned char)p[1]) && isxdigit((unsigned char)p[2]) &&
+            !(p[1] == '0' && p[2] == '0')) {
             char hex[3] = {p[1], p[2], 0};
             out[n++] = (char)strtol(hex, NULL, 16);
             p += 3;
@@ -392,6 +396,13 @@ static int read_config(Rig *r, const char *resources) {
 
 /* ------------------------------------------------------------------------------------ lifecycle */
 
+/* A call in a state where FMI 2.0 does not allow it: refused with fmi2Error and one message. */
+static fmi2Status sequence_error(Rig *r, const char *call, const char *allowed) {
+    rig_log(r, fmi2Error, "logStatusError", "%s called in state '%s': refused (allowed %s; FMI 2.0 calling "
+            "sequence)", call, STATE_NAMES[r->state], allowed);
+    return fmi2Error;
+}
+
 static void free_rig(Rig *r) {
     int i;
     for (i = r->n_comps - 1; i >= 0; i--) {
@@ -483,7 +494,8 @@ FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defi
                                            fmi2Boolean stop_defined, fmi2Real stop) {
     Rig *r = (Rig *)c;
     (void)tol_defined; (void)tol; (void)stop_defined; (void)stop;
-    if (!r || r->state != INSTANTIATED) return fmi2Error;
+    if (!r) return fmi2Error;
+    if (r->state != INSTANTIATED) return sequence_error(r, "fmi2SetupExperiment", "after fmi2Instantiate only");
     if (!isfinite(start)) {
         rig_log(r, fmi2Error, "logStatusError", "startTime must be finite, got %g", start);
         return fmi2Error;
@@ -494,7 +506,9 @@ FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defi
 
 FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     Rig *r = (Rig *)c;
-    if (!r || r->state != INSTANTIATED) return fmi2Error;
+    if (!r) return fmi2Error;
+    if (r->state != INSTANTIATED)
+        return sequence_error(r, "fmi2EnterInitializationMode", "after fmi2Instantiate only");
     r->state = INITIALISATION;
     return fmi2OK;
 }
@@ -525,7 +539,9 @@ static int fetch(Rig *r, Comp *c) {
 FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Rig *r = (Rig *)c;
     int i, j, pass;
-    if (!r || (r->state != INSTANTIATED && r->state != INITIALISATION)) return fmi2Error;
+    if (!r) return fmi2Error;
+    if (r->state != INITIALISATION)
+        return sequence_error(r, "fmi2ExitInitializationMode", "after fmi2EnterInitializationMode only");
     if (!(r->speed_rpm >= r->speed_lo && r->speed_rpm <= r->speed_hi) || !(r->speed_rpm > 0)) {
         rig_log(r, fmi2Error, "logStatusError", "parameter speed_rpm must be in (%.10g, %.10g] rpm, got %.17g",
                 r->speed_lo, r->speed_hi, r->speed_rpm);
@@ -587,6 +603,7 @@ FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         if (!checked(r, &r->comps[i], "reading outputs", (fmi2Status)fetch(r, &r->comps[i]))) return fmi2Error;
     r->k = 0;
     r->state = STEPPING;
+    r->outputs_valid = 1;
     return fmi2OK;
 }
 
@@ -605,9 +622,10 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real H, fmi2B
         return fmi2Error;
     }
     n_real = H / r->h;
-    n = (long)floor(n_real + 0.5);
     t_reached = r->t0 + (double)r->k * r->h;
-    if (!(H > 0) || !isfinite(H) || n < 1 || fabs(n_real - (double)n) > 1e-9 * n_real) {
+    /* n_real checked before its conversion to long (a NaN or one beyond LONG_MAX has none) */
+    n = (H > 0 && n_real >= 0.5 && n_real < 1e15) ? (long)floor(n_real + 0.5) : 0;
+    if (n < 1 || fabs(n_real - (double)n) > 1e-9 * n_real) {
         rig_log(r, fmi2Error, "logStatusError", "communication step %.10g s must be a whole number (>= 1) of the "
                 "rig's step %.10g s", H, r->h);
         return fmi2Error;
@@ -650,7 +668,12 @@ FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
     Rig *r = (Rig *)c;
     size_t i;
     if (!r) return fmi2Error;
-    for (i = 0; i < n; i++) {
+    if (n > 0 && (!vr || !v)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: vr and value must not be NULL when nvr = %lu",
+                (unsigned long)n);
+        return fmi2Error;
+    }
+    for (i = 0; i < n; i++) {   /* every value checked first: a refused call changes nothing */
         if (vr[i] != VR_SPEED && vr[i] != VR_LOAD) {
             rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: value reference %u is not a parameter (speed_rpm "
                     "is 0, load_Nm 1)", vr[i]);
@@ -666,6 +689,8 @@ FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
                     vr[i] == VR_SPEED ? "speed_rpm" : "load_Nm", v[i]);
             return fmi2Error;
         }
+    }
+    for (i = 0; i < n; i++) {
         if (vr[i] == VR_SPEED) r->speed_rpm = v[i];
         else r->load_Nm = v[i];
     }
@@ -680,7 +705,7 @@ FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[
         if (vr[i] == VR_SPEED) v[i] = r->speed_rpm;
         else if (vr[i] == VR_LOAD) v[i] = r->load_Nm;
         else if (vr[i] >= VR_FIRST_OUTPUT && vr[i] - VR_FIRST_OUTPUT < r->n_out)
-            v[i] = r->state == STEPPING || r->state == FAILED ? r->slots[r->out_slot[vr[i] - VR_FIRST_OUTPUT]] : 0.0;
+            v[i] = r->outputs_valid ? r->slots[r->out_slot[vr[i] - VR_FIRST_OUTPUT]] : 0.0;
         else {
             rig_log(r, fmi2Error, "logStatusError", "fmi2GetReal: unknown value reference %u", vr[i]);
             return fmi2Error;
@@ -698,7 +723,7 @@ FMI2_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference 
             rig_log(r, fmi2Error, "logStatusError", "fmi2GetInteger: unknown value reference %u", vr[i]);
             return fmi2Error;
         }
-        v[i] = r->state == STEPPING || r->state == FAILED ? r->islots[r->iout_slot[vr[i]]] : 0;
+        v[i] = r->outputs_valid ? r->islots[r->iout_slot[vr[i]]] : 0;
     }
     return fmi2OK;
 }
