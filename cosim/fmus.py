@@ -130,6 +130,14 @@ def build_fmus(out_dir: str | os.PathLike, force: bool = False, build: str = "py
     return paths
 
 
+def _kind_of(fmu_zip) -> str:
+    """``"native"`` or ``"pythonfmu"`` of an open FMU archive (its modelDescription's generationTool)."""
+    import xml.etree.ElementTree as ET
+
+    tool = (ET.fromstring(fmu_zip.read("modelDescription.xml")).get("generationTool") or "").lower()
+    return "native" if tool.startswith("gearte native") else "pythonfmu"
+
+
 def fmu_kind(fmu_path: str | os.PathLike) -> str | None:
     """``"native"`` or ``"pythonfmu"``: which build an FMU file is (its modelDescription's
     generationTool); None when it cannot be read."""
@@ -138,20 +146,52 @@ def fmu_kind(fmu_path: str | os.PathLike) -> str | None:
 
     try:
         with zipfile.ZipFile(fmu_path) as z:
-            root = ET.fromstring(z.read("modelDescription.xml"))
+            return _kind_of(z)
     except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
         return None
-    tool = (root.get("generationTool") or "").lower()
-    return "native" if tool.startswith("gearte native") else "pythonfmu"
+
+
+def ssp_fmu_kinds(ssp_path: str | os.PathLike) -> dict[str, str | None]:
+    """{FMU name: :func:`fmu_kind`} of the FMUs ``GearRig.ssp`` carries (the ones a run runs); {}
+    when it cannot be read."""
+    import io
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    kinds: dict[str, str | None] = {}
+    try:
+        with zipfile.ZipFile(ssp_path) as ssp:
+            for name in sorted(n for n in ssp.namelist() if n.endswith(".fmu")):
+                try:
+                    with zipfile.ZipFile(io.BytesIO(ssp.read(name))) as z:
+                        kinds[Path(name).stem] = _kind_of(z)
+                except (KeyError, zipfile.BadZipFile, ET.ParseError):
+                    kinds[Path(name).stem] = None
+    except (OSError, zipfile.BadZipFile):
+        return {}
+    return kinds
 
 
 def fmu_set_build(folder: str | os.PathLike) -> str:
     """Which build the FMU set in `folder` is: ``"native"`` when every FMU that has a native build
     (:func:`native_models`) is native there, ``"pythonfmu"`` when none of its FMUs is; a ValueError
-    naming the folder for a mix of both (or no FMU)."""
-    from cosim.rig_fmu import FMU_NAME   # the rig as one FMU over the set: not one of its members
+    naming the folder for a mix of both (or no FMU).
 
-    kinds = {f.stem: fmu_kind(f) for f in sorted(Path(folder).glob("*.fmu")) if f.name != FMU_NAME}
+    The FMUs are those ``GearRig.ssp`` carries (what a run runs; a folder may hold the SSP alone) and
+    the folder's own ``*.fmu`` files; an FMU of one build there and of the other in the SSP is a
+    ValueError too (the SSP was written from other FMUs than those beside it)."""
+    from cosim.rig_fmu import FMU_NAME   # the rig as one FMU over the set: not one of its members
+    from cosim.ssp import SSP_NAME
+
+    loose = {f.stem: fmu_kind(f) for f in sorted(Path(folder).glob("*.fmu")) if f.name != FMU_NAME}
+    inside = ssp_fmu_kinds(Path(folder) / SSP_NAME) if (Path(folder) / SSP_NAME).is_file() else {}
+    differ = sorted(n for n in inside if n in loose and loose[n] != inside[n])
+    if differ:
+        n = differ[0]
+        raise ValueError(f"{folder}: {SSP_NAME} carries the {inside[n]} {n}, the folder's {n}.fmu is the "
+                         f"{loose[n]} one (the SSP was written from other FMUs): rebuild it with "
+                         f"`gear-cosim build-fmu --native --out {folder}` or `gear-cosim build-fmu --out {folder}`")
+    kinds = {**loose, **inside}
     natives = sorted(k for k, v in kinds.items() if v == "native")
     if kinds and not natives:
         return "pythonfmu"

@@ -61,12 +61,39 @@ def test_which_build_a_folder_holds(native_dir, fmu_dir, tmp_path):
     mixed = tmp_path / "mixed"
     shutil.copytree(native_dir, mixed)
     shutil.copy(fmu_dir / f"{gearte_native.MODELS[0]}.fmu", mixed)
+    with pytest.raises(ValueError, match=r"GearRig.ssp carries the native .*, the folder's .*\.fmu is the pythonfmu "
+                                         r"one \(the SSP was written from other FMUs\): rebuild it"):
+        fmus.fmu_set_build(mixed)
+    (mixed / "GearRig.ssp").unlink()
     with pytest.raises(ValueError, match=r"holds a mix of native .* and pythonfmu .* FMUs: rebuild it"):
         fmus.fmu_set_build(mixed)
     with pytest.raises(ValueError, match=r"^--fmu-dir .* holds the pythonfmu FMUs, not the native ones asked for"):
         fmus.resolve_fmu_dir(fmu_dir, build="native")
     assert fmus.resolve_fmu_dir(native_dir, build="native") == native_dir == fmus.resolve_fmu_dir(native_dir)
 
+
+
+def test_the_build_is_that_of_the_fmus_the_ssp_carries(native_dir, fmu_dir, tmp_path, capsys):
+    """The run runs the FMUs inside GearRig.ssp: a folder holding the SSP alone is its build (as the
+    docs say, --fmu-dir needs GearRig.ssp only), and an SSP written from the other build than the
+    FMUs beside it is refused in one line (it once recorded the loose files' build: "native" for a
+    run of the pythonfmu FMUs)."""
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(native_dir / "GearRig.ssp", alone)
+    assert fmus.fmu_set_build(alone) == "native"
+    assert set(fmus.ssp_fmu_kinds(alone / "GearRig.ssp")) == {"GearPair", "ServoMotor", "PowderBrake"}
+    csv = tmp_path / "run.csv"
+    assert main(["simulate", "--fmu-dir", str(alone), "--duration", "0.002", "--settle", "0", "--out", str(csv)]) == 0
+    assert json.loads(csv.with_name("run.units.json").read_text())["fmu_build"] == "native"
+    swapped = tmp_path / "swapped"
+    shutil.copytree(native_dir, swapped)
+    shutil.copy(fmu_dir / "GearRig.ssp", swapped)
+    capsys.readouterr()
+    assert main(["simulate", "--fmu-dir", str(swapped), "--duration", "0.002", "--out", str(tmp_path / "s.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GearRig.ssp carries the pythonfmu " in err and ".fmu is the native one" in err
+    assert not (tmp_path / "s.csv").exists()
 
 def test_native_set_is_cached_like_the_pythonfmu_set(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv(fmus.CACHE_ENV, str(tmp_path / "cache"))
