@@ -1221,6 +1221,9 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
             from gearte_physics.exact_step import table_cache_bound_from_env
 
             table_cache_bound_from_env()
+        from cosim.rig_loop import resolve_loop
+
+        resolve_loop()   # a bad GEARTE_RIG_LOOP (the workers' step loop) would fail every scenario too
     guid_dir, build = None, None
     if rig_scenario:
         from cosim.fmus import resolve_fmu_dir, resolved_fmu_build

@@ -138,6 +138,22 @@ def test_loop_switch_argument_environment_and_refusal(fmu_dir, monkeypatch):
         master.Master(topology, fmus, loop="fast")
 
 
+
+def test_batch_refuses_a_bad_loop_variable_before_writing(fmu_dir, tmp_path, monkeypatch, capsys):
+    """GEARTE_RIG_LOOP is read by every worker: a bad value is one line, exit 2, no dataset folder
+    (it once failed every scenario into a manifest of failures, exit 1)."""
+    from cosim.cli import main
+
+    grid = tmp_path / "g.toml"
+    grid.write_text('fault = "healthy"\nspeed_rpm = 600\nload_Nm = 1\nduration_s = 0.01\n')
+    monkeypatch.setenv(rig_loop.LOOP_ENV, "fortran")
+    out = tmp_path / "ds"
+    assert main(["batch", "--grid", str(grid), "--out", str(out), "--fmu-dir", str(fmu_dir), "--workers", "1",
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GEARTE_RIG_LOOP='fortran': the master's step loop must be one of c, python" in err
+    assert not out.exists()
+
 def test_without_the_library_the_python_loop_runs_with_one_warning(tmp_path):
     """A process where the library is missing: the master warns once, says why, and runs Python."""
     code = textwrap.dedent(f"""
