@@ -25,6 +25,7 @@ pytestmark = pytest.mark.skipif(not rig_fmu.binary_path().is_file() or not sys.p
                                 reason="GearRig.fmu's binary is built for linux64 only")
 
 SPEED, LOAD, N = 900.0, 5.0, 400      # not the FMU's defaults (600 rpm, 10 N·m): the derived values are used
+SPEED_DEFAULT = 600.0                 # the FMU's speed_rpm start value (rig_parameters's)
 CHANNELS = ("TE", "DTE", "omega_in", "omega_out", "k_mesh", "F_mesh", "tau_in", "tau_load", "a_housing", "contact")
 
 
@@ -371,4 +372,44 @@ def test_gearrig_fmu_takes_a_resources_uri_as_hosts_write_it(fmu_dir, tmp_path, 
     s.exitInitializationMode()
     s.doStep(0.0, 1e-3)
     s.terminate()
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("which", ["pythonfmu", "native"])
+def test_gearrig_fmu_reset_is_a_fresh_instance(which, fmu_dir, native_dir, tmp_path):
+    """fmi2Reset (FMI 2.0: as if fmi2Instantiate had been called): the components are instantiated
+    anew, the speed and load go back to their start values; a run after it gives the fresh
+    instance's TE bit for bit (the same FMUs from the same state do the same arithmetic), after a
+    run at another load and after a failed initialisation alike."""
+    fmu = _rig_fmu(fmu_dir if which == "pythonfmu" else native_dir, tmp_path)
+    md = read_model_description(str(fmu))
+    te_vr = 2 + [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"].index("TE")
+    s, log = _instance(fmu, tmp_path, "reset")
+
+    def run(load=None):
+        s.setupExperiment(startTime=0.0)
+        if load is not None:
+            s.setReal([rig_fmu.VR_LOAD], [load])
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        te = []
+        for k in range(50):
+            s.doStep(k * 1e-4, 1e-4)
+            te.append(s.getReal([te_vr])[0])
+        s.terminate()
+        return te
+
+    fresh = run()
+    s.reset()
+    assert s.getReal([rig_fmu.VR_SPEED, rig_fmu.VR_LOAD]) == [SPEED_DEFAULT, 10.0] and s.getReal([te_vr]) == [0.0]
+    other = run(load=20.0)
+    s.reset()
+    s.setupExperiment(startTime=0.0)
+    s.setReal([rig_fmu.VR_LOAD], [1e6])
+    s.enterInitializationMode()
+    from fmpy.fmi1 import FMICallException
+    with pytest.raises(FMICallException):
+        s.exitInitializationMode()
+    s.reset()
+    assert run() == fresh != other
     s.freeInstance()

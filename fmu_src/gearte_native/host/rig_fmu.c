@@ -92,6 +92,8 @@ typedef struct {
     GetInteger_t get_integer;
     DoStep_t do_step;
     fmi2CallbackFunctions callbacks;
+    char inst[256];                /* its instance name and resources URI (fmi2Reset instantiates it anew) */
+    char uri[TEXT_SIZE];
     /* after each step: Real outputs fetched into slots, Integer outputs into islots */
     size_t n_fetch, n_ifetch;
     fmi2ValueReference fetch_vr[MAX_FETCH], ifetch_vr[MAX_FETCH];
@@ -117,6 +119,7 @@ typedef struct Rig {
     double h, t0;
     long k;                        /* inner steps done */
     double speed_rpm, load_Nm, speed_lo, speed_hi, load_lo, load_hi, ratio, drag_Nm;
+    double speed0_rpm, load0_Nm, t00;   /* rig.txt's speed, load and start time (fmi2Reset) */
     int n_comps;
     Comp comps[MAX_COMPONENTS];
     int n_binds, n_derived, n_conns;
@@ -322,7 +325,7 @@ static int read_config(Rig *r, const char *resources) {
         if (len == 0 || line[0] == '#') continue;
         if (sscanf(line, "%63s%n", word, &n) != 1) continue;
         if (!strcmp(word, "guid")) ok = sscanf(line + n, "%127s", r->guid) == 1;
-        else if (!strcmp(word, "step_s")) ok = sscanf(line + n, "%lf", &r->h) == 1 && r->h > 0;
+        else if (!strcmp(word, "step_s")) ok = sscanf(line + n, "%lf", &r->h) == 1 && r->h > 0 && isfinite(r->h);
         else if (!strcmp(word, "start_s")) ok = sscanf(line + n, "%lf", &r->t0) == 1;
         else if (!strcmp(word, "speed_rpm")) ok = sscanf(line + n, "%lf %lf %lf", &r->speed_rpm, &r->speed_lo,
                                                          &r->speed_hi) == 3;
@@ -446,6 +449,9 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
         free_rig(r);
         return NULL;
     }
+    r->speed0_rpm = r->speed_rpm;
+    r->load0_Nm = r->load_Nm;
+    r->t00 = r->t0;
     if (!guid || strcmp(guid, r->guid) != 0) {
         rig_log(r, fmi2Error, "logStatusError", "wrong GUID %s (this GearRig is %s)", guid ? guid : "(null)",
                 r->guid);
@@ -467,8 +473,10 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
             free_rig(r);
             return NULL;
         }
-        snprintf(inst, sizeof inst, "%s.%s", r->instance_name, c->name);
-        c->c = c->instantiate(inst, fmi2CoSimulation, c->guid, uri, &c->callbacks, fmi2False, logging_on);
+        snprintf(inst, sizeof inst, "%s.%s", r->instance_name, c->name);   /* (a local: no overlap with *r) */
+        memcpy(c->inst, inst, sizeof c->inst);
+        memcpy(c->uri, uri, sizeof c->uri);
+        c->c = c->instantiate(c->inst, fmi2CoSimulation, c->guid, c->uri, &c->callbacks, fmi2False, logging_on);
         if (!c->c) {
             rig_log(r, fmi2Error, "logStatusError", "%s (%s): fmi2Instantiate failed", c->name, c->model);
             free_rig(r);
@@ -762,16 +770,44 @@ FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
     if (!r) return fmi2Error;
     if (r->state == STEPPING || r->state == FAILED)
         for (i = 0; i < r->n_comps; i++) {
-            fmi2Status s = r->comps[i].terminate(r->comps[i].c);
+            fmi2Status s = r->comps[i].c ? r->comps[i].terminate(r->comps[i].c) : fmi2Error;
             if (s > worst) worst = s;
         }
     r->state = TERMINATED;
     return worst > fmi2Warning ? fmi2Error : fmi2OK;
 }
 
+/* As if fmi2Instantiate had been called (FMI 2.0): every component instantiated anew, whatever its own
+ * fmi2Reset does (a pythonfmu build keeps no such promise), the parameters and the start time back to
+ * rig.txt's, no step done, no output read. */
 FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component c) {
-    rig_log((Rig *)c, fmi2Error, "logStatusError", "fmi2Reset is not supported: instantiate GearRig again");
-    return fmi2Error;
+    Rig *r = (Rig *)c;
+    int i;
+    if (!r) return fmi2Error;
+    for (i = r->n_comps - 1; i >= 0; i--) {
+        Comp *cp = &r->comps[i];
+        if (cp->c) cp->free_instance(cp->c);
+        cp->c = NULL;
+    }
+    r->state = FAILED;
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        cp->c = cp->instantiate(cp->inst, fmi2CoSimulation, cp->guid, cp->uri, &cp->callbacks, fmi2False,
+                                r->logging_on);
+        if (!cp->c) {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2Reset: %s (%s): fmi2Instantiate failed", cp->name, cp->model);
+            return fmi2Error;
+        }
+    }
+    r->speed_rpm = r->speed0_rpm;
+    r->load_Nm = r->load0_Nm;
+    r->t0 = r->t00;
+    r->k = 0;
+    r->outputs_valid = 0;
+    memset(r->slots, 0, sizeof r->slots);
+    memset(r->islots, 0, sizeof r->islots);
+    r->state = INSTANTIATED;
+    return fmi2OK;
 }
 
 static fmi2Status unsupported(fmi2Component c, const char *what) {
