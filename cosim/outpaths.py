@@ -23,8 +23,15 @@ def _nearest_existing(path: Path) -> Path:
     return p
 
 
+def _refuse_empty(path: str | os.PathLike, option: str) -> None:
+    if not str(os.fspath(path)).strip():
+        raise ValueError(f"{option} must be a path, got {os.fspath(path)!r}")
+
+
 def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLike | None = None) -> Path:
-    """A folder that can be created (or is) and written to; it is not created here."""
+    """A folder that can be created (or is) and written to; it is not created here. An empty path
+    is refused (``Path("")`` is the current folder: ``--out "$UNSET"`` would write into it)."""
+    _refuse_empty(path, option)
     p = Path(path)
     shown = f"{option} {_for if _for is not None else p}"
     if p.exists() and not p.is_dir():
@@ -40,7 +47,8 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
 
 def check_output_file(path: str | os.PathLike, option: str, create_parent: bool = False) -> Path:
     """A file whose folder exists (or, with `create_parent`, can be created) and is writable; the
-    file itself is not a folder."""
+    file itself is not a folder. An empty path is refused."""
+    _refuse_empty(path, option)
     p = Path(path)
     if p.is_dir():
         raise ValueError(f"{option} {p} is a folder, not a file")

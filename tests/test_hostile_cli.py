@@ -484,3 +484,15 @@ def test_batch_with_a_bad_scenario_announces_nothing_and_writes_nothing(tmp_path
     assert rc == 2 and cap.out == "" and not out.exists(), cap
     (line,) = cap.err.strip().splitlines()
     assert "scenario 'nosuch:fn'" in line and "cannot be imported" in line
+
+
+@pytest.mark.parametrize("command", ["batch", "build-fmu", "build-fmu --native", "simulate"])
+def test_an_empty_out_is_refused_not_the_current_folder(tmp_path, capsys, monkeypatch, command):
+    """``--out ""`` (an unset shell variable) was the current folder: a batch wrote its dataset, and
+    build-fmu its FMUs, into it. One line naming --out, exit 2, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    grid = _grid(tmp_path / "g.toml")
+    extra = ["--grid", str(grid), "--scenario", SYNTH] if command == "batch" else []
+    rc = cosim_main([*command.split(), "--out", "", *extra])
+    _one_line(capsys, rc, 2, "out must be a path, got ''")   # run_batch names it out, the CLIs --out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.toml"]
