@@ -1135,6 +1135,23 @@ def _batch_fmu_build(asked: str | None, scenarios: list[Scenario]) -> str | None
     return wanted[0] if wanted else None
 
 
+def _recorded_fmu_build(out: Path) -> str | None:
+    """The FMU build the dataset in `out` records (its manifest's ``fmu_build``), or None (no dataset,
+    an unreadable manifest: the checks further on report it, or one from before builds were
+    recorded). A resume that names no build (no ``--fmu-build``, no grid key, no ``--fmu-dir``) runs
+    the build that made the dataset, not `cosim.fmus.DEFAULT_FMU_BUILD`, so that changing the default
+    never reruns a dataset."""
+    from cosim.fmus import FMU_BUILDS
+
+    if not (out / ds.MANIFEST_NAME).is_file():
+        return None
+    try:
+        was = ds.read_manifest(out).get("fmu_build")
+    except (ds.DatasetError, OSError, ValueError, AttributeError):
+        return None
+    return was if was in FMU_BUILDS else None
+
+
 def _write_grid_text(out: Path, text: str) -> Path:
     """``grid.toml`` holds the first grid run into `out`; a different later grid is kept beside it as
     ``grid-<sha256[:8]>.toml`` (a merged dataset keeps every grid it was made from)."""
@@ -1208,6 +1225,8 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
     scenarios = [Scenario.of(p) for p in scenarios]   # the one normalisation of a caller's dicts
     fmu_build = _batch_fmu_build(fmu_build, scenarios)
     out = check_output_dir(out_dir, "out")
+    if fmu_build is None and fmu_dir is None and not os.environ.get("GEARTE_FMU_DIR"):
+        fmu_build = _recorded_fmu_build(out)   # a resume with no build named keeps the dataset's
     workers = int(workers or os.cpu_count() or 1)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")

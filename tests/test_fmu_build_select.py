@@ -176,3 +176,21 @@ def test_a_native_set_with_every_fmu_native_builds_no_pythonfmu_one(fmu_dir, tmp
     monkeypatch.setattr(gearte_build, "build_all", lambda *a, **kw: calls.append(kw) or {})
     paths = fmus.build_fmus(tmp_path / "set", build="native")
     assert calls == [] and set(paths) == {*names, "GearRig"} and (tmp_path / "set" / "GearRig.ssp").is_file()
+
+
+def test_a_resume_that_names_no_build_runs_the_build_that_made_the_dataset(native_dir, fmu_dir, tmp_path,
+                                                                           monkeypatch):
+    """A dataset made with the pythonfmu FMUs, resumed with no build named (no option, no grid key, no
+    folder), keeps its results: the resume runs the recorded build, not DEFAULT_FMU_BUILD (native), so
+    changing the default never reruns a dataset. A new folder takes the default."""
+    monkeypatch.delenv(fmus.FMU_DIR_ENV, raising=False)
+    monkeypatch.setattr(fmus, "ensure_cached", lambda log=None, build=fmus.DEFAULT_FMU_BUILD: {
+        "native": native_dir, "pythonfmu": fmu_dir}[build])
+    grid = batch.expand_grid(GRID)
+    out = tmp_path / "ds"
+    r = batch.run_batch(grid, out, fmu_build="pythonfmu", processes=False, progress=False)
+    assert r.n_done == 1 and _manifest(out)["fmu_build"] == "pythonfmu"
+    r = batch.run_batch(grid, out, processes=False, progress=False)
+    assert (r.n_kept, r.n_done) == (1, 1) and _manifest(out)["fmu_build"] == "pythonfmu"   # kept, not rerun
+    r = batch.run_batch(grid, tmp_path / "new", processes=False, progress=False)
+    assert r.n_done == 1 and _manifest(tmp_path / "new")["fmu_build"] == fmus.DEFAULT_FMU_BUILD
