@@ -5,14 +5,16 @@ For tools that take a single FMU. Parameters: ``speed_rpm`` (the servo's set-poi
 GearPair outputs of `cosim.rig.GEAR_OUTPUTS` and those of `cosim.rig.OPTIONAL_GEAR_OUTPUTS` the
 GearPair FMU has, ``tau_in`` = the motor's torque, ``tau_load`` = the brake's), at the rig's step.
 
-It is a small C FMU (``gearte_native/host/rig_fmu.c``, ``binaries/linux64/GearRig.so``) with the three
+It is a small C FMU (``gearte_native/host/rig_fmu.c``: ``binaries/linux64/GearRig.so`` and, where every
+component FMU has a win64 binary, ``binaries/win64/GearRig.dll``) with the three
 FMUs of a ``GearRig.ssp`` unpacked in its resources, whichever build they are (pythonfmu or native),
 and ``resources/rig.txt``: their bound values, the connections, the outputs, written here from the SSD.
 It couples them as the project's master does (Gauss-Seidel in the SSD's order motor, brake, gear;
 the same initialisation), so on the same FMUs it gives the master's arrays (``tests/test_rig_fmu.py``).
 fmpy's container FMU was not used: it propagates every connection before stepping all components
-(Jacobi), which is not the master's coupling. Linux x86_64 only (the binary); the FMU needs Python in
-the host process as long as GearPair is the pythonfmu build (``needsExecutionTool``).
+(Jacobi), which is not the master's coupling. On the three native FMUs (``build-fmu --native``) it runs
+on linux64 and win64 with no Python in the process; on the pythonfmu FMUs it is linux64 only and needs
+Python in the host process (``needsExecutionTool``).
 
 A communication step must be a whole number of rig steps (1e-4 s by default); the preset, fault and
 every other value are those of the SSD it was built from (``build_rig_fmu(parameters=...)`` changes
@@ -45,11 +47,22 @@ SPEED_RANGE_RPM = (0.0, 6000.0)
 _GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "urn:gearte:fmu:GearRig")
 
 
-def binary_path() -> Path:
-    """The committed GearRig.so (``gearte_native/binaries/linux64``)."""
+def binary_path(platform: str = "linux64") -> Path:
+    """The committed GearRig binary for ``platform`` (``gearte_native/binaries/<platform>``)."""
     import gearte_native
 
-    return Path(gearte_native.__file__).resolve().parent / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"
+    return (Path(gearte_native.__file__).resolve().parent / "binaries" / platform
+            / f"{MODEL_IDENTIFIER}{gearte_native.PLATFORMS[platform]}")
+
+
+def _has_binary(fmu: Path, platform: str) -> bool:
+    """Whether the FMU at ``fmu`` carries a binary for ``platform`` (its model identifier's)."""
+    import gearte_native
+    from fmpy import read_model_description
+
+    name = read_model_description(str(fmu)).coSimulation.modelIdentifier
+    with zipfile.ZipFile(fmu) as z:
+        return f"binaries/{platform}/{name}{gearte_native.PLATFORMS[platform]}" in z.namelist()
 
 
 def rig_channels(gear_md) -> list[tuple[str, str, object]]:
@@ -138,15 +151,18 @@ def build_rig_fmu(ssp_path: os.PathLike | str, out_path: os.PathLike | str | Non
         lines.append(f"output {kind} {index[comp]} {v.valueReference}")
         resolved.append((name, comp, v, kind))
     body = "\n".join(lines) + "\n"
-    digest = hashlib.sha256(body.encode() + binary.read_bytes()
+    binaries = {f"binaries/linux64/{MODEL_IDENTIFIER}.so": binary.read_bytes()}
+    win = binary_path("win64")
+    if win.is_file() and all(_has_binary(fmus[n], "win64") for n in names):
+        binaries[f"binaries/win64/{MODEL_IDENTIFIER}.dll"] = win.read_bytes()
+    digest = hashlib.sha256(body.encode() + b"".join(binaries[k] for k in sorted(binaries))
                             + "".join(mds[n].guid for n in names).encode()).hexdigest()
     guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest)) + "}"
     config = f"# GearRig.fmu's rig (cosim/rig_fmu.py, from {ssp_path.name})\nguid {guid}\n" + body
 
     xml = _model_description(guid, resolved, speed, load, load_hi, topology,
                              needs_tool=any(mds[n].coSimulation.needsExecutionTool for n in names))
-    entries = {"modelDescription.xml": xml.encode(), f"binaries/linux64/{MODEL_IDENTIFIER}.so": binary.read_bytes(),
-               "resources/rig.txt": config.encode()}
+    entries = {"modelDescription.xml": xml.encode(), "resources/rig.txt": config.encode(), **binaries}
     for n in names:
         with zipfile.ZipFile(fmus[n]) as inner:
             for item in inner.infolist():

@@ -13,7 +13,7 @@
 # 3. compiles binaries/linux64/<Model>.so and binaries/win64/<Model>.dll (C99, -Wall -Wextra -pedantic
 #    -Werror: no warning), the host gearte_host / gearte_host.exe, and the test libraries of the RNG and
 #    of GearPair's C physics so far (libgearte_rng.so, libgearte_stiffness.so), and the master's C step
-#    loop libgearte_rigloop.so (cosim/rig_loop.py) and GearRig.fmu's binary GearRig.so (cosim/rig_fmu.py);
+#    loop libgearte_rigloop.so (cosim/rig_loop.py) and GearRig.fmu's binaries GearRig.so / GearRig.dll (cosim/rig_fmu.py);
 # 4. writes the hash to SOURCES.sha256 (tests/test_native_build.py checks stamp, sources and binaries).
 # Flags: -ffp-contract=off (no fused multiply-add: the arithmetic is the Python build's), -O2 (-O3 for
 # GearPair's library), and the
@@ -90,6 +90,9 @@ if command -v x86_64-w64-mingw32-gcc >/dev/null; then
     build x86_64-w64-mingw32-gcc win64 .dll -static-libgcc -Wl,--no-insert-timestamp
     x86_64-w64-mingw32-gcc $CFLAGS -DGEARTE_SOURCE_SHA256="\"$SHA\"" -static-libgcc -Wl,--no-insert-timestamp \
         -o "$HERE/binaries/win64/gearte_host.exe" "$HERE/host/gearte_host.c"
+    # GearRig.fmu's win64 binary (cosim/rig_fmu.py packages it where every component has a win64 binary)
+    x86_64-w64-mingw32-gcc $CFLAGS -shared -DGEARTE_SOURCE_SHA256="\"$SHA\"" -static-libgcc -Wl,--no-insert-timestamp \
+        -o "$HERE/binaries/win64/GearRig.dll" "$HERE/host/rig_fmu.c" -lm
     x86_64-w64-mingw32-strip --strip-unneeded "$HERE"/binaries/win64/*.dll "$HERE/binaries/win64/gearte_host.exe"
 else
     echo "x86_64-w64-mingw32-gcc not found (apt-get install gcc-mingw-w64-x86-64): win64 binaries NOT rebuilt" >&2

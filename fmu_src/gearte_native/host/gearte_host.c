@@ -198,7 +198,8 @@ int main(int argc, char **argv) {
         fprintf(stderr, "gearte_host: %s lacks an FMI 2.0 CS function\n", path);
         return 1;
     }
-    snprintf(uri, sizeof uri, "file:///%s/resources", argv[1]);
+    /* file:///C:\x/resources (win64: a drive path) or file:///x/resources (an absolute POSIX path) */
+    snprintf(uri, sizeof uri, "%s%s/resources", argv[1][0] == '/' ? "file://" : "file:///", argv[1]);
     c = instantiate(argv[2], fmi2CoSimulation, argv[3], uri, &callbacks, fmi2False, fmi2False);
     if (!c) {
         fprintf(stderr, "gearte_host: fmi2Instantiate failed\n");
