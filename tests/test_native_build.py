@@ -5,7 +5,8 @@
   without rebuilding fails here (as the step kernel's stamp does in test_kernel.py).
 - The sources compile as C99 with -Wall -Wextra -pedantic -Werror (gcc, and mingw-w64 when present).
 - ``binaries/linux64/*.so`` need no libpython, no libstdc++ and no ``Py*`` symbol, and no glibc newer
-  than 2.14; ``binaries/win64/*.dll`` (and the host's .exe) import KERNEL32 and msvcrt only.
+  than 2.14; ``binaries/win64/*.dll`` (and the host's .exe) import KERNEL32 and msvcrt only. Both
+  checks cover every FMU's binary: the three models' and GearRig.fmu's.
 """
 
 import re
@@ -36,6 +37,12 @@ def test_every_binary_carries_the_source_hash(path):
 def test_every_model_has_both_binaries_with_its_guid(name, platform):
     """Each binary checks the GUID at fmi2Instantiate: the one the model description gets."""
     assert gearte_native.model_guid(name).encode() in gearte_native.binary(name, platform).read_bytes()
+
+
+@pytest.mark.parametrize("name", [*gearte_native.MODELS, "GearRig"])
+def test_the_link_checks_cover_every_fmu_binary(name):
+    """A binary build.sh stopped writing would drop out of the globbed lists silently: named here."""
+    assert BIN / "linux64" / f"{name}.so" in LINUX and BIN / "win64" / f"{name}.dll" in WIN
 
 
 def _tool(*names):
