@@ -1,5 +1,5 @@
 """GearRig.ssp over the three native FMUs (``build-fmu --native``) in libcosim and in the ecos CLI, with
-no Python in ecos's process.
+no Python in ecos's process, and the three in fmpy's C container FMU.
 
 The case and the criteria are test_ssp_hosts.py's: the default experiment (healthy, 600 rpm, 10 N.m,
 0.2 s settle, then one revolution of the gear at 1e-4 s). libcosim and ecos couple Jacobi-style, so
@@ -109,3 +109,73 @@ def test_ecos_cli_runs_the_native_gear_rig_ssp_without_python(native_ssp, master
     f_gs = master["gauss-seidel"]["gear.F_mesh"]
     got = np.array([float(r[col["gear::F_mesh[REAL]"]]) for r in rows])[start:start + N_WIN]
     assert_agrees(got, f_gs)
+
+
+def _container_fmu(ssp_path, out_dir):
+    """fmpy's C container FMU (``fmpy.container_fmu``) over the SSP's three FMUs: the SSD's connections,
+    its bound values as the container's parameters (start = the bound value), TE as its output."""
+    import copy
+    import uuid
+
+    from fmpy import read_model_description
+    from fmpy.container_fmu.cli import create_container_fmu
+    from fmpy.container_fmu.config import Component, Configuration, Connection
+    from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable
+
+    from cosim.ssp import extract_ssp
+
+    topo, fmus = extract_ssp(ssp_path)
+    comps, cvars, mapping = {}, {}, {}
+    for c in topo.components:
+        md = read_model_description(str(fmus[c.name]))
+        comps[c.name] = Component(name=c.name, filename=fmus[c.name], modelDescription=md)
+        cvars[c.name] = {v.name: v for v in md.modelVariables}
+    variables = [ModelVariable(type="Real", variability="continuous", causality="independent", name="time")]
+    for c in topo.components:
+        for name, value in c.parameters.items():
+            v = cvars[c.name][name]
+            start = repr(float(value)) if v.type == "Real" else str(value) if v.type == "String" else str(int(value))
+            cv = ModelVariable(type="Integer" if v.type == "Enumeration" else v.type, variability="fixed",
+                               causality="parameter", initial="exact", name=f"{c.name}.{name}", start=start)
+            variables.append(cv)
+            mapping[cv] = [(comps[c.name], v)]
+    te = ModelVariable(type="Real", variability="continuous", causality="output", initial="calculated", name="TE")
+    variables.append(te)
+    mapping[te] = [(comps["gear"], cvars["gear"]["TE"])]
+
+    def float64(v):
+        # fmpy 0.3.32 writes a connection's type as the FMI 2 name ("Real"), which its container binary
+        # refuses ("unknown variant `Real`"): the connectors are passed as Float64 copies
+        v = copy.copy(v)
+        v.type = "Float64"
+        return v
+
+    connections = [Connection(comps[c.start_element], [float64(cvars[c.start_element][c.start_connector])],
+                              comps[c.end_element], [float64(cvars[c.end_element][c.end_connector])])
+                   for c in topo.connections]
+    md = ModelDescription(fmiVersion="2.0", modelName="GearRigContainer",
+                          instantiationToken="{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "urn:gearte:test:container")) + "}",
+                          defaultExperiment=DefaultExperiment(stopTime=repr(SETTLE_S + WINDOW_S), stepSize=repr(H)),
+                          coSimulation=CoSimulation(fixedInternalStepSize=H), modelVariables=variables)
+    config = Configuration(parallelDoStep=False, modelDescription=md, components=list(comps.values()),
+                           connections=connections, variableMappings=mapping)
+    work = out_dir / "container"
+    work.mkdir()
+    create_container_fmu(config, work, out_dir / "GearRigContainer.fmu")
+    return out_dir / "GearRigContainer.fmu"
+
+
+def test_fmpys_container_fmu_runs_the_three_native_fmus(native_ssp, master, tmp_path):
+    """The container steps every component from the inputs of the step's start (Jacobi), but does not
+    propagate the connections before its components' initialisation: the gear starts in the
+    equilibrium of its start inputs, not the rig's (TE 4.3e-6 m at t = 0 against the master's 5.2e-6).
+    So, as for FMPy's SSP runner, only the window's statistics after the settle time are compared,
+    with the master run Jacobi-style: TE RMS within 0.1 %, its periodic part within 1 % (observed:
+    0.03 % and 0.35 %)."""
+    from fmpy import simulate_fmu
+
+    fmu = _container_fmu(native_ssp, tmp_path)
+    res = simulate_fmu(str(fmu), stop_time=SETTLE_S + WINDOW_S, step_size=H, output_interval=H)
+    first = int(np.searchsorted(res["time"], SETTLE_S - H / 2))
+    assert first == N_SETTLE
+    assert_agrees(res["TE"][first:first + N_WIN], master["jacobi"]["gear.TE"])
