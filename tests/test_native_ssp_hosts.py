@@ -19,8 +19,10 @@ the other side).
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -53,23 +55,33 @@ def master(native_ssp):
 
 
 def test_libcosim_runs_the_native_gear_rig_ssp(native_ssp, master):
+    """In a child process: libcosim loaded in a process makes the pythonfmu export library return its
+    refusals before the first step as fmi2Warning (docs/fmi-hosts.md), which later tests of this
+    process would see."""
     pytest.importorskip("libcosimpy")
-    from libcosimpy.CosimEnums import CosimVariableType
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
-
-    log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_ssp_file(ssp_path=str(native_ssp))
-    obs = CosimObserver.create_time_series(buffer_size=N_SETTLE + N_WIN + 10)
-    assert ex.add_observer(obs)
-    gear = ex.slave_index_from_instance_name("gear")
-    refs = {v.name.decode(): v.reference for v in ex.slave_variables(gear)}
-    obs.start_time_series(gear, value_reference=refs["TE"], variable_type=CosimVariableType.REAL)
-    assert ex.step(N_SETTLE + N_WIN + 1)
-    times_ns, _steps, te = (np.asarray(a) for a in obs.time_series_real_samples(
-        gear, refs["TE"], from_step=0, sample_count=N_SETTLE + N_WIN + 10))
-    assert times_ns[1] - times_ns[0] == 100_000 and times_ns[N_SETTLE] == pytest.approx(SETTLE_S * 1e9)
+    code = f"""
+import json
+from libcosimpy.CosimEnums import CosimVariableType
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimObserver import CosimObserver
+log_output_level(CosimLogLevel.ERROR)
+ex = CosimExecution.from_ssp_file(ssp_path={str(native_ssp)!r})
+obs = CosimObserver.create_time_series(buffer_size={N_SETTLE + N_WIN + 10})
+assert ex.add_observer(obs)
+gear = ex.slave_index_from_instance_name("gear")
+refs = {{v.name.decode(): v.reference for v in ex.slave_variables(gear)}}
+obs.start_time_series(gear, value_reference=refs["TE"], variable_type=CosimVariableType.REAL)
+ok = ex.step({N_SETTLE + N_WIN + 1})
+t, _, te = obs.time_series_real_samples(gear, refs["TE"], from_step=0, sample_count={N_SETTLE + N_WIN + 10})
+print(json.dumps({{"ok": ok, "t_ns": list(t), "TE": list(te)}}))
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    times_ns, te = np.asarray(out["t_ns"]), np.asarray(out["TE"])
+    assert out["ok"] and times_ns[1] - times_ns[0] == 100_000
+    assert times_ns[N_SETTLE] == pytest.approx(SETTLE_S * 1e9)
     window = te[N_SETTLE:N_SETTLE + N_WIN]
     assert_agrees(window, master["gauss-seidel"]["gear.TE"])
     jac = master["jacobi"]["gear.TE"]
