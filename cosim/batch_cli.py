@@ -32,7 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--fmu-dir", default=None,
                    help="folder with the FMUs and GearRig.ssp (default: the per-user cache, built on first use)")
     p.add_argument("--fmu-build", default=None, metavar="{native,pythonfmu}",
-                   help="FMU build to run: native (the native C FMUs that exist, pythonfmu the others) or "
+                   help="FMU build to run: native (the FMUs compiled from C, no Python in them) or "
                         "pythonfmu (default: the grid's fmu_build, else the --fmu-dir folder's build, else "
                         f"{_default_build()}); a dataset made with another build is rerun, not merged")
     p.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",

@@ -29,8 +29,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="Folder to build into (default: the per-user cache; GEARTE_CACHE_DIR moves it).")
     p.add_argument("--force", action="store_true", help="Rebuild even if the sources are unchanged.")
     p.add_argument("--native", action="store_true",
-                   help="Build the native FMU set: the native C FMUs that exist (linux64 and win64 binaries, "
-                        "no Python needed) and the pythonfmu build of the others (each named in one line), "
+                   help="Build the native FMU set: the FMUs compiled from C (linux64 and win64 binaries, "
+                        "no Python needed; a model without a native build would be the pythonfmu one, named in one line), "
                         "into the native cache (what --fmu-build native runs) or --out.")
     return p
 

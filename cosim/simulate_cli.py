@@ -59,7 +59,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     from cosim.fmus import DEFAULT_FMU_BUILD
 
     p.add_argument("--fmu-build", default=None, metavar="{native,pythonfmu}",
-                   help="FMU build to run: native (the native C FMUs that exist, pythonfmu the others) or "
+                   help="FMU build to run: native (the FMUs compiled from C, no Python in them) or "
                         f"pythonfmu (default: the --fmu-dir folder's build, else {DEFAULT_FMU_BUILD})")
     p.add_argument("--out", required=True, help="CSV file to write")
     p.add_argument("--plot", default=None, help="PNG to write: TE and vibration (Figure 24 style)")
