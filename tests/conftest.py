@@ -7,6 +7,11 @@ the ``{name: Path}`` that ``build_fmus`` returned.
 Set ``GEARTE_FMU_DIR=<folder>`` to test FMUs built beforehand (e.g. ``gear-cosim build-fmu --out
 <folder>``): they are used as they are, not rebuilt.
 
+``native_fmu_paths`` (session): the same for the native FMU set (``build_fmus(..., build="native")``,
+which packs the binaries of the ``gearte_native`` that is imported: under
+``fmu_src/gearte_native/sanitize_check.sh`` its ASan/UBSan copy); ``GEARTE_NATIVE_FMU_DIR=<folder>``
+(e.g. ``gear-cosim build-fmu --native --out <folder>``) uses FMUs built beforehand.
+
 The per-user FMU cache is moved to a session temp folder (``GEARTE_CACHE_DIR``), so tests never
 read or write the user's cache.
 """
@@ -37,6 +42,16 @@ def fmu_paths(tmp_path_factory) -> dict:
     if prebuilt:
         return {p.stem: p for p in sorted(Path(prebuilt).glob("*.fmu")) + sorted(Path(prebuilt).glob("*.ssp"))}
     return build_fmus(tmp_path_factory.mktemp("fmu"))
+
+
+@pytest.fixture(scope="session")
+def native_fmu_paths(tmp_path_factory) -> dict:
+    from cosim.fmus import build_fmus
+
+    prebuilt = os.environ.get("GEARTE_NATIVE_FMU_DIR")
+    if prebuilt:
+        return {p.stem: p for p in sorted(Path(prebuilt).glob("*.fmu")) + sorted(Path(prebuilt).glob("*.ssp"))}
+    return build_fmus(tmp_path_factory.mktemp("fmu-native"), build="native")
 
 
 @pytest.fixture(scope="session")

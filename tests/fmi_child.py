@@ -15,6 +15,7 @@ import math
 import os
 import pickle
 import shutil
+import struct
 import sys
 import tempfile
 
@@ -32,6 +33,9 @@ UNZIP = extract(FMU)
 TAU = {"tau_in": 10.0, "tau_load": 10.0 * 48 / 19}
 PPM = 20   # points_per_mesh: fast initialisation
 OUT = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+#: the native build (C, gearte_native) serializes its FMU state in a binary layout of its own; the
+#: pythonfmu build in JSON (gearte_fmi.state): the state cases craft each in its own format
+NATIVE = (md.generationTool or "").lower().startswith("gearte native")
 CASES = {}
 
 
@@ -162,10 +166,13 @@ def housing_modes_refusals():
                      }.items():
         print(f"--- {name}", flush=True)
         f = mk()
-        exit_st = init(f, **kw)
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        set_st = [st(lambda k=k, v=v: setp(f, **{k: v})) for k, v in {"points_per_mesh": PPM, **TAU, **kw}.items()]
+        exit_st = st(f.exitInitializationMode)
         sts = steps(f, 2)
         f.terminate(); f.freeInstance()
-        out[name] = {"exit": exit_st, "steps": sts}
+        out[name] = {"exit": exit_st, "steps": sts, "set": max(set_st)}
     emit(results=out)
 
 
@@ -275,21 +282,26 @@ def state_cross_instance():
     fault_b = b.getString([VR["fault"]])[0].decode()
     _, yb = _run(b, 100, 0.01)
     _, ya = _run(a, 100, 0.01)
-    # a state that cannot be restored: the model part of a valid state made the wrong length
     head, body = bytes(ser).split(b"\n", 1)
-    obj = json.loads(body)
-    obj["model"] = obj["model"][:-3]
-    bad = b.deSerializeFMUstate(head + b"\n" + json.dumps(obj).encode())
+    if NATIVE:   # binary: the simulator state's length slot made 3 too small; the header of another FMU
+        bad_bytes = bytearray(ser)
+        off = _native_sim_offset(ser)
+        bad_bytes[off:off + 8] = struct.pack("<d", struct.unpack("<d", bad_bytes[off:off + 8])[0] - 3)
+        other_bytes = bytes(ser).replace(b" GearPair ", b" ServoMo ", 1)
+    else:        # JSON: the model part of a valid state made the wrong length; the "fmu" key of another
+        obj = json.loads(body)
+        obj["model"] = obj["model"][:-3]
+        bad_bytes = head + b"\n" + json.dumps(obj).encode()
+        obj2 = json.loads(body); obj2["fmu"] = "ServoMotor:0000"
+        other_bytes = head + b"\n" + json.dumps(obj2).encode()
     y0 = getr(b, *OUT)
-    bad_set = st(b.setFMUstate, bad)
+    bad, bad_set = _deserialize_and_set(b, bytes(bad_bytes))
     unchanged = getr(b, *OUT) == y0
     after = steps(b, 3, 0.02)
-    # a state of another FMU
-    obj2 = json.loads(body); obj2["fmu"] = "ServoMotor:0000"
-    other = b.deSerializeFMUstate(head + b"\n" + json.dumps(obj2).encode())
-    other_set = st(b.setFMUstate, other)
+    other, other_set = _deserialize_and_set(b, bytes(other_bytes))
     for s, f in ((sa, a), (sb, b), (bad, b), (other, b)):
-        f.freeFMUstate(s)
+        if s is not None:
+            f.freeFMUstate(s)
     a.freeInstance(); b.freeInstance()
     emit(set=set_st, fault_b=fault_b, same_trajectory=ya == yb, bad_set=bad_set, unchanged=unchanged,
          after=after, other_set=other_set)
@@ -349,6 +361,73 @@ def deserialize_malicious():
         except FMICallException as e:
             status.append(e.status)
     emit(status=status, executed=os.path.exists(marker), step=dostep(f, 0.0, 1e-4))
+
+
+def _deserialize_and_set(f, data):
+    """(the deserialized state or None, the status of deSerializeFMUstate if it refused, else of
+    setFMUstate)"""
+    try:
+        s = f.deSerializeFMUstate(data)
+    except FMICallException as e:
+        return None, e.status
+    return s, st(f.setFMUstate, s)
+
+
+def _native_sim_offset(ser):
+    """Byte offset of the simulator state's length slot in a native serialized state: after the header
+    line, the phase and flags (16 bytes), the values, refused flags and refused values of every
+    variable, and the String slots (1024 bytes each); then the length and the simulator's slots
+    (GearPairSimulator.get_state's layout: x_p, ..., theta_p at 5, ..., omega_p at 11)."""
+    n_var = len(md.modelVariables)
+    n_str = sum(v.type == "String" for v in md.modelVariables)
+    return bytes(ser).index(b"\n") + 1 + 16 + 8 * n_var + n_var + 8 * n_var + 1024 * n_str
+
+
+def _crafted_states_native(ser):
+    """name -> serialized bytes: the native state ``ser`` (table2 crack:50, stepping) with one value
+    corrupted, in its binary layout (the JSON cases' counterparts where the layout has them)."""
+    ser = bytes(ser)
+    n_var = len(md.modelVariables)
+    head = ser.index(b"\n") + 1
+    values, flags = head + 16, head + 16 + 8 * n_var
+    strings = head + 16 + 8 * n_var + n_var + 8 * n_var
+    sim = _native_sim_offset(ser)
+    string_names = [v.name for v in md.modelVariables if v.type == "String"]
+    out = {}
+
+    def put(name, at, data):
+        out[name] = ser[:at] + data + ser[at + len(data):]
+
+    def d(x):
+        return struct.pack("<d", x)
+
+    for name, j, v in (("theta NaN", 5, math.nan), ("theta inf", 5, math.inf), ("theta 1e300", 5, 1e300),
+                       ("omega beyond the model range", 11, 2e4), ("omega NaN", 11, math.nan),
+                       ("x_p 1e3 m", 0, 1e3), ("x_p 1e18 m", 0, 1e18)):
+        put(name, sim + 8 * (1 + j), d(v))
+    for name, v in (("length 1e9", 1e9), ("length -1", -1.0), ("length 2.5", 2.5), ("length NaN", math.nan),
+                    ("length 0 while stepping", 0.0)):
+        put(name, sim, d(v))
+    vr = VR["mu"]
+    put("parameter mu NaN", values + 8 * vr, d(math.nan))
+    put("parameter mu 5 (range [0, 0.99])", values + 8 * vr, d(5.0))
+    put("parameter points_per_mesh 1.5", values + 8 * VR["points_per_mesh"], d(1.5))
+    put("parameter points_per_mesh 2**40", values + 8 * VR["points_per_mesh"], d(2.0 ** 40))
+    put("input tau_in NaN", values + 8 * VR["tau_in"], d(math.nan))
+    put("output NaN", values + 8 * VR["TE"], d(math.nan))
+    put("refused flag on a parameter", flags + VR["mu"], b"\x01")
+    put("refused flag 2", flags + VR["tau_in"], b"\x02")
+    k = string_names.index("fault")
+    put("fault crack:150", strings + 1024 * k, b"crack:150\x00")
+    put("fault text without its end", strings + 1024 * k, b"x" * 1024)
+    put("magic wrong", head, b"\x00\x00\x00\x00")
+    put("phase unknown", head + 4, b"\x09\x00\x00\x00")
+    out["header of another FMU"] = ser.replace(b" GearPair ", b" ServoMo ", 1)
+    out["one byte more"] = ser + b"\x00"
+    out["truncated"] = ser[:len(ser) // 2]
+    out["header only"] = ser[:head]
+    out["empty"] = b""
+    return out
 
 
 def _crafted_states(ser):
@@ -426,7 +505,7 @@ def state_crafted():
     _, ref = _run(f, 50, 0.01)
     f.setFMUstate(good)
     res = {}
-    for name, data in _crafted_states(ser).items():
+    for name, data in (_crafted_states_native if NATIVE else _crafted_states)(ser).items():
         print(f"--- crafted {name}", flush=True)
         s = None
         try:

@@ -10,6 +10,12 @@ both fault forms (String, Integer).
 
 The cases run in child processes (``tests/fmi_child.py``), a few per child, so a crash of the host
 fails these tests instead of killing pytest. Statuses: 0 OK, 1 Warning, 2 Discard, 3 Error, 4 Fatal.
+
+Every case runs against both builds of GearPair.fmu (``build`` = pythonfmu, native); the native one
+packs the binaries of the imported gearte_native (its ASan/UBSan copy under
+``fmu_src/gearte_native/sanitize_check.sh``). Where the two differ by design (the FMU state's format:
+JSON against binary; a String beyond the native slot's 1023 bytes, refused at fmi2SetString), the
+test says so and asserts each build's own form.
 """
 
 import json
@@ -52,11 +58,12 @@ def run_child(fmu, cases, timeout=300):
     return out
 
 
-@pytest.fixture(scope="module")
-def cases(fmu_paths):
-    res = {}
+@pytest.fixture(scope="module", params=["pythonfmu", "native"])
+def cases(request):
+    paths = request.getfixturevalue("fmu_paths" if request.param == "pythonfmu" else "native_fmu_paths")
+    res = {"build": request.param}
     for batch in BATCHES.values():
-        res.update(run_child(fmu_paths["GearPair"], batch))
+        res.update(run_child(paths["GearPair"], batch))
     return res
 
 
@@ -81,7 +88,9 @@ def test_nonfinite_inputs_are_refused_with_error_and_the_old_value_kept(cases):
 def test_divergence_is_an_error_until_reset(cases):
     c = cases["huge_inputs_midrun"]
     assert c["diverged"] == ERROR and c["still"] == [ERROR] * 3
-    assert "diverged" in c["log"] and "omega_in must stay within" in c["log"]
+    assert "omega_in must stay within +-10000 rad/s (model range)" in c["log"]
+    if cases["build"] == "pythonfmu":   # (the native message names the bound alone, not the exception)
+        assert "diverged" in c["log"]
     assert c["reset"] == OK and c["again"] == OK and c["ok"] == [OK] * 20 and c["te"] > 1e-6
 
 
@@ -115,7 +124,10 @@ def test_state_round_trips_through_get_set_and_serialize_and_after_divergence(ca
     c = cases["state_roundtrip"]
     assert c["get_set"] and c["serialize"]
     assert c["diverged"] == ERROR and c["restored"] == [OK] and c["after_divergence"]
-    assert c["head"].startswith("GEARTE-FMUSTATE/1\n{")   # plain JSON, no pickle
+    if cases["build"] == "native":   # a fixed binary layout, no code
+        assert c["head"].startswith("GEARTE-NATIVE-FMUSTATE/1 GearPai")   # (32 bytes)
+    else:
+        assert c["head"].startswith("GEARTE-FMUSTATE/1\n{")   # plain JSON, no pickle
 
 
 def test_crafted_states_are_refused_with_error_and_the_instance_keeps_its_state(cases):
@@ -125,11 +137,16 @@ def test_crafted_states_are_refused_with_error_and_the_instance_keeps_its_state(
     fmi2Error and a message naming what is wrong; the instance stays where it was (outputs unchanged,
     the next 50 steps identical to those of the good state)."""
     c = cases["state_crafted"]
-    assert len(c["crafted"]) >= 45
+    assert len(c["crafted"]) >= (28 if cases["build"] == "native" else 45)
     for name, r in c["crafted"].items():
         assert r == {"status": ERROR, "unchanged": True}, name
     assert c["statuses"] == [OK] and c["same_as_before"]
     log = c["log"]
+    if cases["build"] == "native":   # the binary layout's slots (fmi_child._crafted_states_native)
+        for text in ("theta_p", "omega_p", "x_p", "simulator state length", "parameter mu", "points_per_mesh",
+                     "not a serialized state of this GearPair"):
+            assert text in log, text
+        return
     for text in ("theta_p must be finite, got nan", "segment base must be a whole number of revolutions",
                  "segment index must be an integer in [0, 37], got -1.0", "contact configuration must be one of",
                  "stiff-mode lags", "parameter mu must be in [0, 0.99], got 5.0", "must be a text, got 3",
@@ -156,7 +173,10 @@ def test_state_of_another_instance_is_applied_whole_and_bad_states_refused(cases
     # a state the model cannot take, and one of another FMU: refused, instance unchanged
     assert c["bad_set"] == ERROR and c["unchanged"] and c["after"] == [OK] * 3
     assert c["other_set"] == ERROR
-    assert "setFMUstate refused" in c["log"] and "belongs to FMU 'ServoMotor:0000'" in c["log"]
+    if cases["build"] == "native":   # refused when deserialized: every slot is checked there
+        assert "deSerializeFMUstate refused" in c["log"] and "not a serialized state of this GearPair" in c["log"]
+    else:
+        assert "setFMUstate refused" in c["log"] and "belongs to FMU 'ServoMotor:0000'" in c["log"]
 
 
 def test_two_instances_are_independent(cases):
@@ -173,12 +193,15 @@ def test_garbage_and_pickles_are_refused_without_running_them(cases):
 # ------------------------------------------------------------------------------- misuse
 def test_wrong_guid_is_refused_at_instantiation(cases):
     c = cases["wrong_guid"]
-    assert not c["instantiated"] and "GUID mismatch" in c["log"]
+    assert not c["instantiated"]
+    assert ("fmuGUID must be this binary's" if cases["build"] == "native" else "GUID mismatch") in c["log"]
 
 
 def test_model_exchange_is_refused_at_instantiation(cases):
     c = cases["model_exchange"]
-    assert c["null"] and "co-simulation only" in c["log"]
+    assert c["null"]
+    assert ("co-simulation FMU, fmuType must be fmi2CoSimulation" if cases["build"] == "native"
+            else "co-simulation only") in c["log"]
 
 
 def test_value_misuse_is_an_error(cases):
@@ -196,7 +219,10 @@ def test_illegal_call_sequences_are_errors(cases):
 def test_runs_from_an_unzip_folder_with_space_percent_and_non_ascii(cases):
     c = cases["unzip_dir_with_space_percent_non_ascii"]
     assert c["statuses"] == [OK] * 10 and c["te"] > 1e-6
-    assert "dir with space %20 ü/resources/gearte_physics" in c["physics_package"]
+    if cases["build"] == "native":   # no resources: the physics is in the binary
+        assert c["physics_package"].startswith("gearte native (C99) build")
+    else:
+        assert "dir with space %20 ü/resources/gearte_physics" in c["physics_package"]
 
 
 # ------------------------------------------------------------------------------- step sizes
@@ -247,15 +273,23 @@ def test_housing_modes_refused_in_one_bounded_line_naming_mode_field_or_seat(cas
     for block in c["log"].split("--- ")[1:]:
         name, _, rest = block.partition("\n")
         logs[name] = [ln for ln in rest.splitlines() if ln.strip()]
+    native = cases["build"] == "native"
     for name in ("absurd", "absurd_one_way", "huge", "huge_number", "underscore", "full_width", "off_but_bad"):
-        assert r[name]["exit"] == ERROR and r[name]["steps"] == [ERROR, ERROR], (name, r[name])
         lines = logs[name]
         assert all(ln.startswith(("[", "LOG")) for ln in lines), (name, lines)   # status-tagged, no traceback
+        if native and name in ("huge", "huge_number"):   # beyond the native slot: refused at fmi2SetString
+            assert r[name]["set"] == ERROR, r[name]
+            first = next(ln for ln in lines if "setString" in ln or "at most 1023 bytes" in ln)
+            assert "housing_modes" in first and "at most 1023 bytes natively" in first and len(first) < 1500
+            continue
+        assert r[name]["set"] == OK and r[name]["exit"] == ERROR and r[name]["steps"] == [ERROR, ERROR], \
+            (name, r[name])
         first = next(ln for ln in lines if "exitInitializationMode" in ln)
         assert "housing_modes" in first and len(first) < 1500, (name, len(first))
     absurd = next(ln for ln in logs["absurd"] if "exitInitializationMode" in ln)
     assert "seat along y_p" in absurd and "0.001 x its bearing's" in absurd and "mode 1" in absurd
-    assert "characters)" in next(ln for ln in logs["huge"] if "exitInitializationMode" in ln)
+    if not native:
+        assert "characters)" in next(ln for ln in logs["huge"] if "exitInitializationMode" in ln)
     for name in ("underscore", "full_width"):
         assert "mode 1: f must be in [10, 100000] Hz" in next(ln for ln in logs[name] if "exitInit" in ln)
     assert "housing = 0 does not use it" in next(ln for ln in logs["off_but_bad"] if "exitInit" in ln)
@@ -275,6 +309,11 @@ def test_integer_alternatives_choose_the_same_fault_and_preset(cases):
     assert "parameter fault_severity must be in (0, 100] % for fault_class crack, got 0.0" in log
 
 
+#: declared ends the native build refuses at exitInitializationMode ("not available natively": their
+#: bearings' overdamped modes need the slow-manifold projection, which is Python only)
+NOT_NATIVE_ENDS = {"zeta_mesh max", "c_bearing max"}
+
+
 def test_every_declared_parameter_limit_is_usable_and_beyond_it_refused_by_name(cases):
     """Each Real/Integer parameter at its declared min and max (from modelDescription.xml, both
     presets) initialises and steps 1e-3 s with finite outputs; a value just outside either end, and
@@ -286,7 +325,12 @@ def test_every_declared_parameter_limit_is_usable_and_beyond_it_refused_by_name(
     outside = {k: v for k, v in c["limits"].items() if k not in ends}
     assert len(ends) >= 90 and len(outside) >= 50
     for k, v in ends.items():
+        if cases["build"] == "native" and k.rsplit(" ", 2)[0] in NOT_NATIVE_ENDS:
+            assert v == [ERROR, None, None], k   # refused at exitInitializationMode as not native
+            continue
         assert v == [OK, OK, True], k
+    if cases["build"] == "native":
+        assert c["log"].count("not available natively") >= 2 * len(NOT_NATIVE_ENDS)
     for k, v in outside.items():
         assert v == [ERROR], k
     log = c["log"]
@@ -299,3 +343,17 @@ def test_every_declared_parameter_limit_is_usable_and_beyond_it_refused_by_name(
                  "parameter mounting must be in [0, 2147483647]"):
         assert text in log, text
     assert "2.14748e+09" not in log
+
+
+def test_a_refused_long_text_keeps_the_native_fmu_from_stepping(cases):
+    """Known defect of the native build: a String beyond its 1023-byte slot is refused at fmi2SetString
+    (fmi2Error, logged) but the old value is kept, so a host that goes on past that error initialises
+    and steps with the previous housing_modes; the pythonfmu build keeps such a text and refuses it at
+    exitInitializationMode, and then every doStep. Strict xfail: it passes once the native build
+    remembers the refusal until the parameter is set again."""
+    if cases["build"] != "native":
+        pytest.skip("the pythonfmu build holds any text: test_housing_modes_refused_... covers it")
+    r = cases["housing_modes_refusals"]["results"]["huge"]
+    if r["exit"] != ERROR:
+        pytest.xfail("native: a too-long text is refused at setString, then the old value steps")
+    assert r["steps"] == [ERROR, ERROR]
