@@ -349,8 +349,8 @@ def test_a_refused_long_text_keeps_the_native_fmu_from_stepping(cases):
     """Known defect of the native build: a String beyond its 1023-byte slot is refused at fmi2SetString
     (fmi2Error, logged) but the old value is kept, so a host that goes on past that error initialises
     and steps with the previous housing_modes; the pythonfmu build keeps such a text and refuses it at
-    exitInitializationMode, and then every doStep. Strict xfail: it passes once the native build
-    remembers the refusal until the parameter is set again."""
+    exitInitializationMode, and then every doStep. An xfail until the native build remembers the
+    refusal until the parameter is set again; then it passes."""
     if cases["build"] != "native":
         pytest.skip("the pythonfmu build holds any text: test_housing_modes_refused_... covers it")
     r = cases["housing_modes_refusals"]["results"]["huge"]

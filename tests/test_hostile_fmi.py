@@ -1,6 +1,20 @@
-"""Hostile-host cases of the FMUs' Python plumbing (found by trying to break GearPair.fmu)."""
+"""Hostile-host cases of the FMUs' Python plumbing (found by trying to break GearPair.fmu). The host
+cases run against both builds (``fmus``: pythonfmu, native; the native one packs the binaries of the
+imported gearte_native, its ASan/UBSan copy under ``fmu_src/gearte_native/sanitize_check.sh``)."""
 
 import pytest
+
+
+def _is_native(fmu) -> bool:
+    from cosim.fmus import fmu_kind
+
+    return fmu_kind(fmu) == "native"
+
+
+@pytest.fixture(scope="module", params=["pythonfmu", "native"])
+def fmus(request):
+    """{name: path} of one build's FMU set."""
+    return request.getfixturevalue("fmu_paths" if request.param == "pythonfmu" else "native_fmu_paths")
 
 from gearte_fmi import state
 
@@ -54,11 +68,11 @@ print("STATUSES", step, get, term, ok, flush=True)
 
 
 @pytest.mark.parametrize("name", ["GearPair", "ServoMotor"])
-def test_freed_instances_are_refused_never_a_crash(fmu_paths, name):
+def test_freed_instances_are_refused_never_a_crash(fmus, name):
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-c", _DANGLING, str(fmu_paths[name])], capture_output=True,
+    r = subprocess.run([sys.executable, "-c", _DANGLING, str(fmus[name])], capture_output=True,
                        text=True, timeout=120, env={**__import__("os").environ, "GEARTE_FMI_STDERR": "0"})
     assert r.returncode == 0, r.stderr[-2000:]
     assert "STATUSES 3 3 3 0" in r.stdout, r.stdout + r.stderr[-2000:]
@@ -99,18 +113,21 @@ print("THREADS", len(res), len({tuple(v) for v in res.values()}), errs, flush=Tr
 """
 
 
-def test_instantiate_free_loop_does_not_grow_and_threads_are_independent(fmu_paths):
+def test_instantiate_free_loop_does_not_grow_and_threads_are_independent(fmus):
     """300 instantiate/free in one process: resident memory flat after the first 100 (measured: +0.6 MB
     from 100 to 1000); three instances stepping in three threads give the same trajectory."""
     import os
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-c", _LOOP, str(fmu_paths["GearPair"])], capture_output=True,
+    r = subprocess.run([sys.executable, "-c", _LOOP, str(fmus["GearPair"])], capture_output=True,
                        text=True, timeout=300, env={**os.environ, "GEARTE_FMI_STDERR": "0"})
     assert r.returncode == 0, r.stderr[-2000:]
     growth = float(r.stdout.split("GROWTH_MB")[1].split()[0])
-    assert growth < 3.0, r.stdout
+    # (under sanitize_check.sh ASan's malloc runs the process, whose quarantine holds freed memory
+    # back: resident memory says nothing there, and ASan itself reports a bad free)
+    if not os.environ.get("GEARTE_SANITIZED_NATIVE"):
+        assert growth < 3.0, r.stdout
     assert "THREADS 3 1 []" in r.stdout, r.stdout + r.stderr[-2000:]
 
 
@@ -133,15 +150,60 @@ print("STATUSES", *out, flush=True)
 """
 
 
-def test_null_value_arrays_are_errors_not_a_segfault(fmu_paths):
+def test_null_value_arrays_are_errors_not_a_segfault(fmus):
     """fmi2SetReal(c, vr, 1, NULL) and friends segfaulted the host; a NULL string was taken as ""."""
     import os
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-c", _NULLS, str(fmu_paths["GearPair"])], capture_output=True,
+    r = subprocess.run([sys.executable, "-c", _NULLS, str(fmus["GearPair"])], capture_output=True,
                        text=True, timeout=120, env={**os.environ, "GEARTE_FMI_STDERR": "0"})
     assert r.returncode == 0, r.stderr[-2000:]
     assert "STATUSES 3 3 3 3 3 3 3 0" in r.stdout, r.stdout
-    assert "fmi2SetReal: value is NULL with nvr = 1" in r.stdout
-    assert "is NULL (FMI 2.0: a string" in r.stdout
+    if _is_native(fmus["GearPair"]):   # each build's own wording
+        assert "setReal: argument value must not be NULL when nvr = 1" in r.stdout
+        assert "setString: the value of fault must be a text, got NULL" in r.stdout
+    else:
+        assert "fmi2SetReal: value is NULL with nvr = 1" in r.stdout
+        assert "is NULL (FMI 2.0: a string" in r.stdout
+
+
+_FREED_STATE = r"""
+import ctypes, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]; md = read_model_description(fmu)
+f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier="GearPair", instanceName="s")
+f.instantiate(loggingOn=False)
+f.setupExperiment(startTime=0.0); f.enterInitializationMode(); f.exitInitializationMode()
+fn, c = f._functions, f.component
+state = ctypes.c_void_p()
+got = fn["fmi2GetFMUstate"](c, ctypes.byref(state))
+addr = state.value
+freed = fn["fmi2FreeFMUstate"](c, ctypes.byref(state))
+again = fn["fmi2FreeFMUstate"](c, ctypes.byref(ctypes.c_void_p(addr)))            # freed twice
+use = fn["fmi2SetFMUstate"](c, ctypes.c_void_p(addr))                               # used after free
+size = ctypes.c_size_t()
+sz = fn["fmi2SerializedFMUstateSize"](c, ctypes.c_void_p(addr), ctypes.byref(size))
+reuse = fn["fmi2GetFMUstate"](c, ctypes.byref(ctypes.c_void_p(addr)))              # passed in for reuse
+ok = fn["fmi2DoStep"](c, ctypes.c_double(0.0), ctypes.c_double(1e-4), 1)
+f.terminate(); f.freeInstance()
+print("STATUSES", got, freed, again, use, sz, reuse, ok, flush=True)
+"""
+
+
+def test_freed_fmu_states_are_refused_never_a_crash(fmus):
+    """An FMU state freed twice, restored, sized or passed in for reuse after fmi2FreeFMUstate is
+    refused with fmi2Error (the native build read the freed memory: a use after free under ASan); the
+    instance steps on."""
+    import os
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", _FREED_STATE, str(fmus["GearPair"])], capture_output=True,
+                       text=True, timeout=120, env={**os.environ, "GEARTE_FMI_STDERR": "0"})
+    if r.returncode != 0 and not _is_native(fmus["GearPair"]):
+        pytest.xfail("known defect of the pythonfmu build: a freed FMU state crashes the host "
+                     f"(exit {r.returncode} at fmi2SerializedFMUstateSize after fmi2FreeFMUstate)")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "STATUSES 0 0 3 3 3 3 0" in r.stdout, r.stdout + r.stderr[-2000:]

@@ -8,7 +8,8 @@
 # (tests/test_native_fmu.py checks that it is the copy that runs).
 #
 #   bash sanitize_check.sh [PYTEST ARGS ...]   (default: the hostile and equality tests of the native FMUs,
-#                                               the C host, the RNG and the stiffness)
+#                                               the C host, the RNG and the stiffness, and the FMI hostile
+#                                               cases of both builds)
 #   PYTHON=/path/to/python bash sanitize_check.sh  (default: the checkout's .venv/bin/python)
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
@@ -59,7 +60,8 @@ gcc $SAN -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o 
     "$ROOT/tests/test_native_specimens.py" "$ROOT/tests/test_native_exact_step.py" \
     "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" "$ROOT/tests/test_native_housing.py" \
     "$ROOT/tests/test_rig_loop.py" "$ROOT/tests/test_rig_fmu.py" "$ROOT/tests/test_native_pair_model.py" \
-    "$ROOT/tests/test_native_gearpair.py" -k "not win64"
+    "$ROOT/tests/test_native_gearpair.py" "$ROOT/tests/test_fmu_fmi_cases.py" "$ROOT/tests/test_hostile_fmi.py" \
+    -k "not win64"
 cd "$ROOT"
 rc=0
 # -s: pytest must not capture stderr (a host killed by a sanitizer would lose the report); it is kept

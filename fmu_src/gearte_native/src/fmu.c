@@ -11,6 +11,72 @@
 #include "fmu.h"
 #include "wander.h"
 
+/* ------------------------------------------------------------------ live pointers */
+/* The instances and FMU states this library made and has not freed. A call with any other pointer (an
+ * instance freed before, freed twice, or never one; an FMU state freed before) is refused (fmi2Error,
+ * nothing logged: there is no instance to log through), never undefined behaviour. Every entry point
+ * checks its component here before reading it. One lock for the library's instances (a spin lock on
+ * GCC's __sync builtins: no thread library on either platform; held for a scan of a few pointers). */
+typedef enum { LIVE_INSTANCE = 1, LIVE_STATE = 2 } LiveKind;
+typedef struct { const void *p; LiveKind kind; } LivePointer;
+static LivePointer *live_list;
+static size_t live_n, live_cap;
+static volatile int live_lock_word;
+
+static void live_lock(void) {
+    while (__sync_lock_test_and_set(&live_lock_word, 1))
+        while (live_lock_word) {
+        }
+}
+static void live_unlock(void) { __sync_lock_release(&live_lock_word); }
+
+/* 0 if registered, 1 if out of memory */
+static int live_add(const void *p, LiveKind kind) {
+    int rc = 0;
+    live_lock();
+    if (live_n == live_cap) {
+        size_t cap = live_cap ? 2 * live_cap : 16;
+        LivePointer *a = (LivePointer *)realloc(live_list, cap * sizeof *a);
+        if (!a) rc = 1;
+        else {
+            live_list = a;
+            live_cap = cap;
+        }
+    }
+    if (!rc) {
+        live_list[live_n].p = p;
+        live_list[live_n].kind = kind;
+        live_n++;
+    }
+    live_unlock();
+    return rc;
+}
+
+static int live_has(const void *p, LiveKind kind) {
+    size_t i;
+    int found = 0;
+    if (!p) return 0;
+    live_lock();
+    for (i = 0; i < live_n && !found; i++) found = live_list[i].p == p && live_list[i].kind == kind;
+    live_unlock();
+    return found;
+}
+
+/* 1 if p was registered (and is no longer), 0 if it was not */
+static int live_remove(const void *p, LiveKind kind) {
+    size_t i;
+    int found = 0;
+    live_lock();
+    for (i = 0; i < live_n; i++)
+        if (live_list[i].p == p && live_list[i].kind == kind) {
+            live_list[i] = live_list[--live_n];
+            found = 1;
+            break;
+        }
+    live_unlock();
+    return found;
+}
+
 #ifndef MODEL_GUID
 #error MODEL_GUID must be defined by the build (gearte_native/build.sh)
 #endif
@@ -214,7 +280,7 @@ static int any_bad_input(const Instance *inst) {
 
 #define INSTANCE(c, fname)                                                                            \
     Instance *inst = (Instance *)(c);                                                                 \
-    if (!inst) return fmi2Error
+    if (!live_has(inst, LIVE_INSTANCE)) return fmi2Error
 
 #define REQUIRE_ARRAY(p, fname)                                                                       \
     do {                                                                                              \
@@ -295,6 +361,13 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     memcpy(inst->name, instanceName, len + 1);
+    if (live_add(inst, LIVE_INSTANCE)) {
+        if (inst->free_memory) { inst->free_memory(inst->name); inst->free_memory(inst); }
+        else { free(inst->name); free(inst); }
+        snprintf(msg, sizeof msg, "fmi2Instantiate: out of memory");
+        log_to(functions->logger, functions->componentEnvironment, instanceName, msg);
+        return NULL;
+    }
     inst->logging_on = loggingOn != fmi2False;
     set_start_values(inst);
     return inst;
@@ -313,7 +386,7 @@ static void *allocate(Instance *inst, size_t size) {
 
 void fmi2FreeInstance(fmi2Component c) {
     Instance *inst = (Instance *)c;
-    if (!inst) return;
+    if (!live_remove(inst, LIVE_INSTANCE)) return; /* freed before, or never an instance */
     model_free(inst);
     release(inst, inst->name);
     release(inst, inst);
@@ -832,12 +905,18 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
         return fmi2Error;
     }
     s = (Snapshot *)*FMUstate;
-    if (s && s->magic != SNAPSHOT_MAGIC) {
+    if (s && (!live_has(s, LIVE_STATE) || s->magic != SNAPSHOT_MAGIC)) {
         fmu_log_error(inst, "getFMUstate: *FMUstate is not an FMU state of %s (pass NULL for a new one)",
                       MODEL_NAME);
         return fmi2Error;
     }
-    if (!s) s = (Snapshot *)allocate(inst, sizeof *s);
+    if (!s) {
+        s = (Snapshot *)allocate(inst, sizeof *s);
+        if (s && live_add(s, LIVE_STATE)) {
+            release(inst, s);
+            s = NULL;
+        }
+    }
     if (!s) {
         fmu_log_error(inst, "getFMUstate: out of memory");
         return fmi2Error;
@@ -853,6 +932,11 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     INSTANCE(c, "fmi2SetFMUstate");
     if (!s) {
         fmu_log_error(inst, "setFMUstate refused: the state is NULL (instance unchanged)");
+        return fmi2Error;
+    }
+    if (!live_has(s, LIVE_STATE)) {
+        fmu_log_error(inst, "setFMUstate refused: not an FMU state of %s (freed, or never one; instance "
+                      "unchanged)", MODEL_NAME);
         return fmi2Error;
     }
     if (snapshot_problem(inst, s, why, sizeof why)) {
@@ -887,10 +971,11 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     INSTANCE(c, "fmi2FreeFMUstate");
     if (!FMUstate || !*FMUstate) return fmi2OK;
-    if (((Snapshot *)*FMUstate)->magic != SNAPSHOT_MAGIC) {
-        fmu_log_error(inst, "freeFMUstate: not an FMU state of %s", MODEL_NAME);
+    if (!live_has(*FMUstate, LIVE_STATE) || ((Snapshot *)*FMUstate)->magic != SNAPSHOT_MAGIC) {
+        fmu_log_error(inst, "freeFMUstate: not an FMU state of %s (freed before, or never one)", MODEL_NAME);
         return fmi2Error;
     }
+    live_remove(*FMUstate, LIVE_STATE);
     ((Snapshot *)*FMUstate)->magic = 0;
     release(inst, *FMUstate);
     *FMUstate = NULL;
@@ -899,7 +984,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     INSTANCE(c, "fmi2SerializedFMUstateSize");
-    if (!FMUstate || !size || ((Snapshot *)FMUstate)->magic != SNAPSHOT_MAGIC) {
+    if (!FMUstate || !size || !live_has(FMUstate, LIVE_STATE) || ((Snapshot *)FMUstate)->magic != SNAPSHOT_MAGIC) {
         fmu_log_error(inst, "serializedFMUstateSize: needs an FMU state of %s and a size pointer", MODEL_NAME);
         return fmi2Error;
     }
@@ -948,7 +1033,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     unsigned char *p = (unsigned char *)serializedState;
     size_t i;
     INSTANCE(c, "fmi2SerializeFMUstate");
-    if (!s || s->magic != SNAPSHOT_MAGIC || !serializedState || size < SERIAL_SIZE) {
+    if (!s || !live_has(s, LIVE_STATE) || s->magic != SNAPSHOT_MAGIC || !serializedState || size < SERIAL_SIZE) {
         fmu_log_error(inst, "serializeFMUstate: needs an FMU state of %s and a buffer of %lu bytes (got %lu)",
                       MODEL_NAME, (unsigned long)SERIAL_SIZE, (unsigned long)size);
         return fmi2Error;
@@ -1015,12 +1100,18 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         return fmi2Error;
     }
     s = (Snapshot *)*FMUstate;
-    if (s && s->magic != SNAPSHOT_MAGIC) {
+    if (s && (!live_has(s, LIVE_STATE) || s->magic != SNAPSHOT_MAGIC)) {
         fmu_log_error(inst, "deSerializeFMUstate: *FMUstate is not an FMU state of %s (pass NULL for a new one)",
                       MODEL_NAME);
         return fmi2Error;
     }
-    if (!s) s = (Snapshot *)allocate(inst, sizeof *s);
+    if (!s) {
+        s = (Snapshot *)allocate(inst, sizeof *s);
+        if (s && live_add(s, LIVE_STATE)) {
+            release(inst, s);
+            s = NULL;
+        }
+    }
     if (!s) {
         fmu_log_error(inst, "deSerializeFMUstate: out of memory");
         return fmi2Error;
