@@ -21,6 +21,7 @@
  * So on the same FMUs it gives the master's arrays (the FMUs do the arithmetic). A component's status
  * above fmi2Warning stops the step with fmi2Error, the message naming the component, the step and t.
  * No FMU state (canGetAndSetFMUstate false). */
+#include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -91,6 +92,8 @@ typedef struct {
     GetInteger_t get_integer;
     DoStep_t do_step;
     fmi2CallbackFunctions callbacks;
+    char inst[256];                /* its instance name and resources URI (fmi2Reset instantiates it anew) */
+    char uri[TEXT_SIZE];
     /* after each step: Real outputs fetched into slots, Integer outputs into islots */
     size_t n_fetch, n_ifetch;
     fmi2ValueReference fetch_vr[MAX_FETCH], ifetch_vr[MAX_FETCH];
@@ -104,6 +107,7 @@ typedef struct { int ci; fmi2ValueReference vr; int kind; } Derived;   /* kind: 
 typedef struct { int dst; fmi2ValueReference dst_vr; size_t slot; int src; fmi2ValueReference src_vr; } Conn;
 
 enum { INSTANTIATED, INITIALISATION, STEPPING, FAILED, TERMINATED };
+static const char *const STATE_NAMES[] = {"instantiated", "initialization", "stepping", "failed", "terminated"};
 
 typedef struct Rig {
     char instance_name[128];
@@ -111,9 +115,11 @@ typedef struct Rig {
     const fmi2CallbackFunctions *host;
     int logging_on;
     int state;
+    int outputs_valid;             /* the outputs were read after fmi2ExitInitializationMode (kept after fmi2Terminate) */
     double h, t0;
     long k;                        /* inner steps done */
     double speed_rpm, load_Nm, speed_lo, speed_hi, load_lo, load_hi, ratio, drag_Nm;
+    double speed0_rpm, load0_Nm, t00;   /* rig.txt's speed, load and start time (fmi2Reset) */
     int n_comps;
     Comp comps[MAX_COMPONENTS];
     int n_binds, n_derived, n_conns;
@@ -129,14 +135,20 @@ typedef struct Rig {
 
 /* -------------------------------------------------------------------------------------- logging */
 
+/* The logger's message is a printf format (hosts such as fmpy's logger proxy and libcosim format it
+ * with the variadic arguments, here none): a '%' of a text (a path, a percent-encoded URI, a
+ * component's message) becomes '?', as the components' own messages do (src/fmu.c), so that no
+ * conversion is left for the host to read arguments that are not there. */
 static void rig_log(Rig *r, fmi2Status status, const char *category, const char *fmt, ...) {
-    char msg[TEXT_SIZE];
+    char msg[TEXT_SIZE], *p;
     va_list ap;
     if (!r || !r->host || !r->host->logger) return;
     if (!r->logging_on && status < fmi2Warning) return;
     va_start(ap, fmt);
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
+    for (p = msg; *p; p++)
+        if (*p == '%') *p = '?';
     r->host->logger(r->host->componentEnvironment, r->instance_name, status, category, msg);
 }
 
@@ -220,7 +232,8 @@ static int uri_to_path(const char *uri, char *out, size_t size) {
     if (p[0] == '/' && p[1] && p[2] == ':') p++;        /* file:///C:/x */
 #endif
     while (*p && n + 1 < size) {
-        if (p[0] == '%' && p[1] && p[2]) {
+        if (p[0] == '%' && isxdigit((unsigned char)p[1]) && isxdigit((unsigned char)p[2]) &&
+            !(p[1] == '0' && p[2] == '0')) {
             char hex[3] = {p[1], p[2], 0};
             out[n++] = (char)strtol(hex, NULL, 16);
             p += 3;
@@ -312,7 +325,7 @@ static int read_config(Rig *r, const char *resources) {
         if (len == 0 || line[0] == '#') continue;
         if (sscanf(line, "%63s%n", word, &n) != 1) continue;
         if (!strcmp(word, "guid")) ok = sscanf(line + n, "%127s", r->guid) == 1;
-        else if (!strcmp(word, "step_s")) ok = sscanf(line + n, "%lf", &r->h) == 1 && r->h > 0;
+        else if (!strcmp(word, "step_s")) ok = sscanf(line + n, "%lf", &r->h) == 1 && r->h > 0 && isfinite(r->h);
         else if (!strcmp(word, "start_s")) ok = sscanf(line + n, "%lf", &r->t0) == 1;
         else if (!strcmp(word, "speed_rpm")) ok = sscanf(line + n, "%lf %lf %lf", &r->speed_rpm, &r->speed_lo,
                                                          &r->speed_hi) == 3;
@@ -386,6 +399,13 @@ static int read_config(Rig *r, const char *resources) {
 
 /* ------------------------------------------------------------------------------------ lifecycle */
 
+/* A call in a state where FMI 2.0 does not allow it: refused with fmi2Error and one message. */
+static fmi2Status sequence_error(Rig *r, const char *call, const char *allowed) {
+    rig_log(r, fmi2Error, "logStatusError", "%s called in state '%s': refused (allowed %s; FMI 2.0 calling "
+            "sequence)", call, STATE_NAMES[r->state], allowed);
+    return fmi2Error;
+}
+
 static void free_rig(Rig *r) {
     int i;
     for (i = r->n_comps - 1; i >= 0; i--) {
@@ -429,6 +449,9 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
         free_rig(r);
         return NULL;
     }
+    r->speed0_rpm = r->speed_rpm;
+    r->load0_Nm = r->load_Nm;
+    r->t00 = r->t0;
     if (!guid || strcmp(guid, r->guid) != 0) {
         rig_log(r, fmi2Error, "logStatusError", "wrong GUID %s (this GearRig is %s)", guid ? guid : "(null)",
                 r->guid);
@@ -450,8 +473,10 @@ FMI2_EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
             free_rig(r);
             return NULL;
         }
-        snprintf(inst, sizeof inst, "%s.%s", r->instance_name, c->name);
-        c->c = c->instantiate(inst, fmi2CoSimulation, c->guid, uri, &c->callbacks, fmi2False, logging_on);
+        snprintf(inst, sizeof inst, "%s.%s", r->instance_name, c->name);   /* (a local: no overlap with *r) */
+        memcpy(c->inst, inst, sizeof c->inst);
+        memcpy(c->uri, uri, sizeof c->uri);
+        c->c = c->instantiate(c->inst, fmi2CoSimulation, c->guid, c->uri, &c->callbacks, fmi2False, logging_on);
         if (!c->c) {
             rig_log(r, fmi2Error, "logStatusError", "%s (%s): fmi2Instantiate failed", c->name, c->model);
             free_rig(r);
@@ -477,7 +502,8 @@ FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defi
                                            fmi2Boolean stop_defined, fmi2Real stop) {
     Rig *r = (Rig *)c;
     (void)tol_defined; (void)tol; (void)stop_defined; (void)stop;
-    if (!r || r->state != INSTANTIATED) return fmi2Error;
+    if (!r) return fmi2Error;
+    if (r->state != INSTANTIATED) return sequence_error(r, "fmi2SetupExperiment", "after fmi2Instantiate only");
     if (!isfinite(start)) {
         rig_log(r, fmi2Error, "logStatusError", "startTime must be finite, got %g", start);
         return fmi2Error;
@@ -488,7 +514,9 @@ FMI2_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_defi
 
 FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     Rig *r = (Rig *)c;
-    if (!r || r->state != INSTANTIATED) return fmi2Error;
+    if (!r) return fmi2Error;
+    if (r->state != INSTANTIATED)
+        return sequence_error(r, "fmi2EnterInitializationMode", "after fmi2Instantiate only");
     r->state = INITIALISATION;
     return fmi2OK;
 }
@@ -519,7 +547,9 @@ static int fetch(Rig *r, Comp *c) {
 FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Rig *r = (Rig *)c;
     int i, j, pass;
-    if (!r || (r->state != INSTANTIATED && r->state != INITIALISATION)) return fmi2Error;
+    if (!r) return fmi2Error;
+    if (r->state != INITIALISATION)
+        return sequence_error(r, "fmi2ExitInitializationMode", "after fmi2EnterInitializationMode only");
     if (!(r->speed_rpm >= r->speed_lo && r->speed_rpm <= r->speed_hi) || !(r->speed_rpm > 0)) {
         rig_log(r, fmi2Error, "logStatusError", "parameter speed_rpm must be in (%.10g, %.10g] rpm, got %.17g",
                 r->speed_lo, r->speed_hi, r->speed_rpm);
@@ -581,6 +611,7 @@ FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         if (!checked(r, &r->comps[i], "reading outputs", (fmi2Status)fetch(r, &r->comps[i]))) return fmi2Error;
     r->k = 0;
     r->state = STEPPING;
+    r->outputs_valid = 1;
     return fmi2OK;
 }
 
@@ -599,9 +630,10 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real H, fmi2B
         return fmi2Error;
     }
     n_real = H / r->h;
-    n = (long)floor(n_real + 0.5);
     t_reached = r->t0 + (double)r->k * r->h;
-    if (!(H > 0) || !isfinite(H) || n < 1 || fabs(n_real - (double)n) > 1e-9 * n_real) {
+    /* n_real checked before its conversion to long (a NaN or one beyond LONG_MAX has none) */
+    n = (H > 0 && n_real >= 0.5 && n_real < 1e15) ? (long)floor(n_real + 0.5) : 0;
+    if (n < 1 || fabs(n_real - (double)n) > 1e-9 * n_real) {
         rig_log(r, fmi2Error, "logStatusError", "communication step %.10g s must be a whole number (>= 1) of the "
                 "rig's step %.10g s", H, r->h);
         return fmi2Error;
@@ -644,7 +676,12 @@ FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
     Rig *r = (Rig *)c;
     size_t i;
     if (!r) return fmi2Error;
-    for (i = 0; i < n; i++) {
+    if (n > 0 && (!vr || !v)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: vr and value must not be NULL when nvr = %lu",
+                (unsigned long)n);
+        return fmi2Error;
+    }
+    for (i = 0; i < n; i++) {   /* every value checked first: a refused call changes nothing */
         if (vr[i] != VR_SPEED && vr[i] != VR_LOAD) {
             rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: value reference %u is not a parameter (speed_rpm "
                     "is 0, load_Nm 1)", vr[i]);
@@ -660,6 +697,8 @@ FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[
                     vr[i] == VR_SPEED ? "speed_rpm" : "load_Nm", v[i]);
             return fmi2Error;
         }
+    }
+    for (i = 0; i < n; i++) {
         if (vr[i] == VR_SPEED) r->speed_rpm = v[i];
         else r->load_Nm = v[i];
     }
@@ -674,7 +713,7 @@ FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[
         if (vr[i] == VR_SPEED) v[i] = r->speed_rpm;
         else if (vr[i] == VR_LOAD) v[i] = r->load_Nm;
         else if (vr[i] >= VR_FIRST_OUTPUT && vr[i] - VR_FIRST_OUTPUT < r->n_out)
-            v[i] = r->state == STEPPING || r->state == FAILED ? r->slots[r->out_slot[vr[i] - VR_FIRST_OUTPUT]] : 0.0;
+            v[i] = r->outputs_valid ? r->slots[r->out_slot[vr[i] - VR_FIRST_OUTPUT]] : 0.0;
         else {
             rig_log(r, fmi2Error, "logStatusError", "fmi2GetReal: unknown value reference %u", vr[i]);
             return fmi2Error;
@@ -692,7 +731,7 @@ FMI2_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference 
             rig_log(r, fmi2Error, "logStatusError", "fmi2GetInteger: unknown value reference %u", vr[i]);
             return fmi2Error;
         }
-        v[i] = r->state == STEPPING || r->state == FAILED ? r->islots[r->iout_slot[vr[i]]] : 0;
+        v[i] = r->outputs_valid ? r->islots[r->iout_slot[vr[i]]] : 0;
     }
     return fmi2OK;
 }
@@ -731,16 +770,44 @@ FMI2_EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
     if (!r) return fmi2Error;
     if (r->state == STEPPING || r->state == FAILED)
         for (i = 0; i < r->n_comps; i++) {
-            fmi2Status s = r->comps[i].terminate(r->comps[i].c);
+            fmi2Status s = r->comps[i].c ? r->comps[i].terminate(r->comps[i].c) : fmi2Error;
             if (s > worst) worst = s;
         }
     r->state = TERMINATED;
     return worst > fmi2Warning ? fmi2Error : fmi2OK;
 }
 
+/* As if fmi2Instantiate had been called (FMI 2.0): every component instantiated anew, whatever its own
+ * fmi2Reset does (a pythonfmu build keeps no such promise), the parameters and the start time back to
+ * rig.txt's, no step done, no output read. */
 FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component c) {
-    rig_log((Rig *)c, fmi2Error, "logStatusError", "fmi2Reset is not supported: instantiate GearRig again");
-    return fmi2Error;
+    Rig *r = (Rig *)c;
+    int i;
+    if (!r) return fmi2Error;
+    for (i = r->n_comps - 1; i >= 0; i--) {
+        Comp *cp = &r->comps[i];
+        if (cp->c) cp->free_instance(cp->c);
+        cp->c = NULL;
+    }
+    r->state = FAILED;
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        cp->c = cp->instantiate(cp->inst, fmi2CoSimulation, cp->guid, cp->uri, &cp->callbacks, fmi2False,
+                                r->logging_on);
+        if (!cp->c) {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2Reset: %s (%s): fmi2Instantiate failed", cp->name, cp->model);
+            return fmi2Error;
+        }
+    }
+    r->speed_rpm = r->speed0_rpm;
+    r->load_Nm = r->load0_Nm;
+    r->t0 = r->t00;
+    r->k = 0;
+    r->outputs_valid = 0;
+    memset(r->slots, 0, sizeof r->slots);
+    memset(r->islots, 0, sizeof r->islots);
+    r->state = INSTANTIATED;
+    return fmi2OK;
 }
 
 static fmi2Status unsupported(fmi2Component c, const char *what) {
