@@ -586,8 +586,8 @@ def main(argv=None) -> int:
                      if name.startswith("_gearte_bundled_") and name.endswith("_gearte_physics")
                      and hasattr(m, "kernel")})
     figures.update({"native_fmus": native_names,
-                    "gear_alone": {c: {k: (round(v, 4) if isinstance(v, float) else v) for k, v in g.items()
-                                       if k != "check_native"} for c, g in gear.items()},
+                    "gear_alone": {c: {k: (round(v, 4) if isinstance(v, float) and k != "check_max_rel_diff" else v)
+                                       for k, v in g.items() if k != "check_native"} for c, g in gear.items()},
                     "rig": table, "rig_cpu_speedups": {c: {k: round(v, 3) for k, v in r.items()}
                                                        for c, r in ratios.items()},
                     "targets": {k: {"value": v, "met": ok} for k, (v, ok) in targets.items()},
