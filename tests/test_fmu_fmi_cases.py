@@ -346,14 +346,18 @@ def test_every_declared_parameter_limit_is_usable_and_beyond_it_refused_by_name(
 
 
 def test_a_refused_long_text_keeps_the_native_fmu_from_stepping(cases):
-    """Known defect of the native build: a String beyond its 1023-byte slot is refused at fmi2SetString
-    (fmi2Error, logged) but the old value is kept, so a host that goes on past that error initialises
-    and steps with the previous housing_modes; the pythonfmu build keeps such a text and refuses it at
-    exitInitializationMode, and then every doStep. An xfail until the native build remembers the
-    refusal until the parameter is set again; then it passes."""
+    """A String beyond the native 1023-byte slot is refused at fmi2SetString (fmi2Error, logged), and
+    the refusal is remembered until the parameter is set again: a host that goes on past that error is
+    refused at exitInitializationMode and at every doStep, each naming the parameter (as the pythonfmu
+    build, which holds such a text and refuses it there), never initialised with the previous value."""
     if cases["build"] != "native":
         pytest.skip("the pythonfmu build holds any text: test_housing_modes_refused_... covers it")
-    r = cases["housing_modes_refusals"]["results"]["huge"]
-    if r["exit"] != ERROR:
-        pytest.xfail("native: a too-long text is refused at setString, then the old value steps")
-    assert r["steps"] == [ERROR, ERROR]
+    for name in ("huge", "huge_number"):
+        r = cases["housing_modes_refusals"]["results"][name]
+        assert r["set"] == ERROR and r["exit"] == ERROR and r["steps"] == [ERROR, ERROR], (name, r)
+    log = cases["housing_modes_refusals"]["log"]
+    huge = log.split("--- huge\n")[1].split("--- ")[0]
+    exit_line = next(ln for ln in huge.splitlines() if "exitInitializationMode" in ln)
+    step_line = next(ln for ln in huge.splitlines() if "doStep" in ln)
+    for line in (exit_line, step_line):
+        assert "parameter housing_modes must be a text of at most 1023 bytes natively" in line, line

@@ -430,6 +430,10 @@ HOSTILE = [
     ("runout phase NaN", dict(runout_phase_g=NAN)),
     ("backlash 0.5 m", dict(backlash=0.5)),
     ("flexible shaft without its inertia", dict(k_shaft_in=1e3)),
+    ("pinion bore beyond its root circle", dict(bore_radius_p=0.4)),
+    ("gear bore beyond its root circle", dict(bore_radius_g=0.39)),
+    ("pinion teeth undercut", dict(pressure_angle=0.34, addendum_coef=1.1)),
+    ("module too small for the gear's bore", dict(module=1.5e-3, bore_radius_g=0.1)),
     ("flexible output shaft without its inertia", dict(k_shaft_out=1e3)),
     ("shaft stiffness NaN", dict(k_shaft_in=NAN)),
     ("crack 150 %", dict(fault="crack:150")),
@@ -517,6 +521,27 @@ def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatc
     finally:
         if m:
             lib.gp_model_free(m)
+
+
+#: refusals of a value a parameter sets, in the FMU's terms: the parameter named, not the physics' field
+#: (inertia_shaft_in_kgm2, the gear geometry's bore_radius_m, teeth)
+NAMED_BY_PARAMETER = {
+    "flexible shaft without its inertia": "parameter J_shaft_in must be a finite number > 0",
+    "flexible output shaft without its inertia": "parameter J_shaft_out must be a finite number > 0",
+    "pinion bore beyond its root circle": "invalid: parameter bore_radius_p must be in (0, ",
+    "gear bore beyond its root circle": "invalid: parameter bore_radius_g must be in (0, ",
+    "module too small for the gear's bore": "invalid: parameter bore_radius_g must be in (0, ",
+    "pinion teeth undercut": "invalid: parameter z_p must be an integer >= 20",
+}
+
+
+@pytest.mark.parametrize("label", sorted(NAMED_BY_PARAMETER))
+def test_refusals_name_the_fmu_parameter(slave_module, slave, starts, monkeypatch, label):
+    """The slave's refusal names the FMU parameter that set the refused value (the C's text equals it:
+    test_refusals_equal_the_pythons)."""
+    params, why = python_model(slave_module, slave, starts, dict(HOSTILE)[label], monkeypatch)
+    assert params is None and NAMED_BY_PARAMETER[label] in why, why
+    assert "_kgm2" not in why and "bore_radius_m" not in why and "teeth must" not in why, why
 
 
 def test_settings_have_one_field_per_fmu_parameter(starts):

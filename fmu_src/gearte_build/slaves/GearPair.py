@@ -133,6 +133,40 @@ SIGNED_PRESET_PARAMETERS = (
     ("k_shaft_out", "N.m/rad", 0.0, 1e8, "torsional stiffness between the gear body and the output shaft end; "
                                          "0 = rigid", lambda p: p.k_shaft_out_Nm_per_rad),
 )
+
+
+class _FieldPath:
+    """Records the attributes a PRESET_PARAMETERS getter reads: ``getter(_FieldPath()).path``."""
+
+    def __init__(self, path=()):
+        self.path = path
+
+    def __getattr__(self, name):
+        return _FieldPath(self.path + (name,))
+
+
+#: the Preset field each numeric parameter sets -> that parameter, from the getters of the tables above:
+#: ("pair", "pinion", "bore_radius_m") -> "bore_radius_p", ("inertia_shaft_in_kgm2",) -> "J_shaft_in". The
+#: geometry shared by both gears (module, pressure_angle, addendum_coef, clearance_coef) is read through
+#: the pinion. The native build's copy is generated from it (gearte_native.codegen).
+PRESET_FIELD_PARAMETERS = {row[-1](_FieldPath()).path: row[0]
+                           for row in PRESET_PARAMETERS + SIGNED_PRESET_PARAMETERS}
+
+
+def parameter_message(text: str, where: tuple = ()) -> str:
+    """The physics' ``"<field> must be ..."`` about a field of the Preset part ``where`` (``()`` the
+    Preset and the GearPairParameters made from it, ``("pair",)``, ``("pair", "pinion")``,
+    ``("pair", "gear")``) as ``"parameter <name> must be ..."``, ``name`` the FMU parameter that sets the
+    field (a gear's shared geometry: the pinion's); any other text as it is."""
+    field, sep, rest = text.partition(" must be ")
+    if not sep or " " in field:
+        return text
+    name = PRESET_FIELD_PARAMETERS.get(where + (field,))
+    if name is None and where == ("pair", "gear"):
+        name = PRESET_FIELD_PARAMETERS.get(("pair", "pinion", field))
+    return text if name is None else f"parameter {name} must be {rest}"
+
+
 #: |omega_in_start| (rad/s): 5000 rad/s = 47,700 rpm, inside the simulator's range (1e4 rad/s)
 OMEGA_START_MAX_RAD_S = 5000.0
 
@@ -320,16 +354,19 @@ class GearPair(Fmi2Slave):
                       pressure_angle_rad=pick("pressure_angle", pp.pressure_angle_rad),
                       addendum_coef=pick("addendum_coef", pp.addendum_coef),
                       clearance_coef=pick("clearance_coef", pp.clearance_coef))
+        where = ("pair", "pinion")   # the part being built: its fields are named by their parameters
         try:
             pinion = replace(pp, teeth=pick("z_p", pp.teeth), width_m=pick("width_p", pp.width_m),
                              bore_radius_m=pick("bore_radius_p", pp.bore_radius_m), **common)
+            where = ("pair", "gear")
             gear = replace(pg, teeth=pick("z_g", pg.teeth), width_m=pick("width_g", pg.width_m),
                            bore_radius_m=pick("bore_radius_g", pg.bore_radius_m), **common)
+            where = ("pair",)
             pair = geometry.GearPair(pinion, gear, youngs_modulus_Pa=pick("E", base.pair.youngs_modulus_Pa),
                                      poisson_ratio=pick("nu", base.pair.poisson_ratio))
         except ValueError as e:
             raise ValueError(f"the gear geometry from preset {name!r} and the geometry parameters "
-                             f"is invalid: {e}") from None
+                             f"is invalid: {parameter_message(str(e), where)}") from None
         rho = pick("density", base.density_kg_per_m3)
 
         def signed(name, preset_value):
@@ -442,8 +479,14 @@ class GearPair(Fmi2Slave):
                        gear_specimen=self.gear_specimen, mounting=self.mounting)
         housing = self.housing_chain(preset)
         key = (dyn.__name__, repr(preset), repr(faults), tuple(sorted(options.items())), repr(housing))
-        sim = _shared_model(dyn, key, lambda: dyn.GearPairParameters.from_preset(preset, faults, observer=housing,
-                                                                                 **options))
+
+        def make_params():
+            try:
+                return dyn.GearPairParameters.from_preset(preset, faults, observer=housing, **options)
+            except ValueError as e:     # a field a parameter sets: named by the parameter
+                raise ValueError(parameter_message(str(e))) from None
+
+        sim = _shared_model(dyn, key, make_params)
         sim.initialise(self.omega_in_start, self.tau_in, self.tau_load)
         self.sim = sim
         self._copy_outputs()

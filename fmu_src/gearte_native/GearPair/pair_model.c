@@ -307,6 +307,37 @@ static int pair_problem(const gg_pair *p, char *why) {
     return 0;
 }
 
+/* the FMU parameter that sets the Preset field `path` (GP_FIELD_PATH), or NULL */
+static const char *field_parameter(const char *path) {
+    int i;
+    for (i = 0; i < GP_N_FIELD_PARAMETERS; i++)
+        if (strcmp(GP_FIELD_PATH[i], path) == 0) return GP_FIELD_PARAMETER[i];
+    return NULL;
+}
+
+/* GearPair.parameter_message, in place in the WHY-byte `msg`: "<field> must be ..." about a field of the
+ * Preset part `where` ("" the Preset and the GearPairParameters made from it, "pair.", "pair.pinion.",
+ * "pair.gear.") as "parameter <name> must be ...", name the FMU parameter that sets the field (a gear's
+ * shared geometry: the pinion's); any other text as it is. Returns 1 (the refusal stands). */
+static int parameter_message(char *msg, const char *where) {
+    const char *sep = strstr(msg, " must be "), *name;
+    char path[160], out[WHY];
+    size_t flen;
+    if (!sep) return 1;
+    flen = (size_t)(sep - msg);
+    if (memchr(msg, ' ', flen) || strlen(where) + flen >= sizeof path) return 1;
+    snprintf(path, sizeof path, "%s%.*s", where, (int)flen, msg);
+    name = field_parameter(path);
+    if (!name && strcmp(where, "pair.gear.") == 0) {
+        snprintf(path, sizeof path, "pair.pinion.%.*s", (int)flen, msg);
+        name = field_parameter(path);
+    }
+    if (!name) return 1;
+    snprintf(out, sizeof out, "parameter %s%s", name, sep);
+    wfmt(msg, "%s", out);
+    return 1;
+}
+
 /* effective_preset: *eff = the preset with the parameters applied; 0, or 1 with the message */
 static int effective_preset(const GpSettings *s, gp_preset *eff, char *why) {
     const gp_preset *base;
@@ -348,7 +379,18 @@ static int effective_preset(const GpSettings *s, gp_preset *eff, char *why) {
         pp->clearance_coef = pg->clearance_coef = cc;
         eff->pair.youngs_modulus_Pa = pick(s->E, base->pair.youngs_modulus_Pa);
         eff->pair.poisson_ratio = pick(s->nu, base->pair.poisson_ratio);
-        if (gear_problem(pp, e) || gear_problem(pg, e) || pair_problem(&eff->pair, e)) {
+        const char *where = "pair.pinion."; /* the part checked: its fields are named by their parameters */
+        int bad = gear_problem(pp, e);
+        if (!bad) {
+            where = "pair.gear.";
+            bad = gear_problem(pg, e);
+        }
+        if (!bad) {
+            where = "pair.";
+            bad = pair_problem(&eff->pair, e);
+        }
+        if (bad) {
+            parameter_message(e, where);
             srepr(name, r, sizeof r);
             wfmt(why, "the gear geometry from preset %s and the geometry parameters is invalid: %s", r, e);
             return 1;
@@ -883,7 +925,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         }
     }
     /* GearPairParameters.from_preset */
-    if (finite_pos("density_kg_per_m3", eff.density_kg_per_m3, "kg/m^3", why)) return 1;
+    if (finite_pos("density_kg_per_m3", eff.density_kg_per_m3, "kg/m^3", why)) return parameter_message(why, "");
     ppm = s->points_per_mesh;
     if (!(ppm >= 8 && ppm <= 2000)) {
         wfmt(why, "points_per_mesh must be an integer in [8, 2000], got %d", ppm);
@@ -939,7 +981,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
     I->c_shaft_out = eff.c_shaft_out_Nms_per_rad;
     I->J_shaft_out = eff.inertia_shaft_out_kgm2;
     I->housing = s->housing;
-    if (params_problem(s, &eff, why)) return 1;
+    if (params_problem(s, &eff, why)) return parameter_message(why, ""); /* named by the FMU parameters */
     {
         double ksum = 0.0;
         for (i = 0; i < (int)(2 * rows); i++) {

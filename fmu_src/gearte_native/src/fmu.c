@@ -262,11 +262,27 @@ static void set_start_values(Instance *inst) {
             snprintf(inst->str[fmu_string_slot((int)vr)], GV_STRING_SIZE, "%s",
                      var->causality == GV_LOCAL ? LOCAL_STRING_TEXT : var->start_text);
     }
+    memset(inst->str_refused, 0, sizeof inst->str_refused);
     model_reset(inst);
     inst->phase = PHASE_INSTANTIATED;
     inst->init_failed = 0;
     inst->step_failed = 0;
     inst->n_refused = 0;
+}
+
+/* the first String parameter refused at fmi2SetString as too long, as "parameter <name> must be ...": 1,
+ * or 0 if none */
+static int refused_string(const Instance *inst, char *why, size_t n) {
+    size_t vr;
+    for (vr = 0; vr < N_VARIABLES; vr++) {
+        int slot = fmu_string_slot((int)vr);
+        if (slot >= 0 && inst->str_refused[slot]) {
+            snprintf(why, n, "parameter %s must be a text of at most %d bytes natively, got %lu bytes (refused "
+                     "at fmi2SetString)", MODEL_VARIABLES[vr].name, GV_STRING_SIZE - 1, inst->str_refused[slot]);
+            return 1;
+        }
+    }
+    return 0;
 }
 
 static int any_bad_input(const Instance *inst) {
@@ -442,7 +458,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     INSTANCE(c, "fmi2ExitInitializationMode");
     if (inst->phase != PHASE_INITIALIZATION)
         return sequence_error(inst, "exitInitializationMode", "after enterInitializationMode only");
-    if (parameter_problems(inst->v, why, sizeof why - 200)) {
+    if (refused_string(inst, why, sizeof why - 200) || parameter_problems(inst->v, why, sizeof why - 200)) {
         inst->init_failed = 1;
         inst->phase = PHASE_TERMINATED;
         fmu_log_error(inst, "exitInitializationMode: %s. %s will not step: every doStep returns an error; "
@@ -640,11 +656,14 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
             fmu_log_error(inst, "setString: the value of %s must be a text, got NULL (ignored)", var->name);
             ok = 0;
         } else if (strlen(value[i]) >= GV_STRING_SIZE) {
+            inst->str_refused[slot] = (unsigned long)strlen(value[i]);
             fmu_log_error(inst, "parameter %s must be a text of at most %d bytes natively, got %lu bytes "
-                          "(ignored)", var->name, GV_STRING_SIZE - 1, (unsigned long)strlen(value[i]));
+                          "(not taken: exitInitializationMode refuses it until %s is set again)", var->name,
+                          GV_STRING_SIZE - 1, inst->str_refused[slot], var->name);
             ok = 0;
         } else {
             snprintf(inst->str[slot], GV_STRING_SIZE, "%s", value[i]);
+            inst->str_refused[slot] = 0;
         }
     }
     return ok ? fmi2OK : fmi2Error;
@@ -654,7 +673,10 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 static void block_reason(const Instance *inst, char *out, size_t n) {
     size_t vr;
-    if (inst->init_failed)
+    char text[300];
+    if (inst->init_failed && refused_string(inst, text, sizeof text)) /* the String refused at setString */
+        snprintf(out, n, "initialisation failed: %s", text);
+    else if (inst->init_failed)
         snprintf(out, n, "initialisation failed (the parameters were refused at exitInitializationMode)");
     else if (inst->phase == PHASE_INSTANTIATED || inst->phase == PHASE_INITIALIZATION)
         snprintf(out, n, "exitInitializationMode has not been called");

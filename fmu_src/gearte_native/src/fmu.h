@@ -83,6 +83,10 @@ typedef struct {
     unsigned char bad[N_VARIABLES]; /* inputs whose last set value was refused (non-finite) */
     double bad_value[N_VARIABLES];
     char str[N_STRING_SLOTS][GV_STRING_SIZE]; /* the String variables' values */
+    /* bytes of a String refused at fmi2SetString as longer than its slot (0: none), until the variable is
+     * set again or reset: exitInitializationMode refuses it (the pythonfmu build holds any text and
+     * refuses it there), so the old value never initialises */
+    unsigned long str_refused[N_STRING_SLOTS];
     ModelData m;               /* the model's own data (config.h) */
     char msg[MESSAGE_SIZE];    /* scratch for messages */
 } Instance;
