@@ -461,6 +461,8 @@ def test_strings_and_their_refusals(gearpair_fmus):
         with pytest.raises(FMICallException):
             s.setString([vr], ["x" * 5000])
         assert "at most 1023 bytes natively" in inst.log.text()
+        s.setString([vr], ["crack:30"])     # set again: the refusal is over (else exitInitializationMode
+        assert s.getString([vr]) == [b"crack:30"]   # refuses it: test_fmu_fmi_cases)
         assert s.getString([inst.vars["physics_package"].valueReference])[0].startswith(b"gearte native (C99)")
         with pytest.raises(FMICallException):
             s.setString([inst.vars["physics_package"].valueReference], ["x"])
