@@ -76,7 +76,8 @@ def test_sources_compile_as_c99_without_warnings(cc, tmp_path):
         for src in ("src/fmu.c", f"{name}/model.c", "src/wander.c", "src/rng.c"):
             subprocess.run([cc, *flags, '-DMODEL_GUID="x"', '-DGEARTE_SOURCE_SHA256="x"', f"-I{here / name}",
                             f"-I{here / 'src'}", "-o", str(tmp_path / "x.o"), str(here / src)], check=True)
-    for src in sorted((here / "GearPair").glob("*.c")):   # GearPair's C physics (a test library so far)
+    shared = [here / f for f in gearte_native.SHARED_SOURCES if f.endswith(".c")]   # (expm.c, the kernel's)
+    for src in sorted((here / "GearPair").glob("*.c")) + shared:   # GearPair's C physics (a test library so far)
         for opt in ("-O2", "-O3"):      # (build.sh builds GearPair's library at -O3)
             subprocess.run([cc, *flags, opt, f"-I{here / 'GearPair'}", f"-I{here / 'src'}", "-o", str(tmp_path / "g.o"),
                             str(src)], check=True)

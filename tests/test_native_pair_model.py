@@ -346,6 +346,11 @@ def compare(lib, m, params):
     sc = _a(mats.scale, n)
     assert np.all(np.abs(sc - mm.scale) <= 4.0 * (DELTA_GEO + DELTA_K) * np.abs(mm.scale)), "scale"
     _close(_a(ctypes.cast(ck.c_bear, f64p), 4 * n), np.asarray(mm.C_bearing).reshape(-1), 0.0, "c_bear")
+    # the state scaling (MeshModel.scale: x0, Rb1, k_mean and sqrt(k_mean / me) multiplied, the chain's
+    # powers of two): each entry within its factors' bounds, a few roundings apart (it changes the kernel's
+    # exact exponentials by rounding only: a similarity transform)
+    cs, ps = _a(ctypes.cast(ck.scale, f64p), n), _a(ctypes.cast(pk.scale, f64p), n)
+    assert np.all(np.abs(cs - ps) <= 4.0 * (DELTA_K + DELTA_GEO) * np.abs(ps)), ("scale", cs, ps)
     # ---- segment_of ----
     for th in np.linspace(-7.0, 13.0, 97):
         assert lib.gp_segment_of(m, th) == mm.segment_of(th), th
@@ -698,7 +703,7 @@ COMPARED = set(("n n_seg z1 n_err has_sources extended has_runout has_gap flex_i
                 "has_obs corner_n n_relief beta backlash mu Rb1 Rb2 P D two_pi runout_p runout_g runout_ph_p "
                 "runout_ph_g mp mg kp cp kg cg corner_span corner_dx corner_inv_dx omega_limit theta_limit relief "
                 "seg_n seg_a seg_start seg_end seg_slots seg_has_k seg_corner seg_gap nominal node_off node_phi "
-                "slot_k err_coef corner c_obs c_bear gap_n gap_P gap_D gap_W gap_dx gap_inv_dx gap").split())
+                "slot_k err_coef corner c_obs c_bear gap_n gap_P gap_D gap_W gap_dx gap_inv_dx gap scale").split())
 
 
 def test_every_kernel_field_is_compared():

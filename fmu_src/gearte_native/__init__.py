@@ -49,7 +49,9 @@ SOURCE_PATTERNS = ("build.sh", "codegen.py", "src/*.h", "src/*.c", "host/*.c",
 
 #: files outside this folder the binaries are built from (relative to it), hashed after the patterns'
 #: files: the step kernel's shared header (GearPair/pair_model.h includes it for the kernel's gk_model)
-SHARED_SOURCES = ("../gearte_physics/_kernel/step_kernel.h",)
+#: and the exact exponential the kernel and GearPair/exact_step.c share (expm.h, expm.c: ge_expm_batch)
+SHARED_SOURCES = ("../gearte_physics/_kernel/step_kernel.h", "../gearte_physics/_kernel/expm.h",
+                  "../gearte_physics/_kernel/expm.c")
 
 #: the namespace of the native FMUs' GUIDs (a different FMU from the pythonfmu one of the same name)
 GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "urn:gearte:fmu:native")

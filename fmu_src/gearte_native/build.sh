@@ -21,6 +21,7 @@
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
+KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"   # the step kernel's folder: expm.c is shared with it
 PYTHON=${PYTHON:-$( [ -x "$ROOT/.venv/bin/python" ] && echo "$ROOT/.venv/bin/python" || echo python3 )}
 MODELS="ServoMotor PowderBrake"
 CFLAGS="-std=c99 -O2 -ffp-contract=off -Wall -Wextra -pedantic -Werror"
@@ -61,7 +62,7 @@ gcc $CFLAGS -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SH
 # gaps and tables, specimens and mountings from their numbers, the pair-error table, the mesh model's
 # system matrices, the exact step's tables): a library
 # for the tests, not an FMU (tests/test_native_build.py compiles its sources with mingw-w64 too)
-GEARPAIR_SOURCES=("$HERE"/GearPair/*.c "$HERE/src/rng.c")
+GEARPAIR_SOURCES=("$HERE"/GearPair/*.c "$KERNEL/expm.c" "$HERE/src/rng.c")
 # -O3: the small-matrix products of the tables (exact_step.c) vectorise fully; no -ffast-math, so the
 # arithmetic is -O2's
 gcc ${CFLAGS/-O2/-O3} -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \

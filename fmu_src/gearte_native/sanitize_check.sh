@@ -26,7 +26,8 @@ mkdir "$TMP/gearte_native"
 # the shared sources outside the folder (gearte_native.SHARED_SOURCES: the copy's source hash reads them);
 # a folder without __init__.py, so the regular gearte_physics later on the path is still the one imported
 mkdir -p "$TMP/gearte_physics/_kernel"
-cp "$ROOT/fmu_src/gearte_physics/_kernel/step_kernel.h" "$TMP/gearte_physics/_kernel/"
+KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"
+cp "$KERNEL/step_kernel.h" "$KERNEL/expm.h" "$KERNEL/expm.c" "$TMP/gearte_physics/_kernel/"
 export PYTHONPATH="$ROOT/fmu_src${PYTHONPATH:+:$PYTHONPATH}"
 SHA=$("$PY" -m gearte_native sha256)
 [ "$SHA" = "$(cat "$HERE/SOURCES.sha256")" ] || { echo "sanitize_check: run build.sh first (stale binaries)" >&2; exit 2; }
@@ -42,7 +43,8 @@ done
 gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/src" -o "$OUT/libgearte_rng.so" \
     "$HERE/src/rng.c" "$HERE/src/wander.c" "$HERE/host/rng_exports.c" -lm
 gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \
-    -o "$OUT/libgearte_stiffness.so" "$HERE"/GearPair/*.c "$HERE/src/rng.c" "$HERE/host/stiffness_exports.c" -lm
+    -o "$OUT/libgearte_stiffness.so" "$HERE"/GearPair/*.c "$KERNEL/expm.c" "$HERE/src/rng.c" \
+    "$HERE/host/stiffness_exports.c" -lm
 gcc $SAN -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/gearte_host" "$HERE/host/gearte_host.c" -ldl -lm
 gcc $SAN -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/libgearte_rigloop.so" \
     "$HERE/host/rig_loop.c"

@@ -1,7 +1,8 @@
 """The compiled step kernel of :class:`~gearte_physics.dynamics.GearPairSimulator` (ctypes, C99).
 
-This module owns the loading of ``_kernel/libgearte_step.so`` (built from ``_kernel/step_kernel.c`` and
-``_kernel/step_kernel.h`` by ``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
+This module owns the loading of ``_kernel/libgearte_step.so`` (built from ``_kernel/step_kernel.c``,
+``_kernel/step_kernel.h`` and the exact exponential ``_kernel/expm.c``, ``_kernel/expm.h`` (shared with the
+native tables) by ``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
 the refusal of a binary that does not match its source, and the flat arrays the kernel reads: one
 :class:`ModelKernel` per :class:`~gearte_physics.mesh_model.MeshModel` (segments, node grids, slot
 stiffnesses, error coefficients, corner tables, tip relief), one table descriptor per
@@ -10,8 +11,9 @@ and the layout of the per-simulator scalar array ``S`` (the ``S_*`` indices, as 
 
 The kernel runs ``GearPairSimulator.step`` and ``output_values``: the fast path, and the careful path
 (``stepping.Stepper._substep_events``: segment crossings, contact events) in either direction of
-rotation, over a broken tooth's gap segments too; it hands a substep back to Python only where the
-tables carry stiff modes or are too stiff for a Taylor series (``CAREFUL``); tables not yet built are
+rotation, over a broken tooth's gap segments too, with the exact exponentials the careful path takes
+where a Taylor series is not accurate (``taylor_ok`` false, a remainder with ``|r| omega_max > 1``); it
+hands a substep back to Python only where the tables carry stiff modes (``CAREFUL``); tables not yet built are
 built by Python on request and the substep retried (``TABLES``). The Python code stays the definition (same
 operations in the same order, ``-ffp-contract=off``) and the tests compare the two paths
 (``tests/test_kernel.py``). ``GEARTE_KERNEL=fast`` keeps the careful path in Python.
@@ -22,7 +24,8 @@ operations in the same order, ``-ffp-contract=off``) and the tests compare the t
 - ``GEARTE_KERNEL=0`` is set in the environment,
 - the binary is missing or fails to load (another platform),
 - the binary is stale: its embedded SHA-256 (``gk_source_sha256()``) differs from :func:`source_sha256`
-  of the shipped ``step_kernel.h`` and ``step_kernel.c`` (a warning, once), or its struct layout differs from this module's.
+  of the shipped ``step_kernel.h``, ``step_kernel.c``, ``expm.h`` and ``expm.c`` (a warning, once), or its struct
+  layout differs from this module's.
 
 :data:`STATUS` says which, in words (``benchmarks/fmu_step.py`` prints it).
 """
@@ -48,7 +51,10 @@ _DIR = Path(__file__).resolve().parent / "_kernel"
 SOURCE_PATH = _DIR / "step_kernel.c"
 HEADER_PATH = _DIR / "step_kernel.h"
 #: the files of the kernel's stamp, in the order their bytes are hashed (build.sh does the same)
-STAMPED_SOURCES = (HEADER_PATH, SOURCE_PATH)
+EXPM_HEADER_PATH = _DIR / "expm.h"
+EXPM_SOURCE_PATH = _DIR / "expm.c"
+#: the sources the binary's stamp covers, in hashing order (build.sh's)
+STAMPED_SOURCES = (HEADER_PATH, SOURCE_PATH, EXPM_HEADER_PATH, EXPM_SOURCE_PATH)
 LIBRARY_PATH = _DIR / "libgearte_step.so"
 
 # the scalar array S (GK_S_* in step_kernel.h)
@@ -85,7 +91,7 @@ class _Model(ctypes.Structure):
                 + [(f, _P) for f in ("seg_n seg_a seg_start seg_end seg_slots seg_has_k seg_corner seg_gap "
                                      "nominal node_off node_phi slot_k err_coef corner c_obs c_bear").split()]
                 + [("gap_n", _I)] + [(f, _D) for f in "gap_P gap_D gap_W gap_dx gap_inv_dx".split()]
-                + [("gap", _P)])
+                + [("gap", _P), ("scale", _P)])
 
 
 class _Tables(ctypes.Structure):
@@ -102,8 +108,8 @@ class Sim(ctypes.Structure):
 
 
 def source_sha256() -> str | None:
-    """SHA-256 (hex) of the shipped kernel sources: ``step_kernel.h``'s bytes followed by
-    ``step_kernel.c``'s (None if either is missing)."""
+    """SHA-256 (hex) of the shipped kernel sources: the bytes of :data:`STAMPED_SOURCES` in order,
+    ``step_kernel.h``, ``step_kernel.c``, ``expm.h``, ``expm.c`` (None if one is missing)."""
     h = hashlib.sha256()
     try:
         for path in STAMPED_SOURCES:
@@ -166,7 +172,8 @@ def _load():
     stamp = binary_sha256(lib)
     if src is None or stamp != src:
         warnings.warn(f"gearte_physics: {LIBRARY_PATH.name} is stale (built from source sha256 {stamp[:12]}, "
-                      f"step_kernel.h + step_kernel.c have {(src or 'none')[:12]}); using the Python path. Rebuild with "
+                      f"the kernel sources (step_kernel.h, step_kernel.c, expm.h, expm.c) have "
+                      f"{(src or 'none')[:12]}); using the Python path. Rebuild with "
                       f"bash {_DIR / 'build.sh'}", RuntimeWarning, stacklevel=3)
         return None, "stale kernel binary (source hash differs): Python path"
     if lib.gk_abi() != ctypes.sizeof(_Model) * 1000000 + ctypes.sizeof(_Tables) * 1000 + ctypes.sizeof(Sim):
@@ -271,6 +278,7 @@ class ModelKernel:
             m.gap = ptr(np.zeros(6))
         m.c_obs = ptr(mm.C_obs[0] if mm.n_obs else np.zeros(mm.n))
         m.c_bear = ptr(mm.C_bearing)
+        m.scale = ptr(mm.scale)
         self._keep = keep
         self.struct = m
         self.ptr = ctypes.addressof(m)

@@ -2,8 +2,8 @@
  * (scaling and squaring, Taylor order 14 after scaling the batch's largest 1-norm below 0.25, the same
  * operations in the same order), balance_pow2 (Parlett-Reinsch balancing by powers of two, no
  * permutation), and Tables._levels (one exponential at the quantum h/64, then squaring to h/32 ...
- * h/2, unscaled). The product of the small matrices is this file's own (ge_matmul). The system
- * matrices are mesh_model.c's.
+ * h/2, unscaled). expm_batch itself and the product of the small matrices (ge_expm_batch, ge_matmul)
+ * are gearte_physics/_kernel/expm.c's, shared with the step kernel. The system matrices are mesh_model.c's.
  * No FMI here. */
 #ifndef GEARTE_EXACT_STEP_H
 #define GEARTE_EXACT_STEP_H
@@ -11,14 +11,10 @@
 #include <stddef.h>
 
 #include "mesh_model.h"
+/* ge_matmul, ge_expm_batch (expm_batch): the step kernel's and these tables' one source */
+#include "../../gearte_physics/_kernel/expm.h"
 
 #define GE_N_LEVELS 7 /* exact_step.N_LEVELS: table durations h/2 ... h/64 */
-
-/* C[b] = A[b] B[b] for `batch` n x n matrices (row major, contiguous); C must not alias A or B */
-void ge_matmul(const double *a, const double *b, double *c, size_t batch, int n);
-
-/* expm_batch: out[b] = expm(x[b]); work: 2 batch n n + n n doubles. out may not alias x. */
-void ge_expm_batch(const double *x, size_t batch, int n, double *out, double *work);
 
 /* balance_pow2: d[0..n) (powers of two) balancing |M| (row major n x n) */
 void ge_balance_pow2(const double *m, int n, int max_sweeps, double *d, double *work);

@@ -1301,6 +1301,7 @@ static int build(GpModel *M, const GpSettings *s, double omega_limit, double the
         }
         k->c_obs = M->c_obs0;
         k->c_bear = M->mats.C_bearing;
+        k->scale = M->mats.scale;   /* MeshModel.scale: the careful path's exact exponentials */
     }
     for (g = 0; g < I->n_seg; g++) M->seg_relief[g] = relief_varies(M, g);
     return 0;

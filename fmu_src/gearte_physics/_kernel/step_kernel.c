@@ -14,8 +14,10 @@
  *                 table's end, as numpy does), both contact checks (the linear one of _fast_contact
  *                 and contact.contact_ok), the lag bookkeeping, the divergence checks, and the careful
  *                 path (Stepper._substep_events in either direction of rotation: segment crossings,
- *                 contact events, segment_transition). What it leaves to the caller: tables with
- *                 stiff modes or too stiff for Taylor series (GK_CAREFUL), tables not built yet
+ *                 contact events, segment_transition; the exact exponentials of Stepper._apply_taylor and
+ *                 _boundary_step where a Taylor series is not accurate, expm.c's ge_expm_batch, and the
+ *                 forward re-propagation of a backward Newton correction without taylor_ok). What it
+ *                 leaves to the caller: tables with stiff modes (GK_CAREFUL), tables not built yet
  *                 (GK_TABLES), another h or direction (GK_SWITCH); see step_kernel.h.
  *   gk_outputs    GearPairSimulator.output_values (no stiff-mode projection: Python does that case).
  *
@@ -28,12 +30,13 @@
  * The Python side (gearte_physics/kernel.py) fills the two structs of step_kernel.h once per model and
  * per transition-table set; the per-simulator scalars travel in one double array S (layout GK_S_*).
  * Rebuild: build.sh here (README.md). The binary is stamped with the SHA-256 of step_kernel.h's bytes
- * followed by this file's.
+ * followed by this file's, expm.h's and expm.c's.
  */
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 
+#include "expm.h"
 #include "step_kernel.h"
 
 #ifndef GK_SOURCE_SHA256
@@ -655,7 +658,7 @@ static const gk_tables *tables_for(careful *c, int64_t config)
         c->need_g = g;
         return c->T;
     }
-    if (T->has_stiff || !T->taylor_ok) {
+    if (T->has_stiff) {
         c->bail = 1;
         return c->T;
     }
@@ -720,17 +723,44 @@ static void taylor_finish(const gk_tables *T, const double *yy0, const double *y
 
 #define TAYLOR_TOL 1e-13
 
+/* out = exp(r A) z by the exact exponential in the model's state scaling (Stepper._apply_taylor's
+ * "too stiff for a short series" branch, _boundary_step without taylor_ok):
+ * E = expm_batch((A (1/s)[:, None] s[None, :]) r), out = (E s[:, None] (1/s)[None, :]) @ z */
+static void expm_apply(careful *c, const double *A, double r, const double *z, double *out)
+{
+    const double *s = c->M->scale;
+    int64_t n = c->M->n;
+    if (s == NULL || n < 1) {   /* (a caller that gave no scaling: the careful substep goes back to it) */
+        c->bail = 1;
+        return;
+    }
+    double X[n * n], E[n * n], work[2 * n * n + n];   /* (C99 variable length: n <= NMAX) */
+    for (int64_t i = 0; i < n; i++)
+        for (int64_t j = 0; j < n; j++)
+            X[i * n + j] = A[i * n + j] * (1.0 / s[i]) * s[j] * r;
+    ge_expm_batch(X, 1, (int)n, E, work);
+    for (int64_t i = 0; i < n; i++)
+        for (int64_t j = 0; j < n; j++)
+            X[i * n + j] = E[i * n + j] * s[i] * (1.0 / s[j]);
+    matvec(X, z, out, n);
+}
+
 /* Stepper._apply_taylor without node stacks: exp(r A) z by its Taylor series, A interpolated at
- * theta_mid, the order from |r| omega_max (a too stiff case, x > 1, needs expm: Python) */
+ * theta_mid, the order from x = |r| omega_max; for x > 1 (too stiff for a short series) the exact
+ * exponential */
 static void taylor_series(careful *c, const double *z, double theta_mid, double r, double *out)
 {
     const gk_tables *T = c->T;
     int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
     double w;
     int64_t i = cell(T, g, c->S[GK_S_BASE], theta_mid, &w);
+    const double *A0 = T->A + i * n * n, *A1 = A0 + n * n;
+    double A[n * n], t[NMAX], u[NMAX];   /* (C99 variable length: n <= NMAX) */
+    for (int64_t q = 0; q < n * n; q++)
+        A[q] = A0[q] + w * (A1[q] - A0[q]);
     double x = fabs(r) * T->omega_max;
     if (x > 1.0) {
-        c->bail = 1;
+        expm_apply(c, A, r, z, out);
         return;
     }
     int order = 1;
@@ -739,10 +769,6 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
         order += 1;
         err *= x / (order + 1);
     }
-    const double *A0 = T->A + i * n * n, *A1 = A0 + n * n;
-    double A[n * n], t[NMAX], u[NMAX];   /* (C99 variable length: n <= NMAX) */
-    for (int64_t q = 0; q < n * n; q++)
-        A[q] = A0[q] + w * (A1[q] - A0[q]);
     vcopy(t, z, n);
     vcopy(out, z, n);
     for (int k = 1; k <= order; k++) {
@@ -775,13 +801,19 @@ static void apply_taylor(careful *c, const double *z, double theta_mid, double r
     taylor_finish(T, yy0, yy1, w, r, n, out);
 }
 
-/* Stepper._boundary_step (no stiff modes: the lag update leaves lag_tau = 0) */
+/* Stepper._boundary_step (no stiff modes: the lag update leaves lag_tau = 0): the boundary node's
+ * Taylor table, or without taylor_ok the exact exponential of the boundary node's A */
 static void boundary_step(careful *c, const double *z, int side_end, double r, double *out)
 {
     const gk_tables *T = c->T;
     int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G], nb = T->nb;
     c->S[GK_S_LAG_TAU] = 0.0;
-    if (!T->taylor_ok || nb > TSMAX) {
+    if (!T->taylor_ok) {
+        int64_t i = side_end ? T->seg_off[g] + T->seg_mmax[g] : T->seg_off[g];
+        expm_apply(c, T->A + i * n * n, r, z, out);
+        return;
+    }
+    if (nb > TSMAX) {
         c->bail = 1;
         return;
     }
@@ -1380,6 +1412,10 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
         double t1 = (b - th) / om;
         if (t1 < 0.0)
             t1 = 0.0;
+        /* the piece's start, for re-propagating forward instead of stepping back in time (a backward
+         * exponential amplifies stiff modes by exp(|lambda| |r|)) */
+        double zp0[NMAX], clock0 = S[GK_S_CLOCK], lag_tau0 = S[GK_S_LAG_TAU], cfg0 = S[GK_S_CONFIG];
+        vcopy(zp0, z, n);
         if (t1 >= rem) {
             advance_c(c, z, rem, lv, after, zr);
             if (c->bail)
@@ -1415,7 +1451,14 @@ static void substep_events(careful *c, const double *zin, double tau, int64_t lv
             }
             if (r < 0.0 && t1 + r < 0.0)
                 r = -t1;
-            /* (Python's re-propagation for r < 0 without taylor_ok: such tables never get here) */
+            if (r < 0.0 && !c->T->taylor_ok && S[GK_S_CONFIG] == cfg0) {
+                S[GK_S_LAG_TAU] = lag_tau0;
+                advance(c, zp0, t1 + r, lv, SIDE_NONE, zr);
+                vcopy(z, zr, n);
+                t1 += r;
+                S[GK_S_CLOCK] = clock0 + t1;
+                continue;
+            }
             if (fabs(r) > c->T->quantum)
                 apply_taylor(c, z, z[TH] + 0.5 * z[OM] * r, r, zr);
             else
@@ -1485,7 +1528,7 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
     double tau = h / (double)(1 << lv);
     double beta = M->beta;
     double zm[NMAX], zn[NMAX];
-    int can_careful = !T->has_stiff && T->taylor_ok;
+    int can_careful = !T->has_stiff;
     int64_t n_nodes = T->n_nodes;
     for (int64_t k = k0; k < (1 << lv); k++) {
         /* _substep's refresh: over a gap segment in every substep (the first too: the step's entry
@@ -1565,7 +1608,7 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
                 T = cc.T;
                 g = (int64_t)S[GK_S_G];
                 config = (int64_t)S[GK_S_CONFIG];
-                can_careful = !T->has_stiff && T->taylor_ok;
+                can_careful = !T->has_stiff;
                 n_nodes = T->n_nodes;
                 continue;
             }

@@ -3,7 +3,8 @@
  * The kernel is called through ctypes by gearte_physics/kernel.py (whose ctypes layouts and S_*
  * indices mirror this file; gk_abi() checks the struct sizes) and by a native GearPair FMU with no
  * Python behind it. The kernel's stamp (gk_source_sha256) is the SHA-256 of this file's bytes followed
- * by step_kernel.c's bytes, so an edit of either makes a built binary stale.
+ * by step_kernel.c's, expm.h's and expm.c's bytes (the exact exponential it shares with the native
+ * tables), so an edit of any makes a built binary stale.
  */
 #ifndef GEARTE_STEP_KERNEL_H
 #define GEARTE_STEP_KERNEL_H
@@ -33,12 +34,14 @@ enum {
 };
 
 /* return codes of gk_step. With S[GK_S_USE_CAREFUL] = 1 the kernel runs every step by itself except
- * where the tables carry stiff modes (has_stiff) or are too stiff for Taylor series (!taylor_ok, or a
- * remainder with |r| omega_max > 1): GK_CAREFUL there. GK_TABLES and GK_SWITCH ask the caller for
- * tables and change nothing it must redo. */
+ * where the tables carry stiff modes (has_stiff: their slow-manifold projection and lags are Python's):
+ * GK_CAREFUL there. (Where a Taylor series is not accurate, !taylor_ok or a remainder with |r| omega_max
+ * > 1, the kernel takes exact exponentials itself, expm.c, as stepping.py does.) GK_TABLES and GK_SWITCH
+ * ask the caller for tables and change nothing it must redo. */
 #define GK_DONE 0          /* the step is complete */
 #define GK_CAREFUL 1       /* substep S[GK_S_K] of level S[GK_S_LV] needs the careful path, then the rest
-                            * (stiff modes, a remainder too stiff for a Taylor series; or S[GK_S_USE_CAREFUL] = 0) */
+                            * (stiff modes; gk_model.scale NULL where an exact exponential is needed; or
+                            * S[GK_S_USE_CAREFUL] = 0) */
 #define GK_PYTHON 2        /* nothing done: the current configuration has no tables in the registry, or
                             * the state is larger than NMAX */
 #define GK_NONFINITE 3     /* the step is complete and the state is not finite */
@@ -79,6 +82,8 @@ typedef struct {
     int64_t gap_n;
     double gap_P, gap_D, gap_W, gap_dx, gap_inv_dx;
     const double *gap;
+    const double *scale;        /* n: MeshModel.scale, the state scaling of the careful path's exact
+                                 * exponentials (Stepper._apply_taylor, _boundary_step); NULL: GK_CAREFUL there */
 } gk_model;
 
 typedef struct {
@@ -118,7 +123,7 @@ int64_t gk_step(const gk_sim *sim);
 int64_t gk_outputs(const gk_sim *sim);
 /* the struct sizes: sizeof(gk_model) 1e6 + sizeof(gk_tables) 1e3 + sizeof(gk_sim) */
 int64_t gk_abi(void);
-/* the SHA-256 (hex) of step_kernel.h followed by step_kernel.c that the binary was built from */
+/* the SHA-256 (hex) of step_kernel.h, step_kernel.c, expm.h and expm.c (in that order) the binary was built from */
 const char *gk_source_sha256(void);
 
 
