@@ -23,6 +23,18 @@ states, segment, configuration, clock, excitation polynomials, lags) and every o
 
 A wrong term in the kernel (a missed refresh, a sign, a table index) shows up far above both
 (a 1e-9 relative change of one excitation coefficient is ~1e3 times the bound in the smooth cases).
+
+Stiff bearings (``STIFF_BEARING``: k_bearing up to the FMU's 1e11 N/m, light masses) make the tables'
+quantum too long for Taylor series (``taylor_ok`` false: q omega_max >= 0.5, up to 16 with 1 g masses),
+so the careful path takes exact exponentials (expm.c, the operations of exact_step.expm_batch) at the
+segment boundaries and for the remainders with |r| omega_max > 1, and re-propagates a backward Newton
+correction forward. The same bound holds there: the C exponential does numpy's operations in numpy's
+order except the matrix products' summation (numpy's BLAS), so it differs from numpy's by rounding
+only: (14 + n) eps |E| after Horner (|Y| / k <= 1/4 does not amplify it), at most doubled by each of
+its few squarings (the scaled |r A| are below ~2^6 here) - relative 1e-13 at worst, below the 1e-12 of
+the component's scale that the bound allows beside the ulp sensitivity (tests/test_native_exact_step.py
+derives the same bound and checks it). A wrong exponential (another node, r's sign, a missing scaling)
+moves the state by the stiff modes' whole amplitude, orders of magnitude above it.
 """
 
 import os
@@ -35,6 +47,7 @@ import pytest
 
 from gearte_physics import kernel
 from gearte_physics.dynamics import GearPairParameters, GearPairSimulator
+from gearte_physics.exact_step import TABLE_CACHE
 from gearte_physics.faults import parse_fault
 from gearte_physics.presets import get_preset
 
@@ -105,9 +118,28 @@ CASES = {
     "rig_broken_reverse_mu0.05_10Nm": (lambda: params("rig", "broken", mu=0.05), -62.83, 10.0 / 3, 10.0, (1e-4,),
                                        False),
 }
+#: stiff bearings the FMU accepts (k_bearing <= 1e11 N/m, masses >= 1 g, no overdamped mode): tables
+#: without taylor_ok, whose careful path takes exact exponentials (module docstring)
+STIFF_BEARING = {
+    "rig_bearing_1e11": (lambda: params("rig", bearing_stiffness_N_per_m=1e11), 62.83, 10.0 / 3, 10.0, (1e-4,),
+                         False),
+    "table2_bearing_1e10_light_masses": (lambda: params("table2", bearing_stiffness_N_per_m=1e10, mass_pinion_kg=0.01,
+                                                        mass_gear_kg=0.1), 62.83, 10.0, 10.0 * 48 / 19, (1e-4,), False),
+    # 1 g masses: q omega_max = 16, every remainder longer than q / 16 an exact exponential; reverse over the gap
+    "rig_bearing_1e11_1g_broken_reverse": (lambda: params("rig", "broken", bearing_stiffness_N_per_m=1e11,
+                                                          mass_pinion_kg=1e-3, mass_gear_kg=1e-3),
+                                           -62.83, 10.0 / 3, 10.0, (1e-4,), False),
+    "rig_bearing_1e11_grade7_crack": (lambda: params("rig", "crack:50", bearing_stiffness_N_per_m=1e11, accuracy_grade=7,
+                                                     **GRADE), 62.83, 10.0 / 3, 10.0, (1e-4,), True),
+    # the two-way housing chain (37 states) on the stiff bearings, reverse over the broken tooth
+    "rig_bearing_1e11_housing_broken_reverse": (lambda: params("rig", "broken", bearing_stiffness_N_per_m=1e11,
+                                                               observer="housing"), -62.83, 10.0 / 3, 10.0, (1e-4,),
+                                                False),
+}
+CASES.update(STIFF_BEARING)
 #: the cases whose steps the kernel must run wholly by itself (no hand-back to Python)
 NO_HANDBACK = [c for c in CASES if c.startswith(("rig_broken", "rig_reverse", "table2_broken"))
-               or "negative_speed" in c]
+               or "negative_speed" in c or c in STIFF_BEARING]
 
 
 def _row(sim):
@@ -252,6 +284,21 @@ def test_kernel_runs_every_step_itself(case):
         assert gap_steps > 0
     if om < 0:
         assert reverse_steps == N_STEPS
+
+
+@pytest.mark.parametrize("case", sorted(STIFF_BEARING))
+def test_stiff_bearing_cases_are_too_stiff_for_taylor_series(case):
+    """The stiff-bearing cases are what they are there for: every configuration's tables the run meets
+    lack taylor_ok (q omega_max >= 0.5) and carry no stiff mode (the kernel runs them: no GK_CAREFUL);
+    with 1 g masses q omega_max > 1, so the exact exponential replaces every remainder's series."""
+    make, om, ti, tl, hs, _chaotic = CASES[case]
+    sim = _start(make, om, ti, tl, False)
+    for _ in range(200):
+        sim.step(ti, tl, hs[0])
+    met = [t for key, t in list(TABLE_CACHE._alive.items()) if key[0] == sim.model._tables_digest]
+    assert met and all(not t.taylor_ok and t.stiff_S is None for t in met)
+    if "1g" in case:
+        assert all(t.quantum * t.omega_max > 1.0 for t in met)
 
 
 def _wrapped_index_state(cells_before):
