@@ -95,7 +95,7 @@ def test_the_wheel_carries_the_fmu_sources_and_no_top_level_script(fresh_venv):
               "gearte_physics/dynamics.py", "cosim/fmus.py", "gearte_demo/cli.py",
               "gearte_export/native/linux64/libpythonfmu-export.so",
               "gearte_physics/_kernel/libgearte_step.so", "gearte_physics/_kernel/step_kernel.c",
-              "gearte_physics/_kernel/step_kernel.h",
+              "gearte_physics/_kernel/step_kernel.h", "gearte_physics/_kernel/expm.c", "gearte_physics/_kernel/expm.h",
               "gearte_native/src/fmu.c", "gearte_native/ServoMotor/variables.h", "gearte_native/SOURCES.sha256",
               "gearte_native/binaries/linux64/ServoMotor.so", "gearte_native/binaries/win64/PowderBrake.dll"):
         assert f in names, f

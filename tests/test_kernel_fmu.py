@@ -1,6 +1,6 @@
 """The step kernel travels with GearPair.fmu and with the wheel's build sources, and runs in the FMU.
 
-- the FMU carries the kernel binary, its C sources (step_kernel.c, step_kernel.h) and rebuild script (``resources/gearte_physics/_kernel``);
+- the FMU carries the kernel binary, its C sources (step_kernel.c, step_kernel.h, expm.c, expm.h) and rebuild script (``resources/gearte_physics/_kernel``);
 - ``gearte_build``'s source hash (hence ``build_key()`` and the per-user FMU cache) changes when the
   kernel's source or binary changes;
 - the FMU unzipped into a folder named ``dir with space %20 ü`` loads its own kernel through ctypes and
@@ -19,8 +19,8 @@ import pytest
 
 from gearte_physics import kernel
 
-KERNEL_FILES = ("_kernel/libgearte_step.so", "_kernel/step_kernel.c", "_kernel/step_kernel.h", "_kernel/build.sh",
-                "_kernel/README.md")
+KERNEL_FILES = ("_kernel/libgearte_step.so", "_kernel/step_kernel.c", "_kernel/step_kernel.h", "_kernel/expm.c",
+                "_kernel/expm.h", "_kernel/build.sh", "_kernel/README.md")
 
 
 def test_fmu_carries_the_kernel(fmu_paths):
