@@ -24,9 +24,9 @@ _I = ctypes.c_int
 
 def simulator_sources() -> list[Path]:
     """The C sources of the simulator library: the simulator, the tables' numerics, the kernel (with its
-    initialisation entries)."""
+    initialisation entries) and the exact exponential the kernel and the tables share."""
     g = NATIVE / "GearPair"
-    kernel = [KERNEL_DIR / "step_kernel.c"]
+    kernel = [KERNEL_DIR / "step_kernel.c", KERNEL_DIR / "expm.c"]
     return [g / "simulator.c", g / "exact_step.c", g / "eigen.c"] + kernel
 
 

@@ -346,6 +346,11 @@ def compare(lib, m, params):
     sc = _a(mats.scale, n)
     assert np.all(np.abs(sc - mm.scale) <= 4.0 * (DELTA_GEO + DELTA_K) * np.abs(mm.scale)), "scale"
     _close(_a(ctypes.cast(ck.c_bear, f64p), 4 * n), np.asarray(mm.C_bearing).reshape(-1), 0.0, "c_bear")
+    # the state scaling (MeshModel.scale: x0, Rb1, k_mean and sqrt(k_mean / me) multiplied, the chain's
+    # powers of two): each entry within its factors' bounds, a few roundings apart (it changes the kernel's
+    # exact exponentials by rounding only: a similarity transform)
+    cs, ps = _a(ctypes.cast(ck.scale, f64p), n), _a(ctypes.cast(pk.scale, f64p), n)
+    assert np.all(np.abs(cs - ps) <= 4.0 * (DELTA_K + DELTA_GEO) * np.abs(ps)), ("scale", cs, ps)
     # ---- segment_of ----
     for th in np.linspace(-7.0, 13.0, 97):
         assert lib.gp_segment_of(m, th) == mm.segment_of(th), th
@@ -430,6 +435,10 @@ HOSTILE = [
     ("runout phase NaN", dict(runout_phase_g=NAN)),
     ("backlash 0.5 m", dict(backlash=0.5)),
     ("flexible shaft without its inertia", dict(k_shaft_in=1e3)),
+    ("pinion bore beyond its root circle", dict(bore_radius_p=0.4)),
+    ("gear bore beyond its root circle", dict(bore_radius_g=0.39)),
+    ("pinion teeth undercut", dict(pressure_angle=0.34, addendum_coef=1.1)),
+    ("module too small for the gear's bore", dict(module=1.5e-3, bore_radius_g=0.1)),
     ("flexible output shaft without its inertia", dict(k_shaft_out=1e3)),
     ("shaft stiffness NaN", dict(k_shaft_in=NAN)),
     ("crack 150 %", dict(fault="crack:150")),
@@ -517,6 +526,27 @@ def test_refusals_equal_the_pythons(lib, slave_module, slave, starts, monkeypatc
     finally:
         if m:
             lib.gp_model_free(m)
+
+
+#: refusals of a value a parameter sets, in the FMU's terms: the parameter named, not the physics' field
+#: (inertia_shaft_in_kgm2, the gear geometry's bore_radius_m, teeth)
+NAMED_BY_PARAMETER = {
+    "flexible shaft without its inertia": "parameter J_shaft_in must be a finite number > 0",
+    "flexible output shaft without its inertia": "parameter J_shaft_out must be a finite number > 0",
+    "pinion bore beyond its root circle": "invalid: parameter bore_radius_p must be in (0, ",
+    "gear bore beyond its root circle": "invalid: parameter bore_radius_g must be in (0, ",
+    "module too small for the gear's bore": "invalid: parameter bore_radius_g must be in (0, ",
+    "pinion teeth undercut": "invalid: parameter z_p must be an integer >= 20",
+}
+
+
+@pytest.mark.parametrize("label", sorted(NAMED_BY_PARAMETER))
+def test_refusals_name_the_fmu_parameter(slave_module, slave, starts, monkeypatch, label):
+    """The slave's refusal names the FMU parameter that set the refused value (the C's text equals it:
+    test_refusals_equal_the_pythons)."""
+    params, why = python_model(slave_module, slave, starts, dict(HOSTILE)[label], monkeypatch)
+    assert params is None and NAMED_BY_PARAMETER[label] in why, why
+    assert "_kgm2" not in why and "bore_radius_m" not in why and "teeth must" not in why, why
 
 
 def test_settings_have_one_field_per_fmu_parameter(starts):
@@ -698,7 +728,7 @@ COMPARED = set(("n n_seg z1 n_err has_sources extended has_runout has_gap flex_i
                 "has_obs corner_n n_relief beta backlash mu Rb1 Rb2 P D two_pi runout_p runout_g runout_ph_p "
                 "runout_ph_g mp mg kp cp kg cg corner_span corner_dx corner_inv_dx omega_limit theta_limit relief "
                 "seg_n seg_a seg_start seg_end seg_slots seg_has_k seg_corner seg_gap nominal node_off node_phi "
-                "slot_k err_coef corner c_obs c_bear gap_n gap_P gap_D gap_W gap_dx gap_inv_dx gap").split())
+                "slot_k err_coef corner c_obs c_bear gap_n gap_P gap_D gap_W gap_dx gap_inv_dx gap scale").split())
 
 
 def test_every_kernel_field_is_compared():
