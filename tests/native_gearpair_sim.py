@@ -26,8 +26,8 @@ def simulator_sources() -> list[Path]:
     """The C sources of the simulator library: the simulator, the tables' numerics, the kernel (with its
     initialisation entries)."""
     g = NATIVE / "GearPair"
-    kernel = [KERNEL_DIR / "step_kernel.c", KERNEL_DIR / "expm.c"]
-    return [g / "simulator.c", g / "exact_step.c", g / "eigen.c"] + kernel
+    kernel = [KERNEL_DIR / f for f in ("step_kernel.c", "expm.c", "exact_step.c", "eigen.c", "linsolve.c")]
+    return [g / "simulator.c"] + kernel
 
 
 def build_library(out_dir: Path, extra=()) -> Path | None:

@@ -48,11 +48,13 @@ SOURCE_PATTERNS = ("build.sh", "codegen.py", "src/*.h", "src/*.c", "host/*.c",
                    *(f"{m}/{ext}" for m in (*MODELS, *NOT_YET_NATIVE) for ext in ("*.h", "*.c")))
 
 #: files outside this folder the binaries are built from (relative to it), hashed after the patterns'
-#: files: the step kernel (GearPair/pair_model.h includes its header for gk_model; GearPair.so/.dll
-#: compile its step_kernel.c: the simulator's step) and the exact exponential the kernel and
-#: GearPair/exact_step.c share (expm.h, expm.c: ge_expm_batch)
-SHARED_SOURCES = ("../gearte_physics/_kernel/step_kernel.h", "../gearte_physics/_kernel/step_kernel.c",
-                  "../gearte_physics/_kernel/expm.h", "../gearte_physics/_kernel/expm.c")
+#: files: the step kernel's folder, whose C both builds compile: the step kernel (GearPair/pair_model.h
+#: includes its header for gk_model; GearPair.so/.dll compile step_kernel.c: the simulator's step), the
+#: exact exponential (expm.h, expm.c), the exact step's table core (system_matrices.h, exact_step.h/.c,
+#: eigen.h/.c) and the static equilibrium's linear algebra (linsolve.h/.c)
+SHARED_SOURCES = tuple(f"../gearte_physics/_kernel/{f}" for f in (
+    "step_kernel.h", "step_kernel.c", "expm.h", "expm.c", "system_matrices.h", "exact_step.h", "exact_step.c",
+    "eigen.h", "eigen.c", "linsolve.h", "linsolve.c"))
 
 #: the namespace of the native FMUs' GUIDs (a different FMU from the pythonfmu one of the same name)
 GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "urn:gearte:fmu:native")

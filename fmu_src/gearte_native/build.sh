@@ -21,7 +21,9 @@
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
-KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"   # the step kernel's folder: expm.c is shared with it
+KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"   # the step kernel's folder: its C is shared with GearPair
+# (the step, the exact exponential, the tables' core, the equilibrium's solve: gearte_native.SHARED_SOURCES)
+KERNEL_C=("$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$KERNEL/exact_step.c" "$KERNEL/eigen.c" "$KERNEL/linsolve.c")
 PYTHON=${PYTHON:-$( [ -x "$ROOT/.venv/bin/python" ] && echo "$ROOT/.venv/bin/python" || echo python3 )}
 MODELS="ServoMotor PowderBrake GearPair"
 CFLAGS="-std=c99 -O2 -ffp-contract=off -Wall -Wextra -pedantic -Werror"
@@ -53,7 +55,7 @@ build() {  # build <cc> <platform> <suffix> <extra flags...>
             # GearPair's C physics, the simulator and the step kernel; -O3 as its library (vectorised
             # small-matrix products, the arithmetic -O2's); mingw's own printf (correctly rounded, as
             # glibc's: the remainder of a communication step is rounded to 1 ps through it)
-            sources=("$HERE/src/fmu.c" "$HERE"/GearPair/*.c "$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$HERE/src/wander.c" "$HERE/src/rng.c")
+            sources=("$HERE/src/fmu.c" "$HERE"/GearPair/*.c "${KERNEL_C[@]}" "$HERE/src/wander.c" "$HERE/src/rng.c")
             flags="${CFLAGS/-O2/-O3} -D__USE_MINGW_ANSI_STDIO=1"
         fi
         guid=$("$PYTHON" -m gearte_native guid "$m" "$SHA")
@@ -70,8 +72,8 @@ gcc $CFLAGS -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SH
 # gaps and tables, specimens and mountings from their numbers, the pair-error table, the mesh model's
 # system matrices, the exact step's tables): a library
 # for the tests, not an FMU (tests/test_native_build.py compiles its sources with mingw-w64 too)
-GEARPAIR_SOURCES=($(ls "$HERE"/GearPair/*.c | grep -v '/model\.c$') "$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$HERE/src/rng.c")
-# -O3: the small-matrix products of the tables (exact_step.c) vectorise fully; no -ffast-math, so the
+GEARPAIR_SOURCES=($(ls "$HERE"/GearPair/*.c | grep -v '/model\.c$') "${KERNEL_C[@]}" "$HERE/src/rng.c")
+# -O3: the small-matrix products of the tables (_kernel/exact_step.c, expm.c) vectorise fully; no -ffast-math, so the
 # arithmetic is -O2's
 gcc ${CFLAGS/-O2/-O3} -shared -fPIC -include "$HERE/src/glibc_compat.h" -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \
     -o "$HERE/binaries/linux64/libgearte_stiffness.so" "${GEARPAIR_SOURCES[@]}" "$HERE/host/stiffness_exports.c" -lm

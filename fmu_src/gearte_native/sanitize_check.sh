@@ -27,7 +27,8 @@ mkdir "$TMP/gearte_native"
 # a folder without __init__.py, so the regular gearte_physics later on the path is still the one imported
 mkdir -p "$TMP/gearte_physics/_kernel"
 KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"
-cp "$KERNEL/step_kernel.h" "$KERNEL/step_kernel.c" "$KERNEL/expm.h" "$KERNEL/expm.c" "$TMP/gearte_physics/_kernel/"
+KERNEL_C=("$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$KERNEL/exact_step.c" "$KERNEL/eigen.c" "$KERNEL/linsolve.c")
+cp "$KERNEL"/*.h "${KERNEL_C[@]}" "$TMP/gearte_physics/_kernel/"
 export PYTHONPATH="$ROOT/fmu_src${PYTHONPATH:+:$PYTHONPATH}"
 SHA=$("$PY" -m gearte_native sha256)
 [ "$SHA" = "$(cat "$HERE/SOURCES.sha256")" ] || { echo "sanitize_check: run build.sh first (stale binaries)" >&2; exit 2; }
@@ -37,7 +38,7 @@ OUT="$TMP/gearte_native/binaries/linux64"
 for m in ServoMotor PowderBrake GearPair; do
     guid=$("$PY" -m gearte_native guid "$m" "$SHA")
     sources=("$HERE/src/fmu.c" "$HERE/$m/model.c" "$HERE/src/wander.c" "$HERE/src/rng.c")
-    [ "$m" != GearPair ] || sources=("$HERE/src/fmu.c" "$HERE"/GearPair/*.c "$KERNEL/step_kernel.c" "$KERNEL/expm.c" \
+    [ "$m" != GearPair ] || sources=("$HERE/src/fmu.c" "$HERE"/GearPair/*.c "${KERNEL_C[@]}" \
                                      "$HERE/src/wander.c" "$HERE/src/rng.c")
     gcc $SAN -shared -fPIC -fvisibility=hidden -DMODEL_GUID="\"$guid\"" -DGEARTE_SOURCE_SHA256="\"$SHA\"" \
         -I"$HERE/$m" -I"$HERE/src" -o "$OUT/$m.so" "${sources[@]}" -lm
@@ -45,8 +46,8 @@ done
 gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/src" -o "$OUT/libgearte_rng.so" \
     "$HERE/src/rng.c" "$HERE/src/wander.c" "$HERE/host/rng_exports.c" -lm
 gcc $SAN -shared -fPIC -DGEARTE_SOURCE_SHA256="\"$SHA\"" -I"$HERE/GearPair" -I"$HERE/src" \
-    -o "$OUT/libgearte_stiffness.so" $(ls "$HERE"/GearPair/*.c | grep -v '/model\.c$') "$KERNEL/step_kernel.c" \
-    "$KERNEL/expm.c" "$HERE/src/rng.c" "$HERE/host/stiffness_exports.c" -lm
+    -o "$OUT/libgearte_stiffness.so" $(ls "$HERE"/GearPair/*.c | grep -v '/model\.c$') "${KERNEL_C[@]}" \
+    "$HERE/src/rng.c" "$HERE/host/stiffness_exports.c" -lm
 gcc $SAN -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/gearte_host" "$HERE/host/gearte_host.c" -ldl -lm
 gcc $SAN -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o "$OUT/libgearte_rigloop.so" \
     "$HERE/host/rig_loop.c"

@@ -277,7 +277,9 @@ class Tables:
     """Transition-matrix tables for one base substep h (levels h/2**l) over the revolution, for one
     contact configuration and rotation direction (friction reverses with the sliding)."""
 
-    def __init__(self, mm, h: float, direction: int = 1, config: int = FULL):
+    def __init__(self, mm, h: float, direction: int = 1, config: int = FULL, *, use_c: bool = True):
+        """``use_c`` False: the numpy definition even where the kernel's library (its C table core) is loaded
+        (for comparisons; the C's tables equal it to rounding, tests/test_native_tables.py)."""
         self.h = h
         self.direction = direction
         self.config = config
@@ -321,29 +323,27 @@ class Tables:
         self.A = A
         self.A_om = A[:, OM, :]                              # pinion acceleration rows (a view)
         tq = h / 2 ** (N_LEVELS - 1)
-        # spectral radius bound of A (1/s), for the Taylor remainders' order, from a sample of nodes
-        sample = np.arange(0, N, max(1, N // 16))
-        A_sample = mm.matrices(K[sample], Kf[sample], Kfp[sample], Kfg[sample])
-        # the exponentials are taken of the state-scaled matrices, balanced by powers of two (exact
-        # scalings) over the sample's magnitudes: the housing chain's couplings otherwise make the
-        # 1-norm ~2e4 times the spectral radius, i.e. ~14 squarings more per exponential
-        s0 = mm.scale
-        s = s0 * balance_pow2(np.max(np.abs(A_sample), axis=0) * (1.0 / s0)[:, None] * s0[None, :])
+        self._tq = tq
+        # the C table core (kernel.TableCore: _kernel/exact_step.c, the native build's too) decides and
+        # builds where the kernel's library is loaded; else the numpy definition below (the same to rounding)
+        from . import kernel
+        self._core = core = None if not use_c else kernel.TableCore.make(
+            mm, h, K, *((-c for c in (Kf, Kfp, Kfg)) if direction < 0 else (Kf, Kfp, Kfg)), direction, config == FREE)
+        if core is not None:
+            s, self.omega_max = core.state_scale, core.info.omega_max
+            self.taylor_ok, nt, stiff_seen = bool(core.info.taylor_ok), core.info.nt, bool(core.info.stiff)
+            self.single_exponential = bool(core.info.same)
+        else:
+            s, nt, stiff_seen = self._decide(mm, K, Kf, Kfp, Kfg, N, config)
+            self.single_exponential = self._same_sample is not None
         self.state_scale = s
         self._srow, self._scol = (1.0 / s)[:, None], s[None, :]
-        lam_s = np.linalg.eigvals(A_sample)
-        lam = np.abs(lam_s)
-        self.omega_max = float(lam.max())
-        # the boundary Taylor tables and short Taylor remainders are accurate only while the stiffest
-        # mode moves little within one quantum; otherwise the stepper takes exact exponentials
-        self.taylor_ok = tq * self.omega_max < 0.5
         # the transition matrices are built per block on first use (ensure): a configuration's
         # tables cover only the blocks it is met in. _table_array leaves unbuilt blocks unbacked.
-        self._tq = tq
         self._unscale = s[:, None] * (1.0 / s)[None, :]
         self._same = None
-        if config == FREE and N > 1 and np.all(A_sample == A_sample[:1]):   # no mesh: one exponential
-            self._same = self._levels(A_sample[:1] * self._srow * self._scol)
+        if core is None and self._same_sample is not None:      # no mesh: one exponential
+            self._same = self._levels(self._same_sample * self._srow * self._scol)
         self.Phi = [None] + [_table_array((N,) + A.shape[1:]) for _ in range(1, N_LEVELS)]
         self.built = [False] * len(offs)
         self.quantum = tq
@@ -363,17 +363,10 @@ class Tables:
         # Its order bounds the truncation on the stiffest mode by 1e-13 for |r| <= q. Kept only while
         # it is small (a large state, e.g. with the housing chain, keeps the series on the fly).
         self.T_stack = None
-        self._nt = 0
-        if self.taylor_ok:
-            x = tq * self.omega_max
-            k, term = 1, x
-            while term * x / (k + 1) > 1e-13 and k < 24:
-                k += 1
-                term *= x / k
-            if (k + 1) * N * n * n * 8 <= T_STACK_MAX_BYTES:
-                self._nt = k + 1
-                self.T_stack = _table_array((N, self._nt * n, n))
-                self._tpow = np.arange(self._nt, dtype=float)
+        self._nt = nt
+        if nt:
+            self.T_stack = _table_array((N, nt * n, n))
+            self._tpow = np.arange(nt, dtype=float)
         self.R_end = [None] * len(offs)       # per segment (nb n x n), shared like the node blocks
         self.R_start = [None] * len(offs)
         # the same as flat addresses and flags, for the compiled kernel (gearte_physics.kernel)
@@ -383,7 +376,6 @@ class Tables:
         self._npow = np.arange(nb, dtype=float)
         self.stiff_bulk = {}
         self._H_bulk = {}
-        stiff_seen = bool(np.any((lam_s.real < -5.0 / h) & (np.abs(lam_s.imag) < 1e-6 * np.abs(lam_s.real) + 1e-9)))
         try:
             if stiff_seen:      # (the sample of nodes shows real modes far faster than the step)
                 A[:] = mm.matrices(K, Kf, Kfp, Kfg)               # the projection needs every node's
@@ -393,6 +385,40 @@ class Tables:
                 self._no_stiff_projection()
         except (np.linalg.LinAlgError, ValueError, FloatingPointError):
             self._no_stiff_projection()
+
+    _same_sample = None
+
+    def _decide(self, mm, K, Kf, Kfp, Kfg, N, config):
+        """The numpy definition of what the C table core decides (ge_tables_init): the state scaling s,
+        the spectral radius (self.omega_max), taylor_ok, the per-node Taylor stack's order nt (0: none)
+        and whether the sample shows stiff real modes; free flight's one matrix in self._same_sample."""
+        h, tq, n = self.h, self._tq, mm.n
+        # spectral radius bound of A (1/s), for the Taylor remainders' order, from a sample of nodes
+        sample = np.arange(0, N, max(1, N // 16))
+        A_sample = mm.matrices(K[sample], Kf[sample], Kfp[sample], Kfg[sample])
+        # the exponentials are taken of the state-scaled matrices, balanced by powers of two (exact
+        # scalings) over the sample's magnitudes: the housing chain's couplings otherwise make the
+        # 1-norm ~2e4 times the spectral radius, i.e. ~14 squarings more per exponential
+        s0 = mm.scale
+        s = s0 * balance_pow2(np.max(np.abs(A_sample), axis=0) * (1.0 / s0)[:, None] * s0[None, :])
+        lam_s = np.linalg.eigvals(A_sample)
+        self.omega_max = float(np.abs(lam_s).max())
+        # the boundary Taylor tables and short Taylor remainders are accurate only while the stiffest
+        # mode moves little within one quantum; otherwise the stepper takes exact exponentials
+        self.taylor_ok = tq * self.omega_max < 0.5
+        nt = 0
+        if self.taylor_ok:
+            x = tq * self.omega_max
+            k, term = 1, x
+            while term * x / (k + 1) > 1e-13 and k < 24:
+                k += 1
+                term *= x / k
+            if (k + 1) * N * n * n * 8 <= T_STACK_MAX_BYTES:
+                nt = k + 1
+        if config == FREE and N > 1 and np.all(A_sample == A_sample[:1]):   # no mesh: one exponential
+            self._same_sample = A_sample[:1]
+        stiff = bool(np.any((lam_s.real < -5.0 / h) & (np.abs(lam_s.imag) < 1e-6 * np.abs(lam_s.real) + 1e-9)))
+        return s, nt, stiff
 
     def _no_stiff_projection(self):
         self.n_stiff = 0
@@ -519,6 +545,14 @@ class Tables:
             self._built_for_kernel(g)
             return
         a, b = self.off[g], self.off[g] + self.m[g] + 1
+        if self._core is not None:
+            nb, n = self._nb, self._mm.n
+            self.R_start[g], self.R_end[g] = np.empty((nb * n, n)), np.empty((nb * n, n))
+            self._core.block(a, b, self.A, self.R_start[g], self.R_end[g], self.T_stack, self.Phi)
+            for lv, d in self._dPhi.items():
+                self._fill_dphi(lv, d, a, b)
+            self._built_for_kernel(g)
+            return
         if not self._A_all:
             K, Kf, Kfp, Kfg = self._coef
             self.A[a:b] = self._mm.matrices(K[a:b], Kf[a:b], Kfp[a:b], Kfg[a:b])

@@ -1,8 +1,10 @@
 """The compiled step kernel of :class:`~gearte_physics.dynamics.GearPairSimulator` (ctypes, C99).
 
 This module owns the loading of ``_kernel/libgearte_step.so`` (built from ``_kernel/step_kernel.c``,
-``_kernel/step_kernel.h`` and the exact exponential ``_kernel/expm.c``, ``_kernel/expm.h`` (shared with the
-native tables) by ``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
+``_kernel/step_kernel.h``, the exact exponential ``_kernel/expm.c``, ``_kernel/expm.h``, the exact step's table
+core ``_kernel/exact_step.c``, ``_kernel/eigen.c`` and the equilibrium's ``_kernel/linsolve.c`` (with their
+headers; all shared with the native GearPair, so both builds make the same tables and start states to the
+bit) by ``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
 the refusal of a binary that does not match its source, and the flat arrays the kernel reads: one
 :class:`ModelKernel` per :class:`~gearte_physics.mesh_model.MeshModel` (segments, node grids, slot
 stiffnesses, error coefficients, corner tables, tip relief), one table descriptor per
@@ -24,7 +26,7 @@ operations in the same order, ``-ffp-contract=off``) and the tests compare the t
 - ``GEARTE_KERNEL=0`` is set in the environment,
 - the binary is missing or fails to load (another platform),
 - the binary is stale: its embedded SHA-256 (``gk_source_sha256()``) differs from :func:`source_sha256`
-  of the shipped ``step_kernel.h``, ``step_kernel.c``, ``expm.h`` and ``expm.c`` (a warning, once), or its struct
+  of the shipped sources :data:`STAMPED_SOURCES` (a warning, once), or its struct
   layout differs from this module's.
 
 :data:`STATUS` says which, in words (``benchmarks/fmu_step.py`` prints it).
@@ -45,16 +47,19 @@ from .exact_step import BUILD_LOCK
 from .mesh_model import BACK
 
 __all__ = ["LIB", "STATUS", "ModelKernel", "KernelDriver", "bind_tables", "source_sha256", "binary_sha256",
-           "enabled", "careful_enabled"]
+           "enabled", "careful_enabled", "TableCore", "rows_times", "solve"]
 
 _DIR = Path(__file__).resolve().parent / "_kernel"
 SOURCE_PATH = _DIR / "step_kernel.c"
 HEADER_PATH = _DIR / "step_kernel.h"
-#: the files of the kernel's stamp, in the order their bytes are hashed (build.sh does the same)
 EXPM_HEADER_PATH = _DIR / "expm.h"
 EXPM_SOURCE_PATH = _DIR / "expm.c"
-#: the sources the binary's stamp covers, in hashing order (build.sh's)
-STAMPED_SOURCES = (HEADER_PATH, SOURCE_PATH, EXPM_HEADER_PATH, EXPM_SOURCE_PATH)
+#: the sources the binary's stamp covers, in hashing order (build.sh's SOURCES): the step, the exact
+#: exponential, the exact step's table core (exact_step.Tables' arrays: system_matrices.h, exact_step.h/.c,
+#: eigen.h/.c) and the static equilibrium's linear algebra (linsolve.h/.c), all shared with gearte_native
+STAMPED_SOURCES = (HEADER_PATH, SOURCE_PATH, EXPM_HEADER_PATH, EXPM_SOURCE_PATH) + tuple(
+    _DIR / f for f in ("system_matrices.h", "exact_step.h", "exact_step.c", "eigen.h", "eigen.c", "linsolve.h",
+                       "linsolve.c"))
 LIBRARY_PATH = _DIR / "libgearte_step.so"
 
 # the scalar array S (GK_S_* in step_kernel.h)
@@ -109,7 +114,8 @@ class Sim(ctypes.Structure):
 
 def source_sha256() -> str | None:
     """SHA-256 (hex) of the shipped kernel sources: the bytes of :data:`STAMPED_SOURCES` in order,
-    ``step_kernel.h``, ``step_kernel.c``, ``expm.h``, ``expm.c`` (None if one is missing)."""
+    ``step_kernel.h``, ``step_kernel.c``, ``expm.h``, ``expm.c``, then the table core's and the
+    equilibrium's sources (None if one is missing)."""
     h = hashlib.sha256()
     try:
         for path in STAMPED_SOURCES:
@@ -172,7 +178,7 @@ def _load():
     stamp = binary_sha256(lib)
     if src is None or stamp != src:
         warnings.warn(f"gearte_physics: {LIBRARY_PATH.name} is stale (built from source sha256 {stamp[:12]}, "
-                      f"the kernel sources (step_kernel.h, step_kernel.c, expm.h, expm.c) have "
+                      f"the kernel sources ({', '.join(p.name for p in STAMPED_SOURCES)}) have "
                       f"{(src or 'none')[:12]}); using the Python path. Rebuild with "
                       f"bash {_DIR / 'build.sh'}", RuntimeWarning, stacklevel=3)
         return None, "stale kernel binary (source hash differs): Python path"
@@ -193,6 +199,18 @@ def _load():
     lib.gk_first_negative_margin.argtypes = [_P, _D]
     lib.gk_config_after.restype = _I
     lib.gk_config_after.argtypes = [_I, _I]
+    # the exact step's table core (exact_step.h: exact_step.Tables' arrays) and the equilibrium's
+    # linear algebra (linsolve.h)
+    lib.ge_tables_init.restype = ctypes.c_int
+    lib.ge_tables_init.argtypes = [_P, ctypes.c_int, _P, _P, _P, _P, ctypes.c_size_t, ctypes.c_int, _D, ctypes.c_int,
+                                   _P, _P, ctypes.c_char_p, ctypes.c_size_t]
+    lib.ge_tables_block.restype = None
+    lib.ge_tables_block.argtypes = [_P, _P, _P, _P, _P, _P, ctypes.c_int, ctypes.c_size_t, ctypes.c_size_t, _P, _P,
+                                    _P, _P, _P, _P]
+    lib.ge_rows_times.restype = None
+    lib.ge_rows_times.argtypes = [_P, _P, ctypes.c_int, ctypes.c_int, _P, _P]
+    lib.ge_solve.restype = ctypes.c_int
+    lib.ge_solve.argtypes = [_P, _P, ctypes.c_int]
     return lib, f"compiled kernel {LIBRARY_PATH.name} (source sha256 {stamp[:12]})"
 
 
@@ -201,6 +219,93 @@ LIB, STATUS = _load()
 
 def _arr(x, dtype):
     return np.ascontiguousarray(np.asarray(x, dtype=dtype))
+
+
+class GmMatrices(ctypes.Structure):
+    """system_matrices.h: the system matrices' parts the table core reads (A0, AK, Af, Afp, Afg, scale)."""
+    _fields_ = [(f, _P) for f in "A0 AK Af Afp Afg C_bearing C_obs seat_rows m_row md_row w_row scale".split()] \
+        + [("beta_s", _D)]
+
+
+class GeTablesInfo(ctypes.Structure):
+    """exact_step.h's GeTablesInfo: what Tables.__init__ decides for one configuration and direction."""
+    _fields_ = [("n", ctypes.c_int), ("N", ctypes.c_size_t), ("h", _D), ("tq", _D), ("omega_max", _D),
+                ("taylor_ok", ctypes.c_int), ("nt", ctypes.c_int), ("same", ctypes.c_int), ("stiff", ctypes.c_int),
+                ("state_scale", _P)]
+
+
+class TableCore:
+    """The C table core (exact_step.c: ge_tables_init, ge_tables_block) for one :class:`Tables`: the sample's
+    spectral radius, the state scaling, the Taylor decisions and free flight's single exponential at
+    construction, then each block's system matrices, boundary and per-node Taylor stacks and transition
+    levels into the Tables' own arrays. ``K, Kf, Kfp, Kfg``: the nodes' forward coefficients (``direction``
+    < 0 reverses friction, as Tables does). :meth:`make` gives None (the numpy definition then builds the
+    tables) without the kernel's library, or where the C refuses (a non-finite coefficient, an eigenvalue
+    iteration that did not converge)."""
+
+    def __init__(self, lib, mm, h, K, Kf, Kfp, Kfg, direction, free_config):
+        self._lib = lib
+        self._keep = keep = [_arr(getattr(mm, f), np.float64) for f in ("A0", "AK", "Af", "Afp", "Afg", "scale")]
+        self.mats = GmMatrices(*[a.ctypes.data for a in keep[:5]], None, None, None, None, None, None,
+                               keep[5].ctypes.data, float(mm.beta))
+        self.coef = [_arr(c, np.float64) for c in (K, Kf, Kfp, Kfg)]
+        self.direction = int(direction)
+        n = self.n = mm.n
+        self.state_scale = np.zeros(n)
+        self.info = GeTablesInfo(state_scale=self.state_scale.ctypes.data)
+        msg = ctypes.create_string_buffer(400)
+        work = np.empty(4 * n * n + 3 * n)
+        self.rc = lib.ge_tables_init(ctypes.byref(self.mats), n, *(c.ctypes.data for c in self.coef), len(self.coef[0]),
+                                     self.direction, float(h), int(bool(free_config)), ctypes.byref(self.info),
+                                     work.ctypes.data, msg, len(msg))
+        self.message = msg.value.decode()
+
+    @classmethod
+    def make(cls, mm, h, K, Kf, Kfp, Kfg, direction, free_config):
+        if LIB is None:
+            return None
+        core = cls(LIB, mm, h, K, Kf, Kfp, Kfg, direction, free_config)
+        return core if core.rc >= 0 else None
+
+    def block(self, a, b, A, R_start, R_end, T_stack, Phi):
+        """Tables._ensure's arrays of the block of nodes [a, b) (ge_tables_block): A (N n n), R_start and R_end
+        (nb n x n), T_stack (N nt n n, or None), Phi[1:] (N n n each): C-contiguous float64."""
+        n = self.n
+        ptrs = (_P * len(Phi))(None, *[P.ctypes.data for P in Phi[1:]])
+        work = np.empty(6 * (b - a) * n * n + 3 * n * n)
+        self._lib.ge_tables_block(ctypes.byref(self.mats), ctypes.byref(self.info), *(c.ctypes.data for c in self.coef),
+                                  self.direction, a, b, A.ctypes.data, R_start.ctypes.data, R_end.ctypes.data,
+                                  None if T_stack is None else T_stack.ctypes.data, ptrs, work.ctypes.data)
+
+
+def rows_times(a: np.ndarray, rows, x: np.ndarray) -> np.ndarray:
+    """``a[rows] @ x`` (``rows`` None: every row): through linsolve.c (sums in index order, as the native
+    build) when the kernel's library is loaded, else numpy."""
+    a = _arr(a, np.float64)
+    x = _arr(x, np.float64)
+    if LIB is None:
+        return (a if rows is None else a[list(rows)]) @ x
+    m = a.shape[0] if rows is None else len(rows)
+    idx = None if rows is None else _arr(rows, np.intc)
+    out = np.zeros(m)
+    LIB.ge_rows_times(a.ctypes.data, None if idx is None else idx.ctypes.data, m, a.shape[1], x.ctypes.data,
+                      out.ctypes.data)
+    return out
+
+
+def solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``M^-1 b`` for a small square M: linsolve.c's Gaussian elimination with partial pivoting (as the
+    native build) when the kernel's library is loaded, else ``numpy.linalg.solve``; a singular M raises
+    numpy.linalg.LinAlgError either way."""
+    if LIB is None:
+        return np.linalg.solve(M, b)
+    Mc = np.array(M, dtype=np.float64, order="C")
+    x = np.array(b, dtype=np.float64)
+    if Mc.ndim != 2 or Mc.shape[0] != Mc.shape[1] or x.shape != (Mc.shape[0],):
+        raise ValueError(f"solve needs a square matrix and a matching vector, got {Mc.shape} and {x.shape}")
+    if LIB.ge_solve(Mc.ctypes.data, x.ctypes.data, x.size):
+        raise np.linalg.LinAlgError("Singular matrix")
+    return x
 
 
 class ModelKernel:

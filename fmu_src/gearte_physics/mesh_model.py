@@ -674,16 +674,19 @@ def equilibrium_state(params, omega_in_rad_s: float, tau_in_Nm: float, tau_load_
     if mm.two_way:     # the housing's static deflection and the centres' are one system
         obs = list(range(mm.W0, mm.W0 + mm.n_obs))
         acc, el = acc + obs, el + obs
-    rhs = -(A[np.ix_(acc, range(mm.n))] @ z)
+    # the products and the solve through the kernel's library where loaded (linsolve.c, the native
+    # build's: the same start state to the bit), else numpy
+    from . import kernel
+    rhs = -kernel.rows_times(A, acc, z)
     sol = np.linalg.lstsq(A[np.ix_(acc, el)], rhs, rcond=None)[0] if K == 0.0 else \
-        np.linalg.solve(A[np.ix_(acc, el)], rhs)
+        kernel.solve(A[np.ix_(acc, el)], rhs)
     z[el] = sol
     z[TH] = theta_in_rad
     if mm.n_obs and not mm.two_way:
         Ah, Bh, _ = params.observer[:3]
-        u = mm.C_bearing @ z
+        u = kernel.rows_times(mm.C_bearing, None, z)
         try:
-            z[mm.W0:mm.W0 + mm.n_obs] = -np.linalg.solve(Ah, Bh @ u)
+            z[mm.W0:mm.W0 + mm.n_obs] = -kernel.solve(Ah, kernel.rows_times(Bh, None, u))
         except np.linalg.LinAlgError:
             pass
     return z

@@ -9,6 +9,8 @@
 
 #include <stddef.h>
 
+#include "../../gearte_physics/_kernel/system_matrices.h"
+
 /* the augmented state (mesh_model.py: XP ... E2), then the optional blocks */
 enum { GM_XP, GM_YP, GM_XG, GM_YG, GM_U, GM_TH, GM_VXP, GM_VYP, GM_VXG, GM_VYG, GM_VU, GM_OM, GM_TIN, GM_TLOAD,
        GM_E0, GM_E1, GM_E2, GM_N_BASE };
@@ -37,13 +39,8 @@ typedef struct {
     int n, a_in, va_in, a_out, va_out, w0, n_obs, n_obs_out, two_way;
 } GmLayout;
 
-/* The matrices, in buffers the caller sizes from the layout (row major): A0, AK, Af, Afp, Afg n x n;
- * C_bearing 4 x n; C_obs n_obs_out x n (may be NULL if n_obs_out = 0); seat_rows 8 x n; m_row, md_row,
- * w_row, scale n; beta (s) the mesh damping's c = beta k. */
-typedef struct {
-    double *A0, *AK, *Af, *Afp, *Afg, *C_bearing, *C_obs, *seat_rows, *m_row, *md_row, *w_row, *scale;
-    double beta_s;
-} GmMatrices;
+/* GmMatrices (the matrices, in buffers the caller sizes from the layout): the exact step's tables read it
+ * too, so it lives with them in the step kernel's folder */
 
 /* Checks the parameters and gives the layout: 0, or -1 with a message naming the parameter and its
  * range in msg (msg_size bytes). */

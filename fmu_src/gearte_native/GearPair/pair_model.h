@@ -18,7 +18,7 @@
 #include "housing.h"
 #include "geometry.h"
 #include "mesh_model.h"
-#include "exact_step.h"
+#include "../../gearte_physics/_kernel/exact_step.h"
 #include "pair_errors.h"
 
 /* the step kernel's model struct gk_model: the kernel's shared header (its stamp covers it) */

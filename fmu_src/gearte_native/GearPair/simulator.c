@@ -7,7 +7,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "exact_step.h"
+#include "../../gearte_physics/_kernel/exact_step.h"
+#include "../../gearte_physics/_kernel/linsolve.h"
 
 #define TWO_PI 6.283185307179586
 #define DISPLACEMENT_LIMIT_M 1.0   /* dynamics._DISPLACEMENT_LIMIT_M */
@@ -434,45 +435,6 @@ static double np_interp(double x, const double *xp, const double *fp, int64_t m1
     return slope * (x - xp[lo]) + fp[lo];
 }
 
-/* x = M^-1 b by Gaussian elimination with partial pivoting (LAPACK gesv's choice of pivots); M (m x m,
- * row major) and b are overwritten. -1 if singular. */
-static int solve(double *Mx, double *b, int m)
-{
-    for (int k = 0; k < m; k++) {
-        int p = k;
-        for (int i = k + 1; i < m; i++)
-            if (fabs(Mx[i * m + k]) > fabs(Mx[p * m + k]))
-                p = i;
-        if (Mx[p * m + k] == 0.0 || !isfinite(Mx[p * m + k]))
-            return -1;
-        if (p != k) {
-            for (int j = 0; j < m; j++) {
-                double tmp = Mx[k * m + j];
-                Mx[k * m + j] = Mx[p * m + j];
-                Mx[p * m + j] = tmp;
-            }
-            double tmp = b[k];
-            b[k] = b[p];
-            b[p] = tmp;
-        }
-        for (int i = k + 1; i < m; i++) {
-            double f = Mx[i * m + k] / Mx[k * m + k];
-            if (f == 0.0)
-                continue;
-            for (int j = k + 1; j < m; j++)
-                Mx[i * m + j] -= f * Mx[k * m + j];
-            b[i] -= f * b[k];
-        }
-    }
-    for (int k = m - 1; k >= 0; k--) {
-        double v = b[k];
-        for (int j = k + 1; j < m; j++)
-            v -= Mx[k * m + j] * b[j];
-        b[k] = v / Mx[k * m + k];
-    }
-    return 0;
-}
-
 /* mesh_model.equilibrium_state(params, omega, tau_in, tau_load, theta_in = 0, config) into z */
 static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_load, int config, double *z)
 {
@@ -531,11 +493,9 @@ static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_l
             el[ne] = L->w0 + q;
             acc[ne++] = L->w0 + q;
         }
+    ge_rows_times(A, acc, ne, n, z, rhs);
     for (int i = 0; i < ne; i++) {
-        double v = 0.0;
-        for (int j = 0; j < n; j++)
-            v += A[(size_t)acc[i] * n + j] * z[j];
-        rhs[i] = -v;
+        rhs[i] = -rhs[i];
         for (int j = 0; j < ne; j++)
             Msub[i * ne + j] = A[(size_t)acc[i] * n + el[j]];
     }
@@ -573,7 +533,7 @@ static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_l
             for (int j = 0; j < nr; j++)
                 R[i * nr + j] = Msub[keep_r[i] * ne + keep_c[j]];
         }
-        int bad = solve(R, rb, nr);
+        int bad = ge_solve(R, rb, nr);
         for (int j = 0; j < ne; j++)
             rhs[j] = 0.0;
         for (int j = 0; j < nr && !bad; j++)
@@ -584,7 +544,7 @@ static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_l
             set_msg(s->msg, GS_MSG, "the static equilibrium of contact configuration %d is singular", config);
             return GS_ERROR;
         }
-    } else if (solve(Msub, rhs, ne)) {
+    } else if (ge_solve(Msub, rhs, ne)) {
         free(A);
         set_msg(s->msg, GS_MSG, "the static equilibrium of contact configuration %d is singular", config);
         return GS_ERROR;
@@ -595,12 +555,7 @@ static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_l
     if (L->n_obs && !L->two_way && V->obs_A && V->obs_B) {   /* the one-way chain's steady state */
         int no = L->n_obs;
         double u[4];
-        for (int r = 0; r < 4; r++) {
-            double v = 0.0;
-            for (int j = 0; j < n; j++)
-                v += V->mat->C_bearing[(size_t)r * n + j] * z[j];
-            u[r] = v;
-        }
+        ge_rows_times(V->mat->C_bearing, NULL, 4, n, z, u);
         double *Ah = malloc((size_t)no * no * sizeof(double)), *w = malloc((size_t)no * sizeof(double));
         if (!Ah || !w) {
             free(Ah);
@@ -610,13 +565,8 @@ static int equilibrium_state(GsSim *s, double omega, double tau_in, double tau_l
             return GS_ERROR;
         }
         memcpy(Ah, V->obs_A, (size_t)no * no * sizeof(double));
-        for (int i = 0; i < no; i++) {
-            double v = 0.0;
-            for (int r = 0; r < 4; r++)
-                v += V->obs_B[i * 4 + r] * u[r];
-            w[i] = v;
-        }
-        if (solve(Ah, w, no) == 0)   /* (Python: a singular A_h leaves the chain at 0) */
+        ge_rows_times(V->obs_B, NULL, no, 4, u, w);
+        if (ge_solve(Ah, w, no) == 0)   /* (Python: a singular A_h leaves the chain at 0) */
             for (int i = 0; i < no; i++)
                 z[L->w0 + i] = -w[i];
         free(Ah);

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Run the kernel tests against a -fsanitize=address,undefined build of step_kernel.c and expm.c; exit non-zero on
+# Run the kernel tests against a -fsanitize=address,undefined build of the kernel's C (step_kernel.c, expm.c, exact_step.c, eigen.c, linsolve.c); exit non-zero on
 # any sanitizer finding or failing test. Maintainers' check after changing the C (needs gcc with its
 # ASan/UBSan runtimes); the committed libgearte_step.so is not touched: the sanitizer build goes into
 # a temporary copy of gearte_physics, put first on PYTHONPATH (tests/test_kernel.py checks that it is
@@ -24,13 +24,14 @@ TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
 mkdir "$TMP/gearte_physics"
 (cd "$PKG" && tar --exclude=__pycache__ -cf - .) | (cd "$TMP/gearte_physics" && tar -xf -)
-# the stamp: SHA-256 of the four sources in kernel.STAMPED_SOURCES' order (kernel.source_sha256)
-SHA=$(cat "$HERE/step_kernel.h" "$HERE/step_kernel.c" "$HERE/expm.h" "$HERE/expm.c" | sha256sum | cut -d' ' -f1)
+# the stamp: SHA-256 of the sources in kernel.STAMPED_SOURCES' order (kernel.source_sha256)
+SOURCES="step_kernel.h step_kernel.c expm.h expm.c system_matrices.h exact_step.h exact_step.c eigen.h eigen.c linsolve.h linsolve.c"
+SHA=$(cd "$HERE" && cat $SOURCES | sha256sum | cut -d' ' -f1)
+C_SOURCES=$(for f in $SOURCES; do case $f in *.c) echo "$HERE/$f";; esac; done)
 # the product's flags (-ffp-contract=off) plus the sanitizers; stamped like the product so it loads
 gcc -std=c99 -O1 -g -fno-omit-frame-pointer -fPIC -shared -ffp-contract=off -Wall -Wextra \
     -fsanitize=address,undefined -fno-sanitize-recover=all -fsanitize=float-cast-overflow \
-    -DGK_SOURCE_SHA256="\"$SHA\"" -o "$TMP/gearte_physics/_kernel/libgearte_step.so" "$HERE/step_kernel.c" \
-    "$HERE/expm.c" -lm
+    -DGK_SOURCE_SHA256="\"$SHA\"" -o "$TMP/gearte_physics/_kernel/libgearte_step.so" $C_SOURCES -lm
 [ $# -gt 0 ] || set -- "$ROOT/tests/test_kernel.py"
 cd "$ROOT"
 rc=0

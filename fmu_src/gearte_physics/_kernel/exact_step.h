@@ -1,18 +1,20 @@
-/* The numerical core of the exact stepper's tables (gearte_physics/exact_step.py) in C99: expm_batch
+/* The numerical core of the exact stepper's tables (gearte_physics/exact_step.py) in C99, used by both
+ * builds (exact_step.Tables through the kernel's library, the native GearPair's simulator.c): expm_batch
  * (scaling and squaring, Taylor order 14 after scaling the batch's largest 1-norm below 0.25, the same
  * operations in the same order), balance_pow2 (Parlett-Reinsch balancing by powers of two, no
  * permutation), and Tables._levels (one exponential at the quantum h/64, then squaring to h/32 ...
  * h/2, unscaled). expm_batch itself and the product of the small matrices (ge_expm_batch, ge_matmul)
- * are gearte_physics/_kernel/expm.c's, shared with the step kernel. The system matrices are mesh_model.c's.
+ * are gearte_physics/_kernel/expm.c's, shared with the step kernel. The system matrices
+ * (system_matrices.h) are MeshModel's, or the native mesh_model.c's.
  * No FMI here. */
 #ifndef GEARTE_EXACT_STEP_H
 #define GEARTE_EXACT_STEP_H
 
 #include <stddef.h>
 
-#include "mesh_model.h"
+#include "system_matrices.h"
 /* ge_matmul, ge_expm_batch (expm_batch): the step kernel's and these tables' one source */
-#include "../../gearte_physics/_kernel/expm.h"
+#include "expm.h"
 
 #define GE_N_LEVELS 7 /* exact_step.N_LEVELS: table durations h/2 ... h/64 */
 
