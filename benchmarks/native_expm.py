@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The exact stepper's transition tables in C (gearte_native/GearPair/exact_step.c) against numpy.
+"""The exact stepper's transition tables in C (gearte_physics/_kernel/exact_step.c) against numpy.
 
     python benchmarks/native_expm.py [--rounds R]
 

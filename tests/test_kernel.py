@@ -435,8 +435,8 @@ def test_contact_loss_case_separates_and_recontacts():
 
 
 def test_committed_binary_matches_source():
-    """The shipped binary is stamped with the SHA-256 of the shipped step_kernel.h, step_kernel.c, expm.h
-    and expm.c."""
+    """The shipped binary is stamped with the SHA-256 of the shipped kernel sources (kernel.STAMPED_SOURCES:
+    the step, the exact exponential, the table core, the equilibrium's solve)."""
     import ctypes
 
     assert kernel.LIBRARY_PATH.is_file(), "the linux x86_64 kernel binary must be committed"
@@ -472,7 +472,8 @@ def test_unknown_env_switch_warns_naming_the_allowed_values_and_keeps_the_kernel
     assert lines[0] == "False" and "GEARTE_KERNEL=OFF" in lines[1]
 
 
-@pytest.mark.parametrize("edited", ["step_kernel.c", "step_kernel.h", "expm.c", "expm.h"])
+@pytest.mark.parametrize("edited", ["step_kernel.c", "step_kernel.h", "expm.c", "expm.h", "system_matrices.h",
+                                    "exact_step.c", "eigen.h", "linsolve.c"])
 def test_stale_or_missing_binary_falls_back(tmp_path, edited):
     """A copy of the package whose C source or header differs from the binary's stamp runs the
     Python path (with one warning); without the binary it runs the Python path too."""
@@ -494,11 +495,15 @@ def test_stale_or_missing_binary_falls_back(tmp_path, edited):
 
 def test_stamp_is_header_then_source():
     """The stamp is the SHA-256 of step_kernel.h's bytes followed by step_kernel.c's, then the shared
-    exact exponential's expm.h and expm.c (build.sh's order)."""
+    exact exponential's expm.h and expm.c, the table core's system_matrices.h, exact_step.h/.c,
+    eigen.h/.c and the equilibrium's linsolve.h/.c: build.sh's SOURCES, in that order."""
     import hashlib
 
-    parts = [kernel.HEADER_PATH, kernel.SOURCE_PATH, kernel.EXPM_HEADER_PATH, kernel.EXPM_SOURCE_PATH]
+    names = ["step_kernel.h", "step_kernel.c", "expm.h", "expm.c", "system_matrices.h", "exact_step.h",
+             "exact_step.c", "eigen.h", "eigen.c", "linsolve.h", "linsolve.c"]
+    parts = [kernel.LIBRARY_PATH.parent / f for f in names]
     assert list(kernel.STAMPED_SOURCES) == parts
+    assert f'SOURCES="{" ".join(names)}"' in (kernel.LIBRARY_PATH.parent / "build.sh").read_text()
     want = hashlib.sha256(b"".join(p.read_bytes() for p in parts)).hexdigest()
     assert kernel.source_sha256() == want
     assert want != hashlib.sha256(kernel.HEADER_PATH.read_bytes() + kernel.SOURCE_PATH.read_bytes()).hexdigest()

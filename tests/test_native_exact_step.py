@@ -1,4 +1,4 @@
-"""The numerical core of the exact stepper's tables in C (gearte_native/GearPair/exact_step.c) against
+"""The numerical core of the exact stepper's tables in C (gearte_physics/_kernel/exact_step.c) against
 gearte_physics.exact_step: expm_batch, balance_pow2 and Tables._levels on the system matrices of real
 models (the rig with and without the two-way housing chain, table2 with a crack).
 
@@ -60,7 +60,7 @@ MODELS = {
 @pytest.fixture(scope="module", params=sorted(MODELS))
 def block(request):
     """One block of nodes of a real model's tables: (name, Tables, balanced matrices, the Python's levels)."""
-    t = Tables(MODELS[request.param]().model, H, config=FULL)
+    t = Tables(MODELS[request.param]().model, H, config=FULL, use_c=False)
     g = t.blocks[0]
     t.ensure(g)
     a, b = t.off[g], t.off[g] + t.m[g] + 1

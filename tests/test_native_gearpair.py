@@ -1,23 +1,17 @@
 """The native GearPair: its simulator in C (GearPair/simulator.c) against GearPairSimulator, and the native
 GearPair.fmu against the pythonfmu one.
 
-Equality criterion. The native build differs from the Python one in the rounding of its transition
-tables (exact_step.c's small-matrix products against numpy's BLAS: within a few ulps,
-tests/test_native_tables.py), of the equilibrium's linear solve (Gaussian elimination against LAPACK)
-and of the matrix-vector products. Rounding differences made at every step part two trajectories by a
-drift that grows with time; in the accelerations (whose RMS is a small difference of large bearing and
-mesh forces) it reaches 1e-8 of their RMS within 1 s, above the 1e-9 aimed at. The Python build parts
-from itself as fast when its tables and its start state change by as much: every entry times
-8 ulp (ULP_CHANGE: every table entry and start value times 1 +- 8 ulp; the C tables differ from
-numpy's by up to 14 ulp), signs drawn with a fixed seed. So each output must agree within 1e-9 of its RMS or, where that is not met, within 4 x the
-Python's own 8-ulp parting of that output (the larger of two draws of the signs: one draw may perturb
-little; observed native / reference at most 1.03 over the matrix with the two-way housing, once 6.2
-against a single draw). (Measured with a 1-ulp change: the Python parts by 2e-8 ..
-4.5e-7 of the RMS in 1 s, and the native parting is 0.04 to 1 x that without the housing; with the
-two-way housing the native parts up to 6.8 x faster than that in the x-direction bearing forces and accelerations,
-which only the housing's modes drive; the equilibrium's solve alone parts the first accelerations by
-1e-9 of their RMS there.) TE RMS within 0.1 % always. Where a regime amplifies rounding into
-another trajectory (rattle at 0.3 N.m with grade-7 errors) the comparison is statistical
+Equality criterion. Both builds make the transition tables with the same C (gearte_physics/_kernel/:
+exact_step.c, eigen.c, expm.c; exact_step.Tables calls it through the kernel's library), the start state
+with the same solve (linsolve.c; mesh_model.equilibrium_state likewise) and step with the same kernel
+(step_kernel.c), compiled with -ffp-contract=off: the same floating-point operations in the same order,
+so the runs are expected equal. Each output must agree within 1e-9 of its RMS over the run (the native
+build's aim). The bound does not hide rounding noise: a single ulp changed anywhere parts the runs by
+2e-8 .. 4.5e-7 of the RMS in the accelerations within 1 s (measured with a 1-ulp change of the Python's
+tables; the accelerations' RMS is a small difference of large bearing and mesh forces), so 1e-9 holds
+only where both builds do the same arithmetic. TE RMS within 0.1 % always. Where a regime amplifies
+rounding into another trajectory (rattle at 0.3 N.m with grade-7 errors: an 8-ulp change of the Python's
+own tables and start state parts its TE by more than 1 % of its RMS) the comparison is statistical
 (test_rattle_is_statistical). A failure names the first step and output beyond the bound.
 """
 
@@ -67,8 +61,8 @@ def run(sim, tau_in, tau_load, n_steps, h=STEP_S):
     return np.array(rows)
 
 
-#: the relative change of the reference run's table entries and start state: 8 ulp (the C tables differ
-#: from numpy's by up to 3e-15 = 14 ulp relative, tests/test_native_tables.py)
+#: the relative change of the reference run's table entries and start state that tells a rattle regime
+#: (where rounding decides the trajectory) from a regular one: 8 ulp
 ULP_CHANGE = 8 * 2.0 ** -52
 
 
@@ -77,17 +71,21 @@ def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps, seed=20):
     state times 1 +- ULP_CHANGE (signs drawn with a fixed seed), on tables of its own (a private
     TableCache; the process's is untouched)."""
     rng = np.random.default_rng(seed)
-    levels = exact_step.Tables._levels
+    ensure = exact_step.Tables._ensure
 
-    def perturbed(self, abal, out=None):
-        res = levels(self, abal, out)
-        for lv in res[1:]:      # (exact zeros and the structure they carry stay)
-            lv *= 1.0 + ULP_CHANGE * rng.choice((-1.0, 1.0), size=lv.shape)
-        return res
+    def perturbed(self, g):
+        ensure(self, g)
+        if self.canon[g] != g:      # (an aliased block: its owner's tables, perturbed once)
+            return
+        a, b = self.off[g], self.off[g] + self.m[g] + 1
+        for P in self.Phi[1:]:      # (exact zeros and the structure they carry stay)
+            P[a:b] *= 1.0 + ULP_CHANGE * rng.choice((-1.0, 1.0), size=P[a:b].shape)
+        for lv, d in self._dPhi.items():
+            self._fill_dphi(lv, d, a, b)
 
     saved = dynamics.TABLE_CACHE
     dynamics.TABLE_CACHE = exact_step.TableCache()
-    exact_step.Tables._levels = perturbed
+    exact_step.Tables._ensure = perturbed
     try:
         sim = dynamics.GearPairSimulator(params, STEP_S)
         sim.initialise(omega, tau_in, tau_load)
@@ -98,7 +96,30 @@ def python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps, seed=20):
         return run(sim, tau_in, tau_load, n_steps)
     finally:
         dynamics.TABLE_CACHE = saved
-        exact_step.Tables._levels = levels
+        exact_step.Tables._ensure = ensure
+
+
+def _te_rms(x, cols=None):
+    te = NAMES.index("TE") if cols is None else cols.index(NAMES.index("TE"))
+    return float(np.sqrt(np.mean(x[:, te] ** 2)))
+
+
+def rattle_spread(params, omega, tau_in, tau_load, n_steps, ref, cols=None):
+    """None where the Python's run is regular (an 8-ulp change parts its TE by at most 1 % of its RMS);
+    in a rattle regime the Python's own spread of the TE RMS: the largest |change| over three 8-ulp draws
+    (~1.3 sigma of a normal spread, so 3 x is ~4 sigma; 0.5-2 % in 1 s at grade 7, 0.3 N.m).
+    ``cols``: the columns of ``ref`` among the simulator's outputs (None: all)."""
+    te = NAMES.index("TE")
+    draws = []
+    for seed in (20, 22, 23):
+        other = python_with_ulp_tables(params, omega, tau_in, tau_load, n_steps, seed)
+        other = other if cols is None else other[:, cols]
+        if not draws:
+            j = te if cols is None else cols.index(te)
+            if np.abs(other[:, j] - ref[:, j]).max() <= 1e-2 * np.sqrt(np.mean(ref[:, j] ** 2)):
+                return None
+        draws.append(other)
+    return max(abs(_te_rms(x, cols) - _te_rms(ref, cols)) for x in draws)
 
 
 def first_difference(ref, got, bound):
@@ -113,7 +134,8 @@ def first_difference(ref, got, bound):
 
 def compare(lib, fault="healthy", grade=0, tau=10.0, housing=0, seconds=1.0, omega=OMEGA0, **kw):
     """Native simulator vs GearPairSimulator over `seconds` at 1e-4 s: the bound of the module
-    docstring. Returns (deviation / RMS per output, the Python's self-parting / RMS)."""
+    docstring. Returns (deviation / RMS per output, the Python's own TE RMS spread in a rattle regime
+    (None where regular))."""
     p, params = make_params(fault, grade, housing, **kw)
     tl = tau * p.pair.gear.teeth / p.pair.pinion.teeth
     n = int(round(seconds / STEP_S))
@@ -126,33 +148,25 @@ def compare(lib, fault="healthy", grade=0, tau=10.0, housing=0, seconds=1.0, ome
     rms = np.sqrt(np.mean(ref ** 2, axis=0))
     bound = 1e-9 * rms
     dev = np.abs(got - ref).max(axis=0)
-    self_dev = np.zeros_like(dev)
+    scale = np.where(rms > 0, rms, 1.0)
     te = NAMES.index("TE")
-    te_rms = lambda x: float(np.sqrt(np.mean(x[:, te] ** 2)))   # noqa: E731
-    if np.any(dev > bound):       # the Python's own parting with 8-ulp changes sets the bound there
-        other = python_with_ulp_tables(params, omega, tau, tl, n)
-        self_dev = np.maximum(np.abs(other - ref).max(axis=0),
-                              np.abs(python_with_ulp_tables(params, omega, tau, tl, n, 21) - ref).max(axis=0))
-        if self_dev[te] > 1e-2 * rms[te]:
-            # the Python decorrelates from itself (rattle): statistics only. The native run is one
-            # more realisation of the rattle: its TE RMS within 3 x the Python's own spread (the largest
-            # |change| over three 8-ulp draws: ~1.3 sigma of a normal spread, so 3 x is ~4 sigma; 0.5-2 %
-            # in 1 s at grade 7, 0.3 N.m) plus 0.1 %
-            spread = max(abs(te_rms(x) - te_rms(ref)) for x in
-                         [other] + [python_with_ulp_tables(params, omega, tau, tl, n, seed) for seed in (22, 23)])
-            assert abs(te_rms(got) - te_rms(ref)) <= 3.0 * spread + 1e-3 * rms[te], (
-                f"{fault} grade {grade} {tau} N.m housing {housing}: TE RMS {te_rms(got)!r} native, "
-                f"{te_rms(ref)!r} python (its own spread over three 8-ulp changes {spread!r})")
-            scale = np.where(rms > 0, rms, 1.0)
-            return dev / scale, self_dev / scale
-        bound = np.maximum(bound, 4.0 * self_dev)
+    spread = None
+    if np.any(dev > bound):       # a rattle regime (rounding decides the trajectory): statistics only
+        spread = rattle_spread(params, omega, tau, tl, n, ref)
+        if spread is not None:
+            # the native run is one more realisation of the rattle: its TE RMS within 3 x the Python's own
+            # spread plus 0.1 %
+            assert abs(_te_rms(got) - _te_rms(ref)) <= 3.0 * spread + 1e-3 * rms[te], (
+                f"{fault} grade {grade} {tau} N.m housing {housing}: TE RMS {_te_rms(got)!r} native, "
+                f"{_te_rms(ref)!r} python (its own spread over three 8-ulp changes {spread!r})")
+            return dev / scale, spread
     where = first_difference(ref, got, bound)
     assert where is None, (f"{fault} grade {grade} {tau} N.m housing {housing}: first difference at step "
                            f"{where[0]} in {where[1]}: native {got[where[0], NAMES.index(where[1])]!r}, "
-                           f"python {ref[where[0], NAMES.index(where[1])]!r}")
-    assert abs(rms[te] - te_rms(got)) <= 1e-3 * rms[te]
-    scale = np.where(rms > 0, rms, 1.0)
-    return dev / scale, self_dev / scale
+                           f"python {ref[where[0], NAMES.index(where[1])]!r} (|diff| / RMS "
+                           f"{dev[NAMES.index(where[1])] / scale[NAMES.index(where[1])]:.3g})")
+    assert abs(rms[te] - _te_rms(got)) <= 1e-3 * rms[te]
+    return dev / scale, spread
 
 
 @pytest.mark.parametrize("fault,housing", [("healthy", 0), ("healthy", 1), ("crack:50", 0), ("crack:50", 1)])
@@ -181,10 +195,16 @@ def test_native_simulator_matrix(lib, fault):
 @pytest.mark.slow
 def test_rattle_is_statistical(lib):
     """Grade 7 at 0.3 N.m rattles in the backlash: an 8-ulp change of the Python's own tables and start
-    gives another trajectory (its TE parts by more than 1 % of its RMS; checked here), so the native
-    one is compared statistically (compare(): TE RMS within 3 x the Python's own spread plus 0.1 %)."""
-    _dev, self_dev = compare(lib, "healthy", 7, 0.3, 0)
-    assert self_dev[NAMES.index("TE")] > 1e-2
+    gives another trajectory (its TE parts by more than 1 % of its RMS; checked here), so a native run
+    that parts from it is compared statistically (compare(): TE RMS within 3 x the Python's own spread
+    plus 0.1 %)."""
+    p, params = make_params("healthy", 7)
+    tl = 0.3 * p.pair.gear.teeth / p.pair.pinion.teeth
+    py = dynamics.GearPairSimulator(params, STEP_S)
+    py.initialise(OMEGA0, 0.3, tl)
+    ref = run(py, 0.3, tl, 10000)
+    assert rattle_spread(params, OMEGA0, 0.3, tl, 10000, ref) is not None
+    compare(lib, "healthy", 7, 0.3, 0)
 
 
 def compare_or_refused(lib, *args, **kw):
@@ -345,7 +365,7 @@ def fmu_parameters(fault, grade, housing, **kw):
 
 def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.0):
     """The native FMU against the pythonfmu FMU over `seconds` at 1e-4 s (the bound of the module
-    docstring: 1e-9 of each output's RMS, else 4 x the Python's own 8-ulp parting). True if compared,
+    docstring: 1e-9 of each output's RMS; a rattle regime statistically). True if compared,
     False if the native FMU refuses the parameters at exitInitializationMode as not native (with a
     message saying so)."""
     p, params = make_params(fault, grade, housing)
@@ -373,13 +393,13 @@ def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.
     got = nat[1:]
     rms = np.sqrt(np.mean(rows ** 2, axis=0))
     bound = 1e-9 * rms
-    if np.any(np.abs(got - rows) > bound):
-        cols = [NAMES.index(n) for n in names]
-        for seed in (20, 21):
-            ref = python_with_ulp_tables(params, OMEGA0, tau, tl, rows.shape[0] - 1, seed)
-            bound = np.maximum(bound, 4.0 * np.abs(ref[:, cols] - rows).max(axis=0))
     bad = np.abs(got - rows) > bound[None, :]
     if bad.any():
+        cols = [NAMES.index(n) for n in names]
+        spread = rattle_spread(params, OMEGA0, tau, tl, rows.shape[0] - 1, rows, cols)
+        if spread is not None:      # a rattle regime: statistics only (compare())
+            assert abs(_te_rms(got, cols) - _te_rms(rows, cols)) <= 3.0 * spread + 1e-3 * _te_rms(rows, cols), parameters
+            return True
         k = int(np.flatnonzero(bad.any(axis=1))[0])
         j = int(np.flatnonzero(bad[k])[0])
         pytest.fail(f"GearPair.fmu {parameters}: {names[j]} differs first after step {k}: pythonfmu "

@@ -1,6 +1,6 @@
-"""The exact step's tables in C (gearte_native/GearPair/exact_step.c: ge_tables_init, ge_tables_block;
-eigen.c) against gearte_physics.exact_step.Tables: the node matrices, the sample's spectral radius, the
-state scaling, the Taylor decisions, the boundary remainders R_start / R_end, the per-node Taylor
+"""The exact step's tables in C (gearte_physics/_kernel/exact_step.c: ge_tables_init, ge_tables_block;
+eigen.c) against the numpy definition of gearte_physics.exact_step.Tables (use_c=False): the node
+matrices, the sample's spectral radius, the state scaling, the Taylor decisions, the boundary remainders R_start / R_end, the per-node Taylor
 stacks and the transition levels, on the rig (21 states), the rig's grade 7 two-way housing (37),
 table2 with a crack, reverse rotation and free flight. The C is given the Python's system matrices
 (their own equality is tests/test_native_mesh_model.py's).
@@ -98,7 +98,7 @@ def _c_tables(lib, mm, t, direction, config):
 def case(request, lib):
     make, config, direction = CASES[request.param]
     mm = make().model
-    t = Tables(mm, H, direction=direction, config=config)
+    t = Tables(mm, H, direction=direction, config=config, use_c=False)
     info, scale, msg, rc, coef, mats, keep = _c_tables(lib, mm, t, direction, config)
     return request.param, mm, t, info, scale, msg, rc, coef, mats, keep, direction
 
@@ -110,7 +110,7 @@ def test_init_decides_as_the_python(lib, case):
     assert info.tq == t._tq and info.N == len(t.K)
     assert bool(info.taylor_ok) == bool(t.taylor_ok), name
     assert info.nt == t._nt, name
-    assert bool(info.same) == (t._same is not None), name
+    assert bool(info.same) == t.single_exponential == (t._same is not None), name
     # the spectral radius within the eigenvalue's conditioning (module docstring)
     K = np.array(t.K)
     sample = np.arange(0, K.size, max(1, K.size // 16))
@@ -183,7 +183,7 @@ def test_stiff_modes_refused_with_a_message(lib):
     """Overdamped bearings (table2's original 1.8e5 N s/m): the Python builds the slow-manifold
     projection; the C says it has none."""
     mm = GearPairParameters.from_preset("table2", "crack:50", bearing_damping_Ns_per_m=1.8e5).model
-    t = Tables(mm, H)
+    t = Tables(mm, H, use_c=False)
     assert t.n_stiff > 0
     info, scale, msg, rc, *_ = _c_tables(lib, mm, t, 1, FULL)
     assert rc == 1 and info.stiff == 1
@@ -217,3 +217,39 @@ def test_bad_input_refused(lib, what, text):
     rc = lib.ge_tables_init(ctypes.byref(mats), mm.n, *(_p(c) for c in coef), len(t.K), 1, h, 0, ctypes.byref(info),
                             _p(np.zeros(4 * mm.n ** 2 + 3 * mm.n)), msg, 300)
     assert rc == -1 and msg.value.decode().startswith(text), msg.value
+
+
+def test_tables_take_the_c_core_where_the_kernel_is_loaded(lib, case):
+    """With the kernel's library loaded, Tables' decisions and block arrays are the C table core's
+    (kernel.TableCore): equal to this library's ge_tables_init / ge_tables_block bit for bit (the same
+    source, _kernel/exact_step.c, built with the same arithmetic flags: -ffp-contract=off, no fast-math,
+    so the same IEEE operations in the same order), and within the rounding bounds above of the numpy
+    definition (test_blocks_equal_the_python_within_their_rounding)."""
+    from gearte_physics import kernel
+
+    if kernel.LIB is None:
+        pytest.skip(f"the kernel's library is not loaded ({kernel.STATUS})")
+    name, mm, _t, info, scale, msg, rc, coef, mats, keep, direction = case
+    config = CASES[name][1]
+    t = Tables(mm, H, direction=direction, config=config)
+    assert t._core is not None, name
+    assert np.array_equal(t.state_scale, scale) and t.omega_max == info.omega_max, name
+    assert t.taylor_ok == bool(info.taylor_ok) and t._nt == info.nt and t.single_exponential == bool(info.same)
+    n, N, nn = mm.n, len(t.K), mm.n * mm.n
+    A = np.zeros((N, n, n))
+    Phi = [np.zeros((N, n, n)) for _ in range(N_LEVELS)]
+    ptrs = (f64p * N_LEVELS)(*[_p(P) for P in Phi])
+    T_stack = np.zeros((N, max(info.nt, 1), n, n))
+    for g in t.blocks[:2]:
+        t.ensure(g)
+        a, b = t.off[g], t.off[g] + t.m[g] + 1
+        Rs, Re = np.zeros((NB, n, n)), np.zeros((NB, n, n))
+        lib.ge_tables_block(ctypes.byref(mats), ctypes.byref(info), *(_p(c) for c in coef), direction, a, b,
+                            _p(A), _p(Rs), _p(Re), _p(T_stack) if info.nt else None, ptrs,
+                            _p(np.zeros(6 * (b - a) * nn + 3 * nn)))
+        assert np.array_equal(A[a:b], t.A[a:b]), (name, g)
+        assert np.array_equal(Rs.reshape(NB * n, n), t.R_start[g]) and np.array_equal(Re.reshape(NB * n, n), t.R_end[g])
+        if info.nt:
+            assert np.array_equal(T_stack[a:b].reshape(b - a, info.nt * n, n), t.T_stack[a:b]), (name, g)
+        for lv in range(1, N_LEVELS):
+            assert np.array_equal(Phi[lv][a:b], t.Phi[lv][a:b]), (name, g, lv)
