@@ -365,7 +365,9 @@ def fmu_parameters(fault, grade, housing, **kw):
 
 def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.0):
     """The native FMU against the pythonfmu FMU over `seconds` at 1e-4 s (the bound of the module
-    docstring: 1e-9 of each output's RMS; a rattle regime statistically). True if compared,
+    docstring: 1e-9 of each output's RMS; a rattle regime statistically; with grade > 0 errors or a broken
+    tooth, whose model parts the native FMU builds in C equal to rounding, 4 x the Python's own 8-ulp
+    parting). True if compared,
     False if the native FMU refuses the parameters at exitInitializationMode as not native (with a
     message saying so)."""
     p, params = make_params(fault, grade, housing)
@@ -400,6 +402,17 @@ def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.
         if spread is not None:      # a rattle regime: statistics only (compare())
             assert abs(_te_rms(got, cols) - _te_rms(rows, cols)) <= 3.0 * spread + 1e-3 * _te_rms(rows, cols), parameters
             return True
+        if grade > 0 or fault == "broken":
+            # the native FMU builds its model in C (pair_model.c): the manufacturing error table (grade > 0)
+            # and a broken tooth's gap angles (Brent's root, 1.6e-15 rad) equal the Python's within rounding,
+            # not bit for bit (tests/test_native_specimens.py, test_native_pair_model.py), so here the bound
+            # is 4 x the Python's own parting after an 8-ulp change of its tables and start state (the
+            # larger of two draws)
+            for seed in (20, 21):
+                ref = python_with_ulp_tables(params, OMEGA0, tau, tl, rows.shape[0] - 1, seed)
+                bound = np.maximum(bound, 4.0 * np.abs(ref[:, cols] - rows).max(axis=0))
+            bad = np.abs(got - rows) > bound[None, :]
+    if bad.any():
         k = int(np.flatnonzero(bad.any(axis=1))[0])
         j = int(np.flatnonzero(bad[k])[0])
         pytest.fail(f"GearPair.fmu {parameters}: {names[j]} differs first after step {k}: pythonfmu "

@@ -400,7 +400,10 @@ class MeshModel:
         A0[VYG] -= Cb[3] / mg
         if self.n_obs:
             Ah, Bh, Ch = prm.observer[:3]
-            A0[wo] += Bh @ Cb
+            # Bh @ Cb through the kernel's library where loaded (sums in order over the 4 forces, as the
+            # native build's mesh_model.c), else numpy
+            from . import kernel
+            A0[wo] += np.array([kernel.rows_times(Cb.T, None, b) for b in Bh]) if kernel.LIB is not None else Bh @ Cb
             A0[wo, wo] += Ah
             self.C_obs = np.zeros((Ch.shape[0], n))
             self.C_obs[:, wo] = Ch
