@@ -24,7 +24,7 @@ _I = ctypes.c_int
 
 def simulator_sources() -> list[Path]:
     """The C sources of the simulator library: the simulator, the tables' numerics, the kernel (with its
-    initialisation entries)."""
+    initialisation entries) and the exact exponential the kernel and the tables share."""
     g = NATIVE / "GearPair"
     kernel = [KERNEL_DIR / f for f in ("step_kernel.c", "expm.c", "exact_step.c", "eigen.c", "linsolve.c")]
     return [g / "simulator.c"] + kernel

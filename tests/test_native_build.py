@@ -5,7 +5,8 @@
   without rebuilding fails here (as the step kernel's stamp does in test_kernel.py).
 - The sources compile as C99 with -Wall -Wextra -pedantic -Werror (gcc, and mingw-w64 when present).
 - ``binaries/linux64/*.so`` need no libpython, no libstdc++ and no ``Py*`` symbol, and no glibc newer
-  than 2.14; ``binaries/win64/*.dll`` (and the host's .exe) import KERNEL32 and msvcrt only.
+  than 2.14; ``binaries/win64/*.dll`` (and the host's .exe) import KERNEL32 and msvcrt only. Both
+  checks cover every FMU's binary: the three models' and GearRig.fmu's.
 """
 
 import re
@@ -36,6 +37,12 @@ def test_every_binary_carries_the_source_hash(path):
 def test_every_model_has_both_binaries_with_its_guid(name, platform):
     """Each binary checks the GUID at fmi2Instantiate: the one the model description gets."""
     assert gearte_native.model_guid(name).encode() in gearte_native.binary(name, platform).read_bytes()
+
+
+@pytest.mark.parametrize("name", [*gearte_native.MODELS, "GearRig"])
+def test_the_link_checks_cover_every_fmu_binary(name):
+    """A binary build.sh stopped writing would drop out of the globbed lists silently: named here."""
+    assert BIN / "linux64" / f"{name}.so" in LINUX and BIN / "win64" / f"{name}.dll" in WIN
 
 
 def _tool(*names):
@@ -76,7 +83,7 @@ def test_sources_compile_as_c99_without_warnings(cc, tmp_path):
         for src in ("src/fmu.c", f"{name}/model.c", "src/wander.c", "src/rng.c"):
             subprocess.run([cc, *flags, '-DMODEL_GUID="x"', '-DGEARTE_SOURCE_SHA256="x"', f"-I{here / name}",
                             f"-I{here / 'src'}", "-o", str(tmp_path / "x.o"), str(here / src)], check=True)
-    shared = [here / f for f in gearte_native.SHARED_SOURCES if f.endswith(".c")]   # (expm.c, the kernel's)
+    shared = [here / f for f in gearte_native.SHARED_SOURCES if f.endswith(".c")]   # the kernel's, expm.c
     for src in sorted((here / "GearPair").glob("*.c")) + shared:   # GearPair's C physics (a test library so far)
         for opt in ("-O2", "-O3"):      # (build.sh builds GearPair's library at -O3)
             subprocess.run([cc, *flags, opt, f"-I{here / 'GearPair'}", f"-I{here / 'src'}", "-o", str(tmp_path / "g.o"),

@@ -243,6 +243,18 @@ def test_stiff_bearing(lib):
     assert compare_or_refused(lib, "healthy", 0, 10.0, 0, bearing_stiffness_N_per_m=1e10, seconds=0.3)
 
 
+@pytest.mark.parametrize("kw", [dict(bearing_stiffness_N_per_m=1e11),
+                                dict(bearing_stiffness_N_per_m=1e11, mass_pinion_kg=1e-3, mass_gear_kg=1e-3)],
+                         ids=["1e11", "1e11_1g"])
+def test_bearing_too_stiff_for_taylor_series_runs_native(lib, kw):
+    """k_bearing at the FMU's 1e11 N/m (tables without taylor_ok: q omega_max 0.69 for table2, 16 with 1 g
+    masses): the kernel's careful path takes the exact exponentials itself (expm.c), so the native
+    simulator runs such a model (compared, never refused) within compare()'s bound."""
+    p, params = make_params("healthy", 0, 0, **kw)
+    assert not dynamics.GearPairSimulator(params, STEP_S)._tab.taylor_ok
+    compare(lib, "healthy", 0, 10.0, 0, seconds=0.3, **kw)
+
+
 def test_overdamped_bearing_is_refused(lib):
     """Real modes faster than 5/h (table2's original 1.8e5 N s/m bearing damping): their slow-manifold
     projection is not native, refused when the tables are built."""
