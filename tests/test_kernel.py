@@ -13,6 +13,12 @@ states, segment, configuration, clock, excitation polynomials, lags) and every o
   Python path started a few ulps away moves by as much. So the bound is
   ``|kernel - python| <= 1e-12 scale + 10 |python(ulps off) - python|`` (maxima over the run and
   over four patterns of 1-2 ulp offsets of the state: the round-off sensitivity of the Python path).
+  Where the kernel's careful path and the Python's land on different points of that bracket (each
+  within 1e-13 s of the root: ``stepping._EVENT_TOL_S``, ``_NEWTON_TOL_S``), the rows differ by up to
+  their rate of change times twice that tolerance, so the bound has that term too: ``+ 2e-13 s
+  |row change over the step| / h`` (the maximum over the run). A tip relief's excitation state moves
+  fast enough (E2 ~160 /s at a separation of the long relief at 10 N·m) for this to be the largest
+  term there.
 - *free-running* (the non-chaotic cases): the same bound on the two trajectories, with the Python
   path's round-off sensitivity measured twice: runs started 1-2 ulps away (one perturbation), and runs
   nudged by 1-2 ulps at every step (``_ulps_off`` before each step, the pattern cycling). The kernel's
@@ -48,6 +54,7 @@ import pytest
 from gearte_physics import kernel
 from gearte_physics.dynamics import GearPairParameters, GearPairSimulator
 from gearte_physics.exact_step import TABLE_CACHE
+from gearte_physics.stepping import _EVENT_TOL_S, _NEWTON_TOL_S
 from gearte_physics.faults import parse_fault
 from gearte_physics.presets import get_preset
 
@@ -171,8 +178,9 @@ def _start(make, om, ti, tl, use_kernel):
     return sim
 
 
-def _bound_holds(D, E, scale):
-    return np.all(D <= 1e-12 * scale + 10.0 * E), np.max(D / (1e-12 * scale + 10.0 * E + 1e-300))
+def _bound_holds(D, E, scale, L=0.0):
+    b = 1e-12 * scale + 10.0 * E + L
+    return np.all(D <= b), np.max(D / (b + 1e-300))
 
 
 @needs_kernel
@@ -198,16 +206,22 @@ def _step_by_step(case, careful):
     assert ker.kernel_in_use and not py.kernel_in_use
     n = py._n
     D = E = scale = None
+    L = 0.0
     handed_back = 0
     for i in range(N_STEPS):
         h = hs[i % len(hs)]
         s = py.get_state()
         ker.set_state(s)
+        p0 = _row(py)
         py.step(ti, tl, h)
         ker.step(ti, tl, h)
         handed_back += ker._kdirty
         p, k = _row(py), _row(ker)
         d = np.abs(k - p)
+        # both careful paths locate a contact event or a crossing to within _EVENT_TOL_S of its root
+        # (stepping._EVENT_TOL_S, _NEWTON_TOL_S), so two valid locations are up to twice that apart,
+        # and each row moves by at most its rate over the step times that
+        L = np.maximum(L, 2.0 * max(_EVENT_TOL_S, _NEWTON_TOL_S) * np.abs(p - p0) / h)
         for pattern, off in zip(PATTERNS, offs):
             off.set_state(_ulps_off(s, n, pattern))
             off.step(ti, tl, h)
@@ -215,8 +229,8 @@ def _step_by_step(case, careful):
             E = e if E is None else np.maximum(E, e)
         D = d if D is None else np.maximum(D, d)
         scale = np.abs(p) if scale is None else np.maximum(scale, np.abs(p))
-    ok, worst = _bound_holds(D, E, scale)
-    assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + 1e-300))})"
+    ok, worst = _bound_holds(D, E, scale, L)
+    assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + L + 1e-300))})"
     if om > 0:     # the kernel did run (reverse rotation: the fast path never applies, in Python neither)
         assert handed_back < N_STEPS
     if case in NO_HANDBACK and careful:     # ... and ran every step by itself
