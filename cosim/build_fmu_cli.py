@@ -1,7 +1,9 @@
 """`gear-cosim build-fmu [--out DIR] [--force] [--native]`: build the rig's FMUs and GearRig.ssp.
 
-Without --out, into this version's per-user cache (`cosim.fmus`), where `simulate`, `batch` and
-`demo` look for them; with --out, into DIR (then pass `--fmu-dir DIR` or set GEARTE_FMU_DIR).
+Without --native, the pythonfmu set (the Python definition of the model); without --out, into this
+version's per-user cache (`cosim.fmus`), where `simulate`, `batch` and `demo` look for the build they
+run (`--fmu-build`; the native set by default); with --out, into DIR (then pass `--fmu-dir DIR` or set
+GEARTE_FMU_DIR).
 
 With --native: the native FMU set (`cosim.fmus`, build "native"): the native C builds that exist
 (`gearte_native.MODELS`; no Python in the process), the pythonfmu build of the others
@@ -22,9 +24,10 @@ from pathlib import Path
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "build-fmu", help="Build the rig's FMUs and GearRig.ssp (done on demand otherwise).",
-        description="Build GearPair.fmu, ServoMotor.fmu, PowderBrake.fmu and GearRig.ssp. Without --out "
-                    "they go into this version's per-user cache, where simulate, batch and demo find "
-                    "them; they are built there on first use anyway.")
+        description="Build GearPair.fmu, ServoMotor.fmu, PowderBrake.fmu, GearRig.ssp and GearRig.fmu: the "
+                    "pythonfmu set, or with --native the native set (compiled from C; what simulate, batch "
+                    "and demo run by default). Without --out they go into this version's per-user cache, "
+                    "where simulate, batch and demo find them; they are built there on first use anyway.")
     p.add_argument("--out", default=None,
                    help="Folder to build into (default: the per-user cache; GEARTE_CACHE_DIR moves it).")
     p.add_argument("--force", action="store_true", help="Rebuild even if the sources are unchanged.")
@@ -78,12 +81,12 @@ def run(args: argparse.Namespace) -> int:
         return _run_native(check_output_dir(args.out, "--out") if args.out is not None else None, args.force)
 
     if args.out is None and not args.force:
-        folder = fmus.ensure_cached()   # logs the one-line notice when it builds
+        folder = fmus.ensure_cached(build="pythonfmu")   # logs the one-line notice when it builds
         print(f"FMUs and {folder / 'GearRig.ssp'} ready in {folder}")
         return 0
     from cosim.outpaths import check_output_dir
 
-    out = check_output_dir(args.out, "--out") if args.out is not None else fmus.cached_fmu_dir()
+    out = check_output_dir(args.out, "--out") if args.out is not None else fmus.cached_fmu_dir("pythonfmu")
     if args.force or not fmus.up_to_date(out):
         fmus.logger.info(fmus.building_notice(out, cache=args.out is None))
     # a full disk or an unwritable file is an OSError naming the file (one line, exit 1, from the

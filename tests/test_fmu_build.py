@@ -56,10 +56,11 @@ def _leftovers(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.rglob("*") if p.name.endswith((".part", ".tmp")))
 
 
-@pytest.fixture(scope="module")
-def two_builds(tmp_path_factory):
-    """The cache built in two cache folders from two working folders, and a ``build-fmu --out``
-    folder; the log records of the first cache build."""
+@pytest.fixture(scope="module", params=fmus.FMU_BUILDS)
+def two_builds(request, tmp_path_factory):
+    """The cache of one build (``native``, ``pythonfmu``) built in two cache folders from two working
+    folders, and a ``build-fmu [--native] --out`` folder; the log records of the first cache build."""
+    build = request.param
     base = tmp_path_factory.mktemp("builds")
     mp = pytest.MonkeyPatch()
     records = []
@@ -80,13 +81,13 @@ def two_builds(tmp_path_factory):
             work.mkdir()
             mp.chdir(work)
             mp.setenv(fmus.CACHE_ENV, str(base / name))
-            folders.append(fmus.ensure_cached())
+            folders.append(fmus.ensure_cached(build=build))
             if name == "cache_a":
                 first = list(records)
-                assert fmus.ensure_cached() == folders[0]          # complete: no second build
+                assert fmus.ensure_cached(build=build) == folders[0]          # complete: no second build
                 again = records[len(first):]
         out = base / "out"
-        fmus.build_fmus(out)
+        fmus.build_fmus(out, build=build)
         folders.append(out)
     finally:
         mp.undo()
@@ -102,11 +103,17 @@ def test_two_builds_give_the_same_guids_and_bytes(two_builds):
     assert a != b and a.parent.parent != b.parent.parent
     for name in FMUS:
         assert len({_sha(f / f"{name}.fmu") for f in (a, b, out)}) == 1, (name, _differing(a, b, out, name))
+        guids = {_guid(f / f"{name}.fmu") for f in (a, b, out)}
+        if fmus.fmu_set_build(a) == "native":
+            # the GUID is the one derived from the native sources' stamp the binaries carry
+            import gearte_native
+
+            assert guids == {gearte_native.model_guid(name)}
+            continue
         # the GUID is the one derived from the source hash the FMU was built from
         with zipfile.ZipFile(a / f"{name}.fmu") as z:
             built_from = json.loads(z.read("resources/gearte_build.json"))["source_sha256"]
         assert built_from == (a / f"{name}.fmu.sha256").read_text().strip()
-        guids = {_guid(f / f"{name}.fmu") for f in (a, b, out)}
         assert guids == {gearte_build.fmu_guid(name, built_from)}
     assert len({_guid(a / f"{n}.fmu") for n in FMUS}) == 3            # one GUID per FMU
     assert len({_sha(f / "GearRig.ssp") for f in (a, b, out)}) == 1
@@ -120,8 +127,9 @@ def test_the_archives_carry_no_build_time(two_builds):
         with zipfile.ZipFile(path) as z:
             infos = z.infolist()
             assert {i.date_time for i in infos} == {ZIP_DATE}, path.name
-            if path.suffix == ".fmu":
+            if path.suffix == ".fmu" and fmus.fmu_set_build(a) == "pythonfmu":   # (native: package.py's order)
                 assert [i.filename for i in infos] == sorted(i.filename for i in infos)
+            if path.suffix == ".fmu":
                 md = z.read("modelDescription.xml")
                 assert b"generationDateAndTime" not in md and str(a).encode() not in md
 
@@ -129,7 +137,8 @@ def test_the_archives_carry_no_build_time(two_builds):
 def test_the_first_cache_build_logs_one_notice(two_builds):
     (a, _, _), first, again = two_builds
     msgs = [r.getMessage() for r in first]
-    assert len(msgs) == 1 and msgs[0].startswith("building the FMUs for gearte ") and str(a) in msgs[0]
+    words = "the FMUs" if fmus.fmu_set_build(a) == "pythonfmu" else "the native FMUs"
+    assert len(msgs) == 1 and msgs[0].startswith(f"building {words} for gearte ") and str(a) in msgs[0]
     assert "once per version" in msgs[0] and again == []
 
 
