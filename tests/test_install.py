@@ -252,12 +252,15 @@ def test_the_wheel_works_from_any_folder(fresh_venv, tmp_path):
               "--settle", "0.02", "--out", "run.csv"], cwd=work, env=env)
     lines = (work / "run.csv").read_text().splitlines()
     assert lines[0].startswith("time_s,") and len(lines) == 1 + 500, r.stdout
-    assert list(cache.glob("fmu/*/GearRig.ssp")) and list(cache.glob("fmu/*/.complete"))
+    from cosim import fmus
+
+    sub = "fmu-native" if fmus.DEFAULT_FMU_BUILD == "native" else "fmu"     # the default build's cache
+    assert list(cache.glob(f"{sub}/*/GearRig.ssp")) and list(cache.glob(f"{sub}/*/.complete"))
     # a second run reuses the cached FMUs (built once per version)
-    stamp = next(cache.glob("fmu/*/GearPair.fmu")).stat().st_mtime_ns
+    stamp = next(cache.glob(f"{sub}/*/GearPair.fmu")).stat().st_mtime_ns
     _run([str(bin_ / "gear-cosim"), "simulate", "--duration", "0.01", "--settle", "0", "--out", "b.csv"],
          cwd=work, env=env)
-    assert next(cache.glob("fmu/*/GearPair.fmu")).stat().st_mtime_ns == stamp
+    assert next(cache.glob(f"{sub}/*/GearPair.fmu")).stat().st_mtime_ns == stamp
     # gear-classify --help without torch (nor any FMU code)
     r = _run([str(bin_ / "gear-classify"), "--help"], cwd=work, env=env)
     assert "train" in r.stdout and "predict" in r.stdout
