@@ -129,8 +129,11 @@ def test_the_readme_flow_runs_from_the_wheel_in_an_empty_folder(fresh_venv, tmp_
         assert says in text, f"README no longer says {says!r}: update README_SAYS"
         out = next(o for code, o in printed.items() if command in code)
         assert holds(out), f"README says {command} prints {says!r}; it printed:\n{out[-3000:]}"
-    # the FMUs were built on first use into the fresh HOME's cache
-    assert list(home.glob(".cache/gearte/fmu/*/GearRig.ssp")), sorted(p.name for p in home.rglob("*"))[:20]
+    # the FMUs were built on first use into the fresh HOME's cache (the default build's folder)
+    from cosim import fmus
+
+    sub = "fmu-native" if fmus.DEFAULT_FMU_BUILD == "native" else "fmu"
+    assert list(home.glob(f".cache/gearte/{sub}/*/GearRig.ssp")), sorted(p.name for p in home.rglob("*"))[:20]
 
 
 def _tree(folder: Path) -> dict[str, tuple[int, int]]:
