@@ -500,10 +500,12 @@ static fmi2Status get_values(Instance *inst, const char *fname, gv_type type, co
     fmi2Status status = fmi2OK;
     size_t i;
     char what[40];
-    snprintf(what, sizeof what, "a%s %s variable", type == GV_INTEGER ? "n" : "", TYPE_NAMES[type]);
     outputs_now(inst);
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= N_VARIABLES || MODEL_VARIABLES[vr[i]].type != type) {
+            /* the texts of a message are made only when one is logged (a per-call snprintf cost as much as
+             * the step of a light model) */
+            snprintf(what, sizeof what, "a%s %s variable", type == GV_INTEGER ? "n" : "", TYPE_NAMES[type]);
             bad_reference(inst, fname, vr[i], what, "");
             out[i] = type == GV_REAL ? NAN : 0.0;
             status = fmi2Error;
@@ -574,16 +576,19 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 static int set_value(Instance *inst, const char *fname, gv_type type, fmi2ValueReference vr, double x) {
     const gv_variable *var;
     char got[40], what[60];
-    snprintf(what, sizeof what, "a settable %s variable (input or parameter)", TYPE_NAMES[type]);
+    /* the texts of a message are made only when one is logged: the value's repr (up to three snprintf
+     * and strtod of 17 digits for a full-precision input such as a torque from another FMU) cost per
+     * call more than the step of a light model */
     if (vr >= N_VARIABLES || MODEL_VARIABLES[vr].type != type || MODEL_VARIABLES[vr].causality == GV_OUTPUT) {
+        snprintf(what, sizeof what, "a settable %s variable (input or parameter)", TYPE_NAMES[type]);
         bad_reference(inst, fname, vr, what, ": ignored");
         return 0;
     }
     var = &MODEL_VARIABLES[vr];
-    fmu_repr_double(x, got, sizeof got);
     if (var->causality == GV_PARAMETER) {
         if (inst->phase != PHASE_INSTANTIATED && inst->phase != PHASE_INITIALIZATION &&
             var->variability != GV_TUNABLE) {
+            fmu_repr_double(x, got, sizeof got);
             fmu_log_error(inst, "parameter %s is fixed: it can only be set before exitInitializationMode "
                           "(got %s, ignored)", var->name, got);
             return 0;
@@ -594,6 +599,7 @@ static int set_value(Instance *inst, const char *fname, gv_type type, fmi2ValueR
     if (!finite(x)) { /* an input: finite only */
         inst->bad[vr] = 1;
         inst->bad_value[vr] = x;
+        fmu_repr_double(x, got, sizeof got);
         fmu_log_error(inst, "input %s must be a finite number%s%s%s, got %s: value ignored, doStep returns an "
                       "error until %s is finite", var->name, var->unit[0] ? " (" : "", var->unit,
                       var->unit[0] ? ")" : "", got, var->name);
