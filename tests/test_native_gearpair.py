@@ -607,3 +607,46 @@ def test_not_native_is_said(gearpair_fmus, parameters, words):
     """What the native GearPair cannot offer yet is refused at exitInitializationMode with a message
     saying so (never run otherwise)."""
     assert words in _refusal_text(gearpair_fmus[1], parameters)
+
+
+def test_full_precision_inputs_reach_the_simulator_bit_for_bit(lib, gearpair_fmus):
+    """fmi2SetReal hands full-precision varying inputs (17 significant digits, as the rig's servo and
+    brake send) to the simulator unchanged: the native FMU's outputs over 0.2 s equal bit for bit those
+    of the C simulator stepped directly with the same inputs (the same C code and arithmetic, compiled
+    with the same -ffp-contract=off: nothing but a changed input can part them). The messages that
+    quote a set value are made only when logged, and still quote it as Python's repr does."""
+    p, params = make_params("crack:50")
+    tl0 = 10.0 * p.pair.gear.teeth / p.pair.pinion.teeth
+
+    def tau_in(t):
+        return 10.0 + 0.1 * math.sin(2 * math.pi * 37.0 * t)
+
+    def tau_load(t):
+        return tl0 + math.cos(2 * math.pi * 11.0 * t) / 70.0
+
+    nat, names = fmu_run(gearpair_fmus[1], {"fault": "crack:50"}, {"tau_in": tau_in, "tau_load": tau_load},
+                         stop_s=0.2)
+    sim = ngs.CSimulator(lib, params)
+    sim.initialise(OMEGA0, tau_in(0.0), tau_load(0.0))
+    rows, t = [sim.output_values()], 0.0
+    for _ in range(2000):
+        sim.step(tau_in(t), tau_load(t), STEP_S)
+        rows.append(sim.output_values())
+        t += STEP_S
+    ref = np.array(rows)[:, [NAMES.index(n) for n in names]]
+    assert np.std(ref[:, names.index("TE")]) > 0
+    assert np.array_equal(nat[1:], ref), f"first difference at step {np.flatnonzero((nat[1:] != ref).any(axis=1))[0]}"
+    inst = Instance(gearpair_fmus[1])
+    try:
+        inst.slave.setupExperiment(startTime=0.0)
+        inst.slave.enterInitializationMode()
+        inst.slave.exitInitializationMode()
+        with pytest.raises(FMICallException):
+            inst.set("mu", 0.1 + 0.2)
+        with pytest.raises(FMICallException):
+            inst.set("tau_in", math.nan)
+        log = inst.log.text()
+        assert "parameter mu is fixed" in log and "(got 0.30000000000000004, ignored)" in log, log
+        assert "input tau_in must be a finite number (N.m), got nan" in log, log
+    finally:
+        inst.close()
