@@ -302,3 +302,26 @@ def test_no_package_imports_a_script_or_up_the_chain(package):
         if wrong:
             bad[str(path.relative_to(folder))] = sorted(wrong)
     assert not bad, bad
+
+
+@pytest.mark.parametrize("build", ["native", "pythonfmu"])
+def test_a_wheel_and_the_checkout_build_the_same_fmus(fresh_venv, tmp_path, build):
+    """The wheel's `gear-cosim build-fmu [--native]` gives the FMUs the checkout builds, byte for byte
+    (so the same GUIDs): both bundle and hash the explicit package-data list, not whatever lies in
+    the folders (a checkout has `_kernel/sanitize_check.sh`, a wheel does not)."""
+    import hashlib
+
+    from cosim.fmus import build_fmus
+
+    env_dir, _ = fresh_venv
+    work = tmp_path / "empty"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "GEARTE_FMU_DIR")}
+    env["GEARTE_CACHE_DIR"] = str(tmp_path / "cache")
+    args = [str(env_dir / "bin" / "gear-cosim"), "build-fmu"] + (["--native"] if build == "native" else [])
+    _run(args + ["--out", str(work / "w")], cwd=work, env=env)
+    mine = build_fmus(tmp_path / "c", build=build)
+    for name in ("GearPair", "ServoMotor", "PowderBrake", "GearRig"):
+        ours = Path(mine[name])
+        theirs = work / "w" / ours.name
+        assert hashlib.sha256(theirs.read_bytes()).digest() == hashlib.sha256(ours.read_bytes()).digest(), name
