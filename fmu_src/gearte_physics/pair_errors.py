@@ -179,8 +179,35 @@ def pair_error_m(pair: GearPair, errors_p: GearErrors | None, errors_g: GearErro
     return e
 
 
-#: Chebyshev nodes (fractions of the mesh period) of the cubic interpolation in :class:`ErrorTable`.
-_CHEB_NODES = 0.5 * (1.0 - np.cos((2 * np.arange(4) + 1) * math.pi / 8))
+#: Chebyshev nodes (fractions of the mesh period) of the cubic interpolation in :class:`ErrorTable`
+#: (libm's cosine through ``math``, as the native build's pair_errors.c)
+_CHEB_NODES = np.array([0.5 * (1.0 - math.cos((2 * n + 1) * math.pi / 8)) for n in range(4)])
+
+
+def _vandermonde_inverse(u) -> list[list[float]]:
+    """The inverse of the 4 x 4 Vandermonde matrix ``V[n][i] = u[n]^i`` (powers as products: 1, u, u u,
+    u u u) by Gauss-Jordan elimination with partial pivoting in plain floats: the operations of the
+    native build's pair_errors.c in the same order, so that both builds' error tables are the same to
+    the bit (``numpy.linalg.inv``'s LAPACK agrees to rounding, ~1e-13 relative, in an order of its own)."""
+    a = []
+    for n in range(4):
+        x = float(u[n])
+        a.append([1.0, x, x * x, x * x * x] + [1.0 if j == n else 0.0 for j in range(4)])
+    for i in range(4):
+        piv = i
+        for r in range(i + 1, 4):
+            if abs(a[r][i]) > abs(a[piv][i]):
+                piv = r
+        if piv != i:
+            a[i], a[piv] = a[piv], a[i]
+        for r in range(4):
+            if r == i:
+                continue
+            f = a[r][i] / a[i][i]
+            row_r, row_i = a[r], a[i]
+            for j in range(i, 8):
+                row_r[j] -= f * row_i[j]
+    return [[a[i][4 + j] / a[i][i] for j in range(4)] for i in range(4)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,8 +273,10 @@ class ErrorTable:
         th = theta[:, None, :]
         f = pair_error_m(pair, errors_p, errors_g, mounting, th, th * (z1 / z2), cycle, s,
                          include_eccentricity=(True, bool(include_gear_eccentricity)))   # (H, 2, 4)
-        vander = u[:, None] ** np.arange(4)[None, :]                       # (node, power)
-        coef = np.ascontiguousarray(f @ np.linalg.inv(vander).T)
+        inv = _vandermonde_inverse(u)                                      # (power, node)
+        # coef = f @ inv.T with the sums over the nodes in index order (as pair_errors.c)
+        coef = np.stack([((f[..., 0] * inv[i][0] + f[..., 1] * inv[i][1]) + f[..., 2] * inv[i][2])
+                         + f[..., 3] * inv[i][3] for i in range(4)], axis=-1)
         coef.setflags(write=False)
         return cls(mesh_period_rad=P, double_contact_rad=pair.double_contact_rad, n_cycles=H, coef=coef,
                    eccentricity_pinion=total_eccentricity(errors_p, mounting, 0),

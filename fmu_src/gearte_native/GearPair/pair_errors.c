@@ -1,6 +1,7 @@
 /* Pair errors and their table (see pair_errors.h): gearte_physics/pair_errors.py, the same operations
- * in the same order where numpy has one (the Vandermonde inverse and the product: LAPACK and BLAS in
- * the Python, Gauss-Jordan with partial pivoting and plain sums here: equal to rounding). */
+ * in the same order (the Vandermonde inverse: Gauss-Jordan with partial pivoting, pair_errors.py's
+ * _vandermonde_inverse; the product: sums over the nodes in index order), so that both builds' tables
+ * are the same to the bit. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -105,7 +106,7 @@ int gp_error_table_build(const gg_pair *p, const gm_gear_errors *ep, const gm_ge
     }
     for (n = 0; n < 4; n++) u[n] = 0.5 * (1.0 - cos((double)(2 * n + 1) * PI / 8)) * P; /* _CHEB_NODES P */
     for (n = 0; n < 4; n++)
-        for (i = 0; i < 4; i++) vander[4 * n + i] = pow(u[n], (double)i);
+        for (i = 0; i < 4; i++) vander[4 * n + i] = i == 0 ? 1.0 : (i == 1 ? u[n] : (i == 2 ? u[n] * u[n] : u[n] * u[n] * u[n]));
     inverse4(vander, inv);
     for (c = 0; c < H; c++) {
         int slot;
@@ -116,8 +117,8 @@ int gp_error_table_build(const gg_pair *p, const gm_gear_errors *ep, const gm_ge
                 f[n] = gp_pair_error_m(p, ep, eg, mnt, th, th * ratio, c - slot, s, 1, include_gear_ecc);
             }
             for (i = 0; i < 4; i++) { /* coef = f @ inv(vander).T */
-                double acc = 0.0;
-                for (n = 0; n < 4; n++) acc += f[n] * inv[4 * i + n];
+                double acc = f[0] * inv[4 * i];
+                for (n = 1; n < 4; n++) acc += f[n] * inv[4 * i + n];
                 t->coef[(c * 2 + slot) * 4 + i] = acc;
             }
         }
