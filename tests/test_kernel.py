@@ -534,7 +534,7 @@ def test_unknown_env_switch_warns_naming_the_allowed_values_and_keeps_the_kernel
 
 
 @pytest.mark.parametrize("edited", ["step_kernel.c", "step_kernel.h", "expm.c", "expm.h", "system_matrices.h",
-                                    "exact_step.c", "eigen.h", "linsolve.c"])
+                                    "exact_step.c", "eigen.h", "linsolve.c", "corner_gap.c"])
 def test_stale_or_missing_binary_falls_back(tmp_path, edited):
     """A copy of the package whose C source or header differs from the binary's stamp runs the
     Python path (with one warning); without the binary it runs the Python path too."""
@@ -557,11 +557,12 @@ def test_stale_or_missing_binary_falls_back(tmp_path, edited):
 def test_stamp_is_header_then_source():
     """The stamp is the SHA-256 of step_kernel.h's bytes followed by step_kernel.c's, then the shared
     exact exponential's expm.h and expm.c, the table core's system_matrices.h, exact_step.h/.c,
-    eigen.h/.c and the equilibrium's linsolve.h/.c: build.sh's SOURCES, in that order."""
+    eigen.h/.c, the equilibrium's linsolve.h/.c and the corner gap's corner_gap.h/.c: build.sh's SOURCES, in
+    that order."""
     import hashlib
 
     names = ["step_kernel.h", "step_kernel.c", "expm.h", "expm.c", "system_matrices.h", "exact_step.h",
-             "exact_step.c", "eigen.h", "eigen.c", "linsolve.h", "linsolve.c"]
+             "exact_step.c", "eigen.h", "eigen.c", "linsolve.h", "linsolve.c", "corner_gap.h", "corner_gap.c"]
     parts = [kernel.LIBRARY_PATH.parent / f for f in names]
     assert list(kernel.STAMPED_SOURCES) == parts
     assert f'SOURCES="{" ".join(names)}"' in (kernel.LIBRARY_PATH.parent / "build.sh").read_text()

@@ -51,10 +51,11 @@ SOURCE_PATTERNS = ("build.sh", "codegen.py", "src/*.h", "src/*.c", "host/*.c",
 #: files: the step kernel's folder, whose C both builds compile: the step kernel (GearPair/pair_model.h
 #: includes its header for gk_model; GearPair.so/.dll compile step_kernel.c: the simulator's step), the
 #: exact exponential (expm.h, expm.c), the exact step's table core (system_matrices.h, exact_step.h/.c,
-#: eigen.h/.c) and the static equilibrium's linear algebra (linsolve.h/.c)
+#: eigen.h/.c), the static equilibrium's linear algebra (linsolve.h/.c) and the tip-corner gap's Chebyshev
+#: interpolant (corner_gap.h/.c: GearPair/gaps.c's corner and broken-tooth gap tables)
 SHARED_SOURCES = tuple(f"../gearte_physics/_kernel/{f}" for f in (
     "step_kernel.h", "step_kernel.c", "expm.h", "expm.c", "system_matrices.h", "exact_step.h", "exact_step.c",
-    "eigen.h", "eigen.c", "linsolve.h", "linsolve.c"))
+    "eigen.h", "eigen.c", "linsolve.h", "linsolve.c", "corner_gap.h", "corner_gap.c"))
 
 #: the namespace of the native FMUs' GUIDs (a different FMU from the pythonfmu one of the same name)
 GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "urn:gearte:fmu:native")

@@ -23,7 +23,7 @@ HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
 KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"   # the step kernel's folder: its C is shared with GearPair
 # (the step, the exact exponential, the tables' core, the equilibrium's solve: gearte_native.SHARED_SOURCES)
-KERNEL_C=("$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$KERNEL/exact_step.c" "$KERNEL/eigen.c" "$KERNEL/linsolve.c")
+KERNEL_C=("$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$KERNEL/exact_step.c" "$KERNEL/eigen.c" "$KERNEL/linsolve.c" "$KERNEL/corner_gap.c")
 PYTHON=${PYTHON:-$( [ -x "$ROOT/.venv/bin/python" ] && echo "$ROOT/.venv/bin/python" || echo python3 )}
 MODELS="ServoMotor PowderBrake GearPair"
 CFLAGS="-std=c99 -O2 -ffp-contract=off -Wall -Wextra -pedantic -Werror"

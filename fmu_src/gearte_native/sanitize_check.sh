@@ -28,7 +28,7 @@ mkdir "$TMP/gearte_native"
 # a folder without __init__.py, so the regular gearte_physics later on the path is still the one imported
 mkdir -p "$TMP/gearte_physics/_kernel"
 KERNEL="$ROOT/fmu_src/gearte_physics/_kernel"
-KERNEL_C=("$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$KERNEL/exact_step.c" "$KERNEL/eigen.c" "$KERNEL/linsolve.c")
+KERNEL_C=("$KERNEL/step_kernel.c" "$KERNEL/expm.c" "$KERNEL/exact_step.c" "$KERNEL/eigen.c" "$KERNEL/linsolve.c" "$KERNEL/corner_gap.c")
 cp "$KERNEL"/*.h "${KERNEL_C[@]}" "$TMP/gearte_physics/_kernel/"
 export PYTHONPATH="$ROOT/fmu_src${PYTHONPATH:+:$PYTHONPATH}"
 SHA=$("$PY" -m gearte_native sha256)

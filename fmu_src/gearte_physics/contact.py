@@ -231,6 +231,22 @@ def segment_transition(mm, g_prev: int, g_new: int, forward: bool, config: int):
     return new, test
 
 
+def _corner_gap_interpolant(pair, side: str, deg: int, width_rad: float):
+    """The degree-``deg`` Chebyshev interpolant on ``[0, width_rad]`` of
+    :func:`~gearte_physics.geometry.corner_gap_m` (``side``): numpy's ``Chebyshev.interpolate`` (the
+    definition), or the same interpolation in C through the kernel's library where loaded
+    (:func:`gearte_physics.kernel.corner_gap_series`: libm's trigonometry and the sums in index order,
+    so that the native build's tables are the same to the bit; the two agree to rounding, 1e-15 m)."""
+    from numpy.polynomial import Chebyshev
+    from .geometry import corner_gap_m
+    from .kernel import corner_gap_series
+    coef = corner_gap_series(pair, side, deg, width_rad)
+    if coef is not None:
+        return Chebyshev(coef, domain=[0.0, width_rad])
+    return Chebyshev.interpolate(lambda d: corner_gap_m(pair, np.clip(d, 0.0, None), side), deg,
+                                 domain=[0.0, width_rad])
+
+
 class CornerTable:
     """Tip-corner clearance of a pair outside its path of contact (exact involute geometry,
     :func:`gearte_physics.geometry.corner_gap_m`), as Chebyshev interpolants over one mesh period of
@@ -243,8 +259,6 @@ class CornerTable:
     N_CELLS = 2048
 
     def __init__(self, pair, span_rad: float):
-        from numpy.polynomial import Chebyshev
-        from .geometry import corner_gap_m
         self.span = float(span_rad)
         n = self.N_CELLS
         self.dx = self.span / n
@@ -252,8 +266,7 @@ class CornerTable:
         d = np.arange(n + 1) * self.dx
         self.tab = {}
         for side in ("leave", "enter"):
-            c = Chebyshev.interpolate(lambda x, side=side: corner_gap_m(pair, np.clip(x, 0.0, None), side),
-                                      48, domain=[0.0, self.span])
+            c = _corner_gap_interpolant(pair, side, 48, self.span)
             self.tab[side] = (c(d).tolist(), c.deriv(1)(d).tolist(), c.deriv(2)(d).tolist())
 
     def at(self, side: str, d: float):
@@ -289,16 +302,13 @@ class GapTable:
     N_CELLS = 512
 
     def __init__(self, pair, tip_relief_pinion_m: float = 0.0, tip_relief_gear_m: float = 0.0):
-        from numpy.polynomial import Chebyshev
         from .roots import brentq
-        from .geometry import corner_gap_m
         self.P = P = float(pair.mesh_period_rad)
         self.D = D = float(pair.double_contact_rad)
         self.W = W = P - D
         self.cheb = {}
         for side in ("leave", "enter"):
-            self.cheb[side] = Chebyshev.interpolate(
-                lambda d, side=side: corner_gap_m(pair, np.clip(d, 0.0, None), side), 32, domain=[0.0, W])
+            self.cheb[side] = _corner_gap_interpolant(pair, side, 32, W)
         if tip_relief_pinion_m or tip_relief_gear_m:     # relieved corners: constant offsets
             self.cheb = {"leave": self.cheb["leave"] + float(tip_relief_pinion_m),
                          "enter": self.cheb["enter"] + float(tip_relief_gear_m)}

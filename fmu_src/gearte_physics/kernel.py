@@ -2,9 +2,9 @@
 
 This module owns the loading of ``_kernel/libgearte_step.so`` (built from ``_kernel/step_kernel.c``,
 ``_kernel/step_kernel.h``, the exact exponential ``_kernel/expm.c``, ``_kernel/expm.h``, the exact step's table
-core ``_kernel/exact_step.c``, ``_kernel/eigen.c`` and the equilibrium's ``_kernel/linsolve.c`` (with their
-headers; all shared with the native GearPair, so both builds make the same tables and start states to the
-bit) by ``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
+core ``_kernel/exact_step.c``, ``_kernel/eigen.c``, the equilibrium's ``_kernel/linsolve.c`` and the tip-corner
+gap's interpolant ``_kernel/corner_gap.c`` (with their headers; all shared with the native GearPair, so both
+builds make the same tables, corner and gap tables and start states to the bit) by ``_kernel/build.sh``; the linux x86_64 binary ships with the package, so no user needs a compiler),
 the refusal of a binary that does not match its source, and the flat arrays the kernel reads: one
 :class:`ModelKernel` per :class:`~gearte_physics.mesh_model.MeshModel` (segments, node grids, slot
 stiffnesses, error coefficients, corner tables, tip relief), one table descriptor per
@@ -47,7 +47,7 @@ from .exact_step import BUILD_LOCK
 from .mesh_model import BACK
 
 __all__ = ["LIB", "STATUS", "ModelKernel", "KernelDriver", "bind_tables", "source_sha256", "binary_sha256",
-           "enabled", "careful_enabled", "TableCore", "rows_times", "solve"]
+           "enabled", "careful_enabled", "TableCore", "rows_times", "solve", "corner_gap_series"]
 
 _DIR = Path(__file__).resolve().parent / "_kernel"
 SOURCE_PATH = _DIR / "step_kernel.c"
@@ -56,10 +56,11 @@ EXPM_HEADER_PATH = _DIR / "expm.h"
 EXPM_SOURCE_PATH = _DIR / "expm.c"
 #: the sources the binary's stamp covers, in hashing order (build.sh's SOURCES): the step, the exact
 #: exponential, the exact step's table core (exact_step.Tables' arrays: system_matrices.h, exact_step.h/.c,
-#: eigen.h/.c) and the static equilibrium's linear algebra (linsolve.h/.c), all shared with gearte_native
+#: eigen.h/.c), the static equilibrium's linear algebra (linsolve.h/.c) and the tip-corner gap's Chebyshev
+#: interpolant (corner_gap.h/.c: contact.CornerTable and GapTable), all shared with gearte_native
 STAMPED_SOURCES = (HEADER_PATH, SOURCE_PATH, EXPM_HEADER_PATH, EXPM_SOURCE_PATH) + tuple(
     _DIR / f for f in ("system_matrices.h", "exact_step.h", "exact_step.c", "eigen.h", "eigen.c", "linsolve.h",
-                       "linsolve.c"))
+                       "linsolve.c", "corner_gap.h", "corner_gap.c"))
 LIBRARY_PATH = _DIR / "libgearte_step.so"
 
 # the scalar array S (GK_S_* in step_kernel.h)
@@ -211,6 +212,9 @@ def _load():
     lib.ge_rows_times.argtypes = [_P, _P, ctypes.c_int, ctypes.c_int, _P, _P]
     lib.ge_solve.restype = ctypes.c_int
     lib.ge_solve.argtypes = [_P, _P, ctypes.c_int]
+    # the tip-corner gap's Chebyshev interpolant (corner_gap.h)
+    lib.ge_corner_gap_series.restype = ctypes.c_int
+    lib.ge_corner_gap_series.argtypes = [_P, ctypes.c_int, ctypes.c_int, _D, _P]
     return lib, f"compiled kernel {LIBRARY_PATH.name} (source sha256 {stamp[:12]})"
 
 
@@ -306,6 +310,33 @@ def solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
     if LIB.ge_solve(Mc.ctypes.data, x.ctypes.data, x.size):
         raise np.linalg.LinAlgError("Singular matrix")
     return x
+
+
+class MeshLine(ctypes.Structure):
+    """corner_gap.h's ge_mesh_line: the scalars of a gear pair the tip-corner gap reads."""
+    _fields_ = [(f, _D) for f in "rb1_m rb2_m centre_distance_m pressure_angle_rad loa_start_m loa_end_m".split()]
+
+
+#: the largest degree corner_gap_series takes (GE_CHEB_MAX_DEG in corner_gap.h)
+CHEB_MAX_DEG = 63
+
+
+def corner_gap_series(pair, side: str, deg: int, width_rad: float):
+    """The ``deg + 1`` Chebyshev coefficients of ``Chebyshev.interpolate(lambda d:
+    geometry.corner_gap_m(pair, clip(d, 0, None), side), deg, domain=[0, width_rad])`` from corner_gap.c
+    (libm's trigonometry, the sums over the nodes in index order: the native build's corner and gap
+    tables to the bit), or None without the kernel's library (numpy's interpolation is then the
+    definition: equal to rounding)."""
+    if LIB is None:
+        return None
+    if not 1 <= int(deg) <= CHEB_MAX_DEG:
+        raise ValueError(f"deg must be an integer in 1..{CHEB_MAX_DEG}, got {deg!r}")
+    line = MeshLine(pair.pinion.base_radius_m, pair.gear.base_radius_m, pair.centre_distance_m,
+                    pair.pressure_angle_rad, pair.loa_start_m, pair.loa_end_m)
+    coef = np.zeros(int(deg) + 1)
+    LIB.ge_corner_gap_series(ctypes.byref(line), {"leave": 0, "enter": 1}[side], int(deg), float(width_rad),
+                             coef.ctypes.data)
+    return coef
 
 
 class ModelKernel:

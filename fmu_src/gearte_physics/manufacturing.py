@@ -366,9 +366,9 @@ class MountingErrors:
 
     def eccentricity(self, index: int) -> tuple[float, float]:
         """(amplitude m, phase rad) of the fit and seat eccentricities of gear ``index`` combined."""
-        c = (self.fit_eccentricity_m[index] * np.exp(1j * self.fit_phase_rad[index])
-             + self.seat_eccentricity_m[index] * np.exp(1j * self.seat_phase_rad[index]))
-        return float(abs(c)), float(np.angle(c))
+        fe, fp = float(self.fit_eccentricity_m[index]), float(self.fit_phase_rad[index])
+        se, sp = float(self.seat_eccentricity_m[index]), float(self.seat_phase_rad[index])
+        return _polar(fe * math.cos(fp) + se * math.cos(sp), fe * math.sin(fp) + se * math.sin(sp))
 
 
 def draw_mounting(mounting: int, pair: GearPair) -> MountingErrors:
@@ -411,10 +411,20 @@ def total_eccentricity(errors: GearErrors | None, mounting: MountingErrors | Non
     Vector sum of the tooth-to-bore eccentricity (``errors``) and the mounting's fit and seat
     eccentricities of gear ``index`` (0 pinion, 1 gear); None counts as zero.
     """
-    c = 0j
+    re = im = 0.0
     if errors is not None:
-        c += errors.eccentricity_m * np.exp(1j * errors.eccentricity_phase_rad)
+        e, ph = float(errors.eccentricity_m), float(errors.eccentricity_phase_rad)
+        re += e * math.cos(ph)
+        im += e * math.sin(ph)
     if mounting is not None:
         a, p = mounting.eccentricity(index)
-        c += a * np.exp(1j * p)
-    return float(abs(c)), float(np.angle(c))
+        re += a * math.cos(p)
+        im += a * math.sin(p)
+    return _polar(re, im)
+
+
+def _polar(re: float, im: float) -> tuple[float, float]:
+    """(amplitude, phase rad) of the vector (re, im) through libm's hypot and atan2 (complex abs and
+    math.atan2), the native build's manufacturing.c operations (numpy's angle: its own arctan2, equal
+    to rounding), so that both builds' eccentricities are the same to the bit."""
+    return abs(complex(re, im)), math.atan2(im, re)

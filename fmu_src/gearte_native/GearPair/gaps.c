@@ -1,73 +1,31 @@
 /* Tip-corner gaps and their tables (see gaps.h): gearte_physics/geometry.py's off-path clearances
- * and contact.py's GapTable / CornerTable, the same formulas in the same order. */
+ * (the shared _kernel/corner_gap.c) and contact.py's GapTable / CornerTable, the same formulas in the
+ * same order. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
 #include "gaps.h"
 #include "roots.h"
-
-#define PI 3.141592653589793
-#define FLANK_SIGMA (-1.0) /* geometry._FLANK_SIGMA: both loaded flanks, psi counter-clockwise */
+#include "../../gearte_physics/_kernel/corner_gap.h"
 
 static int finite(double x) { return x - x == 0.0; }
 
-static double centre_distance_m(const gg_pair *p) { return gg_pitch_radius_m(&p->pinion) + gg_pitch_radius_m(&p->gear); }
-
-/* geometry._rotate */
-static void rotate(double x, double y, double cx, double cy, double ang, double *ox, double *oy) {
-    double c = cos(ang), s = sin(ang), dx = x - cx, dy = y - cy;
-    *ox = cx + c * dx - s * dy;
-    *oy = cy + s * dx + c * dy;
-}
-
-/* geometry._flank_value: Rb [psi - sigma inv(arccos(Rb / r))] of (x, y) about (cx, cy), psi from (rx, ry) */
-static double flank_value(double rb, double x, double y, double cx, double cy, double rx, double ry) {
-    double dx = x - cx, dy = y - cy, psi = atan2(rx * dy - ry * dx, rx * dx + ry * dy), r = hypot(dx, dy);
-    double q = rb / r;
-    q = q != q ? q : (q < 1.0 ? q : 1.0); /* numpy.minimum(rb / r, 1.0) */
-    return rb * (psi - FLANK_SIGMA * gg_involute(acos(q)));
-}
-
-/* geometry.loa_point_m */
-static void loa_point(const gg_pair *p, double s, double *x, double *y) {
-    double a0 = p->pinion.pressure_angle_rad, rb1 = gg_base_radius_m(&p->pinion);
-    *x = rb1 * cos(a0) + s * sin(a0);
-    *y = -rb1 * sin(a0) + s * cos(a0);
-}
-
-/* geometry.flank_gap_m */
-static double flank_gap(const gg_pair *p, double x, double y, double dphi, int side) {
-    double rb1 = gg_base_radius_m(&p->pinion), rb2 = gg_base_radius_m(&p->gear), a = centre_distance_m(p);
-    double dg = dphi * rb1 / rb2, bx, by, v;
-    if (side == GT_LEAVE) {
-        double ex, ey;
-        loa_point(p, gg_loa_end_m(p), &ex, &ey);
-        rotate(x, y, a, 0.0, dg, &bx, &by); /* undo the gear's rotation since exit */
-        v = flank_value(rb2, bx, by, a, 0.0, ex - a, ey) - flank_value(rb2, ex, ey, a, 0.0, ex - a, ey);
-    } else {
-        double ax, ay;
-        loa_point(p, gg_loa_start_m(p), &ax, &ay);
-        rotate(x, y, 0.0, 0.0, dphi, &bx, &by); /* pinion frame at the entry instant */
-        v = flank_value(rb1, bx, by, 0.0, 0.0, ax, ay) - flank_value(rb1, ax, ay, 0.0, 0.0, ax, ay);
-    }
-    return fabs(v);
+/* the pair's scalars the shared corner gap (_kernel/corner_gap.c) reads */
+static ge_mesh_line mesh_line(const gg_pair *p) {
+    ge_mesh_line m;
+    m.rb1_m = gg_base_radius_m(&p->pinion);
+    m.rb2_m = gg_base_radius_m(&p->gear);
+    m.centre_distance_m = gg_pitch_radius_m(&p->pinion) + gg_pitch_radius_m(&p->gear);
+    m.pressure_angle_rad = p->pinion.pressure_angle_rad;
+    m.loa_start_m = gg_loa_start_m(p);
+    m.loa_end_m = gg_loa_end_m(p);
+    return m;
 }
 
 double gt_corner_gap_m(const gg_pair *p, double dphi, int side) {
-    double x, y;
-    if (!(finite(dphi) && dphi >= 0)) return NAN;
-    if (side == GT_LEAVE) {
-        double ex, ey;
-        loa_point(p, gg_loa_end_m(p), &ex, &ey);
-        rotate(ex, ey, 0.0, 0.0, dphi, &x, &y); /* pinion turns on */
-    } else {
-        double ax, ay;
-        loa_point(p, gg_loa_start_m(p), &ax, &ay);
-        rotate(ax, ay, centre_distance_m(p), 0.0, dphi * gg_base_radius_m(&p->pinion) / gg_base_radius_m(&p->gear),
-               &x, &y); /* gear turned back */
-    }
-    return flank_gap(p, x, y, dphi, side);
+    ge_mesh_line m = mesh_line(p);
+    return ge_corner_gap_m(&m, dphi, side);
 }
 
 double gt_broken_tooth_gap_m(const gg_pair *p, double phi) {
@@ -79,35 +37,11 @@ double gt_broken_tooth_gap_m(const gg_pair *p, double phi) {
 }
 
 /* ---- numpy.polynomial.chebyshev, the parts the tables use ------------------------------------------ */
-/* Chebyshev.interpolate(lambda x: corner_gap_m(pair, clip(x, 0, None), side), deg, domain=[0, W]) */
+/* Chebyshev.interpolate(lambda x: corner_gap_m(pair, clip(x, 0, None), side), deg, domain=[0, W]): the
+ * shared interpolant (contact.py takes the same coefficients through the kernel's library) */
 static void cheb_interpolate_corner_gap(const gg_pair *p, int side, int deg, double W, double *coef) {
-    double x[64], y[64], v_prev[64], v_cur[64], off = (1.0 * 0.0 - (-1.0) * W) / 2.0, scl = (W - 0.0) / 2.0;
-    int order = deg + 1, i, k;
-    for (k = 0; k < order; k++) { /* chebpts1: sin(0.5 pi / n * (-n + 1 + 2 k)) */
-        double d;
-        x[k] = sin(0.5 * PI / (double)order * (double)(-order + 1 + 2 * k));
-        d = off + scl * x[k];
-        y[k] = gt_corner_gap_m(p, d > 0.0 ? d : 0.0, side);
-    }
-    /* c = chebvander(x, deg).T @ y, the rows by the forward recursion v_i = v_{i-1} 2x - v_{i-2} */
-    for (i = 0; i <= deg; i++) {
-        double s = 0.0;
-        for (k = 0; k < order; k++) {
-            double v;
-            if (i == 0)
-                v = x[k] * 0 + 1;
-            else if (i == 1)
-                v = x[k];
-            else
-                v = v_cur[k] * (2 * x[k]) - v_prev[k];
-            if (i >= 1) v_prev[k] = i == 1 ? 1.0 : v_cur[k];
-            v_cur[k] = v;
-            s += v * y[k];
-        }
-        coef[i] = s;
-    }
-    coef[0] /= (double)order;
-    for (i = 1; i <= deg; i++) coef[i] /= 0.5 * (double)order;
+    ge_mesh_line m = mesh_line(p);
+    ge_corner_gap_series(&m, side, deg, W, coef); /* deg is GT_GAP_DEG or GT_CORNER_DEG: in range */
 }
 
 /* chebval (Clenshaw) at window coordinate t */

@@ -10,7 +10,7 @@
 set -euo pipefail
 HERE=$(cd "$(dirname "$0")" && pwd)
 # the stamp: SHA-256 of the sources in kernel.STAMPED_SOURCES' order (kernel.source_sha256)
-SOURCES="step_kernel.h step_kernel.c expm.h expm.c system_matrices.h exact_step.h exact_step.c eigen.h eigen.c linsolve.h linsolve.c"
+SOURCES="step_kernel.h step_kernel.c expm.h expm.c system_matrices.h exact_step.h exact_step.c eigen.h eigen.c linsolve.h linsolve.c corner_gap.h corner_gap.c"
 SHA=$(cd "$HERE" && cat $SOURCES | sha256sum | cut -d' ' -f1)
 C_SOURCES=$(for f in $SOURCES; do case $f in *.c) echo "$HERE/$f";; esac; done)
 # -ffp-contract=off: no fused multiply-adds, so the scalar arithmetic is bit-identical to Python's

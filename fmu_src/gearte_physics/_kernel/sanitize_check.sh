@@ -25,7 +25,7 @@ trap 'rm -rf "$TMP"' EXIT
 mkdir "$TMP/gearte_physics"
 (cd "$PKG" && tar --exclude=__pycache__ -cf - .) | (cd "$TMP/gearte_physics" && tar -xf -)
 # the stamp: SHA-256 of the sources in kernel.STAMPED_SOURCES' order (kernel.source_sha256)
-SOURCES="step_kernel.h step_kernel.c expm.h expm.c system_matrices.h exact_step.h exact_step.c eigen.h eigen.c linsolve.h linsolve.c"
+SOURCES="step_kernel.h step_kernel.c expm.h expm.c system_matrices.h exact_step.h exact_step.c eigen.h eigen.c linsolve.h linsolve.c corner_gap.h corner_gap.c"
 SHA=$(cd "$HERE" && cat $SOURCES | sha256sum | cut -d' ' -f1)
 C_SOURCES=$(for f in $SOURCES; do case $f in *.c) echo "$HERE/$f";; esac; done)
 # the product's flags (-ffp-contract=off) plus the sanitizers; stamped like the product so it loads
