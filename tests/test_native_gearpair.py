@@ -9,7 +9,9 @@ so the runs are expected equal. Each output must agree within 1e-9 of its RMS ov
 build's aim). The bound does not hide rounding noise: a single ulp changed anywhere parts the runs by
 2e-8 .. 4.5e-7 of the RMS in the accelerations within 1 s (measured with a 1-ulp change of the Python's
 tables; the accelerations' RMS is a small difference of large bearing and mesh forces), so 1e-9 holds
-only where both builds do the same arithmetic. TE RMS within 0.1 % always. Where a regime amplifies
+only where both builds do the same arithmetic; the native FMU builds its model in C (pair_model.c) to the
+Python's bits, manufacturing errors and a broken tooth included (tests/test_native_pair_model.py), so the
+FMUs are held to it too. TE RMS within 0.1 % always. Where a regime amplifies
 rounding into another trajectory (rattle at 0.3 N.m with grade-7 errors: an 8-ulp change of the Python's
 own tables and start state parts its TE by more than 1 % of its RMS) the comparison is statistical
 (test_rattle_is_statistical). A failure names the first step and output beyond the bound.
@@ -377,9 +379,9 @@ def fmu_parameters(fault, grade, housing, **kw):
 
 def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.0):
     """The native FMU against the pythonfmu FMU over `seconds` at 1e-4 s (the bound of the module
-    docstring: 1e-9 of each output's RMS; a rattle regime statistically; with grade > 0 errors or a broken
-    tooth, whose model parts the native FMU builds in C equal to rounding, 4 x the Python's own 8-ulp
-    parting). True if compared,
+    docstring: 1e-9 of each output's RMS, with manufacturing errors and a broken tooth too: the native
+    FMU's model, built in C by pair_model.c, is the Python's to the bit, tests/test_native_pair_model.py;
+    a rattle regime statistically). True if compared,
     False if the native FMU refuses the parameters at exitInitializationMode as not native (with a
     message saying so)."""
     p, params = make_params(fault, grade, housing)
@@ -414,16 +416,6 @@ def compare_fmus(fmus, fault="healthy", grade=0, housing=0, tau=10.0, seconds=1.
         if spread is not None:      # a rattle regime: statistics only (compare())
             assert abs(_te_rms(got, cols) - _te_rms(rows, cols)) <= 3.0 * spread + 1e-3 * _te_rms(rows, cols), parameters
             return True
-        if grade > 0 or fault == "broken":
-            # the native FMU builds its model in C (pair_model.c): the manufacturing error table (grade > 0)
-            # and a broken tooth's gap angles (Brent's root, 1.6e-15 rad) equal the Python's within rounding,
-            # not bit for bit (tests/test_native_specimens.py, test_native_pair_model.py), so here the bound
-            # is 4 x the Python's own parting after an 8-ulp change of its tables and start state (the
-            # larger of two draws)
-            for seed in (20, 21):
-                ref = python_with_ulp_tables(params, OMEGA0, tau, tl, rows.shape[0] - 1, seed)
-                bound = np.maximum(bound, 4.0 * np.abs(ref[:, cols] - rows).max(axis=0))
-            bad = np.abs(got - rows) > bound[None, :]
     if bad.any():
         k = int(np.flatnonzero(bad.any(axis=1))[0])
         j = int(np.flatnonzero(bad[k])[0])
@@ -438,6 +430,13 @@ def test_native_fmu_equals_pythonfmu_grade0(gearpair_fmus, fault, housing):
     """fmpy runs both GearPair.fmu builds 1 s at 1e-4 s: healthy and cracked at grade 0, housing off,
     two-way and one-way."""
     assert compare_fmus(gearpair_fmus, fault, 0, housing)
+
+
+def test_native_fmu_equals_pythonfmu_with_errors_and_a_broken_tooth(gearpair_fmus):
+    """Grade-7 manufacturing errors on a broken tooth, 10 N.m, 0.3 s: the error table, the corner and gap
+    tables and the gap's kink angle are built in C by the native FMU and by the Python in the pythonfmu
+    one, to the same bits (shared corner_gap.c, pair_errors.c's operations), so 1e-9 of the RMS holds."""
+    assert compare_fmus(gearpair_fmus, "broken", 7, 0, 10.0, seconds=0.3)
 
 
 @pytest.mark.slow

@@ -27,9 +27,9 @@ observed 7e-16), and on its own libm calls (tan, the stiffness's trigonometry). 
   largest error), the corner tables within tests/test_native_gaps.py's (1e-15 m, Markov's inequality for
   the derivatives).
 
-Observed: the node grid bit-identical but next to a broken tooth's kink phi_x (Brent's root, 1.6e-15 rad),
-the slot stiffnesses within 5e-16 relative (the C stiffness's own last bits, 2e-7 N/m of 4e8), the
-matrices bit-identical, the error table within 7e-11 relative of its small coefficients.
+Observed: the node grid, a broken tooth's kink phi_x, the slot stiffnesses, the matrices, the error table
+and the corner and gap tables bit-identical (the corner gap's interpolant is one C code,
+_kernel/corner_gap.c; the error table's inverse the same elimination in both).
 
 Refusals: the C's message equals the Python setup's text for a hostile
 list of values (out of range, NaN, combinations the geometry, the fault grammar, the tip relief or the

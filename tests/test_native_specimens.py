@@ -16,8 +16,9 @@ What is bit-identical and what is equal to rounding, and why:
   1e-11 of their largest magnitude (observed on this machine: bit-identical in 160 draws, as were
   the form coefficients: glibc's sin/cos gave numpy's bits here);
 - the pair-error table interpolates e_j at four Chebyshev nodes per cycle through the inverse of the
-  4 x 4 Vandermonde matrix V of the nodes u (rad; LAPACK in the Python, Gauss-Jordan here), so each
-  build's inverse is off the exact one by up to cond(V) eps relative; in the normalised angle u / P a
+  4 x 4 Vandermonde matrix V of the nodes u (rad; the same Gauss-Jordan elimination in both builds,
+  pair_errors._vandermonde_inverse, so observed bit-identical; the bound below allows any backward-stable
+  inverse: each is off the exact one by up to cond(V) eps relative); in the normalised angle u / P a
   coefficient ``coef_i P^i`` is a combination of the four node values with weights whose sum is at
   most 63 (the inverse on the nodes in [0, 1]): the builds agree within 2 cond(V) eps 63 of the
   table's largest |e| (cond(V) = 1.4e3 for table2, 2.3e4 for the rig; observed 2.4e-13).
