@@ -41,7 +41,9 @@ import ast
 import contextlib
 import dataclasses
 import difflib
+import hashlib
 import importlib
+import io
 import itertools
 import logging
 import math
@@ -966,11 +968,11 @@ def fmu_guids(fmu_dir: str | os.PathLike | None) -> dict[str, str]:
     out: dict[str, str] = {}
     if fmu_dir is None or not Path(fmu_dir).is_dir():
         return out
-    for f in _run_fmus(fmu_dir):
+    for stem, data in _run_fmu_bytes(fmu_dir):
         with contextlib.suppress(Exception):
-            with zipfile.ZipFile(f) as z:
+            with zipfile.ZipFile(io.BytesIO(data)) as z:
                 root = ET.fromstring(z.read("modelDescription.xml"))
-            out[root.get("modelName") or f.stem] = root.get("guid", "")
+            out[root.get("modelName") or stem] = root.get("guid", "")
     return out
 
 
@@ -980,7 +982,26 @@ def fmu_checksums(fmu_dir: str | os.PathLike | None) -> dict[str, str]:
     the same version built twice (the cache, ``build-fmu --out``, another machine) has the same."""
     if fmu_dir is None or not Path(fmu_dir).is_dir():
         return {}
-    return {f.stem: ds.sha256_file(f) for f in _run_fmus(fmu_dir) if f.is_file()}
+    return {stem: hashlib.sha256(data).hexdigest() for stem, data in _run_fmu_bytes(fmu_dir)}
+
+
+def _run_fmu_bytes(fmu_dir: str | os.PathLike) -> list[tuple[str, bytes]]:
+    """(stem, bytes) of the FMUs a batch over `fmu_dir` runs: the loose `.fmu` files (:func:`_run_fmus`),
+    or, in a folder that holds only ``GearRig.ssp``, the FMUs that SSP carries (the same bytes as the
+    loose files of a build folder), so that a resume can tell other FMUs either way."""
+    from cosim.ssp import SSP_NAME
+
+    loose = [f for f in _run_fmus(fmu_dir) if f.is_file()]
+    if loose:
+        return [(f.stem, f.read_bytes()) for f in loose]
+    ssp = Path(fmu_dir) / SSP_NAME
+    out = []
+    with contextlib.suppress(OSError, zipfile.BadZipFile):
+        with zipfile.ZipFile(ssp) as z:
+            for n in sorted(z.namelist()):
+                if n.startswith("resources/") and n.endswith(".fmu"):
+                    out.append((Path(n).stem, z.read(n)))
+    return out
 
 
 def _run_fmus(fmu_dir: str | os.PathLike) -> list[Path]:

@@ -194,3 +194,19 @@ def test_a_resume_that_names_no_build_runs_the_build_that_made_the_dataset(nativ
     assert (r.n_kept, r.n_done) == (1, 1) and _manifest(out)["fmu_build"] == "pythonfmu"   # kept, not rerun
     r = batch.run_batch(grid, tmp_path / "new", processes=False, progress=False)
     assert r.n_done == 1 and _manifest(tmp_path / "new")["fmu_build"] == fmus.DEFAULT_FMU_BUILD
+
+
+def test_a_folder_holding_only_the_ssp_records_the_fmus_it_carries(native_dir, tmp_path):
+    """The FMUs a batch runs from a folder holding only GearRig.ssp are the ones the SSP carries: their
+    checksums and GUIDs are recorded (equal to the loose files' of the build folder), so a resume from
+    there tells other FMUs apart as from a full folder."""
+    only = tmp_path / "ssp-only"
+    only.mkdir()
+    shutil.copy2(native_dir / "GearRig.ssp", only / "GearRig.ssp")
+    assert batch.fmu_checksums(only) == batch.fmu_checksums(native_dir) != {}
+    assert batch.fmu_guids(only) == batch.fmu_guids(native_dir) != {}
+    out = tmp_path / "ds"
+    r = batch.run_batch(batch.expand_grid(GRID), out, fmu_dir=only, processes=False, progress=False)
+    assert r.n_done == 1 and _manifest(out)["fmu_sha256"] == batch.fmu_checksums(native_dir)
+    r = batch.run_batch(batch.expand_grid(GRID), out, fmu_dir=native_dir, processes=False, progress=False)
+    assert r.n_kept == 1                                   # the same FMUs, from the full folder
