@@ -5,31 +5,9 @@
 #include <string.h>
 
 #include "mesh_model.h"
+#include "../../gearte_physics/_kernel/exact_step.h"
 
 #define AT(m, i, j) ((m)[(size_t)(i) * (size_t)n + (size_t)(j)])
-
-double gm_np_sum(const double *v, size_t n, size_t stride) {
-    size_t i;
-    if (n < 8) {
-        double r = 0.0;
-        for (i = 0; i < n; i++) r += v[i * stride];
-        return r;
-    }
-    if (n <= 128) {
-        double r[8], res;
-        size_t j;
-        for (j = 0; j < 8; j++) r[j] = v[j * stride];
-        for (i = 8; i < n - (n % 8); i += 8)
-            for (j = 0; j < 8; j++) r[j] += v[(i + j) * stride];
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; i++) res += v[i * stride];
-        return res;
-    } else {
-        size_t n2 = n / 2;
-        n2 -= n2 % 8;
-        return gm_np_sum(v, n2, stride) + gm_np_sum(v + n2 * stride, n - n2, stride);
-    }
-}
 
 /* the pairwise sum of the row sums k_pair[r][0] + k_pair[r][1], as np.sum over a (rows, 2) array's
  * rows then over the rows (blocks of the row sums, formed on the fly, in numpy's grouping) */
@@ -126,9 +104,9 @@ static void balance_scale(const double *absM, int n, int w0, int n_obs, double *
         for (i = w0; i < w0 + n_obs; i++) {
             double col, row, f;
             for (j = 0; j < n; j++) tmp[j] = AT(absM, j, i) / s[j];
-            col = gm_np_sum(tmp, (size_t)n, 1) * s[i] - AT(absM, i, i);
+            col = ge_np_sum(tmp, (size_t)n, 1) * s[i] - AT(absM, i, i);
             for (j = 0; j < n; j++) tmp[j] = AT(absM, i, j) * s[j];
-            row = gm_np_sum(tmp, (size_t)n, 1) / s[i] - AT(absM, i, i);
+            row = ge_np_sum(tmp, (size_t)n, 1) / s[i] - AT(absM, i, i);
             if (col <= 0.0 || row <= 0.0) continue;
             /* Python's round(): half to even, as nearbyint in the default rounding mode */
             f = ldexp(1.0, (int)nearbyint(0.5 * log2(row / col)));

@@ -53,7 +53,5 @@ int gm_build(const GmParams *p, GmMatrices *out, double *work, char *msg, size_t
  * numpy's mean (pairwise sum / rows) */
 double gm_k_mean(const double *k_pair, size_t rows);
 
-/* numpy's pairwise sum (np.sum) of n values at stride `stride` */
-double gm_np_sum(const double *v, size_t n, size_t stride);
 
 #endif

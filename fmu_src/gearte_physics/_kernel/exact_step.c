@@ -7,8 +7,7 @@
 #include "eigen.h"
 #include "exact_step.h"
 
-/* numpy's pairwise sum of n values at stride `stride` */
-static double np_sum_strided(const double *v, size_t n, size_t stride) {
+double ge_np_sum(const double *v, size_t n, size_t stride) {
     size_t i;
     if (n < 8) {
         double r = 0.0;
@@ -27,7 +26,7 @@ static double np_sum_strided(const double *v, size_t n, size_t stride) {
     } else {
         size_t n2 = n / 2;
         n2 -= n2 % 8;
-        return np_sum_strided(v, n2, stride) + np_sum_strided(v + n2 * stride, n - n2, stride);
+        return ge_np_sum(v, n2, stride) + ge_np_sum(v + n2 * stride, n - n2, stride);
     }
 }
 
@@ -40,7 +39,7 @@ void ge_balance_pow2(const double *m0, int n, int max_sweeps, double *d, double 
     for (sweep = 0; sweep < max_sweeps; sweep++) {
         int done = 1;
         for (i = 0; i < n; i++) {
-            double c = np_sum_strided(m + i, (size_t)n, (size_t)n), r = np_sum_strided(m + (size_t)i * n, (size_t)n, 1);
+            double c = ge_np_sum(m + i, (size_t)n, (size_t)n), r = ge_np_sum(m + (size_t)i * n, (size_t)n, 1);
             double f = 1.0, total;
             if (c == 0.0 || r == 0.0) continue;
             total = c + r;

@@ -18,6 +18,8 @@
 
 #define GE_N_LEVELS 7 /* exact_step.N_LEVELS: table durations h/2 ... h/64 */
 
+/* numpy's pairwise sum (np.sum) of n values at stride `stride`: the same additions in the same order */
+double ge_np_sum(const double *v, size_t n, size_t stride);
 /* balance_pow2: d[0..n) (powers of two) balancing |M| (row major n x n) */
 void ge_balance_pow2(const double *m, int n, int max_sweeps, double *d, double *work);
 
