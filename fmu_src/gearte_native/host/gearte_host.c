@@ -43,16 +43,6 @@ static const char SOURCE_SHA256[] = GEARTE_SOURCE_SHA256;
 #define MAX_ITEMS 256
 #define PATH_SIZE 4096
 
-typedef fmi2Component (*Instantiate_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
-                                       const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
-typedef void (*FreeInstance_t)(fmi2Component);
-typedef fmi2Status (*SetupExperiment_t)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real);
-typedef fmi2Status (*Lifecycle_t)(fmi2Component);
-typedef fmi2Status (*SetReal_t)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
-typedef fmi2Status (*SetInteger_t)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[]);
-typedef fmi2Status (*GetReal_t)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*DoStep_t)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
-
 static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
                    fmi2String message, ...) {
     va_list ap;
@@ -71,8 +61,6 @@ static void *load(const char *path) {
     return dlopen(path, RTLD_NOW | RTLD_LOCAL);
 #endif
 }
-
-typedef void (*function_t)(void);
 
 /* a function of the library (copied bit for bit: ISO C has no object-to-function pointer cast) */
 static function_t symbol(void *lib, const char *name) {
