@@ -140,20 +140,35 @@ def _taylor_bound(qA, M, n):
     return np.array(out)
 
 
-def test_blocks_equal_the_python_within_their_rounding(lib, case):
-    name, mm, t, info, scale, msg, rc, coef, mats, keep, direction = case
+def _C_blocks(lib, case, t):
+    """A function of a block g of Tables ``t``: the Python's tables of g built (``t.ensure``), and the
+    C's (``ge_tables_block`` on the case's matrices and coefficients) as ``(a, b, A, R_start, R_end,
+    T_stack, Phi)``: the block's node range and the C's arrays, indexed like the Python's."""
+    _name, mm, _t, info, _scale, _msg, _rc, coef, mats, _keep, direction = case
     n, N, nn = mm.n, len(t.K), mm.n * mm.n
     A = np.zeros((N, n, n))
     Phi = [np.zeros((N, n, n)) for _ in range(N_LEVELS)]
     ptrs = (f64p * N_LEVELS)(*[_p(P) for P in Phi])
     T_stack = np.zeros((N, max(info.nt, 1), n, n))
-    for g in t.blocks[:3]:
+
+    def block(g):
         t.ensure(g)
         a, b = t.off[g], t.off[g] + t.m[g] + 1
         Rs, Re = np.zeros((NB, n, n)), np.zeros((NB, n, n))
         lib.ge_tables_block(ctypes.byref(mats), ctypes.byref(info), *(_p(c) for c in coef), direction, a, b,
                             _p(A), _p(Rs), _p(Re), _p(T_stack) if info.nt else None, ptrs,
                             _p(np.zeros(6 * (b - a) * nn + 3 * nn)))
+        return a, b, A, Rs, Re, T_stack, Phi
+
+    return block
+
+
+def test_blocks_equal_the_python_within_their_rounding(lib, case):
+    name, mm, t, info, scale, msg, rc, coef, mats, keep, direction = case
+    n = mm.n
+    blocks = _C_blocks(lib, case, t)
+    for g in t.blocks[:3]:
+        a, b, A, Rs, Re, T_stack, Phi = blocks(g)
         assert np.array_equal(A[a:b], t.A[a:b]), (name, g)
         for got, node, ref in ((Rs, a, t.R_start[g]), (Re, b - 1, t.R_end[g])):
             ref = ref.reshape(NB, n, n)
@@ -235,18 +250,10 @@ def test_tables_take_the_c_core_where_the_kernel_is_loaded(lib, case):
     assert t._core is not None, name
     assert np.array_equal(t.state_scale, scale) and t.omega_max == info.omega_max, name
     assert t.taylor_ok == bool(info.taylor_ok) and t._nt == info.nt and t.single_exponential == bool(info.same)
-    n, N, nn = mm.n, len(t.K), mm.n * mm.n
-    A = np.zeros((N, n, n))
-    Phi = [np.zeros((N, n, n)) for _ in range(N_LEVELS)]
-    ptrs = (f64p * N_LEVELS)(*[_p(P) for P in Phi])
-    T_stack = np.zeros((N, max(info.nt, 1), n, n))
+    n = mm.n
+    blocks = _C_blocks(lib, case, t)
     for g in t.blocks[:2]:
-        t.ensure(g)
-        a, b = t.off[g], t.off[g] + t.m[g] + 1
-        Rs, Re = np.zeros((NB, n, n)), np.zeros((NB, n, n))
-        lib.ge_tables_block(ctypes.byref(mats), ctypes.byref(info), *(_p(c) for c in coef), direction, a, b,
-                            _p(A), _p(Rs), _p(Re), _p(T_stack) if info.nt else None, ptrs,
-                            _p(np.zeros(6 * (b - a) * nn + 3 * nn)))
+        a, b, A, Rs, Re, T_stack, Phi = blocks(g)
         assert np.array_equal(A[a:b], t.A[a:b]), (name, g)
         assert np.array_equal(Rs.reshape(NB * n, n), t.R_start[g]) and np.array_equal(Re.reshape(NB * n, n), t.R_end[g])
         if info.nt:
