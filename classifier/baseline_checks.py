@@ -43,6 +43,7 @@ from cosim import dataset as cds
 
 from classifier import unseen_gear
 from classifier.unseen_gear import MIN_PINION_NUMBER
+from classifier.provenance import made_with, made_with_text
 
 NAME = "baseline-checks"
 REMOUNT_CLASSES = ("healthy", "crack", "pitting", "broken", "double-crack")
@@ -335,7 +336,7 @@ def run_baseline_checks(out: str | Path, quick: bool = False, draw_seed: int | N
            "channels": CHANNELS, "false_alarm_rate": FALSE_ALARM_RATE, "calibration_rates": list(CALIBRATION_RATES),
            "far_methods": list(FAR_METHODS), "remount_methods": REMOUNT_TEXT,
            "simulator": scenario or "cosim.rig:simulate_rig (gear-cosim batch default)",
-           "physics": physics_record(dirs[0]), "datasets": [str(d) for d in dirs],
+           "made_with": made_with(dirs), "datasets": [str(d) for d in dirs],
            "false_alarms": far, "remount": remount,
            "seconds": {"data": round(t_data, 1), "total": round(total, 1), "simulation_sum": round(sim_sum, 1)},
            "workers": workers, "cpu_count": os.cpu_count()}
@@ -343,20 +344,6 @@ def run_baseline_checks(out: str | Path, quick: bool = False, draw_seed: int | N
     write_report(doc, out, figures=figures)
     log(f"{NAME}: wrote {out / 'report.md'} ({total:.0f} s)")
     return doc
-
-
-def physics_record(data_dir: str | Path) -> dict:
-    """What physics made a dataset: the FMUs' GUIDs (derived from their sources) from its manifest,
-    and the source tree's git commit when run from a checkout (None otherwise)."""
-    import subprocess
-
-    guids = cds.read_manifest(data_dir).get("fmu_guids") or {}
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).resolve().parent, timeout=10).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
-    return {"fmu_guids": guids, "source_commit": commit}
 
 
 # --------------------------------------------------------------------------- report
@@ -417,12 +404,10 @@ def reading(doc: dict) -> list[str]:
 def write_report(doc: dict, out: str | Path, figures: bool = True) -> None:
     out = Path(out)
     plan, sec = doc["plan"], doc["seconds"]
-    ph = doc["physics"]
     L = [f"# The baseline's stated false-alarm rate, and remounting{' (quick run: not for comparison)' if doc['quick'] else ''}",
          "", f"Command: `{doc['command']}`  ",
-         f"Simulator: {doc['simulator']}; GearPair FMU {ph['fmu_guids'].get('GearPair', '?')}"
-         f" (source {ph['source_commit'] or 'not a checkout'}); draw seed {doc['draw_seed']} (pinions drawn at "
-         f"random, numbers >= {MIN_PINION_NUMBER}).", "",
+         f"Simulator: {doc['simulator']}; draw seed {doc['draw_seed']} (pinions drawn at "
+         f"random, numbers >= {MIN_PINION_NUMBER}).", "", made_with_text(doc.get("made_with")), "",
          f"Cost from nothing: simulation {sec['simulation_sum'] / 60:.1f} min of scenario run time on "
          f"{doc['workers']} worker(s), a {doc['cpu_count']}-core machine; this invocation {sec['total'] / 60:.1f} min.", "",
          f"Grade {plan['grade']}, {plan['load_Nm'] + cds.default_residual_drag_Nm():g} N·m ({plan['load_Nm']:g} N·m + the "

@@ -67,6 +67,7 @@ import numpy as np
 
 from classifier.data import DataConfig, Dataset, load_dataset, prepare
 from classifier.metrics import classification_report, summarise
+from classifier.provenance import made_with
 from classifier.paper import SEED_RESULTS, order_classes, seed_accuracy
 from classifier.signals import REFERENCE_SPEED_RPM, get_signal
 # torch-backed modules (pipeline, train) are imported where used: `gear-classify --help` stays light
@@ -609,6 +610,7 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
                     "scenario_ids": [s.id for s in ds.scenarios],
                     "simulator": (scenario or "cosim.rig:simulate_rig (gear-cosim batch default)")
                     if generated else "given with --data"},
+        "made_with": made_with([data_dir]),
         "seed_results": SEED_RESULTS.get(exp.seed_name, {}),
         "seed_table": exp.seed_name,
         "needs_fmu": list(NEEDS.get(exp.name, ())),

@@ -54,6 +54,7 @@ from classifier.unseen_gear import MIN_PINION_NUMBER
 from classifier.baseline import BaselineDetector, pooled_log_scale
 from classifier.baseline_checks import CHANNELS, recording_tsas, tooth_ratio
 from classifier.pod import clopper_pearson, fit_ahat_vs_a, fit_hit_miss
+from classifier.provenance import made_with, made_with_text
 
 NAME = "pod"
 FALSE_ALARM_RATE = 0.01
@@ -326,7 +327,6 @@ def run_pod(out: str | Path, quick: bool = False, draw_seed: int | None = None,
     plan's order, each its own dataset (a rerun resumes). `simulate=False` (`--data DIR`): analyse
     the datasets under `data_out` as they are (a run stopped by its CPU budget: the loads, pinions
     and sizes recorded; the report lists what was not run)."""
-    from classifier.baseline_checks import physics_record
     from classifier.experiments import generate_dataset
 
     plan = QUICK if quick else FULL
@@ -359,7 +359,7 @@ def run_pod(out: str | Path, quick: bool = False, draw_seed: int | None = None,
                 "false_alarm_rate": FALSE_ALARM_RATE, "noise_floor_quantile": NOISE_FLOOR_QUANTILE,
                 "crack_path_mm": rig_crack_path_mm(), "size_unit": SIZE_UNIT,
                 "simulator": scenario or "cosim.rig:simulate_rig (gear-cosim batch default)",
-                "physics": physics_record(dirs[0]), "conditions": conds,
+                "made_with": made_with(dirs), "conditions": conds,
                 "seconds": {"total": round(time.perf_counter() - t0, 1), "simulation_sum": round(sim_sum, 1)},
                 "workers": workers, "cpu_count": os.cpu_count()}
 
@@ -529,16 +529,15 @@ def reading(doc: dict) -> list[str]:
 
 def write_report(doc: dict, out: str | Path, figures: bool = True) -> None:
     out = Path(out)
-    plan, sec, ph = doc["plan"], doc["seconds"], doc["physics"]
+    plan, sec = doc["plan"], doc["seconds"]
     n = plan["n_pinions"]
     crack, pits = _sizes_of(doc, "crack"), _sizes_of(doc, "pits")
     pit_text = ", ".join(f"{s['a']:g} mm² × {s['depth_mm']:g} mm deep" for s in pits)
     rig_pits = " (the last: the rig's pitting)" if pits and pits[-1]["a"] == 20.0 and pits[-1]["depth_mm"] == 1.0 else ""
     L = [f"# Probability of detection against fault size{' (quick run: not for comparison)' if doc['quick'] else ''}",
          "", f"Command: `{doc['command']}`  ",
-         f"Simulator: {doc['simulator']}; GearPair FMU {ph['fmu_guids'].get('GearPair', '?')} (source "
-         f"{ph['source_commit'] or 'not a checkout'}); draw seed {doc['draw_seed']} (pinions drawn at random, numbers "
-         f">= {MIN_PINION_NUMBER}).", "",
+         f"Simulator: {doc['simulator']}; draw seed {doc['draw_seed']} (pinions drawn at random, numbers "
+         f">= {MIN_PINION_NUMBER}).", "", made_with_text(doc.get("made_with")), "",
          f"Cost from nothing: simulation {sec['simulation_sum'] / 60:.1f} min of scenario run time on {doc['workers']} "
          f"worker(s), a {doc['cpu_count']}-core machine; this invocation {sec['total'] / 60:.1f} min.", "",
          *([f"**Partial run** (stopped by its CPU budget): " + "; ".join(

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from classifier.metrics import fmt_pm
+from classifier.provenance import made_with_text
 
 SPLIT_TEXT = {
     "paper": "`paper` split (windows every 100 samples, shuffled, 5:3:2: overlapping windows in train and test)",
@@ -334,6 +335,8 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> Path:
              f"(dataset {doc['seconds']['data']:.0f} s) with {doc.get('jobs', 1)} job(s) of {doc.get('torch_threads')} torch thread(s). "
              f"Numbers: test-split accuracy in %, mean ± standard deviation over "
              f"{spec['repeats']} seed(s); the paper's numbers (Wang et al. 2025) beside ours.")
+    L.append("")
+    L.append(made_with_text(doc.get("made_with")))
     L.append("")
     L.append("## Accuracy: ours beside the paper's")
     L.append("")

@@ -52,6 +52,7 @@ from classifier import indicators as ind
 from classifier.baseline import (BaselineDetector, detection_statistic, pooled_log_scale, remove_shaft_orders,
                                  repeat_statistics, residual_against_baseline)
 from classifier.data import load_dataset
+from classifier.provenance import made_with, made_with_text
 from classifier.signals import extract
 
 NAME = "unseen-gear"
@@ -603,7 +604,7 @@ def run_unseen_gear(out: str | Path, quick: bool = False, draw_seed: int | None 
         "plan": plan.to_dict(), "classes": list(CLASSES), "channels": CHANNELS, "features": list(FEATURES),
         "methods": METHOD_TEXT, "false_alarm_rate": FALSE_ALARM_RATE,
         "simulator": scenario or "cosim.rig:simulate_rig (gear-cosim batch default)",
-        "conditions": results, "learning_curve": {"condition": first.label, "curve": curve},
+        "made_with": made_with(dirs), "conditions": results, "learning_curve": {"condition": first.label, "curve": curve},
         "seconds": {"data": round(t_data, 1), "total": round(total, 1),
                     # what the results cost from nothing (a rerun reuses finished scenarios and CNNs):
                     # the scenarios' own run times and the CNNs' training times, summed
@@ -682,7 +683,10 @@ def confirm_broken(out: str | Path, draw_seed: int | None = None, n_pinions: int
            "condition": "grade 7, 10.3 N·m (10 N·m + 0.3 drag), 600 rpm", "duration_s": plan.duration_s,
            "baseline_seeds": list(plan.baseline_seeds), "false_alarm_rate": FALSE_ALARM_RATE,
            "simulator": scenario or "cosim.rig:simulate_rig (gear-cosim batch default)",
-           "results": res, "clipped": clipped, "seconds": round(time.perf_counter() - t0, 1)}
+           "made_with": made_with([d]), "results": res, "clipped": clipped,
+           "seconds": round(time.perf_counter() - t0, 1),
+           # what the confirmation cost from nothing: its scenarios' own run times, summed
+           "simulation_sum": round(sum(float(e.get("wall_s") or 0.0) for e in cds.read_manifest(d)["scenarios"]), 1)}
     (out / "confirmation.json").write_text(json.dumps(doc, indent=1) + "\n")
     return doc
 
@@ -770,7 +774,8 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> None:
     out = Path(out)
     L = [f"# Diagnosis on an unseen gear{' (quick run: not for comparison)' if doc['quick'] else ''}", "",
          f"Command: `{doc['command']}`  ", f"Simulator: {doc['simulator']}; draw seed {doc['draw_seed']} "
-         f"(test pinions drawn at random, numbers >= {MIN_PINION_NUMBER}).", "", _cost_text(doc), "",
+         f"(test pinions drawn at random, numbers >= {MIN_PINION_NUMBER}).", "", made_with_text(doc.get("made_with")), "",
+         _cost_text(doc), "",
          "Every pinion carries every class (the same gear healthy and with each fault, in its own mounting) "
          "and has healthy repeats (other seeds: other run-to-run draws) as its baseline. Detection: AUC of "
          "healthy against the fault over the test pinions, 95 % interval by bootstrap over pinions. "

@@ -1,0 +1,66 @@
+"""What made a results page: one record (for results.json) and one sentence (for report.md).
+
+Every experiment writes `made_with(dirs)` of the datasets its numbers come from into its results
+document as ``made_with`` and puts `made_with_text` of it at the top of its report, so a page says
+which version and source of gearte, which FMU build and FMUs (their GUIDs, which change with the
+physics they carry) and whether the run-to-run scatter was on.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+from cosim import dataset as cds
+
+
+def source_commit() -> str | None:
+    """The checkout's git commit (short), with ``+changes`` when the tracked sources differ from it;
+    None when not run from a checkout (a wheel)."""
+    here = Path(__file__).resolve().parent
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=here, timeout=10).stdout.strip()
+        if not commit:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "fmu_src", "cosim",
+                                "classifier", "gearte"], capture_output=True, text=True, cwd=here.parent,
+                               timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit + ("+changes" if dirty else "")
+
+
+def made_with(data_dirs) -> dict:
+    """What made the recordings in `data_dirs` (dataset folders): from their manifests the gearte
+    version, the FMU build(s) and the FMUs' GUIDs, from their finished scenarios whether the run-to-run
+    scatter was on (``"on"``, ``"off"`` or ``"mixed"``), and the source commit of this checkout."""
+    versions, builds, scatter = set(), set(), set()
+    guids: dict[str, set[str]] = {}
+    n = 0
+    for d in data_dirs:
+        m = cds.read_manifest(d)
+        if m.get("project_version"):
+            versions.add(str(m["project_version"]))
+        builds.add(str(m.get("fmu_build") or "pythonfmu"))
+        for name, g in (m.get("fmu_guids") or {}).items():
+            guids.setdefault(name, set()).add(str(g))
+        for e in m.get("scenarios", []):
+            if e.get("status") == "done":
+                n += 1
+                scatter.add(bool((e.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
+    return {"gearte_version": ", ".join(sorted(versions)) or None, "source_commit": source_commit(),
+            "fmu_build": ", ".join(sorted(builds)) or None,
+            "fmu_guids": {k: sorted(v) for k, v in sorted(guids.items())},
+            "run_scatter": "mixed" if len(scatter) > 1 else ("on" if scatter == {True} else "off"),
+            "n_recordings": n}
+
+
+def made_with_text(rec: dict | None) -> str:
+    """One sentence of `made_with`'s record for a report's head."""
+    if not rec:
+        return "Made with: not recorded (a results document older than this record)."
+    gp = ", ".join(rec["fmu_guids"].get("GearPair", [])) or "?"
+    return (f"Made with gearte {rec['gearte_version'] or '?'} (source {rec['source_commit'] or 'not a checkout'}), "
+            f"the {rec['fmu_build']} FMUs (GearPair FMU {gp}), run-to-run scatter {rec['run_scatter']}; "
+            f"{rec['n_recordings']} recordings.")
