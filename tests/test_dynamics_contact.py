@@ -148,6 +148,123 @@ def test_bearing_sweep_runs_with_finite_outputs(kb, cb):
     assert all(np.all(np.isfinite(out[k])) for k in OUTPUT_NAMES)
 
 
+# ---- overdamped bearing modes at a segment crossing --------------------------------------------------
+#: 1 g masses on 1e7 N s/m bearings (the FMU's range ends): real modes of -c/m = -1e10 1/s. A contact
+#: event inside the piece that crosses a segment boundary changes the speed, the Newton correction of
+#: the crossing comes out negative (-54 ns for table2, grade 7, specimens 12), and a step back over
+#: such a mode is exp(537): it overflowed to NaN ("cannot convert float NaN to integer").
+OVERDAMPED = dict(mass_pinion_kg=1e-3, mass_gear_kg=1e-3, bearing_damping_Ns_per_m=1e7)
+
+
+def _count_replays(monkeypatch):
+    """A list that grows by one at every forward re-propagation of a crossing piece over stiff modes."""
+    from gearte_physics import stepping
+    calls = []
+    restore = stepping.Stepper._restore_careful_state
+
+    def counted(self, saved):
+        calls.append(self._time)
+        return restore(self, saved)
+    monkeypatch.setattr(stepping.Stepper, "_restore_careful_state", counted)
+    return calls
+
+
+@pytest.fixture(scope="module")
+def overdamped_grade7():
+    """table2 with OVERDAMPED bearings, grade 7, specimens and mounting 12, 10 N.m; its reference
+    integration (Radau: the explicit DOP853 cannot take a 1e10 1/s mode) over 7 ms."""
+    p = GearPairParameters.from_preset("table2", "healthy", accuracy_grade=7, pinion_specimen=12, gear_specimen=12,
+                                       mounting=12, **OVERDAMPED)
+    ref = reference_run(p, rpm(600), 10.0, balanced(p, 10.0), t_end_s=7e-3, output_interval_s=H, method="Radau")
+    return p, ref
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+def test_overdamped_bearings_cross_a_segment_after_an_impact_as_the_reference(overdamped_grade7, monkeypatch,
+                                                                           use_kernel):
+    """The review's case: the crossing at 5.2 ms follows a contact event inside its piece; the piece is
+    re-propagated forward (the compiled kernel hands such tables back to Python), every output stays
+    finite, and TE follows the reference integration as closely as the simulator does on the nominal
+    pair: RMS error below 1e-3 of TE's RMS fluctuation (test_dynamics.py's accuracy bound; here 6.4e-4,
+    most of it from the impacts at 5.1-5.6 ms, where the second-order excitation polynomial and the
+    interpolated tables meet a rattle). Radau's own scatter (rtol 1e-9 against 1e-10) is 1e-9 of TE's
+    range, far below. Before the fix the run raised ValueError at the crossing."""
+    p, ref = overdamped_grade7
+    replays = _count_replays(monkeypatch)
+    sim = GearPairSimulator(p, H, use_kernel=use_kernel)
+    sim.initialise(rpm(600), 10.0, balanced(p, 10.0))
+    out = sim.record(10.0, balanced(p, 10.0), len(ref["TE"]) - 1, H)
+    assert replays and all(5.2e-3 - 1e-9 < t < 5.3e-3 for t in replays), replays
+    assert all(np.all(np.isfinite(out[k])) for k in OUTPUT_NAMES)
+    err = out["TE"] - ref["TE"]
+    fl = ref["TE"] - ref["TE"].mean()
+    assert np.sqrt(np.mean(err ** 2)) < 1e-3 * np.sqrt(np.mean(fl ** 2))
+    # the pinion angle (the crossing's own variable) to 1e-6 of its travel
+    assert np.max(np.abs(out["theta_p"] - ref["theta_p"])) < 1e-6 * np.ptp(ref["theta_p"])
+
+
+def test_forward_replay_equals_the_backward_step_where_that_is_well_conditioned(monkeypatch):
+    """Where a step back is harmless (table2's original bearing damping 1.8e5 N s/m: stiff modes of
+    ~5e5 1/s, |r| omega_max far below 1) the forward re-propagation of the crossing piece (forced by
+    _BACKWARD_X_MAX = 0) gives the backward step's state: the re-located contact event lands within
+    _EVENT_TOL_S (1e-13 s) of its root in both, so the states differ by at most 2e-13 s times the state's
+    rate (plus 1e-12 of each state's scale for rounding) at the crossing and the 40 steps after it
+    (observed: 0.37 of that bound)."""
+    from gearte_physics import stepping
+    p = GearPairParameters.from_preset("table2", "healthy", bearing_damping_Ns_per_m=TABLE2_PAPER_BEARING_DAMPING_NS_PER_M,
+                                       accuracy_grade=7, pinion_specimen=2, gear_specimen=2, mounting=2)
+    n, runs, counts, x_default = p.model.n, {}, {}, stepping._BACKWARD_X_MAX
+    for x_max in (x_default, 0.0):
+        monkeypatch.setattr(stepping, "_BACKWARD_X_MAX", x_max)
+        replays = _count_replays(monkeypatch)
+        sim = GearPairSimulator(p, H, use_kernel=False)
+        sim.initialise(rpm(600), 10.0, balanced(p, 10.0))
+        states = []
+        for k in range(197):
+            if k == 157:          # the step that crosses at 15.7 ms, after a contact event
+                tab = sim._tab
+                i, _w = sim._cell(tab, sim._z[5])
+                rate = np.abs(tab.A[i] @ sim._z)
+            sim.step(10.0, balanced(p, 10.0), H)
+            states.append(sim.get_state()[:n].copy())
+        runs[x_max], counts[x_max] = np.array(states[156:]), len(replays)
+    assert counts == {x_default: 0, 0.0: 2}
+    bound = 1e-12 * p.model.scale + 2 * stepping._EVENT_TOL_S * rate
+    diff = np.abs(runs[x_default] - runs[0.0])
+    assert np.any(diff > 0) and np.all(diff <= bound), np.max(diff / bound)
+
+
+#: hostile sets around the review's (1 g masses on 1e7 N s/m bearings): reverse rotation with friction
+#: (stiff modes without a projection: equal masses make them degenerate), the rig, a rattling broken
+#: tooth, grade 12 with mu 0.3 at light load; each meets a re-propagated crossing within its steps
+HOSTILE_OVERDAMPED = {
+    "table2_reverse_mu0.2": (dict(preset="table2", faults="healthy", mu=0.2, accuracy_grade=7, spec=9), -62.83, 10.0, 30),
+    "rig_grade7": (dict(preset="rig", faults="healthy", accuracy_grade=7, spec=4), 62.83, 10.0 / 3, 170),
+    "table2_broken_0.3Nm": (dict(preset="table2", faults="broken", mu=0.1, accuracy_grade=7, spec=4), 62.83, 0.3, 160),
+    "rig_grade12_mu0.3_1Nm": (dict(preset="rig", faults="healthy", mu=0.3, accuracy_grade=12, spec=3), 62.83, 1.0,
+                              50),
+}
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+@pytest.mark.parametrize("case", sorted(HOSTILE_OVERDAMPED))
+def test_hostile_overdamped_sets_run_with_finite_outputs(monkeypatch, case, use_kernel):
+    """Each set re-propagates a crossing forward (in Python also where the kernel runs the step: it
+    hands the careful path of tables with stiff real modes back, projected or not) and keeps every
+    output finite."""
+    kw, om, tau_in, n = HOSTILE_OVERDAMPED[case]
+    kw = dict(kw)
+    preset, faults, spec = kw.pop("preset"), kw.pop("faults"), kw.pop("spec")
+    p = GearPairParameters.from_preset(preset, faults, pinion_specimen=spec, gear_specimen=spec, mounting=spec,
+                                       **OVERDAMPED, **kw)
+    replays = _count_replays(monkeypatch)
+    sim = GearPairSimulator(p, H, use_kernel=use_kernel)
+    sim.initialise(om, tau_in, balanced(p, tau_in))
+    out = sim.record(tau_in, balanced(p, tau_in), n, H)
+    assert replays
+    assert all(np.all(np.isfinite(out[k])) for k in OUTPUT_NAMES)
+
+
 @pytest.mark.parametrize("preset", ["table2", "rig"])
 def test_bearing_modes_are_lightly_damped(preset):
     """The modes dominated by the bearings (centre motion) have damping ratios of a few per cent."""

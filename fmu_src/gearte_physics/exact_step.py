@@ -337,6 +337,10 @@ class Tables:
             s, nt, stiff_seen = self._decide(mm, K, Kf, Kfp, Kfg, N, config)
             self.single_exponential = self._same_sample is not None
         self.state_scale = s
+        #: the sample of nodes shows real modes faster than 5/h (overdamped bearings), whether or not
+        #: their slow-manifold projection (stiff_S) could be built: no step back in time over them
+        #: (stepping.Stepper._substep_events), so the compiled kernel hands their careful path back
+        self.stiff_seen = stiff_seen
         self._srow, self._scol = (1.0 / s)[:, None], s[None, :]
         # the transition matrices are built per block on first use (ensure): a configuration's
         # tables cover only the blocks it is met in. _table_array leaves unbuilt blocks unbacked.

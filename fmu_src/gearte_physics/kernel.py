@@ -440,7 +440,9 @@ def _bind_tables(tab) -> int:
     t = _Tables()
     t.n_nodes = tab.A.shape[0]
     t.direction = tab.direction
-    t.has_stiff = int(tab.stiff_S is not None)
+    # tables with stiff real modes (projected or not) leave their careful path to Python, which never
+    # steps back over them (stepping._BACKWARD_X_MAX)
+    t.has_stiff = int(tab.stiff_S is not None or tab.stiff_seen)
     t.h = tab.h
     t.quantum = tab.quantum
     t.omega_max = tab.omega_max

@@ -37,6 +37,10 @@ _RING_STEPS = 20             # steps of short substeps after an impact or a sepa
 _TAYLOR_TOL = 1e-13          # truncation bound of Taylor remainders on the stiffest mode (energy-exact)
 _NEWTON_TOL_S = 1e-13        # angle crossing located to this time accuracy
 _EVENT_TOL_S = 1e-13         # contact events located to this time accuracy
+#: a backward Newton correction r < 0 over tables with stiff real modes is taken as exp(r A) only
+#: while |r| omega_max is at most this (it amplifies their rounding by up to exp(|r| omega_max));
+#: beyond it the piece is re-propagated forward from its start (Stepper._substep_events)
+_BACKWARD_X_MAX = 1.0
 
 
 class Stepper:
@@ -229,6 +233,22 @@ class Stepper:
             z = self._apply_taylor(z, tab, th0 + om0 * (t + 0.5 * r), r)
         return z
 
+    def _careful_state(self):
+        """What the careful path changes besides z (configuration, its tables, the excitation
+        polynomials and their clock, the stiff modes' lags, the ring count, the energy book), for
+        :meth:`_restore_careful_state`."""
+        return (self._config, self._tab, self._exc, self._clock, list(self._lag), self._lag_tau,
+                self._fast_contact, self._ring, self._energy.copy() if self.track_energy else None,
+                self._K_last if self.track_energy else None)
+
+    def _restore_careful_state(self, saved):
+        """Undo the careful path back to :meth:`_careful_state`'s ``saved`` (a copy stays there)."""
+        (self._config, self._tab, self._exc, self._clock, lag, self._lag_tau, self._fast_contact,
+         self._ring, energy, K_last) = saved
+        self._lag = list(lag)
+        if energy is not None:
+            self._energy, self._K_last = energy.copy(), K_last
+
     def _next_segment(self, forward=True):
         mm = self.model
         if forward:
@@ -272,6 +292,7 @@ class Stepper:
             # the piece's start, for re-propagating forward instead of stepping back in time (a
             # backward exponential amplifies stiff modes by exp(|lambda| |r|))
             zp0, cfg0, clock0, lag0 = z, self._config, self._clock, (list(self._lag), self._lag_tau)
+            start0 = self._careful_state()
             if t1 >= rem:
                 zr = self._advance_c(z, rem, lv, after)
                 if (zr[TH] < b) if fwd else (zr[TH] > b):
@@ -302,6 +323,18 @@ class Stepper:
                     z = self._advance(zp0, t1 + r, lv, tab, None)
                     t1 += r
                     self._clock = clock0 + t1
+                    continue
+                if r < 0.0 and tab.stiff_seen and -r * tab.omega_max > _BACKWARD_X_MAX:
+                    # a contact event inside the piece changed the configuration (or the energy is
+                    # booked), and the tables' stiff real modes forbid a step back: exp(-r A) amplifies
+                    # them by exp(|lambda| |r|), e.g. exp(537) for 1e10 1/s (1 g masses on 1e7 N s/m
+                    # bearings) and an overshoot r = -54 ns. The piece again from its start, forward
+                    # to the crossing, through its contact events (only Python meets this: the
+                    # compiled kernel hands the careful path of such tables back)
+                    self._restore_careful_state(start0)
+                    z = self._advance_c(zp0.copy(), t1 + r, lv, None)
+                    tab = self._tab
+                    t1 += r
                     continue
                 if self.track_energy or abs(r) > tab.quantum:
                     z = self._apply_taylor(z, tab, z[TH] + 0.5 * z[OM] * r, r)
