@@ -234,6 +234,32 @@ def test_forward_replay_equals_the_backward_step_where_that_is_well_conditioned(
     assert np.any(diff > 0) and np.all(diff <= bound), np.max(diff / bound)
 
 
+def test_forward_replay_keeps_the_energy_balance(monkeypatch):
+    """The replay restores the energy book with the rest of the careful path's state: the same
+    paper-bearing run with the energy tracked (every backward correction re-propagated, 8 of them)
+    books the same energies as with the backward steps, to the power flow through the pair (input
+    628 W) times 2e-13 s per replay (each re-located event within _EVENT_TOL_S of its root): a piece
+    booked twice would show the work of a whole piece (tens of mJ each, against 0.5 mJ dissipated)."""
+    from gearte_physics import stepping
+    p = GearPairParameters.from_preset("table2", "healthy", bearing_damping_Ns_per_m=TABLE2_PAPER_BEARING_DAMPING_NS_PER_M,
+                                       accuracy_grade=7, pinion_specimen=2, gear_specimen=2, mounting=2)
+    books, x_default = {}, stepping._BACKWARD_X_MAX
+    for x_max in (x_default, 0.0):
+        monkeypatch.setattr(stepping, "_BACKWARD_X_MAX", x_max)
+        replays = _count_replays(monkeypatch)
+        sim = GearPairSimulator(p, H, track_energy=True)
+        sim.initialise(rpm(600), 10.0, balanced(p, 10.0))
+        for _ in range(200):
+            sim.step(10.0, balanced(p, 10.0), H)
+        books[x_max] = (sim.energy(), len(replays))
+    (e0, n0), (e1, n1) = books[x_default], books[0.0]
+    assert n0 == 0 and n1 >= 4
+    tol = n1 * 2 * stepping._EVENT_TOL_S * 10.0 * rpm(600) * 2      # input and output power
+    for name in ("input_work", "output_work", "mesh_damping", "bearing_damping", "parametric_work", "stored",
+                 "contact_loss"):
+        assert abs(e1[name] - e0[name]) <= tol, (name, e1[name] - e0[name], tol)
+
+
 #: hostile sets around the review's (1 g masses on 1e7 N s/m bearings): reverse rotation with friction
 #: (stiff modes without a projection: equal masses make them degenerate), the rig, a rattling broken
 #: tooth, grade 12 with mu 0.3 at light load; each meets a re-propagated crossing within its steps
