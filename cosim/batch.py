@@ -1156,6 +1156,20 @@ def _batch_fmu_build(asked: str | None, scenarios: list[Scenario]) -> str | None
     return wanted[0] if wanted else None
 
 
+def _json_fault_build(scenarios: list[Scenario]) -> str | None:
+    """The build a rig batch that names none runs when some of its faults are the JSON form (which
+    the native GearPair does not parse): `cosim.fmus.JSON_FAULT_BUILD`, said once on stderr; else None
+    (the default build)."""
+    from cosim.fmus import JSON_FAULT_BUILD
+
+    n = sum(1 for p in scenarios if ds.fault_is_json(p.fault))
+    if not n:
+        return None
+    print(f"batch: {n} scenario(s) give the fault in the JSON form, which only the {JSON_FAULT_BUILD} GearPair "
+          f"parses: the batch runs the {JSON_FAULT_BUILD} FMUs", file=sys.stderr)
+    return JSON_FAULT_BUILD
+
+
 def _recorded_fmu_build(out: Path) -> str | None:
     """The FMU build the dataset in `out` records (its manifest's ``fmu_build``), or None (no dataset,
     an unreadable manifest: the checks further on report it, or one from before builds were
@@ -1248,6 +1262,8 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
     out = check_output_dir(out_dir, "out")
     if fmu_build is None and fmu_dir is None and not os.environ.get("GEARTE_FMU_DIR"):
         fmu_build = _recorded_fmu_build(out)   # a resume with no build named keeps the dataset's
+        if fmu_build is None and scenario in (None, DEFAULT_SCENARIO):
+            fmu_build = _json_fault_build(scenarios)
     workers = int(workers or os.cpu_count() or 1)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -1271,6 +1287,11 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
         # ValueError naming the folder (or one of another build); the cache is built here
         guid_dir = resolve_fmu_dir(fmu_dir, build=fmu_build)
         build = resolved_fmu_build(guid_dir, fmu_dir)
+        from cosim.fmus import json_fault_refusal
+
+        why = json_fault_refusal(build, [p.id for p in scenarios if ds.fault_is_json(p.fault)])
+        if why:          # before anything is written: every one of them would fail at initialisation
+            raise ValueError(why)
     elif fmu_dir is not None:
         from cosim.fmus import resolved_fmu_build
 

@@ -152,13 +152,19 @@ class DatasetError(ValueError):
 # scenario parameters and ids
 
 
+def fault_is_json(fault) -> bool:
+    """Whether a fault text is the JSON object form (docs/faults.md), which only the pythonfmu
+    GearPair parses (the native one takes the grammar and the class form)."""
+    return str(fault).strip().startswith("{")
+
+
 def fault_class(fault: str) -> str:
     """The label of a fault text: the word before ':' or '@' ("crack:30@3" -> "crack").
 
     A JSON object text (docs/faults.md) gives its "label" entry, "custom" without one.
     """
     f = str(fault).strip()
-    if f.startswith("{"):
+    if fault_is_json(f):
         try:
             obj = json.loads(f)
         except json.JSONDecodeError as exc:
@@ -171,7 +177,7 @@ def fault_class(fault: str) -> str:
 def fault_severity_pct(fault: str) -> float | None:
     """The number after ':' in a fault text ("crack:30@3" -> 30.0), None when absent."""
     f = str(fault).strip()
-    if f.startswith("{") or ":" not in f:
+    if fault_is_json(f) or ":" not in f:
         return None
     text = f.split(":", 1)[1].split("@", 1)[0].strip()
     try:

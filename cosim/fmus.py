@@ -32,6 +32,8 @@ import logging
 import os
 from pathlib import Path
 
+from cosim import doc_url
+
 logger = logging.getLogger(__name__)
 
 #: environment variable overriding the per-user cache folder
@@ -45,6 +47,24 @@ FMU_BUILDS = ("native", "pythonfmu")
 DEFAULT_FMU_BUILD = "native"
 """The build `simulate`, `batch` and the demo run unless told otherwise (grid key ``fmu_build``,
 ``--fmu-build``)."""
+
+
+#: the build a run takes when none is named and its fault is the JSON object form: the native GearPair
+#: parses only the grammar and the class form (docs/faults.md), the pythonfmu one every form
+JSON_FAULT_BUILD = "pythonfmu"
+
+
+def json_fault_refusal(build: str, json_scenarios, remedy: str | None = None) -> str | None:
+    """Why FMUs of `build` cannot run scenarios whose fault is the JSON object form (`json_scenarios`:
+    their ids or fault texts), or None (none there, or a build that parses it); `remedy`: how to ask
+    for the other build (default: the grid key and the batch option)."""
+    names = list(json_scenarios)
+    if build != "native" or not names:
+        return None
+    shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+    remedy = remedy or f"fmu_build = \"{JSON_FAULT_BUILD}\" (--fmu-build {JSON_FAULT_BUILD})"
+    return (f"fault: the native GearPair does not parse the JSON fault form ({shown}); run these with "
+            f"{remedy}, or give the fault in the text grammar (crack:<pct>@<tooth>, ...: {doc_url('faults.md')})")
 
 
 def fmu_build_problem(value, name: str = "fmu_build") -> str | None:

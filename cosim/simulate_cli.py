@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -132,13 +133,24 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(units_sidecar_path(args.out), "--out (its units sidecar)", create_parent=True)
     if args.plot:
         check_output_file(args.plot, "--plot", create_parent=True)
-    from cosim.fmus import DEFAULT_FMU_BUILD, FMU_DIR_ENV, resolve_fmu_dir, resolved_fmu_build
+    from cosim.dataset import fault_is_json
+    from cosim.fmus import (DEFAULT_FMU_BUILD, FMU_DIR_ENV, JSON_FAULT_BUILD, json_fault_refusal, resolve_fmu_dir,
+                            resolved_fmu_build)
 
-    if args.fmu_build is not None or args.fmu_dir is not None or os.environ.get(FMU_DIR_ENV):
-        fmu_dir = resolve_fmu_dir(args.fmu_dir, build=args.fmu_build)   # the build's cache, built on first use
+    build_asked = args.fmu_build
+    if build_asked is None and args.fmu_dir is None and not os.environ.get(FMU_DIR_ENV) and fault_is_json(args.fault):
+        build_asked = JSON_FAULT_BUILD   # the native GearPair does not parse the JSON fault form
+        print(f"simulate: the fault is given in the JSON form, which only the {JSON_FAULT_BUILD} GearPair parses: "
+              f"running the {JSON_FAULT_BUILD} FMUs", file=sys.stderr)
+    if build_asked is not None or args.fmu_dir is not None or os.environ.get(FMU_DIR_ENV):
+        fmu_dir = resolve_fmu_dir(args.fmu_dir, build=build_asked)   # the build's cache, built on first use
         fmu_build = resolved_fmu_build(fmu_dir, args.fmu_dir)
     else:   # the rig resolves (and builds) the default build's cache itself
         fmu_dir, fmu_build = None, DEFAULT_FMU_BUILD
+    why = json_fault_refusal(fmu_build, [args.fault] if fault_is_json(args.fault) else [],
+                             remedy=f"--fmu-build {JSON_FAULT_BUILD}")
+    if why:
+        raise ValueError(why)
     try:
         out = simulate_rig(preset=args.preset, fault=args.fault, speed_rpm=args.speed_rpm,
                            load_Nm=args.load_nm, duration_s=args.duration, settle_s=args.settle,

@@ -210,3 +210,41 @@ def test_a_folder_holding_only_the_ssp_records_the_fmus_it_carries(native_dir, t
     assert r.n_done == 1 and _manifest(out)["fmu_sha256"] == batch.fmu_checksums(native_dir)
     r = batch.run_batch(batch.expand_grid(GRID), out, fmu_dir=native_dir, processes=False, progress=False)
     assert r.n_kept == 1                                   # the same FMUs, from the full folder
+
+
+JSON_CRACK = json.dumps({"label": "crack-0.50mm", "faults": [{"type": "crack", "tooth": 0, "c1_mm": 0.5, "c2_mm": 0.0,
+                                                              "inclination_deg": 90.0}]})
+
+
+def test_json_faults_run_on_the_pythonfmu_build_when_no_build_is_named(native_dir, fmu_dir, tmp_path, monkeypatch,
+                                                                        capsys):
+    """The native GearPair parses only the fault grammar and the class form: a batch (and simulate) of
+    JSON-form faults that names no build runs the pythonfmu FMUs, says so once on stderr and records
+    it; one that asks for the native build is refused before anything is written, naming the fault
+    form and the way out (instead of every scenario failing at initialisation)."""
+    monkeypatch.delenv(fmus.FMU_DIR_ENV, raising=False)
+    monkeypatch.setattr(fmus, "ensure_cached", lambda log=None, build=fmus.DEFAULT_FMU_BUILD: {
+        "native": native_dir, "pythonfmu": fmu_dir}[build])
+    grid = batch.expand_grid({**GRID, "fault": ["healthy", JSON_CRACK]})
+    out = tmp_path / "ds"
+    r = batch.run_batch(grid, out, processes=False, progress=False)
+    assert (r.n_done, r.n_failed) == (2, 0), r.failed
+    assert _manifest(out)["fmu_build"] == "pythonfmu"
+    assert "1 scenario(s) give the fault in the JSON form, which only the pythonfmu GearPair parses" in \
+        capsys.readouterr().err
+    for kw in ({"fmu_build": "native"}, {"fmu_dir": native_dir}):
+        with pytest.raises(ValueError, match=r"^fault: the native GearPair does not parse the JSON fault form "
+                                             r"\(rig-crack-0\.50mm-.*\); run these with fmu_build = \"pythonfmu\""):
+            batch.run_batch(grid, tmp_path / "refused", processes=False, progress=False, **kw)
+        assert not (tmp_path / "refused").exists()
+    grid_text = batch.expand_grid({**GRID, "fault": "crack:23@0"})      # the grammar: the default (native) build
+    r = batch.run_batch(grid_text, tmp_path / "text", processes=False, progress=False)
+    assert r.n_done == 1 and _manifest(tmp_path / "text")["fmu_build"] == fmus.DEFAULT_FMU_BUILD == "native"
+    csv = tmp_path / "run.csv"
+    assert main(["simulate", "--fault", JSON_CRACK, "--duration", "0.02", "--settle", "0.01", "--out", str(csv)]) == 0
+    assert json.loads(csv.with_name("run.units.json").read_text())["fmu_build"] == "pythonfmu"
+    assert main(["simulate", "--fault", JSON_CRACK, "--fmu-build", "native", "--duration", "0.02",
+                 "--out", str(tmp_path / "no.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "the native GearPair does not parse the JSON fault form" in err and "--fmu-build pythonfmu" in err
+    assert not (tmp_path / "no.csv").exists()
