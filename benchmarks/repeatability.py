@@ -30,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from classifier.angle_domain import shaft_tsa                      # noqa: E402
+from classifier.provenance import made_with_metas                  # noqa: E402
 from cosim import batch, dataset as ds                            # noqa: E402
 
 CHANNELS = {"te_timed_rad": "um", "te_count_rad": "um", "accel_m_per_s2": "m/s2"}
@@ -65,7 +66,7 @@ def main(argv=None) -> int:
 
     rb2_m = presets.get_preset("rig").pair.gear.base_radius_m
     t0 = time.perf_counter()
-    rows = []
+    rows, metas = [], []
     for load in (10.0, 0.0):
         for on in (True, False):
             runs = []
@@ -73,6 +74,7 @@ def main(argv=None) -> int:
                 p = ds.normalise_params({**SPECIMEN, "load_Nm": load, "duration_s": a.duration, "seed": seed,
                                          "run_scatter": on})
                 runs.append(run(p, a.fmu_dir))
+                metas.append(runs[-1][1])
             row = {"load_Nm": load + (p["residual_drag_Nm"] if load == 0 else 0.0), "run_scatter": on,
                    "draws": [m.get("run_scatter") and m["run_scatter"]["draws"] for _, m in runs]}
             for ch, unit in CHANNELS.items():
@@ -86,7 +88,8 @@ def main(argv=None) -> int:
                 f"{ch} peak {row[ch]['peak']:.4g} rms {row[ch]['rms']:.4g} {row[ch]['unit']}" for ch in CHANNELS))
     result = {"benchmark": "repeatability", "specimen": SPECIMEN, "duration_s": a.duration,
               "tsa": "pinion, 3-revolution hunting period, 1024 samples/rev, pinion orders 0-3 removed",
-              "te_scale": "TE rad x gear base radius", "rows": rows, "wall_s": round(time.perf_counter() - t0, 1)}
+              "te_scale": "TE rad x gear base radius", "made_with": made_with_metas(metas), "rows": rows,
+              "wall_s": round(time.perf_counter() - t0, 1)}
     line = json.dumps(result)
     if a.out:
         Path(a.out).write_text(json.dumps(result, indent=1) + "\n")

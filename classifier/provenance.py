@@ -31,6 +31,14 @@ def source_commit() -> str | None:
     return commit + ("+changes" if dirty else "")
 
 
+def _record(versions: set, builds: set, guids: dict, scatter: set, n: int) -> dict:
+    return {"gearte_version": ", ".join(sorted(versions)) or None, "source_commit": source_commit(),
+            "fmu_build": ", ".join(sorted(builds)) or None,
+            "fmu_guids": {k: sorted(v) for k, v in sorted(guids.items())},
+            "run_scatter": "mixed" if len(scatter) > 1 else ("on" if scatter == {True} else "off"),
+            "n_recordings": n}
+
+
 def made_with(data_dirs) -> dict:
     """What made the recordings in `data_dirs` (dataset folders): from their manifests the gearte
     version, the FMU build(s) and the FMUs' GUIDs, from their finished scenarios whether the run-to-run
@@ -49,11 +57,24 @@ def made_with(data_dirs) -> dict:
             if e.get("status") == "done":
                 n += 1
                 scatter.add(bool((e.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
-    return {"gearte_version": ", ".join(sorted(versions)) or None, "source_commit": source_commit(),
-            "fmu_build": ", ".join(sorted(builds)) or None,
-            "fmu_guids": {k: sorted(v) for k, v in sorted(guids.items())},
-            "run_scatter": "mixed" if len(scatter) > 1 else ("on" if scatter == {True} else "off"),
-            "n_recordings": n}
+    return _record(versions, builds, guids, scatter, n)
+
+
+def made_with_metas(metas) -> dict:
+    """`made_with` of recordings given by their meta (a scenario file's ``meta_json``), for results made
+    without a dataset folder."""
+    versions, builds, scatter = set(), set(), set()
+    guids: dict[str, set[str]] = {}
+    n = 0
+    for m in metas:
+        n += 1
+        if m.get("project_version"):
+            versions.add(str(m["project_version"]))
+        builds.add(str(m.get("fmu_build") or "pythonfmu"))
+        for name, g in (m.get("fmu_guids") or {}).items():
+            guids.setdefault(name, set()).add(str(g))
+        scatter.add(bool((m.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
+    return _record(versions, builds, guids, scatter, n)
 
 
 def made_with_text(rec: dict | None) -> str:

@@ -34,3 +34,14 @@ def test_made_with_says_when_datasets_were_made_differently(tmp_path):
     assert rec["fmu_guids"]["GearPair"] == ["g-1", "g-2"]
     assert rec["run_scatter"] == "mixed"
     assert "not recorded" in made_with_text(None)
+
+
+def test_made_with_metas_reads_the_recordings_own_meta():
+    from classifier.provenance import made_with_metas
+
+    metas = [{"project_version": "0.1.0", "fmu_build": "native", "fmu_guids": {"GearPair": "g-1"},
+              "params": {"run_scatter": s}} for s in (True, False)]
+    rec = made_with_metas(metas)
+    assert rec["fmu_build"] == "native" and rec["fmu_guids"] == {"GearPair": ["g-1"]}
+    assert rec["run_scatter"] == "mixed" and rec["n_recordings"] == 2
+    assert made_with_metas(metas[:1])["run_scatter"] == "on"
