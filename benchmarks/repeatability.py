@@ -46,8 +46,8 @@ def remove_low_orders(tsa: np.ndarray, revs_per_period: int, max_order: int = RE
     return np.fft.irfft(spec, n=tsa.size)
 
 
-def run(params: dict, fmu_dir: str | None) -> tuple[dict, dict]:
-    r = batch.run_scenario(params, fmu_dir=fmu_dir)
+def run(params: dict, fmus: dict) -> tuple[dict, dict]:
+    r = batch.run_scenario(params, **fmus)
     if r["status"] != "done":
         raise SystemExit(f"scenario {r['id']} failed: {r['error']}")
     with np.load(io.BytesIO(r["data"]), allow_pickle=False) as z:
@@ -66,6 +66,12 @@ def main(argv=None) -> int:
 
     rb2_m = presets.get_preset("rig").pair.gear.base_radius_m
     t0 = time.perf_counter()
+    from cosim.fmus import resolve_fmu_dir, resolved_fmu_build
+
+    fmu_dir = resolve_fmu_dir(a.fmu_dir)     # the FMUs and what they are, recorded in each run's meta
+    fmus = {"fmu_dir": str(fmu_dir), "fmu_guids": batch.fmu_guids(fmu_dir),
+            "project_version": ds.new_manifest()["project_version"],
+            "fmu_build": resolved_fmu_build(fmu_dir, a.fmu_dir)}
     rows, metas = [], []
     for load in (10.0, 0.0):
         for on in (True, False):
@@ -73,7 +79,7 @@ def main(argv=None) -> int:
             for seed in (1, 2):
                 p = ds.normalise_params({**SPECIMEN, "load_Nm": load, "duration_s": a.duration, "seed": seed,
                                          "run_scatter": on})
-                runs.append(run(p, a.fmu_dir))
+                runs.append(run(p, fmus))
                 metas.append(runs[-1][1])
             row = {"load_Nm": load + (p["residual_drag_Nm"] if load == 0 else 0.0), "run_scatter": on,
                    "draws": [m.get("run_scatter") and m["run_scatter"]["draws"] for _, m in runs]}
