@@ -31,6 +31,18 @@ def source_commit() -> str | None:
     return commit + ("+changes" if dirty else "")
 
 
+#: the build of recordings made by no FMU (a scenario function's stand-in, an import)
+NO_FMU = "no FMU"
+
+
+def _build_of(m: dict) -> str:
+    """The FMU build a manifest or a recording's meta records; one from before builds were recorded
+    that names FMUs was made by the pythonfmu build (the only one then)."""
+    if m.get("fmu_build"):
+        return str(m["fmu_build"])
+    return "pythonfmu" if m.get("fmu_guids") else NO_FMU
+
+
 def _record(versions: set, builds: set, guids: dict, scatter: set, n: int) -> dict:
     return {"gearte_version": ", ".join(sorted(versions)) or None, "source_commit": source_commit(),
             "fmu_build": ", ".join(sorted(builds)) or None,
@@ -50,7 +62,7 @@ def made_with(data_dirs) -> dict:
         m = cds.read_manifest(d)
         if m.get("project_version"):
             versions.add(str(m["project_version"]))
-        builds.add(str(m.get("fmu_build") or "pythonfmu"))
+        builds.add(_build_of(m))
         for name, g in (m.get("fmu_guids") or {}).items():
             guids.setdefault(name, set()).add(str(g))
         for e in m.get("scenarios", []):
@@ -70,7 +82,7 @@ def made_with_metas(metas) -> dict:
         n += 1
         if m.get("project_version"):
             versions.add(str(m["project_version"]))
-        builds.add(str(m.get("fmu_build") or "pythonfmu"))
+        builds.add(_build_of(m))
         for name, g in (m.get("fmu_guids") or {}).items():
             guids.setdefault(name, set()).add(str(g))
         scatter.add(bool((m.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
@@ -81,7 +93,8 @@ def made_with_text(rec: dict | None) -> str:
     """One sentence of `made_with`'s record for a report's head."""
     if not rec:
         return "Made with: not recorded (a results document older than this record)."
-    gp = ", ".join(rec["fmu_guids"].get("GearPair", [])) or "?"
+    gp = ", ".join(rec["fmu_guids"].get("GearPair", []))
+    fmus = (f"the {rec['fmu_build']} FMUs (GearPair FMU {gp or '?'})" if rec["fmu_build"] != NO_FMU
+            else "no FMU (a scenario function's recordings)")
     return (f"Made with gearte {rec['gearte_version'] or '?'} (source {rec['source_commit'] or 'not a checkout'}), "
-            f"the {rec['fmu_build']} FMUs (GearPair FMU {gp}), run-to-run scatter {rec['run_scatter']}; "
-            f"{rec['n_recordings']} recordings.")
+            f"{fmus}, run-to-run scatter {rec['run_scatter']}; {rec['n_recordings']} recordings.")

@@ -67,6 +67,10 @@ def test_quick_experiment_through_gear_cosim_batch(tmp_path):
     assert rc == 0
     assert (tmp_path / "d" / "manifest.json").is_file() and (tmp_path / "d.grid.toml").is_file()
     _check_report(tmp_path / "r", "table5", 4, 2)
+    # the page says what made it: the stand-in's recordings, no FMU
+    doc = json.loads((tmp_path / "r" / "results.json").read_text())
+    assert doc["made_with"]["fmu_build"] == "no FMU" and doc["made_with"]["n_recordings"] == doc["dataset"]["n_scenarios"]
+    assert "Made with gearte" in (tmp_path / "r" / "report.md").read_text()
 
 
 def test_grids_are_valid_batch_grids():

@@ -85,7 +85,8 @@ def test_quick_pod_on_the_synthetic_rig_writes_report_results_and_figures(tmp_pa
         for s in pe.QUICK.sizes():
             ps = cell[m]["per_size"][s.label]
             assert ps["n"] == 3 and ps["ci95"][0] <= ps["pod"] <= ps["ci95"][1]
-    assert "Reading" in (out / "report.md").read_text()
+    assert "Reading" in (out / "report.md").read_text() and "Made with gearte" in (out / "report.md").read_text()
+    assert doc["made_with"]["fmu_build"] == "no FMU"
     assert (out / "pod.png").stat().st_size > 0 and (out / "ahat_vs_a.png").stat().st_size > 0
     # the same datasets analysed again (--data): the same detections
     again = _cli("pod", "--quick", "--draw-seed", "5", "--out", str(tmp_path / "again"), "--data", str(data),

@@ -45,3 +45,18 @@ def test_made_with_metas_reads_the_recordings_own_meta():
     assert rec["fmu_build"] == "native" and rec["fmu_guids"] == {"GearPair": ["g-1"]}
     assert rec["run_scatter"] == "mixed" and rec["n_recordings"] == 2
     assert made_with_metas(metas[:1])["run_scatter"] == "on"
+
+
+def test_recordings_of_no_fmu_and_of_before_builds_were_recorded(tmp_path):
+    import json as _json
+
+    folder = tmp_path / "old"
+    folder.mkdir()
+    m = {"schema": "gearte-dataset", "schema_version": 1, "project_version": "0.1.0",
+         "fmu_guids": {"GearPair": "g-0"}, "scenarios": []}          # before builds were recorded
+    (folder / "manifest.json").write_text(_json.dumps(m))
+    assert made_with([folder])["fmu_build"] == "pythonfmu"
+    m["fmu_guids"] = {}                                               # a scenario function's stand-in
+    (folder / "manifest.json").write_text(_json.dumps(m))
+    rec = made_with([folder])
+    assert rec["fmu_build"] == "no FMU" and "no FMU (a scenario function's recordings)" in made_with_text(rec)
