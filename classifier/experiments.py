@@ -11,7 +11,9 @@ Choices (documented here once):
 - table5: the paper's simulation (§4.3) run through the rig with the `table2` preset and an ideal
   drive and load (`[options] drive_ripple = false`: the paper's simulation has a constant input; with
   the rig's servo and brake ripple the pinion displacement is dominated by the brake's 2 % torque
-  ripple at the gear's shaft rate, 3.3e-8 m at 4 Hz), 600 rpm, 10 N·m, classes crack:50 / healthy / pitting:50 (the paper does not state severity, speed or load
+  ripple at the gear's shaft rate, 3.3e-8 m at 4 Hz) and no run-to-run scatter (`run_scatter =
+  false`: the paper's simulation is one deterministic run per class, with no speed wander, brake
+  fluctuation, friction draw or sensor scatter; its only noise is the stated SNR), 600 rpm, 10 N·m, classes crack:50 / healthy / pitting:50 (the paper does not state severity, speed or load
   for Table 5: 50 % is its middle crack level and a pitting level of §3.3; 600 rpm is the rig's rated
   speed). Signals: model TE `te-model` (the paper's simulated TE) against vibration displacement
   `vib-disp` (y_p). Noise: none, 20, 10, 0 dB, added per recording with the zero-mean signal power as
@@ -149,7 +151,7 @@ SEVEN_WINDOWS = tuple(Condition(f"{w:.1f} s", window_s=w) for w in (1.0, 0.5, 0.
 TABLE5 = Experiment(
     name="table5", title="Table 5: simulation, noise, TE vs vibration displacement",
     grid={"preset": "table2", "fault": ["crack:50", "healthy", "pitting:50"], "speed_rpm": 600.0,
-          "load_Nm": 10.0, "duration_s": 6.2, "seed": 0, "options": {"drive_ripple": False}},
+          "load_Nm": 10.0, "duration_s": 6.2, "seed": 0, "options": {"drive_ripple": False, "run_scatter": False}},
     classes=("crack", "healthy", "pitting"),
     signals=(("te", "te-model"), ("vibration", "vib-disp")),
     conditions=tuple(Condition(label, snr_db=snr, window_s=0.2) for label, snr in
