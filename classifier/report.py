@@ -216,21 +216,34 @@ def comparison_notes(doc: dict) -> list[str]:
     if "synthetic" in sim:
         notes.append("The dataset came from `cosim.batch:synthetic_rig`, an analytic stand-in, not the "
                      "physics: the numbers say nothing about the paper's claim.")
-    notes.append("Caveat for every split here: the simulated recordings are deterministic and nearly "
-                 "periodic (one pinion revolution, modulated by the gear's), so a test window from a "
-                 "later time block shows waveforms the network saw in training, only with fresh noise. "
-                 "`blocked` removes shared samples, not this; generalisation to another physical gear "
-                 "(the paper's classes are different pinions, re-mounted) needs scenarios that differ "
-                 "physically (grid keys pinion_specimen, mounting) and the `by-specimen` split.")
+    scatter = (doc.get("made_with") or {}).get("run_scatter")
+    specimens = ("generalisation to another physical gear is what the `by-specimen` split (train and test "
+                 "on different pinions) measures" if "by-specimen" in splits else
+                 "generalisation to another physical gear (the paper's classes are different pinions, "
+                 "re-mounted) needs scenarios that differ physically (grid keys pinion_specimen, mounting) "
+                 "and the `by-specimen` split")
+    if scatter == "on":
+        notes.append("Caveat for every split here: within one recording the signal is nearly periodic (one "
+                     "pinion revolution, modulated by the gear's; the run-to-run scatter adds sensor noise and "
+                     "speed, brake and friction draws, not other waveforms), so a test window from a later "
+                     "time block shows waveforms the network saw in training. `blocked` removes shared "
+                     f"samples, not this; {specimens}.")
+    else:
+        notes.append("Caveat for every split here: the simulated recordings are deterministic and nearly "
+                     "periodic (one pinion revolution, modulated by the gear's), so a test window from a "
+                     "later time block shows waveforms the network saw in training, only with fresh noise. "
+                     f"`blocked` removes shared samples, not this; {specimens}.")
     from classifier.paper import SEED_NOTES
 
     if doc["experiment"] in SEED_NOTES:
         notes.append(SEED_NOTES[doc["experiment"]])
     notes.append("Why numbers can differ from the paper at all: our data are simulated (the paper's "
-                 "Tables 6-7 are measured on a real rig, with assembly scatter, sensor noise and "
-                 "misalignment our model lacks, or has only in part); the paper does not say how its "
-                 "noise power was defined (we use the zero-mean signal power) nor give severities and "
-                 "loads for Table 5; the paper reports one run, we report mean ± std over seeds.")
+                 "Tables 6-7 are measured on a real rig; the twin carries the gears' ISO 1328 errors, the "
+                 "mountings, the encoders, the housing accelerometer and the run-to-run scatter, "
+                 "docs/physics.md, but its planar model has no misalignment or lead error, and no wear); "
+                 "the paper does not say how its noise power was defined (we use the zero-mean signal "
+                 "power) nor give severities and loads for Table 5; the paper reports one run, we report "
+                 "mean ± std over seeds.")
     return notes
 
 
