@@ -352,8 +352,11 @@ def test_select_with_an_empty_value_is_refused(data, tmp_path, capsys):
 
 def test_a_ctrl_c_swallowed_inside_a_figure_still_stops_the_check(baseline, data, tmp_path, monkeypatch, capsys):
     """A SIGINT that lands inside matplotlib (which may swallow or transform the KeyboardInterrupt) stops the
-    command at its next checkpoint: exit 130, the one-line message, no output and no temporary folder."""
+    command at its next checkpoint: exit 130, the one-line message, no output and no temporary folder, and
+    the SIGINT handler it found put back (the default one, or SIG_IGN where the tests run as a background
+    job: the command's own handler catches the signal either way)."""
     draw = mon.check_figure
+    handler_before = signal.getsignal(signal.SIGINT)
 
     def figure_hit_by_ctrl_c(result, recording):
         try:
@@ -370,7 +373,7 @@ def test_a_ctrl_c_swallowed_inside_a_figure_still_stops_the_check(baseline, data
     err = capsys.readouterr().err.strip()
     assert code == 130 and len(err.splitlines()) == 1 and "interrupted" in err, err
     assert os.listdir(tmp_path) == []
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler     # the handler is put back
+    assert signal.getsignal(signal.SIGINT) == handler_before     # the handler is put back
 
 
 def test_a_baseline_racing_another_into_the_same_out_is_refused(data, tmp_path, monkeypatch, capsys):
