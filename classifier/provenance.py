@@ -43,7 +43,25 @@ def _build_of(m: dict) -> str:
     return "pythonfmu" if m.get("fmu_guids") else NO_FMU
 
 
-def _record(versions: set, builds: set, guids: dict, scatter: set, n: int) -> dict:
+def _run_scatter_of(entry: dict) -> bool:
+    """Whether a recording (a manifest entry or a recording's meta) ran with the run-to-run scatter."""
+    return bool((entry.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER))
+
+
+def _collect(sources) -> dict:
+    """The record of `sources`: (a manifest or a recording's meta, the run-to-run scatter of each of its
+    recordings) pairs."""
+    versions, builds, scatter = set(), set(), set()
+    guids: dict[str, set[str]] = {}
+    n = 0
+    for m, flags in sources:
+        if m.get("project_version"):
+            versions.add(str(m["project_version"]))
+        builds.add(_build_of(m))
+        for name, g in (m.get("fmu_guids") or {}).items():
+            guids.setdefault(name, set()).add(str(g))
+        scatter.update(flags)
+        n += len(flags)
     return {"gearte_version": ", ".join(sorted(versions)) or None, "source_commit": source_commit(),
             "fmu_build": ", ".join(sorted(builds)) or None,
             "fmu_guids": {k: sorted(v) for k, v in sorted(guids.items())},
@@ -55,38 +73,17 @@ def made_with(data_dirs) -> dict:
     """What made the recordings in `data_dirs` (dataset folders): from their manifests the gearte
     version, the FMU build(s) and the FMUs' GUIDs, from their finished scenarios whether the run-to-run
     scatter was on (``"on"``, ``"off"`` or ``"mixed"``), and the source commit of this checkout."""
-    versions, builds, scatter = set(), set(), set()
-    guids: dict[str, set[str]] = {}
-    n = 0
+    sources = []
     for d in data_dirs:
         m = cds.read_manifest(d)
-        if m.get("project_version"):
-            versions.add(str(m["project_version"]))
-        builds.add(_build_of(m))
-        for name, g in (m.get("fmu_guids") or {}).items():
-            guids.setdefault(name, set()).add(str(g))
-        for e in m.get("scenarios", []):
-            if e.get("status") == "done":
-                n += 1
-                scatter.add(bool((e.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
-    return _record(versions, builds, guids, scatter, n)
+        sources.append((m, [_run_scatter_of(e) for e in m.get("scenarios", []) if e.get("status") == "done"]))
+    return _collect(sources)
 
 
 def made_with_metas(metas) -> dict:
     """`made_with` of recordings given by their meta (a scenario file's ``meta_json``), for results made
     without a dataset folder."""
-    versions, builds, scatter = set(), set(), set()
-    guids: dict[str, set[str]] = {}
-    n = 0
-    for m in metas:
-        n += 1
-        if m.get("project_version"):
-            versions.add(str(m["project_version"]))
-        builds.add(_build_of(m))
-        for name, g in (m.get("fmu_guids") or {}).items():
-            guids.setdefault(name, set()).add(str(g))
-        scatter.add(bool((m.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
-    return _record(versions, builds, guids, scatter, n)
+    return _collect((m, [_run_scatter_of(m)]) for m in metas)
 
 
 def made_with_text(rec: dict | None) -> str:

@@ -1156,16 +1156,15 @@ def _batch_fmu_build(asked: str | None, scenarios: list[Scenario]) -> str | None
     return wanted[0] if wanted else None
 
 
-def _json_fault_build(scenarios: list[Scenario]) -> str | None:
+def _json_fault_build(json_faults: list[str]) -> str | None:
     """The build a rig batch that names none runs when some of its faults are the JSON form (which
-    the native GearPair does not parse): `cosim.fmus.JSON_FAULT_BUILD`, said once on stderr; else None
-    (the default build)."""
+    the native GearPair does not parse; `json_faults`: those scenarios' ids): `cosim.fmus.JSON_FAULT_BUILD`,
+    said once on stderr; else None (the default build)."""
     from cosim.fmus import JSON_FAULT_BUILD
 
-    n = sum(1 for p in scenarios if ds.fault_is_json(p.fault))
-    if not n:
+    if not json_faults:
         return None
-    print(f"batch: {n} scenario(s) give the fault in the JSON form, which only the {JSON_FAULT_BUILD} GearPair "
+    print(f"batch: {len(json_faults)} scenario(s) give the fault in the JSON form, which only the {JSON_FAULT_BUILD} GearPair "
           f"parses: the batch runs the {JSON_FAULT_BUILD} FMUs", file=sys.stderr)
     return JSON_FAULT_BUILD
 
@@ -1260,10 +1259,11 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
     scenarios = [Scenario.of(p) for p in scenarios]   # the one normalisation of a caller's dicts
     fmu_build = _batch_fmu_build(fmu_build, scenarios)
     out = check_output_dir(out_dir, "out")
+    json_faults = [p.id for p in scenarios if ds.fault_is_json(p.fault)]   # the native GearPair refuses them
     if fmu_build is None and fmu_dir is None and not os.environ.get("GEARTE_FMU_DIR"):
         fmu_build = _recorded_fmu_build(out)   # a resume with no build named keeps the dataset's
         if fmu_build is None and scenario in (None, DEFAULT_SCENARIO):
-            fmu_build = _json_fault_build(scenarios)
+            fmu_build = _json_fault_build(json_faults)
     workers = int(workers or os.cpu_count() or 1)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
@@ -1289,7 +1289,7 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
         build = resolved_fmu_build(guid_dir, fmu_dir)
         from cosim.fmus import json_fault_refusal
 
-        why = json_fault_refusal(build, [p.id for p in scenarios if ds.fault_is_json(p.fault)])
+        why = json_fault_refusal(build, json_faults)
         if why:          # before anything is written: every one of them would fail at initialisation
             raise ValueError(why)
     elif fmu_dir is not None:

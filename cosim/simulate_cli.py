@@ -137,8 +137,9 @@ def run(args: argparse.Namespace) -> int:
     from cosim.fmus import (DEFAULT_FMU_BUILD, FMU_DIR_ENV, JSON_FAULT_BUILD, json_fault_refusal, resolve_fmu_dir,
                             resolved_fmu_build)
 
+    json_fault = fault_is_json(args.fault)
     build_asked = args.fmu_build
-    if build_asked is None and args.fmu_dir is None and not os.environ.get(FMU_DIR_ENV) and fault_is_json(args.fault):
+    if build_asked is None and args.fmu_dir is None and not os.environ.get(FMU_DIR_ENV) and json_fault:
         build_asked = JSON_FAULT_BUILD   # the native GearPair does not parse the JSON fault form
         print(f"simulate: the fault is given in the JSON form, which only the {JSON_FAULT_BUILD} GearPair parses: "
               f"running the {JSON_FAULT_BUILD} FMUs", file=sys.stderr)
@@ -147,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
         fmu_build = resolved_fmu_build(fmu_dir, args.fmu_dir)
     else:   # the rig resolves (and builds) the default build's cache itself
         fmu_dir, fmu_build = None, DEFAULT_FMU_BUILD
-    why = json_fault_refusal(fmu_build, [args.fault] if fault_is_json(args.fault) else [],
+    why = json_fault_refusal(fmu_build, [args.fault] if json_fault else [],
                              remedy=f"--fmu-build {JSON_FAULT_BUILD}")
     if why:
         raise ValueError(why)
