@@ -31,7 +31,37 @@ def source_commit() -> str | None:
     return commit + ("+changes" if dirty else "")
 
 
-def _record(versions: set, builds: set, guids: dict, scatter: set, n: int) -> dict:
+#: the build of recordings made by no FMU (a scenario function's stand-in, an import)
+NO_FMU = "no FMU"
+
+
+def _build_of(m: dict) -> str:
+    """The FMU build a manifest or a recording's meta records; one from before builds were recorded
+    that names FMUs was made by the pythonfmu build (the only one then)."""
+    if m.get("fmu_build"):
+        return str(m["fmu_build"])
+    return "pythonfmu" if m.get("fmu_guids") else NO_FMU
+
+
+def _run_scatter_of(entry: dict) -> bool:
+    """Whether a recording (a manifest entry or a recording's meta) ran with the run-to-run scatter."""
+    return bool((entry.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER))
+
+
+def _collect(sources) -> dict:
+    """The record of `sources`: (a manifest or a recording's meta, the run-to-run scatter of each of its
+    recordings) pairs."""
+    versions, builds, scatter = set(), set(), set()
+    guids: dict[str, set[str]] = {}
+    n = 0
+    for m, flags in sources:
+        if m.get("project_version"):
+            versions.add(str(m["project_version"]))
+        builds.add(_build_of(m))
+        for name, g in (m.get("fmu_guids") or {}).items():
+            guids.setdefault(name, set()).add(str(g))
+        scatter.update(flags)
+        n += len(flags)
     return {"gearte_version": ", ".join(sorted(versions)) or None, "source_commit": source_commit(),
             "fmu_build": ", ".join(sorted(builds)) or None,
             "fmu_guids": {k: sorted(v) for k, v in sorted(guids.items())},
@@ -43,45 +73,25 @@ def made_with(data_dirs) -> dict:
     """What made the recordings in `data_dirs` (dataset folders): from their manifests the gearte
     version, the FMU build(s) and the FMUs' GUIDs, from their finished scenarios whether the run-to-run
     scatter was on (``"on"``, ``"off"`` or ``"mixed"``), and the source commit of this checkout."""
-    versions, builds, scatter = set(), set(), set()
-    guids: dict[str, set[str]] = {}
-    n = 0
+    sources = []
     for d in data_dirs:
         m = cds.read_manifest(d)
-        if m.get("project_version"):
-            versions.add(str(m["project_version"]))
-        builds.add(str(m.get("fmu_build") or "pythonfmu"))
-        for name, g in (m.get("fmu_guids") or {}).items():
-            guids.setdefault(name, set()).add(str(g))
-        for e in m.get("scenarios", []):
-            if e.get("status") == "done":
-                n += 1
-                scatter.add(bool((e.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
-    return _record(versions, builds, guids, scatter, n)
+        sources.append((m, [_run_scatter_of(e) for e in m.get("scenarios", []) if e.get("status") == "done"]))
+    return _collect(sources)
 
 
 def made_with_metas(metas) -> dict:
     """`made_with` of recordings given by their meta (a scenario file's ``meta_json``), for results made
     without a dataset folder."""
-    versions, builds, scatter = set(), set(), set()
-    guids: dict[str, set[str]] = {}
-    n = 0
-    for m in metas:
-        n += 1
-        if m.get("project_version"):
-            versions.add(str(m["project_version"]))
-        builds.add(str(m.get("fmu_build") or "pythonfmu"))
-        for name, g in (m.get("fmu_guids") or {}).items():
-            guids.setdefault(name, set()).add(str(g))
-        scatter.add(bool((m.get("params") or {}).get("run_scatter", cds.DEFAULT_RUN_SCATTER)))
-    return _record(versions, builds, guids, scatter, n)
+    return _collect((m, [_run_scatter_of(m)]) for m in metas)
 
 
 def made_with_text(rec: dict | None) -> str:
     """One sentence of `made_with`'s record for a report's head."""
     if not rec:
         return "Made with: not recorded (a results document older than this record)."
-    gp = ", ".join(rec["fmu_guids"].get("GearPair", [])) or "?"
+    gp = ", ".join(rec["fmu_guids"].get("GearPair", []))
+    fmus = (f"the {rec['fmu_build']} FMUs (GearPair FMU {gp or '?'})" if rec["fmu_build"] != NO_FMU
+            else "no FMU (a scenario function's recordings)")
     return (f"Made with gearte {rec['gearte_version'] or '?'} (source {rec['source_commit'] or 'not a checkout'}), "
-            f"the {rec['fmu_build']} FMUs (GearPair FMU {gp}), run-to-run scatter {rec['run_scatter']}; "
-            f"{rec['n_recordings']} recordings.")
+            f"{fmus}, run-to-run scatter {rec['run_scatter']}; {rec['n_recordings']} recordings.")
