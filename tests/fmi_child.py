@@ -177,6 +177,24 @@ def housing_modes_refusals():
 
 
 @case
+def stiff_modes():
+    """1 g masses on 1e7 N.s/m bearings (the declared ends): equal masses give degenerate real modes at
+    -1e10 1/s, which cannot be projected (refused at exitInitializationMode by both builds: the native
+    build refuses every stiff set); a 2 g gear separates them (the pythonfmu build runs it)."""
+    out = {}
+    for name, kw in {"equal_masses": {"m_p": 1e-3, "m_g": 1e-3, "c_bearing": 1e7},
+                     "unequal_masses": {"m_p": 1e-3, "m_g": 2e-3, "c_bearing": 1e7}}.items():
+        print(f"--- {name}", flush=True)
+        f = mk()
+        exit_st = init(f, **kw)
+        sts = steps(f, 3)
+        finite = bool(np.all(np.isfinite(getr(f, *OUT)))) if exit_st == 0 else None
+        f.terminate(); f.freeInstance()
+        out[name] = {"exit": exit_st, "steps": sts, "finite": finite}
+    emit(results=out)
+
+
+@case
 def step_sizes():
     f = mk(); init(f)
     steps(f, 10)

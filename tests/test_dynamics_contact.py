@@ -140,8 +140,18 @@ C_GRID = np.r_[0.0, np.logspace(0, 8, 3)]      # N s/m: the declared range [0, 1
 @pytest.mark.parametrize("kb", K_GRID)
 @pytest.mark.parametrize("cb", C_GRID)
 def test_bearing_sweep_runs_with_finite_outputs(kb, cb):
+    """Every grid point runs with finite outputs but the corner k = 1e13 N/m, c = 1e8 N s/m: there both
+    overdamped bearings' slow rates k/c = 1e5 1/s (above 5/h = 5e4) are the same for the pinion and the
+    gear (k/c does not depend on the mass), four degenerate stiff modes whose projection cannot be
+    built: refused (StiffModesError) naming the slow rate's way out."""
+    from gearte_physics.errors import StiffModesError
+
     p = GearPairParameters.from_preset("table2", "healthy", points_per_mesh=20,
                                        bearing_stiffness_N_per_m=float(kb), bearing_damping_Ns_per_m=float(cb))
+    if (kb, cb) == (K_GRID[-1], C_GRID[-1]):
+        with pytest.raises(StiffModesError, match=r"rates 1\.97e\+08 and 1e\+05 1/s.*slow rate ~k/c by less bearing"):
+            GearPairSimulator(p, H)
+        return
     sim = GearPairSimulator(p, H)
     sim.initialise(rpm(600), 10.0, balanced(p, 10.0))
     out = sim.record(10.0, balanced(p, 10.0), 200, H)
@@ -149,11 +159,14 @@ def test_bearing_sweep_runs_with_finite_outputs(kb, cb):
 
 
 # ---- overdamped bearing modes at a segment crossing --------------------------------------------------
-#: 1 g masses on 1e7 N s/m bearings (the FMU's range ends): real modes of -c/m = -1e10 1/s. A contact
-#: event inside the piece that crosses a segment boundary changes the speed, the Newton correction of
-#: the crossing comes out negative (-54 ns for table2, grade 7, specimens 12), and a step back over
-#: such a mode is exp(537): it overflowed to NaN ("cannot convert float NaN to integer").
-OVERDAMPED = dict(mass_pinion_kg=1e-3, mass_gear_kg=1e-3, bearing_damping_Ns_per_m=1e7)
+#: a 1 g pinion and a 2 g gear on 1e7 N s/m bearings (the FMU's range ends): real modes of -c/m = -1e10
+#: and -5e9 1/s. A contact event inside the piece that crosses a segment boundary changes the speed, the
+#: Newton correction of the crossing comes out negative (-54 ns for table2, grade 7, specimens 12), and a
+#: step back over such a mode is exp(537): it overflowed to NaN ("cannot convert float NaN to integer").
+#: (Equal masses make the pinion's and the gear's modes degenerate: refused, EQUAL_OVERDAMPED below.)
+OVERDAMPED = dict(mass_pinion_kg=1e-3, mass_gear_kg=2e-3, bearing_damping_Ns_per_m=1e7)
+#: 1 g masses on both: the stiff modes' slow-manifold projection cannot be built (degenerate eigenvalues)
+EQUAL_OVERDAMPED = dict(mass_pinion_kg=1e-3, mass_gear_kg=1e-3, bearing_damping_Ns_per_m=1e7)
 
 
 def _count_replays(monkeypatch):
@@ -260,9 +273,9 @@ def test_forward_replay_keeps_the_energy_balance(monkeypatch):
         assert abs(e1[name] - e0[name]) <= tol, (name, e1[name] - e0[name], tol)
 
 
-#: hostile sets around the review's (1 g masses on 1e7 N s/m bearings): reverse rotation with friction
-#: (stiff modes without a projection: equal masses make them degenerate), the rig, a rattling broken
-#: tooth, grade 12 with mu 0.3 at light load; each meets a re-propagated crossing within its steps
+#: hostile sets around the review's (1 g and 2 g masses on 1e7 N s/m bearings): reverse rotation with
+#: friction, the rig, a rattling broken tooth, grade 12 with mu 0.3 at light load; each meets a
+#: re-propagated crossing within its steps
 HOSTILE_OVERDAMPED = {
     "table2_reverse_mu0.2": (dict(preset="table2", faults="healthy", mu=0.2, accuracy_grade=7, spec=9), -62.83, 10.0, 30),
     "rig_grade7": (dict(preset="rig", faults="healthy", accuracy_grade=7, spec=4), 62.83, 10.0 / 3, 170),
@@ -289,6 +302,78 @@ def test_hostile_overdamped_sets_run_with_finite_outputs(monkeypatch, case, use_
     out = sim.record(tau_in, balanced(p, tau_in), n, H)
     assert replays
     assert all(np.all(np.isfinite(out[k])) for k in OUTPUT_NAMES)
+
+
+def test_random_draws_on_overdamped_bearings_run_with_finite_outputs(monkeypatch):
+    """The review's random draws (specimens and mounting, grade 7, OVERDAMPED bearings): before the
+    forward replay 77 of 96 draws failed within 0.2 s with "cannot convert float NaN to integer"; here
+    8 draws of a seeded stream over 0.1 s each (5 of them fail with the step back, _BACKWARD_X_MAX =
+    inf) all run with finite outputs, and the replay is what they meet (at least one draw replays)."""
+    rng = np.random.default_rng(1)
+    replays = _count_replays(monkeypatch)
+    for s1, s2, m in rng.integers(0, 1000, (8, 3)).tolist():
+        p = GearPairParameters.from_preset("table2", "healthy", accuracy_grade=7, pinion_specimen=s1,
+                                           gear_specimen=s2, mounting=m, **OVERDAMPED)
+        sim = GearPairSimulator(p, H)
+        sim.initialise(rpm(600), 10.0, balanced(p, 10.0))
+        out = sim.record(10.0, balanced(p, 10.0), 1000, H)
+        assert all(np.all(np.isfinite(out[k])) for k in OUTPUT_NAMES), (s1, s2, m)
+    assert replays
+
+
+@pytest.mark.parametrize("kw", [dict(accuracy_grade=7, pinion_specimen=12, gear_specimen=12, mounting=12),
+                                dict(mu=0.2), dict(preset="rig", accuracy_grade=5, mu=0.1)],
+                         ids=["table2_grade7", "table2_mu0.2", "rig_grade5_mu0.1"])
+def test_stiff_modes_that_cannot_be_projected_are_refused_at_construction(kw):
+    """Equal 1 g masses on 1e7 N s/m bearings: the pinion's and the gear's bearing modes are degenerate
+    (-c/m = -1e10 1/s for both, split only by the mesh, ~1e-9 of it), so the left and right eigenvectors
+    of the stiff modes cannot be paired and their slow-manifold projection cannot be built; without it
+    the accelerations came out finite but wrong (ay_p: 92 m/s^2 median error over 7 ms at grade 7 against
+    a Radau reference whose RMS is 0.1 m/s^2). GearPairSimulator refuses the model at construction (every contact
+    configuration, both directions with friction, checked before a step), with a ValueError naming the
+    parameters that make the modes stiff and the way out; the C table core and the numpy definition
+    decide the same (stiff real modes in the sample, then the projection)."""
+    from gearte_physics.errors import StiffModesError
+    from gearte_physics.exact_step import Tables, configurations
+
+    kw = dict(kw)
+    preset = kw.pop("preset", "table2")
+    p = GearPairParameters.from_preset(preset, "healthy", **EQUAL_OVERDAMPED, **kw)
+    with pytest.raises(StiffModesError) as info:
+        GearPairSimulator(p, H)
+    e = info.value
+    assert isinstance(e, ValueError) and e.config in configurations(p.model)
+    text = str(e)
+    for part in ("stiff modes that cannot be projected", "bearing_damping_pinion_Ns_per_m = 1e+07",
+                 "bearing_damping_gear_Ns_per_m = 1e+07", "mass_pinion_kg = 0.001", "mass_gear_kg = 0.001",
+                 "zeta_mesh = 0.07", "step h = 0.0001 s", "5/h = 5e+04 1/s", "degenerate eigenvalues",
+                 "mass_pinion_kg = 0.001 kg: rates 1e+10 and 6.56 1/s", "allowed: every rate below 5/h",
+                 "less bearing damping or larger masses (c below 50 N s/m on the pinion"):
+        assert part in text, part
+    assert e.rates_per_s and all(abs(r - 1e10) < 1e-3 * 1e10 for r in e.rates_per_s)
+    for use_c in (True, False):
+        with pytest.raises(StiffModesError):
+            Tables(p.model, H, e.direction, e.config, use_c=use_c)
+    # the same masses on 10 N s/m bearings (c/m = 1e4 1/s: no stiff mode at 1e-4 s), and a 2 g gear
+    # (the pinion's and the gear's modes separate): built
+    for other in (dict(EQUAL_OVERDAMPED, bearing_damping_Ns_per_m=10.0), OVERDAMPED):
+        GearPairSimulator(GearPairParameters.from_preset(preset, "healthy", **other, **kw), H)
+
+
+def test_a_stiff_table_met_mid_run_is_refused_not_run_wrong():
+    """A step of another length builds tables for it mid-run: where their stiff modes cannot be projected
+    the step raises the same StiffModesError, never a silent run without the projection. Equal 1 kg masses
+    on 2e4 N s/m bearings (overdamped: c^2 > 4 k m): the fast rates, 1.6e4 1/s, are below 5/h at 1e-4 s
+    (built and stepped), above it at 1e-3 s (stiff and degenerate: the step of 1e-3 s is refused)."""
+    from gearte_physics.errors import StiffModesError
+
+    p = GearPairParameters.from_preset("table2", "healthy", mass_pinion_kg=1.0, mass_gear_kg=1.0,
+                                       bearing_damping_Ns_per_m=2e4)
+    sim = GearPairSimulator(p, H)
+    sim.initialise(rpm(600), 10.0, balanced(p, 10.0))
+    sim.step(10.0, balanced(p, 10.0), H)
+    with pytest.raises(StiffModesError, match="step h = 0.001 s"):
+        sim.step(10.0, balanced(p, 10.0), 1e-3)
 
 
 @pytest.mark.parametrize("preset", ["table2", "rig"])

@@ -35,7 +35,7 @@ BATCHES = {   # cases per child process (the unzip-folder case first in its own:
     "state": ["reset_rerun", "state_roundtrip", "state_across_reset", "state_before_init",
               "state_cross_instance", "two_instances", "deserialize_garbage", "deserialize_malicious",
               "state_crafted"],
-    "steps": ["fresh_step_sizes", "same_trajectory", "params", "housing_modes_refusals"],
+    "steps": ["fresh_step_sizes", "same_trajectory", "params", "housing_modes_refusals", "stiff_modes"],
     "limits": ["parameter_limits"],
 }
 
@@ -294,6 +294,26 @@ def test_housing_modes_refused_in_one_bounded_line_naming_mode_field_or_seat(cas
         assert "mode 1: f must be in [10, 100000] Hz" in next(ln for ln in logs[name] if "exitInit" in ln)
     assert "housing = 0 does not use it" in next(ln for ln in logs["off_but_bad"] if "exitInit" in ln)
     assert r["soft_but_valid"]["exit"] == OK and r["soft_but_valid"]["steps"] == [OK, OK]
+
+
+def test_stiff_modes_that_cannot_be_projected_are_refused_at_initialisation(cases):
+    """Equal 1 g masses on 1e7 N.s/m bearings (degenerate real modes at -1e10 1/s, whose slow-manifold
+    projection cannot be built: the accelerations would be wrong) are refused at exitInitializationMode
+    with fmi2Error by both builds, naming the parameters and the way out, and every doStep after it is an
+    error; a 2 g gear separates the modes: the pythonfmu build runs it (finite outputs), the native build
+    refuses it as it refuses every stiff set."""
+    r, log = cases["stiff_modes"]["results"], cases["stiff_modes"]["log"]
+    eq, uneq = r["equal_masses"], r["unequal_masses"]
+    assert eq["exit"] == ERROR and eq["steps"] == [ERROR] * 3
+    if cases["build"] == "pythonfmu":
+        for text in ("parameters c_bearing = 1e+07 N.s/m, k_bearing = 6.56e+07 N/m, m_p = 0.001 kg, m_g = 0.001 kg, "
+                     "zeta_mesh = 0.07 give stiff modes that cannot be projected", "not separable (degenerate eigenvalues",
+                     "allowed: every real rate below 5/h: the bearings' fast rate ~c_bearing/m (c_bearing < 50 N.s/m"):
+            assert text in log, text
+        assert uneq == {"exit": OK, "steps": [OK] * 3, "finite": True}
+    else:
+        assert log.count("not available natively") == 2 and "c_bearing = 1e+07 N s/m" in log
+        assert uneq["exit"] == ERROR and uneq["steps"] == [ERROR] * 3
 
 
 def test_integer_alternatives_choose_the_same_fault_and_preset(cases):

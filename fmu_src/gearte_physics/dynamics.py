@@ -96,7 +96,7 @@ import numpy as np
 from . import kernel as _kernel
 from .energy import ENERGY_NAMES, EnergyBook
 from .errors import DivergenceError, StateError
-from .exact_step import BUILD_LOCK, TABLE_CACHE, Tables, expm_batch, tables_key  # noqa: F401  (expm_batch: public)
+from .exact_step import BUILD_LOCK, TABLE_CACHE, Tables, check_stiff_modes, expm_batch, tables_key  # noqa: F401  (expm_batch: public)
 from .mesh_model import (BACK, E0, E1, E2, FREE, FULL, N_MECH, OM, S0, S1, TH, TIN, TLOAD, U, VU,  # noqa: F401
                          VXG, VXP, VYG, VYP, XG, XP, YG, YP, GapTable, MeshModel, contact_sign,
                          equilibrium_state)
@@ -150,6 +150,11 @@ class GearPairSimulator(_kernel.KernelDriver, Stepper, EnergyBook):
         (:mod:`gearte_physics.kernel`). None (default): when it is available (not disabled by
         ``GEARTE_KERNEL=0``, not stale) and ``track_energy`` is off; False: always the Python path;
         True: as None, but raise RuntimeError if the kernel is unavailable.
+
+    Raises :class:`~gearte_physics.errors.StiffModesError` (a ValueError naming the bearing damping, the
+    masses, zeta_mesh and the step) where real modes faster than 5/h cannot be projected onto their
+    slow manifold in some contact configuration the model can meet (e.g. equal pinion and gear masses
+    of 1 g on 1e7 N s/m bearings: degenerate modes at -1e10 1/s); the accelerations would be wrong.
     """
 
     def __init__(self, params: GearPairParameters, step_s: float = 1e-4, *,
@@ -174,6 +179,10 @@ class GearPairSimulator(_kernel.KernelDriver, Stepper, EnergyBook):
         self._config = FULL
         self._g = 0
         self._tab = self._get_tables(self.step_s, FULL, 1)
+        # real modes faster than 5/h that cannot be projected (the accelerations would be wrong): refused
+        # now for every contact configuration, not at the first table a run builds (StiffModesError)
+        with BUILD_LOCK:
+            check_stiff_modes(mm, self.step_s)
         self._n = mm.n
         self._z = None
         self._g = 0

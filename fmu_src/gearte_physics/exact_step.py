@@ -30,8 +30,8 @@ from collections import OrderedDict
 
 import numpy as np
 
-from .errors import EnvironmentSettingError
-from .mesh_model import FREE, FULL, OM, VXG, VXP, VYG, VYP
+from .errors import EnvironmentSettingError, StiffModesError
+from .mesh_model import BACK, FREE, FULL, OM, VXG, VXP, VYG, VYP
 
 #: held while anything shared between simulators is built or changed lazily (a model's tables cache,
 #: a segment's transition tables, the kernel's descriptors): hosts step FMU instances in parallel
@@ -39,7 +39,8 @@ from .mesh_model import FREE, FULL, OM, VXG, VXP, VYG, VYP
 BUILD_LOCK = threading.RLock()
 
 __all__ = ["expm_batch", "balance_pow2", "Tables", "N_LEVELS", "tables_key", "TableCache", "TABLE_CACHE", "set_table_cache_mb",
-           "TABLE_CACHE_ENV", "TABLE_CACHE_DEFAULT_MB", "table_cache_bound_from_env"]
+           "TABLE_CACHE_ENV", "TABLE_CACHE_DEFAULT_MB", "table_cache_bound_from_env", "configurations",
+           "check_stiff_modes", "stiff_modes_error", "bearing_rates_per_s"]
 
 N_LEVELS = 7                 # table durations h/2, ..., h/2**(N_LEVELS-1) (h/64)
 _BOUNDARY_ORDER = 7          # Taylor order of the precomputed boundary remainders
@@ -273,6 +274,74 @@ def balance_pow2(M: np.ndarray, max_sweeps: int = 32) -> np.ndarray:
     return d
 
 
+def configurations(mm):
+    """The contact configurations the model can meet (each with its tables): the slot sets 0..15 whose
+    slots the model has (slots 2 and 3, the corner contacts, exist with manufacturing errors only) and
+    the back flank (mesh_model.BACK); the same list as the native build's gp_check_stiff."""
+    return [c for c in range(16) if mm.extended or not c & 12] + [BACK]
+
+
+def check_stiff_modes(mm, h: float) -> None:
+    """Refuse (:class:`~gearte_physics.errors.StiffModesError`) a model whose real modes faster than
+    5/h cannot be projected in some contact configuration and rotation direction it can meet (reverse
+    only with friction: without it the matrices are the same), before it runs: the tables of each
+    (exactly those a run meeting it would use, from and into :data:`TABLE_CACHE`) decide, as the
+    native build's gp_check_stiff does at set-up. Where nothing is stiff this builds each
+    configuration's lazy tables only (the sample's decision; their blocks when met)."""
+    checked = mm.__dict__.setdefault("_stiff_checked", set())
+    if float(h) in checked:
+        return
+    for config in configurations(mm):
+        for direction in ((1, -1) if mm.mu > 0 else (1,)):
+            TABLE_CACHE.get(mm, h, config, direction)
+    checked.add(float(h))
+
+
+def bearing_rates_per_s(k_N_per_m: float, c_Ns_per_m: float, m_kg: float) -> tuple:
+    """The decay rates (1/s) of a bearing's real modes, m s^2 + c s + k = 0 overdamped (c^2 >= 4 k m):
+    the fast one ~c/m and the slow one ~k/c; () where the bearing is underdamped (complex modes)."""
+    d = c_Ns_per_m * c_Ns_per_m - 4.0 * k_N_per_m * m_kg
+    if not d >= 0.0 or c_Ns_per_m <= 0.0:
+        return ()
+    fast = (c_Ns_per_m + math.sqrt(d)) / (2.0 * m_kg)
+    return (fast, k_N_per_m / (m_kg * fast))
+
+
+def stiff_modes_error(mm, h: float, config: int, direction: int, A: np.ndarray, reason: str) -> StiffModesError:
+    """The refusal of a model whose real modes faster than 5/h (in configuration ``config``, rotation
+    ``direction``, system matrices ``A`` per node) cannot be projected, naming what makes them stiff:
+    each bearing's real rates (:func:`bearing_rates_per_s`: ~c/m and ~k/c) and the mesh's ~beta K / m_e
+    (beta = 2 zeta_mesh sqrt(m_e / kbar)); every one of them below 5/h makes no stiff mode."""
+    lam = np.linalg.eigvals(A[0])
+    cut = -5.0 / h
+    rates = sorted(float(-x.real) for x in lam if x.real < cut and abs(x.imag) < 1e-6 * abs(x.real) + 1e-9)
+    values = dict(bearing_damping_pinion_Ns_per_m=float(mm.cp_), bearing_damping_gear_Ns_per_m=float(mm.cg_),
+                  bearing_stiffness_pinion_N_per_m=float(mm.kp_), bearing_stiffness_gear_N_per_m=float(mm.kg_),
+                  mass_pinion_kg=float(mm.mp), mass_gear_kg=float(mm.mg), zeta_mesh=float(mm.zeta_mesh))
+    k_max = max(float(np.max(coef[0], initial=0.0)) for coef in mm.node_coefficients(config))
+    rate_mesh = mm.beta * k_max / mm.me
+
+    def listed(r):
+        return " and ".join(f"{x:.3g}" for x in r) + " 1/s" if r else "none real"
+
+    rot = "forward rotation" if direction > 0 else "reverse rotation"
+    span = f" ({rates[0]:.3g} .. {rates[-1]:.3g} 1/s)" if rates else ""
+    text = (f"stiff modes that cannot be projected: in contact configuration {config} ({rot}) the model has real "
+            f"modes faster than 5/h = {5.0 / h:.3g} 1/s{span} whose slow-manifold projection, which the centre "
+            f"accelerations need, cannot be built ({reason}), so the accelerations would be wrong. Their sources: "
+            f"the pinion bearing (bearing_damping_pinion_Ns_per_m = {mm.cp_:.6g} N s/m, "
+            f"bearing_stiffness_pinion_N_per_m = {mm.kp_:.6g} N/m, mass_pinion_kg = {mm.mp:.6g} kg: rates "
+            f"{listed(bearing_rates_per_s(mm.kp_, mm.cp_, mm.mp))}), the gear bearing (bearing_damping_gear_Ns_per_m "
+            f"= {mm.cg_:.6g}, bearing_stiffness_gear_N_per_m = {mm.kg_:.6g}, mass_gear_kg = {mm.mg:.6g}: "
+            f"{listed(bearing_rates_per_s(mm.kg_, mm.cg_, mm.mg))}), the mesh damping (zeta_mesh = "
+            f"{mm.zeta_mesh:.6g}: beta K/m_e up to {rate_mesh:.3g} 1/s), step h = {h:.6g} s; allowed: every rate "
+            f"below 5/h: a bearing's fast rate ~c/m by less bearing damping or larger masses (c below "
+            f"{5.0 / h * mm.mp:.3g} N s/m on the pinion, {5.0 / h * mm.mg:.3g} N s/m on the gear at these masses), its "
+            f"slow rate ~k/c by less bearing stiffness or more damping, the mesh's by less zeta_mesh; or a smaller step")
+    return StiffModesError(text, config=config, direction=direction, h_s=float(h), rates_per_s=rates, values=values,
+                           reason=reason)
+
+
 class Tables:
     """Transition-matrix tables for one base substep h (levels h/2**l) over the revolution, for one
     contact configuration and rotation direction (friction reverses with the sliding)."""
@@ -380,14 +449,16 @@ class Tables:
         self._npow = np.arange(nb, dtype=float)
         self.stiff_bulk = {}
         self._H_bulk = {}
-        try:
-            if stiff_seen:      # (the sample of nodes shows real modes far faster than the step)
-                A[:] = mm.matrices(K, Kf, Kfp, Kfg)               # the projection needs every node's
-                self._A_all = True
+        if stiff_seen:      # (the sample of nodes shows real modes far faster than the step)
+            A[:] = mm.matrices(K, Kf, Kfp, Kfg)               # the projection needs every node's
+            self._A_all = True
+            try:
                 self._build_stiff_projection(A, ends)
-            else:
-                self._no_stiff_projection()
-        except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+            except (np.linalg.LinAlgError, ValueError, FloatingPointError) as e:
+                # without the projection the accelerations carry the stiff modes' lag times |lambda|
+                # (finite but wrong: 118 m/s2 median error where the truth is below 0.2): refused
+                raise stiff_modes_error(mm, h, config, direction, A, str(e)) from None
+        else:
             self._no_stiff_projection()
 
     _same_sample = None
@@ -463,7 +534,7 @@ class Tables:
         Ws = np.swapaxes(np.take_along_axis(U, orderT[:, None, :], axis=2).real, 1, 2)   # (N, k, n)
         M = np.matmul(Ws, Vs)                                                    # (N, k, k)
         if not np.all(np.isfinite(M)) or np.max(np.linalg.cond(M)) > 1e12:
-            raise np.linalg.LinAlgError("stiff modes not separable (degenerate eigenvalues)")
+            raise np.linalg.LinAlgError("degenerate eigenvalues: the stiff modes are not separable")
         Ws = np.matmul(np.linalg.inv(M), Ws)                                     # W_s V_s = I
         dW = np.zeros_like(Ws)
         for g in self.blocks:

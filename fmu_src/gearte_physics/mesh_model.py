@@ -168,6 +168,7 @@ class MeshModel:
         self.me = prm.effective_mass_kg
         ktot = np.asarray(kp.sum(axis=1))
         self.k_mean = float(ktot.mean())
+        self.zeta_mesh = float(prm.zeta_mesh)
         self.beta = 2.0 * prm.zeta_mesh * math.sqrt(self.me / self.k_mean)   # c_j = beta * k_j
         self.backlash = float(prm.backlash_m)
         self.has_runout = prm.has_runout

@@ -167,6 +167,24 @@ def parameter_message(text: str, where: tuple = ()) -> str:
     return text if name is None else f"parameter {name} must be {rest}"
 
 
+def stiff_modes_message(e) -> str:
+    """The physics' refusal of real modes faster than 5/h that cannot be projected
+    (``gearte_physics.errors.StiffModesError``) in the FMU's parameters: c_bearing and k_bearing (both
+    gears), m_p, m_g, zeta_mesh, and the FMU's nominal step STEP_S (not a parameter), with the way out."""
+    v, h = e.values, e.h_s
+    rot = "forward rotation" if e.direction > 0 else "reverse rotation"
+    span = f" ({min(e.rates_per_s):.3g} .. {max(e.rates_per_s):.3g} 1/s)" if e.rates_per_s else ""
+    c_max = 5.0 / h * min(v["mass_pinion_kg"], v["mass_gear_kg"])
+    return (f"parameters c_bearing = {v['bearing_damping_pinion_Ns_per_m']:.6g} N.s/m, k_bearing = "
+            f"{v['bearing_stiffness_pinion_N_per_m']:.6g} N/m, m_p = {v['mass_pinion_kg']:.6g} kg, m_g = "
+            f"{v['mass_gear_kg']:.6g} kg, zeta_mesh = {v['zeta_mesh']:.6g} give stiff modes that cannot be projected: "
+            f"in contact configuration {e.config} ({rot}) real modes faster than 5/h = {5.0 / h:.3g} 1/s (h = {h:g} s, "
+            f"the nominal step){span} are not separable ({e.reason}), so the centre accelerations would be wrong; "
+            f"allowed: every real rate below 5/h: the bearings' fast rate ~c_bearing/m (c_bearing < {c_max:.3g} "
+            f"N.s/m at these masses, or larger m_p and m_g), their slow rate ~k_bearing/c_bearing, the mesh's by "
+            f"less zeta_mesh")
+
+
 #: |omega_in_start| (rad/s): 5000 rad/s = 47,700 rpm, inside the simulator's range (1e4 rad/s)
 OMEGA_START_MAX_RAD_S = 5000.0
 
@@ -486,7 +504,10 @@ class GearPair(Fmi2Slave):
             except ValueError as e:     # a field a parameter sets: named by the parameter
                 raise ValueError(parameter_message(str(e))) from None
 
-        sim = _shared_model(dyn, key, make_params)
+        try:
+            sim = _shared_model(dyn, key, make_params)
+        except self.physics.errors.StiffModesError as e:    # named by the FMU's parameters
+            raise ValueError(stiff_modes_message(e)) from None
         sim.initialise(self.omega_in_start, self.tau_in, self.tau_load)
         self.sim = sim
         self._copy_outputs()
