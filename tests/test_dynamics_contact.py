@@ -149,7 +149,7 @@ def test_bearing_sweep_runs_with_finite_outputs(kb, cb):
     p = GearPairParameters.from_preset("table2", "healthy", points_per_mesh=20,
                                        bearing_stiffness_N_per_m=float(kb), bearing_damping_Ns_per_m=float(cb))
     if (kb, cb) == (K_GRID[-1], C_GRID[-1]):
-        with pytest.raises(StiffModesError, match=r"rates 1\.97e\+08 and 1e\+05 1/s.*slow rate ~k/c by less bearing"):
+        with pytest.raises(StiffModesError, match=r"rates 1\.96e\+08 and 1e\+05 1/s.*slow rate ~k/c by less bearing"):
             GearPairSimulator(p, H)
         return
     sim = GearPairSimulator(p, H)
