@@ -534,7 +534,7 @@ class Tables:
         Ws = np.swapaxes(np.take_along_axis(U, orderT[:, None, :], axis=2).real, 1, 2)   # (N, k, n)
         M = np.matmul(Ws, Vs)                                                    # (N, k, k)
         if not np.all(np.isfinite(M)) or np.max(np.linalg.cond(M)) > 1e12:
-            raise np.linalg.LinAlgError("degenerate eigenvalues: the stiff modes are not separable")
+            raise np.linalg.LinAlgError("degenerate eigenvalues")
         Ws = np.matmul(np.linalg.inv(M), Ws)                                     # W_s V_s = I
         dW = np.zeros_like(Ws)
         for g in self.blocks:

@@ -178,8 +178,8 @@ def stiff_modes_message(e) -> str:
     return (f"parameters c_bearing = {v['bearing_damping_pinion_Ns_per_m']:.6g} N.s/m, k_bearing = "
             f"{v['bearing_stiffness_pinion_N_per_m']:.6g} N/m, m_p = {v['mass_pinion_kg']:.6g} kg, m_g = "
             f"{v['mass_gear_kg']:.6g} kg, zeta_mesh = {v['zeta_mesh']:.6g} give stiff modes that cannot be projected: "
-            f"in contact configuration {e.config} ({rot}) real modes faster than 5/h = {5.0 / h:.3g} 1/s (h = {h:g} s, "
-            f"the nominal step){span} are not separable ({e.reason}), so the centre accelerations would be wrong; "
+            f"in contact configuration {e.config} ({rot}) real modes faster than 5/h = {5.0 / h:.3g} 1/s{span} (h = "
+            f"{h:g} s, the nominal step) are not separable ({e.reason}), so the centre accelerations would be wrong; "
             f"allowed: every real rate below 5/h: the bearings' fast rate ~c_bearing/m (c_bearing < {c_max:.3g} "
             f"N.s/m at these masses, or larger m_p and m_g), their slow rate ~k_bearing/c_bearing, the mesh's by "
             f"less zeta_mesh")
