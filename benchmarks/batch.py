@@ -10,7 +10,8 @@ interleaved rounds where repeated):
 
 * ``runs``: a whole ``--run-duration`` (4) s rig run as a user runs it, in a fresh process
   (`RUN_CHILD`: interpreter, imports, SSP, FMU set-up, tables, the run with the default 0.2 s
-  settle, the arrays: set-up included), crack, 10 N·m, 600 rpm, the housing chain, at grade 0 and
+  settle, the arrays: set-up included; the modules' bytecode cached, as an installed package has it,
+  also where the machine sets ``PYTHONDONTWRITEBYTECODE``: `_loop_env`), crack, 10 N·m, 600 rpm, the housing chain, at grade 0 and
   at grade 7 (`SETUP_CASE`), on the fast and the slow path: CPU of the child (``RUSAGE_CHILDREN``),
   wall, the real-time factor; targets fast / slow <= 1/4 at grade 7, <= 1/8 at grade 0;
 * ``batch32``: a batch (`cosim.batch.run_batch`: workers, sensors, files) of ``--batch-pinions``
@@ -188,17 +189,20 @@ print(json.dumps({"marks": marks, "cpu_s": ru.ru_utime + ru.ru_stime, "heavy_imp
 """
 
 
-def setup_case(fmu_dir: Path, rounds: int = 3) -> dict:
+def setup_case(fmu_dir: Path, pycache: Path, rounds: int = 3) -> dict:
     """Set-up of a fresh process before its first rig step (minimum over ``rounds`` fresh processes,
-    each beside a fresh ``import numpy`` process)."""
+    each beside a fresh ``import numpy`` process), the bytecode cached in ``pycache`` by an untimed
+    first child as an installed package has it (`_loop_env`)."""
+    env = _loop_env("c", pycache)
+    child = [sys.executable, "-c", SETUP_CHILD, str(ROOT), str(fmu_dir), json.dumps(SETUP_CASE)]
+    _warm(child, env)
     best, floor = None, []
     for _ in range(rounds):
         t0 = time.time()
-        subprocess.run([sys.executable, "-c", "import numpy"], check=True)
+        subprocess.run([sys.executable, "-c", "import numpy"], check=True, env=env)
         floor.append(time.time() - t0)
         t0 = time.time()
-        out = subprocess.run([sys.executable, "-c", SETUP_CHILD, str(ROOT), str(fmu_dir), json.dumps(SETUP_CASE)],
-                             capture_output=True, text=True)
+        out = subprocess.run(child, capture_output=True, text=True, env=env)
         if out.returncode:
             raise RuntimeError(f"set-up case failed: {out.stderr[-2000:]}")
         d = json.loads(out.stdout.strip().splitlines()[-1])
@@ -241,26 +245,47 @@ def _kids_cpu() -> float:
     return ru.ru_utime + ru.ru_stime
 
 
-def _loop_env(loop: str) -> dict:
+def _loop_env(loop: str, pycache: Path | None = None) -> dict:
+    """The environment of a fresh child on master loop ``loop``; with ``pycache``, as an installed gearte
+    runs: the bytecode cached (pip compiles a wheel's modules at install), in ``pycache``
+    (``PYTHONPYCACHEPREFIX``, so the checkout is not written), even where the machine sets
+    ``PYTHONDONTWRITEBYTECODE`` (as this one does: every fresh process then compiles the project's ~70
+    modules, about 0.1 CPU s, on either path). The first child of a prefix fills it: see :func:`_warm`."""
     from cosim.rig_loop import LOOP_ENV
 
-    return {**os.environ, LOOP_ENV: loop}
+    env = {**os.environ, LOOP_ENV: loop}
+    if pycache is not None:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(pycache)
+    return env
 
 
-def runs_case(dirs: dict, duration_s: float, rounds: int) -> dict:
+def _warm(args: list[str], env: dict) -> None:
+    """One untimed child (it writes the bytecode of what it imports into the env's prefix)."""
+    out = subprocess.run(args, capture_output=True, text=True, env=env)
+    if out.returncode:
+        raise RuntimeError(f"warm-up child failed: {out.stderr[-2000:]}")
+
+
+def runs_case(dirs: dict, duration_s: float, rounds: int, pycache: Path) -> dict:
     """Whole 4-s runs in fresh processes (interpreter start, imports, SSP, FMU set-up, the run's
     tables, stepping, the recorded arrays: what ``python -c "... simulate_rig(...)"`` costs), per
-    grade on the fast and the slow path, interleaved rounds, the fastest of ``rounds``; CPU of the
-    child from the kernel (``RUSAGE_CHILDREN``), wall from outside."""
+    grade on the fast and the slow path, interleaved rounds, the fastest of ``rounds``, after one
+    untimed short run per path that caches the bytecode in ``pycache`` (as an installed package has
+    it: `_loop_env`); CPU of the child from the kernel (``RUSAGE_CHILDREN``), wall from outside."""
     cases = {"grade 0": {k: v for k, v in SETUP_CASE.items() if k in ("preset", "fault", "speed_rpm", "load_Nm")},
              "grade 7": dict(SETUP_CASE)}
+    for path in (SLOW, FAST):
+        _warm([sys.executable, "-c", RUN_CHILD, str(ROOT), str(dirs[path[0]]), json.dumps(cases["grade 0"]), "0.01"],
+              _loop_env(path[1], pycache))
     res: dict = {}
     for _ in range(rounds):
         for case, kw in cases.items():
             for path in (SLOW, FAST):
                 c0, t0 = _kids_cpu(), time.perf_counter()
                 out = subprocess.run([sys.executable, "-c", RUN_CHILD, str(ROOT), str(dirs[path[0]]), json.dumps(kw),
-                                      str(duration_s)], capture_output=True, text=True, env=_loop_env(path[1]))
+                                      str(duration_s)], capture_output=True, text=True,
+                                     env=_loop_env(path[1], pycache))
                 wall, cpu = time.perf_counter() - t0, _kids_cpu() - c0
                 if out.returncode:
                     raise RuntimeError(f"run {case} {path}: {out.stderr[-2000:]}")
@@ -416,8 +441,8 @@ DEFAULT_PARTS = ("runs", "batch32", "memory", "tables", "setup")
 def print_runs(res: dict, args, targets: dict) -> dict:
     """Print the whole-run part; its figures (and targets) for the JSON line."""
     sim = args.run_duration + 0.2
-    print(f"a whole {args.run_duration:g}-s run as a user runs it (a fresh `python -c` process: interpreter, imports, "
-          f"SSP, FMU set-up, tables, {args.run_duration:g} s + the default 0.2 s settle, the arrays; crack, 10 N·m, "
+    print(f"a whole {args.run_duration:g}-s run as a user runs it (a fresh `python -c` process: interpreter, imports "
+          f"with the bytecode cached as installed, SSP, FMU set-up, tables, {args.run_duration:g} s + the default 0.2 s settle, the arrays; crack, 10 N·m, "
           f"600 rpm, housing chain; fastest of {args.run_rounds} interleaved rounds), CPU s (wall s):")
     out = {}
     for case in ("grade 0", "grade 7"):
@@ -528,7 +553,8 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="gearte_bench_batch_") as t:
         tmp = Path(t)
         if "runs" in parts_on:
-            figures.update(print_runs(runs_case(dirs, args.run_duration, args.run_rounds), args, targets))
+            figures.update(print_runs(runs_case(dirs, args.run_duration, args.run_rounds, tmp / "pycache"),
+                                       args, targets))
         if "batch32" in parts_on:
             figures.update(print_batch32(batch32_case(dirs, tmp, args.batch_pinions, args.batch_slow_pinions,
                                                       args.batch_duration, args.batch_workers), args, targets))
@@ -558,7 +584,7 @@ def main(argv=None) -> int:
                             "memory_unbounded_peak_worker_rss_MB": round(ref["peak_worker_rss_MB"], 1),
                             "memory_files_identical_to_unbounded": bool(same)})
         if "setup" in parts_on:
-            su = setup_case(fmu_dir)
+            su = setup_case(fmu_dir, tmp / "pycache")
             print(f"set-up of a fresh process before its first rig step (grade 7, crack, housing): "
                   f"{su['to_first_step_s']:.2f} s wall (target <= 0.5), {su['cpu_s']:.2f} CPU s: interpreter "
                   f"{su['interpreter_s']:.2f}, imports {su['imports_s']:.2f}, SSP {su['extract_s']:.2f}, FMU "

@@ -66,6 +66,7 @@ import numpy as np
 from cosim import dataset as ds
 from cosim import scatter as _scatter
 from cosim import sensors
+from cosim.fmus import fmu_parameter_names
 from cosim.scenario import Scenario
 from cosim.ssp import RIG_STEP_RANGE_S
 
@@ -782,17 +783,6 @@ def gear_parameters(params: Scenario | dict[str, Any]) -> dict[str, int | float]
             out[f"tip_relief_length_{g}"] = float(r["tip_relief_length_mm"]) * 1e-3
         out["tip_relief_shape"] = RELIEF_SHAPES.index(r["tip_relief_shape"])
     return out
-
-
-def fmu_parameter_names(fmu_path: str | os.PathLike) -> set[str]:
-    """Names of the variables a (GearPair) FMU declares, read from its modelDescription.xml
-    (empty when the file cannot be read)."""
-    try:
-        with zipfile.ZipFile(fmu_path) as z:
-            root = ET.fromstring(z.read("modelDescription.xml"))
-    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
-        return set()
-    return {v.get("name") for v in root.iter("ScalarVariable")}
 
 
 def gate_gear_parameters(gear_params: dict[str, int], known: set[str] | None) -> dict[str, int]:

@@ -398,3 +398,17 @@ def _ssp_problem(path: str, _size: int, _mtime_ns: int) -> str | None:
     except (OSError, EOFError, KeyError, ValueError) as exc:
         return f"{type(exc).__name__}: {exc}"
     return None
+
+
+def fmu_parameter_names(fmu_path: str | os.PathLike) -> set[str]:
+    """Names of the variables a (GearPair) FMU declares, read from its modelDescription.xml
+    (empty when the file cannot be read)."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(fmu_path) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ET.ParseError):
+        return set()
+    return {v.get("name") for v in root.iter("ScalarVariable")}

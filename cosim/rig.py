@@ -171,7 +171,7 @@ def simulate_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float =
         gear = topology.component("gear")
         have = {c.name for c in gear.connectors}
         if "gear" in fmus:
-            from cosim.batch import fmu_parameter_names   # the one reader of a modelDescription's names
+            from cosim.fmus import fmu_parameter_names   # the one reader of a modelDescription's names
 
             have |= fmu_parameter_names(fmus["gear"])
         record = (list(GEAR_OUTPUTS) + [o for o in OPTIONAL_GEAR_OUTPUTS if o in have]
