@@ -110,8 +110,10 @@ def interruptible():
     """Run a monitor command with SIGINT setting a flag instead of raising wherever Python happens to be
     (inside matplotlib or numpy a KeyboardInterrupt can surface as another error or be swallowed): the
     command stops at its next `_checkpoint`, removes its temporary output and raises KeyboardInterrupt.
-    A no-op off the main thread (signals are the main thread's)."""
-    if threading.current_thread() is not threading.main_thread():
+    A no-op off the main thread (signals are the main thread's) and where SIGINT is ignored (a process
+    started so, as a shell starts a background job or nohup does: Ctrl-C is not the user's way to stop it
+    there, and the command leaves it ignored)."""
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         yield
         return
     _INTERRUPTED.clear()

@@ -350,13 +350,17 @@ def test_select_with_an_empty_value_is_refused(data, tmp_path, capsys):
     assert not (tmp_path / "B").exists()
 
 
-def test_a_ctrl_c_swallowed_inside_a_figure_still_stops_the_check(baseline, data, tmp_path, monkeypatch, capsys):
-    """A SIGINT that lands inside matplotlib (which may swallow or transform the KeyboardInterrupt) stops the
-    command at its next checkpoint: exit 130, the one-line message, no output and no temporary folder, and
-    the SIGINT handler it found put back (the default one, or SIG_IGN where the tests run as a background
-    job: the command's own handler catches the signal either way)."""
+@pytest.fixture
+def sigint_handled():
+    """SIGINT handled by Python's default handler for the test (a suite started as a background job starts
+    with SIGINT ignored), the handler found put back after it."""
+    found = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, found)
+
+
+def _check_with_ctrl_c_in_figure(baseline, data, out, monkeypatch):
     draw = mon.check_figure
-    handler_before = signal.getsignal(signal.SIGINT)
 
     def figure_hit_by_ctrl_c(result, recording):
         try:
@@ -367,13 +371,35 @@ def test_a_ctrl_c_swallowed_inside_a_figure_still_stops_the_check(baseline, data
         return draw(result, recording)
 
     monkeypatch.setattr(mon, "check_figure", figure_hit_by_ctrl_c)
-    out = tmp_path / "C"
-    code = main(["monitor", "check", "--baseline", str(baseline), "--data", str(data), "--select", "pinion_specimen=1",
+    return main(["monitor", "check", "--baseline", str(baseline), "--data", str(data), "--select", "pinion_specimen=1",
                  "--select", "seed=0", "--out", str(out)])
+
+
+def test_a_ctrl_c_swallowed_inside_a_figure_still_stops_the_check(baseline, data, tmp_path, monkeypatch, capsys,
+                                                                   sigint_handled):
+    """A SIGINT that lands inside matplotlib (which may swallow or transform the KeyboardInterrupt) stops the
+    command at its next checkpoint: exit 130, the one-line message, no output and no temporary folder, and
+    the SIGINT handler it found put back."""
+    code = _check_with_ctrl_c_in_figure(baseline, data, tmp_path / "C", monkeypatch)
     err = capsys.readouterr().err.strip()
     assert code == 130 and len(err.splitlines()) == 1 and "interrupted" in err, err
     assert os.listdir(tmp_path) == []
-    assert signal.getsignal(signal.SIGINT) == handler_before     # the handler is put back
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler     # the handler is put back
+
+
+def test_a_check_started_with_sigint_ignored_leaves_it_ignored(baseline, data, tmp_path, monkeypatch, capsys):
+    """Started with SIGINT ignored (a background job, nohup), the command installs no handler of its own: the
+    SIGINT is ignored, the check completes (exit 0, its report written) and SIGINT is still ignored."""
+    found = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        code = _check_with_ctrl_c_in_figure(baseline, data, tmp_path / "C", monkeypatch)
+        still = signal.getsignal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, found)
+    err = capsys.readouterr().err
+    assert code == 0, err
+    assert (tmp_path / "C").is_dir() and os.listdir(tmp_path / "C")
+    assert still is signal.SIG_IGN
 
 
 def test_a_baseline_racing_another_into_the_same_out_is_refused(data, tmp_path, monkeypatch, capsys):
