@@ -124,14 +124,41 @@ def one_line(exc: BaseException) -> str:
     return "; ".join(lines) or type(exc).__name__
 
 
+#: the optional packages a command may need, with the extra of pyproject.toml that installs them
+OPTIONAL_PACKAGES = {"torch": "ml", "matplotlib": "cosim", "fmpy": "cosim", "pythonfmu": "cosim",
+                     "tqdm": "cosim", "dask": "cosim", "distributed": "cosim", "platformdirs": "cosim",
+                     "libcosimpy": "hosts", "ecospy": "hosts"}
+
+
+def missing_package_message(exc: ModuleNotFoundError) -> str | None:
+    """The one line for a command that needs an optional package that is not installed (None: the missing
+    module is none of them, i.e. a defect, not an installation choice)."""
+    top = (exc.name or "").split(".")[0]
+    extra = OPTIONAL_PACKAGES.get(top)
+    if extra is None:
+        return None
+    how = f"pip install -c constraints.txt 'gearte[{extra}]'"
+    if top == "torch":   # PyPI's Linux wheels of torch are the CUDA build (~5 GB): the CPU one first
+        how = ("pip install -c constraints.txt torch --index-url https://download.pytorch.org/whl/cpu, "
+               f"then {how}")
+    return f"this command needs {top}, which is not installed (the '{extra}' extra of gearte): {how}"
+
+
 def run_command(prog: str, run: Callable[[], int | None],
                 interrupted: str = INTERRUPTED_NOTHING_HALF_WRITTEN) -> int:
     """Run one CLI command and map its failures to one stderr line and an exit status (the CLIs of
     both packages): ValueError (bad input) 2; RuntimeError (a run that failed: an FMU error, a failed
-    build) 1; OSError (the system refused a read or write: a full disk or device) 1; Ctrl-C 130 with
-    ``interrupted``. ``prog`` names the command in the message (``"gear-cosim batch"``)."""
+    build) 1; OSError (the system refused a read or write: a full disk or device) 1; an optional package
+    the command needs and the installation left out (`OPTIONAL_PACKAGES`) 1, saying how to install it;
+    Ctrl-C 130 with ``interrupted``. ``prog`` names the command in the message (``"gear-cosim batch"``)."""
     try:
         return int(run() or 0)
+    except ModuleNotFoundError as exc:
+        msg = missing_package_message(exc)
+        if msg is None:
+            raise
+        print(f"{prog}: error: {msg}", file=sys.stderr)
+        return 1
     except ValueError as exc:  # bad input: one clear line, no traceback
         print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
         return 2

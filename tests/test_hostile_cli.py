@@ -142,6 +142,7 @@ def test_readers_refuse_a_malformed_manifest_entry_naming_it(tmp_path, done_data
 def test_a_manifest_entry_naming_a_file_outside_the_dataset_is_refused(tmp_path, capsys, done_dataset, file):
     """A hand-edited manifest pointing an entry at any file of the machine: one line naming the
     entry, never a read of that file (it gave numpy's 'load it unsafely with allow_pickle' advice)."""
+    pytest.importorskip("torch")   # (train: the ml extra)
     from classifier.cli import main as classify_main
 
     src, _ = done_dataset
@@ -159,6 +160,7 @@ def test_a_manifest_entry_naming_a_file_outside_the_dataset_is_refused(tmp_path,
 
 
 def test_train_on_an_empty_dataset_or_one_class_is_one_line(tmp_path, capsys, done_dataset):
+    pytest.importorskip("torch")   # (train: the ml extra)
     from classifier.cli import main as classify_main
 
     src, _ = done_dataset
@@ -257,6 +259,7 @@ def test_a_scheduler_address_without_a_port_is_one_line_and_nothing_at_exit(tmp_
 # --------------------------------------------------------------------------- classifier
 @pytest.mark.parametrize("option, value", [("--lr", "nan"), ("--lr", "inf"), ("--l2", "inf"), ("--l2", "nan")])
 def test_train_refuses_non_finite_lr_and_l2_before_reading_data(tmp_path, capsys, option, value):
+    pytest.importorskip("torch")   # (train: the ml extra)
     from classifier.cli import main
 
     rc = main(["train", "--data", str(tmp_path / "nosuch"), "--out", str(tmp_path / "m"), option, value])
@@ -496,3 +499,27 @@ def test_an_empty_out_is_refused_not_the_current_folder(tmp_path, capsys, monkey
     rc = cosim_main([*command.split(), "--out", "", *extra])
     _one_line(capsys, rc, 2, "out must be a path, got ''")   # run_batch names it out, the CLIs --out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["g.toml"]
+
+
+@pytest.mark.parametrize("missing, extra", [("torch", "ml"), ("matplotlib.pyplot", "cosim"), ("ecospy", "hosts")])
+def test_a_command_missing_an_optional_package_says_which_extra_installs_it(capsys, missing, extra):
+    """A command whose optional package the installation left out (gearte without its ml extra: no torch)
+    ends with one line naming the package and the install command, exit 1, no traceback; a module missing
+    that is none of the optional packages is a defect and still raises."""
+    from cosim.outpaths import run_command
+
+    def needs():
+        raise ModuleNotFoundError(f"No module named {missing!r}", name=missing)
+
+    assert run_command("gear-classify train", needs) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("gear-classify train: error: this command needs "), err
+    assert missing.split(".")[0] in err and f"gearte[{extra}]" in err and "pip install" in err, err
+    if missing == "torch":
+        assert "download.pytorch.org/whl/cpu" in err, err     # the CPU build, not PyPI's CUDA one
+
+    def bug():
+        raise ModuleNotFoundError("No module named 'cosim.nosuch'", name="cosim.nosuch")
+
+    with pytest.raises(ModuleNotFoundError):
+        run_command("gear-cosim simulate", bug)

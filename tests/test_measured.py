@@ -381,6 +381,7 @@ def test_tsa_and_indicators_on_imported_edges_find_the_faulty_tooth(tmp_path):
 def test_a_trained_model_predicts_on_imported_recordings(tmp_path):
     """Train on a (synthetic, documented-format) dataset, then predict on the same encoders' counts
     exported to CSV and imported: the model reads the imported dataset like its own."""
+    pytest.importorskip("torch")   # (train: the ml extra)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from classifier_fixtures import two_class_dataset
     from classifier.cli import main

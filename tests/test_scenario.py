@@ -115,8 +115,9 @@ def test_same_files_as_main_byte_for_byte(tmp_path, monkeypatch):
             assert a.read_bytes() == b.read_bytes(), sid
         else:
             x, y = ds.read_scenario(a), ds.read_scenario(b)
-            for ch in x.channels:
-                np.testing.assert_allclose(y.channels[ch], x.channels[ch], rtol=1e-12, atol=0)
+            assert sorted(x.arrays) == sorted(y.arrays), sid
+            for ch in x.arrays:
+                np.testing.assert_allclose(y.arrays[ch], x.arrays[ch], rtol=1e-12, atol=0, err_msg=f"{sid} {ch}")
 
 
 def test_main_dataset_resumes_and_merges(tmp_path):
