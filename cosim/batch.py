@@ -12,7 +12,8 @@ One scenario = one call of the rig (`cosim.rig.simulate_rig`, or any function wi
 - `run_batch(scenarios, out_dir, workers=N)`: parallel processes (`ProcessPoolExecutor`, spawn);
   `scheduler="tcp://host:port"`: a Dask distributed cluster. Workers return the file's bytes and the
   parent writes them, so workers need no shared file system; the batch ships the FMUs to them
-  (`GearRig.ssp`'s bytes, cached on each worker by GUID), so a worker needs only `pip install gearte`.
+  (`GearRig.ssp`'s bytes, cached on each worker by GUID), so a worker needs only
+  `pip install 'gearte[cosim]'`, not the files.
   An unreachable scheduler, or one with no worker within `worker_timeout_s`, is a one-line error.
 - A failed scenario (exception, or a worker process that died) is recorded with its error and never
   stops the others. The manifest is rewritten atomically after each scenario.
@@ -115,9 +116,65 @@ LIMITS: dict[str, tuple[float, float, bool, bool, str]] = {
 }
 
 
-#: most communication steps one scenario may take (settle + recorded): 3600 s at the nominal 1e-4 s.
-#: The rig records ~150 bytes per step, so this is ~5 GB; more fails with a MemoryError mid-batch.
+#: bytes of one sample of a recorded channel (every channel is float64 or int64, stored uncompressed)
+SAMPLE_BYTES = 8
+#: a scenario file's bytes besides its channels: the meta JSON (~13 kB as numpy's 4-byte characters) and
+#: the zip headers of ~40 members
+FILE_OVERHEAD_BYTES = 32 * 1024
+
+
+def recording_bytes(duration_s: float, step_s: float, accel_fs_hz: float = sensors.ACCEL_FS_HZ) -> int:
+    """Upper estimate of one scenario file's size in bytes for `duration_s` recorded seconds at the
+    communication step `step_s` (s): every channel of the dataset on the step's time base (the rig's
+    outputs `ds.RIG_CHANNELS` and the encoders' `ds.ENCODER_CHANNELS`) plus the accelerometer's
+    channels (`ds.ACCEL_CHANNELS`) at `accel_fs_hz` (Hz), `SAMPLE_BYTES` a sample, plus
+    `FILE_OVERHEAD_BYTES`. A real-rig file of 0.5 s at 1e-4 s is 1.51 MB against 1.52 MB estimated
+    (an FMU without some of the outputs records fewer channels: less)."""
+    steps = duration_s / step_s
+    per_step = len(ds.RIG_CHANNELS) + len(ds.ENCODER_CHANNELS)
+    return int(math.ceil(SAMPLE_BYTES * (per_step * steps + len(ds.ACCEL_CHANNELS) * duration_s * accel_fs_hz)
+                         + FILE_OVERHEAD_BYTES))
+
+
+#: bytes a recording takes per communication step at the nominal step (the accelerometer's share included)
+BYTES_PER_STEP = (recording_bytes(1.0, ds.DEFAULT_STEP_S) - FILE_OVERHEAD_BYTES) * ds.DEFAULT_STEP_S
+
+#: most communication steps one scenario may take (settle + recorded): 3600 s at the nominal 1e-4 s,
+#: ~BYTES_PER_STEP each (~11 GB); more fails with a MemoryError mid-batch.
 MAX_STEPS = int(round(LIMITS["duration_s"][1] / ds.DEFAULT_STEP_S))
+
+
+def dataset_bytes(scenarios: Iterable[Scenario]) -> int:
+    """Upper estimate of the bytes a dataset of these scenarios takes (`recording_bytes` of each)."""
+    return sum(recording_bytes(p.duration_s, p.step_s) for p in scenarios)
+
+
+def _size_text(n_bytes: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes:.0f} bytes"
+
+
+def disk_space_problem(scenarios: Iterable[Scenario], out_dir: str | os.PathLike, option: str = "out") -> str | None:
+    """Why the dataset of `scenarios` will not fit into `out_dir` (None if it will): its estimate
+    (`dataset_bytes` of the scenarios whose file is not there yet, so a resume counts only what is
+    left) exceeds the free space of the filesystem holding `out_dir` (or its nearest existing parent)."""
+    import shutil
+
+    out = Path(out_dir).absolute()
+    todo = [p for p in scenarios if not (out / ds.scenario_relpath(p.id)).is_file()]
+    need = dataset_bytes(todo)
+    where = out
+    while not where.exists() and where.parent != where:
+        where = where.parent
+    free = shutil.disk_usage(where).free
+    if need <= free:
+        return None
+    longest = max(p.duration_s for p in todo)
+    return (f"{option}: the dataset needs ~{_size_text(need)} ({len(todo)} scenarios to run, up to {longest:g} s "
+            f"each, ~{BYTES_PER_STEP:.0f} bytes per step at {ds.DEFAULT_STEP_S:g} s), but the filesystem of "
+            f"{where} has {_size_text(free)} free; shorten the grid or write the dataset elsewhere")
 
 
 def run_length_problem(duration_s: float, settle_s: float, step_s: float, names=("duration_s", "settle_s", "step_s")
@@ -130,7 +187,7 @@ def run_length_problem(duration_s: float, settle_s: float, step_s: float, names=
     n = (duration_s + settle_s) / step_s
     if n > MAX_STEPS:
         return (f"{d} + {st} must be at most {MAX_STEPS:,} steps of {h} (3600 s at 1e-4 s; the rig "
-                f"records ~150 bytes per step), got {duration_s:g} + {settle_s:g} s at {h}={step_s:g} s = "
+                f"records ~{BYTES_PER_STEP:.0f} bytes per step), got {duration_s:g} + {settle_s:g} s at {h}={step_s:g} s = "
                 f"{n:,.0f} steps")
     return None
 
@@ -148,13 +205,57 @@ def _range_text(key: str) -> str:
     return f"in {'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'} {unit}"
 
 
+def within_limits(key: str, x: float) -> bool:
+    """True when `x` is finite and in the range :data:`LIMITS` gives `key`."""
+    lo, hi, lo_in, hi_in, _ = LIMITS[key]
+    return math.isfinite(x) and (x >= lo if lo_in else x > lo) and (x <= hi if hi_in else x < hi)
+
+
+def limit_problem(key: str, x: float, name: str) -> str | None:
+    """Why `x` is not a value of `key` (None if it is): the range of :data:`LIMITS`, the value named
+    `name` (a CLI's option, e.g. ``--speed-rpm`` for ``speed_rpm``) and shown with every digit it needs."""
+    if within_limits(key, x):
+        return None
+    short = f"{x:g}"
+    shown = short if float(short) == x or not math.isfinite(x) else repr(float(x))
+    return f"{name} must be {_range_text(key)}, got {shown}"
+
+
+def rig_limit_problem(preset: str, speed_rpm: float, load_Nm: float, names: dict[str, str]) -> str | None:
+    """Why the rig cannot run `preset` at this speed and load (None if it can): the brake's rating and
+    the servo's torque limit at the preset's ratio (`cosim.ssp.default_rig_parameters`), the grid key
+    the message starts with (``load_Nm``) told as `names` gives it (``{"load_Nm": "--load-nm"}``)."""
+    from cosim.ssp import default_rig_parameters
+
+    try:
+        default_rig_parameters(preset, "healthy", speed_rpm, load_Nm)
+    except ValueError as exc:
+        msg = str(exc)
+        key = msg.split(" ", 1)[0]
+        return names[key] + msg[len(key):] if key in names else msg
+    return None
+
+
+def fault_problem(fault: str, preset: str, name: str) -> str | None:
+    """Why `fault` (the fault text or JSON) cannot be built on `preset` (None if it can), named `name`
+    (a CLI's option): `gearte_physics.faults.parse_fault`'s message, which names its own terms (the crack
+    level, the tooth), told as the option's."""
+    from gearte_physics.faults import parse_fault
+
+    try:
+        parse_fault(fault, preset=preset)
+    except ValueError as exc:
+        msg = str(exc)
+        return name + msg[len("fault"):] if msg.startswith("fault ") else f"{name} {fault!r}: {msg}"
+    return None
+
+
 def _check_number(key: str, where: str, v: Any, problems: list[str]) -> float | None:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         problems.append(f"{where} must be a number {_range_text(key)}, got {v!r}")
         return None
     x = float(v)
-    lo, hi, lo_in, hi_in, _ = LIMITS[key]
-    ok = math.isfinite(x) and (x >= lo if lo_in else x > lo) and (x <= hi if hi_in else x < hi)
+    ok = within_limits(key, x)
     if not ok:
         problems.append(f"{where} must be {_range_text(key)}, got {v!r}")
         return None
@@ -1221,7 +1322,7 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
     workers : parallel worker processes (default: CPU count); ignored with a scheduler.
     scheduler : Dask scheduler address ("tcp://host:port"), or a `distributed.Client`. The batch
         ships the FMUs to the workers (the bytes of ``GearRig.ssp``, scattered once, cached on each
-        worker by GUID), so a worker needs only ``pip install gearte``, not the files.
+        worker by GUID), so a worker needs only ``pip install 'gearte[cosim]'``, not the files.
     scenario : the scenario function, callable or "module:function" (default `simulate_rig`);
         "module:function" text is what travels best to other processes.
     fmu_dir : folder with the FMUs and GearRig.ssp (default: `cosim.fmus.resolve_fmu_dir`,
@@ -1249,6 +1350,9 @@ def run_batch(scenarios: Iterable[Scenario | dict[str, Any]], out_dir: str | os.
     scenarios = [Scenario.of(p) for p in scenarios]   # the one normalisation of a caller's dicts
     fmu_build = _batch_fmu_build(fmu_build, scenarios)
     out = check_output_dir(out_dir, "out")
+    why = disk_space_problem(scenarios, out)
+    if why:
+        raise ValueError(why)
     json_faults = [p.id for p in scenarios if ds.fault_is_json(p.fault)]   # the native GearPair refuses them
     if fmu_build is None and fmu_dir is None and not os.environ.get("GEARTE_FMU_DIR"):
         fmu_build = _recorded_fmu_build(out)   # a resume with no build named keeps the dataset's
@@ -1609,6 +1713,23 @@ def _run_processes(to_run: list[dict], args: tuple, workers: int, record: Callab
         _run_processes(rest, args, workers, record)
 
 
+def check_scheduler_address(scheduler: str) -> None:
+    """A ValueError in one line for a malformed Dask scheduler address (``tcp://HOST:PORT`` with a
+    port 1-65535); nothing is contacted. A malformed address would fail inside ``Client()``, whose
+    half-built object then prints an "Exception ignored in Client.__del__" traceback at exit."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        kind, where = parse_address(str(scheduler))
+        if kind in ("tcp", "tls"):
+            host, port = parse_host_port(where)
+            if not host or not 0 < int(port) < 65536:
+                raise ValueError(f"host and port 1-65535 needed, got {where!r}")
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"--scheduler must be an address like tcp://HOST:PORT, got {scheduler!r} "
+                         f"({exc})") from None
+
+
 def _dask_client(scheduler: Any, connect_timeout_s: float, worker_timeout_s: float):
     """(client, owned): a connected `distributed.Client` with at least one worker, or a ValueError
     in one line (unreachable scheduler, or no worker within `worker_timeout_s`): never a hang."""
@@ -1617,19 +1738,7 @@ def _dask_client(scheduler: Any, connect_timeout_s: float, worker_timeout_s: flo
     if isinstance(scheduler, Client):
         client, own = scheduler, False
     else:
-        # a malformed address fails inside Client(), whose half-built object then prints an
-        # "Exception ignored in Client.__del__" traceback at exit: check it before
-        from distributed.comm.addressing import parse_address, parse_host_port
-
-        try:
-            kind, where = parse_address(str(scheduler))
-            if kind in ("tcp", "tls"):
-                host, port = parse_host_port(where)
-                if not host or not 0 < int(port) < 65536:
-                    raise ValueError(f"host and port 1-65535 needed, got {where!r}")
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"--scheduler must be an address like tcp://HOST:PORT, got {scheduler!r} "
-                             f"({exc})") from None
+        check_scheduler_address(scheduler)
         try:
             client = Client(scheduler, timeout=connect_timeout_s, set_as_default=False)
         except Exception as exc:  # OSError "Timed out trying to connect", bad address ...

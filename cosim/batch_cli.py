@@ -8,6 +8,7 @@ done, 1 when some failed (their errors are in the manifest), 2 for bad input.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from cosim import doc_url
@@ -24,7 +25,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="parallel worker processes (default: number of CPUs); ignored with --scheduler")
     p.add_argument("--scheduler", default=None,
                    help="Dask distributed scheduler address, e.g. tcp://10.0.0.1:8786; the FMUs are shipped "
-                        "to the workers, which need only `pip install gearte`")
+                        "to the workers, which need only `pip install 'gearte[cosim]'`")
     p.add_argument("--worker-timeout", type=float, default=60.0,
                    help="with --scheduler: seconds to wait for a first worker (default 60)")
     p.add_argument("--connect-timeout", type=float, default=10.0,
@@ -51,7 +52,11 @@ def _default_build() -> str:
 def run(args: argparse.Namespace) -> int:
     from cosim import batch
     from cosim.fmus import check_fmu_build
+    from cosim.outpaths import check_output_dir
 
+    check_output_dir(args.out, "--out")   # before anything is read, announced or built
+    if args.scheduler is not None:
+        batch.check_scheduler_address(args.scheduler)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     for name, v in (("--worker-timeout", args.worker_timeout), ("--connect-timeout", args.connect_timeout)):
@@ -62,9 +67,14 @@ def run(args: argparse.Namespace) -> int:
     scenarios = batch.load_grid(args.grid)
     batch.resolve_scenario(args.scenario)   # a bad --scenario is refused before anything is announced
     grid_text = Path(args.grid).read_text()
+    why = batch.disk_space_problem(scenarios, args.out, "--out")
+    if why:
+        raise ValueError(why)
     print(f"gear-cosim batch: {len(scenarios)} scenarios -> {args.out}", flush=True)
+    # a progress bar only on a terminal: its \r redraws in a redirected stderr fill the log file
+    progress = not args.no_progress and sys.stderr.isatty()
     r = batch.run_batch(scenarios, args.out, workers=args.workers, scheduler=args.scheduler,
-                        scenario=args.scenario, fmu_dir=args.fmu_dir, progress=not args.no_progress,
+                        scenario=args.scenario, fmu_dir=args.fmu_dir, progress=progress,
                         grid_text=grid_text, worker_timeout_s=args.worker_timeout,
                         connect_timeout_s=args.connect_timeout, fmu_build=args.fmu_build)
     print(f"{r.n_done}/{r.n_total} done ({r.n_kept} kept from a previous run), {r.n_failed} failed, "

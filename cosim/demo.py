@@ -272,18 +272,41 @@ def run(args: argparse.Namespace) -> int:
     return rc
 
 
-def run_cosim(args: argparse.Namespace) -> tuple[int, Path]:
-    """FMUs, the five-class rig dataset, summary and plots; returns (exit status, output folder)."""
+def check_options(args: argparse.Namespace) -> Path:
+    """The demo's options checked before the FMUs are built or started (a ValueError in one line naming
+    the option): --out a folder that can be written, --speed-rpm, --load-nm and --duration finite and in
+    the batch grid's ranges (`cosim.batch.LIMITS`, the ones `gear-cosim simulate` checks), the load within
+    the rig's brake and servo (`cosim.batch.rig_limit_problem`), the run no longer than the batch allows
+    (`cosim.batch.run_length_problem`), --workers >= 1. Returns the output folder."""
     from cosim import batch
-
+    from cosim import dataset as ds
     from cosim.outpaths import check_output_dir
 
     out = check_output_dir(args.out, "--out")
-    dataset_dir = out / "dataset"
-    if args.duration <= 0 or args.speed_rpm <= 0:
-        raise ValueError(f"--duration and --speed-rpm must be > 0, got {args.duration}, {args.speed_rpm}")
+    for name, key, v in (("--speed-rpm", "speed_rpm", args.speed_rpm), ("--load-nm", "load_Nm", args.load_nm),
+                         ("--duration", "duration_s", args.duration)):
+        why = batch.limit_problem(key, v, name)
+        if why:
+            raise ValueError(why)
+    why = (batch.run_length_problem(args.duration, ds.DEFAULT_SETTLE_S, ds.DEFAULT_STEP_S,
+                                    ("--duration", "settle_s", "step_s"))
+           or batch.rig_limit_problem("rig", args.speed_rpm, args.load_nm,
+                                      {"load_Nm": "--load-nm", "speed_rpm": "--speed-rpm"}))
+    if why:
+        raise ValueError(why)
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    return out
+
+
+def run_cosim(args: argparse.Namespace) -> tuple[int, Path]:
+    """FMUs, the five-class rig dataset, summary and plots; returns (exit status, output folder)."""
+    import sys
+
+    from cosim import batch
+
+    out = check_options(args)
+    dataset_dir = out / "dataset"
     fmu_dir = args.fmu_dir
     if args.scenario is None:
         fmu_dir, wall = ensure_fmus(args.fmu_dir)
@@ -305,7 +328,8 @@ def run_cosim(args: argparse.Namespace) -> tuple[int, Path]:
               "earlier version; rebuild the FMUs for real gears)")
     r = batch.run_batch(scenarios, dataset_dir, workers=args.workers, scenario=args.scenario,
                         fmu_dir=fmu_dir if args.scenario is None else args.fmu_dir,
-                        progress=not args.no_progress, grid_text=grid_text(grid, rep_s))
+                        # a progress bar only on a terminal: its \r redraws fill a redirected stderr
+                        progress=not args.no_progress and sys.stderr.isatty(), grid_text=grid_text(grid, rep_s))
     print(f"dataset: {r.n_done}/{r.n_total} scenarios done ({r.n_kept} kept from a previous run), "
           f"{r.n_failed} failed, {r.wall_s:.1f} s")
     for e in r.failed:

@@ -15,10 +15,44 @@ True
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
+
+
+def plot_formats() -> list[str]:
+    """The file extensions (no dot) matplotlib can save a figure as, whatever the backend: its canvas's
+    supported file types, less ``pgf`` when its TeX system (``rcParams["pgf.texsystem"]``, xelatex by
+    default) is not on the PATH (saving would fail after the run)."""
+    import shutil
+
+    import matplotlib
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = sorted(FigureCanvasBase.get_supported_filetypes())
+    if shutil.which(matplotlib.rcParams["pgf.texsystem"]) is None:
+        formats.remove("pgf")
+    return formats
+
+
+def check_plot_path(path: str | os.PathLike, option: str, others: Mapping[str, str | os.PathLike | None]) -> Path:
+    """The plot file `path` (given as `option`) checked before any work: a ValueError in one line when
+    it is the same file as one of `others` ({what: path} of the command's other outputs, e.g.
+    ``{"--csv file": "k.csv"}``, None for one not given) or its extension is not a format matplotlib saves (`plot_formats`; the format is
+    taken from the extension). Whether its folder can be written is `cosim.outpaths.check_output_file`'s."""
+    p = Path(path)
+    for other_option, other in others.items():
+        if other is not None and Path(other).absolute().resolve() == p.absolute().resolve():
+            raise ValueError(f"{option} {p} is also the {other_option}: give the plot a file of its own")
+    formats = plot_formats()
+    ext = p.suffix[1:].lower()
+    if ext not in formats:
+        got = f"got {p.name!r}" if ext else f"got {p.name!r} (no extension)"
+        raise ValueError(f"{option} must end in a format matplotlib writes ({', '.join('.' + f for f in formats)}), "
+                         f"{got}")
+    return p
 
 
 def _pyplot():

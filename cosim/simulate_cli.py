@@ -31,13 +31,6 @@ from cosim import doc_url
 REAL_FORMAT = "%.10g"
 
 
-def _value_text(v: float) -> str:
-    """A refused value as a message shows it: compact (``1e+09``) where that is the value itself, else
-    every digit it needs (``100.0000001``, which ``:g`` would print as the bound ``100``)."""
-    short = f"{v:g}"
-    return short if float(short) == v else repr(float(v))
-
-
 def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser("simulate", help="Run the rig once and write a CSV (and a PNG).",
                               description=__doc__.split("\n")[0].split(": ", 1)[1],
@@ -80,40 +73,34 @@ def run(args: argparse.Namespace) -> int:
     from cosim.rig import simulate_rig
 
     from cosim.outpaths import check_output_file
-    from cosim.ssp import RIG_STEP_RANGE_S, default_rig_parameters
 
-    from cosim.batch import LIMITS, run_length_problem
+    from cosim.batch import fault_problem, limit_problem, rig_limit_problem, run_length_problem
 
     from cosim.fmus import check_fmu_build
 
     if args.fmu_build is not None:
         check_fmu_build(args.fmu_build, "--fmu-build")
-    if not (np.isfinite(args.speed_rpm) and args.speed_rpm > 0):
-        raise ValueError(f"--speed-rpm must be > 0, got {args.speed_rpm}")
-    for name, key, v in (("--duration", "duration_s", args.duration), ("--settle", "settle_s", args.settle),
-                         ("--tip-relief-um", "tip_relief_um", args.tip_relief_um),
+    for name, key, v in (("--speed-rpm", "speed_rpm", args.speed_rpm), ("--load-nm", "load_Nm", args.load_nm),
+                         ("--duration", "duration_s", args.duration), ("--settle", "settle_s", args.settle),
+                         ("--step", "step_s", args.step), ("--tip-relief-um", "tip_relief_um", args.tip_relief_um),
                          ("--tip-relief-length-mm", "tip_relief_length_mm", args.tip_relief_length_mm)):
-        lo, hi, lo_in, hi_in, unit = LIMITS[key]   # the grid's limits (docs/batch.md)
-        if not (np.isfinite(v) and (v >= lo if lo_in else v > lo) and (v <= hi if hi_in else v < hi)):
-            raise ValueError(f"{name} must be in {'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'} "
-                             f"{unit}, got {_value_text(v)}")
-    lo, hi = RIG_STEP_RANGE_S
-    if not (np.isfinite(args.step) and lo <= args.step <= hi):
-        raise ValueError(f"--step must be in [{lo:g}, {hi:g}] s (the rig's coupling diverges at larger "
-                         f"steps), got {args.step:g}")
+        why = limit_problem(key, v, name)   # the grid's limits (docs/batch.md), one table for both
+        if why:
+            raise ValueError(why)
     why = run_length_problem(args.duration, args.settle, args.step, ("--duration", "--settle", "--step"))
     if why:
         raise ValueError(why)
-    if not (np.isfinite(args.load_nm) and args.load_nm >= 0):
-        raise ValueError(f"--load-nm must be >= 0, got {args.load_nm}")
     from gearte_physics.presets import PRESET_NAMES
 
     if args.preset not in PRESET_NAMES:
         raise ValueError(f"--preset must be one of {', '.join(PRESET_NAMES)}, got {args.preset!r}")
-    try:
-        default_rig_parameters(args.preset, args.fault, args.speed_rpm, args.load_nm)
-    except ValueError as exc:
-        raise ValueError(f"--load-nm/--speed-rpm: {exc}") from None
+    why = rig_limit_problem(args.preset, args.speed_rpm, args.load_nm,
+                            {"load_Nm": "--load-nm", "speed_rpm": "--speed-rpm"})
+    if why:
+        raise ValueError(why)
+    why = fault_problem(args.fault, args.preset, "--fault")
+    if why:
+        raise ValueError(why)
     from cosim.batch import gear_parameters, tip_relief_problem
 
     from gearte_physics.tip_relief import RELIEF_SHAPES
@@ -132,6 +119,10 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(args.out, "--out", create_parent=True)
     check_output_file(units_sidecar_path(args.out), "--out (its units sidecar)", create_parent=True)
     if args.plot:
+        from cosim.plots import check_plot_path
+
+        check_plot_path(args.plot, "--plot", {"--out file": args.out,
+                                               "units sidecar of --out": units_sidecar_path(args.out)})
         check_output_file(args.plot, "--plot", create_parent=True)
     from cosim.dataset import fault_is_json
     from cosim.fmus import (DEFAULT_FMU_BUILD, FMU_DIR_ENV, JSON_FAULT_BUILD, json_fault_refusal, resolve_fmu_dir,

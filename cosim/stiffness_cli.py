@@ -138,6 +138,10 @@ def run(args) -> int:
     if not 4 <= args.points_per_mesh <= MAX_POINTS_PER_MESH:
         raise ValueError(f"--points-per-mesh must be an integer in [4, {MAX_POINTS_PER_MESH}], "
                          f"got {args.points_per_mesh}")
+    if args.plot is not None:   # its format and its own file, before the CSV is written
+        from cosim.plots import check_plot_path
+
+        check_plot_path(args.plot, "--plot", {"--csv file": args.csv})
     for option, path in (("--csv", args.csv), ("--plot", args.plot)):
         if path is not None:
             check_output_file(path, option)

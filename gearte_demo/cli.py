@@ -75,30 +75,32 @@ def classifier_step(dataset_dir: Path, split: str = "blocked", gears: str = "") 
 
 
 def main(argv: list[str] | None = None) -> int:
-    from cosim.demo import run_cosim
-
     args = build_parser().parse_args(argv)
-    from cosim.outpaths import configure_logging
+    from cosim.outpaths import configure_logging, run_command
 
     configure_logging("gearte-demo")   # the packages' notices (a first FMU build, training) on stderr
-    t0 = time.perf_counter()
-    try:
-        rc, out = run_cosim(args)
-        if rc == 0:
-            from cosim.dataset import atomic_write_bytes
+    # bad input one line and exit 2, a failed run or a refused write 1, Ctrl-C 130, as gear-cosim's commands
+    return run_command("gearte-demo", lambda: run(args))
 
-            res = None
-            if not args.no_classifier:
-                res = classifier_step(out / "dataset", split=getattr(args, "demo_split", "blocked"),
-                                      gears=getattr(args, "demo_gears", ""))
-            if res is not None:
-                atomic_write_bytes(out / "classifier.json",
-                                   (json.dumps(res, indent=1, default=str) + "\n").encode())
-            diag = baseline_step(out / "dataset", res)
-            atomic_write_bytes(out / "diagnosis.json", (json.dumps(diag, indent=1) + "\n").encode())
-    except ValueError as exc:  # bad input: one clear line, no traceback
-        print(f"gearte-demo: error: {exc}", file=sys.stderr)
-        return 2
+
+def run(args: argparse.Namespace) -> int:
+    """The co-simulation demo (`cosim.demo.run_cosim`), then the classifier's and the baseline's diagnosis."""
+    from cosim.demo import run_cosim
+
+    t0 = time.perf_counter()
+    rc, out = run_cosim(args)
+    if rc == 0:
+        from cosim.dataset import atomic_write_bytes
+
+        res = None
+        if not args.no_classifier:
+            res = classifier_step(out / "dataset", split=getattr(args, "demo_split", "blocked"),
+                                  gears=getattr(args, "demo_gears", ""))
+        if res is not None:
+            atomic_write_bytes(out / "classifier.json",
+                               (json.dumps(res, indent=1, default=str) + "\n").encode())
+        diag = baseline_step(out / "dataset", res)
+        atomic_write_bytes(out / "diagnosis.json", (json.dumps(diag, indent=1) + "\n").encode())
     print(f"\ndemo done in {time.perf_counter() - t0:.1f} s; outputs in {out}/")
     return rc
 
