@@ -13,6 +13,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cosim import batch
@@ -50,13 +51,202 @@ def _snapshot(folder: Path) -> dict:
 # --------------------------------------------------------------------------- simulate limits
 @pytest.mark.parametrize("option, value, needle", [
     ("--duration", "1e9", "(0, 3600] s"),       # was a numpy MemoryError traceback
+    ("--duration", "inf", "(0, 3600] s"),
     ("--settle", "1e6", "[0, 60] s"),
+    ("--settle", "-1", "[0, 60] s"),
+    ("--speed-rpm", "1e6", "(0, 6000] rpm"),    # was the FMUs started, then exit 1 with the FMU log
+    ("--speed-rpm", "nan", "(0, 6000] rpm"),
+    ("--speed-rpm", "0", "(0, 6000] rpm"),      # the bound was not stated
+    ("--load-nm", "-3", "[0, 1000] N·m"),
+    ("--load-nm", "1e6", "[0, 1000] N·m"),
+    ("--step", "1", "[1e-06, 0.001] s"),
 ])
-def test_simulate_duration_and_settle_beyond_the_limits_are_one_line(tmp_path, capsys, option, value, needle):
+def test_simulate_options_beyond_the_grid_limits_are_one_line_before_anything_runs(tmp_path, capsys, option,
+                                                                                  value, needle):
+    """Every numeric option of simulate is checked against the batch grid's table (`batch.LIMITS`), the
+    message naming the option and the range; an empty --fmu-dir is never reached (it would be a
+    GearRig.ssp error instead)."""
     out = tmp_path / "run.csv"
     rc = cosim_main(["simulate", "--out", str(out), option, value, "--fmu-dir", str(tmp_path)])
-    _one_line(capsys, rc, 2, option, needle, f"got {float(value):g}")
+    _one_line(capsys, rc, 2, f"{option} must be in {needle}", f"got {float(value):g}")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--load-nm", "50"], "--load-nm must be <= 35.7 N·m"),   # the rig's brake and servo, not the grid key
+    (["--fault", "rust"], "--fault must be one of healthy"),
+    (["--fault", "crack:150"], "--fault 'crack:150': crack level must be in (0, 100] %"),
+    (["--fault", "broken@60"], "--fault 'broken@60': tooth must be in [0, 49]"),
+])
+def test_simulate_names_the_option_of_a_rig_or_fault_refusal(tmp_path, capsys, args, needle):
+    rc = cosim_main(["simulate", "--out", str(tmp_path / "run.csv"), *args, "--fmu-dir", str(tmp_path)])
+    line = _one_line(capsys, rc, 2, needle)
+    assert "load_Nm" not in line and "/--speed-rpm" not in line, line
+    assert list(tmp_path.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- --plot checked up front
+@pytest.mark.parametrize("plot, needle", [
+    ("run.txt", "--plot must end in a format matplotlib writes (.avif, .eps"),
+    ("run", "got 'run' (no extension)"),
+    ("run.csv", "--plot run.csv is also the --out file"),
+    ("run.units.json", "is also the units sidecar of --out"),
+    ("sub/../run.csv", "is also the --out file"),
+])
+def test_simulate_refuses_a_bad_plot_before_the_run(tmp_path, capsys, monkeypatch, plot, needle):
+    """The plot's format (its extension) and its file were checked after the run: the CSV and its
+    sidecar were written, then exit 2 (or the plot overwrote the CSV)."""
+    import cosim.rig
+
+    monkeypatch.setattr(cosim.rig, "simulate_rig", batch.synthetic_rig)   # a run would write the CSV
+    monkeypatch.chdir(tmp_path)
+    rc = cosim_main(["simulate", "--duration", "0.05", "--out", "run.csv", "--plot", plot])
+    _one_line(capsys, rc, 2, needle)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("plot, needle", [("k.txt", "--plot must end in a format matplotlib writes"),
+                                          ("k.csv", "--plot k.csv is also the --csv file")])
+def test_stiffness_refuses_a_bad_plot_before_writing_the_csv(tmp_path, capsys, monkeypatch, plot, needle):
+    monkeypatch.chdir(tmp_path)
+    rc = cosim_main(["stiffness", "--points-per-mesh", "8", "--csv", "k.csv", "--plot", plot])
+    _one_line(capsys, rc, 2, needle)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_every_plot_format_accepted_is_one_matplotlib_writes(tmp_path):
+    """`plot_formats` is what `check_plot_path` accepts: a figure saves to each of them (pgf only with
+    its TeX system on the PATH) and into a file that starts with that format's own signature."""
+    from cosim import plots
+
+    fig = plots.te_vibration_figure({"a": {"time_s": np.arange(10.0), "te": np.arange(10.0),
+                                           "accel_time_s": np.arange(10.0), "accel": np.arange(10.0)}})
+    signature = {"png": b"\x89PNG", "pdf": b"%PDF", "svg": b"<?xml", "jpg": b"\xff\xd8", "eps": b"%!PS"}
+    for ext in plots.plot_formats():
+        path = plots.check_plot_path(tmp_path / f"f.{ext}", "--plot", {})
+        fig.savefig(path)
+        assert path.stat().st_size > 0
+        assert path.read_bytes().startswith(signature.get(ext, b"")), ext
+    assert {"png", "pdf", "svg"} <= set(plots.plot_formats()) and "csv" not in plots.plot_formats()
+
+
+# --------------------------------------------------------------------------- gearte-demo
+@pytest.mark.parametrize("option, value, needle", [
+    ("--load-nm", "-3", "--load-nm must be in [0, 1000] N·m, got -3"),
+    ("--load-nm", "50", "--load-nm must be <= 35.7 N·m"),        # the rig's limit, as simulate states it
+    ("--duration", "1e9", "--duration must be in (0, 3600] s, got 1e+09"),
+    ("--speed-rpm", "nan", "--speed-rpm must be in (0, 6000] rpm, got nan"),   # was "cannot convert float NaN"
+    ("--speed-rpm", "inf", "--speed-rpm must be in (0, 6000] rpm, got inf"),
+])
+@pytest.mark.parametrize("command", ["gearte-demo", "gear-cosim demo"])
+def test_the_demos_check_their_options_before_the_fmus(tmp_path, capsys, monkeypatch, command, option, value,
+                                                        needle):
+    """gearte-demo printed a two-line message naming the grid key (load_Nm) and the grid's [0, 1000]
+    after "FMUs ready"; NaN reached an int conversion. Now one line naming the option, the rig's
+    limits, before the FMUs are built (building them here fails the test)."""
+    from cosim import demo
+    from gearte_demo.cli import main as demo_main
+
+    def no_fmus(fmu_dir):
+        raise AssertionError("the FMUs were built before the options were checked")
+
+    monkeypatch.setattr(demo, "ensure_fmus", no_fmus)
+    out = tmp_path / "X1"
+    args = ["--out", str(out), option, value]
+    rc = demo_main(args) if command == "gearte-demo" else cosim_main(["demo", *args])
+    _one_line(capsys, rc, 2, f"{command}: error: {needle}")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("exc, rc, needle", [
+    (RuntimeError("rig run failed:\n  motor: error"), 1, "rig run failed: motor: error"),
+    (OSError(28, "No space left on device", "X1/summary.json"), 1, "No space left on device (X1/summary.json)"),
+    (KeyboardInterrupt(), 130, "interrupted (Ctrl-C)"),
+])
+def test_gearte_demo_maps_failures_as_gear_cosim_does(capsys, monkeypatch, exc, rc, needle):
+    """A failed run, a refused write and Ctrl-C were tracebacks (only ValueError was caught)."""
+    from cosim import demo
+    from gearte_demo.cli import main as demo_main
+
+    def fails(args):
+        raise exc
+
+    monkeypatch.setattr(demo, "run_cosim", fails)
+    _one_line(capsys, demo_main(["--out", "X1"]), rc, "gearte-demo", needle)
+
+
+# --------------------------------------------------------------------------- batch up front
+def test_batch_refuses_an_out_that_is_a_file_before_announcing(tmp_path, capsys):
+    g = _grid(tmp_path / "g.toml")
+    (tmp_path / "afile").write_text("x")
+    rc = cosim_main(["batch", "--grid", str(g), "--out", str(tmp_path / "afile"), "--scenario", SYNTH])
+    cap = capsys.readouterr()
+    assert rc == 2 and cap.out == "", cap        # was "2 scenarios -> afile", then the refusal
+    (line,) = cap.err.strip().splitlines()
+    assert "--out" in line and "is not a folder" in line
+
+
+def test_batch_refuses_a_bad_scheduler_address_before_announcing(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    g = _grid(tmp_path / "g.toml")
+    rc = cosim_main(["batch", "--grid", str(g), "--out", str(tmp_path / "d"), "--scenario", SYNTH,
+                     "--scheduler", "bogus"])
+    cap = capsys.readouterr()
+    assert rc == 2 and cap.out == "", cap
+    (line,) = cap.err.strip().splitlines()
+    assert "--scheduler must be an address like tcp://HOST:PORT, got 'bogus'" in line
+    assert not (tmp_path / "d").exists()
+
+
+def test_batch_refuses_a_dataset_larger_than_the_free_space(tmp_path, capsys, monkeypatch):
+    """A grid of 3599 s x 1000 seeds (~10 TB) was accepted with no estimate. Now the estimate
+    (`batch.dataset_bytes`) is compared with the free space of the output folder's filesystem; a
+    resume counts only the scenarios whose file is not there yet."""
+    import shutil
+    from collections import namedtuple
+
+    g = tmp_path / "big.toml"
+    g.write_text(f"fault = 'healthy'\nspeed_rpm = 600\nduration_s = 3599\nseed = {list(range(1000))}\n")
+    scenarios = batch.load_grid(g)
+    need = batch.dataset_bytes(scenarios)
+    assert need == 1000 * batch.recording_bytes(3599.0, ds.DEFAULT_STEP_S) and need > 1e13
+    usage = namedtuple("usage", "total used free")
+    free = {"bytes": 5 * 10**9}
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage(10**12, 10**12 - free["bytes"], free["bytes"]))
+    out = tmp_path / "new" / "d"
+    rc = cosim_main(["batch", "--grid", str(g), "--out", str(out), "--scenario", SYNTH])
+    cap = capsys.readouterr()
+    assert rc == 2 and cap.out == "", cap
+    (line,) = cap.err.strip().splitlines()
+    assert f"needs ~{need / 1e12:.3g} TB (1000 scenarios to run, up to 3599 s each" in line, line
+    assert f"the filesystem of {tmp_path} has 5 GB free" in line, line
+    assert not (tmp_path / "new").exists()
+    # a small dataset: refused with no free space, run with enough; then its resume needs nothing more
+    small = _grid(tmp_path / "g.toml")
+    free["bytes"] = 0
+    assert cosim_main(["batch", "--grid", str(small), "--out", str(out), "--scenario", SYNTH, "--no-progress"]) == 2
+    capsys.readouterr()
+    free["bytes"] = 10**9
+    assert cosim_main(["batch", "--grid", str(small), "--out", str(out), "--scenario", SYNTH, "--workers", "1",
+                       "--no-progress"]) == 0
+    free["bytes"] = 0
+    assert cosim_main(["batch", "--grid", str(small), "--out", str(out), "--scenario", SYNTH,
+                       "--no-progress"]) == 0
+    assert "(4 kept from a previous run)" in capsys.readouterr().out
+
+
+def test_batch_draws_no_progress_bar_into_a_redirected_stderr(tmp_path):
+    """tqdm's bar (with its \\r redraws) went into a redirected stderr, i.e. into log files; as
+    `gear-classify train`, the bar is drawn only on a terminal."""
+    g = _grid(tmp_path / "g.toml")
+    log = tmp_path / "batch.log"
+    with open(log, "w") as f:
+        r = subprocess.run([sys.executable, "-m", "cosim.cli", "batch", "--grid", str(g), "--out",
+                            str(tmp_path / "d"), "--scenario", SYNTH, "--workers", "1"],
+                           stdout=subprocess.PIPE, stderr=f, text=True, timeout=120, cwd=ROOT)
+    err = log.read_text()
+    assert r.returncode == 0, err
+    assert "\r" not in err and "scenarios:" not in err, repr(err)
 
 
 def test_simulate_bad_preset_names_preset_not_load(tmp_path, capsys):
