@@ -56,7 +56,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="FMU build to run: native (the FMUs compiled from C, no Python in them) or "
                         f"pythonfmu (default: the --fmu-dir folder's build, else {DEFAULT_FMU_BUILD})")
     p.add_argument("--out", required=True, help="CSV file to write")
-    p.add_argument("--plot", default=None, help="PNG to write: TE and vibration (Figure 24 style)")
+    p.add_argument("--plot", default=None,
+                   help="figure to write, TE and vibration (Figure 24 style); its format is its extension "
+                        "(.png, .pdf, .svg, ...: one matplotlib writes)")
     return p
 
 
@@ -118,12 +120,12 @@ def run(args: argparse.Namespace) -> int:
                                                 ).items() if k.startswith("tip_relief")}
     check_output_file(args.out, "--out", create_parent=True)
     check_output_file(units_sidecar_path(args.out), "--out (its units sidecar)", create_parent=True)
-    if args.plot:
+    if args.plot:   # its place, its own file and its format, before the run
         from cosim.plots import check_plot_path
 
+        check_output_file(args.plot, "--plot", create_parent=True)
         check_plot_path(args.plot, "--plot", {"--out file": args.out,
                                                "units sidecar of --out": units_sidecar_path(args.out)})
-        check_output_file(args.plot, "--plot", create_parent=True)
     from cosim.dataset import fault_is_json
     from cosim.fmus import (DEFAULT_FMU_BUILD, FMU_DIR_ENV, JSON_FAULT_BUILD, json_fault_refusal, resolve_fmu_dir,
                             resolved_fmu_build)

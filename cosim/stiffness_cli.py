@@ -43,7 +43,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--points-per-mesh", type=int, default=200,
                    help=f"samples per mesh period, 4 to {MAX_POINTS_PER_MESH} (default 200)")
     p.add_argument("--csv", type=Path, default=None, help="write the revolution to this CSV file")
-    p.add_argument("--plot", type=Path, default=None, help="write a PNG of healthy vs the fault")
+    p.add_argument("--plot", type=Path, default=None,
+                   help="write a figure of healthy vs the fault; its format is its extension (.png, .pdf, .svg, ...)")
     return p
 
 
@@ -138,13 +139,13 @@ def run(args) -> int:
     if not 4 <= args.points_per_mesh <= MAX_POINTS_PER_MESH:
         raise ValueError(f"--points-per-mesh must be an integer in [4, {MAX_POINTS_PER_MESH}], "
                          f"got {args.points_per_mesh}")
-    if args.plot is not None:   # its format and its own file, before the CSV is written
-        from cosim.plots import check_plot_path
-
-        check_plot_path(args.plot, "--plot", {"--csv file": args.csv})
     for option, path in (("--csv", args.csv), ("--plot", args.plot)):
         if path is not None:
             check_output_file(path, option)
+    if args.plot is not None:   # its own file and its format, before the CSV is written
+        from cosim.plots import check_plot_path
+
+        check_plot_path(args.plot, "--plot", {"--csv file": args.csv})
     preset = get_preset(args.preset)
     faults = _faults(args, preset)
     ms = mesh_stiffness(preset.pair, faults, points_per_mesh=args.points_per_mesh)

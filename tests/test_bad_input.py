@@ -91,7 +91,7 @@ def test_simulate_output_places(place, tmp_path, option, kind, capsys):
 
 def test_simulate_load_beyond_the_rig(tmp_path, capsys):
     _fails_in_one_line(capsys, cosim_main(["simulate", "--load-nm", "1000", "--out", str(tmp_path / "x.csv")]),
-                       "load_Nm must be <=")
+                       "--load-nm must be <= 35.7 N·m")
 
 
 # --------------------------------------------------------------------------- batch

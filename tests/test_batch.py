@@ -263,6 +263,12 @@ def test_real_rig_one_short_scenario(tmp_path, request):
     m = ds.read_manifest(tmp_path)
     assert "GearPair" in m["fmu_guids"] and m["fmu_guids"]["GearPair"]
     assert s.meta["fmu_guids"] == m["fmu_guids"]
+    # the size estimate the batch compares with the free disk space: its channels' samples exactly (an
+    # FMU recording every channel of the tables), the meta and zip headers within FILE_OVERHEAD_BYTES
+    est = batch.recording_bytes(0.05, ds.DEFAULT_STEP_S)
+    assert sum(np.asarray(s[c]).nbytes for c in s.arrays) == est - batch.FILE_OVERHEAD_BYTES
+    size = (tmp_path / m["scenarios"][0]["file"]).stat().st_size
+    assert est - batch.FILE_OVERHEAD_BYTES < size <= est
 
 
 def test_assembly_runout_option_makes_each_seed_an_assembly(tmp_path, request):

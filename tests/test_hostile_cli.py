@@ -172,7 +172,11 @@ def test_gearte_demo_maps_failures_as_gear_cosim_does(capsys, monkeypatch, exc, 
         raise exc
 
     monkeypatch.setattr(demo, "run_cosim", fails)
-    _one_line(capsys, demo_main(["--out", "X1"]), rc, "gearte-demo", needle)
+    try:
+        got = demo_main(["--out", "X1"])
+    except BaseException as escaped:   # (a Ctrl-C escaping would stop the test session itself)
+        pytest.fail(f"gearte-demo let {escaped!r} escape")
+    _one_line(capsys, got, rc, "gearte-demo", needle)
 
 
 # --------------------------------------------------------------------------- batch up front

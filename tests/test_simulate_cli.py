@@ -36,7 +36,7 @@ def test_simulate_writes_csv_units_and_png(tmp_path, monkeypatch):
 
 def test_simulate_refuses_bad_values(tmp_path, capsys):
     assert main(["simulate", "--speed-rpm", "-5", "--out", str(tmp_path / "x.csv")]) == 2
-    assert "--speed-rpm must be > 0" in capsys.readouterr().err
+    assert "--speed-rpm must be in (0, 6000] rpm, got -5" in capsys.readouterr().err
 
 
 def test_simulate_real_rig(tmp_path, request):
