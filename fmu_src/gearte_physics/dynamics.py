@@ -151,8 +151,8 @@ class GearPairSimulator(_kernel.KernelDriver, Stepper, EnergyBook):
         ``GEARTE_KERNEL=0``, not stale) and ``track_energy`` is off; False: always the Python path;
         True: as None, but raise RuntimeError if the kernel is unavailable.
 
-    Raises :class:`~gearte_physics.errors.StiffModesError` (a ValueError naming the bearing damping, the
-    masses, zeta_mesh and the step) where real modes faster than 5/h cannot be projected onto their
+    Raises :class:`~gearte_physics.errors.StiffModesError` (a ValueError naming the bearing damping and
+    stiffness, the masses, zeta_mesh and the step) where real modes faster than 5/h cannot be projected onto their
     slow manifold in some contact configuration the model can meet (e.g. equal pinion and gear masses
     of 1 g on 1e7 N s/m bearings: degenerate modes at -1e10 1/s); the accelerations would be wrong.
     """

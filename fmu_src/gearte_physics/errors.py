@@ -26,8 +26,9 @@ class StiffModesError(ValueError):
 
     ``config`` and ``direction`` say where (contact configuration, rotation direction); ``values`` holds
     what makes the modes stiff, by :class:`~gearte_physics.mesh_params.GearPairParameters` field
-    (``bearing_damping_pinion_Ns_per_m``, ``bearing_damping_gear_Ns_per_m``, ``mass_pinion_kg``,
-    ``mass_gear_kg``, ``zeta_mesh``) and ``h_s``, the step; ``rates_per_s`` the stiff modes' decay rates
+    (``bearing_damping_pinion_Ns_per_m``, ``bearing_damping_gear_Ns_per_m``,
+    ``bearing_stiffness_pinion_N_per_m``, ``bearing_stiffness_gear_N_per_m``, ``mass_pinion_kg``,
+    ``mass_gear_kg``, ``zeta_mesh``) and ``h_s``, the step (s); ``rates_per_s`` the stiff modes' decay rates
     (1/s) and ``reason`` why they cannot be projected, for a caller that names its own parameters."""
 
     def __init__(self, message: str, *, config: int, direction: int, h_s: float, rates_per_s, values: dict,

@@ -456,7 +456,8 @@ class Tables:
                 self._build_stiff_projection(A, ends)
             except (np.linalg.LinAlgError, ValueError, FloatingPointError) as e:
                 # without the projection the accelerations carry the stiff modes' lag times |lambda|
-                # (finite but wrong: 118 m/s2 median error where the truth is below 0.2): refused
+                # (finite but wrong: ay_p 92 m/s^2 median error for 1 g masses on 1e7 N s/m bearings,
+                # against a Radau reference of 0.1 m/s^2 RMS): refused
                 raise stiff_modes_error(mm, h, config, direction, A, str(e)) from None
         else:
             self._no_stiff_projection()
