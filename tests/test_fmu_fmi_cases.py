@@ -306,8 +306,9 @@ def test_stiff_modes_that_cannot_be_projected_are_refused_at_initialisation(case
     eq, uneq = r["equal_masses"], r["unequal_masses"]
     assert eq["exit"] == ERROR and eq["steps"] == [ERROR] * 3
     if cases["build"] == "pythonfmu":
-        for text in ("parameters c_bearing = 1e+07 N.s/m, k_bearing = 6.56e+07 N/m, m_p = 0.001 kg, m_g = 0.001 kg, "
-                     "zeta_mesh = 0.07 give stiff modes that cannot be projected", "not separable (degenerate eigenvalues",
+        for text in ("parameters c_bearing = 1e+07 N.s/m, k_bearing = 6.56e+07 N/m, m_p = 0.001 kg, m_g = 0.001 "
+                     "kg, zeta_mesh = 0.07 give stiff modes that cannot be projected",
+                     "not separable (degenerate eigenvalues",
                      "allowed: every real rate below 5/h: the bearings' fast rate ~c_bearing/m (c_bearing < 50 N.s/m"):
             assert text in log, text
         assert uneq == {"exit": OK, "steps": [OK] * 3, "finite": True}

@@ -96,7 +96,8 @@ import numpy as np
 from . import kernel as _kernel
 from .energy import ENERGY_NAMES, EnergyBook
 from .errors import DivergenceError, StateError
-from .exact_step import BUILD_LOCK, TABLE_CACHE, Tables, check_stiff_modes, expm_batch, tables_key  # noqa: F401  (expm_batch: public)
+from .exact_step import (BUILD_LOCK, TABLE_CACHE, Tables, expm_batch,  # noqa: F401  (expm_batch: public)
+                         check_stiff_modes, tables_key)
 from .mesh_model import (BACK, E0, E1, E2, FREE, FULL, N_MECH, OM, S0, S1, TH, TIN, TLOAD, U, VU,  # noqa: F401
                          VXG, VXP, VYG, VYP, XG, XP, YG, YP, GapTable, MeshModel, contact_sign,
                          equilibrium_state)

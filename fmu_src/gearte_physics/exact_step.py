@@ -336,8 +336,9 @@ def stiff_modes_error(mm, h: float, config: int, direction: int, A: np.ndarray, 
             f"{listed(bearing_rates_per_s(mm.kg_, mm.cg_, mm.mg))}), the mesh damping (zeta_mesh = "
             f"{mm.zeta_mesh:.6g}: beta K/m_e up to {rate_mesh:.3g} 1/s), step h = {h:.6g} s; allowed: every rate "
             f"below 5/h: a bearing's fast rate ~c/m by less bearing damping or larger masses (c below "
-            f"{5.0 / h * mm.mp:.3g} N s/m on the pinion, {5.0 / h * mm.mg:.3g} N s/m on the gear at these masses), its "
-            f"slow rate ~k/c by less bearing stiffness or more damping, the mesh's by less zeta_mesh; or a smaller step")
+            f"{5.0 / h * mm.mp:.3g} N s/m on the pinion, {5.0 / h * mm.mg:.3g} N s/m on the gear at these masses), "
+            f"its slow rate ~k/c by less bearing stiffness or more damping, the mesh's by less zeta_mesh; or a "
+            f"smaller step")
     return StiffModesError(text, config=config, direction=direction, h_s=float(h), rates_per_s=rates, values=values,
                            reason=reason)
 
