@@ -519,7 +519,9 @@ def check_cli_options(args, name: str, conditions: bool = False) -> tuple[int, s
             raise ValueError(f"--scenario: {exc}") from None
     draw = secrets.randbelow(2**32) if args.draw_seed is None else int(args.draw_seed)
     out = args.out or str(Path("gearte-reports") / f"{name}{'-quick' if args.quick else ''}")
-    check_output_dir(out, "--out")
+    from classifier.experiments import check_report_dir
+
+    check_report_dir(out, name, args.quick)
     data = Path(args.data_out) if args.data_out else Path("gearte-data") / f"{name}{'-quick' if args.quick else ''}-draw{draw}"
     check_output_dir(data, "--data-out")
     return draw, out, data

@@ -9,7 +9,7 @@ evaluate, predict, experiments) and the field's condition monitoring (monitor).
     gear-classify monitor baseline --data HEALTHY --out BASELINE [--pooled-from DATA]
     gear-classify monitor check --baseline BASELINE --data NEW --out DIR
     gear-classify monitor indicators --data DIR [--out CSV]
-    gear-classify monitor trend --baseline BASELINE --data DIR --out DIR [--order KEY]
+    gear-classify monitor trend --baseline BASELINE --data DIR --out DIR --order KEY  (optional on an import)
 
 A thin layer over classifier.pipeline, classifier.experiments and classifier.monitor; bad input is one clear line and
 exit status 2.
@@ -21,7 +21,6 @@ import argparse
 import csv
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 from classifier.splits import SPLITS
@@ -154,8 +153,9 @@ def _add_monitor(sub) -> None:
     t.add_argument("--out", required=True, help="folder for trend.csv, trend.json, trend.png")
     t.add_argument("--select", **sel)
     t.add_argument("--order", default=None, metavar="KEY",
-                   help="the time order: a scenario parameter or meta key (default: the recordings' recorded_utc "
-                        "time-stamp, which gear-cosim import records from the spec)")
+                   help="the time order: a scenario parameter or meta key, e.g. seed; required on a twin dataset "
+                        "(default: the recordings' recorded_utc time-stamp, which only gear-cosim import records, "
+                        "from the spec)")
     t.add_argument("--false-alarm-rate", **far)
     t.add_argument("--scale", **scale)
 
@@ -216,10 +216,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     t = sub.add_parser("train", help="train the Table 4 network on a dataset and save it",
-                       epilog=f"The dataset format: {doc_url('dataset.md')}")
+                       epilog=f"The dataset format: {doc_url('dataset.md')}. The signals: {doc_url('classifier.md')}")
     t.add_argument("--data", required=True, help="dataset directory (written by gear-cosim batch or import)")
     t.add_argument("--signal", default="te", choices=list(SIGNALS),
-                   help="input signal (classifier/signals.py); default te (encoder TE)")
+                   help="input signal (see the signals page below); default te (encoder TE)")
     t.add_argument("--window", type=_positive_int("--window"), default=2000, help="window length, samples (2000)")
     t.add_argument("--step", type=_positive_int("--step"), default=100, help="window step, samples (100)")
     t.add_argument("--per-class", type=_positive_int("--per-class"), default=None,
@@ -249,7 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train with seeds seed..seed+N-1 and report mean ± std (the first is saved)")
     t.add_argument("--threads", type=_positive_int("--threads"), default=1,
                    help="torch threads (1: fastest for this small network on shared cores)")
-    t.add_argument("--out", required=True, help="model directory to write")
+    t.add_argument("--out", required=True, help="model folder to write (new or empty)")
     t.add_argument("--verbose", action="store_true",
                    help="print every epoch (default: a progress bar on a terminal, one notice otherwise)")
 
@@ -275,7 +275,8 @@ def build_parser() -> argparse.ArgumentParser:
     x = sub.add_parser("experiment", help="repeat one of the paper's experiments, write a report")
     x.add_argument("name", choices=list(EXPERIMENTS) + ["unseen-gear", "baseline-checks", "pod"])
     x.add_argument("--out", default=None,
-                   help="report directory (report.md, results.json, PNGs); default "
+                   help="report folder (report.md, results.json, PNGs): new, empty or holding an earlier run "
+                        "of the same experiment (a rerun brings it up to date); default "
                         "gearte-reports/NAME[-quick] under the working directory")
     x.add_argument("--quick", action="store_true", help="reduced version (tests, smoke runs)")
     x.add_argument("--data", default=None, help="reuse this dataset instead of running gear-cosim batch")
@@ -283,8 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where the generated dataset goes (default gearte-data/NAME[-quick] under the "
                         "working directory; a rerun resumes it)")
     x.add_argument("--grid-set", type=_grid_kv, action="append", default=[], metavar="KEY=VALUE",
-                   help="override a grid key (repeatable; value as TOML/JSON), e.g. load_Nm=1 or "
-                        "seed=[0,1,2]")
+                   help="override a grid key of the dataset the experiment makes (repeatable; value as "
+                        "TOML/JSON), e.g. load_Nm=1 or seed=[0,1,2]; not with --data")
     x.add_argument("--noise-reference", default=None, choices=("zero-mean", "raw"),
                    help="signal power for the SNR (default zero-mean; raw includes the static offset)")
     x.add_argument("--repeats", type=_positive_int("--repeats"), default=None, help="seeds per result")
@@ -321,7 +322,7 @@ def _print_report(report: dict, summary: dict | None = None) -> None:
 def cmd_train(args) -> int:
     from cosim.outpaths import check_output_dir
 
-    check_output_dir(args.out, "--out")  # before training, not after
+    check_output_dir(args.out, "--out", new=True)  # before training, not after; never over another result
     if args.test_pinions is not None and args.split != "by-specimen":
         raise ValueError(f"--test-pinions goes with --split by-specimen (test pinions per class), got "
                          f"--split {args.split}")
@@ -394,11 +395,28 @@ def cmd_predict(args) -> int:
     return 0
 
 
+#: the options that make an experiment's dataset: none has an effect when --data gives the dataset
+DATASET_OPTIONS = (("--grid-set", "grid_set"), ("--data-out", "data_out"), ("--scenario", "scenario"))
+
+
+def _refuse_dataset_options_with_data(args) -> None:
+    """The one refusal, for every experiment that takes --data (the paper's tables, baseline-checks,
+    pod), of an option that would shape the dataset it makes: with --data it would be ignored while
+    the report recorded it."""
+    if args.data is None:
+        return
+    given = [opt for opt, attr in DATASET_OPTIONS if getattr(args, attr)]
+    if given:
+        raise ValueError(f"{given[0]} has no effect with --data (it concerns the dataset the experiment would make; "
+                         f"--data gives the dataset: leave out {', '.join(given)})")
+
+
 def cmd_experiment(args) -> int:
     if args.name == "unseen-gear":
         from classifier.unseen_gear import cmd_unseen_gear
 
         return cmd_unseen_gear(args)
+    _refuse_dataset_options_with_data(args)
     if args.name == "baseline-checks":
         from classifier.baseline_checks import cmd_baseline_checks
 
@@ -409,18 +427,17 @@ def cmd_experiment(args) -> int:
         return cmd_pod(args)
     from cosim.outpaths import check_output_dir
 
-    from classifier.experiments import default_data_dir, default_report_dir, get_experiment, run_experiment
+    from classifier.experiments import (check_report_dir, default_data_dir, default_report_dir, get_experiment,
+                                        run_experiment, with_grid_overrides)
 
+    try:     # the grid the batch will run, checked as the batch checks it, before anything is written
+        exp = with_grid_overrides(get_experiment(args.name, args.quick), dict(args.grid_set))
+    except ValueError as exc:
+        raise ValueError(f"--grid-set: {exc}") from None
     out = args.out or default_report_dir(args.name, args.quick)
-    check_output_dir(out, "--out")
+    check_report_dir(out, args.name, args.quick)
     if args.data is None:   # where the generated dataset goes, checked before anything runs
-        if args.data_out is None:
-            exp = get_experiment(args.name, args.quick)
-            if args.grid_set:
-                exp = replace(exp, grid={**exp.grid, **dict(args.grid_set)})
-            check_output_dir(default_data_dir(exp), "--data-out")
-        else:
-            check_output_dir(args.data_out, "--data-out")
+        check_output_dir(default_data_dir(exp) if args.data_out is None else args.data_out, "--data-out")
     elif not Path(args.data, "manifest.json").is_file():
         raise ValueError(f"--data must be a gearte dataset directory with a manifest.json, got {args.data!r}")
     if args.scenario is not None and args.data is None:   # before the batch starts and writes its grid

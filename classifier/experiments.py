@@ -310,6 +310,32 @@ def grid_toml(grid: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def with_grid_overrides(exp: Experiment, overrides: dict | None) -> Experiment:
+    """`exp` with grid keys replaced (``--grid-set KEY=VALUE``), the grid then checked as `gear-cosim batch`
+    checks it (`cosim.batch.expand_grid` on the TOML text `generate_dataset` hands the batch), before
+    anything runs or is written. One ValueError listing every problem (an unknown key, a value TOML
+    cannot hold, what the batch refuses: a speed out of range, an unknown fault word, ...)."""
+    if not overrides:
+        return exp
+    from cosim._toml import tomllib
+
+    unknown = [k for k in overrides if k not in exp.grid and k != "options"]
+    if unknown:
+        raise ValueError(f"unknown grid key {unknown[0]!r} (the keys of {exp.name}'s grid: {', '.join(exp.grid)}, "
+                         f"options)")
+    for k, v in overrides.items():
+        try:
+            tomllib.loads(grid_toml({k: v}))
+        except tomllib.TOMLDecodeError:
+            raise ValueError(f"grid override {k}={json.dumps(v)} is no TOML value (a number, string, boolean, "
+                             f"list of them or, for options, a table)") from None
+    exp = replace(exp, grid={**exp.grid, **overrides})
+    from cosim.batch import expand_grid
+
+    expand_grid(tomllib.loads(grid_toml(exp.grid)))    # GridError (a ValueError): "grid is invalid: ..."
+    return exp
+
+
 def run_relative(path: str | Path) -> str:
     """A path as reports name it: relative to the working directory the command ran in when inside
     it (``gearte-data/table5``), else as given; never the absolute path of the machine that ran it
@@ -344,6 +370,33 @@ def default_report_dir(name: str, quick: bool = False) -> Path:
     return Path(REPORT_HOME) / (name + ("-quick" if quick else ""))
 
 
+def holds_earlier_run(folder: str | Path, name: str, quick: bool, resume_files: tuple[str, ...] = ()) -> bool:
+    """Whether `folder` holds an earlier run of experiment `name` (with the same `quick`): its
+    results.json says so, or, for a run stopped before it wrote one, the folder holds only files the
+    experiment resumes from (`resume_files`: unseen-gear's CNN cache)."""
+    folder = Path(folder)
+    try:
+        doc = json.loads((folder / "results.json").read_text())
+    except FileNotFoundError:
+        names = {p.name for p in folder.iterdir()}
+        return bool(names) and names <= set(resume_files)
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and doc.get("experiment") == name and bool(doc.get("quick", False)) == bool(quick)
+
+
+def check_report_dir(out: str | Path, name: str, quick: bool, resume_files: tuple[str, ...] = ()) -> Path:
+    """``--out`` of `gear-classify experiment NAME`, checked before anything runs: a folder that can be
+    written, absent or empty (a result is never overwritten), or holding an earlier run of the same
+    experiment (`holds_earlier_run`), which a rerun brings up to date and resumes from: the way the
+    results pages (docs/results/) are made again."""
+    from cosim.outpaths import check_output_dir
+
+    what = f"an earlier {name}{' --quick' if quick else ''} run"
+    return check_output_dir(out, "--out", new=True,
+                            rerun=(what, lambda p: holds_earlier_run(p, name, quick, resume_files)))
+
+
 def grid_filter(grid: dict) -> dict:
     """Scenario-parameter filters that keep exactly the scenarios of `grid` (for a reused folder)."""
     keys = ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed", "accuracy_grade",
@@ -376,27 +429,32 @@ def generate_dataset(grid: dict, out: str | Path, workers: int | None = None,
                      scenario: str | None = None, log=logger.info) -> Path:
     """Run `gear-cosim batch --grid grid.toml --out OUT --workers N` (resumes an existing OUT).
 
-    With the default scenario (the rig), the FMUs are first brought up to date (`ensure_fmus`)."""
+    The grid file is a temporary one: the batch keeps the grid in the dataset (``OUT/grid.toml``, a
+    different later grid beside it as ``OUT/grid-<hash>.toml``, docs/dataset.md). With the default
+    scenario (the rig), the FMUs are first brought up to date (`ensure_fmus`)."""
+    import tempfile
+
     if scenario is None:
         ensure_fmus(log)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    gpath = out.parent / f"{out.name}.grid.toml"
-    gpath.write_text(grid_toml(grid))
-    cmd = [sys.executable, "-m", "cosim.cli", "batch", "--grid", str(gpath), "--out", str(out),
-           "--no-progress"]
-    if workers:
-        cmd += ["--workers", str(int(workers))]
-    if scenario:
-        cmd += ["--scenario", scenario]
-    log(f"$ {' '.join(cmd)}")
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    # the grid file is the batch's input only: the dataset keeps its own copy (grid.toml, docs/dataset.md)
+    with tempfile.TemporaryDirectory(prefix="gearte-grid-") as tmp:
+        gpath = Path(tmp) / "grid.toml"
+        gpath.write_text(grid_toml(grid))
+        cmd = [sys.executable, "-m", "cosim.cli", "batch", "--grid", str(gpath), "--out", str(out),
+               "--no-progress"]
+        if workers:
+            cmd += ["--workers", str(int(workers))]
+        if scenario:
+            cmd += ["--scenario", scenario]
+        log(f"$ {' '.join(cmd)}")
+        proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         tail = "\n".join((proc.stderr.strip().splitlines() + proc.stdout.strip().splitlines())[-15:])
-        raise RuntimeError(f"gear-cosim batch failed (exit {proc.returncode}); pass --data DIR to reuse "
-                           f"a dataset instead.\n{tail}")
-    log(f"dataset ready in {time.perf_counter() - t0:.1f} s: {run_relative(out)}")
+        advice = "" if proc.returncode == 2 else "; pass --data DIR to reuse a dataset instead"
+        raise RuntimeError(f"gear-cosim batch failed (exit {proc.returncode}){advice}.\n{tail}")
+    log(f"dataset ready in {time.perf_counter() - t0:.1f} s: {run_relative(out)} (its grid: grid.toml in it)")
     return out
 
 
@@ -533,7 +591,9 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
     shared, so one thread is the robust default. `data` reuses a dataset; otherwise one is generated
     with `gear-cosim batch` into `data_out` (default ``gearte-data/NAME[-quick]`` under the working
     directory, `default_data_dir`; reruns resume).
-    `grid_overrides` replaces grid keys (e.g. {"load_Nm": 1.0}); the report records the grid used.
+    `grid_overrides` replaces grid keys (e.g. {"load_Nm": 1.0}; `with_grid_overrides`, checked as the
+    batch checks a grid before anything runs; refused with `data`, whose grid is its own); the report
+    records the grid used.
     `jobs` > 1 trains that many condition x signal x split tasks at once in worker processes (spawn),
     each with `threads` torch threads; results do not depend on it.
     """
@@ -548,11 +608,9 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
         if noise_reference not in ("zero-mean", "raw"):
             raise ValueError(f"noise_reference must be 'zero-mean' or 'raw', got {noise_reference!r}")
         exp = replace(exp, noise_reference=noise_reference)
-    if grid_overrides:
-        unknown = [k for k in grid_overrides if k not in exp.grid and k != "options"]
-        if unknown:
-            raise ValueError(f"grid override keys must be among {', '.join(exp.grid)}, got {unknown}")
-        exp = replace(exp, grid={**exp.grid, **grid_overrides})
+    if grid_overrides and data is not None:
+        raise ValueError("grid_overrides have no effect with data (they change the dataset an experiment makes)")
+    exp = with_grid_overrides(exp, grid_overrides)
     out = Path(out)   # created when the results are written: a run that fails leaves no empty folder
     t_start = time.perf_counter()
     if data is None:

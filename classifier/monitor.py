@@ -322,8 +322,9 @@ def check_out_dir(out, option: str, data_dirs: Iterable[tuple[str, Any]] = (), n
 
 
 def _not_empty(option: str, p: Path) -> MonitorError:
-    return MonitorError(f"{option} {str(p)!r} exists and is not empty: give a new folder (a result is never "
-                        f"overwritten)")
+    from cosim.outpaths import not_empty_message
+
+    return MonitorError(not_empty_message(option, p))
 
 
 def _write_folder(out: Path, files: dict[str, bytes]) -> None:
@@ -833,7 +834,7 @@ def run_trend(baseline, data, out, *, select: dict | None = None, order: str | N
     doc = {**result["doc"], "order_key": key}
     _checkpoint()
     files = {"trend.json": (json.dumps(doc, indent=1, default=str) + "\n").encode(),
-             "trend.csv": _csv_bytes(rows, ("order", key, *CSV_FIELDS)),
+             "trend.csv": _csv_bytes(rows, ("order", key, *(f for f in CSV_FIELDS if f != key))),
              "trend.png": trend_figure(doc, recs, key)}
     _write_folder(out, files)
     if log:

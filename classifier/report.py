@@ -15,6 +15,7 @@ import numpy as np
 
 from classifier.metrics import fmt_pm
 from classifier.provenance import made_with_text
+from cosim import doc_url
 
 SPLIT_TEXT = {
     "paper": "`paper` split (windows every 100 samples, shuffled, 5:3:2: overlapping windows in train and test)",
@@ -240,7 +241,7 @@ def comparison_notes(doc: dict) -> list[str]:
     notes.append("Why numbers can differ from the paper at all: our data are simulated (the paper's "
                  "Tables 6-7 are measured on a real rig; the twin carries the gears' ISO 1328 errors, the "
                  "mountings, the encoders, the housing accelerometer and the run-to-run scatter, "
-                 "docs/physics.md, but its planar model has no misalignment or lead error, and no wear); "
+                 f"{doc_url('physics.md')}, but its planar model has no misalignment or lead error, and no wear); "
                  "the paper does not say how its noise power was defined (we use the zero-mean signal "
                  "power) nor give severities and loads for Table 5; the paper reports one run, we report "
                  "mean ± std over seeds.")
@@ -365,11 +366,11 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> Path:
     L.append("## Setup")
     L.append("")
     L.append(f"- Classes (label order as in the paper): {', '.join(f'{i} {c}' for i, c in enumerate(classes))}.")
-    L.append(f"- Signals: {', '.join(f'{r}: `{s}`' for r, s in spec['signals'])} (classifier/signals.py).")
+    L.append(f"- Signals: {', '.join(f'{r}: `{s}`' for r, s in spec['signals'])} ({doc_url('classifier.md')}).")
     L.append(f"- Windows: {spec['windows_per_class']} per class, step {spec['step']} samples; window lengths "
              f"per condition: " + "; ".join(sorted({f"{r['condition']} `{r['signal']}` {r['window']}"
                                                     for r in doc['results']})) + ".")
-    L.append(f"- Network: Table 4 (classifier/model.py). Training: Adam lr {tc['lr']}, batch "
+    L.append(f"- Network: the paper's Table 4 ({doc_url('classifier.md')}). Training: Adam lr {tc['lr']}, batch "
              f"{tc['batch_size']}, {tc['epochs']} epochs, dropout 0.1, L2 {tc['l2']} "
              f"({tc['l2_mode']}), best-validation checkpoint; seeds {tc['seed']}…{tc['seed'] + spec['repeats'] - 1}.")
     if spec.get("note"):

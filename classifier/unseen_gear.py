@@ -485,7 +485,9 @@ def cmd_unseen_gear(args) -> int:
         raise ValueError(f"--draw-seed must be an integer in [0, 2^32), got {args.draw_seed}")
     draw = secrets.randbelow(2**32) if args.draw_seed is None else args.draw_seed
     out = args.out or str(Path("gearte-reports") / f"{NAME}{'-quick' if args.quick else ''}")
-    check_output_dir(out, "--out")
+    from classifier.experiments import check_report_dir
+
+    check_report_dir(out, NAME, args.quick, resume_files=(CNN_CACHE,))   # a rerun reuses its CNNs
     data_out = args.data_out or default_data_root(args.quick, draw)
     check_output_dir(data_out, "--data-out")
     conds = [c.strip() for c in args.conditions.split(",")] if getattr(args, "conditions", None) else None

@@ -1,6 +1,7 @@
 """Output paths checked before any work starts: one clear line naming the option for a missing,
-unwritable or non-folder place (a ValueError, which the CLIs print as one line with exit status 2),
-and :func:`one_line` / :func:`run_command`, how the CLIs print an error and choose their exit status."""
+unwritable or non-folder place, or for a result folder that already holds something (a ValueError,
+which the CLIs print as one line with exit status 2), and :func:`one_line` / :func:`run_command`,
+how the CLIs print an error and choose their exit status."""
 
 from __future__ import annotations
 
@@ -28,9 +29,23 @@ def _refuse_empty(path: str | os.PathLike, option: str) -> None:
         raise ValueError(f"{option} must be a path, got {os.fspath(path)!r}")
 
 
-def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLike | None = None) -> Path:
+def not_empty_message(option: str, path: str | os.PathLike, rerun: str | None = None) -> str:
+    """The one line refusing an output folder that holds something (a result is never written over
+    another); `rerun` names what a non-empty folder may hold instead (`check_output_dir`)."""
+    also = f"; a folder holding {rerun} is rerun into" if rerun else ""
+    return (f"{option} {str(os.fspath(path))!r} exists and is not empty: give a new folder (a result is never "
+            f"overwritten{also})")
+
+
+def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLike | None = None, *,
+                     new: bool = False, rerun: tuple[str, Callable[[Path], bool]] | None = None) -> Path:
     """A folder that can be created (or is) and written to; it is not created here. An empty path
-    is refused (``Path("")`` is the current folder: ``--out "$UNSET"`` would write into it)."""
+    is refused (``Path("")`` is the current folder: ``--out "$UNSET"`` would write into it).
+
+    With `new`, the folder must also be absent or empty (a result is never overwritten), unless
+    ``rerun = (what, holds)`` and ``holds(folder)`` is true: the folder holds `what` (e.g. "an
+    earlier run of experiment table6"), which a rerun of the same command resumes or brings up to
+    date (the documented way to remake a results page)."""
     _refuse_empty(path, option)
     p = Path(path)
     shown = f"{option} {_for if _for is not None else p}"
@@ -42,6 +57,8 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
         raise ValueError(f"{shown}: {base} is not a folder")
     if not os.access(base, os.W_OK | os.X_OK):
         raise ValueError(f"{shown}: {base} is not writable")
+    if new and p.is_dir() and any(p.iterdir()) and not (rerun is not None and rerun[1](p)):
+        raise ValueError(not_empty_message(option, p, None if rerun is None else rerun[0]))
     return p
 
 

@@ -1,6 +1,8 @@
 """The experiments (`gear-classify experiment NAME --quick`), the demo's quick comparison, the grid."""
 
 import json
+import os
+import re
 from pathlib import Path
 
 import pytest
@@ -34,6 +36,11 @@ def _check_report(out, exp_name, n_conditions, n_signals):
 
     install = str(Path(classifier.__file__).resolve().parents[1])
     assert install not in doc["dataset"]["path"] and install not in doc["command"]
+    # a wheel user has no docs/ folder and no source files: pages are cited by their address
+    from cosim import DOCS_URL, doc_url
+
+    assert doc_url("physics.md") in report and doc_url("classifier.md") in report
+    assert "docs/" not in report.replace(DOCS_URL + "/", "") and not re.search(r"\w\.py\b", report), report
     if {"paper", "by-specimen"} <= set(exp.splits):   # the report states what the pinions contribute
         assert "`paper` − `by-specimen` =" in report
     if exp.label_key != "fault_class":
@@ -65,12 +72,54 @@ def test_quick_experiment_through_gear_cosim_batch(tmp_path):
                "--scenario", "cosim.batch:synthetic_rig", "--data-out", str(tmp_path / "d"),
                "--workers", "1"])
     assert rc == 0
-    assert (tmp_path / "d" / "manifest.json").is_file() and (tmp_path / "d.grid.toml").is_file()
+    assert (tmp_path / "d" / "manifest.json").is_file()
+    # the grid is kept where the dataset keeps it (docs/dataset.md), no copy beside the folder
+    assert sorted(os.listdir(tmp_path)) == ["d", "r"]
+    assert (tmp_path / "d" / "grid.toml").read_text() == grid_toml(get_experiment("table5", quick=True).grid)
     _check_report(tmp_path / "r", "table5", 4, 2)
     # the page says what made it: the stand-in's recordings, no FMU
     doc = json.loads((tmp_path / "r" / "results.json").read_text())
     assert doc["made_with"]["fmu_build"] == "no FMU" and doc["made_with"]["n_recordings"] == doc["dataset"]["n_scenarios"]
     assert "Made with gearte" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_a_report_folder_is_rerun_into_only_when_it_holds_an_earlier_run_of_the_same_experiment(tmp_path):
+    """`--out` of an experiment: new, empty, or an earlier run of the same experiment and --quick (how
+    docs/results/ is made again, and where unseen-gear resumes its CNNs); anything else is refused."""
+    from classifier.experiments import check_report_dir, holds_earlier_run
+
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    assert check_report_dir(rep, "table5", True) == rep               # empty
+    (rep / "results.json").write_text(json.dumps({"experiment": "table5", "quick": True}))
+    (rep / "report.md").write_text("# old")
+    assert check_report_dir(rep, "table5", True) == rep
+    for name, quick in (("table6", True), ("table5", False)):
+        with pytest.raises(ValueError, match=f"exists and is not empty.*earlier {name}{' --quick' if quick else ''} run"):
+            check_report_dir(rep, name, quick)
+    cache = tmp_path / "stopped"
+    cache.mkdir()
+    (cache / "cnn-tasks.json").write_text("{}")                     # unseen-gear stopped before its results
+    assert holds_earlier_run(cache, "unseen-gear", True, ("cnn-tasks.json",))
+    assert not holds_earlier_run(cache, "unseen-gear", True)
+    (cache / "notes.txt").write_text("mine")
+    assert not holds_earlier_run(cache, "unseen-gear", True, ("cnn-tasks.json",))
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "results.json").write_text("not json")
+    assert not holds_earlier_run(tmp_path / "bad", "table5", False)
+
+
+def test_every_results_page_can_be_made_again_by_its_documented_command():
+    """docs/results/README.md's commands rerun each experiment into its folder (non-empty: the page)."""
+    from classifier.experiments import check_report_dir
+
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+    commands = (results / "README.md").read_text()
+    folders = [d for d in sorted(results.iterdir()) if d.is_dir()]
+    assert len(folders) >= 10
+    for d in folders:
+        assert f"gear-classify experiment {d.name} " in commands and f"--out docs/results/{d.name}`" in commands
+        assert check_report_dir(d, d.name, False) == d
 
 
 def test_grids_are_valid_batch_grids():

@@ -516,6 +516,77 @@ def test_training_refuses_recordings_of_mixed_sample_rates(tmp_path, capsys, mon
     assert not (tmp_path / "m").exists()
 
 
+def test_train_never_writes_over_a_folder_that_holds_something(tmp_path, capsys, small_model):
+    """`train --out MODEL` replaced an existing saved model, and wrote into a folder of unrelated files,
+    silently; as `monitor baseline`, a non-empty --out is refused up front in one line, the folder left
+    as it was. An empty folder is written into."""
+    from classifier.cli import main
+
+    data, model = small_model
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("mine")
+    train = ["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1"]
+    for out in (model, junk):
+        before = _snapshot(out)
+        capsys.readouterr()
+        _one_line(capsys, main([*train, "--out", str(out)]), 2, f"--out '{out}' exists and is not empty",
+                  "a result is never overwritten")
+        assert _snapshot(out) == before
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main([*train, "--out", str(empty)]) == 0
+    assert sorted(p.name for p in empty.iterdir()) == ["config.json", "weights.pt"]
+
+
+@pytest.mark.parametrize("value, needles", [
+    ("speed_rpm=-5", ["grid is invalid: speed_rpm must be in (0, 6000] rpm, got -5"]),
+    ('fault=["banana"]', ["grid is invalid: fault[0]", "'banana'", "must be one of healthy"]),
+    ("colour=1", ["unknown grid key 'colour'", "preset, fault, speed_rpm"]),
+    ("speed_rpm=null", ["speed_rpm=null is no TOML value"]),
+])
+@pytest.mark.parametrize("data_out", [["--data-out", "D2"], []])
+def test_experiment_grid_set_is_checked_as_the_batch_checks_it_before_anything_is_written(
+        tmp_path, capsys, monkeypatch, value, needles, data_out):
+    """It was exit 1 after the batch refused the grid ("pass --data DIR to reuse a dataset instead",
+    advice that does not fit), leaving an empty dataset folder and a grid file behind."""
+    from classifier.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    rc = main(["experiment", "table6", "--quick", "--out", "R2", *data_out, "--grid-set", value])
+    _one_line(capsys, rc, 2, "--grid-set: ", *needles)
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("name", ["table6", "baseline-checks", "pod"])
+@pytest.mark.parametrize("option", [["--grid-set", "speed_rpm=-5"], ["--grid-set", "load_Nm=1"],
+                                    ["--data-out", "D2"], ["--scenario", SYNTH]])
+def test_experiment_refuses_dataset_options_with_data(tmp_path, capsys, done_dataset, name, option):
+    """With --data the dataset is given: --grid-set, --data-out and --scenario were ignored while the
+    report recorded them (a report of a 600 rpm dataset said "speed_rpm": -5). One refusal for every
+    experiment that takes --data; nothing written."""
+    from classifier.cli import main
+
+    data, _ = done_dataset
+    rc = main(["experiment", name, "--quick", "--data", str(data.parent if name != "table6" else data),
+               "--out", str(tmp_path / "R"), *option])
+    _one_line(capsys, rc, 2, f"{option[0]} has no effect with --data")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("name", ["table6", "unseen-gear", "baseline-checks", "pod"])
+def test_experiment_refuses_an_out_holding_other_files(tmp_path, capsys, name):
+    from classifier.cli import main
+
+    junk = tmp_path / "rep"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("mine")
+    rc = main(["experiment", name, "--quick", "--out", str(junk), "--data-out", str(tmp_path / "D")])
+    _one_line(capsys, rc, 2, f"--out '{junk}' exists and is not empty", "a result is never overwritten",
+              f"an earlier {name} --quick run is rerun into")
+    assert sorted(os.listdir(tmp_path)) == ["rep"] and os.listdir(junk) == ["notes.txt"]
+
+
 # --------------------------------------------------------------------------- damaged FMU folders
 def _damage(src: Path, dst: Path, how: str) -> Path:
     import shutil

@@ -161,6 +161,8 @@ def test_trend_orders_by_the_given_key_and_refuses_without_one(baseline, data, t
     out = tmp_path / "TREND"
     assert main(["monitor", "trend", "--baseline", str(baseline), "--data", str(data), "--select", "pinion_specimen=1",
                  "--select", "fault_class=healthy", "--order", "seed", "--out", str(out)]) == 0
+    header = (out / "trend.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["order", "seed", "recording"] and len(header) == len(set(header)), header  # seed once
     rows = list(csv.DictReader(io.StringIO((out / "trend.csv").read_text())))
     seeds = [int(r["seed"]) for r in rows if r["channel"] == "te_timed_rad" and r["shaft"] == "pinion"]
     assert seeds == [0, 900, 901, 902, 903] and (out / "trend.png").read_bytes()[:4] == b"\x89PNG"
