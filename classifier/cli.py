@@ -240,7 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--holdout-key", default="seed", help="by-scenario: parameter held out (seed)")
     t.add_argument("--test-values", default=None, help="by-scenario: comma-separated test values")
     t.add_argument("--val-values", default=None, help="by-scenario: comma-separated validation values")
-    t.add_argument("--epochs", type=_positive_int("--epochs"), default=50)
+    t.add_argument("--epochs", type=_positive_int("--epochs"), default=50, help="training epochs (50, the paper's)")
     t.add_argument("--batch-size", type=_positive_int("--batch-size"), default=16)
     t.add_argument("--lr", type=float, default=1e-4)
     t.add_argument("--l2", type=float, default=1e-3, help="L2 penalty λ on the kernels (1e-3)")
@@ -288,9 +288,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "TOML/JSON), e.g. load_Nm=1 or seed=[0,1,2]; not with --data")
     x.add_argument("--noise-reference", default=None, choices=("zero-mean", "raw"),
                    help="signal power for the SNR (default zero-mean; raw includes the static offset)")
-    x.add_argument("--repeats", type=_positive_int("--repeats"), default=None, help="seeds per result")
-    x.add_argument("--epochs", type=_positive_int("--epochs"), default=None)
-    x.add_argument("--seed", type=int, default=0)
+    x.add_argument("--repeats", type=_positive_int("--repeats"), default=None,
+                   help="seeds per result, reported as mean ± std (default: the experiment's own, e.g. 3; "
+                        "1 with --quick)")
+    x.add_argument("--epochs", type=_positive_int("--epochs"), default=None,
+                   help="training epochs per network (default: the experiment's own, e.g. 50; 15 with --quick)")
+    x.add_argument("--seed", type=int, default=0, help="first training seed (seeds seed..seed+repeats-1)")
     x.add_argument("--workers", type=_positive_int("--workers"), default=2, help="gear-cosim batch workers")
     x.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
                    help="gear-cosim batch scenario function (e.g. cosim.batch:synthetic_rig)")
