@@ -162,12 +162,12 @@ def disk_space_problem(scenarios: Iterable[Scenario], out_dir: str | os.PathLike
     left) exceeds the free space of the filesystem holding `out_dir` (or its nearest existing parent)."""
     import shutil
 
+    from cosim.outpaths import nearest_existing
+
     out = Path(out_dir).absolute()
     todo = [p for p in scenarios if not (out / ds.scenario_relpath(p.id)).is_file()]
     need = dataset_bytes(todo)
-    where = out
-    while not where.exists() and where.parent != where:
-        where = where.parent
+    where = nearest_existing(out)
     free = shutil.disk_usage(where).free
     if need <= free:
         return None

@@ -15,7 +15,8 @@ from typing import Callable
 INTERRUPTED_NOTHING_HALF_WRITTEN = "interrupted (Ctrl-C): nothing half-written was left"
 
 
-def _nearest_existing(path: Path) -> Path:
+def nearest_existing(path: Path) -> Path:
+    """`path` itself if it exists, else its nearest existing parent (the folder a new path would go in)."""
     p = path
     while not p.exists():
         if p.parent == p:
@@ -52,7 +53,7 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
     if p.exists() and not p.is_dir():
         raise ValueError(f"{shown}: {p} is not a folder" if _for is not None
                          else f"{shown} exists and is not a folder")
-    base = _nearest_existing(p.absolute())
+    base = nearest_existing(p.absolute())
     if not base.is_dir():
         raise ValueError(f"{shown}: {base} is not a folder")
     if not os.access(base, os.W_OK | os.X_OK):
