@@ -69,7 +69,7 @@ from cosim import scatter as _scatter
 from cosim import sensors
 from cosim.fmus import fmu_parameter_names
 from cosim.scenario import Scenario
-from cosim.ssp import RIG_STEP_RANGE_S
+from cosim.limits import LIMITS, range_text, within_limits
 
 logger = logging.getLogger(__name__)
 
@@ -101,19 +101,7 @@ OPTION_DEFAULTS: dict[str, Any] = {"settle_s": ds.DEFAULT_SETTLE_S, "step_s": ds
                                    "encoder_errors": ds.DEFAULT_ENCODER_ERRORS,
                                    "drive_ripple": ds.DEFAULT_DRIVE_RIPPLE,
                                    "run_scatter": ds.DEFAULT_RUN_SCATTER}
-
-# allowed ranges: (low, high, low inclusive, high inclusive, unit text)
-LIMITS: dict[str, tuple[float, float, bool, bool, str]] = {
-    "speed_rpm": (0.0, 6000.0, False, True, "rpm"),
-    "load_Nm": (0.0, 1000.0, True, True, "N·m"),
-    "duration_s": (0.0, 3600.0, False, True, "s"),
-    "settle_s": (0.0, 60.0, True, True, "s"),
-    "step_s": (*RIG_STEP_RANGE_S, True, True, "s"),
-    "assembly_runout_um": (0.0, 100.0, True, True, "µm"),
-    "residual_drag_Nm": (0.0, 50.0, True, True, "N·m"),
-    "tip_relief_um": (0.0, 100.0, True, True, "µm"),         # gearte_physics.tip_relief.MAX_RELIEF_M
-    "tip_relief_length_mm": (0.0, 500.0, True, True, "mm"),  # and at most the preset's active path
-}
+# the allowed range of each numeric key: cosim.limits.LIMITS (one table for the grid and the CLIs)
 
 
 #: bytes of one sample of a recorded channel (every channel is float64 or int64, stored uncompressed)
@@ -180,16 +168,23 @@ def disk_space_problem(scenarios: Iterable[Scenario], out_dir: str | os.PathLike
 def run_length_problem(duration_s: float, settle_s: float, step_s: float, names=("duration_s", "settle_s", "step_s")
                        ) -> str | None:
     """Why a run of `settle_s` + `duration_s` at `step_s` cannot be simulated (None if it can): fewer
-    than 10 recorded steps, or more than :data:`MAX_STEPS` steps in all."""
+    than 10 recorded steps, or more than :data:`MAX_STEPS` steps in all. `names` tells the three as
+    the user gives them (grid keys, or a CLI's options); None for settle and step (the demo's, which
+    its user cannot change) tells the refusal as the range of the duration alone."""
     d, st, h = names
-    if duration_s / step_s < 10:
-        return f"{d} must hold at least 10 steps of {h}={step_s:g} s, got {duration_s:g}"
     n = (duration_s + settle_s) / step_s
-    if n > MAX_STEPS:
-        return (f"{d} + {st} must be at most {MAX_STEPS:,} steps of {h} (3600 s at 1e-4 s; the rig "
-                f"records ~{BYTES_PER_STEP:.0f} bytes per step), got {duration_s:g} + {settle_s:g} s at {h}={step_s:g} s = "
-                f"{n:,.0f} steps")
-    return None
+    short = duration_s / step_s < 10
+    if not short and n <= MAX_STEPS:
+        return None
+    if st is None and h is None:
+        return (f"{d} must be in [{10 * step_s:g}, {MAX_STEPS * step_s - settle_s:g}] s (at least 10 communication "
+                f"steps of {step_s:g} s; with the {settle_s:g} s settling run first, at most {MAX_STEPS:,} steps in "
+                f"all), got {duration_s:g}")
+    if short:
+        return f"{d} must hold at least 10 steps of {h}={step_s:g} s, got {duration_s:g}"
+    return (f"{d} + {st} must be at most {MAX_STEPS:,} steps of {h} (3600 s at 1e-4 s; the rig "
+            f"records ~{BYTES_PER_STEP:.0f} bytes per step), got {duration_s:g} + {settle_s:g} s at {h}={step_s:g} s = "
+            f"{n:,.0f} steps")
 
 
 class GridError(ValueError):
@@ -200,64 +195,14 @@ class GridError(ValueError):
 # grid
 
 
-def _range_text(key: str) -> str:
-    lo, hi, lo_in, hi_in, unit = LIMITS[key]
-    return f"in {'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'} {unit}"
-
-
-def within_limits(key: str, x: float) -> bool:
-    """True when `x` is finite and in the range :data:`LIMITS` gives `key`."""
-    lo, hi, lo_in, hi_in, _ = LIMITS[key]
-    return math.isfinite(x) and (x >= lo if lo_in else x > lo) and (x <= hi if hi_in else x < hi)
-
-
-def limit_problem(key: str, x: float, name: str) -> str | None:
-    """Why `x` is not a value of `key` (None if it is): the range of :data:`LIMITS`, the value named
-    `name` (a CLI's option, e.g. ``--speed-rpm`` for ``speed_rpm``) and shown with every digit it needs."""
-    if within_limits(key, x):
-        return None
-    short = f"{x:g}"
-    shown = short if float(short) == x or not math.isfinite(x) else repr(float(x))
-    return f"{name} must be {_range_text(key)}, got {shown}"
-
-
-def rig_limit_problem(preset: str, speed_rpm: float, load_Nm: float, names: dict[str, str]) -> str | None:
-    """Why the rig cannot run `preset` at this speed and load (None if it can): the brake's rating and
-    the servo's torque limit at the preset's ratio (`cosim.ssp.default_rig_parameters`), the grid key
-    the message starts with (``load_Nm``) told as `names` gives it (``{"load_Nm": "--load-nm"}``)."""
-    from cosim.ssp import default_rig_parameters
-
-    try:
-        default_rig_parameters(preset, "healthy", speed_rpm, load_Nm)
-    except ValueError as exc:
-        msg = str(exc)
-        key = msg.split(" ", 1)[0]
-        return names[key] + msg[len(key):] if key in names else msg
-    return None
-
-
-def fault_problem(fault: str, preset: str, name: str) -> str | None:
-    """Why `fault` (the fault text or JSON) cannot be built on `preset` (None if it can), named `name`
-    (a CLI's option): `gearte_physics.faults.parse_fault`'s message, which names its own terms (the crack
-    level, the tooth), told as the option's."""
-    from gearte_physics.faults import parse_fault
-
-    try:
-        parse_fault(fault, preset=preset)
-    except ValueError as exc:
-        msg = str(exc)
-        return name + msg[len("fault"):] if msg.startswith("fault ") else f"{name} {fault!r}: {msg}"
-    return None
-
-
 def _check_number(key: str, where: str, v: Any, problems: list[str]) -> float | None:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        problems.append(f"{where} must be a number {_range_text(key)}, got {v!r}")
+        problems.append(f"{where} must be a number {range_text(key)}, got {v!r}")
         return None
     x = float(v)
     ok = within_limits(key, x)
     if not ok:
-        problems.append(f"{where} must be {_range_text(key)}, got {v!r}")
+        problems.append(f"{where} must be {range_text(key)}, got {v!r}")
         return None
     return x
 

@@ -275,23 +275,24 @@ def run(args: argparse.Namespace) -> int:
 def check_options(args: argparse.Namespace) -> Path:
     """The demo's options checked before the FMUs are built or started (a ValueError in one line naming
     the option): --out a folder that can be written, --speed-rpm, --load-nm and --duration finite and in
-    the batch grid's ranges (`cosim.batch.LIMITS`, the ones `gear-cosim simulate` checks), the load within
-    the rig's brake and servo (`cosim.batch.rig_limit_problem`), the run no longer than the batch allows
-    (`cosim.batch.run_length_problem`), --workers >= 1. Returns the output folder."""
+    the batch grid's ranges (`cosim.limits.LIMITS`, the ones `gear-cosim simulate` checks), the load within
+    the rig's brake and servo (`cosim.limits.rig_limit_problem`), the run no longer than the batch allows
+    at the demo's settle time and step (`cosim.batch.run_length_problem`, told as a range of --duration),
+    --workers >= 1. Returns the output folder."""
     from cosim import batch
     from cosim import dataset as ds
+    from cosim.limits import limit_problem, rig_limit_problem
     from cosim.outpaths import check_output_dir
 
     out = check_output_dir(args.out, "--out")
     for name, key, v in (("--speed-rpm", "speed_rpm", args.speed_rpm), ("--load-nm", "load_Nm", args.load_nm),
                          ("--duration", "duration_s", args.duration)):
-        why = batch.limit_problem(key, v, name)
+        why = limit_problem(key, v, name)
         if why:
             raise ValueError(why)
-    why = (batch.run_length_problem(args.duration, ds.DEFAULT_SETTLE_S, ds.DEFAULT_STEP_S,
-                                    ("--duration", "settle_s", "step_s"))
-           or batch.rig_limit_problem("rig", args.speed_rpm, args.load_nm,
-                                      {"load_Nm": "--load-nm", "speed_rpm": "--speed-rpm"}))
+    why = (batch.run_length_problem(args.duration, ds.DEFAULT_SETTLE_S, ds.DEFAULT_STEP_S, ("--duration", None, None))
+           or rig_limit_problem("rig", args.speed_rpm, args.load_nm,
+                                {"load_Nm": "--load-nm", "speed_rpm": "--speed-rpm"}))
     if why:
         raise ValueError(why)
     if args.workers is not None and args.workers < 1:

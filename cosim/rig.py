@@ -22,6 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from cosim import master as _master
+from cosim.limits import range_text
 from cosim.ssp import RIG_RESIDUAL_DRAG_NM, RIG_STEP_RANGE_S, SSP_NAME, Value, default_rig_parameters, extract_ssp
 
 
@@ -154,7 +155,7 @@ def simulate_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float =
     for name, value, ok, rule in (("duration_s", duration_s, duration_s > 0, "> 0"),
                                   ("settle_s", settle_s, settle_s >= 0, ">= 0"),
                                   ("step_s", step_s, RIG_STEP_RANGE_S[0] <= step_s <= RIG_STEP_RANGE_S[1],
-                                   f"in [{RIG_STEP_RANGE_S[0]:g}, {RIG_STEP_RANGE_S[1]:g}] s")):
+                                   range_text("step_s"))):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
             raise ValueError(f"{name} must be {rule}, got {value}")
     if int(round(duration_s / step_s)) < 1:

@@ -42,7 +42,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--load-nm", type=float, default=0.0, help="brake torque on the output shaft, N·m (default 0)")
     p.add_argument("--duration", type=float, default=1.0, help="recorded duration, s (default 1.0)")
     p.add_argument("--settle", type=float, default=0.2, help="settle time run first and dropped, s (default 0.2)")
-    p.add_argument("--step", type=float, default=1e-4, help="communication step, s, 1e-6 to 1e-3 (default 1e-4)")
+    from cosim.limits import range_text
+
+    p.add_argument("--step", type=float, default=1e-4,
+                   help=f"communication step {range_text('step_s')} (default 1e-4 s)")
     p.add_argument("--tip-relief-um", type=float, default=0.0,
                    help="tip relief amount of pinion and gear, µm (default 0: unmodified; physics: 'Tip relief')")
     p.add_argument("--tip-relief-length-mm", type=float, default=0.0,
@@ -76,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.outpaths import check_output_file
 
-    from cosim.batch import fault_problem, limit_problem, rig_limit_problem, run_length_problem
+    from cosim.batch import run_length_problem
+    from cosim.limits import fault_problem, limit_problem, rig_limit_problem
 
     from cosim.fmus import check_fmu_build
 

@@ -519,6 +519,8 @@ RIG_RESIDUAL_DRAG_NM = 0.3
 #: stable up to 1 ms (a 10 ms step diverges in the first step at 600 rpm); 1 µs is a floor against
 #: typos that would take hours.
 RIG_STEP_RANGE_S = (1e-6, 1e-3)
+#: why the rig's step has its upper bound, told with the range wherever a step is refused
+RIG_STEP_LIMIT_REASON = "the rig's coupling diverges at larger steps"
 
 
 def default_rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rpm: float = 600.0,

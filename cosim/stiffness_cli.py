@@ -38,7 +38,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                f"--fault-file takes the JSON schema of {doc_url('faults.md')}.")
     p.add_argument("--preset", default="table2", choices=PRESET_NAMES, help="gear pair (default table2)")
     p.add_argument("--fault", default="healthy", help="fault spec (default healthy)")
-    p.add_argument("--fault-file", type=Path, default=None,
+    p.add_argument("--fault-file", default=None,
                    help="JSON file with per-tooth faults in physical units (overrides --fault)")
     p.add_argument("--points-per-mesh", type=int, default=200,
                    help=f"samples per mesh period, 4 to {MAX_POINTS_PER_MESH} (default 200)")
@@ -49,18 +49,29 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _faults(args, preset):
+    """The FaultSet of --fault-file (when given) or --fault on `preset`; a bad one refused naming its option."""
     from gearte_physics.faults import parse_fault
 
+    from cosim.limits import fault_problem
+
     if args.fault_file is not None:
+        shown = repr(args.fault_file)
+        if not args.fault_file.strip():
+            raise ValueError(f"--fault-file must be a path, got {shown}")
         try:
-            obj = json.loads(Path(args.fault_file).read_text())
+            obj = json.loads(Path(args.fault_file).read_text(encoding="utf-8"))
         except OSError as exc:
-            raise ValueError(f"fault-file must be a readable file, got {str(args.fault_file)!r} ({exc.strerror})") from None
+            raise ValueError(f"--fault-file must be a readable file, got {shown} ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise ValueError(f"--fault-file must be JSON text (UTF-8), got {shown}") from None
         except json.JSONDecodeError as exc:
-            raise ValueError(f"fault-file must be valid JSON, got {str(args.fault_file)!r} ({exc.msg})") from None
+            raise ValueError(f"--fault-file must be valid JSON, got {shown} ({exc.msg})") from None
         if isinstance(obj, dict) and "label" not in obj:
             obj["label"] = Path(args.fault_file).stem
-        return faults_from_json(obj, preset, where=f"fault-file {args.fault_file}")
+        return faults_from_json(obj, preset, where=f"--fault-file {args.fault_file}")
+    why = fault_problem(args.fault, preset.name, "--fault")
+    if why:
+        raise ValueError(why)
     return parse_fault(args.fault, preset=preset)
 
 
@@ -70,7 +81,7 @@ _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 def _metres_to_mm(message: str) -> str:
     """"c1_m must be in (0, 0.0039] m ..., got 0.05" -> "c1_mm must be in (0, 3.9] mm ..., got 50":
     a fault file is written in mm (docs/faults.md), so its errors are told in mm too."""
-    m = re.match(rf"^(\w+?)_m must be (.*?) m\b(.*), got ({_NUM})$", message)
+    m = re.match(rf"^(\w+?)_m must be (.*?) m\b(.*), got ({_NUM}|[-+]?(?:nan|inf))$", message)
     if not m:
         return message
     name, rule, rest, got = m.groups()

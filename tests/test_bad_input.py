@@ -74,9 +74,10 @@ def test_stiffness_output_places(place, option, kind, capsys):
 
 # --------------------------------------------------------------------------- simulate
 def test_simulate_step_too_large(tmp_path, capsys):
+    """The refusal says why the step has its bound (the message lost it when the LIMITS table took over)."""
     out = tmp_path / "x.csv"
     _fails_in_one_line(capsys, cosim_main(["simulate", "--step", "1e-2", "--out", str(out)]),
-                       "--step must be in [1e-06, 0.001] s", "got 0.01")
+                       "--step must be in [1e-06, 0.001] s (the rig's coupling diverges at larger steps), got 0.01")
     assert not out.exists()
 
 
@@ -113,6 +114,15 @@ def test_batch_load_beyond_the_rig_fails_before_running(tmp_path, capsys):
     out = tmp_path / "D"
     _fails_in_one_line(capsys, cosim_main(["batch", "--grid", str(g), "--out", str(out), "--scenario", SYNTH]),
                        "load_Nm must be <=", "got 1000")
+    assert not out.exists()
+
+
+def test_batch_step_too_large_says_why(tmp_path, capsys):
+    g = _grid_file(tmp_path, 'fault = "healthy"\nspeed_rpm = 600\nduration_s = 0.1\n[options]\nstep_s = 0.01\n')
+    out = tmp_path / "D"
+    _fails_in_one_line(capsys, cosim_main(["batch", "--grid", str(g), "--out", str(out), "--scenario", SYNTH]),
+                       "options.step_s must be in [1e-06, 0.001] s (the rig's coupling diverges at larger steps), "
+                       "got 0.01")
     assert not out.exists()
 
 
@@ -270,3 +280,12 @@ def test_experiment_with_a_bad_scenario_fails_before_the_batch(tmp_path, monkeyp
     rc = main(["experiment", "table6", "--quick", "--scenario", scenario, "--data-out", "D", "--out", "R"])
     _fails_in_one_line(capsys, rc, *words)
     assert sorted(os.listdir(tmp_path)) == []
+
+
+def test_the_limits_module_examples_hold():
+    """`cosim.limits`' docstring examples are the refusals the CLIs print (step with its reason, a fault as --fault)."""
+    import doctest
+
+    import cosim.limits
+
+    assert doctest.testmod(cosim.limits).failed == 0

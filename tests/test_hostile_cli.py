@@ -137,6 +137,10 @@ def test_every_plot_format_accepted_is_one_matplotlib_writes(tmp_path):
     ("--duration", "1e9", "--duration must be in (0, 3600] s, got 1e+09"),
     ("--speed-rpm", "nan", "--speed-rpm must be in (0, 6000] rpm, got nan"),   # was "cannot convert float NaN"
     ("--speed-rpm", "inf", "--speed-rpm must be in (0, 6000] rpm, got inf"),
+    # the run length told as the range of --duration (the demo has no settle or step option to change)
+    ("--duration", "0.0005", "--duration must be in [0.001, 3599.8] s (at least 10 communication steps of "
+                             "0.0001 s; with the 0.2 s settling run first, at most 36,000,000 steps in all), got 0.0005"),
+    ("--duration", "3599.9", "--duration must be in [0.001, 3599.8] s (at least 10 communication steps of"),
 ])
 @pytest.mark.parametrize("command", ["gearte-demo", "gear-cosim demo"])
 def test_the_demos_check_their_options_before_the_fmus(tmp_path, capsys, monkeypatch, command, option, value,
@@ -154,7 +158,8 @@ def test_the_demos_check_their_options_before_the_fmus(tmp_path, capsys, monkeyp
     out = tmp_path / "X1"
     args = ["--out", str(out), option, value]
     rc = demo_main(args) if command == "gearte-demo" else cosim_main(["demo", *args])
-    _one_line(capsys, rc, 2, f"{command}: error: {needle}")
+    line = _one_line(capsys, rc, 2, f"{command}: error: {needle}")
+    assert not any(key in line for key in ("settle_s", "step_s", "duration_s", "load_Nm")), line  # no grid keys
     assert not out.exists()
 
 

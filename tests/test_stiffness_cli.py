@@ -62,11 +62,46 @@ def test_rig_preset(tmp_path):
 
 
 @pytest.mark.parametrize("args, msg", [
-    (["--fault", "crack:150"], "crack level must be in (0, 100] %"),
-    (["--fault", "rust"], "fault must be one of"),
-    (["--fault", "broken@40"], "tooth must be in [0, 18]"),
+    (["--fault", "crack:150"], "--fault 'crack:150': crack level must be in (0, 100] %, got 150"),
+    (["--fault", "rust"], "--fault must be one of healthy, crack, pitting, broken, double-crack"),
+    (["--fault", ""], "--fault must be one of healthy, crack, pitting, broken, double-crack"),
+    (["--fault", "crack:nan"], "--fault 'crack:nan': crack level must be a finite number (percent), got 'nan'"),
+    (["--fault", "broken@40"], "--fault 'broken@40': tooth must be in [0, 18]"),
+    (["--preset", "rig", "--fault", "crack:50@99"], "--fault 'crack:50@99': tooth must be in [0, 49]"),
     (["--points-per-mesh", "1"], "--points-per-mesh must be an integer in [4, 20000], got 1"),
+    (["--fault-file", ""], "--fault-file must be a path, got ''"),
 ])
-def test_errors(args, msg, capsys):
-    assert main(["stiffness", *args]) == 2
-    assert msg in capsys.readouterr().err
+def test_errors(args, msg, capsys, tmp_path):
+    """One line naming the option as the user typed it (the fault's message named "fault", not --fault),
+    exit 2, the --csv not written."""
+    csv = tmp_path / "k.csv"
+    assert main(["stiffness", *args, "--csv", str(csv)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"gear-cosim stiffness: error: {msg}" in err, err
+    assert not csv.exists()
+
+
+@pytest.mark.parametrize("text, msg", [
+    (b"\xff\xfe", "--fault-file must be JSON text (UTF-8), got "),        # was the codec's message alone
+    (b'{"faults": [{"type": "crack", "tooth": 0, "c1_mm": NaN}]}',          # was told in metres
+     "c1_mm must be in (0, 3.90508] mm (crack up to the centre line), got nan"),
+])
+def test_fault_file_errors_name_the_option(tmp_path, capsys, text, msg):
+    f = tmp_path / "f.json"
+    f.write_bytes(text)
+    assert main(["stiffness", "--fault-file", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and msg in err and "--fault-file" in err, err
+
+
+def test_a_bad_fault_is_refused_without_importing_the_batch():
+    """The refusal comes from `cosim.limits.fault_problem`, the one simulate uses, without the ~0.3 s
+    import of `cosim.batch` that stiffness does not need."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from cosim.cli import main; rc = main(['stiffness', '--fault', 'rust']); "
+            "print(rc, 'cosim.batch' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.stdout.split() == ["2", "False"], r.stdout + r.stderr
+    assert r.stderr.startswith("gear-cosim stiffness: error: --fault must be one of"), r.stderr
