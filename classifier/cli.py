@@ -353,7 +353,8 @@ def cmd_train(args) -> int:
           f"{n['val']} val / {n['test']} test windows, classes {', '.join(first.prepared.classes)}")
     print(f"best epoch {first.history.best_epoch}/{args.epochs}, {first.history.seconds:.1f} s")
     _print_report(first.report, rr.summary)
-    out = save_run(args.out, first, tcfg, dataset_path=args.data, summary=rr.summary)
+    # never over a result: --out may have been filled by another process while this one trained
+    out = save_run(args.out, first, tcfg, dataset_path=args.data, summary=rr.summary, new=True, option="--out")
     print(f"saved {out}")
     return 0
 

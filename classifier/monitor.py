@@ -34,15 +34,12 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import errno
 import hashlib
 import io
 import json
 import math
 import os
-import shutil
 import signal
-import tempfile
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -328,26 +325,8 @@ def _not_empty(option: str, p: Path) -> MonitorError:
 
 
 def _write_folder(out: Path, files: dict[str, bytes]) -> None:
-    """Write `files` into a temporary folder beside `out`, then rename it into place (`out` absent or empty)."""
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.absolute().parent))
-    try:
-        for name, data in files.items():
-            cds.atomic_write_bytes(tmp / name, data)
-        os.chmod(tmp, 0o777 & ~cds._umask())
-        _checkpoint()
-        try:
-            if out.is_dir():
-                out.rmdir()                  # empty (checked before any work)
-            os.replace(tmp, out)
-        except OSError as exc:           # another run filled `out` meanwhile
-            if exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
-                raise _not_empty("--out", out) from None
-            raise
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    """Write `files` as the folder `out` (absent or empty), all at once (`cosim.dataset.write_new_folder`)."""
+    cds.write_new_folder(out, files, "--out", before_rename=_checkpoint, error=MonitorError)
 
 
 # --------------------------------------------------------------------------- baseline
@@ -624,6 +603,8 @@ def check(base: Baseline, recs: list[Recording], false_alarm_rate: float = DEFAU
 
 CSV_FIELDS = ("recording", "label", "seed", "in_baseline", "channel", "shaft", "statistic", "threshold", "unit",
               "margin", "alarm", "faulty_tooth", "lag_s", "clipped_fraction", "n_periods")
+CHECK_ROW_FIELDS = (*CSV_FIELDS, "name", "lag_pitches")
+"""The keys of a `check` row (one per recording, channel and shaft; check.json and trend.json hold them all)."""
 
 
 def _csv_bytes(rows: list[dict], fields: Sequence[str]) -> bytes:
@@ -791,9 +772,28 @@ def _order_value(r: Recording, key: str):
     return None
 
 
+#: names ``--order`` may not take: a trend row's own fields, which its order value would overwrite (the
+#: row's position ``order``, and what `check` computes); ``seed`` is the recording's own parameter, the
+#: value ``--order seed`` writes there anyway
+ORDER_RESERVED = tuple(f for f in ("order", *CHECK_ROW_FIELDS) if f != "seed")
+
+
+def check_order_key(order: str | None) -> None:
+    """Refuse an ``--order`` KEY that names nothing (empty) or a column of trend.csv itself (`ORDER_RESERVED`)."""
+    if order is None:
+        return
+    if not order.strip():
+        raise MonitorError(f"--order must name a scenario parameter or meta key (e.g. seed), got {order!r}")
+    if order in ORDER_RESERVED:
+        raise MonitorError(f"--order must not be a column the trend writes itself ({', '.join(ORDER_RESERVED)}): "
+                           f"its values would overwrite that column; got {order!r}")
+
+
 def order_recordings(recs: list[Recording], order: str | None) -> tuple[str, list[Recording]]:
-    """The recordings in time order: by ``--order KEY`` (a scenario parameter or meta key), else by the
-    meta time-stamp `ORDER_META` that an import records; refused when neither gives an order."""
+    """The recordings in time order: by ``--order KEY`` (a scenario parameter or meta key: a number or
+    text, never NaN), else by the meta time-stamp `ORDER_META` that an import records; refused when
+    neither gives an order."""
+    check_order_key(order)
     key = order
     if key is None:
         if all(r.meta.get(ORDER_META) for r in recs):
@@ -805,6 +805,11 @@ def order_recordings(recs: list[Recording], order: str | None) -> tuple[str, lis
     missing = [r.id for r, v in zip(recs, vals) if v is None]
     if missing:
         raise MonitorError(f"--order {key}: recording {missing[0]} has no {key!r} (a scenario parameter or meta key)")
+    for r, v in zip(recs, vals):
+        if isinstance(v, (dict, list)) or (isinstance(v, float) and math.isnan(v)):
+            shown = f"a {type(v).__name__}" if isinstance(v, (dict, list)) else repr(v)
+            raise MonitorError(f"--order {key}: recording {r.id} has {key} = {shown}; the order must be a number "
+                               f"(not NaN) or a text")
     try:
         idx = sorted(range(len(recs)), key=lambda i: (float(vals[i]) if key != ORDER_META else str(vals[i])))
     except (TypeError, ValueError):
@@ -820,6 +825,7 @@ def run_trend(baseline, data, out, *, select: dict | None = None, order: str | N
               false_alarm_rate: float = DEFAULT_FALSE_ALARM_RATE, scale: str | None = None, log=None) -> dict:
     """`monitor trend`: the margin of each recording over time: DIR/trend.csv, trend.json, trend.png."""
     _check_rate(false_alarm_rate)
+    check_order_key(order)
     out = check_out_dir(out, "--out", (("--data", data), ("--baseline", baseline)))
     base = load_baseline(baseline)
     recs = read_recordings(data, "--data", select)
@@ -881,5 +887,5 @@ def trend_figure(doc: dict, recs: list[Recording], key: str) -> bytes:
 
 __all__ = ["MIN_REPEATS", "CHANNELS", "MonitorError", "Recording", "Baseline", "read_recordings", "fit_baseline",
            "load_baseline", "check", "check_matches", "run_check", "indicators_rows", "run_indicators",
-           "order_recordings", "run_trend", "parse_select", "interruptible", "MIN_PERIODS",
-           "FALSE_ALARM_RATE_RANGE"]
+           "ORDER_RESERVED", "check_order_key", "order_recordings", "run_trend", "parse_select", "interruptible",
+           "MIN_PERIODS", "FALSE_ALARM_RATE_RANGE"]

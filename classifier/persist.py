@@ -9,7 +9,8 @@
 
 Both files are written atomically (temporary file, fsync, rename: `cosim.dataset.atomic_write_bytes`),
 weights first, config last, so a model directory holds either the previous complete model or the new
-one. `load_model` verifies weights.pt against `weights_sha256` and refuses a config that misses a key
+one; `save_model(new=True)` (`gear-classify train`) writes them into a temporary folder renamed into
+place, never over a folder that holds something. `load_model` verifies weights.pt against `weights_sha256` and refuses a config that misses a key
 or a weights file that is not this network's, with one clear line naming the file.
 
 `check_compatible` refuses data of another window length or with classes the model does not know.
@@ -70,18 +71,21 @@ class SavedModel:
 def save_model(path: str | Path, model: Table4CNN, classes: Sequence[str], data_config: DataConfig,
                normaliser: Normaliser, train_config: dict, dataset_sha256: str,
                dataset_path: str | None = None, metrics: dict | None = None,
-               history: dict | None = None) -> Path:
-    """Write MODEL/weights.pt and MODEL/config.json; returns the directory."""
+               history: dict | None = None, new: bool = False, option: str = "path") -> Path:
+    """Write MODEL/weights.pt and MODEL/config.json; returns the directory.
+
+    With `new`, MODEL must still be absent or empty when the model is saved (a result is never written
+    over another, also when another process filled the folder during training): both files are written
+    into a temporary folder beside it and renamed into place at once, else a ValueError naming `option`
+    (the CLI's ``--out``) and nothing is written (`cosim.dataset.write_new_folder`)."""
     out = Path(path)
-    out.mkdir(parents=True, exist_ok=True)
     if len(classes) != model.config.n_classes:
         raise ValueError(f"classes must have {model.config.n_classes} entries, got {list(classes)}")
-    from cosim.dataset import atomic_write_bytes
+    from cosim.dataset import atomic_write_bytes, write_new_folder
 
     buf = io.BytesIO()
     torch.save(model.state_dict(), buf)
     weights = buf.getvalue()
-    atomic_write_bytes(out / WEIGHTS, weights)
     config = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -99,7 +103,12 @@ def save_model(path: str | Path, model: Table4CNN, classes: Sequence[str], data_
         "history": history,
         "weights_sha256": hashlib.sha256(weights).hexdigest(),
     }
-    atomic_write_bytes(out / CONFIG, (json.dumps(config, indent=2, default=float) + "\n").encode())
+    config_bytes = (json.dumps(config, indent=2, default=float) + "\n").encode()
+    if new:
+        return write_new_folder(out, {WEIGHTS: weights, CONFIG: config_bytes}, option)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out / WEIGHTS, weights)
+    atomic_write_bytes(out / CONFIG, config_bytes)
     return out
 
 

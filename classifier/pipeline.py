@@ -83,13 +83,14 @@ def train_on_dataset(dataset: Dataset | str | Path, data_config: DataConfig,
 
 
 def save_run(path: str | Path, run: Run, train_config: TrainConfig, dataset_path=None,
-             summary: dict | None = None) -> Path:
+             summary: dict | None = None, new: bool = False, option: str = "path") -> Path:
+    """`save_model` of a training run (`new`, `option`: a folder that must still be absent or empty)."""
     p = run.prepared
     return save_model(path, run.model, p.classes, replace(p.config), p.normaliser,
                       replace(train_config, seed=run.seed).to_dict(), p.dataset_sha256,
                       dataset_path=dataset_path,
                       metrics={"test": run.report, "repeats": summary},
-                      history=run.history.to_dict())
+                      history=run.history.to_dict(), new=new, option=option)
 
 
 def _apply_prepare(saved: SavedModel, dataset: Dataset, part: str, windows_per_class=None):

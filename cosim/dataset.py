@@ -375,6 +375,46 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     _fsync_dir(path.parent)
 
 
+
+def write_new_folder(out: str | os.PathLike, files: dict[str, bytes], option: str = "--out", *,
+                     before_rename=None, error: type[ValueError] = ValueError) -> Path:
+    """Write `files` ({file name: bytes}) as the folder `out`, all or nothing, never over another result:
+    into a temporary folder beside it (``.<name>.tmp-<random>``), renamed into place only while `out` is
+    still absent or empty. When another process filled `out` meanwhile (or put a file there), `error`
+    (a ValueError) names `option` and the temporary folder is removed: nothing is written.
+    `before_rename` (no arguments) runs just before the rename (a Ctrl-C checkpoint)."""
+    import errno
+    import shutil
+
+    from cosim.outpaths import not_empty_message
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{TMP_MARK}", dir=out.absolute().parent))
+    try:
+        for name, data in files.items():
+            atomic_write_bytes(tmp / name, data)
+        os.chmod(tmp, 0o777 & ~_umask())
+        if before_rename is not None:
+            before_rename()
+        try:
+            if out.is_dir() and not out.is_symlink():
+                out.rmdir()                  # empty (else ENOTEMPTY: filled meanwhile)
+            os.replace(tmp, out)
+        except OSError as exc:
+            meanwhile = "; it was filled while this command ran, and nothing was written"
+            if exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
+                raise error(not_empty_message(option, out) + meanwhile) from None
+            if exc.errno == errno.ENOTDIR:
+                raise error(f"{option} {str(out)!r} exists and is not a folder{meanwhile}") from None
+            raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _fsync_dir(out.absolute().parent)
+    return out
+
+
 def remove_stale_tmp(folder: str | os.PathLike) -> list[Path]:
     """Delete temporary files left by an interrupted writer in `folder`; returns what was removed."""
     folder = Path(folder)

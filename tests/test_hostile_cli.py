@@ -544,6 +544,45 @@ def test_train_never_writes_over_a_folder_that_holds_something(tmp_path, capsys,
     assert sorted(p.name for p in empty.iterdir()) == ["config.json", "weights.pt"]
 
 
+@pytest.mark.parametrize("intruder", ["folder", "file"])
+def test_train_never_writes_over_a_folder_filled_while_it_trained(tmp_path, capsys, monkeypatch, small_model,
+                                                                  intruder):
+    """--out was checked before training only: a folder another process made there during training
+    was written into (weights.pt and config.json replaced beside its files). Now the model goes to a
+    temporary folder renamed into place only while --out is still absent or empty: one line, exit 2,
+    the other process's files as they were, no temporary folder left."""
+    import classifier.pipeline as pipeline
+    from classifier.cli import main
+
+    data, _ = small_model
+    out = tmp_path / "m"
+    trained = pipeline.train_on_dataset
+
+    def another_process_writes_out(*a, **k):
+        result = trained(*a, **k)
+        if intruder == "folder":
+            out.mkdir()
+            (out / "config.json").write_text("theirs")
+        else:
+            out.write_text("theirs")
+        return result
+
+    monkeypatch.setattr(pipeline, "train_on_dataset", another_process_writes_out)
+    rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
+               "--out", str(out)])
+    why = "exists and is not empty: give a new folder" if intruder == "folder" else "exists and is not a folder"
+    err = capsys.readouterr().err   # the training's progress notice, then the refusal
+    errors = [ln for ln in err.splitlines() if "error" in ln]
+    assert rc == 2 and "Traceback" not in err and len(errors) == 1, err
+    assert errors[0] == (f"gear-classify train: error: --out '{out}' {why}" + ("" if intruder == "file" else
+                         " (a result is never overwritten)") + "; it was filled while this command ran, and nothing "
+                         "was written"), err
+    assert os.listdir(tmp_path) == ["m"]
+    assert (out / "config.json" if intruder == "folder" else out).read_text() == "theirs"
+    if intruder == "folder":
+        assert os.listdir(out) == ["config.json"]
+
+
 @pytest.mark.parametrize("value, needles", [
     ("speed_rpm=-5", ["grid is invalid: speed_rpm must be in (0, 6000] rpm, got -5"]),
     ('fault=["banana"]', ["grid is invalid: fault[0]", "'banana'", "must be one of healthy"]),

@@ -175,6 +175,33 @@ def test_trend_orders_by_the_given_key_and_refuses_without_one(baseline, data, t
                       "--order fault_class", "two recordings share")
 
 
+@pytest.mark.parametrize("order, words", [
+    # a trend column of its own: the order value overwrote it (--order order put the seeds where the
+    # x positions are; a meta key clipped_fraction put the recording's dict over each row's fraction)
+    ("order", ["--order must not be a column the trend writes itself (order, recording, label, in_baseline,",
+               "got 'order'"]),
+    ("margin", ["--order must not be a column the trend writes itself", "margin", "got 'margin'"]),
+    ("clipped_fraction", ["--order must not be a column the trend writes itself", "got 'clipped_fraction'"]),
+    ("", ["--order must name a scenario parameter or meta key (e.g. seed), got ''"]),
+    ("params", ["--order params: recording", "has params = a dict; the order must be a number (not NaN) or a text"]),
+])
+def test_trend_refuses_an_order_key_that_would_overwrite_a_column_or_cannot_order(baseline, data, tmp_path, capsys,
+                                                                                  order, words):
+    out = tmp_path / "T"
+    _one_line_refusal(capsys, ["monitor", "trend", "--baseline", str(baseline), "--data", str(data), "--select",
+                               "pinion_specimen=1", "--order", order, "--out", str(out)], *words)
+    assert not out.exists() and os.listdir(tmp_path) == []
+
+
+def test_the_reserved_order_names_are_the_trend_rows_fields(baseline, data):
+    """`CHECK_ROW_FIELDS` is what a check row holds (so `ORDER_RESERVED` misses none); seed is the one
+    field that is the recording's own parameter, allowed as --order."""
+    recs = mon.read_recordings(data, "--data", mon.parse_select(["pinion_specimen=1"]))[:1]
+    row = mon.check(mon.load_baseline(baseline), recs, 0.01)["doc"]["rows"][0]
+    assert set(row) == set(mon.CHECK_ROW_FIELDS) and row["seed"] == recs[0].params["seed"]
+    assert set(mon.ORDER_RESERVED) == {"order", *mon.CHECK_ROW_FIELDS} - {"seed"}
+
+
 def test_help_and_docstring_name_both_families(capsys):
     import classifier
 
