@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
                                                 ).items() if k.startswith("tip_relief")}
     check_output_file(args.out, "--out", create_parent=True)
     check_output_file(units_sidecar_path(args.out), "--out (its units sidecar)", create_parent=True)
-    if args.plot:   # its place, its own file and its format, before the run
+    if args.plot is not None:   # its place, its own file and its format, before the run
         from cosim.plots import check_plot_path
 
         check_output_file(args.plot, "--plot", create_parent=True)
@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
               f"±{range_m_per_s2:.1f} m/s² (±{sensors.DAQ_RANGE_V:g} V at "
               f"{1e3 * sensors.ACCEL_SENSITIVITY_V_PER_M_PER_S2:g} mV/(m/s²))")
 
-    if args.plot:
+    if args.plot is not None:
         from cosim import plots
 
         acc = sensors.accelerometer(out["ay_p"], fs_in_hz=1.0 / args.step)

@@ -42,8 +42,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="JSON file with per-tooth faults in physical units (overrides --fault)")
     p.add_argument("--points-per-mesh", type=int, default=200,
                    help=f"samples per mesh period, 4 to {MAX_POINTS_PER_MESH} (default 200)")
-    p.add_argument("--csv", type=Path, default=None, help="write the revolution to this CSV file")
-    p.add_argument("--plot", type=Path, default=None,
+    p.add_argument("--csv", default=None, help="write the revolution to this CSV file")
+    p.add_argument("--plot", default=None,
                    help="write a figure of healthy vs the fault; its format is its extension (.png, .pdf, .svg, ...)")
     return p
 

@@ -92,6 +92,7 @@ def test_simulate_names_the_option_of_a_rig_or_fault_refusal(tmp_path, capsys, a
     ("run.csv", "--plot run.csv is also the --out file"),
     ("run.units.json", "is also the units sidecar of --out"),
     ("sub/../run.csv", "is also the --out file"),
+    ("", "--plot must be a path, got ''"),     # was taken as no plot, silently
 ])
 def test_simulate_refuses_a_bad_plot_before_the_run(tmp_path, capsys, monkeypatch, plot, needle):
     """The plot's format (its extension) and its file were checked after the run: the CSV and its
@@ -106,7 +107,8 @@ def test_simulate_refuses_a_bad_plot_before_the_run(tmp_path, capsys, monkeypatc
 
 
 @pytest.mark.parametrize("plot, needle", [("k.txt", "--plot must end in a format matplotlib writes"),
-                                          ("k.csv", "--plot k.csv is also the --csv file")])
+                                          ("k.csv", "--plot k.csv is also the --csv file"),
+                                          ("", "--plot must be a path, got ''")])   # was "--plot . is a folder"
 def test_stiffness_refuses_a_bad_plot_before_writing_the_csv(tmp_path, capsys, monkeypatch, plot, needle):
     monkeypatch.chdir(tmp_path)
     rc = cosim_main(["stiffness", "--points-per-mesh", "8", "--csv", "k.csv", "--plot", plot])

@@ -94,6 +94,14 @@ def test_fault_file_errors_name_the_option(tmp_path, capsys, text, msg):
     assert err.count("\n") == 1 and msg in err and "--fault-file" in err, err
 
 
+def test_an_empty_csv_path_is_refused_naming_it(tmp_path, capsys, monkeypatch):
+    """``--csv ""`` (an unset shell variable) was the current folder: "--csv . is a folder, not a file"."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["stiffness", "--csv", ""]) == 2
+    assert capsys.readouterr().err == "gear-cosim stiffness: error: --csv must be a path, got ''\n"
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_bad_fault_is_refused_without_importing_the_batch():
     """The refusal comes from `cosim.limits.fault_problem`, the one simulate uses, without the ~0.3 s
     import of `cosim.batch` that stiffness does not need."""
