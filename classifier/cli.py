@@ -322,31 +322,41 @@ def _print_report(report: dict, summary: dict | None = None) -> None:
         print(f"{c:>14} " + " ".join(f"{v:5d}" for v in row))
 
 
+#: the training's parameters as `gear-classify train` names them (its refusals are told with the option)
+TRAIN_OPTIONS = {"lr": "--lr", "l2": "--l2", "snr_db": "--snr", "window": "--window", "step": "--step",
+                 "epochs": "--epochs", "batch_size": "--batch-size"}
+
+
 def cmd_train(args) -> int:
-    from cosim.outpaths import check_output_dir
+    from cosim.outpaths import check_output_dir, told_as_option
 
     check_output_dir(args.out, "--out", new=True)  # before training, not after; never over another result
     if args.test_pinions is not None and args.split != "by-specimen":
         raise ValueError(f"--test-pinions goes with --split by-specimen (test pinions per class), got "
                          f"--split {args.split}")
+    classes = None if args.classes is None else tuple(c.strip() for c in args.classes.split(","))
+    if classes is not None and not all(classes):
+        raise ValueError(f"--classes must be class names separated by commas, got {args.classes!r}")
     from classifier.data import DataConfig
     from classifier.pipeline import save_run, train_on_dataset
     from classifier.splits import Holdout
     from classifier.train import TrainConfig
 
-    dcfg = DataConfig(signal=args.signal, window=args.window, step=args.step,
-                      windows_per_class=args.per_class or DEFAULT_WINDOWS_PER_CLASS,
-                      fit_windows=args.per_class is None, split=args.split, snr_db=args.snr,
-                      noise_reference=args.noise_reference, samples_per_rev=args.samples_per_rev,
-                      classes=None if args.classes is None else tuple(c.strip() for c in args.classes.split(",")),
-                      select=dict(args.select),
-                      holdout=Holdout(args.holdout_key, _values(args.test_values), _values(args.val_values)),
-                      seed=args.seed, test_pinions=args.test_pinions or 1)
-    tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, l2=args.l2,
-                       seed=args.seed, threads=args.threads)
-    rr = train_on_dataset(args.data, dcfg, tcfg, repeats=args.repeats,
-                          log=print if args.verbose else None,
-                          progress=not args.verbose and sys.stderr.isatty())
+    try:
+        dcfg = DataConfig(signal=args.signal, window=args.window, step=args.step,
+                          windows_per_class=args.per_class or DEFAULT_WINDOWS_PER_CLASS,
+                          fit_windows=args.per_class is None, split=args.split, snr_db=args.snr,
+                          noise_reference=args.noise_reference, samples_per_rev=args.samples_per_rev,
+                          classes=classes, select=dict(args.select),
+                          holdout=Holdout(args.holdout_key, _values(args.test_values), _values(args.val_values)),
+                          seed=args.seed, test_pinions=args.test_pinions or 1)
+        tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, l2=args.l2,
+                           seed=args.seed, threads=args.threads)
+        rr = train_on_dataset(args.data, dcfg, tcfg, repeats=args.repeats,
+                              log=print if args.verbose else None,
+                              progress=not args.verbose and sys.stderr.isatty())
+    except ValueError as exc:   # a parameter's refusal, told as the option that gave it
+        raise ValueError(told_as_option(str(exc), TRAIN_OPTIONS)) from None
     first = rr.first
     n = first.report["n_windows"]
     print(f"signal {args.signal}, window {args.window}, split {args.split}: {n['train']} train / "

@@ -65,14 +65,13 @@ def rig_limit_problem(preset: str, speed_rpm: float, load_Nm: float, names: dict
     """Why the rig cannot run `preset` at this speed and load (None if it can): the brake's rating and
     the servo's torque limit at the preset's ratio (`cosim.ssp.default_rig_parameters`), the grid key
     the message starts with (``load_Nm``) told as `names` gives it (``{"load_Nm": "--load-nm"}``)."""
+    from cosim.outpaths import told_as_option
     from cosim.ssp import default_rig_parameters
 
     try:
         default_rig_parameters(preset, "healthy", speed_rpm, load_Nm)
     except ValueError as exc:
-        msg = str(exc)
-        key = msg.split(" ", 1)[0]
-        return names[key] + msg[len(key):] if key in names else msg
+        return told_as_option(str(exc), names)
     return None
 
 

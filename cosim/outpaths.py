@@ -142,6 +142,13 @@ def one_line(exc: BaseException) -> str:
     return "; ".join(lines) or type(exc).__name__
 
 
+def told_as_option(message: str, names: dict[str, str]) -> str:
+    """`message` with its first word, a parameter's name (``"lr must be > 0, got -1"``), told as the
+    option `names` maps it to (``{"lr": "--lr"}``: ``"--lr must be > 0, got -1"``); unchanged otherwise."""
+    key = message.split(" ", 1)[0]
+    return names[key] + message[len(key):] if key in names else message
+
+
 #: the optional packages a command may need, with the extra of pyproject.toml that installs them
 OPTIONAL_PACKAGES = {"torch": "ml", "matplotlib": "cosim", "fmpy": "cosim", "pythonfmu": "cosim",
                      "tqdm": "cosim", "dask": "cosim", "distributed": "cosim", "platformdirs": "cosim",

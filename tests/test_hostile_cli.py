@@ -546,6 +546,24 @@ def test_train_never_writes_over_a_folder_that_holds_something(tmp_path, capsys,
     assert sorted(p.name for p in empty.iterdir()) == ["config.json", "weights.pt"]
 
 
+@pytest.mark.parametrize("option, value, line", [
+    ("--lr", "nan", "--lr must be a finite number > 0, got nan"),                 # was "lr must be ..."
+    ("--l2", "-1", "--l2 must be a finite number >= 0, got -1.0"),
+    ("--snr", "nan", "--snr must be a finite number (dB), got nan"),              # was "snr_db must be ..."
+    ("--window", "100000", "--window must be at most the recording length (10000 samples in "),
+    ("--classes", ",", "--classes must be class names separated by commas, got ','"),   # was "class '', '' has no"
+])
+def test_train_refusals_name_the_option(tmp_path, capsys, small_model, option, value, line):
+    from classifier.cli import main
+
+    data, _ = small_model
+    out = tmp_path / "m"
+    rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
+               "--out", str(out), option, value])
+    _one_line(capsys, rc, 2, f"gear-classify train: error: {line}")
+    assert os.listdir(tmp_path) == []
+
+
 @pytest.mark.parametrize("intruder", ["folder", "file"])
 def test_train_never_writes_over_a_folder_filled_while_it_trained(tmp_path, capsys, monkeypatch, small_model,
                                                                   intruder):
