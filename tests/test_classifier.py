@@ -320,7 +320,7 @@ def test_cli_train_evaluate_predict(tmp_path, two_class, capsys):
     assert main(["train", "--data", str(two_class), "--window", "90000", "--per-class", "10",
                  "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
-    assert "error: window must be at most the recording length" in err and "Traceback" not in err
+    assert "error: --window must be at most the recording length" in err and "Traceback" not in err
 
 
 def test_the_classifier_never_imports_fmu_code():
