@@ -46,8 +46,10 @@ system-deps:
 demo: venv
 	$(VENV)/bin/gearte-demo
 
+# the suite on every core up to 4 (pytest-xdist; --dist loadfile: a test file's tests on one worker, so a
+# module-scoped fixture is built once); `$(PY) -m pytest tests/test_x.py` runs one file in one process
 test: venv system-deps
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --numprocesses auto --maxprocesses 4 --dist loadfile
 
 benchmarks: venv
 	for b in benchmarks/*.py; do $(PY) $$b || exit 1; done

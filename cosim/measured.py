@@ -145,6 +145,19 @@ def _float_column(name: str, cells: list[str], where: str) -> np.ndarray:
         raise
 
 
+def _csv_header_and_body(text: str) -> tuple[str | None, str]:
+    """The first line of a CSV text that is neither blank nor a comment (``#``), and the text after it."""
+    pos = 0
+    while pos < len(text):
+        end = text.find("\n", pos)
+        end = len(text) if end < 0 else end
+        line = text[pos:end]
+        if line.strip() and not line.lstrip().startswith("#"):
+            return line, text[end + 1:]
+        pos = end + 1
+    return None, ""
+
+
 def read_columns(path: Path, allowed: tuple[str, ...]) -> dict[str, np.ndarray]:
     """The columns of a CSV or NPZ data file, as float64 arrays (names checked against `allowed`).
 
@@ -181,11 +194,10 @@ def read_columns(path: Path, allowed: tuple[str, ...]) -> dict[str, np.ndarray]:
             text = path.read_text(encoding="utf-8-sig")
         except UnicodeDecodeError as exc:
             raise MeasuredDataError(f"{where}: not UTF-8 text (byte {exc.start})") from None
-        lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        if not lines:
+        header_line, body = _csv_header_and_body(text)
+        if header_line is None:
             raise MeasuredDataError(f"{where}: no header line (a CSV needs a line of column names)")
-        rows = list(csv.reader(io.StringIO("\n".join(lines))))
-        header = [h.strip() for h in rows[0]]
+        header = [h.strip() for h in next(csv.reader([header_line]))]
         sep = next((c for c in ";\t|" if len(header) == 1 and c in header[0]), None)
         if sep is not None:
             raise MeasuredDataError(f"{where}: the header {header[0]!r} is one column: cells must be separated by "
@@ -196,20 +208,12 @@ def read_columns(path: Path, allowed: tuple[str, ...]) -> dict[str, np.ndarray]:
         if len(set(header)) != len(header):
             dup = next(h for h in header if header.count(h) > 1)
             raise MeasuredDataError(f"{where}: column {dup!r} appears twice in the header")
-        body = rows[1:]
-        for i, r in enumerate(body):
-            if len(r) != len(header):
-                raise MeasuredDataError(f"{where}: row {i + 1} has {len(r)} cells, the header {len(header)}")
-        for j, name in enumerate(header):
-            cells = [r[j].strip() for r in body]
-            n = len(cells)
-            while n and cells[n - 1] == "":
-                n -= 1
-            if "" in cells[:n]:
-                i = cells.index("")
-                raise MeasuredDataError(f"{where}: column {name!r} row {i + 1} is empty (only the end of a "
-                                        f"column may be empty)")
-            cols[name] = _float_column(name, cells[:n], where)
+        fast = _csv_columns_by_numpy(body, header)
+        if fast is not None:
+            cols.update(fast)
+        else:
+            lines = [ln for ln in body.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+            cols.update(_csv_columns_cell_by_cell(lines, header, where))
     else:
         raise MeasuredDataError(f"{where}: a data file must be .csv or .npz, got {suffix or 'no suffix'!r}")
     unknown = [k for k in cols if k not in allowed]
@@ -219,6 +223,61 @@ def read_columns(path: Path, allowed: tuple[str, ...]) -> dict[str, np.ndarray]:
         if a.size and not np.all(np.isfinite(a)):
             i = int(np.flatnonzero(~np.isfinite(a))[0])
             raise MeasuredDataError(f"{where}: column {k!r} row {i + 1} is {float(a[i])!r} (values must be finite)")
+    return cols
+
+
+def _nan_for_empty_cells(body: str) -> str:
+    """`body` with ``nan`` in every empty cell (nothing between two commas, or a comma and a line's
+    start or end: ragged columns); a cell of blanks stays as it is (numpy refuses it)."""
+    if body.startswith(","):
+        body = "nan" + body
+    body = body.replace("\n,", "\nnan,").replace(",,", ",nan,").replace(",,", ",nan,").replace(",\n", ",nan\n")
+    return body + "nan" if body.endswith(",") else body
+
+
+def _csv_columns_by_numpy(body: str, header: list[str]) -> dict[str, np.ndarray] | None:
+    """The columns of a CSV body (the text after the header line) by numpy's C parser (a rig's file of
+    millions of cells in a fraction of a second), or None where the cell-by-cell reader must decide:
+    comments or quotes in the body, the text ``nan``, a row whose cell count differs, a cell numpy
+    does not read, an empty cell before a column's end. Empty cells are read as NaN (the text holds
+    no NaN of its own), so a column ends at its last non-NaN value; the numbers are the correctly
+    rounded doubles float() gives."""
+    if not body.strip() or any(c in body for c in '"#') or "nan" in body.lower():
+        return None
+    body = _nan_for_empty_cells(body)
+    try:
+        table = np.loadtxt(io.StringIO(body), delimiter=",", dtype=float, ndmin=2, comments=None)
+    except ValueError:
+        return None
+    if table.shape[1] != len(header):
+        return None
+    cols = {}
+    for name, col in zip(header, table.T):
+        filled = np.flatnonzero(~np.isnan(col))
+        n = int(filled[-1]) + 1 if filled.size else 0
+        if filled.size != n:
+            return None
+        cols[name] = np.ascontiguousarray(col[:n])
+    return cols
+
+
+def _csv_columns_cell_by_cell(body: list[str], header: list[str], where: str) -> dict[str, np.ndarray]:
+    """The body's columns cell by cell (csv's quoting rules), each error named by file, column and row."""
+    cols = {}
+    rows = list(csv.reader(io.StringIO("\n".join(body))))
+    for i, r in enumerate(rows):
+        if len(r) != len(header):
+            raise MeasuredDataError(f"{where}: row {i + 1} has {len(r)} cells, the header {len(header)}")
+    for j, name in enumerate(header):
+        cells = [r[j].strip() for r in rows]
+        n = len(cells)
+        while n and cells[n - 1] == "":
+            n -= 1
+        if "" in cells[:n]:
+            i = cells.index("")
+            raise MeasuredDataError(f"{where}: column {name!r} row {i + 1} is empty (only the end of a "
+                                    f"column may be empty)")
+        cols[name] = _float_column(name, cells[:n], where)
     return cols
 
 
@@ -745,9 +804,12 @@ def twin_edge_times(theta_rad, time_s, counts_per_rev: int, offset_counts: float
 
 
 def _csv_columns_text(columns: dict[str, np.ndarray]) -> str:
+    """A CSV of `columns`, each value ``%.17g`` (read back to the same double); a shorter column ends
+    in empty cells."""
     n = max(len(v) for v in columns.values())
-    cols = [[f"{v:.17g}" for v in a] + [""] * (n - len(a)) for a in columns.values()]
-    return ",".join(columns) + "\n" + "\n".join(",".join(row) for row in zip(*cols)) + "\n"
+    cols = [list(map("{:.17g}".format, np.asarray(a, dtype=float).tolist())) + [""] * (n - len(a))
+            for a in columns.values()]
+    return ",".join(columns) + "\n" + "\n".join(map(",".join, zip(*cols))) + "\n"
 
 
 def export_twin_recording(scenario: ds.Recording, folder: str | os.PathLike, stem: str,

@@ -57,3 +57,8 @@ def native_fmu_paths(tmp_path_factory) -> dict:
 @pytest.fixture(scope="session")
 def fmu_dir(fmu_paths) -> Path:
     return Path(next(iter(fmu_paths.values()))).parent
+
+
+@pytest.fixture(scope="session")
+def native_fmu_dir(native_fmu_paths) -> Path:
+    return Path(next(iter(native_fmu_paths.values()))).parent

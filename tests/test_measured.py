@@ -292,6 +292,45 @@ def test_a_bad_file_is_refused_in_one_line_and_nothing_is_written(tmp_path, case
     assert sorted(os.listdir(tmp_path)) == before           # no DS, no temporary folder
 
 
+def test_numpys_csv_reader_gives_the_cell_by_cell_readers_numbers_and_defers_to_it_on_doubt(tmp_path):
+    """A rig's file is read by numpy's C parser; every number must be the double the cell-by-cell
+    reader (float() of each cell) gives, bit for bit (both round each decimal correctly), on ragged
+    columns (edge columns of different lengths), blanks around cells and every way of writing a number.
+    Where a file needs the cell-by-cell reader's judgement (quotes, an empty cell before a column's
+    end, a cell numpy does not read), the result or the error is that reader's."""
+    from cosim import measured
+
+    rng = np.random.default_rng(7)
+    a = np.cumsum(rng.uniform(1e-5, 2e-5, 997))
+    b = np.cumsum(rng.uniform(1e-5, 9e-5, 311)) * 1e3
+    fmt = [lambda v: f"{v:.17g}", lambda v: repr(float(v)), lambda v: f" {v:.6e} ", lambda v: f"{v:+.9f}"]
+    rows = [",".join([fmt[i % 4](a[i]), fmt[(i + 1) % 4](b[i]) if i < b.size else ""]) for i in range(a.size)]
+    path = tmp_path / "edges.csv"
+    path.write_text("# a rig's file\nencoder_in_edge_s, encoder_out_edge_s\n\n" + "\n".join(rows) + "\n")
+    header = ["encoder_in_edge_s", "encoder_out_edge_s"]
+    fast = measured._csv_columns_by_numpy("\n".join(rows) + "\n", header)
+    slow = measured._csv_columns_cell_by_cell(rows, header, "edges.csv")
+    assert fast is not None and fast.keys() == slow.keys()
+    for k in header:
+        assert fast[k].dtype == slow[k].dtype and np.array_equal(fast[k], slow[k]), k
+    assert fast["encoder_out_edge_s"].size == b.size
+    got = measured.read_columns(path, measured.ENCODER_COLUMNS)
+    assert all(np.array_equal(got[k], slow[k]) for k in header)
+    # the cell-by-cell reader decides: quoted cells, an empty cell inside a column, underscores (float() reads them)
+    for doubt in (['"1.0",2', "3,4"], ["1,2", ",4", "5,6"], ["1_000,2", "3,4"], ["1,2", "# 3,4"], ["1,2", "3,4,5"]):
+        assert measured._csv_columns_by_numpy("\n".join(doubt), ["x", "y"]) is None
+    blanks = tmp_path / "blanks.csv"           # a column that ends in cells of blanks: read cell by cell
+    blanks.write_text("encoder_in_edge_s,encoder_out_edge_s\n" + "\n".join(r + " " if r.endswith(",") else r
+                                                                          for r in rows) + "\n")
+    assert measured._csv_columns_by_numpy(blanks.read_text().split("\n", 1)[1], header) is None
+    got = measured.read_columns(blanks, measured.ENCODER_COLUMNS)
+    assert all(np.array_equal(got[k], slow[k]) for k in header)
+    hole = tmp_path / "hole.csv"
+    hole.write_text("encoder_in_edge_s,encoder_out_edge_s\n1,2\n,4\n5,6\n")
+    with pytest.raises(MeasuredDataError, match="column 'encoder_in_edge_s' row 2 is empty"):
+        measured.read_columns(hole, measured.ENCODER_COLUMNS)
+
+
 def test_a_spec_with_a_byte_order_mark_is_read(tmp_path):
     _good_counts(tmp_path)
     spec = _spec(tmp_path, '[[recording]]\nlabel = "pitting"\nencoders = "enc.csv"\n')

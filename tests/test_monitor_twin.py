@@ -121,9 +121,9 @@ def done_when(twin: Path, measured_dir: Path, work: Path, pinions, repeats, held
 
 
 @pytest.fixture(scope="module")
-def one_pinion(tmp_path_factory, fmu_dir) -> Path:
+def one_pinion(tmp_path_factory, native_fmu_dir) -> Path:
     out = tmp_path_factory.mktemp("twin") / "TWIN"
-    r = batch.run_batch(batch.expand_grid(grid([1001], 2.0, [900, 901, 902, 903])), out, fmu_dir=fmu_dir,
+    r = batch.run_batch(batch.expand_grid(grid([1001], 2.0, [900, 901, 902, 903])), out, fmu_dir=native_fmu_dir,
                         progress=False, workers=2)
     assert r.n_done == 6, r.failed
     return out
