@@ -86,11 +86,20 @@ def _positive_int(name):
     return f
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """A parser whose usage errors are one line on stderr (exit 2), as every other refusal."""
+#: training seeds (numpy's and torch's generators take any integer in this range; the batch grid's seeds too)
+SEED_RANGE = (0, 2**32 - 1)
 
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+def _seed(name):
+    def f(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if not SEED_RANGE[0] <= v <= SEED_RANGE[1]:
+            raise argparse.ArgumentTypeError(f"{name} must be in [0, 2**32), got {v}")
+        return v
+    return f
 
 
 def _add_monitor(sub) -> None:
@@ -100,8 +109,7 @@ def _add_monitor(sub) -> None:
                        description="The field's condition monitoring on any dataset (twin or gear-cosim import): "
                                    "a baseline from healthy repeats of one gear, each new recording checked "
                                    f"against it, the classic indicators, a trend ({doc_url('condition-monitoring.md')}).")
-    ms = m.add_subparsers(dest="monitor_command", required=True, parser_class=_OneLineParser,
-                          metavar="{baseline,check,indicators,trend}")
+    ms = m.add_subparsers(dest="monitor_command", required=True, metavar="{baseline,check,indicators,trend}")
     sel = dict(action="append", default=[], metavar="KEY=V[,V...]",
                help="use only recordings with this scenario parameter value (repeatable; a comma list is any "
                     "of), e.g. pinion_specimen=7 or seed=900,901,902")
@@ -206,7 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     from classifier import __version__
 
-    parser = argparse.ArgumentParser(
+    from cosim.outpaths import OneLineParser
+
+    parser = OneLineParser(
         prog="gear-classify",
         description="Both families of gear diagnosis on gearte datasets (twin or imported recordings): the "
                     "paper's 1D-CNN (train, evaluate, predict, and the paper's experiments) and the field's "
@@ -244,7 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--batch-size", type=_positive_int("--batch-size"), default=16)
     t.add_argument("--lr", type=float, default=1e-4)
     t.add_argument("--l2", type=float, default=1e-3, help="L2 penalty λ on the kernels (1e-3)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=_seed("--seed"), default=0, help="first training seed, in [0, 2**32) (0)")
     t.add_argument("--repeats", type=_positive_int("--repeats"), default=1,
                    help="train with seeds seed..seed+N-1 and report mean ± std (the first is saved)")
     t.add_argument("--threads", type=_positive_int("--threads"), default=1,
@@ -293,7 +303,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "1 with --quick)")
     x.add_argument("--epochs", type=_positive_int("--epochs"), default=None,
                    help="training epochs per network (default: the experiment's own, e.g. 50; 15 with --quick)")
-    x.add_argument("--seed", type=int, default=0, help="first training seed (seeds seed..seed+repeats-1)")
+    x.add_argument("--seed", type=_seed("--seed"), default=0,
+                   help="first training seed, in [0, 2**32) (seeds seed..seed+repeats-1)")
     x.add_argument("--workers", type=_positive_int("--workers"), default=2, help="gear-cosim batch workers")
     x.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
                    help="gear-cosim batch scenario function (e.g. cosim.batch:synthetic_rig)")
@@ -327,10 +338,18 @@ TRAIN_OPTIONS = {"lr": "--lr", "l2": "--l2", "snr_db": "--snr", "window": "--win
                  "epochs": "--epochs", "batch_size": "--batch-size"}
 
 
+def _check_last_seed(seed: int, repeats: int) -> None:
+    """The seeds seed..seed+repeats-1 a command trains with must all be seeds (--seed's range)."""
+    if seed + repeats - 1 > SEED_RANGE[1]:
+        raise ValueError(f"--seed {seed} with --repeats {repeats} trains up to seed {seed + repeats - 1}: "
+                         f"--seed + --repeats - 1 must be below 2**32")
+
+
 def cmd_train(args) -> int:
     from cosim.outpaths import check_output_dir, told_as_option
 
     check_output_dir(args.out, "--out", new=True)  # before training, not after; never over another result
+    _check_last_seed(args.seed, args.repeats)
     if args.test_pinions is not None and args.split != "by-specimen":
         raise ValueError(f"--test-pinions goes with --split by-specimen (test pinions per class), got "
                          f"--split {args.split}")
@@ -448,6 +467,7 @@ def cmd_experiment(args) -> int:
         exp = with_grid_overrides(get_experiment(args.name, args.quick), dict(args.grid_set))
     except ValueError as exc:
         raise ValueError(f"--grid-set: {exc}") from None
+    _check_last_seed(args.seed, args.repeats or 1)
     out = args.out or default_report_dir(args.name, args.quick)
     check_report_dir(out, args.name, args.quick)
     if args.data is None:   # where the generated dataset goes, checked before anything runs

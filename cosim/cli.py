@@ -34,7 +34,9 @@ INTERRUPTED = {
 def build_parser() -> argparse.ArgumentParser:
     from cosim import __version__
 
-    parser = argparse.ArgumentParser(prog="gear-cosim", description=DESCRIPTION)
+    from cosim.outpaths import OneLineParser
+
+    parser = OneLineParser(prog="gear-cosim", description=DESCRIPTION)
     parser.add_argument("--version", action="version", version=f"gear-cosim (gearte) {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, module_name in SUBCOMMANDS.items():

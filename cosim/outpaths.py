@@ -5,6 +5,7 @@ how the CLIs print an error and choose their exit status."""
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import sys
@@ -89,6 +90,14 @@ def check_output_file(path: str | os.PathLike, option: str, create_parent: bool 
 
 #: the packages whose loggers a CLI shows on stderr (library code logs, it never prints)
 LOGGED_PACKAGES = ("cosim", "classifier", "gearte_build", "gearte_demo")
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """A command's parser whose usage errors are one line on stderr, exit 2, as every other refusal (the
+    usage is one ``--help`` away); its subcommands' parsers are of this class too (argparse's default)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 class _CliFormatter(logging.Formatter):

@@ -12,10 +12,11 @@ from pathlib import Path
 
 def build_parser() -> argparse.ArgumentParser:
     from cosim.demo import add_arguments
+    from cosim.outpaths import OneLineParser
 
     from gearte_demo import __version__
 
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         prog="gearte-demo",
         description="Run the end-to-end demo: build the FMUs, run the rig for five fault classes into a "
                     "dataset, plot and summarise it, then let the 1D-CNN diagnose the faults from "

@@ -63,7 +63,7 @@ def test_demo_with_the_stand_in_rig(tmp_path, capsys):
 def test_demo_real_rig_short(tmp_path, capsys, request):
     pytest.importorskip("cosim.rig")
     try:
-        fmu_dir = request.getfixturevalue("fmu_dir")
+        fmu_dir = request.getfixturevalue("native_fmu_dir")     # the build the demo runs by default
     except pytest.FixtureLookupError:
         pytest.skip("no fmu_dir fixture in conftest.py yet")
     out = tmp_path / "demo"

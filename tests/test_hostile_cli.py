@@ -377,6 +377,28 @@ def test_train_on_an_empty_dataset_or_one_class_is_one_line(tmp_path, capsys, do
         assert not (tmp_path / f"m-{name}").exists()
 
 
+@pytest.mark.parametrize("prog, argv, needle", [
+    ("gear-cosim", ["simulate", "--speed-rpm", "abc"], "argument --speed-rpm: invalid float value: 'abc'"),
+    ("gear-cosim", ["batch"], "the following arguments are required"),
+    ("gear-classify", ["train", "--epochs", "0", "--data", "d", "--out", "m"], "--epochs must be >= 1, got 0"),
+    ("gear-classify", ["monitor", "check"], "the following arguments are required: --baseline"),
+    ("gearte-demo", ["--bogus"], "unrecognized arguments: --bogus"),
+])
+def test_a_usage_error_is_one_line_naming_the_option_and_help(capsys, prog, argv, needle):
+    """argparse's own refusals (a value of the wrong type, a missing or unknown option) are one line with
+    exit status 2, as every other refusal, in every command and subcommand (its usage one --help away)."""
+    import importlib
+
+    main = importlib.import_module({"gear-cosim": "cosim.cli", "gear-classify": "classifier.cli",
+                                    "gearte-demo": "gearte_demo.cli"}[prog]).main
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = exc.code
+    line = _one_line(capsys, rc, 2, needle)
+    assert line.startswith((f"{prog} ", f"{prog}:")) and line.endswith("--help)"), line
+
+
 # --------------------------------------------------------------------------- Ctrl-C
 @pytest.mark.parametrize("cli", ["cosim", "classifier"])
 def test_ctrl_c_is_one_line_and_exit_130(monkeypatch, capsys, cli):
@@ -561,6 +583,29 @@ def test_train_refusals_name_the_option(tmp_path, capsys, small_model, option, v
     rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
                "--out", str(out), option, value])
     _one_line(capsys, rc, 2, f"gear-classify train: error: {line}")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("command, seed, repeats, line", [
+    ("train", "-1", "1", "--seed must be in [0, 2**32), got -1"),      # was numpy's "expected non-negative integer"
+    ("train", "4294967295", "2", "--seed + --repeats - 1 must be below 2**32"),
+    ("experiment", "4294967296", "1", "--seed must be in [0, 2**32), got 4294967296"),
+    ("experiment", "4294967295", "3", "--seed + --repeats - 1 must be below 2**32"),
+])
+def test_training_seeds_outside_the_generators_range_are_refused_naming_seed(tmp_path, capsys, small_model,
+                                                                           command, seed, repeats, line):
+    """numpy's generators take seeds in [0, 2**32) here (the batch grid's range); every seed a command
+    trains with (seed..seed+repeats-1) is checked before anything is read or written."""
+    from classifier.cli import main
+
+    data, _ = small_model
+    argv = (["train", "--signal", "te", "--out", str(tmp_path / "m")] if command == "train" else
+            ["experiment", "table5", "--quick", "--out", str(tmp_path / "r")])
+    try:
+        rc = main([*argv, "--data", str(data), "--seed", seed, "--repeats", repeats])
+    except SystemExit as exc:        # argparse's refusal of the option's own value
+        rc = exc.code
+    _one_line(capsys, rc, 2, line)
     assert os.listdir(tmp_path) == []
 
 
