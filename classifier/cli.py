@@ -467,7 +467,7 @@ def cmd_experiment(args) -> int:
         exp = with_grid_overrides(get_experiment(args.name, args.quick), dict(args.grid_set))
     except ValueError as exc:
         raise ValueError(f"--grid-set: {exc}") from None
-    _check_last_seed(args.seed, args.repeats or 1)
+    _check_last_seed(args.seed, args.repeats or getattr(exp, "repeats", 1))
     out = args.out or default_report_dir(args.name, args.quick)
     check_report_dir(out, args.name, args.quick)
     if args.data is None:   # where the generated dataset goes, checked before anything runs
