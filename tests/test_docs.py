@@ -5,6 +5,12 @@
 - Every relative link of every Markdown file resolves to a file or folder of the repository.
 - Defaults stated in the CLIs' help texts and in docs/*.md equal the argparse defaults; the
   experiments table of docs/classifier.md and its ``--quick`` sentence equal ``classifier.experiments``.
+- Every gear-cosim / gear-classify / gearte-demo command a page shows (code blocks and code spans)
+  names subcommands and options that exist, and literal values among their choices.
+- Facts the pages quote from the code: every dataset channel (docs/dataset.md), every signal and
+  experiment (docs/classifier.md), the grid table's defaults and ranges (docs/batch.md), GearPair's
+  value-reference range in quoted messages.
+- No page tells its own history (where its text moved from, issue numbers).
 """
 
 import argparse
@@ -225,3 +231,223 @@ def test_help_texts_point_to_documentation_a_wheel_user_can_reach():
             assert (ROOT / "docs" / m.group(2)).is_file(), f"{name}: {m.group(0)}"
             pages += 1
     assert pages >= 5
+
+
+# --------------------------------------------------------------------------- commands a page shows
+
+PROGRAMS = ("gear-cosim", "gear-classify", "gearte-demo")
+#: a command of ours in a line: the program name, then its arguments up to the end of the command
+COMMAND = re.compile(r"(?<![\w/.-])(gear-cosim|gear-classify|gearte-demo)(?=\s|$)([^`|;&]*)")
+PAGES = sorted(ROOT.glob("docs/*.md")) + [ROOT / "README.md"]
+
+
+def doc_commands(text: str) -> list[str]:
+    """Every gear-cosim / gear-classify / gearte-demo command a page shows: in its code blocks (lines
+    joined at a trailing backslash, shell comments dropped) and in its code spans."""
+    out = []
+    for block in re.findall(r"```[a-z]*\n(.*?)```", text, flags=re.S):
+        for line in re.sub(r"\\\n\s*", " ", block).splitlines():
+            out += [(m.group(1) + m.group(2)).split(" #")[0] for m in COMMAND.finditer(line)]
+    prose = re.sub(r"```.*?```", "", text, flags=re.S)
+    for span in re.findall(r"`([^`]+)`", prose):
+        out += [m.group(1) + m.group(2) for m in COMMAND.finditer(re.sub(r"\s+", " ", span))]
+    return out
+
+
+def command_problem(cmd: str, parsers: dict[str, argparse.ArgumentParser]) -> str | None:
+    """Why `cmd` is not a command our CLIs take (None if it is): an unknown subcommand or option, or a
+    literal value outside an option's choices. Placeholders (DIR, N, `{a,b}`, `a|b`) and the brackets
+    of a synopsis (`[--workers N]`) are accepted as they are; a line the command prints
+    (`gear-cosim build-fmu: error: ...`) is no command."""
+    import shlex
+
+    try:
+        toks = shlex.split(cmd.replace("[", " ").replace("]", " "), comments=True)
+    except ValueError as e:
+        return f"cannot be split into words: {e}"
+    if len(toks) > 1 and toks[1].endswith(":"):
+        return None
+    name, positional = toks[0], 0
+    i = 1
+    while i < len(toks):
+        t, p = toks[i], parsers[name]
+        if t.startswith("-") and len(t) > 1:
+            opt = t.split("=", 1)[0]
+            acts = [a for a in p._actions if opt in a.option_strings]
+            if not acts:
+                return f"{name} has no option {opt}"
+            if acts[0].nargs != 0:
+                value = t.split("=", 1)[1] if "=" in t else (toks[i + 1] if i + 1 < len(toks) else None)
+                choices = acts[0].choices                     # or the {a,b} of a metavar checked later
+                if not choices and re.fullmatch(r"\{[\w,-]+\}", acts[0].metavar or ""):
+                    choices = acts[0].metavar[1:-1].split(",")
+                if (choices and value is not None and not re.search(r"[A-Z|{]", value)
+                        and value not in choices):
+                    return f"{name} {opt}: {value!r} is not one of {sorted(choices)}"
+                i += "=" not in t
+        else:
+            subs = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+            if subs:
+                if "/" in t and i == len(toks) - 1 and all(s in subs[0].choices for s in t.split("/")):
+                    break                                   # `gear-classify train/evaluate/predict`
+                if t not in subs[0].choices:
+                    return f"{name} has no subcommand {t!r} ({', '.join(sorted(subs[0].choices))})"
+                name = f"{name} {t}"
+            else:
+                choices = [a.choices for a in p._actions if not a.option_strings and a.choices]
+                if choices and positional == 0 and not t.isupper() and t not in choices[0]:
+                    return f"{name}: {t!r} is not one of {sorted(choices[0])}"
+                positional += 1
+        i += 1
+    return None
+
+
+def test_every_command_a_page_shows_exists_with_those_options():
+    parsers = _parsers()
+    seen, wrong = 0, []
+    for md in PAGES:
+        for cmd in doc_commands(md.read_text(encoding="utf-8")):
+            seen += 1
+            why = command_problem(cmd, parsers)
+            if why:
+                wrong.append(f"{md.relative_to(ROOT)}: `{cmd.strip()}`: {why}")
+    assert seen >= 80, seen                                  # the extraction sees the pages' commands
+    assert not wrong, "\n".join(wrong)
+
+
+@pytest.mark.parametrize("text, why", [
+    ("```bash\ngear-cosim simulate --speed 600 --out run.csv\n```", "no option --speed"),
+    ("run `gear-cosim simulate --fmu-build python --out x.csv`", "'python' is not one of"),
+    ("```\ngear-classify monitor compare --data D \\\n    --out X\n```", "no subcommand 'compare'"),
+    ("`gear-classify experiment table8 --quick`", "'table8' is not one of"),
+    ("```\ngear-cosim batch --grid g.toml --out D [--worker N]\n```", "no option --worker"),
+])
+def test_the_command_check_can_fail(text, why):
+    """Each kind of wrong command is caught: an unknown option (also inside a synopsis' brackets and
+    after a line continuation), a value outside the choices, an unknown subcommand or experiment."""
+    cmds = doc_commands(text)
+    assert len(cmds) == 1
+    assert why in (command_problem(cmds[0], _parsers()) or ""), cmds
+
+
+def test_the_command_check_reads_messages_and_placeholders_as_such():
+    parsers = _parsers()
+    for ok in ("gear-cosim build-fmu: error: No space left on device (DIR/GearPair.fmu)",
+               "gear-classify train/evaluate/predict/experiment",
+               "gear-classify monitor check --baseline B --data D --out O [--scale own|pooled]",
+               "gear-cosim batch --grid g.toml --out D [--fmu-build {native,pythonfmu}]",
+               "gear-classify experiment NAME --quick"):
+        assert command_problem(ok, parsers) is None, ok
+
+
+# --------------------------------------------------------------------------- facts quoted from the code
+
+
+def _backticked(text: str) -> set[str]:
+    return set(re.findall(r"`([^`\s]+)`", text))
+
+
+def test_the_dataset_page_names_every_channel_a_file_may_hold():
+    from cosim import dataset as ds
+
+    named = _backticked((ROOT / "docs" / "dataset.md").read_text(encoding="utf-8"))
+    missing = sorted(set(ds.UNITS) - named)
+    assert not missing, f"docs/dataset.md does not name the channels {missing}"
+
+
+def test_the_classifier_page_names_every_signal_and_experiment():
+    from classifier.experiments import EXPERIMENTS
+    from classifier.signals import SIGNALS
+
+    named = _backticked((ROOT / "docs" / "classifier.md").read_text(encoding="utf-8"))
+    missing = sorted((set(SIGNALS) | set(EXPERIMENTS)) - named)
+    assert not missing, f"docs/classifier.md does not name {missing}"
+
+
+_SUPERSCRIPT = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹", "0123456789")
+
+
+def _number(text: str) -> float | None:
+    """A bound as the grid table writes it: 6000, 1e-6, 2³² (a power of two)."""
+    text = text.strip()
+    m = re.fullmatch(r"2([⁰¹²³⁴⁵⁶⁷⁸⁹]+)", text)
+    if m:
+        return float(2 ** int(m.group(1).translate(_SUPERSCRIPT)))
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _grid_rows() -> dict[str, tuple[str, str]]:
+    """docs/batch.md's grid table: key -> (allowed, default), `[options] k` as `options.k`."""
+    text = (ROOT / "docs" / "batch.md").read_text(encoding="utf-8")
+    rows = {}
+    for key, allowed, default in re.findall(r"^\| `(?:\[options\] )?([\w\[\]]+)` \| [^|]* \| (.*?) \| ([^|]*) \|$",
+                                            text.replace("\\|", "¦"), flags=re.M):
+        opt = re.search(rf"^\| `\[options\] {re.escape(key)}`", text, flags=re.M)
+        rows[("options." if opt else "") + key] = (allowed, default.strip())
+    return rows
+
+
+def test_the_grid_table_states_the_grid_defaults_and_ranges():
+    """Every default and numeric range of docs/batch.md's grid table is the one cosim.batch applies
+    (GRID_DEFAULTS, OPTION_DEFAULTS, DEFAULT_FMU_BUILD; LIMITS, INTEGER_LIMITS)."""
+    from cosim import batch
+    from cosim._toml import tomllib
+    from cosim.fmus import DEFAULT_FMU_BUILD
+
+    rows = _grid_rows()
+    defaults = {**batch.GRID_DEFAULTS, **{f"options.{k}": v for k, v in batch.OPTION_DEFAULTS.items()},
+                "fmu_build": DEFAULT_FMU_BUILD}
+    checked, wrong = 0, []
+    for key, value in defaults.items():
+        assert key in rows, f"docs/batch.md's grid table has no row for {key}"
+        m = re.match(r"`([^`]+)`", rows[key][1])
+        assert m, f"{key}: no default stated ({rows[key][1]!r})"
+        stated = tomllib.loads(f"v = {m.group(1)}")["v"]
+        checked += 1
+        if stated != value:
+            wrong.append(f"{key}: the table says {stated!r}, the default is {value!r}")
+    bounds = {k: (lo, hi, lo_in, hi_in) for k, (lo, hi, lo_in, hi_in, _) in batch.LIMITS.items()}
+    bounds.update({k: (lo, hi, True, True) for k, (lo, hi) in batch.INTEGER_LIMITS.items()})
+    for key, (lo, hi, lo_in, hi_in) in bounds.items():
+        key = f"options.{key}" if key in batch.OPTION_KEYS else key
+        m = re.match(r"([\[(])([^,\]]+), ([^\])]+)([\])])", rows[key][0])
+        stated = m and (_number(m.group(2)), _number(m.group(3)))
+        if not stated or None in stated:
+            continue                                          # a bound in words (the preset's path)
+        s_lo, s_hi = stated
+        if m.group(4) == ")" and isinstance(hi, int):          # [0, 2³¹): integers below 2³¹
+            s_hi, s_hi_in = s_hi - 1, True
+        else:
+            s_hi_in = m.group(4) == "]"
+        checked += 1
+        if (s_lo, s_hi, m.group(1) == "[", s_hi_in) != (lo, hi, lo_in, hi_in):
+            wrong.append(f"{key}: the table says {m.group(0)}, cosim.batch allows "
+                         f"{'[' if lo_in else '('}{lo:g}, {hi:g}{']' if hi_in else ')'}")
+    assert checked >= 25, checked
+    assert not wrong, "\n".join(wrong)
+
+
+def test_quoted_value_reference_ranges_are_gearpairs():
+    """A message quoted with GearPair's value references (`valid: 0..N`) has the N of the variable
+    table of docs/fmu.md (which tests/test_fmu_gearpair.py holds to the built FMU), whose rows are the
+    non-local variables; the FMU has one local variable more, `physics_package` (named on that page)."""
+    fmu_page = (ROOT / "docs" / "fmu.md").read_text(encoding="utf-8")
+    table = fmu_page[fmu_page.index("<!-- GearPair variables"):fmu_page.index("<!-- end of generated")]
+    assert "`physics_package`" in fmu_page and "`physics_package`" not in table
+    n_vars = len(re.findall(r"^\| `\w+` \|", table, flags=re.M)) + 1
+    assert n_vars > 50
+    quoted = [(md.name, int(n)) for md in PAGES for n in
+              re.findall(r"of GearPair has it \(valid: 0\.\.(\d+)\)", md.read_text(encoding="utf-8"))]
+    assert quoted, "no page quotes the value-reference message any more: drop this test"
+    assert all(n == n_vars - 1 for _, n in quoted), (quoted, n_vars)
+
+
+def test_no_page_tells_its_own_history():
+    """A page states what the project is now: no notes on where its text came from, no issue numbers."""
+    pattern = re.compile(r"Moved from the README|\bissues? #?\d+\b|\bissue-\d+\b", re.I)
+    found = [f"{md.relative_to(ROOT)}: {m.group(0)}" for md in PAGES
+             for m in pattern.finditer(md.read_text(encoding="utf-8"))]
+    assert not found, "\n".join(found)
