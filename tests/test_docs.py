@@ -9,7 +9,8 @@
   names subcommands and options that exist, and literal values among their choices.
 - Facts the pages quote from the code: every dataset channel (docs/dataset.md), every signal and
   experiment (docs/classifier.md), the grid table's defaults and ranges (docs/batch.md), GearPair's
-  value-reference range in quoted messages.
+  value-reference range in quoted messages; every fully qualified code name a page quotes
+  (`cosim.batch.run_batch`) exists.
 - No page tells its own history (where its text moved from, issue numbers).
 """
 
@@ -451,3 +452,55 @@ def test_no_page_tells_its_own_history():
     found = [f"{md.relative_to(ROOT)}: {m.group(0)}" for md in PAGES
              for m in pattern.finditer(md.read_text(encoding="utf-8"))]
     assert not found, "\n".join(found)
+
+
+#: the import packages whose names a page may quote in full (`cosim.ssp.RIG_RESIDUAL_DRAG_NM`)
+PACKAGES = ("gearte_physics", "gearte_fmi", "gearte_build", "gearte_export", "gearte_native", "cosim",
+            "classifier", "gearte_demo")
+#: last parts that make a dotted word a file name (`classifier.json`), not a Python name
+FILE_SUFFIXES = {"json", "md", "py", "toml", "csv", "png", "npz", "txt", "so", "dll", "c", "h", "fmu",
+                 "ssp", "sh", "exe", "patch"}
+QUALIFIED = re.compile(r"(?<![\w./-])((?:%s)(?:\.\w+)+)" % "|".join(PACKAGES))
+
+
+def unresolved_name(name: str) -> str | None:
+    """Why the dotted `name` (package.module.attribute...) is no object of the code (None if it is)."""
+    import importlib
+
+    parts = name.split(".")
+    for k in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:k]))
+        except ImportError:
+            continue
+        for attr in parts[k:]:
+            if not hasattr(obj, attr):
+                return f"{'.'.join(parts[:k])} has no {'.'.join(parts[k:])}"
+            obj = getattr(obj, attr)
+        return None
+    return "no such module"
+
+
+def test_every_qualified_name_a_page_quotes_exists():
+    """A page that names `cosim.batch.run_batch` or `gearte_physics.faults.FAULT_CLASS_FORMS` names a
+    module, function, class or constant the code has (a rename leaves no page pointing at nothing)."""
+    seen, wrong = 0, []
+    for md in PAGES:
+        text = md.read_text(encoding="utf-8")
+        prose = re.sub(r"```.*?```", "", text, flags=re.S)
+        spans = re.findall(r"`([^`]+)`", prose) + re.findall(r"```.*?```", text, flags=re.S)
+        for name in {m.group(1) for s in spans for m in QUALIFIED.finditer(s)}:
+            if name.rsplit(".", 1)[-1] in FILE_SUFFIXES:
+                continue
+            seen += 1
+            why = unresolved_name(name)
+            if why:
+                wrong.append(f"{md.relative_to(ROOT)}: `{name}`: {why}")
+    assert seen >= 100, seen
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_name_check_can_fail():
+    assert unresolved_name("cosim.batch.run_batch") is None
+    assert "has no run_batches" in unresolved_name("cosim.batch.run_batches")
+    assert unresolved_name("cosim.no_such_module.x") == "cosim has no no_such_module.x"
