@@ -8,7 +8,8 @@
 - Every gear-cosim / gear-classify / gearte-demo command a page shows (code blocks and code spans)
   names subcommands and options that exist, and literal values among their choices.
 - Facts the pages quote from the code: every dataset channel (docs/dataset.md), every signal and
-  experiment (docs/classifier.md), the grid table's defaults and ranges (docs/batch.md), GearPair's
+  experiment (docs/classifier.md), the grid table's defaults and ranges (docs/batch.md), the import
+  spec's keys and ranges (docs/measured.md), GearPair's
   value-reference range in quoted messages; every fully qualified code name a page quotes
   (`cosim.batch.run_batch`) exists.
 - No page tells its own history (where its text moved from, issue numbers).
@@ -504,3 +505,40 @@ def test_the_name_check_can_fail():
     assert unresolved_name("cosim.batch.run_batch") is None
     assert "has no run_batches" in unresolved_name("cosim.batch.run_batches")
     assert unresolved_name("cosim.no_such_module.x") == "cosim has no no_such_module.x"
+
+
+def _bound(text: str) -> float | None:
+    """A bound as measured.md writes it: 1e-3, −1e6, 2³¹ − 1, −2⁵³."""
+    text = text.strip().replace("−", "-").replace(" ", "")
+    m = re.fullmatch(r"(-?)2([⁰¹²³⁴⁵⁶⁷⁸⁹]+)(-1)?", text)
+    if m:
+        return (-1 if m.group(1) else 1) * 2 ** int(m.group(2).translate(_SUPERSCRIPT)) - (1 if m.group(3) else 0)
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def test_the_import_page_states_the_spec_keys_ranges():
+    """Every key of docs/measured.md's spec table is a key of the import spec, and every numeric range
+    it states is the one cosim.measured checks (RIG_KEYS)."""
+    from cosim import measured
+
+    text = (ROOT / "docs" / "measured.md").read_text(encoding="utf-8")
+    table = text[text.index("| key | unit | range | meaning |"):]
+    table = table[:table.index("\n\n")]
+    allowed = set(measured.RIG_KEYS) | set(measured.RECORDING_KEYS)
+    checked, wrong = 0, []
+    for keys, rng in re.findall(r"^\| ((?:`\w+`(?:, )?)+) \| [^|]* \| ([^|]*) \|", table, flags=re.M):
+        m = re.search(r"(−?[\w.⁰¹²³⁴⁵⁶⁷⁸⁹-]+(?: − 1)?)–(−?[\w.⁰¹²³⁴⁵⁶⁷⁸⁹-]+(?: − 1)?)", rng)
+        for key in re.findall(r"`(\w+)`", keys):
+            if key not in allowed:
+                wrong.append(f"{key}: not a key of the import spec")
+                continue
+            if m and key in measured.RIG_KEYS:
+                checked += 1
+                stated = (_bound(m.group(1)), _bound(m.group(2)))
+                if stated != tuple(measured.RIG_KEYS[key][1]):
+                    wrong.append(f"{key}: the page says {m.group(0)}, cosim.measured allows {measured.RIG_KEYS[key][1]}")
+    assert checked >= 15, checked
+    assert not wrong, "\n".join(wrong)
