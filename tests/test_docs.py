@@ -9,7 +9,7 @@
   names subcommands and options that exist, and literal values among their choices.
 - Facts the pages quote from the code: every dataset channel (docs/dataset.md), every signal and
   experiment (docs/classifier.md), the grid table's defaults and ranges (docs/batch.md), the import
-  spec's keys and ranges (docs/measured.md), GearPair's
+  spec's keys and ranges (docs/measured.md), the default housing modes (docs/physics.md), GearPair's
   value-reference range in quoted messages; every fully qualified code name a page quotes
   (`cosim.batch.run_batch`) exists.
 - No page tells its own history (where its text moved from, issue numbers).
@@ -542,3 +542,18 @@ def test_the_import_page_states_the_spec_keys_ranges():
                     wrong.append(f"{key}: the page says {m.group(0)}, cosim.measured allows {measured.RIG_KEYS[key][1]}")
     assert checked >= 15, checked
     assert not wrong, "\n".join(wrong)
+
+
+def test_the_housing_modes_table_is_the_default_modes():
+    """docs/physics.md's table of the default housing modes is gearte_physics.housing.DEFAULT_MODES."""
+    from gearte_physics.housing import DEFAULT_MODES
+
+    text = (ROOT / "docs" / "physics.md").read_text(encoding="utf-8")
+    table = text[text.index("| mode | f (Hz) | ζ | m_r (kg) |"):]
+    table = table[:table.index("\n\n")]
+    rows = re.findall(r"^\| [^|]+ \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \| ([^|]+) \| ([\d.]+) \|$", table, flags=re.M)
+    stated = [(float(f), float(z), float(m), tuple(float(s.replace("−", "-")) for s in seats.split(",")),
+               float(psi)) for f, z, m, seats, psi in rows]
+    actual = [(md.frequency_Hz, md.damping_ratio, md.modal_mass_kg, tuple(md.participation),
+               md.sensor_participation) for md in DEFAULT_MODES]
+    assert stated == actual
