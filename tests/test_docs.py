@@ -2,7 +2,8 @@
 
 - No file of the repository (Markdown, Python, C, shell) points outside it: no ``../shared`` or
   ``../seed`` path, no document or script that the repository does not contain.
-- Every relative link of every Markdown file resolves to a file or folder of the repository.
+- Every relative link of every Markdown file resolves to a file or folder of the repository, every
+  `#anchor` to a heading of its page, every `page.md, "Title"` to a section of that page.
 - Defaults stated in the CLIs' help texts and in docs/*.md equal the argparse defaults; the
   experiments table of docs/classifier.md and its ``--quick`` sentence equal ``classifier.experiments``.
 - Every gear-cosim / gear-classify / gearte-demo command a page shows (code blocks and code spans)
@@ -557,3 +558,55 @@ def test_the_housing_modes_table_is_the_default_modes():
     actual = [(md.frequency_Hz, md.damping_ratio, md.modal_mass_kg, tuple(md.participation),
                md.sensor_participation) for md in DEFAULT_MODES]
     assert stated == actual
+
+
+# --------------------------------------------------------------------------- sections a page points to
+
+
+def github_slug(heading: str) -> str:
+    """The anchor GitHub gives a heading: lower case, punctuation dropped, spaces as hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def _headings(md: Path) -> list[str]:
+    text = re.sub(r"```.*?```", "", md.read_text(encoding="utf-8"), flags=re.S)
+    return [h.strip() for h in re.findall(r"^#{1,6} (.+)$", text, flags=re.M)]
+
+
+def test_every_section_a_page_points_to_exists():
+    """A link `page.md#anchor` (or `#anchor`) names a heading of that page, and a reference written
+    `page.md, "Title"` or `page.md "Title"` names a heading or a bold paragraph title there."""
+    wrong, anchors, titles = [], 0, 0
+    for md in MARKDOWN:
+        text = md.read_text(encoding="utf-8")
+        prose = re.sub(r"`[^`\n]*`", "", re.sub(r"```.*?```", "", text, flags=re.S))
+        for target in re.findall(r"\]\(([^)\s]*#[^)\s]+)\)", prose):
+            if re.match(r"[a-z][a-z0-9+.-]*:", target):
+                continue
+            page, anchor = target.split("#", 1)
+            page = md.parent / page if page else md
+            anchors += 1
+            if anchor not in {github_slug(h) for h in _headings(page)}:
+                wrong.append(f"{md.relative_to(ROOT)}: {target}: no such heading")
+        for name, title in re.findall(r"([\w/-]+\.md)\)?,? (?:§\d+, )?\"([^\"]+)\"", text):
+            page = next((c for c in (md.parent / name, ROOT / name, ROOT / "docs" / Path(name).name)
+                         if c.is_file()), None)
+            if page is None:
+                continue                                   # the link test reports a missing page
+            titles += 1
+            title = re.sub(r"\s+", " ", title).lower().rstrip(".")
+            known = [re.sub(r"\s+", " ", h).lower() for h in _headings(page)]
+            known += [re.sub(r"\s+", " ", b).lower() for b in
+                      re.findall(r"\*\*([^*]+?)\*\*", page.read_text(encoding="utf-8"))]
+            if not any(title in k for k in known):
+                wrong.append(f"{md.relative_to(ROOT)}: {name}, \"{title}\": no such section")
+    assert anchors >= 3 and titles >= 10, (anchors, titles)
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_section_check_can_fail():
+    assert github_slug("The export library: why gearte ships its own build") == \
+        "the-export-library-why-gearte-ships-its-own-build"
+    assert github_slug("C/C++ hosts (ecos, the cosim CLI, your own)") == "cc-hosts-ecos-the-cosim-cli-your-own"
+    assert "the-compiled-step-kernel" in {github_slug(h) for h in _headings(ROOT / "docs" / "dynamics.md")}
+    assert "no-such-section" not in {github_slug(h) for h in _headings(ROOT / "docs" / "dynamics.md")}
