@@ -3,7 +3,8 @@
 - No file of the repository (Markdown, Python, C, shell) points outside it: no ``../shared`` or
   ``../seed`` path, no document or script that the repository does not contain.
 - Every relative link of every Markdown file resolves to a file or folder of the repository, every
-  `#anchor` to a heading of its page, every `page.md, "Title"` to a section of that page.
+  `#anchor` to a heading of its page, every `page.md, "Title"` to a section of that page, and every
+  repository file a page names (tests/..., benchmarks/..., gearte_physics/...) exists.
 - Defaults stated in the CLIs' help texts and in docs/*.md equal the argparse defaults; the
   experiments table of docs/classifier.md and its ``--quick`` sentence equal ``classifier.experiments``.
 - Every gear-cosim / gear-classify / gearte-demo command a page shows (code blocks and code spans)
@@ -610,3 +611,31 @@ def test_the_section_check_can_fail():
     assert github_slug("C/C++ hosts (ecos, the cosim CLI, your own)") == "cc-hosts-ecos-the-cosim-cli-your-own"
     assert "the-compiled-step-kernel" in {github_slug(h) for h in _headings(ROOT / "docs" / "dynamics.md")}
     assert "no-such-section" not in {github_slug(h) for h in _headings(ROOT / "docs" / "dynamics.md")}
+
+
+#: folders of the repository a page names files under (the physics packages also without fmu_src/)
+REPO_FOLDERS = ("tests/", "benchmarks/", "cosim/", "classifier/", "fmu_src/", "gearte_demo/", "reference/",
+                "docs/", "gearte/", "gearte_physics/", "gearte_native/", "gearte_build/", "gearte_export/",
+                "gearte_fmi/", "_kernel/")
+REPO_PATH = re.compile(r"(?<![\w/.-])((?:%s)[\w./-]*\w)" % "|".join(map(re.escape, REPO_FOLDERS)))
+
+
+def missing_repo_paths(text: str) -> list[str]:
+    """The repository paths `text` names (tests/test_x.py, gearte_physics/housing.py, ...) that do not
+    exist; a path with a placeholder (<Model>, *, {a,b}) is a pattern, not checked."""
+    out = []
+    for p in {m.group(1) for m in REPO_PATH.finditer(text)}:
+        if any(c in p for c in "<>*{"):
+            continue
+        where = [ROOT / p, ROOT / "fmu_src" / p, ROOT / "fmu_src" / "gearte_physics" / p]
+        if not any(w.exists() for w in where):
+            out.append(p)
+    return sorted(out)
+
+
+def test_every_repository_file_a_page_names_exists():
+    wrong = [f"{md.relative_to(ROOT)}: {p}" for md in PAGES
+             for p in missing_repo_paths(md.read_text(encoding="utf-8"))]
+    assert not wrong, "files the pages name that the repository does not have:\n" + "\n".join(wrong)
+    assert missing_repo_paths("see `tests/test_no_such_file.py` and gearte_physics/housing.py") == \
+        ["tests/test_no_such_file.py"]
