@@ -5,6 +5,7 @@
 - Every relative link of every Markdown file resolves to a file or folder of the repository, every
   `#anchor` to a heading of its page, every `page.md, "Title"` to a section of that page, and every
   repository file a page names (tests/..., benchmarks/..., gearte_physics/...) exists.
+- Every grid file a page shows is a valid grid (with the scenario count it states).
 - Defaults stated in the CLIs' help texts and in docs/*.md equal the argparse defaults; the
   experiments table of docs/classifier.md and its ``--quick`` sentence equal ``classifier.experiments``.
 - Every gear-cosim / gear-classify / gearte-demo command a page shows (code blocks and code spans)
@@ -639,3 +640,24 @@ def test_every_repository_file_a_page_names_exists():
     assert not wrong, "files the pages name that the repository does not have:\n" + "\n".join(wrong)
     assert missing_repo_paths("see `tests/test_no_such_file.py` and gearte_physics/housing.py") == \
         ["tests/test_no_such_file.py"]
+
+
+def test_every_grid_a_page_shows_is_a_valid_grid():
+    """The grid files the pages show (```toml blocks and `cat > grid.toml` here-documents; not the
+    import spec) pass cosim.batch's validation, and a stated scenario count is the grid's."""
+    from cosim.batch import expand_grid
+    from cosim._toml import tomllib
+
+    grids = 0
+    for md in PAGES:
+        text = md.read_text(encoding="utf-8")
+        for block in (re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+                      + re.findall(r"cat > [\w.-]+\.toml <<'EOF'\n(.*?)EOF", text, flags=re.S)):
+            obj = tomllib.loads(block)
+            if "rig" in obj or "recording" in obj:
+                continue                                       # an import spec (docs/measured.md)
+            grids += 1
+            scenarios = expand_grid(obj)
+            stated = re.search(r"= (\d+) scenarios", block)
+            assert stated is None or int(stated.group(1)) == len(scenarios), (md.name, stated.group(0))
+    assert grids >= 3
