@@ -16,6 +16,7 @@
   value-reference range in quoted messages; every fully qualified code name a page quotes
   (`cosim.batch.run_batch`) exists.
 - No page tells its own history (where its text moved from, issue numbers).
+- docs/architecture.md and the README list the import chain tests/test_install.py tests.
 """
 
 import argparse
@@ -661,3 +662,26 @@ def test_every_grid_a_page_shows_is_a_valid_grid():
             stated = re.search(r"= (\d+) scenarios", block)
             assert stated is None or int(stated.group(1)) == len(scenarios), (md.name, stated.group(0))
     assert grids >= 3
+
+
+def _import_chain() -> tuple[str, ...]:
+    """tests/test_install.py's CHAIN (the import order it tests), read without importing that module."""
+    import ast
+
+    tree = ast.parse((ROOT / "tests" / "test_install.py").read_text(encoding="utf-8"))
+    node = next(n for n in tree.body if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "CHAIN")
+    return tuple(ast.literal_eval(node.value))
+
+
+def test_the_pages_state_the_tested_import_chain():
+    """docs/architecture.md's package table and the README's import arrow list the packages of the
+    chain tests/test_install.py holds the imports to, in its order."""
+    chain = _import_chain()
+    arch = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    table = tuple(re.findall(r"^\| `(\w+)` \| `[\w/]+/` \|", arch, flags=re.M))
+    assert table == chain, table
+    words = {2: "two", 3: "three", 4: "four", 5: "five", 6: "six", 7: "seven", 8: "eight", 9: "nine", 10: "ten"}
+    assert f"{words[len(chain)]} import packages" in arch
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    arrow = re.search(r"Imports go one way: ((?:`\w+`(?: →\s+)?)+)", readme)
+    assert arrow and tuple(re.findall(r"`(\w+)`", arrow.group(1))) == chain
