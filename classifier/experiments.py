@@ -36,7 +36,7 @@ the band-pass's settling time (0.3 s at each end, `classifier.signals`) is disca
 (was 6.2 s) and 10.8 s (was 10.2 s).
 
 The experiments that decide whether the paper's rig accuracies measure the fault or the specimen
-(issue 9) need the issue-8 GearPair (parameters accuracy_grade, pinion_specimen, gear_specimen,
+need a GearPair with the specimen parameters (parameters accuracy_grade, pinion_specimen, gear_specimen,
 mounting; output a_housing). Each compares the paper's count TE (`te-bandpass`), the time-interval TE
 (`te-timed-bandpass`) and the housing accelerometer (`vib-housing`, channel `a_housing`):
 
@@ -126,7 +126,7 @@ class Experiment:
 
 FIVE = ("crack", "healthy", "pitting", "broken", "double-crack")
 RIG_TE, RIG_VIB = ("te", "te-timed-bandpass"), ("vibration", "vib-acc")
-# issue 9: the paper's count TE, the time-interval TE and the housing accelerometer
+# the paper's count TE, the time-interval TE and the housing accelerometer
 SPECIMEN_SIGNALS = (("te", "te-bandpass"), ("te", "te-timed-bandpass"), ("vibration", "vib-housing"))
 GRADE = 7                                       # ISO 1328-1 grade of the "real gears"
 PINIONS_PER_CLASS = 3
@@ -185,7 +185,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
         signals=(("te", "te-angle"), ("vibration", "vib-acc-angle"), RIG_TE, RIG_VIB),
         conditions=(Condition("600 rpm", {"speed_rpm": 600.0}, transfer=("60 rpm", {"speed_rpm": 60.0})),),
         repeats=3),
-    # ---- issue 9: fault or specimen? (need the issue-8 GearPair: specimen parameters, a_housing)
+    # ---- fault or specimen? (need a GearPair with the specimen parameters and a_housing)
     Experiment(
         name="table6-grade7", title="Table 6 with grade-7 gears, one pinion per class (the paper's protocol)",
         grid={"preset": "rig", "specimens": one_pinion_per_class(), "accuracy_grade": GRADE,

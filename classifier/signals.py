@@ -55,7 +55,7 @@ REFERENCE_SPEED_RPM = 600.0        # the rig's rated speed: angle-domain band ed
 HOUSING_CHANNEL = "a_housing"      # GearPair output (docs/fmu.md), at fs_hz: housing acceleration after the
                                    # sensor and the anti-aliasing filter
 OLD_CHANNELS = {"te_count_rad": "te_encoder_rad", "te_timed_rad": "te_encoder_timed_rad"}
-"""Channel names before issue 9 (opposite TE sign): named in the error when only they exist."""
+"""Channel names of earlier datasets (opposite TE sign): named in the error when only they exist."""
 
 
 @dataclass(frozen=True)

@@ -80,7 +80,7 @@ GRID_KEYS = ("preset", "fault", "speed_rpm", "load_Nm", "duration_s", "seed", "r
              "accuracy_grade", "pinion_specimen", "gear_specimen", "mounting", *ds.RELIEF_PARAMS)
 """Keys crossed by the grid (each a value or a non-empty list of values)."""
 GEAR_PARAMETER_KEYS = tuple(ds.SPECIMEN_PARAMS)
-"""Grid keys passed to GearPair as parameters of the same names (issue 8): accuracy_grade,
+"""Grid keys passed to GearPair as parameters of the same names: accuracy_grade,
 pinion_specimen, gear_specimen, mounting. `mounting` also draws the encoders' mounting errors."""
 SPECIMEN_KEYS = ("pinion_specimen", "gear_specimen", "mounting")
 """Keys a ``[[specimens]]`` entry may give for its fault (which physical gears carry it)."""
@@ -891,7 +891,7 @@ def gate_gear_parameters(gear_params: dict[str, int], known: set[str] | None) ->
 
     A parameter the FMU does not declare is dropped when it has its default value (today's FMU
     behaves as that default); any other value is an error naming the parameter, since that FMU
-    cannot honour it (the specimen parameters come with the issue-8 GearPair)."""
+    cannot honour it (a GearPair built before the specimen parameters existed)."""
     if known is None:
         return dict(gear_params)
     relief = [k for k in gear_params if k not in ds.SPECIMEN_PARAMS and k not in known]

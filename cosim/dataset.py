@@ -63,7 +63,7 @@ DEFAULT_ASSEMBLY_RUNOUT_UM = 0.0
 DEFAULT_DRIVE_RIPPLE = True
 """Servo and brake torque ripple on (their physics modules' defaults); false: an ideal drive and load."""
 DEFAULT_ENCODER_ERRORS = True
-"""Encoder mounting errors (disc eccentricity, coupling misalignment) drawn from `mounting` (issue 9)."""
+"""Encoder mounting errors (disc eccentricity, coupling misalignment) drawn from `mounting`."""
 DEFAULT_RUN_SCATTER = True
 """Run-to-run scatter on (`cosim.scatter.RunScatter.rig`, drawn from the seed); false: none, the
 results before it existed."""
@@ -125,8 +125,8 @@ UNITS: dict[str, str] = {**{c: u for c, u in RIG_CHANNELS.values()}, **SENSOR_CH
 """Unit of every channel a scenario file may hold."""
 ENCODER_CHANNELS = ("encoder_in_counts", "encoder_out_counts", "te_count_rad", "te_timed_rad")
 """The encoders' channels (`cosim.sensors.encoders`), on the `time_s` time base: counts, the paper's
-count TE and the time-interval TE, both TE = theta_in Z1/Z2 - theta_out (before issue 9 the TE
-channels were `te_encoder_rad` / `te_encoder_timed_rad`, with the opposite sign)."""
+count TE and the time-interval TE, both TE = theta_in Z1/Z2 - theta_out (datasets of earlier versions
+had the TE channels `te_encoder_rad` / `te_encoder_timed_rad`, with the opposite sign)."""
 ACCEL_CHANNELS = ("accel_time_s", "accel_V", "accel_m_per_s2")
 """Channels on the accelerometer's time base (`accel_fs_hz`); all others are on `time_s` (`fs_hz`)."""
 

@@ -7,7 +7,7 @@
 3. writes Figure-24-like plots (vibration and TE per class) and prints a per-class summary of TE and
    vibration: RMS, peak-to-peak and the dominant orders relative to the pinion shaft rate (order 50
    is the mesh frequency, 1/3 the gear shaft rate);
-4. real gears: when the GearPair FMU has the specimen parameters (issue 8), the rig runs ISO grade-7
+4. real gears: when the GearPair FMU has the specimen parameters, the rig runs ISO grade-7
    gears with two physical pinions per class, each in its own mounting, so the diagnosis can use the
    `by-specimen` split (trained on one pinion of each class, tested on the other): the question the
    paper's protocol cannot ask. With an older FMU the gears are perfect and the split is `blocked`.

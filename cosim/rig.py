@@ -28,7 +28,7 @@ from cosim.ssp import RIG_RESIDUAL_DRAG_NM, RIG_STEP_RANGE_S, SSP_NAME, Value, d
 #: the GearPair outputs recorded by default (the contract's names), at the communication rate
 GEAR_OUTPUTS = ("omega_in", "omega_out", "theta_in", "theta_out", "TE", "DTE", "TE_angle",
                 "x_p", "y_p", "x_g", "y_g", "ax_p", "ay_p", "ax_g", "ay_g", "k_mesh", "F_mesh")
-#: GearPair outputs recorded by default when the FMU has them (the issue-8/9 GearPair: housing
+#: GearPair outputs recorded by default when the FMU has them (the current GearPair: housing
 #: accelerometer, contact state, body angles, bearing forces; docs/fmu.md)
 OPTIONAL_GEAR_OUTPUTS = ("a_housing", "contact", "theta_p", "theta_g", "omega_p", "omega_g",
                          "F_bx_p", "F_by_p", "F_bx_g", "F_by_g")

@@ -153,8 +153,8 @@ def measured_te_rad(counts_in, counts_out, z1: int, z2: int,
     ``TE = theta_in,meas * z1 / z2 - theta_out,meas`` (physics.md §6). With each shaft's angle
     positive in its own direction of rotation, TE is positive when the output lags its nominal
     position (teeth compressed under drive load), the sign of the model's ``TE_angle``; the static
-    value is the mean deflection plus the grating offsets. (Before issue 9 this function returned
-    the opposite sign.)
+    value is the mean deflection plus the grating offsets. (Earlier versions of this function
+    returned the opposite sign.)
 
     Parameters
     ----------

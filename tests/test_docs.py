@@ -451,12 +451,20 @@ def test_quoted_value_reference_ranges_are_gearpairs():
     assert all(n == n_vars - 1 for _, n in quoted), (quoted, n_vars)
 
 
+HISTORY = re.compile(r"Moved from the README|\bissues? #?\d+\b|\bissue-\d+\b", re.I)
+
+
 def test_no_page_tells_its_own_history():
-    """A page states what the project is now: no notes on where its text came from, no issue numbers."""
-    pattern = re.compile(r"Moved from the README|\bissues? #?\d+\b|\bissue-\d+\b", re.I)
-    found = [f"{md.relative_to(ROOT)}: {m.group(0)}" for md in PAGES
-             for m in pattern.finditer(md.read_text(encoding="utf-8"))]
+    """A page states what the project is now: no notes on where its text came from, no issue numbers;
+    nor do the docstrings and comments of the packages a user reads with help() (cosim, classifier,
+    gearte_demo, gearte)."""
+    sources = [p for p in FILES if p.suffix == ".py" and p.relative_to(ROOT).parts[0] in
+               ("cosim", "classifier", "gearte_demo", "gearte")]
+    assert len(sources) > 40
+    found = [f"{p.relative_to(ROOT)}: {m.group(0)}" for p in PAGES + sources
+             for m in HISTORY.finditer(p.read_text(encoding="utf-8"))]
     assert not found, "\n".join(found)
+    assert HISTORY.search("the specimen parameters (issue 8)") and HISTORY.search("the issue-8 GearPair")
 
 
 #: the import packages whose names a page may quote in full (`cosim.ssp.RIG_RESIDUAL_DRAG_NM`)
