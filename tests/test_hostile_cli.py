@@ -92,6 +92,7 @@ def test_simulate_names_the_option_of_a_rig_or_fault_refusal(tmp_path, capsys, a
     ("run.csv", "--plot run.csv is also the --out file"),
     ("run.units.json", "is also the units sidecar of --out"),
     ("sub/../run.csv", "is also the --out file"),
+    ("", "--plot must be a path, got ''"),     # was taken as no plot, silently
 ])
 def test_simulate_refuses_a_bad_plot_before_the_run(tmp_path, capsys, monkeypatch, plot, needle):
     """The plot's format (its extension) and its file were checked after the run: the CSV and its
@@ -106,7 +107,8 @@ def test_simulate_refuses_a_bad_plot_before_the_run(tmp_path, capsys, monkeypatc
 
 
 @pytest.mark.parametrize("plot, needle", [("k.txt", "--plot must end in a format matplotlib writes"),
-                                          ("k.csv", "--plot k.csv is also the --csv file")])
+                                          ("k.csv", "--plot k.csv is also the --csv file"),
+                                          ("", "--plot must be a path, got ''")])   # was "--plot . is a folder"
 def test_stiffness_refuses_a_bad_plot_before_writing_the_csv(tmp_path, capsys, monkeypatch, plot, needle):
     monkeypatch.chdir(tmp_path)
     rc = cosim_main(["stiffness", "--points-per-mesh", "8", "--csv", "k.csv", "--plot", plot])
@@ -137,6 +139,10 @@ def test_every_plot_format_accepted_is_one_matplotlib_writes(tmp_path):
     ("--duration", "1e9", "--duration must be in (0, 3600] s, got 1e+09"),
     ("--speed-rpm", "nan", "--speed-rpm must be in (0, 6000] rpm, got nan"),   # was "cannot convert float NaN"
     ("--speed-rpm", "inf", "--speed-rpm must be in (0, 6000] rpm, got inf"),
+    # the run length told as the range of --duration (the demo has no settle or step option to change)
+    ("--duration", "0.0005", "--duration must be in [0.001, 3599.8] s (at least 10 communication steps of "
+                             "0.0001 s; with the 0.2 s settling run first, at most 36,000,000 steps in all), got 0.0005"),
+    ("--duration", "3599.9", "--duration must be in [0.001, 3599.8] s (at least 10 communication steps of"),
 ])
 @pytest.mark.parametrize("command", ["gearte-demo", "gear-cosim demo"])
 def test_the_demos_check_their_options_before_the_fmus(tmp_path, capsys, monkeypatch, command, option, value,
@@ -154,7 +160,8 @@ def test_the_demos_check_their_options_before_the_fmus(tmp_path, capsys, monkeyp
     out = tmp_path / "X1"
     args = ["--out", str(out), option, value]
     rc = demo_main(args) if command == "gearte-demo" else cosim_main(["demo", *args])
-    _one_line(capsys, rc, 2, f"{command}: error: {needle}")
+    line = _one_line(capsys, rc, 2, f"{command}: error: {needle}")
+    assert not any(key in line for key in ("settle_s", "step_s", "duration_s", "load_Nm")), line  # no grid keys
     assert not out.exists()
 
 
@@ -537,6 +544,63 @@ def test_train_never_writes_over_a_folder_that_holds_something(tmp_path, capsys,
     empty.mkdir()
     assert main([*train, "--out", str(empty)]) == 0
     assert sorted(p.name for p in empty.iterdir()) == ["config.json", "weights.pt"]
+
+
+@pytest.mark.parametrize("option, value, line", [
+    ("--lr", "nan", "--lr must be a finite number > 0, got nan"),                 # was "lr must be ..."
+    ("--l2", "-1", "--l2 must be a finite number >= 0, got -1.0"),
+    ("--snr", "nan", "--snr must be a finite number (dB), got nan"),              # was "snr_db must be ..."
+    ("--window", "100000", "--window must be at most the recording length (10000 samples in "),
+    ("--classes", ",", "--classes must be class names separated by commas, got ','"),   # was "class '', '' has no"
+])
+def test_train_refusals_name_the_option(tmp_path, capsys, small_model, option, value, line):
+    from classifier.cli import main
+
+    data, _ = small_model
+    out = tmp_path / "m"
+    rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
+               "--out", str(out), option, value])
+    _one_line(capsys, rc, 2, f"gear-classify train: error: {line}")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("intruder", ["folder", "file"])
+def test_train_never_writes_over_a_folder_filled_while_it_trained(tmp_path, capsys, monkeypatch, small_model,
+                                                                  intruder):
+    """--out was checked before training only: a folder another process made there during training
+    was written into (weights.pt and config.json replaced beside its files). Now the model goes to a
+    temporary folder renamed into place only while --out is still absent or empty: one line, exit 2,
+    the other process's files as they were, no temporary folder left."""
+    import classifier.pipeline as pipeline
+    from classifier.cli import main
+
+    data, _ = small_model
+    out = tmp_path / "m"
+    trained = pipeline.train_on_dataset
+
+    def another_process_writes_out(*a, **k):
+        result = trained(*a, **k)
+        if intruder == "folder":
+            out.mkdir()
+            (out / "config.json").write_text("theirs")
+        else:
+            out.write_text("theirs")
+        return result
+
+    monkeypatch.setattr(pipeline, "train_on_dataset", another_process_writes_out)
+    rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
+               "--out", str(out)])
+    why = "exists and is not empty: give a new folder" if intruder == "folder" else "exists and is not a folder"
+    err = capsys.readouterr().err   # the training's progress notice, then the refusal
+    errors = [ln for ln in err.splitlines() if "error" in ln]
+    assert rc == 2 and "Traceback" not in err and len(errors) == 1, err
+    assert errors[0] == (f"gear-classify train: error: --out '{out}' {why}" + ("" if intruder == "file" else
+                         " (a result is never overwritten)") + "; it was filled while this command ran, and nothing "
+                         "was written"), err
+    assert os.listdir(tmp_path) == ["m"]
+    assert (out / "config.json" if intruder == "folder" else out).read_text() == "theirs"
+    if intruder == "folder":
+        assert os.listdir(out) == ["config.json"]
 
 
 @pytest.mark.parametrize("value, needles", [
