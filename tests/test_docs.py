@@ -398,8 +398,8 @@ def _grid_rows() -> dict[str, tuple[str, str]]:
 
 def test_the_grid_table_states_the_grid_defaults_and_ranges():
     """Every default and numeric range of docs/batch.md's grid table is the one cosim.batch applies
-    (GRID_DEFAULTS, OPTION_DEFAULTS, DEFAULT_FMU_BUILD; LIMITS, INTEGER_LIMITS)."""
-    from cosim import batch
+    (GRID_DEFAULTS, OPTION_DEFAULTS, DEFAULT_FMU_BUILD; cosim.limits.LIMITS, INTEGER_LIMITS)."""
+    from cosim import batch, limits
     from cosim._toml import tomllib
     from cosim.fmus import DEFAULT_FMU_BUILD
 
@@ -415,7 +415,7 @@ def test_the_grid_table_states_the_grid_defaults_and_ranges():
         checked += 1
         if stated != value:
             wrong.append(f"{key}: the table says {stated!r}, the default is {value!r}")
-    bounds = {k: (lo, hi, lo_in, hi_in) for k, (lo, hi, lo_in, hi_in, _) in batch.LIMITS.items()}
+    bounds = {k: (lo, hi, lo_in, hi_in) for k, (lo, hi, lo_in, hi_in, _) in limits.LIMITS.items()}
     bounds.update({k: (lo, hi, True, True) for k, (lo, hi) in batch.INTEGER_LIMITS.items()})
     for key, (lo, hi, lo_in, hi_in) in bounds.items():
         key = f"options.{key}" if key in batch.OPTION_KEYS else key
