@@ -18,7 +18,7 @@ Cost: wall time of ``step()`` alone and of ``step()`` + ``outputs()`` per 1e-4 s
 running at each speed (best of 25 blocks of 520 steps, so other processes on the machine inflate it
 less); ``step_us`` is the worst speed.
 
-Physics cases (issue 8: errors, backlash / contact loss, shaft compliance on), same measure against the
+Physics cases (errors, backlash / contact loss, shaft compliance on), same measure against the
 reference integrator with every event (stiffness jumps, contact changes, segment relabelling) as a
 breakpoint, friction mu = 0.05:
 

@@ -584,7 +584,7 @@ def parameter_limits():
             f.freeInstance()
             res[f"{v.name} {side} {x:g}"] = [e]
     for name, x in (("E", 1.0), ("width_p", 1e-12), ("m_p", 1e-300), ("I_p", 1e-300), ("nu", 0.5),
-                    ("omega_in_start", 1e4)):   # the absurd values of issue 16
+                    ("omega_in_start", 1e4)):   # absurd values
         f = mk()
         res[f"{name} absurd {x:g}"] = [init(f, **{name: x})]
         f.freeInstance()

@@ -1,4 +1,4 @@
-"""Facts about the rig's encoders as the paper describes them and its drive and load (issue 9).
+"""Facts about the rig's encoders as the paper describes them and its drive and load.
 
 Encoders: count TE (10,000 ppr x4 = 40,000 counts/rev at 10 kHz), per-mounting disc eccentricity
 and coupling misalignment, the time-interval channel, one TE sign. Drive and load: servo torque

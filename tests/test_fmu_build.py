@@ -1,4 +1,4 @@
-"""Building the FMUs (issue 16): identity from content, the platforms they carry, the build's manners.
+"""Building the FMUs: identity from content, the platforms they carry, the build's manners.
 
 - Two builds of the same sources (two caches, and ``build-fmu --out``) give the same GUIDs and the
   same sha256 of every FMU and of GearRig.ssp; a batch made with one copy resumes with the other.

@@ -1,4 +1,4 @@
-"""What the built FMUs and GearRig.ssp carry (issue 10): the gearte build of pythonfmu's export library,
+"""What the built FMUs and GearRig.ssp carry: the gearte build of pythonfmu's export library,
 validators' verdicts, the reference result (FMI-LS-REF, FMI cross-check rules), one default
 experiment, units, dependencies, Enumerations, deflated entries, the SSP's parameter set file, and a
 host that survives many FMU processes."""

@@ -1,4 +1,4 @@
-"""Specimen-aware grids, datasets and the by-specimen split (issue 9, item 4), on synthetic data."""
+"""Specimen-aware grids, datasets and the by-specimen split, on synthetic data."""
 
 import numpy as np
 import pytest
