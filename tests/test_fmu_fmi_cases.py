@@ -256,8 +256,8 @@ def test_refused_parameters_make_simulate_fmu_raise(cases):
 
 
 def test_a_step_that_fails_inside_the_model_is_an_error_never_silent(cases):
-    # c_bearing = 1000 N.s/m: the simulator has no overdamped bearing mode there (the stiff-mode
-    # projection handles it); whatever the model does, the host gets a finite result or an error, never zeros
+    # c_bearing = 1000 N.s/m, about three times the presets' 292-314: whatever the model does, the host gets a finite
+    # result or an error, never zeros
     r = cases["params"]["results"]["c_bearing_1000"]
     assert (r["raised"] is None and r["finite"] and r["rows"] == 201) or r["raised"] == ERROR
 
