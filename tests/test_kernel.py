@@ -198,11 +198,31 @@ def test_fast_path_kernel_equals_python_step_by_step(case):
 
 
 def _step_by_step(case, careful):
+    """Python's step and the kernel's from the same state at every step (the kernel set to Python's
+    state first), over N_STEPS steps: the largest difference D of each output row must lie within
+    1e-12 of the row's scale, plus 10 E (E: how far Python's own step moves when its start state is
+    nudged by an ulp or two, the four PATTERNS), plus L (two valid event locations apart). E only
+    widens the bound, so it is computed (four more Python runs) only where the bound without it fails."""
+    D, scale, L, handed_back = _step_by_step_run(case, careful, with_offsets=False)
+    ok, _ = _bound_holds(D, 0.0, scale, L)
+    E = 0.0
+    if not ok:
+        D, scale, L, handed_back, E = _step_by_step_run(case, careful, with_offsets=True)
+    ok, worst = _bound_holds(D, E, scale, L)
+    assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + L + 1e-300))})"
+    _, om, _, _, _, _ = CASES[case]
+    if om > 0:     # the kernel did run (reverse rotation: the fast path never applies, in Python neither)
+        assert handed_back < N_STEPS
+    if case in NO_HANDBACK and careful:     # ... and ran every step by itself
+        assert handed_back == 0
+
+
+def _step_by_step_run(case, careful, with_offsets):
     make, om, ti, tl, hs, _chaotic = CASES[case]
     py = _start(make, om, ti, tl, False)
     ker = _start(make, om, ti, tl, True)
     ker._kcareful = careful
-    offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
+    offs = [_start(make, om, ti, tl, False) for _ in PATTERNS] if with_offsets else []
     assert ker.kernel_in_use and not py.kernel_in_use
     n = py._n
     D = E = scale = None
@@ -229,24 +249,32 @@ def _step_by_step(case, careful):
             E = e if E is None else np.maximum(E, e)
         D = d if D is None else np.maximum(D, d)
         scale = np.abs(p) if scale is None else np.maximum(scale, np.abs(p))
-    ok, worst = _bound_holds(D, E, scale, L)
-    assert ok, f"{case}: kernel differs from Python by {worst:.3g} x the bound (column {np.argmax(D / (1e-12 * scale + 10 * E + L + 1e-300))})"
-    if om > 0:     # the kernel did run (reverse rotation: the fast path never applies, in Python neither)
-        assert handed_back < N_STEPS
-    if case in NO_HANDBACK and careful:     # ... and ran every step by itself
-        assert handed_back == 0
+    return (D, scale, L, handed_back, E) if with_offsets else (D, scale, L, handed_back)
 
 
 @needs_kernel
 @pytest.mark.parametrize("case", sorted(c for c in CASES if not CASES[c][5]))
 def test_kernel_equals_python_free_running(case):
+    """Python and the kernel each free-running from the same start over N_STEPS: the largest difference
+    of each output row within 1e-12 of its scale plus 10 E, E the spread of Python's own runs from
+    start states nudged by an ulp or two (four PATTERNS, and two runs nudged at every step); E only
+    widens the bound, so those six runs are made only where the bound without it fails."""
+    P, K = _free_runs(case, nudged=False)
+    ok, worst = _bound_holds(np.abs(K - P).max(axis=0), 0.0, np.abs(P).max(axis=0))
+    if not ok:
+        P, K, E = _free_runs(case, nudged=True)
+        ok, worst = _bound_holds(np.abs(K - P).max(axis=0), E, np.abs(P).max(axis=0))
+    assert ok, f"{case}: kernel trajectory differs from Python's by {worst:.3g} x the bound"
+
+
+def _free_runs(case, nudged):
     make, om, ti, tl, hs, _chaotic = CASES[case]
     py = _start(make, om, ti, tl, False)
     ker = _start(make, om, ti, tl, True)
-    offs = [_start(make, om, ti, tl, False) for _ in PATTERNS]
+    offs = [_start(make, om, ti, tl, False) for _ in PATTERNS] if nudged else []
     for pattern, off in zip(PATTERNS, offs):
         off.set_state(_ulps_off(off.get_state(), off._n, pattern))
-    walks = [_start(make, om, ti, tl, False) for _ in range(2)]    # nudged at every step
+    walks = [_start(make, om, ti, tl, False) for _ in range(2)] if nudged else []    # nudged at every step
     sims = [py, ker] + offs + walks
     rows = {id(s): [] for s in sims}
     for i in range(N_STEPS):
@@ -257,9 +285,10 @@ def test_kernel_equals_python_free_running(case):
             s.step(ti, tl, h)
             rows[id(s)].append(_row(s))
     P, K = (np.array(rows[id(s)]) for s in (py, ker))
+    if not nudged:
+        return P, K
     E = np.max([np.abs(np.array(rows[id(s)]) - P).max(axis=0) for s in offs + walks], axis=0)
-    ok, worst = _bound_holds(np.abs(K - P).max(axis=0), E, np.abs(P).max(axis=0))
-    assert ok, f"{case}: kernel trajectory differs from Python's by {worst:.3g} x the bound"
+    return P, K, E
 
 
 def _count_codes(sim):
