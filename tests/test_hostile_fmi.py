@@ -194,16 +194,14 @@ print("STATUSES", got, freed, again, use, sz, reuse, ok, flush=True)
 
 def test_freed_fmu_states_are_refused_never_a_crash(fmus):
     """An FMU state freed twice, restored, sized or passed in for reuse after fmi2FreeFMUstate is
-    refused with fmi2Error (the native build read the freed memory: a use after free under ASan); the
-    instance steps on."""
+    refused with fmi2Error (the native build read the freed memory: a use after free under ASan; the
+    pythonfmu build's export library released the freed Python object again: the host crashed, exit
+    -6); the instance steps on."""
     import os
     import subprocess
     import sys
 
     r = subprocess.run([sys.executable, "-c", _FREED_STATE, str(fmus["GearPair"])], capture_output=True,
                        text=True, timeout=120, env={**os.environ, "GEARTE_FMI_STDERR": "0"})
-    if r.returncode != 0 and not _is_native(fmus["GearPair"]):
-        pytest.xfail("known defect of the pythonfmu build: a freed FMU state crashes the host "
-                     f"(exit {r.returncode} at fmi2SerializedFMUstateSize after fmi2FreeFMUstate)")
     assert r.returncode == 0, r.stderr[-2000:]
     assert "STATUSES 0 0 3 3 3 3 0" in r.stdout, r.stdout + r.stderr[-2000:]

@@ -8,7 +8,8 @@
    uses its global Python state after the exit handlers destroyed it (the intermittent "corrupted
    double-linked list" abort at exit), releases a borrowed reference to the slave module's dict and
    runs the slave script twice, flushes the slave's log through a destroyed logger in
-   fmi2FreeInstance, uses freed objects after an exception, and never checks the GUID. The gearte
+   fmi2FreeInstance, uses freed objects after an exception, trusts every instance and FMU state
+   pointer (a freed one: a crash), and never checks the GUID. The gearte
    build (``native/``: pythonfmu's own sources at the v0.7.0 commit plus
    ``pythonfmu-0.7.0-gearte.patch``, rebuilt by ``native/build.sh``) fixes these and returns the
    status the Python side chooses (:mod:`gearte_fmi.slave`). It replaces pythonfmu's library for the
