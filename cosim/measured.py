@@ -55,6 +55,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -145,16 +146,23 @@ def _float_column(name: str, cells: list[str], where: str) -> np.ndarray:
         raise
 
 
+_LINE_BREAKS_BUT_NEWLINE = "\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"
+"""Where else than at ``\\n`` a CSV text's lines end: `str.splitlines`' boundaries (a form feed, a vertical
+tab, U+2028 end a line as a newline does), the one notion of a line for the header and both readers."""
+_LINE_BREAK = re.compile(f"\r\n|[\n{_LINE_BREAKS_BUT_NEWLINE}]")
+
+
 def _csv_header_and_body(text: str) -> tuple[str | None, str]:
-    """The first line of a CSV text that is neither blank nor a comment (``#``), and the text after it."""
+    """The first line of a CSV text that is neither blank nor a comment (``#``), and the text after it
+    (lines end where `str.splitlines` ends them: `_LINE_BREAK`)."""
     pos = 0
     while pos < len(text):
-        end = text.find("\n", pos)
-        end = len(text) if end < 0 else end
+        brk = _LINE_BREAK.search(text, pos)
+        end, after = (brk.start(), brk.end()) if brk else (len(text), len(text))
         line = text[pos:end]
         if line.strip() and not line.lstrip().startswith("#"):
-            return line, text[end + 1:]
-        pos = end + 1
+            return line, text[after:]
+        pos = after
     return None, ""
 
 
@@ -238,11 +246,14 @@ def _nan_for_empty_cells(body: str) -> str:
 def _csv_columns_by_numpy(body: str, header: list[str]) -> dict[str, np.ndarray] | None:
     """The columns of a CSV body (the text after the header line) by numpy's C parser (a rig's file of
     millions of cells in a fraction of a second), or None where the cell-by-cell reader must decide:
-    comments or quotes in the body, the text ``nan``, a row whose cell count differs, a cell numpy
-    does not read, an empty cell before a column's end. Empty cells are read as NaN (the text holds
-    no NaN of its own), so a column ends at its last non-NaN value; the numbers are the correctly
-    rounded doubles float() gives."""
+    comments or quotes in the body, the text ``nan``, a line break other than ``\\n`` (numpy strips a
+    form feed or U+2028 from a cell where `str.splitlines` ends the line), a row whose cell count
+    differs, a cell numpy does not read, an empty cell before a column's end. Empty cells are read as
+    NaN (the text holds no NaN of its own), so a column ends at its last non-NaN value; the numbers are
+    the correctly rounded doubles float() gives."""
     if not body.strip() or any(c in body for c in '"#') or "nan" in body.lower():
+        return None
+    if any(c in body for c in _LINE_BREAKS_BUT_NEWLINE):   # numpy reads on where a line ends: "1\f,2" is 2 rows
         return None
     body = _nan_for_empty_cells(body)
     try:

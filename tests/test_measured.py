@@ -581,3 +581,23 @@ def test_an_import_carries_no_simulator_default_and_says_measured(tmp_path):
     p = ds.normalise_params({"preset": "rig", "fault": "healthy", "speed_rpm": 600, "load_Nm": 0, "duration_s": 0.1,
                              "seed": 0})
     assert ds.scenario_meta(p)["source"] == "twin" and p["run_scatter"] is True
+
+
+@pytest.mark.parametrize("brk", ["\f", "\v", "\x1c", "\x1d", "\x1e", "\x85", "\u2028", "\u2029"])
+def test_a_line_ends_where_str_splitlines_ends_it_for_the_header_and_both_readers(tmp_path, brk):
+    """A form feed, a vertical tab, U+2028 and the other `str.splitlines` boundaries end a line of a CSV
+    as ``\\n`` does (the cell-by-cell reader splits the body so). numpy's parser strips them from a cell
+    as blanks ("1\\f" is 1), so it must defer: "1<brk>,2" is the rows "1" and ",2", refused by the row's
+    cell count whichever reader runs; "a,b<brk>1,2" is the header a,b and the row 1,2."""
+    from cosim import measured
+
+    header = ["encoder_in_edge_s", "encoder_out_edge_s"]
+    path = tmp_path / "edges.csv"
+    path.write_text(",".join(header) + f"\n1{brk},2\n3,4\n", encoding="utf-8", newline="")
+    assert measured._csv_columns_by_numpy(f"1{brk},2\n3,4\n", header) is None
+    with pytest.raises(MeasuredDataError, match=r"edges\.csv: row 1 has 1 cells, the header 2$"):
+        measured.read_columns(path, measured.ENCODER_COLUMNS)
+    path.write_text(",".join(header) + f"{brk}1,2\n3,4\n", encoding="utf-8", newline="")
+    got = measured.read_columns(path, measured.ENCODER_COLUMNS)
+    assert got.keys() == set(header)
+    assert got["encoder_in_edge_s"].tolist() == [1.0, 3.0] and got["encoder_out_edge_s"].tolist() == [2.0, 4.0]
