@@ -66,8 +66,12 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
 
 def check_output_file(path: str | os.PathLike, option: str, create_parent: bool = False) -> Path:
     """A file whose folder exists (or, with `create_parent`, can be created) and is writable; the
-    file itself is not a folder. An empty path is refused."""
+    file itself is not a folder. An empty path is refused, and one that names a folder by its form
+    (``out/``, ``out/.``: `Path` drops the slash, and the file would be written as ``out``)."""
     _refuse_empty(path, option)
+    if os.path.basename(os.fspath(path)) in ("", ".", ".."):
+        raise ValueError(f"{option} {os.fspath(path)!r} names a folder (it ends in a path separator or a dot), "
+                         f"not a file")
     p = Path(path)
     if p.is_dir():
         raise ValueError(f"{option} {p} is a folder, not a file")

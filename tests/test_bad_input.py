@@ -27,19 +27,20 @@ def _fails_in_one_line(capsys, rc, *needles) -> str:
 
 @pytest.fixture
 def place(tmp_path):
-    """Bad output places: a missing folder, a path under a file, a folder where a file is wanted."""
+    """Bad output places: a missing folder, a path under a file, a folder where a file is wanted, a
+    path written as a folder's (a trailing slash, which `Path` drops: the file was written as ``newdir``)."""
     (tmp_path / "afile").write_text("x")
     (tmp_path / "adir").mkdir()
     ro = tmp_path / "readonly"
     ro.mkdir()
     ro.chmod(0o555)
     yield {"missing": tmp_path / "nosuch" / "deeper" / "x.csv", "under_file": tmp_path / "afile" / "x.csv",
-           "folder": tmp_path / "adir", "readonly": ro / "x.csv"}
+           "folder": tmp_path / "adir", "readonly": ro / "x.csv", "slash": str(tmp_path / "newdir") + os.sep}
     ro.chmod(0o755)
 
 
 def _kinds():
-    return ["missing", "under_file", "folder",
+    return ["missing", "under_file", "folder", "slash",
             pytest.param("readonly", marks=pytest.mark.skipif(AS_ROOT, reason="root writes anywhere"))]
 
 
@@ -69,7 +70,7 @@ def test_stiffness_fault_file_errors_are_in_mm(tmp_path, capsys):
 def test_stiffness_output_places(place, option, kind, capsys):
     target = place[kind]
     _fails_in_one_line(capsys, cosim_main(["stiffness", option, str(target)]), option)
-    assert not (place["folder"].parent / "nosuch").exists()
+    assert not (place["folder"].parent / "nosuch").exists() and not (place["folder"].parent / "newdir").exists()
 
 
 # --------------------------------------------------------------------------- simulate
@@ -82,12 +83,12 @@ def test_simulate_step_too_large(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("option", ["--out", "--plot"])
-@pytest.mark.parametrize("kind", ["under_file", "folder",
+@pytest.mark.parametrize("kind", ["under_file", "folder", "slash",
                                   pytest.param("readonly", marks=pytest.mark.skipif(AS_ROOT, reason="root"))])
 def test_simulate_output_places(place, tmp_path, option, kind, capsys):
     argv = ["simulate", "--duration", "0.01", "--out", str(tmp_path / "ok.csv"), option, str(place[kind])]
     _fails_in_one_line(capsys, cosim_main(argv), option)
-    assert not (tmp_path / "ok.csv").exists()
+    assert not (tmp_path / "ok.csv").exists() and not (tmp_path / "newdir").exists()
 
 
 def test_simulate_load_beyond_the_rig(tmp_path, capsys):
