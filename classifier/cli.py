@@ -335,7 +335,10 @@ def _print_report(report: dict, summary: dict | None = None) -> None:
 
 #: the training's parameters as `gear-classify train` names them (its refusals are told with the option)
 TRAIN_OPTIONS = {"lr": "--lr", "l2": "--l2", "snr_db": "--snr", "window": "--window", "step": "--step",
-                 "epochs": "--epochs", "batch_size": "--batch-size"}
+                 "epochs": "--epochs", "batch_size": "--batch-size", "data": "--data"}
+#: a saved model's and a dataset's refusals (`classifier.persist.load_model`, `classifier.data.load_dataset`)
+#: as evaluate and predict name them
+SAVED_RUN_OPTIONS = {"model": "--model", "data": "--data"}
 
 
 def _check_last_seed(seed: int, repeats: int) -> None:
@@ -389,13 +392,16 @@ def cmd_train(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from cosim.outpaths import check_output_file
+    from cosim.outpaths import check_output_file, told_as_option
 
     if args.json:
         check_output_file(args.json, "--json")
     from classifier.pipeline import evaluate_saved
 
-    report = evaluate_saved(args.model, args.data, part=args.part, windows_per_class=args.per_class)
+    try:
+        report = evaluate_saved(args.model, args.data, part=args.part, windows_per_class=args.per_class)
+    except ValueError as exc:
+        raise ValueError(told_as_option(str(exc), SAVED_RUN_OPTIONS)) from None
     print(f"evaluated on the {report['part']} windows")
     _print_report(report)
     if args.json:
@@ -406,14 +412,17 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_predict(args) -> int:
-    from cosim.outpaths import check_output_file
+    from cosim.outpaths import check_output_file, told_as_option
 
     check_output_file(args.out, "--out")
     from classifier.pipeline import predict_saved
 
-    rows = predict_saved(args.model, args.data, windows_per_class=args.per_class)
+    try:
+        rows = predict_saved(args.model, args.data, windows_per_class=args.per_class)
+    except ValueError as exc:
+        raise ValueError(told_as_option(str(exc), SAVED_RUN_OPTIONS)) from None
     if not rows:
-        raise ValueError(f"data {args.data} gives no window of the model's length to predict")
+        raise ValueError(f"--data {args.data} gives no window of the model's length to predict")
     import io
 
     from cosim.dataset import atomic_write_bytes

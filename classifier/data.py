@@ -134,7 +134,7 @@ def load_dataset(path: str | Path) -> Dataset:
     (`cosim.dataset.check_entry_meta`: a swapped file is refused here, its sha256 when it is read)."""
     root = Path(path)
     if not (root / "manifest.json").is_file():
-        raise ValueError(f"data must be a gearte dataset directory with a manifest.json, got {str(root)!r}")
+        raise ValueError(f"data must be a gearte dataset directory with a manifest.json, got {str(path)!r}")
     manifest = cds.read_manifest(root)
     scenarios = []
     for entry in manifest.get("scenarios", []):

@@ -166,8 +166,15 @@ def _same(a, b) -> bool:
         return str(a) == str(b)
 
 
+def _given_path(path, option: str) -> Path:
+    """`path` as a Path, refused when empty (``Path('')`` is ``.``, a folder the user never named)."""
+    if not str(path).strip():
+        raise MonitorError(f"{option} must be a path, got {str(path)!r}")
+    return Path(path)
+
+
 def _dataset_dir(path, option: str) -> Path:
-    d = Path(path)
+    d = _given_path(path, option)
     if not d.exists():
         raise MonitorError(f"{option} {str(d)!r}: no such folder")
     if not d.is_dir():
@@ -463,7 +470,7 @@ def fit_baseline(data, out=None, *, select: dict | None = None, channels: Sequen
 
 def load_baseline(path, option: str = "--baseline") -> Baseline:
     """Read a baseline folder (its tsas.npz verified against baseline.json's ``tsas_sha256``)."""
-    d = Path(path)
+    d = _given_path(path, option)
     jp, npath = d / BASELINE_JSON, d / TSAS_NPZ
     if not d.is_dir():
         raise MonitorError(f"{option} {str(d)!r}: no such folder (a baseline from gear-classify monitor baseline)")

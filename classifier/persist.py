@@ -122,7 +122,7 @@ def load_model(path: str | Path) -> SavedModel:
     d = Path(path)
     cpath, wpath = d / CONFIG, d / WEIGHTS
     if not cpath.is_file() or not wpath.is_file():
-        raise ValueError(f"model must be a directory with {CONFIG} and {WEIGHTS}, got {str(d)!r}")
+        raise ValueError(f"model must be a directory with {CONFIG} and {WEIGHTS}, got {str(path)!r}")
     try:
         config = json.loads(cpath.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:

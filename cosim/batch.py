@@ -557,7 +557,7 @@ def load_grid(path: str | os.PathLike) -> list[Scenario]:
 
     p = Path(path)
     if not p.is_file():
-        raise GridError(f"grid must be an existing TOML file, got {str(p)!r}")
+        raise GridError(f"grid must be an existing TOML file, got {str(path)!r}")
     try:
         obj = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

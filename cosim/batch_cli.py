@@ -52,7 +52,7 @@ def _default_build() -> str:
 def run(args: argparse.Namespace) -> int:
     from cosim import batch
     from cosim.fmus import check_fmu_build
-    from cosim.outpaths import check_output_dir
+    from cosim.outpaths import check_output_dir, told_as_option
 
     check_output_dir(args.out, "--out")   # before anything is read, announced or built
     if args.scheduler is not None:
@@ -64,7 +64,10 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"{name} must be > 0 s, got {v}")
     if args.fmu_build is not None:
         check_fmu_build(args.fmu_build, "--fmu-build")
-    scenarios = batch.load_grid(args.grid)
+    try:
+        scenarios = batch.load_grid(args.grid)
+    except batch.GridError as exc:   # "grid must be ...", "grid g.toml is not valid TOML": told as --grid
+        raise batch.GridError(told_as_option(str(exc), {"grid": "--grid"})) from None
     batch.resolve_scenario(args.scenario)   # a bad --scenario is refused before anything is announced
     grid_text = Path(args.grid).read_text()
     why = batch.disk_space_problem(scenarios, args.out, "--out")

@@ -584,7 +584,7 @@ def load_spec(path: str | os.PathLike) -> tuple[dict, list[dict]]:
 
     p = Path(path)
     if not p.is_file():
-        raise MeasuredDataError(f"import spec must be an existing TOML file, got {str(p)!r}")
+        raise MeasuredDataError(f"import spec must be an existing TOML file, got {str(path)!r}")
     try:
         obj = tomllib.loads(p.read_text(encoding="utf-8-sig"))   # a byte-order mark (Windows editors) is allowed
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
@@ -754,7 +754,7 @@ def import_recordings(spec_path: str | os.PathLike, out_dir: str | os.PathLike) 
     if out.exists():
         raise MeasuredDataError(f"--out {str(out)!r} exists: give a new folder (an import never merges into "
                                 f"or overwrites a dataset)")
-    _, recs = load_spec(spec)
+    _, recs = load_spec(spec_path)
     base = spec.resolve().parent
     built = []
     ids: dict[str, str] = {}

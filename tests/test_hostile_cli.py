@@ -399,6 +399,34 @@ def test_a_usage_error_is_one_line_naming_the_option_and_help(capsys, prog, argv
     assert line.startswith((f"{prog} ", f"{prog}:")) and line.endswith("--help)"), line
 
 
+@pytest.mark.parametrize("prog, argv, needle", [
+    ("gear-cosim", ["batch", "--grid", "{tmp}/nogrid.toml", "--out", "{tmp}/B"], "--grid must be an existing TOML file"),
+    ("gear-cosim", ["batch", "--grid", "", "--out", "{tmp}/B"], "--grid must be an existing TOML file, got ''"),
+    ("gear-cosim", ["import", "", "--out", "{tmp}/B"], "import spec must be an existing TOML file, got ''"),
+    ("gear-classify", ["train", "--data", "{tmp}/nodata", "--out", "{tmp}/B"], "--data must be a gearte dataset"),
+    ("gear-classify", ["train", "--data", "", "--out", "{tmp}/B"], "--data must be a gearte dataset directory with a "
+                                                                   "manifest.json, got ''"),
+    ("gear-classify", ["evaluate", "--model", "{tmp}/nomodel", "--data", "{tmp}"], "--model must be a directory with"),
+    ("gear-classify", ["evaluate", "--model", "", "--data", ""], "--model must be a directory with config.json and "
+                                                                 "weights.pt, got ''"),
+    ("gear-classify", ["predict", "--model", "{tmp}/nomodel", "--data", "{tmp}", "--out", "{tmp}/B"],
+     "--model must be a directory with"),
+    ("gear-classify", ["monitor", "baseline", "--data", "", "--out", "{tmp}/B"], "--data must be a path, got ''"),
+    ("gear-classify", ["monitor", "check", "--baseline", " ", "--data", "{tmp}", "--out", "{tmp}/B"],
+     "--baseline must be a path, got ' '"),
+])
+def test_a_missing_or_empty_input_path_is_refused_naming_its_option_as_given(tmp_path, capsys, prog, argv, needle):
+    """An input folder or file that is not there is refused naming the option that gave it (--grid, --data,
+    --model; was 'grid must be', 'data must be', 'model must be'), with the path as the user typed it: an
+    empty one is '' (Path('') is '.', which the refusals showed), and nothing is written."""
+    import importlib
+
+    main = importlib.import_module({"gear-cosim": "cosim.cli", "gear-classify": "classifier.cli"}[prog]).main
+    rc = main([a.format(tmp=tmp_path) for a in argv])
+    _one_line(capsys, rc, 2, needle)
+    assert "'.'" not in needle and not (tmp_path / "B").exists()
+
+
 # --------------------------------------------------------------------------- Ctrl-C
 @pytest.mark.parametrize("cli", ["cosim", "classifier"])
 def test_ctrl_c_is_one_line_and_exit_130(monkeypatch, capsys, cli):
