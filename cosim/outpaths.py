@@ -96,12 +96,32 @@ def check_output_file(path: str | os.PathLike, option: str, create_parent: bool 
 LOGGED_PACKAGES = ("cosim", "classifier", "gearte_build", "gearte_demo")
 
 
+_EXTRAS_PROG = "_one_line_parser_extras_prog"
+"""The namespace attribute where the (sub)command that left arguments unrecognized writes its prog."""
+
+
 class OneLineParser(argparse.ArgumentParser):
     """A command's parser whose usage errors are one line on stderr, exit 2, as every other refusal (the
-    usage is one ``--help`` away); its subcommands' parsers are of this class too (argparse's default)."""
+    usage is one ``--help`` away); its subcommands' parsers are of this class too (argparse's default).
+    An unrecognized argument is told by the subcommand that left it (``gear-cosim stiffness: error:
+    unrecognized arguments: --bogus (see gear-cosim stiffness --help)``), not by the top command, whose
+    --help does not list the subcommand's options."""
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras and not hasattr(namespace, _EXTRAS_PROG):   # the innermost parser that left them
+            setattr(namespace, _EXTRAS_PROG, self.prog)
+        return namespace, extras
+
+    def parse_args(self, args=None, namespace=None):
+        namespace, extras = self.parse_known_args(args, namespace)
+        prog = vars(namespace).pop(_EXTRAS_PROG, self.prog)
+        if extras:
+            self.exit(2, f"{prog}: error: unrecognized arguments: {' '.join(extras)} (see {prog} --help)\n")
+        return namespace
 
 
 class _CliFormatter(logging.Formatter):

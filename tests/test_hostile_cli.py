@@ -399,6 +399,29 @@ def test_a_usage_error_is_one_line_naming_the_option_and_help(capsys, prog, argv
     assert line.startswith((f"{prog} ", f"{prog}:")) and line.endswith("--help)"), line
 
 
+@pytest.mark.parametrize("command, argv, extras", [
+    ("gear-cosim stiffness", ["stiffness", "--bogus"], "--bogus"),
+    ("gear-cosim build-fmu", ["build-fmu", "-x", "1"], "-x 1"),
+    ("gear-cosim demo", ["demo", "--duration", "1", "extra"], "extra"),
+    ("gear-classify monitor trend", ["monitor", "trend", "--baseline", "b", "--data", "d", "--out", "o", "--bogus"],
+     "--bogus"),
+    ("gear-classify train", ["train", "--data", "d", "--out", "m", "--bogus"], "--bogus"),
+    ("gear-cosim", ["--bogus", "stiffness"], "--bogus"),
+])
+def test_an_unrecognized_argument_is_told_by_the_subcommand_that_left_it(capsys, command, argv, extras):
+    """argparse tells unrecognized arguments from the top parser ('gear-cosim: error: ... (see gear-cosim
+    --help)', a help that does not list the subcommand's options); the subcommand that left them tells
+    them, pointing to its own --help; one line, exit 2, the argument named."""
+    import importlib
+
+    prog = command.split()[0]
+    main = importlib.import_module({"gear-cosim": "cosim.cli", "gear-classify": "classifier.cli"}[prog]).main
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    line = _one_line(capsys, exc.value.code, 2, "unrecognized arguments: ")
+    assert line == f"{command}: error: unrecognized arguments: {extras} (see {command} --help)", line
+
+
 @pytest.mark.parametrize("prog, argv, needle", [
     ("gear-cosim", ["batch", "--grid", "{tmp}/nogrid.toml", "--out", "{tmp}/B"], "--grid must be an existing TOML file"),
     ("gear-cosim", ["batch", "--grid", "", "--out", "{tmp}/B"], "--grid must be an existing TOML file, got ''"),
