@@ -380,15 +380,18 @@ def write_new_folder(out: str | os.PathLike, files: dict[str, bytes], option: st
                      before_rename=None, error: type[ValueError] = ValueError) -> Path:
     """Write `files` ({file name: bytes}) as the folder `out`, all or nothing, never over another result:
     into a temporary folder beside it (``.<name>.tmp-<random>``), renamed into place only while `out` is
-    still absent or empty. When another process filled `out` meanwhile (or put a file there), `error`
-    (a ValueError) names `option` and the temporary folder is removed: nothing is written.
+    still absent or empty (a symbolic link to an empty folder: into that folder). When another process
+    filled `out` meanwhile (or put a file there), `error` (a ValueError) names `option` and the temporary
+    folder is removed: nothing is written.
     `before_rename` (no arguments) runs just before the rename (a Ctrl-C checkpoint)."""
     import errno
     import shutil
 
     from cosim.outpaths import not_empty_message
 
-    out = Path(out)
+    given = out = Path(out)
+    if out.is_symlink() and out.is_dir():   # a link to an (empty) folder: the result goes into that folder
+        out = out.resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{TMP_MARK}", dir=out.absolute().parent))
     try:
@@ -412,7 +415,7 @@ def write_new_folder(out: str | os.PathLike, files: dict[str, bytes], option: st
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     _fsync_dir(out.absolute().parent)
-    return out
+    return given
 
 
 def remove_stale_tmp(folder: str | os.PathLike) -> list[Path]:

@@ -51,6 +51,10 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
     _refuse_empty(path, option)
     p = Path(path)
     shown = f"{option} {_for if _for is not None else p}"
+    if p.is_symlink() and not p.exists():   # Path.exists follows it: the folder would be made in its place
+        raise ValueError(f"{shown} is a symbolic link to {os.readlink(p)!r}, which does not exist")
+    if _for is None and p.name == "..":   # 'x/..' with no x: the folder checked is not the one made (x)
+        raise ValueError(f"{shown} must name the folder itself, not end in '..' (give {str(p.absolute().resolve())!r})")
     if p.exists() and not p.is_dir():
         raise ValueError(f"{shown}: {p} is not a folder" if _for is not None
                          else f"{shown} exists and is not a folder")

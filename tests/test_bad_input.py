@@ -290,3 +290,27 @@ def test_the_limits_module_examples_hold():
     import cosim.limits
 
     assert doctest.testmod(cosim.limits).failed == 0
+
+
+def test_an_out_folder_given_by_a_link_or_ending_in_dotdot_is_settled_before_the_work(tmp_path):
+    """`--out` is checked before the work (training, a trend) and written at its end by
+    `cosim.dataset.write_new_folder`: the two must agree. A link to an empty folder passed the check and
+    was refused at the end ('exists and is not a folder; it was filled while this command ran'): it is
+    written into now, the link kept. A dangling link and 'x/..' (x absent: the check looked at x/.., the
+    writer made x) passed the check and failed at the end, 'x' left behind: refused by the check now."""
+    from cosim.dataset import write_new_folder
+    from cosim.outpaths import check_output_dir
+
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "link").symlink_to("empty")
+    check_output_dir(tmp_path / "link", "--out", new=True)
+    assert write_new_folder(tmp_path / "link", {"a.txt": b"x"}) == tmp_path / "link"
+    assert (tmp_path / "link").is_symlink() and (tmp_path / "empty" / "a.txt").read_bytes() == b"x"
+    with pytest.raises(ValueError, match="exists and is not empty"):     # and never over a result
+        check_output_dir(tmp_path / "link", "--out", new=True)
+    (tmp_path / "dangling").symlink_to("nowhere")
+    with pytest.raises(ValueError, match=r"^--out .*dangling is a symbolic link to 'nowhere', which does not exist$"):
+        check_output_dir(tmp_path / "dangling", "--out", new=True)
+    with pytest.raises(ValueError, match=r"^--out .*x/\.\. must name the folder itself, not end in '\.\.'"):
+        check_output_dir(tmp_path / "x" / "..", "--out", new=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling", "empty", "link"]
