@@ -76,6 +76,9 @@ BANDPASS_HZ = (10.0, 1000.0)
 """The rig's TE band-pass (Hz): removes shaft-rate imbalance/misalignment and high-frequency noise."""
 
 NOISE_REFERENCES = ("zero-mean", "raw")
+SNR_RANGE_DB = (-300.0, 300.0)
+"""The SNRs `add_noise` takes, dB: beyond them the weaker of signal and noise is below a double's
+resolution of the stronger (a relative 1e-16 is -320 dB), and 10^(SNR/10) overflows from ~3083 dB."""
 
 
 def _as_1d_or_nd_float(x, name: str) -> np.ndarray:
@@ -561,7 +564,7 @@ def add_noise(signal, snr_db: float, rng: np.random.Generator | int | None = Non
     signal : array_like
         1-D signal, or 2-D (windows × samples): each row gets its own power and noise.
     snr_db : float
-        Signal-to-noise ratio in dB, finite (e.g. 20, 10, 0, -5).
+        Signal-to-noise ratio in dB, in `SNR_RANGE_DB` (e.g. 20, 10, 0, -5).
     rng : numpy.random.Generator or int or None
         Source of randomness (an int is a seed).
     reference : {"zero-mean", "raw"}, default "zero-mean"
@@ -576,6 +579,9 @@ def add_noise(signal, snr_db: float, rng: np.random.Generator | int | None = Non
     snr = float(snr_db)
     if not math.isfinite(snr):
         raise ValueError(f"snr_db must be a finite number (dB), got {snr_db!r}")
+    if not SNR_RANGE_DB[0] <= snr <= SNR_RANGE_DB[1]:
+        raise ValueError(f"snr_db must be in [{SNR_RANGE_DB[0]:g}, {SNR_RANGE_DB[1]:g}] dB (beyond, the weaker of "
+                         f"signal and noise is below a double's resolution of the stronger), got {snr_db!r}")
     if reference not in NOISE_REFERENCES:
         raise ValueError(f"reference must be one of {NOISE_REFERENCES}, got {reference!r}")
     if x.ndim > 2:

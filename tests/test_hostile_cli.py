@@ -623,6 +623,8 @@ def test_train_never_writes_over_a_folder_that_holds_something(tmp_path, capsys,
     ("--lr", "nan", "--lr must be a finite number > 0, got nan"),                 # was "lr must be ..."
     ("--l2", "-1", "--l2 must be a finite number >= 0, got -1.0"),
     ("--snr", "nan", "--snr must be a finite number (dB), got nan"),              # was "snr_db must be ..."
+    ("--snr", "1e308", "--snr must be in [-300, 300] dB (beyond, the weaker of "),  # was an OverflowError's traceback
+    ("--snr", "-400", "--snr must be in [-300, 300] dB"),                  # -1e308 was noise of infinite power
     ("--window", "100000", "--window must be at most the recording length (10000 samples in "),
     ("--classes", ",", "--classes must be class names separated by commas, got ','"),   # was "class '', '' has no"
 ])
