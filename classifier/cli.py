@@ -74,7 +74,7 @@ def _values(text: str | None):
     return tuple(out)
 
 
-def _positive_int(name):
+def _positive_int(name, at_most: int | None = None, why: str = ""):
     def f(text):
         try:
             v = int(text)
@@ -82,8 +82,17 @@ def _positive_int(name):
             raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
         if v < 1:
             raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
+        if at_most is not None and v > at_most:
+            raise argparse.ArgumentTypeError(f"{name} must be in [1, {at_most}]{why}, got {v}")
         return v
     return f
+
+
+#: most torch threads a command starts (torch.set_num_threads): more threads than cores gain nothing,
+#: and past the system's limit on threads the OpenMP runtime fails to start them and the process dies
+#: (100000 threads: a segmentation fault)
+MAX_TORCH_THREADS = 256
+_threads = _positive_int("--threads", MAX_TORCH_THREADS, " (torch threads: more than the cores gain nothing)")
 
 
 #: training seeds (numpy's and torch's generators take any integer in this range; the batch grid's seeds too)
@@ -257,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=_seed("--seed"), default=0, help="first training seed, in [0, 2**32) (0)")
     t.add_argument("--repeats", type=_positive_int("--repeats"), default=1,
                    help="train with seeds seed..seed+N-1 and report mean ± std (the first is saved)")
-    t.add_argument("--threads", type=_positive_int("--threads"), default=1,
+    t.add_argument("--threads", type=_threads, default=1,
                    help="torch threads (1: fastest for this small network on shared cores)")
     t.add_argument("--out", required=True, help="model folder to write (new or empty)")
     t.add_argument("--verbose", action="store_true",
@@ -308,7 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--workers", type=_positive_int("--workers"), default=2, help="gear-cosim batch workers")
     x.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
                    help="gear-cosim batch scenario function (e.g. cosim.batch:synthetic_rig)")
-    x.add_argument("--threads", type=_positive_int("--threads"), default=1, help="torch threads per job (1)")
+    x.add_argument("--threads", type=_threads, default=1, help="torch threads per job (1)")
     x.add_argument("--jobs", type=_positive_int("--jobs"), default=2,
                    help="trainings run at once in worker processes (2, one per core)")
     x.add_argument("--draw-seed", type=int, default=None,

@@ -950,3 +950,19 @@ def test_a_command_missing_an_optional_package_says_which_extra_installs_it(caps
 
     with pytest.raises(ModuleNotFoundError):
         run_command("gear-cosim simulate", bug)
+
+
+@pytest.mark.parametrize("command", ["train", "experiment"])
+def test_a_thread_count_past_the_systems_limit_is_refused_naming_threads(tmp_path, capsys, command):
+    """torch.set_num_threads(100000) killed the process (the OpenMP runtime cannot start the threads: a
+    segmentation fault, exit -11, after the data were read); --threads is refused past
+    MAX_TORCH_THREADS at parsing, one line, and 256 itself is taken."""
+    from classifier.cli import MAX_TORCH_THREADS, build_parser, main
+
+    argv = (["train", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "m")] if command == "train" else
+            ["experiment", "table5", "--quick", "--out", str(tmp_path / "r")])
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--threads", "100000"])
+    _one_line(capsys, exc.value.code, 2, f"--threads must be in [1, {MAX_TORCH_THREADS}]", "got 100000")
+    assert build_parser().parse_args([*argv, "--threads", str(MAX_TORCH_THREADS)]).threads == MAX_TORCH_THREADS
+    assert os.listdir(tmp_path) == []
