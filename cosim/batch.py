@@ -69,7 +69,7 @@ from cosim import scatter as _scatter
 from cosim import sensors
 from cosim.fmus import fmu_parameter_names
 from cosim.scenario import Scenario
-from cosim.limits import LIMITS, range_text, within_limits
+from cosim.limits import LIMITS, range_text, shown_number, within_limits
 
 logger = logging.getLogger(__name__)
 
@@ -179,12 +179,12 @@ def run_length_problem(duration_s: float, settle_s: float, step_s: float, names=
     if st is None and h is None:
         return (f"{d} must be in [{10 * step_s:g}, {MAX_STEPS * step_s - settle_s:g}] s (at least 10 communication "
                 f"steps of {step_s:g} s; with the {settle_s:g} s settling run first, at most {MAX_STEPS:,} steps in "
-                f"all), got {duration_s:g}")
+                f"all), got {shown_number(duration_s)}")
     if short:
-        return f"{d} must hold at least 10 steps of {h}={step_s:g} s, got {duration_s:g}"
+        return f"{d} must hold at least 10 steps of {h}={step_s:g} s, got {shown_number(duration_s)}"
     return (f"{d} + {st} must be at most {MAX_STEPS:,} steps of {h} (3600 s at 1e-4 s; the rig "
-            f"records ~{BYTES_PER_STEP:.0f} bytes per step), got {duration_s:g} + {settle_s:g} s at {h}={step_s:g} s = "
-            f"{n:,.0f} steps")
+            f"records ~{BYTES_PER_STEP:.0f} bytes per step), got {shown_number(duration_s)} + "
+            f"{shown_number(settle_s)} s at {h}={step_s:g} s = {n:,.0f} steps")
 
 
 class GridError(ValueError):

@@ -51,14 +51,20 @@ def within_limits(key: str, x: float) -> bool:
     return math.isfinite(x) and (x >= lo if lo_in else x > lo) and (x <= hi if hi_in else x < hi)
 
 
+def shown_number(x: float) -> str:
+    """`x` as a refusal shows it: ``%g`` when that is `x` (``1000``, not ``1000.0``), else the shortest
+    text that is (``repr``), so that a value just outside a range is never shown as its bound
+    (0.00099999999 is not "0.001") nor a tiny one with digits it does not have (1e-320, not 9.99989e-321)."""
+    short, exact = f"{x:g}", repr(float(x))
+    return short if not math.isfinite(x) or (float(short) == x and len(short) <= len(exact)) else exact
+
+
 def limit_problem(key: str, x: float, name: str) -> str | None:
     """Why `x` is not a value of `key` (None if it is): the range of :data:`LIMITS`, the value named
     `name` (a CLI's option, e.g. ``--speed-rpm`` for ``speed_rpm``) and shown with every digit it needs."""
     if within_limits(key, x):
         return None
-    short = f"{x:g}"
-    shown = short if float(short) == x or not math.isfinite(x) else repr(float(x))
-    return f"{name} must be {range_text(key)}, got {shown}"
+    return f"{name} must be {range_text(key)}, got {shown_number(x)}"
 
 
 def rig_limit_problem(preset: str, speed_rpm: float, load_Nm: float, names: dict[str, str]) -> str | None:

@@ -314,3 +314,19 @@ def test_an_out_folder_given_by_a_link_or_ending_in_dotdot_is_settled_before_the
     with pytest.raises(ValueError, match=r"^--out .*x/\.\. must name the folder itself, not end in '\.\.'"):
         check_output_dir(tmp_path / "x" / "..", "--out", new=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling", "empty", "link"]
+
+
+@pytest.mark.parametrize("argv, got", [
+    (["demo", "--duration", "0.00099999999"], "got 0.00099999999"),   # was "must be in [0.001, ...], got 0.001"
+    (["demo", "--duration", "1e-320"], "got 1e-320"),                 # was "got 9.99989e-321"
+    (["simulate", "--duration", "0.00099999999"], "got 0.00099999999"),
+    (["simulate", "--speed-rpm", "6000.0000000001"], "got 6000.0000000001"),
+])
+def test_a_value_just_outside_its_range_is_shown_with_the_digits_it_has(tmp_path, capsys, argv, got):
+    """The run-length refusal (`cosim.batch.run_length_problem`) showed the duration with %g: 0.00099999999
+    read "--duration must be in [0.001, 3599.8] s ..., got 0.001", its own bound. Every refusal shows the
+    value as `cosim.limits.shown_number` does (%g when that is the value, else the shortest exact text)."""
+    out = ["--out", str(tmp_path / ("d" if argv[0] == "demo" else "x.csv"))]
+    line = _fails_in_one_line(capsys, cosim_main([*argv, *out]), "--duration" if "--duration" in argv else "--speed-rpm")
+    assert line.endswith(got), line
+    assert os.listdir(tmp_path) == []
