@@ -17,6 +17,7 @@ Example
 
 from __future__ import annotations
 
+import json
 import math
 
 from cosim.ssp import RIG_STEP_LIMIT_REASON, RIG_STEP_RANGE_S
@@ -81,12 +82,52 @@ def rig_limit_problem(preset: str, speed_rpm: float, load_Nm: float, names: dict
     return None
 
 
+#: the endings of a fault JSON object's numeric keys (docs/faults.md: lengths in mm, angles in degrees, levels in %)
+FAULT_NUMBER_KEY_ENDINGS = ("_mm", "_deg", "_pct")
+
+
+def fault_json_number_problem(obj, where: str = "fault JSON") -> str | None:
+    """Why a fault JSON object (``{"faults": [...]}``) holds a number of its schema as something else
+    (None if it does not): a text (``"c1_mm": "2"``) or a truth value (``true``), which the fault model's
+    ``float()`` takes silently (a crack of 1 mm for ``true``). Each value of a key ending in
+    `FAULT_NUMBER_KEY_ENDINGS` must be a JSON number (or a list of them; null is the model's to judge),
+    named by its place (``faults[0].c1_mm``)."""
+    def bad(v) -> bool:
+        return isinstance(v, bool) or not isinstance(v, (int, float))
+
+    def walk(v, at: str) -> str | None:
+        items = v.items() if isinstance(v, dict) else enumerate(v) if isinstance(v, list) else ()
+        for k, x in items:
+            place = f"{at}.{k}" if isinstance(k, str) else f"{at}[{k}]"
+            if isinstance(k, str) and k.endswith(FAULT_NUMBER_KEY_ENDINGS) and x is not None:
+                for j, y in enumerate(x) if isinstance(x, list) else [(None, x)]:
+                    if bad(y):
+                        return (f"{where}: {place}{'' if j is None else f'[{j}]'} must be a number, got {json.dumps(y)} "
+                                f"(a JSON number, not a text or true/false)")
+            elif isinstance(x, (dict, list)):
+                why = walk(x, place)
+                if why:
+                    return why
+        return None
+
+    if not isinstance(obj, dict) or not isinstance(obj.get("faults"), list):
+        return None
+    return walk(obj["faults"], "faults")
+
+
 def fault_problem(fault: str, preset: str, name: str) -> str | None:
     """Why `fault` (the fault text or JSON) cannot be built on `preset` (None if it can), named `name`
     (a CLI's option): `gearte_physics.faults.parse_fault`'s message, which names its own terms (the crack
     level, the tooth), told as the option's."""
     from gearte_physics.faults import parse_fault
 
+    if isinstance(fault, str) and fault.lstrip().startswith("{"):
+        try:
+            why = fault_json_number_problem(json.loads(fault), name)
+        except ValueError:      # not JSON: parse_fault says so
+            why = None
+        if why:
+            return why
     try:
         parse_fault(fault, preset=preset)
     except ValueError as exc:

@@ -94,6 +94,11 @@ def faults_from_json(obj, preset, where: str = "fault JSON"):
     named with the entry it is missing from, a range in mm, as the file is written."""
     from gearte_physics.faults import parse_fault
 
+    from cosim.limits import fault_json_number_problem
+
+    why = fault_json_number_problem(obj, where)
+    if why:
+        raise ValueError(why)
     try:
         return parse_fault(obj, preset=preset)
     except KeyError as exc:

@@ -113,3 +113,25 @@ def test_a_bad_fault_is_refused_without_importing_the_batch():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.stdout.split() == ["2", "False"], r.stdout + r.stderr
     assert r.stderr.startswith("gear-cosim stiffness: error: --fault must be one of"), r.stderr
+
+
+@pytest.mark.parametrize("value, shown", [('"2"', '"2"'), ("true", "true"), ('[1, "x"]', '"x"')])
+@pytest.mark.parametrize("how", ["--fault-file", "--fault"])
+def test_a_fault_length_given_as_text_or_true_is_refused_naming_its_place(tmp_path, capsys, value, shown, how):
+    """The fault model reads a fault JSON's numbers with float(), which takes "2" and true (a 1 mm crack)
+    silently, though the tooth beside them must be a JSON integer; every number of the schema (keys in
+    mm, degrees, percent) must be a JSON number, refused naming its place (faults[0].c1_mm) and the
+    option, before anything is computed or written."""
+    fault = '{"faults": [{"type": "crack", "tooth": 3, "c1_mm": %s}]}' % value
+    out = tmp_path / "k.csv"
+    if how == "--fault-file":
+        (tmp_path / "f.json").write_text(fault)
+        argv = ["stiffness", "--fault-file", str(tmp_path / "f.json"), "--csv", str(out)]
+    else:
+        argv = ["stiffness", "--fault", fault, "--csv", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    place = "faults[0].c1_mm" + ("[1]" if value.startswith("[") else "")
+    assert len(err.splitlines()) == 1 and f"{how}" in err and f"{place} must be a number, got {shown}" in err, err
+    assert not out.exists()
+    assert main(["stiffness", "--fault", fault.replace(value, "2"), "--csv", str(out)]) == 0   # a number is taken
