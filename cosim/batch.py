@@ -46,6 +46,7 @@ import hashlib
 import importlib
 import io
 import itertools
+import json
 import logging
 import math
 import os
@@ -214,6 +215,16 @@ def _check_fault(fault: str, preset: str, where: str, problems: list[str]) -> No
         word = ds.fault_class(fault)
         if word not in ds.FAULT_CLASSES:
             problems.append(f"{where} must start with one of {', '.join(ds.FAULT_CLASSES)}, got {fault!r}")
+        return
+    from cosim.limits import fault_json_number_problem
+
+    try:
+        obj = json.loads(fault) if isinstance(fault, str) and fault.lstrip().startswith("{") else fault
+    except ValueError:     # not JSON: parse_fault says so
+        obj = None
+    why = fault_json_number_problem(obj, where)
+    if why:
+        problems.append(why)
         return
     try:
         parse_fault(fault, preset=preset)

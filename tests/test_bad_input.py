@@ -330,3 +330,13 @@ def test_a_value_just_outside_its_range_is_shown_with_the_digits_it_has(tmp_path
     line = _fails_in_one_line(capsys, cosim_main([*argv, *out]), "--duration" if "--duration" in argv else "--speed-rpm")
     assert line.endswith(got), line
     assert os.listdir(tmp_path) == []
+
+
+def test_a_grid_fault_whose_length_is_text_or_true_is_refused_naming_it(tmp_path, capsys):
+    """A grid's fault JSON is held to the schema's numbers as --fault is (`fault_json_number_problem`):
+    "c1_mm": true was a 1 mm crack, taken silently by the fault model's float()."""
+    g = _grid_file(tmp_path, "fault = '{\"faults\": [{\"type\": \"crack\", \"tooth\": 3, \"c1_mm\": true}]}'\n"
+                             "speed_rpm = 600\nduration_s = 0.1\n")
+    _fails_in_one_line(capsys, cosim_main(["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario",
+                                           SYNTH]), "faults[0].c1_mm must be a number, got true")
+    assert not (tmp_path / "D").exists()
