@@ -46,6 +46,7 @@ import hashlib
 import importlib
 import io
 import itertools
+import json
 import logging
 import math
 import os
@@ -69,7 +70,7 @@ from cosim import scatter as _scatter
 from cosim import sensors
 from cosim.fmus import fmu_parameter_names
 from cosim.scenario import Scenario
-from cosim.limits import LIMITS, range_text, within_limits
+from cosim.limits import LIMITS, range_text, shown_number, within_limits
 
 logger = logging.getLogger(__name__)
 
@@ -179,12 +180,12 @@ def run_length_problem(duration_s: float, settle_s: float, step_s: float, names=
     if st is None and h is None:
         return (f"{d} must be in [{10 * step_s:g}, {MAX_STEPS * step_s - settle_s:g}] s (at least 10 communication "
                 f"steps of {step_s:g} s; with the {settle_s:g} s settling run first, at most {MAX_STEPS:,} steps in "
-                f"all), got {duration_s:g}")
+                f"all), got {shown_number(duration_s)}")
     if short:
-        return f"{d} must hold at least 10 steps of {h}={step_s:g} s, got {duration_s:g}"
+        return f"{d} must hold at least 10 steps of {h}={step_s:g} s, got {shown_number(duration_s)}"
     return (f"{d} + {st} must be at most {MAX_STEPS:,} steps of {h} (3600 s at 1e-4 s; the rig "
-            f"records ~{BYTES_PER_STEP:.0f} bytes per step), got {duration_s:g} + {settle_s:g} s at {h}={step_s:g} s = "
-            f"{n:,.0f} steps")
+            f"records ~{BYTES_PER_STEP:.0f} bytes per step), got {shown_number(duration_s)} + "
+            f"{shown_number(settle_s)} s at {h}={step_s:g} s = {n:,.0f} steps")
 
 
 class GridError(ValueError):
@@ -214,6 +215,16 @@ def _check_fault(fault: str, preset: str, where: str, problems: list[str]) -> No
         word = ds.fault_class(fault)
         if word not in ds.FAULT_CLASSES:
             problems.append(f"{where} must start with one of {', '.join(ds.FAULT_CLASSES)}, got {fault!r}")
+        return
+    from cosim.limits import fault_json_number_problem
+
+    try:
+        obj = json.loads(fault) if isinstance(fault, str) and fault.lstrip().startswith("{") else fault
+    except ValueError:     # not JSON: parse_fault says so
+        obj = None
+    why = fault_json_number_problem(obj, where)
+    if why:
+        problems.append(why)
         return
     try:
         parse_fault(fault, preset=preset)
@@ -557,7 +568,7 @@ def load_grid(path: str | os.PathLike) -> list[Scenario]:
 
     p = Path(path)
     if not p.is_file():
-        raise GridError(f"grid must be an existing TOML file, got {str(p)!r}")
+        raise GridError(f"grid must be an existing TOML file, got {str(path)!r}")
     try:
         obj = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

@@ -51,6 +51,10 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
     _refuse_empty(path, option)
     p = Path(path)
     shown = f"{option} {_for if _for is not None else p}"
+    if p.is_symlink() and not p.exists():   # Path.exists follows it: the folder would be made in its place
+        raise ValueError(f"{shown} is a symbolic link to {os.readlink(p)!r}, which does not exist")
+    if _for is None and p.name == "..":   # 'x/..' with no x: the folder checked is not the one made (x)
+        raise ValueError(f"{shown} must name the folder itself, not end in '..' (give {str(p.absolute().resolve())!r})")
     if p.exists() and not p.is_dir():
         raise ValueError(f"{shown}: {p} is not a folder" if _for is not None
                          else f"{shown} exists and is not a folder")
@@ -66,8 +70,12 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
 
 def check_output_file(path: str | os.PathLike, option: str, create_parent: bool = False) -> Path:
     """A file whose folder exists (or, with `create_parent`, can be created) and is writable; the
-    file itself is not a folder. An empty path is refused."""
+    file itself is not a folder. An empty path is refused, and one that names a folder by its form
+    (``out/``, ``out/.``: `Path` drops the slash, and the file would be written as ``out``)."""
     _refuse_empty(path, option)
+    if os.path.basename(os.fspath(path)) in ("", ".", ".."):
+        raise ValueError(f"{option} {os.fspath(path)!r} names a folder (it ends in a path separator or a dot), "
+                         f"not a file")
     p = Path(path)
     if p.is_dir():
         raise ValueError(f"{option} {p} is a folder, not a file")
@@ -92,12 +100,32 @@ def check_output_file(path: str | os.PathLike, option: str, create_parent: bool 
 LOGGED_PACKAGES = ("cosim", "classifier", "gearte_build", "gearte_demo")
 
 
+_EXTRAS_PROG = "_one_line_parser_extras_prog"
+"""The namespace attribute where the (sub)command that left arguments unrecognized writes its prog."""
+
+
 class OneLineParser(argparse.ArgumentParser):
     """A command's parser whose usage errors are one line on stderr, exit 2, as every other refusal (the
-    usage is one ``--help`` away); its subcommands' parsers are of this class too (argparse's default)."""
+    usage is one ``--help`` away); its subcommands' parsers are of this class too (argparse's default).
+    An unrecognized argument is told by the subcommand that left it (``gear-cosim stiffness: error:
+    unrecognized arguments: --bogus (see gear-cosim stiffness --help)``), not by the top command, whose
+    --help does not list the subcommand's options."""
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras and not hasattr(namespace, _EXTRAS_PROG):   # the innermost parser that left them
+            setattr(namespace, _EXTRAS_PROG, self.prog)
+        return namespace, extras
+
+    def parse_args(self, args=None, namespace=None):
+        namespace, extras = self.parse_known_args(args, namespace)
+        prog = vars(namespace).pop(_EXTRAS_PROG, self.prog)
+        if extras:
+            self.exit(2, f"{prog}: error: unrecognized arguments: {' '.join(extras)} (see {prog} --help)\n")
+        return namespace
 
 
 class _CliFormatter(logging.Formatter):

@@ -27,19 +27,20 @@ def _fails_in_one_line(capsys, rc, *needles) -> str:
 
 @pytest.fixture
 def place(tmp_path):
-    """Bad output places: a missing folder, a path under a file, a folder where a file is wanted."""
+    """Bad output places: a missing folder, a path under a file, a folder where a file is wanted, a
+    path written as a folder's (a trailing slash, which `Path` drops: the file was written as ``newdir``)."""
     (tmp_path / "afile").write_text("x")
     (tmp_path / "adir").mkdir()
     ro = tmp_path / "readonly"
     ro.mkdir()
     ro.chmod(0o555)
     yield {"missing": tmp_path / "nosuch" / "deeper" / "x.csv", "under_file": tmp_path / "afile" / "x.csv",
-           "folder": tmp_path / "adir", "readonly": ro / "x.csv"}
+           "folder": tmp_path / "adir", "readonly": ro / "x.csv", "slash": str(tmp_path / "newdir") + os.sep}
     ro.chmod(0o755)
 
 
 def _kinds():
-    return ["missing", "under_file", "folder",
+    return ["missing", "under_file", "folder", "slash",
             pytest.param("readonly", marks=pytest.mark.skipif(AS_ROOT, reason="root writes anywhere"))]
 
 
@@ -69,7 +70,7 @@ def test_stiffness_fault_file_errors_are_in_mm(tmp_path, capsys):
 def test_stiffness_output_places(place, option, kind, capsys):
     target = place[kind]
     _fails_in_one_line(capsys, cosim_main(["stiffness", option, str(target)]), option)
-    assert not (place["folder"].parent / "nosuch").exists()
+    assert not (place["folder"].parent / "nosuch").exists() and not (place["folder"].parent / "newdir").exists()
 
 
 # --------------------------------------------------------------------------- simulate
@@ -82,12 +83,12 @@ def test_simulate_step_too_large(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("option", ["--out", "--plot"])
-@pytest.mark.parametrize("kind", ["under_file", "folder",
+@pytest.mark.parametrize("kind", ["under_file", "folder", "slash",
                                   pytest.param("readonly", marks=pytest.mark.skipif(AS_ROOT, reason="root"))])
 def test_simulate_output_places(place, tmp_path, option, kind, capsys):
     argv = ["simulate", "--duration", "0.01", "--out", str(tmp_path / "ok.csv"), option, str(place[kind])]
     _fails_in_one_line(capsys, cosim_main(argv), option)
-    assert not (tmp_path / "ok.csv").exists()
+    assert not (tmp_path / "ok.csv").exists() and not (tmp_path / "newdir").exists()
 
 
 def test_simulate_load_beyond_the_rig(tmp_path, capsys):
@@ -289,3 +290,53 @@ def test_the_limits_module_examples_hold():
     import cosim.limits
 
     assert doctest.testmod(cosim.limits).failed == 0
+
+
+def test_an_out_folder_given_by_a_link_or_ending_in_dotdot_is_settled_before_the_work(tmp_path):
+    """`--out` is checked before the work (training, a trend) and written at its end by
+    `cosim.dataset.write_new_folder`: the two must agree. A link to an empty folder passed the check and
+    was refused at the end ('exists and is not a folder; it was filled while this command ran'): it is
+    written into now, the link kept. A dangling link and 'x/..' (x absent: the check looked at x/.., the
+    writer made x) passed the check and failed at the end, 'x' left behind: refused by the check now."""
+    from cosim.dataset import write_new_folder
+    from cosim.outpaths import check_output_dir
+
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "link").symlink_to("empty")
+    check_output_dir(tmp_path / "link", "--out", new=True)
+    assert write_new_folder(tmp_path / "link", {"a.txt": b"x"}) == tmp_path / "link"
+    assert (tmp_path / "link").is_symlink() and (tmp_path / "empty" / "a.txt").read_bytes() == b"x"
+    with pytest.raises(ValueError, match="exists and is not empty"):     # and never over a result
+        check_output_dir(tmp_path / "link", "--out", new=True)
+    (tmp_path / "dangling").symlink_to("nowhere")
+    with pytest.raises(ValueError, match=r"^--out .*dangling is a symbolic link to 'nowhere', which does not exist$"):
+        check_output_dir(tmp_path / "dangling", "--out", new=True)
+    with pytest.raises(ValueError, match=r"^--out .*x/\.\. must name the folder itself, not end in '\.\.'"):
+        check_output_dir(tmp_path / "x" / "..", "--out", new=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dangling", "empty", "link"]
+
+
+@pytest.mark.parametrize("argv, got", [
+    (["demo", "--duration", "0.00099999999"], "got 0.00099999999"),   # was "must be in [0.001, ...], got 0.001"
+    (["demo", "--duration", "1e-320"], "got 1e-320"),                 # was "got 9.99989e-321"
+    (["simulate", "--duration", "0.00099999999"], "got 0.00099999999"),
+    (["simulate", "--speed-rpm", "6000.0000000001"], "got 6000.0000000001"),
+])
+def test_a_value_just_outside_its_range_is_shown_with_the_digits_it_has(tmp_path, capsys, argv, got):
+    """The run-length refusal (`cosim.batch.run_length_problem`) showed the duration with %g: 0.00099999999
+    read "--duration must be in [0.001, 3599.8] s ..., got 0.001", its own bound. Every refusal shows the
+    value as `cosim.limits.shown_number` does (%g when that is the value, else the shortest exact text)."""
+    out = ["--out", str(tmp_path / ("d" if argv[0] == "demo" else "x.csv"))]
+    line = _fails_in_one_line(capsys, cosim_main([*argv, *out]), "--duration" if "--duration" in argv else "--speed-rpm")
+    assert line.endswith(got), line
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_grid_fault_whose_length_is_text_or_true_is_refused_naming_it(tmp_path, capsys):
+    """A grid's fault JSON is held to the schema's numbers as --fault is (`fault_json_number_problem`):
+    "c1_mm": true was a 1 mm crack, taken silently by the fault model's float()."""
+    g = _grid_file(tmp_path, "fault = '{\"faults\": [{\"type\": \"crack\", \"tooth\": 3, \"c1_mm\": true}]}'\n"
+                             "speed_rpm = 600\nduration_s = 0.1\n")
+    _fails_in_one_line(capsys, cosim_main(["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario",
+                                           SYNTH]), "faults[0].c1_mm must be a number, got true")
+    assert not (tmp_path / "D").exists()

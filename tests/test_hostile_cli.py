@@ -399,6 +399,57 @@ def test_a_usage_error_is_one_line_naming_the_option_and_help(capsys, prog, argv
     assert line.startswith((f"{prog} ", f"{prog}:")) and line.endswith("--help)"), line
 
 
+@pytest.mark.parametrize("command, argv, extras", [
+    ("gear-cosim stiffness", ["stiffness", "--bogus"], "--bogus"),
+    ("gear-cosim build-fmu", ["build-fmu", "-x", "1"], "-x 1"),
+    ("gear-cosim demo", ["demo", "--duration", "1", "extra"], "extra"),
+    ("gear-classify monitor trend", ["monitor", "trend", "--baseline", "b", "--data", "d", "--out", "o", "--bogus"],
+     "--bogus"),
+    ("gear-classify train", ["train", "--data", "d", "--out", "m", "--bogus"], "--bogus"),
+    ("gear-cosim", ["--bogus", "stiffness"], "--bogus"),
+])
+def test_an_unrecognized_argument_is_told_by_the_subcommand_that_left_it(capsys, command, argv, extras):
+    """argparse tells unrecognized arguments from the top parser ('gear-cosim: error: ... (see gear-cosim
+    --help)', a help that does not list the subcommand's options); the subcommand that left them tells
+    them, pointing to its own --help; one line, exit 2, the argument named."""
+    import importlib
+
+    prog = command.split()[0]
+    main = importlib.import_module({"gear-cosim": "cosim.cli", "gear-classify": "classifier.cli"}[prog]).main
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    line = _one_line(capsys, exc.value.code, 2, "unrecognized arguments: ")
+    assert line == f"{command}: error: unrecognized arguments: {extras} (see {command} --help)", line
+
+
+@pytest.mark.parametrize("prog, argv, needle", [
+    ("gear-cosim", ["batch", "--grid", "{tmp}/nogrid.toml", "--out", "{tmp}/B"], "--grid must be an existing TOML file"),
+    ("gear-cosim", ["batch", "--grid", "", "--out", "{tmp}/B"], "--grid must be an existing TOML file, got ''"),
+    ("gear-cosim", ["import", "", "--out", "{tmp}/B"], "import spec must be an existing TOML file, got ''"),
+    ("gear-classify", ["train", "--data", "{tmp}/nodata", "--out", "{tmp}/B"], "--data must be a gearte dataset"),
+    ("gear-classify", ["train", "--data", "", "--out", "{tmp}/B"], "--data must be a gearte dataset directory with a "
+                                                                   "manifest.json, got ''"),
+    ("gear-classify", ["evaluate", "--model", "{tmp}/nomodel", "--data", "{tmp}"], "--model must be a directory with"),
+    ("gear-classify", ["evaluate", "--model", "", "--data", ""], "--model must be a directory with config.json and "
+                                                                 "weights.pt, got ''"),
+    ("gear-classify", ["predict", "--model", "{tmp}/nomodel", "--data", "{tmp}", "--out", "{tmp}/B"],
+     "--model must be a directory with"),
+    ("gear-classify", ["monitor", "baseline", "--data", "", "--out", "{tmp}/B"], "--data must be a path, got ''"),
+    ("gear-classify", ["monitor", "check", "--baseline", " ", "--data", "{tmp}", "--out", "{tmp}/B"],
+     "--baseline must be a path, got ' '"),
+])
+def test_a_missing_or_empty_input_path_is_refused_naming_its_option_as_given(tmp_path, capsys, prog, argv, needle):
+    """An input folder or file that is not there is refused naming the option that gave it (--grid, --data,
+    --model; was 'grid must be', 'data must be', 'model must be'), with the path as the user typed it: an
+    empty one is '' (Path('') is '.', which the refusals showed), and nothing is written."""
+    import importlib
+
+    main = importlib.import_module({"gear-cosim": "cosim.cli", "gear-classify": "classifier.cli"}[prog]).main
+    rc = main([a.format(tmp=tmp_path) for a in argv])
+    _one_line(capsys, rc, 2, needle)
+    assert "'.'" not in needle and not (tmp_path / "B").exists()
+
+
 # --------------------------------------------------------------------------- Ctrl-C
 @pytest.mark.parametrize("cli", ["cosim", "classifier"])
 def test_ctrl_c_is_one_line_and_exit_130(monkeypatch, capsys, cli):
@@ -572,6 +623,8 @@ def test_train_never_writes_over_a_folder_that_holds_something(tmp_path, capsys,
     ("--lr", "nan", "--lr must be a finite number > 0, got nan"),                 # was "lr must be ..."
     ("--l2", "-1", "--l2 must be a finite number >= 0, got -1.0"),
     ("--snr", "nan", "--snr must be a finite number (dB), got nan"),              # was "snr_db must be ..."
+    ("--snr", "1e308", "--snr must be in [-300, 300] dB (beyond, the weaker of "),  # was an OverflowError's traceback
+    ("--snr", "-400", "--snr must be in [-300, 300] dB"),                  # -1e308 was noise of infinite power
     ("--window", "100000", "--window must be at most the recording length (10000 samples in "),
     ("--classes", ",", "--classes must be class names separated by commas, got ','"),   # was "class '', '' has no"
 ])
@@ -897,3 +950,19 @@ def test_a_command_missing_an_optional_package_says_which_extra_installs_it(caps
 
     with pytest.raises(ModuleNotFoundError):
         run_command("gear-cosim simulate", bug)
+
+
+@pytest.mark.parametrize("command", ["train", "experiment"])
+def test_a_thread_count_past_the_systems_limit_is_refused_naming_threads(tmp_path, capsys, command):
+    """torch.set_num_threads(100000) killed the process (the OpenMP runtime cannot start the threads: a
+    segmentation fault, exit -11, after the data were read); --threads is refused past
+    MAX_TORCH_THREADS at parsing, one line, and 256 itself is taken."""
+    from classifier.cli import MAX_TORCH_THREADS, build_parser, main
+
+    argv = (["train", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "m")] if command == "train" else
+            ["experiment", "table5", "--quick", "--out", str(tmp_path / "r")])
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--threads", "100000"])
+    _one_line(capsys, exc.value.code, 2, f"--threads must be in [1, {MAX_TORCH_THREADS}]", "got 100000")
+    assert build_parser().parse_args([*argv, "--threads", str(MAX_TORCH_THREADS)]).threads == MAX_TORCH_THREADS
+    assert os.listdir(tmp_path) == []
