@@ -256,7 +256,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--classes", default=None, help="comma-separated classes to use (default: all)")
     t.add_argument("--select", type=_kv, action="append", default=[], metavar="KEY=VALUE",
                    help="use only scenarios with this parameter value (repeatable), e.g. load_Nm=10")
-    t.add_argument("--holdout-key", default="seed", help="by-scenario: parameter held out (seed)")
+    t.add_argument("--holdout-key", default=None, help="by-scenario: parameter held out (seed)")
     t.add_argument("--test-values", default=None, help="by-scenario: comma-separated test values")
     t.add_argument("--val-values", default=None, help="by-scenario: comma-separated validation values")
     t.add_argument("--epochs", type=_positive_int("--epochs"), default=50, help="training epochs (50, the paper's)")
@@ -365,6 +365,11 @@ def cmd_train(args) -> int:
     if args.test_pinions is not None and args.split != "by-specimen":
         raise ValueError(f"--test-pinions goes with --split by-specimen (test pinions per class), got "
                          f"--split {args.split}")
+    for option, value in (("--holdout-key", args.holdout_key), ("--test-values", args.test_values),
+                          ("--val-values", args.val_values)):
+        if value is not None and args.split != "by-scenario":
+            raise ValueError(f"{option} goes with --split by-scenario (the parameter held out and its values), "
+                             f"got --split {args.split}")
     classes = None if args.classes is None else tuple(c.strip() for c in args.classes.split(","))
     if classes is not None and not all(classes):
         raise ValueError(f"--classes must be class names separated by commas, got {args.classes!r}")
@@ -379,7 +384,8 @@ def cmd_train(args) -> int:
                           fit_windows=args.per_class is None, split=args.split, snr_db=args.snr,
                           noise_reference=args.noise_reference, samples_per_rev=args.samples_per_rev,
                           classes=classes, select=dict(args.select),
-                          holdout=Holdout(args.holdout_key, _values(args.test_values), _values(args.val_values)),
+                          holdout=Holdout(args.holdout_key or "seed", _values(args.test_values),
+                                          _values(args.val_values)),
                           seed=args.seed, test_pinions=args.test_pinions or 1)
         tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, l2=args.l2,
                            seed=args.seed, threads=args.threads)

@@ -627,6 +627,8 @@ def test_train_never_writes_over_a_folder_that_holds_something(tmp_path, capsys,
     ("--snr", "-400", "--snr must be in [-300, 300] dB"),                  # -1e308 was noise of infinite power
     ("--window", "100000", "--window must be at most the recording length (10000 samples in "),
     ("--classes", ",", "--classes must be class names separated by commas, got ','"),   # was "class '', '' has no"
+    ("--holdout-key", "nokey", "--holdout-key goes with --split by-scenario"),    # was accepted, unused
+    ("--test-values", "1,2", "--test-values goes with --split by-scenario"),
 ])
 def test_train_refusals_name_the_option(tmp_path, capsys, small_model, option, value, line):
     from classifier.cli import main
