@@ -58,7 +58,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--fmu-build", default=None, metavar="{native,pythonfmu}",
                    help="FMU build to run: native (the FMUs compiled from C, no Python in them) or "
                         f"pythonfmu (default: the --fmu-dir folder's build, else {DEFAULT_FMU_BUILD})")
-    p.add_argument("--out", required=True, help="CSV file to write")
+    p.add_argument("--out", required=True,
+                   help="CSV file to write (its folder is created if missing; never a folder itself)")
     p.add_argument("--plot", default=None,
                    help="figure to write, TE and vibration (Figure 24 style); its format is its extension "
                         "(.png, .pdf, .svg, ...: one matplotlib writes)")
