@@ -25,6 +25,7 @@ from pathlib import Path
 
 from classifier.splits import SPLITS
 from cosim import doc_url
+from cosim.limits import INTEGER_LIMITS
 from cosim.outpaths import configure_logging, run_command
 
 DEFAULT_WINDOWS_PER_CLASS = 500
@@ -74,12 +75,16 @@ def _values(text: str | None):
     return tuple(out)
 
 
+def _int(name: str, text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+
+
 def _positive_int(name, at_most: int | None = None, why: str = ""):
     def f(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        v = _int(name, text)
         if v < 1:
             raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
         if at_most is not None and v > at_most:
@@ -95,16 +100,13 @@ MAX_TORCH_THREADS = 256
 _threads = _positive_int("--threads", MAX_TORCH_THREADS, " (torch threads: more than the cores gain nothing)")
 
 
-#: training seeds (numpy's and torch's generators take any integer in this range; the batch grid's seeds too)
-SEED_RANGE = (0, 2**32 - 1)
+#: training seeds: the batch grid's seed range (numpy's and torch's generators take any integer in it)
+SEED_RANGE = INTEGER_LIMITS["seed"]
 
 
 def _seed(name):
     def f(text):
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        v = _int(name, text)
         if not SEED_RANGE[0] <= v <= SEED_RANGE[1]:
             raise argparse.ArgumentTypeError(f"{name} must be in [0, 2**32), got {v}")
         return v
@@ -491,7 +493,7 @@ def cmd_experiment(args) -> int:
         exp = with_grid_overrides(get_experiment(args.name, args.quick), dict(args.grid_set))
     except ValueError as exc:
         raise ValueError(f"--grid-set: {exc}") from None
-    _check_last_seed(args.seed, args.repeats or getattr(exp, "repeats", 1))
+    _check_last_seed(args.seed, args.repeats or exp.repeats)
     out = args.out or default_report_dir(args.name, args.quick)
     check_report_dir(out, args.name, args.quick)
     if args.data is None:   # where the generated dataset goes, checked before anything runs

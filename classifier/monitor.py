@@ -38,7 +38,6 @@ import hashlib
 import io
 import json
 import math
-import os
 import signal
 import threading
 from dataclasses import dataclass, field
@@ -168,8 +167,9 @@ def _same(a, b) -> bool:
 
 def _given_path(path, option: str) -> Path:
     """`path` as a Path, refused when empty (``Path('')`` is ``.``, a folder the user never named)."""
-    if not str(path).strip():
-        raise MonitorError(f"{option} must be a path, got {str(path)!r}")
+    from cosim.outpaths import refuse_empty_path
+
+    refuse_empty_path(path, option, MonitorError)
     return Path(path)
 
 

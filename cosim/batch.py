@@ -46,7 +46,6 @@ import hashlib
 import importlib
 import io
 import itertools
-import json
 import logging
 import math
 import os
@@ -70,7 +69,7 @@ from cosim import scatter as _scatter
 from cosim import sensors
 from cosim.fmus import fmu_parameter_names
 from cosim.scenario import Scenario
-from cosim.limits import LIMITS, range_text, shown_number, within_limits
+from cosim.limits import INTEGER_LIMITS, LIMITS, range_text, shown_number, within_limits
 
 logger = logging.getLogger(__name__)
 
@@ -85,11 +84,6 @@ GEAR_PARAMETER_KEYS = tuple(ds.SPECIMEN_PARAMS)
 pinion_specimen, gear_specimen, mounting. `mounting` also draws the encoders' mounting errors."""
 SPECIMEN_KEYS = ("pinion_specimen", "gear_specimen", "mounting")
 """Keys a ``[[specimens]]`` entry may give for its fault (which physical gears carry it)."""
-INTEGER_LIMITS: dict[str, tuple[int, int]] = {"seed": (0, 2**32 - 1), "accuracy_grade": (0, 12),
-                                              # GearPair's Integer parameters are FMI int32: a larger
-                                              # number would reach the FMU negative
-                                              "pinion_specimen": (0, 2**31 - 1),
-                                              "gear_specimen": (0, 2**31 - 1), "mounting": (0, 2**31 - 1)}
 OPTION_KEYS = ("settle_s", "step_s", "encoder_ppr", "assembly_runout_um", "encoder_errors", "drive_ripple",
                "run_scatter")
 """Keys of the grid's [options] table (one value for every scenario)."""
@@ -216,13 +210,9 @@ def _check_fault(fault: str, preset: str, where: str, problems: list[str]) -> No
         if word not in ds.FAULT_CLASSES:
             problems.append(f"{where} must start with one of {', '.join(ds.FAULT_CLASSES)}, got {fault!r}")
         return
-    from cosim.limits import fault_json_number_problem
+    from cosim.limits import fault_number_problem
 
-    try:
-        obj = json.loads(fault) if isinstance(fault, str) and fault.lstrip().startswith("{") else fault
-    except ValueError:     # not JSON: parse_fault says so
-        obj = None
-    why = fault_json_number_problem(obj, where)
+    why = fault_number_problem(fault, where)
     if why:
         problems.append(why)
         return

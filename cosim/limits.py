@@ -35,6 +35,13 @@ LIMITS: dict[str, tuple[float, float, bool, bool, str]] = {
     "tip_relief_length_mm": (0.0, 500.0, True, True, "mm"),  # and at most the preset's active path
 }
 
+#: the grid's integer keys and their ranges (both ends inclusive); the training seeds of gear-classify too
+INTEGER_LIMITS: dict[str, tuple[int, int]] = {"seed": (0, 2**32 - 1), "accuracy_grade": (0, 12),
+                                              # GearPair's Integer parameters are FMI int32: a larger
+                                              # number would reach the FMU negative
+                                              "pinion_specimen": (0, 2**31 - 1),
+                                              "gear_specimen": (0, 2**31 - 1), "mounting": (0, 2**31 - 1)}
+
 #: why a range of :data:`LIMITS` is what it is, where the bound is physics rather than a guard against typos
 LIMIT_REASONS: dict[str, str] = {"step_s": RIG_STEP_LIMIT_REASON}
 
@@ -115,22 +122,33 @@ def fault_json_number_problem(obj, where: str = "fault JSON") -> str | None:
     return walk(obj["faults"], "faults")
 
 
+def fault_number_problem(fault, where: str) -> str | None:
+    """`fault_json_number_problem` of a fault given as JSON text (``{"faults": ...}``) or as the object
+    itself; None for a fault word (``crack:50``) or text that is no JSON (`parse_fault` judges those)."""
+    if isinstance(fault, str):
+        if not fault.lstrip().startswith("{"):
+            return None
+        try:
+            fault = json.loads(fault)
+        except ValueError:
+            return None
+    return fault_json_number_problem(fault, where)
+
+
 def fault_problem(fault: str, preset: str, name: str) -> str | None:
     """Why `fault` (the fault text or JSON) cannot be built on `preset` (None if it can), named `name`
     (a CLI's option): `gearte_physics.faults.parse_fault`'s message, which names its own terms (the crack
     level, the tooth), told as the option's."""
     from gearte_physics.faults import parse_fault
 
-    if isinstance(fault, str) and fault.lstrip().startswith("{"):
-        try:
-            why = fault_json_number_problem(json.loads(fault), name)
-        except ValueError:      # not JSON: parse_fault says so
-            why = None
-        if why:
-            return why
+    from cosim.outpaths import told_as_option
+
+    why = fault_number_problem(fault, name)
+    if why:
+        return why
     try:
         parse_fault(fault, preset=preset)
     except ValueError as exc:
         msg = str(exc)
-        return name + msg[len("fault"):] if msg.startswith("fault ") else f"{name} {fault!r}: {msg}"
+        return told_as_option(msg, {"fault": name}) if msg.startswith("fault ") else f"{name} {fault!r}: {msg}"
     return None

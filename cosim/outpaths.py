@@ -26,9 +26,11 @@ def nearest_existing(path: Path) -> Path:
     return p
 
 
-def _refuse_empty(path: str | os.PathLike, option: str) -> None:
+def refuse_empty_path(path: str | os.PathLike, option: str, error: type[ValueError] = ValueError) -> None:
+    """Refuse an empty or blank `path` naming `option` (``Path("")`` is the current folder, one the user
+    never named: ``--out "$UNSET"`` would write into it); `error` is the ValueError class raised."""
     if not str(os.fspath(path)).strip():
-        raise ValueError(f"{option} must be a path, got {os.fspath(path)!r}")
+        raise error(f"{option} must be a path, got {os.fspath(path)!r}")
 
 
 def not_empty_message(option: str, path: str | os.PathLike, rerun: str | None = None) -> str:
@@ -48,7 +50,7 @@ def check_output_dir(path: str | os.PathLike, option: str, _for: str | os.PathLi
     ``rerun = (what, holds)`` and ``holds(folder)`` is true: the folder holds `what` (e.g. "an
     earlier run of experiment table6"), which a rerun of the same command resumes or brings up to
     date (the documented way to remake a results page)."""
-    _refuse_empty(path, option)
+    refuse_empty_path(path, option)
     p = Path(path)
     shown = f"{option} {_for if _for is not None else p}"
     if p.is_symlink() and not p.exists():   # Path.exists follows it: the folder would be made in its place
@@ -72,7 +74,7 @@ def check_output_file(path: str | os.PathLike, option: str, create_parent: bool 
     """A file whose folder exists (or, with `create_parent`, can be created) and is writable; the
     file itself is not a folder. An empty path is refused, and one that names a folder by its form
     (``out/``, ``out/.``: `Path` drops the slash, and the file would be written as ``out``)."""
-    _refuse_empty(path, option)
+    refuse_empty_path(path, option)
     if os.path.basename(os.fspath(path)) in ("", ".", ".."):
         raise ValueError(f"{option} {os.fspath(path)!r} names a folder (it ends in a path separator or a dot), "
                          f"not a file")

@@ -22,8 +22,8 @@ from typing import Sequence
 import numpy as np
 
 from cosim import master as _master
-from cosim.limits import range_text
-from cosim.ssp import RIG_RESIDUAL_DRAG_NM, RIG_STEP_RANGE_S, SSP_NAME, Value, default_rig_parameters, extract_ssp
+from cosim.limits import range_text, within_limits
+from cosim.ssp import RIG_RESIDUAL_DRAG_NM, SSP_NAME, Value, default_rig_parameters, extract_ssp
 
 
 #: the GearPair outputs recorded by default (the contract's names), at the communication rate
@@ -154,8 +154,7 @@ def simulate_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float =
     """
     for name, value, ok, rule in (("duration_s", duration_s, duration_s > 0, "> 0"),
                                   ("settle_s", settle_s, settle_s >= 0, ">= 0"),
-                                  ("step_s", step_s, RIG_STEP_RANGE_S[0] <= step_s <= RIG_STEP_RANGE_S[1],
-                                   range_text("step_s"))):
+                                  ("step_s", step_s, within_limits("step_s", step_s), range_text("step_s"))):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
             raise ValueError(f"{name} must be {rule}, got {value}")
     if int(round(duration_s / step_s)) < 1:

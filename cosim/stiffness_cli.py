@@ -53,11 +53,11 @@ def _faults(args, preset):
     from gearte_physics.faults import parse_fault
 
     from cosim.limits import fault_problem
+    from cosim.outpaths import refuse_empty_path
 
     if args.fault_file is not None:
+        refuse_empty_path(args.fault_file, "--fault-file")
         shown = repr(args.fault_file)
-        if not args.fault_file.strip():
-            raise ValueError(f"--fault-file must be a path, got {shown}")
         try:
             obj = json.loads(Path(args.fault_file).read_text(encoding="utf-8"))
         except OSError as exc:
