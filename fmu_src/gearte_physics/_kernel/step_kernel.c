@@ -349,45 +349,53 @@ static double dot(const double *a, const double *z, int64_t n)
 }
 
 /* The matrix-vector products (matvec_rows, interp_apply, pair_matvec) sum each row in the order of
- * dot(): s = 0, s += m[b] z[b] for b = 0, 1, ..., every product rounded before its addition (no fused
- * multiply-add: -ffp-contract=off, and the vector forms below multiply and add separately). Several
- * rows' sums run side by side, one row per SIMD lane: a lane does exactly the scalar operations of its
- * row, so every form gives the same bits as the plain C (which is the fallback off x86). The AVX forms
- * (four rows per ymm) are chosen at run time (have_avx); the SSE2 ones are baseline on x86-64. */
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__)) && defined(__SSE2__)
-#define GK_X86_SIMD 1
+ * dot(): s = 0, then s += m[b] z[b] for b = 0, 1, ..., every product rounded before its addition (no
+ * fused multiply-add: -ffp-contract=off, and pair_matvec's SSE2 form multiplies and adds separately).
+ * Several rows' sums run side by side for the overlap; each is the scalar sum of its row, bit for bit.
+ *
+ * The tables' matrices (37 x 37 with the housing chain: 11 kB each) mostly come from memory, not from
+ * the cache, so matvec_rows and interp_apply ask for the rows a block ahead (prefetch_rows) and keep
+ * their blocks narrow (8 and 4 rows: few streams for the hardware prefetcher); wider SIMD blocks read
+ * more rows at once and are slower there. The Taylor series' A is the kernel's own (interpolated once,
+ * multiplied up to 16 times, in the cache): it is laid out in row pairs so that two rows' sums share
+ * one SSE2 register with no shuffle (pair_layout_interp, pair_matvec; plain C off x86). */
+#if defined(__GNUC__) && defined(__SSE2__)
+#define GK_SSE2 1
 #include <emmintrin.h>
-#include <immintrin.h>
 #else
-#define GK_X86_SIMD 0
+#define GK_SSE2 0
 #endif
 
-#ifndef XP_PF_AHEAD
-#define XP_PF_AHEAD 8
-#endif
-/* ask for the rows [from, to) of an n-column matrix M (clipped to its rows) ahead of their use */
+#define PREFETCH_AHEAD 8   /* rows a block ahead asked for in matvec_rows and interp_apply */
+
+/* ask the cache for rows [from, to) of a matrix of `rows` rows and n columns (clipped to its rows) */
 static void prefetch_rows(const double *M, int64_t from, int64_t to, int64_t rows, int64_t n)
 {
-#ifdef XP_PF
+#if defined(__GNUC__)
     if (to > rows)
         to = rows;
     if (from >= to)
         return;
     const char *c = (const char *)(M + from * n), *e = (const char *)(M + to * n);
-    for (; c < e; c += 64)
+    for (; c < e; c += 64)   /* (one per 64-byte cache line) */
         __builtin_prefetch(c, 0, 3);
 #else
-    (void)M; (void)from; (void)to; (void)rows; (void)n;
+    (void)M;
+    (void)from;
+    (void)to;
+    (void)rows;
+    (void)n;
 #endif
 }
 
-/* the plain forms: eight rows at a time so that their independent sums overlap */
-static void matvec_rows_c(const double *P, const double *z, double *y, int64_t rows, int64_t n)
+/* y[a] = sum_b P[a][b] z[b] for a < rows, each sum in the order of dot() (b = 0, 1, ...); eight rows
+ * at a time so that their independent sums overlap (the values are those of dot) */
+static void matvec_rows(const double *P, const double *z, double *y, int64_t rows, int64_t n)
 {
     int64_t a = 0;
-    prefetch_rows(P, 0, XP_PF_AHEAD, rows, n);
+    prefetch_rows(P, 0, PREFETCH_AHEAD, rows, n);
     for (; a + 8 <= rows; a += 8) {
-        prefetch_rows(P, a + XP_PF_AHEAD, a + XP_PF_AHEAD + 8, rows, n);
+        prefetch_rows(P, a + PREFETCH_AHEAD, a + PREFETCH_AHEAD + 8, rows, n);
         const double *p = P + a * n;
         double s[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
         for (int64_t b = 0; b < n; b++) {
@@ -423,168 +431,12 @@ static void matvec_rows_c(const double *P, const double *z, double *y, int64_t r
         y[a] = dot(P + a * n, z, n);
 }
 
-static void interp_apply_c(const double *P, const double *D, double w, const double *z, double *y, int64_t n)
-{
-    int64_t a = 0;
-    prefetch_rows(P, 0, XP_PF_AHEAD, n, n);
-    prefetch_rows(D, 0, XP_PF_AHEAD, n, n);
-    for (; a + 4 <= n; a += 4) {
-        prefetch_rows(P, a + XP_PF_AHEAD, a + XP_PF_AHEAD + 4, n, n);
-        prefetch_rows(D, a + XP_PF_AHEAD, a + XP_PF_AHEAD + 4, n, n);
-        const double *p0 = P + a * n, *p1 = p0 + n, *p2 = p1 + n, *p3 = p2 + n;
-        const double *d0 = D + a * n, *d1 = d0 + n, *d2 = d1 + n, *d3 = d2 + n;
-        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
-        for (int64_t b = 0; b < n; b++) {
-            double zb = z[b];
-            s0 += (p0[b] + w * d0[b]) * zb;
-            s1 += (p1[b] + w * d1[b]) * zb;
-            s2 += (p2[b] + w * d2[b]) * zb;
-            s3 += (p3[b] + w * d3[b]) * zb;
-        }
-        y[a] = s0;
-        y[a + 1] = s1;
-        y[a + 2] = s2;
-        y[a + 3] = s3;
-    }
-    for (; a < n; a++) {
-        const double *p = P + a * n, *d = D + a * n;
-        double s = 0.0;
-        for (int64_t b = 0; b < n; b++)
-            s += (p[b] + w * d[b]) * z[b];
-        y[a] = s;
-    }
-}
-
-#if GK_X86_SIMD
-/* 1 where the processor and the operating system run AVX (gcc's check includes XGETBV) */
-static int have_avx(void)
-{
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx") != 0;
-}
-
-/* the two 128-bit halves lo (lanes 0, 1) and hi (lanes 2, 3), each two consecutive doubles */
-#define GK_LOAD2X2(hi, lo) _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(lo)), _mm_loadu_pd(hi), 1)
-
-/* Rows a .. a + 4 nq - 1 of y = M z in nq quads plus nr (< 4) rows in scalar sums, one pass over the
- * columns. M's element (r, b) is P[r][b] (D == NULL) or P[r][b] + w D[r][b] (interp_apply). A quad's
- * rows r0..r3: the products of columns b, b + 1 of rows (r0, r2) in one ymm, of (r1, r3) in another,
- * (z[b], z[b + 1]) in both halves; the in-lane unpacks then give (r0, r1, r2, r3) at column b and at
- * b + 1, added in that order. */
-__attribute__((target("avx"), always_inline)) static inline void
-quads_avx(const double *P, const double *D, double w, const double *z, double *y, int64_t a, int64_t n,
-          const int nq, const int nr)
-{
-    __m256d acc[4], ww = _mm256_set1_pd(w);
-    double s[3] = {0.0, 0.0, 0.0};
-    for (int q = 0; q < nq; q++)
-        acc[q] = _mm256_setzero_pd();
-    const double *p = P + a * n, *d = D == NULL ? NULL : D + a * n, *pr = p + 4 * nq * n;
-    const double *dr = d == NULL ? NULL : d + 4 * nq * n;
-    int64_t b = 0;
-    for (; b + 2 <= n; b += 2) {
-        __m256d zz = _mm256_broadcast_pd((const __m128d *)(const void *)(z + b));
-        for (int q = 0; q < nq; q++) {
-            const double *r0 = p + 4 * q * n + b;
-            __m256d u = GK_LOAD2X2(r0 + 2 * n, r0), v = GK_LOAD2X2(r0 + 3 * n, r0 + n);
-            if (d != NULL) {
-                const double *e0 = d + 4 * q * n + b;
-                u = _mm256_add_pd(u, _mm256_mul_pd(ww, GK_LOAD2X2(e0 + 2 * n, e0)));
-                v = _mm256_add_pd(v, _mm256_mul_pd(ww, GK_LOAD2X2(e0 + 3 * n, e0 + n)));
-            }
-            u = _mm256_mul_pd(u, zz);
-            v = _mm256_mul_pd(v, zz);
-            acc[q] = _mm256_add_pd(acc[q], _mm256_unpacklo_pd(u, v));
-            acc[q] = _mm256_add_pd(acc[q], _mm256_unpackhi_pd(u, v));
-        }
-        for (int k = 0; k < nr; k++) {
-            const double *r = pr + k * n + b;
-            if (d != NULL) {
-                const double *e = dr + k * n + b;
-                s[k] += (r[0] + w * e[0]) * z[b];
-                s[k] += (r[1] + w * e[1]) * z[b + 1];
-            } else {
-                s[k] += r[0] * z[b];
-                s[k] += r[1] * z[b + 1];
-            }
-        }
-    }
-    if (b < n) {
-        __m256d zb = _mm256_set1_pd(z[b]);
-        for (int q = 0; q < nq; q++) {
-            const double *r0 = p + 4 * q * n + b;
-            __m256d m = _mm256_set_pd(r0[3 * n], r0[2 * n], r0[n], r0[0]);
-            if (d != NULL) {
-                const double *e0 = d + 4 * q * n + b;
-                m = _mm256_add_pd(m, _mm256_mul_pd(ww, _mm256_set_pd(e0[3 * n], e0[2 * n], e0[n], e0[0])));
-            }
-            acc[q] = _mm256_add_pd(acc[q], _mm256_mul_pd(m, zb));
-        }
-        for (int k = 0; k < nr; k++)
-            s[k] += (d != NULL ? pr[k * n + b] + w * dr[k * n + b] : pr[k * n + b]) * z[b];
-    }
-    for (int q = 0; q < nq; q++)
-        _mm256_storeu_pd(y + a + 4 * q, acc[q]);
-    for (int k = 0; k < nr; k++)
-        y[a + 4 * nq + k] = s[k];
-}
-
-/* rows blocks of 16 while at least 20 are left, then the rest in one pass (quads and up to 3 rows) */
-#define GK_QUADS(nq, nr) quads_avx(P, D, w, z, y, a, n, nq, nr)
-__attribute__((target("avx"))) static void rows_avx(const double *P, const double *D, double w, const double *z,
-                                                    double *y, int64_t rows, int64_t n)
-{
-    int64_t a = 0;
-    for (; rows - a >= 20; a += 16)
-        GK_QUADS(4, 0);
-    switch (rows - a) {
-    case 1: GK_QUADS(0, 1); break;
-    case 2: GK_QUADS(0, 2); break;
-    case 3: GK_QUADS(0, 3); break;
-    case 4: GK_QUADS(1, 0); break;
-    case 5: GK_QUADS(1, 1); break;
-    case 6: GK_QUADS(1, 2); break;
-    case 7: GK_QUADS(1, 3); break;
-    case 8: GK_QUADS(2, 0); break;
-    case 9: GK_QUADS(2, 1); break;
-    case 10: GK_QUADS(2, 2); break;
-    case 11: GK_QUADS(2, 3); break;
-    case 12: GK_QUADS(3, 0); break;
-    case 13: GK_QUADS(3, 1); break;
-    case 14: GK_QUADS(3, 2); break;
-    case 15: GK_QUADS(3, 3); break;
-    case 16: GK_QUADS(4, 0); break;
-    case 17: GK_QUADS(4, 1); break;
-    case 18: GK_QUADS(4, 2); break;
-    case 19: GK_QUADS(4, 3); break;
-    default: break;
-    }
-}
-#undef GK_QUADS
-#endif
-
-/* y[a] = sum_b P[a][b] z[b] for a < rows, each sum in the order of dot() (b = 0, 1, ...) */
-static void matvec_rows(const double *P, const double *z, double *y, int64_t rows, int64_t n)
-{
-#if GK_X86_SIMD && !defined(XP_NO_AVX_MV)
-    if (have_avx()) {
-        rows_avx(P, NULL, 0.0, z, y, rows, n);
-        return;
-    }
-#endif
-    matvec_rows_c(P, z, y, rows, n);
-}
-
-/* The Taylor series' matrix A (n x n) in row pairs: pair q's column b at A2[(q n + b) 2 + {0, 1}] (rows
- * 2q, 2q + 1), an odd last row after the pairs as a plain row; A = A0 + w (A1 - A0) elementwise. */
+/* A = A0 + w (A1 - A0) elementwise (n x n), written in row pairs: rows 2q, 2q + 1 at column b are
+ * A2[2 q n + 2 b] and A2[2 q n + 2 b + 1]; an odd last row follows the pairs as a plain row */
 static void pair_layout_interp(const double *A0, const double *A1, double w, double *A2, int64_t n)
 {
     int64_t np = n / 2;
     for (int64_t q = 0; q < np; q++) {
-#ifdef XP_PF_PAIR
-        prefetch_rows(A0, 2 * q + XP_PF_PAIR, 2 * q + XP_PF_PAIR + 2, n, n);
-        prefetch_rows(A1, 2 * q + XP_PF_PAIR, 2 * q + XP_PF_PAIR + 2, n, n);
-#endif
         const double *a0 = A0 + 2 * q * n, *a1 = A1 + 2 * q * n;
         double *t = A2 + 2 * q * n;
         for (int64_t b = 0; b < n; b++) {
@@ -596,8 +448,9 @@ static void pair_layout_interp(const double *A0, const double *A1, double w, dou
         A2[b] = A0[b] + w * (A1[b] - A0[b]);
 }
 
-#if GK_X86_SIMD
-/* pairs q0 .. q0 + np - 1 of y = A z from the pair layout, and the odd last row if odd */
+#if GK_SSE2
+/* y = A z for the row pairs q0 .. q0 + np - 1 (two rows' sums per register), and for the odd last row
+ * as well if `odd` (a scalar sum in the same pass) */
 __attribute__((always_inline)) static inline void pairs_sse2(const double *A2, const double *z, double *y, int64_t q0,
                                                               int64_t n, const int np, const int odd)
 {
@@ -618,6 +471,24 @@ __attribute__((always_inline)) static inline void pairs_sse2(const double *A2, c
     if (odd)
         y[n - 1] = s;
 }
+
+/* pairs_sse2 for np = 0 .. 8 pairs (a compile-time count each: the sums stay in registers) */
+static void pairs_block(const double *A2, const double *z, double *y, int64_t q0, int64_t n, int64_t np, int odd)
+{
+#define GK_PAIRS(k) (odd ? pairs_sse2(A2, z, y, q0, n, k, 1) : pairs_sse2(A2, z, y, q0, n, k, 0))
+    switch (np) {
+    case 0: if (odd) pairs_sse2(A2, z, y, q0, n, 0, 1); break;
+    case 1: GK_PAIRS(1); break;
+    case 2: GK_PAIRS(2); break;
+    case 3: GK_PAIRS(3); break;
+    case 4: GK_PAIRS(4); break;
+    case 5: GK_PAIRS(5); break;
+    case 6: GK_PAIRS(6); break;
+    case 7: GK_PAIRS(7); break;
+    default: GK_PAIRS(8); break;
+    }
+#undef GK_PAIRS
+}
 #endif
 
 /* y = A z, A in pair_layout_interp's layout, each sum in the order of dot() */
@@ -625,30 +496,17 @@ static void pair_matvec(const double *A2, const double *z, double *y, int64_t n)
 {
     int64_t np = n / 2, q = 0;
     int odd = (int)(n & 1);
-#if GK_X86_SIMD
-    /* blocks of 8 pairs while more than 12 are left, then the rest in two halves or one pass */
+#if GK_SSE2
+    /* blocks of 8 pairs while more than 12 are left, the rest in two passes (9-12) or one (<= 8; with
+     * the odd row): n = 37 is 8 + 5 + 5 pairs and the last row */
     for (; np - q > 12; q += 8)
-        pairs_sse2(A2, z, y, q, n, 8, 0);
+        pairs_block(A2, z, y, q, n, 8, 0);
     if (np - q > 8) {
         int64_t h = (np - q) / 2;
-        switch (h) {
-        case 4: pairs_sse2(A2, z, y, q, n, 4, 0); break;
-        case 5: pairs_sse2(A2, z, y, q, n, 5, 0); break;
-        default: pairs_sse2(A2, z, y, q, n, 6, 0); break;
-        }
+        pairs_block(A2, z, y, q, n, h, 0);
         q += h;
     }
-    switch (np - q) {
-    case 0: if (odd) pairs_sse2(A2, z, y, q, n, 0, 1); break;
-    case 1: if (odd) pairs_sse2(A2, z, y, q, n, 1, 1); else pairs_sse2(A2, z, y, q, n, 1, 0); break;
-    case 2: if (odd) pairs_sse2(A2, z, y, q, n, 2, 1); else pairs_sse2(A2, z, y, q, n, 2, 0); break;
-    case 3: if (odd) pairs_sse2(A2, z, y, q, n, 3, 1); else pairs_sse2(A2, z, y, q, n, 3, 0); break;
-    case 4: if (odd) pairs_sse2(A2, z, y, q, n, 4, 1); else pairs_sse2(A2, z, y, q, n, 4, 0); break;
-    case 5: if (odd) pairs_sse2(A2, z, y, q, n, 5, 1); else pairs_sse2(A2, z, y, q, n, 5, 0); break;
-    case 6: if (odd) pairs_sse2(A2, z, y, q, n, 6, 1); else pairs_sse2(A2, z, y, q, n, 6, 0); break;
-    case 7: if (odd) pairs_sse2(A2, z, y, q, n, 7, 1); else pairs_sse2(A2, z, y, q, n, 7, 0); break;
-    default: if (odd) pairs_sse2(A2, z, y, q, n, 8, 1); else pairs_sse2(A2, z, y, q, n, 8, 0); break;
-    }
+    pairs_block(A2, z, y, q, n, np - q, odd);
 #else
     for (; q < np; q++) {
         const double *t = A2 + 2 * q * n;
@@ -816,16 +674,38 @@ static int contact_ok(const gk_model *M, const double *S, int64_t g, int64_t con
     return 1;
 }
 
-/* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z), each sum in the order of dot() */
+/* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z), each sum in the order
+ * of dot(), the rows a block ahead asked for (the matrices come from the tables in memory) */
 static void interp_apply(const double *P, const double *D, double w, const double *z, double *y, int64_t n)
 {
-#if GK_X86_SIMD && !defined(XP_NO_AVX_IA)
-    if (have_avx()) {
-        rows_avx(P, D, w, z, y, n, n);
-        return;
+    int64_t a = 0;
+    prefetch_rows(P, 0, PREFETCH_AHEAD, n, n);
+    prefetch_rows(D, 0, PREFETCH_AHEAD, n, n);
+    for (; a + 4 <= n; a += 4) {
+        prefetch_rows(P, a + PREFETCH_AHEAD, a + PREFETCH_AHEAD + 4, n, n);
+        prefetch_rows(D, a + PREFETCH_AHEAD, a + PREFETCH_AHEAD + 4, n, n);
+        const double *p0 = P + a * n, *p1 = p0 + n, *p2 = p1 + n, *p3 = p2 + n;
+        const double *d0 = D + a * n, *d1 = d0 + n, *d2 = d1 + n, *d3 = d2 + n;
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (int64_t b = 0; b < n; b++) {
+            double zb = z[b];
+            s0 += (p0[b] + w * d0[b]) * zb;
+            s1 += (p1[b] + w * d1[b]) * zb;
+            s2 += (p2[b] + w * d2[b]) * zb;
+            s3 += (p3[b] + w * d3[b]) * zb;
+        }
+        y[a] = s0;
+        y[a + 1] = s1;
+        y[a + 2] = s2;
+        y[a + 3] = s3;
     }
-#endif
-    interp_apply_c(P, D, w, z, y, n);
+    for (; a < n; a++) {
+        const double *p = P + a * n, *d = D + a * n;
+        double s = 0.0;
+        for (int64_t b = 0; b < n; b++)
+            s += (p[b] + w * d[b]) * z[b];
+        y[a] = s;
+    }
 }
 
 /* Stepper._near_gap */
@@ -1022,12 +902,7 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
         expm_apply(c, A, r, z, out);
         return;
     }
-#ifdef XP_NO_PAIR
-    for (int64_t q = 0; q < n * n; q++)
-        A[q] = A0[q] + w * (A1[q] - A0[q]);
-#else
     pair_layout_interp(A0, A1, w, A, n);   /* (A in row pairs for pair_matvec) */
-#endif
     int order = 1;
     double err = x * x / 2.0;
     while (err > TAYLOR_TOL && order < 16) {
@@ -1037,11 +912,7 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
     vcopy(t, z, n);
     vcopy(out, z, n);
     for (int k = 1; k <= order; k++) {
-#ifdef XP_NO_PAIR
-        matvec_rows(A, t, u, n, n);
-#else
         pair_matvec(A, t, u, n);
-#endif
         double f = r / k;
         for (int64_t a = 0; a < n; a++) {
             t[a] = u[a] * f;
@@ -1827,16 +1698,6 @@ static int64_t step(const gk_model *M, const gk_tables *const *reg, double *z, d
                 S[GK_S_LV] = (double)lv;
                 return GK_RETRY;
             }
-#ifdef XP_PF_NODE2
-            {
-                int64_t i2 = index_of(c0 + dc * 0.8333333333333334, -off - n_nodes - 1, mmax - 1);
-                int64_t node2 = off + i2 < 0 ? off + i2 + n_nodes : off + i2;
-                if (node2 >= 0 && node2 != node) {
-                    prefetch_rows(Phh + node2 * n * n, 0, XP_PF_NODE2, n, n);
-                    prefetch_rows(Dhh + node2 * n * n, 0, XP_PF_NODE2, n, n);
-                }
-            }
-#endif
             interp_apply(Phh + node * n * n, Dhh + node * n * n, c - (double)i, z, zm, n);
             c = c0 + dc * 0.8333333333333334;
             i = index_of(c, -off - n_nodes - 1, mmax - 1);
