@@ -63,7 +63,7 @@ DEFAULT_ASSEMBLY_RUNOUT_UM = 0.0
 DEFAULT_DRIVE_RIPPLE = True
 """Servo and brake torque ripple on (their physics modules' defaults); false: an ideal drive and load."""
 DEFAULT_ENCODER_ERRORS = True
-"""Encoder mounting errors (disc eccentricity, coupling misalignment) drawn from `mounting` (issue 9)."""
+"""Encoder mounting errors (disc eccentricity, coupling misalignment) drawn from `mounting`."""
 DEFAULT_RUN_SCATTER = True
 """Run-to-run scatter on (`cosim.scatter.RunScatter.rig`, drawn from the seed); false: none, the
 results before it existed."""
@@ -125,8 +125,8 @@ UNITS: dict[str, str] = {**{c: u for c, u in RIG_CHANNELS.values()}, **SENSOR_CH
 """Unit of every channel a scenario file may hold."""
 ENCODER_CHANNELS = ("encoder_in_counts", "encoder_out_counts", "te_count_rad", "te_timed_rad")
 """The encoders' channels (`cosim.sensors.encoders`), on the `time_s` time base: counts, the paper's
-count TE and the time-interval TE, both TE = theta_in Z1/Z2 - theta_out (before issue 9 the TE
-channels were `te_encoder_rad` / `te_encoder_timed_rad`, with the opposite sign)."""
+count TE and the time-interval TE, both TE = theta_in Z1/Z2 - theta_out (datasets of earlier versions
+had the TE channels `te_encoder_rad` / `te_encoder_timed_rad`, with the opposite sign)."""
 ACCEL_CHANNELS = ("accel_time_s", "accel_V", "accel_m_per_s2")
 """Channels on the accelerometer's time base (`accel_fs_hz`); all others are on `time_s` (`fs_hz`)."""
 
@@ -373,6 +373,46 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
             os.unlink(tmp)
         raise
     _fsync_dir(path.parent)
+
+
+
+def write_new_folder(out: str | os.PathLike, files: dict[str, bytes], option: str = "--out", *,
+                     before_rename=None, error: type[ValueError] = ValueError) -> Path:
+    """Write `files` ({file name: bytes}) as the folder `out`, all or nothing, never over another result:
+    into a temporary folder beside it (``.<name>.tmp-<random>``), renamed into place only while `out` is
+    still absent or empty. When another process filled `out` meanwhile (or put a file there), `error`
+    (a ValueError) names `option` and the temporary folder is removed: nothing is written.
+    `before_rename` (no arguments) runs just before the rename (a Ctrl-C checkpoint)."""
+    import errno
+    import shutil
+
+    from cosim.outpaths import not_empty_message
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}{TMP_MARK}", dir=out.absolute().parent))
+    try:
+        for name, data in files.items():
+            atomic_write_bytes(tmp / name, data)
+        os.chmod(tmp, 0o777 & ~_umask())
+        if before_rename is not None:
+            before_rename()
+        try:
+            if out.is_dir() and not out.is_symlink():
+                out.rmdir()                  # empty (else ENOTEMPTY: filled meanwhile)
+            os.replace(tmp, out)
+        except OSError as exc:
+            meanwhile = "; it was filled while this command ran, and nothing was written"
+            if exc.errno in (errno.ENOTEMPTY, errno.EEXIST):
+                raise error(not_empty_message(option, out) + meanwhile) from None
+            if exc.errno == errno.ENOTDIR:
+                raise error(f"{option} {str(out)!r} exists and is not a folder{meanwhile}") from None
+            raise
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    _fsync_dir(out.absolute().parent)
+    return out
 
 
 def remove_stale_tmp(folder: str | os.PathLike) -> list[Path]:

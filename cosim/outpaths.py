@@ -5,6 +5,7 @@ how the CLIs print an error and choose their exit status."""
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import sys
@@ -91,6 +92,14 @@ def check_output_file(path: str | os.PathLike, option: str, create_parent: bool 
 LOGGED_PACKAGES = ("cosim", "classifier", "gearte_build", "gearte_demo")
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A command's parser whose usage errors are one line on stderr, exit 2, as every other refusal (the
+    usage is one ``--help`` away); its subcommands' parsers are of this class too (argparse's default)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 class _CliFormatter(logging.Formatter):
     def __init__(self, prog: str):
         super().__init__()
@@ -140,6 +149,13 @@ def one_line(exc: BaseException) -> str:
     if len(lines) > 1 and lines[0].endswith(":"):
         return lines[0] + " " + "; ".join(lines[1:])
     return "; ".join(lines) or type(exc).__name__
+
+
+def told_as_option(message: str, names: dict[str, str]) -> str:
+    """`message` with its first word, a parameter's name (``"lr must be > 0, got -1"``), told as the
+    option `names` maps it to (``{"lr": "--lr"}``: ``"--lr must be > 0, got -1"``); unchanged otherwise."""
+    key = message.split(" ", 1)[0]
+    return names[key] + message[len(key):] if key in names else message
 
 
 #: the optional packages a command may need, with the extra of pyproject.toml that installs them

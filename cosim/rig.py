@@ -22,13 +22,14 @@ from typing import Sequence
 import numpy as np
 
 from cosim import master as _master
+from cosim.limits import range_text
 from cosim.ssp import RIG_RESIDUAL_DRAG_NM, RIG_STEP_RANGE_S, SSP_NAME, Value, default_rig_parameters, extract_ssp
 
 
 #: the GearPair outputs recorded by default (the contract's names), at the communication rate
 GEAR_OUTPUTS = ("omega_in", "omega_out", "theta_in", "theta_out", "TE", "DTE", "TE_angle",
                 "x_p", "y_p", "x_g", "y_g", "ax_p", "ay_p", "ax_g", "ay_g", "k_mesh", "F_mesh")
-#: GearPair outputs recorded by default when the FMU has them (the issue-8/9 GearPair: housing
+#: GearPair outputs recorded by default when the FMU has them (the current GearPair: housing
 #: accelerometer, contact state, body angles, bearing forces; docs/fmu.md)
 OPTIONAL_GEAR_OUTPUTS = ("a_housing", "contact", "theta_p", "theta_g", "omega_p", "omega_g",
                          "F_bx_p", "F_by_p", "F_bx_g", "F_by_g")
@@ -154,7 +155,7 @@ def simulate_rig(preset: str = "rig", fault: str = "healthy", speed_rpm: float =
     for name, value, ok, rule in (("duration_s", duration_s, duration_s > 0, "> 0"),
                                   ("settle_s", settle_s, settle_s >= 0, ">= 0"),
                                   ("step_s", step_s, RIG_STEP_RANGE_S[0] <= step_s <= RIG_STEP_RANGE_S[1],
-                                   f"in [{RIG_STEP_RANGE_S[0]:g}, {RIG_STEP_RANGE_S[1]:g}] s")):
+                                   range_text("step_s"))):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
             raise ValueError(f"{name} must be {rule}, got {value}")
     if int(round(duration_s / step_s)) < 1:

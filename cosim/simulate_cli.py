@@ -42,7 +42,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--load-nm", type=float, default=0.0, help="brake torque on the output shaft, N·m (default 0)")
     p.add_argument("--duration", type=float, default=1.0, help="recorded duration, s (default 1.0)")
     p.add_argument("--settle", type=float, default=0.2, help="settle time run first and dropped, s (default 0.2)")
-    p.add_argument("--step", type=float, default=1e-4, help="communication step, s, 1e-6 to 1e-3 (default 1e-4)")
+    from cosim.limits import range_text
+
+    p.add_argument("--step", type=float, default=1e-4,
+                   help=f"communication step {range_text('step_s')} (default 1e-4 s)")
     p.add_argument("--tip-relief-um", type=float, default=0.0,
                    help="tip relief amount of pinion and gear, µm (default 0: unmodified; physics: 'Tip relief')")
     p.add_argument("--tip-relief-length-mm", type=float, default=0.0,
@@ -76,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.outpaths import check_output_file
 
-    from cosim.batch import fault_problem, limit_problem, rig_limit_problem, run_length_problem
+    from cosim.batch import run_length_problem
+    from cosim.limits import fault_problem, limit_problem, rig_limit_problem
 
     from cosim.fmus import check_fmu_build
 
@@ -120,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
                                                 ).items() if k.startswith("tip_relief")}
     check_output_file(args.out, "--out", create_parent=True)
     check_output_file(units_sidecar_path(args.out), "--out (its units sidecar)", create_parent=True)
-    if args.plot:   # its place, its own file and its format, before the run
+    if args.plot is not None:   # its place, its own file and its format, before the run
         from cosim.plots import check_plot_path
 
         check_output_file(args.plot, "--plot", create_parent=True)
@@ -194,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
               f"±{range_m_per_s2:.1f} m/s² (±{sensors.DAQ_RANGE_V:g} V at "
               f"{1e3 * sensors.ACCEL_SENSITIVITY_V_PER_M_PER_S2:g} mV/(m/s²))")
 
-    if args.plot:
+    if args.plot is not None:
         from cosim import plots
 
         acc = sensors.accelerometer(out["ay_p"], fs_in_hz=1.0 / args.step)
