@@ -353,12 +353,13 @@ static double dot(const double *a, const double *z, int64_t n)
  * fused multiply-add: -ffp-contract=off, and pair_matvec's SSE2 form multiplies and adds separately).
  * Several rows' sums run side by side for the overlap; each is the scalar sum of its row, bit for bit.
  *
- * The tables' matrices (37 x 37 with the housing chain: 11 kB each) mostly come from memory, not from
- * the cache, so matvec_rows and interp_apply ask for the rows a block ahead (prefetch_rows) and keep
- * their blocks narrow (8 and 4 rows: few streams for the hardware prefetcher); wider SIMD blocks read
- * more rows at once and are slower there. The Taylor series' A is the kernel's own (interpolated once,
- * multiplied up to 16 times, in the cache): it is laid out in row pairs so that two rows' sums share
- * one SSE2 register with no shuffle (pair_layout_interp, pair_matvec; plain C off x86). */
+ * The tables' matrices (37 x 37 with the housing chain: 11 kB each; at grade 7 several configurations'
+ * tables, far more than the cache holds) mostly come from memory, so matvec_rows asks for the rows a
+ * block ahead (prefetch_rows), and matvec_rows and interp_apply keep their blocks narrow (8 and 4 rows:
+ * few streams for the hardware prefetcher; wider SIMD blocks read more rows at once and are slower
+ * there). The Taylor series' A is the kernel's own (interpolated once, multiplied up to 16 times, in
+ * the cache): it is laid out in row pairs so that two rows' sums share one SSE2 register with no
+ * shuffle (pair_layout_interp, pair_matvec; plain C where SSE2 is not there). */
 #if defined(__GNUC__) && defined(__SSE2__)
 #define GK_SSE2 1
 #include <emmintrin.h>
@@ -366,7 +367,7 @@ static double dot(const double *a, const double *z, int64_t n)
 #define GK_SSE2 0
 #endif
 
-#define PREFETCH_AHEAD 8   /* rows a block ahead asked for in matvec_rows and interp_apply */
+#define PREFETCH_AHEAD 8   /* rows a block ahead asked for in matvec_rows */
 
 /* ask the cache for rows [from, to) of a matrix of `rows` rows and n columns (clipped to its rows) */
 static void prefetch_rows(const double *M, int64_t from, int64_t to, int64_t rows, int64_t n)
@@ -675,15 +676,11 @@ static int contact_ok(const gk_model *M, const double *S, int64_t g, int64_t con
 }
 
 /* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z), each sum in the order
- * of dot(), the rows a block ahead asked for (the matrices come from the tables in memory) */
+ * of dot() (no prefetch here: measured no faster at grade 7, slower at grade 0) */
 static void interp_apply(const double *P, const double *D, double w, const double *z, double *y, int64_t n)
 {
     int64_t a = 0;
-    prefetch_rows(P, 0, PREFETCH_AHEAD, n, n);
-    prefetch_rows(D, 0, PREFETCH_AHEAD, n, n);
     for (; a + 4 <= n; a += 4) {
-        prefetch_rows(P, a + PREFETCH_AHEAD, a + PREFETCH_AHEAD + 4, n, n);
-        prefetch_rows(D, a + PREFETCH_AHEAD, a + PREFETCH_AHEAD + 4, n, n);
         const double *p0 = P + a * n, *p1 = p0 + n, *p2 = p1 + n, *p3 = p2 + n;
         const double *d0 = D + a * n, *d1 = d0 + n, *d2 = d1 + n, *d3 = d2 + n;
         double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
