@@ -348,12 +348,55 @@ static double dot(const double *a, const double *z, int64_t n)
     return s;
 }
 
-/* y[a] = sum_b P[a][b] z[b] for a < rows, each sum in the order of dot() (b = 0, 1, ...); four rows
+/* The matrix-vector products (matvec_rows, interp_apply, pair_matvec) sum each row in the order of
+ * dot(): s = 0, then s += m[b] z[b] for b = 0, 1, ..., every product rounded before its addition (no
+ * fused multiply-add: -ffp-contract=off, and pair_matvec's SSE2 form multiplies and adds separately).
+ * Several rows' sums run side by side for the overlap; each is the scalar sum of its row, bit for bit.
+ *
+ * The tables' matrices (37 x 37 with the housing chain: 11 kB each; at grade 7 several configurations'
+ * tables, far more than the cache holds) mostly come from memory, so matvec_rows asks for the rows a
+ * block ahead (prefetch_rows), and matvec_rows and interp_apply keep their blocks narrow (8 and 4 rows:
+ * few streams for the hardware prefetcher; wider SIMD blocks read more rows at once and are slower
+ * there). The Taylor series' A is the kernel's own (interpolated once, multiplied up to 16 times, in
+ * the cache): it is laid out in row pairs so that two rows' sums share one SSE2 register with no
+ * shuffle (pair_layout_interp, pair_matvec; plain C where SSE2 is not there). */
+#if defined(__GNUC__) && defined(__SSE2__)
+#define GK_SSE2 1
+#include <emmintrin.h>
+#else
+#define GK_SSE2 0
+#endif
+
+#define PREFETCH_AHEAD 8   /* rows a block ahead asked for in matvec_rows */
+
+/* ask the cache for rows [from, to) of a matrix of `rows` rows and n columns (clipped to its rows) */
+static void prefetch_rows(const double *M, int64_t from, int64_t to, int64_t rows, int64_t n)
+{
+#if defined(__GNUC__)
+    if (to > rows)
+        to = rows;
+    if (from >= to)
+        return;
+    const char *c = (const char *)(M + from * n), *e = (const char *)(M + to * n);
+    for (; c < e; c += 64)   /* (one per 64-byte cache line) */
+        __builtin_prefetch(c, 0, 3);
+#else
+    (void)M;
+    (void)from;
+    (void)to;
+    (void)rows;
+    (void)n;
+#endif
+}
+
+/* y[a] = sum_b P[a][b] z[b] for a < rows, each sum in the order of dot() (b = 0, 1, ...); eight rows
  * at a time so that their independent sums overlap (the values are those of dot) */
 static void matvec_rows(const double *P, const double *z, double *y, int64_t rows, int64_t n)
 {
     int64_t a = 0;
+    prefetch_rows(P, 0, PREFETCH_AHEAD, rows, n);
     for (; a + 8 <= rows; a += 8) {
+        prefetch_rows(P, a + PREFETCH_AHEAD, a + PREFETCH_AHEAD + 8, rows, n);
         const double *p = P + a * n;
         double s[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
         for (int64_t b = 0; b < n; b++) {
@@ -387,6 +430,98 @@ static void matvec_rows(const double *P, const double *z, double *y, int64_t row
     }
     for (; a < rows; a++)
         y[a] = dot(P + a * n, z, n);
+}
+
+/* A = A0 + w (A1 - A0) elementwise (n x n), written in row pairs: rows 2q, 2q + 1 at column b are
+ * A2[2 q n + 2 b] and A2[2 q n + 2 b + 1]; an odd last row follows the pairs as a plain row */
+static void pair_layout_interp(const double *A0, const double *A1, double w, double *A2, int64_t n)
+{
+    int64_t np = n / 2;
+    for (int64_t q = 0; q < np; q++) {
+        const double *a0 = A0 + 2 * q * n, *a1 = A1 + 2 * q * n;
+        double *t = A2 + 2 * q * n;
+        for (int64_t b = 0; b < n; b++) {
+            t[2 * b] = a0[b] + w * (a1[b] - a0[b]);
+            t[2 * b + 1] = a0[n + b] + w * (a1[n + b] - a0[n + b]);
+        }
+    }
+    for (int64_t b = 2 * np * n; b < n * n; b++)
+        A2[b] = A0[b] + w * (A1[b] - A0[b]);
+}
+
+#if GK_SSE2
+/* y = A z for the row pairs q0 .. q0 + np - 1 (two rows' sums per register), and for the odd last row
+ * as well if `odd` (a scalar sum in the same pass) */
+__attribute__((always_inline)) static inline void pairs_sse2(const double *A2, const double *z, double *y, int64_t q0,
+                                                              int64_t n, const int np, const int odd)
+{
+    __m128d acc[8];
+    double s = 0.0;
+    const double *t = A2 + 2 * q0 * n, *last = A2 + 2 * (n / 2) * n;
+    for (int q = 0; q < np; q++)
+        acc[q] = _mm_setzero_pd();
+    for (int64_t b = 0; b < n; b++) {
+        __m128d zb = _mm_set1_pd(z[b]);
+        for (int q = 0; q < np; q++)
+            acc[q] = _mm_add_pd(acc[q], _mm_mul_pd(_mm_loadu_pd(t + 2 * (q * n + b)), zb));
+        if (odd)
+            s += last[b] * z[b];
+    }
+    for (int q = 0; q < np; q++)
+        _mm_storeu_pd(y + 2 * (q0 + q), acc[q]);
+    if (odd)
+        y[n - 1] = s;
+}
+
+/* pairs_sse2 for np = 0 .. 8 pairs (a compile-time count each: the sums stay in registers) */
+static void pairs_block(const double *A2, const double *z, double *y, int64_t q0, int64_t n, int64_t np, int odd)
+{
+#define GK_PAIRS(k) (odd ? pairs_sse2(A2, z, y, q0, n, k, 1) : pairs_sse2(A2, z, y, q0, n, k, 0))
+    switch (np) {
+    case 0: if (odd) pairs_sse2(A2, z, y, q0, n, 0, 1); break;
+    case 1: GK_PAIRS(1); break;
+    case 2: GK_PAIRS(2); break;
+    case 3: GK_PAIRS(3); break;
+    case 4: GK_PAIRS(4); break;
+    case 5: GK_PAIRS(5); break;
+    case 6: GK_PAIRS(6); break;
+    case 7: GK_PAIRS(7); break;
+    default: GK_PAIRS(8); break;
+    }
+#undef GK_PAIRS
+}
+#endif
+
+/* y = A z, A in pair_layout_interp's layout, each sum in the order of dot() */
+static void pair_matvec(const double *A2, const double *z, double *y, int64_t n)
+{
+    int64_t np = n / 2, q = 0;
+    int odd = (int)(n & 1);
+#if GK_SSE2
+    /* blocks of 8 pairs while more than 12 are left, the rest in two passes (9-12) or one (<= 8; with
+     * the odd row): n = 37 is 8 + 5 + 5 pairs and the last row */
+    for (; np - q > 12; q += 8)
+        pairs_block(A2, z, y, q, n, 8, 0);
+    if (np - q > 8) {
+        int64_t h = (np - q) / 2;
+        pairs_block(A2, z, y, q, n, h, 0);
+        q += h;
+    }
+    pairs_block(A2, z, y, q, n, np - q, odd);
+#else
+    for (; q < np; q++) {
+        const double *t = A2 + 2 * q * n;
+        double s0 = 0.0, s1 = 0.0;
+        for (int64_t b = 0; b < n; b++) {
+            s0 += t[2 * b] * z[b];
+            s1 += t[2 * b + 1] * z[b];
+        }
+        y[2 * q] = s0;
+        y[2 * q + 1] = s1;
+    }
+    if (odd)
+        y[n - 1] = dot(A2 + 2 * np * n, z, n);
+#endif
 }
 
 /* out[a] = sum_k p[k] y[k n + a] for a < n, each sum in the order k = 0, 1, ... */
@@ -540,7 +675,8 @@ static int contact_ok(const gk_model *M, const double *S, int64_t g, int64_t con
     return 1;
 }
 
-/* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z) */
+/* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z), each sum in the order
+ * of dot() (no prefetch here: measured no faster at grade 7, slower at grade 0) */
 static void interp_apply(const double *P, const double *D, double w, const double *z, double *y, int64_t n)
 {
     int64_t a = 0;
@@ -756,13 +892,14 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
     int64_t i = cell(T, g, c->S[GK_S_BASE], theta_mid, &w);
     const double *A0 = T->A + i * n * n, *A1 = A0 + n * n;
     double A[n * n], t[NMAX], u[NMAX];   /* (C99 variable length: n <= NMAX) */
-    for (int64_t q = 0; q < n * n; q++)
-        A[q] = A0[q] + w * (A1[q] - A0[q]);
     double x = fabs(r) * T->omega_max;
     if (x > 1.0) {
+        for (int64_t q = 0; q < n * n; q++)
+            A[q] = A0[q] + w * (A1[q] - A0[q]);
         expm_apply(c, A, r, z, out);
         return;
     }
+    pair_layout_interp(A0, A1, w, A, n);   /* (A in row pairs for pair_matvec) */
     int order = 1;
     double err = x * x / 2.0;
     while (err > TAYLOR_TOL && order < 16) {
@@ -772,7 +909,7 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
     vcopy(t, z, n);
     vcopy(out, z, n);
     for (int k = 1; k <= order; k++) {
-        matvec_rows(A, t, u, n, n);
+        pair_matvec(A, t, u, n);
         double f = r / k;
         for (int64_t a = 0; a < n; a++) {
             t[a] = u[a] * f;
