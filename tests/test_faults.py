@@ -94,15 +94,57 @@ def test_json_roundtrip(tmp_path):
     ("double-crack:101", "table2", r"double-crack level must be in \(0, 100\] %"),
     ("pitting:40", "table2", r"pitting level must be one of 30, 50, 80 %"),
     ("wear", "table2", r"fault must be one of healthy, crack, pitting, broken, double-crack"),
-    ("crack:50@19", "table2", r"tooth must be in \[0, 18\]"),
-    ("broken@-1", "table2", r"tooth must be in \[0, 18\]"),
-    ("broken@150", "rig", r"tooth must be in \[0, 49\]"),
+    ("crack:50@19", "table2", r"with the tooth an integer in \[0, 18\] \(pinion teeth\), got 'crack:50@19'"),
+    ("broken@-1", "table2", r"with the tooth an integer in \[0, 18\]"),
+    ("broken@150", "rig", r"with the tooth an integer in \[0, 49\]"),
+    ('{"faults": [{"type": "broken", "tooth": 19}]}', "table2",
+     r"faults\[0\].tooth must be an integer in \[0, 18\] \(pinion teeth\), got 19"),
+    ('{"faults": [{"type": "broken", "tooth": true}]}', "table2", r"faults\[0\].tooth must be an integer"),
     ("crack", "table2", r"crack level must be given as crack:<percent>"),
     ("{not json", "table2", r"fault JSON must be valid JSON"),
 ])
 def test_bad_specs(spec, preset, pattern):
     with pytest.raises(ValueError, match=pattern):
         parse_fault(spec, preset)
+
+
+@pytest.mark.parametrize("spec", ["crack:50@", "crack:50@ ", "crack:50@x", "crack:50@-1", "crack:50@-0",
+                                  "crack:50@+3", "crack:50@1.5", "crack:50@1_0", "crack:50@3 4", "crack:50@\u0663",
+                                  "crack:50@19", "crack:50@99999999999999999999", "crack:50@@3", "broken@",
+                                  "healthy@", "crack@"])
+def test_a_tooth_that_is_no_index_is_refused_naming_the_text(spec):
+    """After '@' only a tooth index is read (ASCII digits, blanks around them), never a default: an
+    empty, signed, decimal, non-ASCII or too large tooth is refused with the fault text and the range
+    (the tooth is read before the word: healthy@ too)."""
+    with pytest.raises(ValueError) as exc:
+        parse_fault(spec, "table2")
+    assert str(exc.value) == ("fault must be <fault>@<tooth> with the tooth an integer in [0, 18] "
+                              f"(pinion teeth), got {spec!r}")
+    if "19" not in spec and "999" not in spec:
+        with pytest.raises(ValueError, match="with the tooth a non-negative integer"):
+            fault_class_form(spec)
+
+
+@pytest.mark.parametrize("spec, preset, message", [
+    ("crack:@2", "rig", "crack level must be a number (percent), got ''"),
+    ("crack:", "rig", "crack level must be a number (percent), got ''"),
+    ("crack::50", "table2", "crack level must be a number (percent), got ':50'"),
+    ("healthy:", "table2", "fault must be plain 'healthy' (no level or tooth), got 'healthy:'"),
+    ("broken:", "table2", "fault must be plain 'broken' (no level; a 100 % crack is 'crack:100'), got 'broken:'"),
+])
+def test_an_empty_level_is_refused(spec, preset, message):
+    """A ':' with no level after it is refused, not read as the bare word (which is the rig's physical
+    fault)."""
+    with pytest.raises(ValueError) as exc:
+        parse_fault(spec, preset)
+    assert str(exc.value) == message
+
+
+def test_blanks_around_the_tooth_and_leading_zeros_are_read():
+    for spec in ("crack:50@ 3", "crack:50@3\t", " crack:50 @ 03 ", "crack:50@0003"):
+        assert parse_fault(spec, "table2").faults[0].tooth == 3, spec
+    assert parse_fault("crack:50@18", "table2").faults[0].tooth == 18
+    assert fault_class_form(" crack:50 @ 03 ") == ("crack", 50.0, 3)
 
 
 def test_bad_physical_faults():

@@ -76,7 +76,8 @@ def test_simulate_options_beyond_the_grid_limits_are_one_line_before_anything_ru
     (["--load-nm", "50"], "--load-nm must be <= 35.7 N·m"),   # the rig's brake and servo, not the grid key
     (["--fault", "rust"], "--fault must be one of healthy"),
     (["--fault", "crack:150"], "--fault 'crack:150': crack level must be in (0, 100] %"),
-    (["--fault", "broken@60"], "--fault 'broken@60': tooth must be in [0, 49]"),
+    (["--fault", "broken@60"],
+     "--fault must be <fault>@<tooth> with the tooth an integer in [0, 49] (pinion teeth), got 'broken@60'"),
 ])
 def test_simulate_names_the_option_of_a_rig_or_fault_refusal(tmp_path, capsys, args, needle):
     rc = cosim_main(["simulate", "--out", str(tmp_path / "run.csv"), *args, "--fmu-dir", str(tmp_path)])

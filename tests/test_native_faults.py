@@ -129,10 +129,10 @@ def _same_fault(c: Fault, f, what: str):
                    [p.y_min_m, p.y_max_m, p.face_length_m, p.depth_m], what)
 
 
-GOOD_SPECS = ["healthy", " Healthy ", "healthy@", "crack:10", "crack:30@3", "crack:50@18", "crack:70@5",
+GOOD_SPECS = ["healthy", " Healthy ", "crack:10", "crack:30@3", "crack:50@18", "crack:70@5",
               "crack:99.5", "crack:100@2", "CRACK: 5e1 @ 4", "crack:1_0", "crack:.5", "double-crack:30@17",
               "double-crack:70", "double-crack:100@1", "pitting:30", "pitting:50@7", "pitting:80.0@2", "broken",
-              "broken@11", "crack:50@+3", "crack:50@0_3", "crack:50@ ", " crack:50@-0 ",
+              "broken@11", "crack:50@ 3", "crack:50@03\t", " crack:50@0 ", "crack:50@" + "0" * 500 + "3",
               "crack:" + "0" * 500 + "50", "crack:0_0_5_0.5", "crack:-0_1"]
 RIG_WORDS = ["crack", "crack@3", "pitting", "pitting@5", "double-crack@17", "broken@2"]
 BAD_SPECS = ["", "cracked", "crack:", "crack", "crack:abc", "crack:inf", "crack:nan", "crack:-5", "crack:0",
@@ -140,7 +140,20 @@ BAD_SPECS = ["", "cracked", "crack:", "crack", "crack:abc", "crack:inf", "crack:
              "crack:50@x", "crack:50@ 2 3", "crack:50@1.0", "xyz@99", "healthy:5", "healthy@3", "broken:50",
              "pitting:40", "pitting:30.5", "pitting", "double-crack", "double-crack:0", "double-crack:101",
              "crack:50@3@4", "crack:5:0", "it's", "tab\there", "{\"faults\": []}", "crack:50@99999999999999999999",
-             "x" * 5000, "crack:" + "9" * 5000, "cr\u00e4ck:50"]
+             "x" * 5000, "crack:" + "9" * 5000, "cr\u00e4ck:50", "healthy@", "crack:50@+3", "crack:50@0_3",
+             "crack:50@ ", " crack:50@-0 "]
+#: what a hostile user types after ':' and '@' (the brackets: teeth and levels at and past their ends)
+MALFORMED_TOOTH = ["crack:50@", "crack:50@ ", "crack:50@\t", "crack:50@x", "crack:50@-1", "crack:50@-0",
+                   "crack:50@+3", "crack:50@1.5", "crack:50@1e1", "crack:50@0x3", "crack:50@1_0", "crack:50@3 4",
+                   "crack:50@\u0663", "crack:50@\u00a03", "crack:50@@3", "crack:50@3@",
+                   "broken@", "healthy@", "crack@", "pitting:30@", "double-crack:50@", "@3", "@",
+                   "crack:50@99999999999999999999", "crack:50@" + "9" * 5000, "crack:50@{z}", "broken@{z}",
+                   "crack:50@{z_plus}"]
+MALFORMED_LEVEL = ["crack:@2", "crack:", "crack: ", "crack::50", "crack:50:@2", "pitting:@3", "double-crack:",
+                   "healthy:", "healthy:@", "broken:", "broken:@2", ":50", ":", "crack:50 x@2"]
+WELL_FORMED = {"crack:50@ 3": 3, "crack:50@3 ": 3, "crack:50@\t3\n": 3, " crack:50 @ 03 ": 3, "crack:50@0": 0,
+               "crack:50@{z_minus}": "{z_minus}", "broken@ 7": 7, "pitting:30@0007": 7, "double-crack:50@{z_minus}":
+               "{z_minus}", "crack@3": 3, "broken@0": 0}
 
 
 @pytest.mark.parametrize("preset", PRESET_NAMES)
@@ -170,11 +183,52 @@ def test_the_grammar_gives_the_python_faults_or_refusals(lib, preset):
     assert accepted >= len(GOOD_SPECS) - 1     # the lists hold both outcomes (the rig words: rig only)
 
 
+def _z_text(spec, z: int) -> str:
+    return spec.replace("{z_minus}", str(z - 1)).replace("{z_plus}", str(z + 1)).replace("{z}", str(z))
+
+
+@pytest.mark.parametrize("preset", PRESET_NAMES)
+def test_both_parsers_refuse_a_malformed_tooth_or_level_alike(lib, preset):
+    """The same hostile texts to both parsers: every one refused by both with the same message; a tooth
+    that is no index (empty, signed, decimal, hex, underscores, non-ASCII digits or blanks, past the
+    last tooth) with the one message naming the text and the preset's tooth range, never read as tooth
+    0; an empty level never read as the bare word (the rig's physical fault)."""
+    z = get_preset(preset).pair.pinion.teeth
+    for spec in MALFORMED_TOOTH + MALFORMED_LEVEL:
+        spec = _z_text(spec, z)
+        rc, _, why = _parse_c(lib, spec, preset)
+        with pytest.raises(ValueError) as exc:
+            F.parse_fault(spec, preset)
+        py = str(exc.value)
+        same = why == py or (why.endswith("...") and len(spec) > 200 and py.startswith(why[:-3]))
+        assert rc == 1 and same, f"{preset} {spec[:80]!r}: C {why[:300]!r} != Python {py[:300]!r}"
+        if spec in [_z_text(t, z) for t in MALFORMED_TOOTH] and not spec.startswith((":", "@")):
+            assert py == (f"fault must be <fault>@<tooth> with the tooth an integer in [0, {z - 1}] "
+                          f"(pinion teeth), got {spec!r}"), py
+
+
+@pytest.mark.parametrize("preset", PRESET_NAMES)
+def test_both_parsers_read_a_well_formed_tooth_alike(lib, preset):
+    """Blanks around the digits and leading zeros are read, by both, as the tooth they name."""
+    z = get_preset(preset).pair.pinion.teeth
+    for spec, tooth in WELL_FORMED.items():
+        spec, tooth = _z_text(spec, z), int(_z_text(str(tooth), z))
+        if spec.startswith("crack@") and preset != "rig":
+            continue                       # (a bare word: the rig's physical crack only)
+        fs = F.parse_fault(spec, preset)
+        rc, out, why = _parse_c(lib, spec, preset)
+        assert rc == 0, f"{spec!r}: {why}"
+        assert fs.faults[0].tooth == tooth and out.n == len(fs.faults), spec
+        for c, f in zip(out.faults, fs.faults):
+            _same_fault(c, f, f"{preset} {spec!r}")
+
+
 def test_what_the_c_grammar_refuses_and_python_accepts(lib):
-    """The one stated difference: Python's int() and float() read any Unicode decimal digits and strip
+    """The one stated difference: Python's float() reads any Unicode decimal digits and strip() removes
     Unicode spaces, and str.lower() maps the Kelvin sign to k; the C grammar reads ASCII only, so such
-    texts are refused there (with the field named) where the Python parser takes them."""
-    for spec in ("crack:\u0665\u0660", "crack:50@\u0663", "\u00a0crack:50", "crac\u212a:50"):
+    texts are refused there (with the field named) where the Python parser takes them. (The tooth is
+    ASCII digits in both: test_both_parsers_refuse_a_malformed_tooth_or_level_alike.)"""
+    for spec in ("crack:\u0665\u0660", "\u00a0crack:50", "crack:50@3\u00a0", "crac\u212a:50"):
         assert F.parse_fault(spec, "table2").faults
         rc, _, why = _parse_c(lib, spec, "table2")
         assert rc == 1 and " must be " in why, (spec, why)

@@ -66,8 +66,10 @@ def test_rig_preset(tmp_path):
     (["--fault", "rust"], "--fault must be one of healthy, crack, pitting, broken, double-crack"),
     (["--fault", ""], "--fault must be one of healthy, crack, pitting, broken, double-crack"),
     (["--fault", "crack:nan"], "--fault 'crack:nan': crack level must be a finite number (percent), got 'nan'"),
-    (["--fault", "broken@40"], "--fault 'broken@40': tooth must be in [0, 18]"),
-    (["--preset", "rig", "--fault", "crack:50@99"], "--fault 'crack:50@99': tooth must be in [0, 49]"),
+    (["--fault", "broken@40"],
+     "--fault must be <fault>@<tooth> with the tooth an integer in [0, 18] (pinion teeth), got 'broken@40'"),
+    (["--preset", "rig", "--fault", "crack:50@99"],
+     "--fault must be <fault>@<tooth> with the tooth an integer in [0, 49] (pinion teeth), got 'crack:50@99'"),
     (["--points-per-mesh", "1"], "--points-per-mesh must be an integer in [4, 20000], got 1"),
     (["--fault-file", ""], "--fault-file must be a path, got ''"),
 ])

@@ -18,7 +18,9 @@ the one whose pair enters contact at pinion angle 0):
 A :class:`FaultSet` holds any combination on different teeth. :func:`parse_fault` reads the grammar
 ``healthy | crack:<pct> | pitting:<pct> | broken | double-crack:<pct>`` with an optional ``@<tooth>``
 (default 0), the rig's physical faults by bare word (``crack``, ``pitting``, ``double-crack``,
-``broken`` with preset ``rig``), or a JSON object text (schema: ``docs/faults.md``).
+``broken`` with preset ``rig``), or a JSON object text (schema: ``docs/faults.md``). The tooth is ASCII
+decimal digits (blanks around them allowed), a pinion tooth's index; a ``:`` or ``@`` with nothing
+after it is refused (never read as the default level or tooth).
 
 Without Strings (FMI tools that set no String parameter): :data:`FAULT_CLASS_FORMS` is the one table
 of GearPair.fmu's ``fault_class`` / ``fault_severity`` / ``fault_tooth``; :func:`fault_from_class`
@@ -582,29 +584,42 @@ def fault_class_form(spec: str) -> tuple[str, float, int] | None:
     text = spec.strip()
     if text.startswith("{"):
         return None
-    word, _, tooth_txt = text.partition("@")
-    word, _, level_txt = word.partition(":")
+    word, at, tooth_txt = text.partition("@")
+    tooth = _grammar_tooth(spec, tooth_txt, None) if at else 0
+    word, colon, level_txt = word.partition(":")
     word = word.strip().lower()
     if word not in FAULT_WORDS:
         raise _err("fault", f"one of {', '.join(FAULT_WORDS)} (optionally :<percent> and @<tooth>) "
                    "or a JSON object", spec)
-    level = _num(level_txt, f"{word} level") if level_txt.strip() else 0.0
-    try:
-        tooth = int(tooth_txt) if tooth_txt.strip() else 0
-    except ValueError:
-        raise _err("tooth", "an integer", tooth_txt) from None
+    level = _num(level_txt, f"{word} level") if colon else 0.0
     return word, level, tooth
 
 
 # ---- parsing ---------------------------------------------------------------------------------------
-def _tooth_index(text: str, z1: int) -> int:
-    try:
-        t = int(text)
-    except ValueError:
-        raise _err("tooth", f"an integer in [0, {z1 - 1}]", text) from None
-    if not 0 <= t < z1:
-        raise _err("tooth", f"in [0, {z1 - 1}] (pinion teeth)", t)
-    return t
+#: the ASCII characters of str.isspace: the blanks a tooth text may have around its digits (the native
+#: parser, gearte_native/GearPair/faults.c, reads ASCII only)
+_ASCII_BLANKS = " \t\n\r\x0b\x0c\x1c\x1d\x1e\x1f"
+
+
+def _grammar_tooth(spec: str, text: str, z1: int | None) -> int:
+    """The tooth index ``text`` (what follows ``@`` in the grammar text ``spec``): ASCII decimal
+    digits with blanks around them, in [0, z1 - 1] (``z1`` the pinion's teeth; None: no upper bound).
+    Anything else (empty, a sign, a decimal point, letters, other digits) is refused naming ``spec``."""
+    digits = text.strip(_ASCII_BLANKS)
+    ok = digits.isascii() and digits.isdigit()
+    # (compared as text beyond 9 digits: no int() of thousands of digits)
+    t = int(digits) if ok and len(digits.lstrip("0")) <= 9 else None
+    if ok and t is not None and (z1 is None or t < z1):
+        return t
+    allowed = "a non-negative integer" if z1 is None else f"an integer in [0, {z1 - 1}] (pinion teeth)"
+    raise _err("fault", f"<fault>@<tooth> with the tooth {allowed}", spec)
+
+
+def _json_tooth(value, where: str, z1: int) -> int:
+    """A JSON fault's ``tooth``: an integer (not a bool) in [0, z1 - 1]."""
+    if isinstance(value, int) and not isinstance(value, bool) and 0 <= value < z1:
+        return value
+    raise _err(where, f"an integer in [0, {z1 - 1}] (pinion teeth)", value)
 
 
 def _num(text: str, name: str) -> float:
@@ -628,10 +643,7 @@ def faults_from_dict(obj: dict, preset: str | Preset = "table2") -> FaultSet:
         if not isinstance(e, dict):
             raise _err(f"faults[{i}]", "an object", e)
         kind = e.get("type")
-        tooth = e.get("tooth", 0)
-        if not isinstance(tooth, int) or isinstance(tooth, bool):
-            raise _err(f"faults[{i}].tooth", f"an integer in [0, {g.teeth - 1}]", tooth)
-        _tooth_index(str(tooth), g.teeth)
+        tooth = _json_tooth(e.get("tooth", 0), f"faults[{i}].tooth", g.teeth)
         if kind == "broken":
             out.append(BrokenTooth(tooth))
         elif kind == "crack":
@@ -724,23 +736,23 @@ def parse_fault(spec: str | FaultSet | dict, preset: str | Preset = "table2") ->
         except json.JSONDecodeError as exc:
             raise _err("fault JSON", f"valid JSON ({exc.msg})", text[:60]) from None
         return faults_from_dict(obj, p)
-    word, _, tooth_txt = text.partition("@")
-    tooth = _tooth_index(tooth_txt, g.teeth) if tooth_txt else 0
-    word, _, level_txt = word.partition(":")
+    word, at, tooth_txt = text.partition("@")
+    tooth = _grammar_tooth(spec, tooth_txt, g.teeth) if at else 0
+    word, colon, level_txt = word.partition(":")
     word = word.strip().lower()
     if word not in FAULT_WORDS:
         raise _err("fault", f"one of {', '.join(FAULT_WORDS)} (optionally :<percent> and @<tooth>) "
                    "or a JSON object", spec)
     label = text
     if word == "healthy":
-        if level_txt or tooth_txt:
+        if colon or at:
             raise _err("fault", "plain 'healthy' (no level or tooth)", spec)
         return FaultSet((), label="healthy")
     if word == "broken":
-        if level_txt:
+        if colon:
             raise _err("fault", "plain 'broken' (no level; a 100 % crack is 'crack:100')", spec)
         return FaultSet((BrokenTooth(tooth),), label=label).validate(pair)
-    if not level_txt:
+    if not colon:
         if has_physical_fault(word, p):
             return FaultSet(rig_fault(word, g, tooth), label=label).validate(pair)
         raise _err(f"{word} level", f"given as {word}:<percent> for preset {p.name} "

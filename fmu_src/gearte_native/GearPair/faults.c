@@ -409,27 +409,25 @@ static size_t digit_part(const char *s, size_t len, char *out, size_t *k, size_t
     return i;
 }
 
-/* Python's int(text) for a decimal text: 1 and *value (saturated) and its repr in norm, or 0 */
-static int py_int(const char *s, size_t len, long long *value, char *norm, size_t norm_n) {
-    char digits[64];
-    size_t k = 0, used, i;
-    int neg = 0;
+/* faults._grammar_tooth: the tooth text after '@' (ASCII digits, blanks around them) in [0, z1 - 1];
+ * 0 and *tooth, or 1 with the message naming the whole fault text (its repr: spec_r) */
+static int grammar_tooth(const char *s, size_t len, int z1, const char *spec_r, int *tooth, char *why, size_t n) {
+    char allowed[120];
     long long v = 0;
+    size_t i;
+    int ok;
     strip(&s, &len);
-    if (len && (s[0] == '+' || s[0] == '-')) {
-        neg = s[0] == '-';
-        s++;
-        len--;
+    ok = len > 0;
+    for (i = 0; ok && i < len; i++) {
+        ok = s[i] >= '0' && s[i] <= '9';
+        if (ok && v < 1000000000LL) v = v * 10 + (s[i] - '0');   /* (saturated: out of range) */
     }
-    used = digit_part(s, len, digits, &k, sizeof digits);
-    if (used == 0 || used != len) return 0;
-    digits[k] = '\0';
-    for (i = 0; i < k; i++) v = v > 1000000000000LL ? v : v * 10 + (digits[i] - '0');
-    for (i = 0; i + 1 < k && digits[i] == '0'; i++) {
+    if (ok && v < z1) {
+        *tooth = (int)v;
+        return 0;
     }
-    snprintf(norm, norm_n, "%s%s", (neg && v != 0) ? "-" : "", digits + i);
-    *value = neg ? -v : v;
-    return 1;
+    snprintf(allowed, sizeof allowed, "<fault>@<tooth> with the tooth an integer in [0, %d] (pinion teeth)", z1 - 1);
+    return err(why, n, "fault", allowed, spec_r);
 }
 
 static int word_ci(const char *s, size_t len, const char *w) {
@@ -528,7 +526,7 @@ int gf_parse_fault(const char *spec, const gg_pair *pair, const char *preset_nam
     const gg_gear *g = &pair->pinion;
     const char *text = spec, *at, *colon, *word, *level_txt, *tooth_txt;
     size_t len = spec ? strlen(spec) : 0, word_len, level_len, tooth_len, spec_len = len;
-    char spec_r[300], name[40], allowed[300], got[300];
+    char spec_r[300], name[40], allowed[300];
     int tooth = 0, is_rig;
     double level;
     if (spec == NULL || pair == NULL || preset_name == NULL || out == NULL) {
@@ -547,31 +545,18 @@ int gf_parse_fault(const char *spec, const gg_pair *pair, const char *preset_nam
     word_len = at ? (size_t)(at - text) : len;
     tooth_txt = at ? at + 1 : text + len;
     tooth_len = at ? len - word_len - 1 : 0;
-    if (tooth_len) { /* faults._tooth_index */
-        long long t;
-        char norm[80];
-        if (!py_int(tooth_txt, tooth_len, &t, norm, sizeof norm)) {
-            snprintf(allowed, sizeof allowed, "an integer in [0, %d]", g->teeth - 1);
-            str_repr(tooth_txt, tooth_len, got, sizeof got);
-            return err(why, why_n, "tooth", allowed, got);
-        }
-        if (!(0 <= t && t < g->teeth)) {
-            snprintf(allowed, sizeof allowed, "in [0, %d] (pinion teeth)", g->teeth - 1);
-            return err(why, why_n, "tooth", allowed, norm);
-        }
-        tooth = (int)t;
-    }
+    if (at && grammar_tooth(tooth_txt, tooth_len, g->teeth, spec_r, &tooth, why, why_n)) return 1;
     colon = (const char *)memchr(word, ':', word_len);
     level_txt = colon ? colon + 1 : word + word_len;
     level_len = colon ? word_len - (size_t)(colon - word) - 1 : 0;
     if (colon) word_len = (size_t)(colon - word);
     strip(&word, &word_len);
     if (word_ci(word, word_len, "healthy")) {
-        if (level_len || tooth_len) return err(why, why_n, "fault", "plain 'healthy' (no level or tooth)", spec_r);
+        if (colon || at) return err(why, why_n, "fault", "plain 'healthy' (no level or tooth)", spec_r);
         return 0;
     }
     if (word_ci(word, word_len, "broken")) {
-        if (level_len)
+        if (colon)
             return err(why, why_n, "fault", "plain 'broken' (no level; a 100 % crack is 'crack:100')", spec_r);
         out->n = 1;
         out->faults[0].kind = GF_BROKEN;
@@ -584,7 +569,7 @@ int gf_parse_fault(const char *spec, const gg_pair *pair, const char *preset_nam
                    "one of " FAULT_WORDS_TEXT " (optionally :<percent> and @<tooth>) or a JSON object", spec_r);
     snprintf(name, sizeof name, "%s level", word[0] == 'd' || word[0] == 'D' ? "double-crack"
                                             : (word[0] == 'c' || word[0] == 'C' ? "crack" : "pitting"));
-    if (!level_len) {
+    if (!colon) {
         if (is_rig) {
             char w[20];
             snprintf(w, sizeof w, "%.*s", (int)(strlen(name) - 6), name);
