@@ -109,6 +109,18 @@ def bad_fault_status():
 
 
 @case
+def bad_fault_tooth():
+    """Fault texts with a malformed tooth or level (each on a fresh instance): exitInitializationMode's
+    status and the first doStep's."""
+    out = {}
+    for text in ("crack:50@", "crack:50@x", "crack:50@-1", "crack:50@1.5", "crack:50@19", "crack:@2", "crack::50"):
+        f = mk()
+        out[text] = [init(f, fault=text), dostep(f, 0.0, 1e-4)]
+        f.terminate(); f.freeInstance()
+    emit(statuses=out)
+
+
+@case
 def nan_inputs_midrun():
     f = mk(); init(f)
     before = steps(f, 50)
@@ -257,6 +269,25 @@ def state_roundtrip():
     f.freeFMUstate(s); f.freeFMUstate(s2); f.terminate(); f.freeInstance()
     emit(get_set=a == b, serialize=a == c, diverged=div, restored=sorted(set(s3)), after_divergence=d == a,
          head=head.decode("latin-1"), size=len(ser))
+
+
+@case
+def failure_reason_in_state():
+    """A step that fails (a 1e300 N.m torque), then two refused doSteps; a reset instance steps again.
+    (The state after such a failure cannot be restored anywhere: its slots are out of bounds.)"""
+    f = mk("first"); init(f)
+    steps(f, 20)
+    f.setReal([VR["tau_in"]], [1e300])
+    div = dostep(f, 20e-4, 1e-4)
+    f.setReal([VR["tau_in"]], [10.0])
+    print("MARK refused", flush=True)
+    still = [dostep(f, 21e-4, 1e-4), dostep(f, 21e-4, 1e-4)]
+    print("MARK reset", flush=True)
+    reset = st(f.reset)
+    again = init(f)
+    ok = steps(f, 5)
+    f.terminate(); f.freeInstance()
+    emit(diverged=div, still=still, reset=reset, again=again, ok=ok)
 
 
 @case

@@ -30,9 +30,9 @@ CHILD = Path(__file__).with_name("fmi_child.py")
 OK, ERROR = 0, 3
 BATCHES = {   # cases per child process (the unzip-folder case first in its own: it loads the physics)
     "unzip": ["unzip_dir_with_space_percent_non_ascii"],
-    "status": ["bad_fault_status", "nan_inputs_midrun", "huge_inputs_midrun", "step_sizes",
+    "status": ["bad_fault_status", "bad_fault_tooth", "nan_inputs_midrun", "huge_inputs_midrun", "step_sizes",
                "fixed_param_after_init", "wrong_guid", "model_exchange", "misuse_values", "misuse_sequence"],
-    "state": ["reset_rerun", "state_roundtrip", "state_across_reset", "state_before_init",
+    "state": ["reset_rerun", "state_roundtrip", "failure_reason_in_state", "state_across_reset", "state_before_init",
               "state_cross_instance", "two_instances", "deserialize_garbage", "deserialize_malicious",
               "state_crafted"],
     "steps": ["fresh_step_sizes", "same_trajectory", "params", "housing_modes_refusals", "stiff_modes"],
@@ -75,6 +75,20 @@ def test_bad_fault_is_an_error_at_exit_initialization_and_reset_recovers(cases):
     assert c["reset"] == OK and c["again"] == OK and c["ok"] == [OK] * 3 and c["te"] > 1e-6
 
 
+def test_a_malformed_fault_tooth_or_level_is_refused_naming_the_text_and_range(cases):
+    """'crack:50@' (nothing after '@') and the other malformed teeth are refused by both builds with the
+    one message naming the text and the table2 pinion's teeth, never read as tooth 0; an empty level
+    likewise by the level's message."""
+    c = cases["bad_fault_tooth"]
+    for text, (exit_st, step_st) in c["statuses"].items():
+        assert exit_st == ERROR and step_st == ERROR, text
+    for text in ("crack:50@", "crack:50@x", "crack:50@-1", "crack:50@1.5", "crack:50@19"):
+        assert (f"parameter fault={text!r} is invalid: fault must be <fault>@<tooth> with the tooth an integer "
+                f"in [0, 18] (pinion teeth), got {text!r}") in c["log"], text
+    assert "parameter fault='crack:@2' is invalid: crack level must be a number (percent), got ''" in c["log"]
+    assert "parameter fault='crack::50' is invalid: crack level must be a number (percent), got ':50'" in c["log"]
+
+
 def test_nonfinite_inputs_are_refused_with_error_and_the_old_value_kept(cases):
     c = cases["nan_inputs_midrun"]
     assert c["before"] == [OK] * 50
@@ -92,6 +106,24 @@ def test_divergence_is_an_error_until_reset(cases):
     if cases["build"] == "pythonfmu":   # (the native message names the bound alone, not the exception)
         assert "diverged" in c["log"]
     assert c["reset"] == OK and c["again"] == OK and c["ok"] == [OK] * 20 and c["te"] > 1e-6
+
+
+def test_a_refused_step_repeats_the_first_failures_reason(cases):
+    """After a failed doStep every refused doStep says why: the first failure's time and reason; after a
+    failed initialisation every doStep repeats the refusal. Still fmi2Error; a reset instance steps
+    again. (The native FMU state carries the reason too: tests/test_native_fmu.py.)"""
+    c = cases["failure_reason_in_state"]
+    assert c["diverged"] == ERROR and c["still"] == [ERROR, ERROR]
+    assert c["reset"] == OK and c["again"] == OK and c["ok"] == [OK] * 5
+    refused = c["log"].split("MARK refused")[1].split("MARK reset")[0]
+    lines = [ln for ln in refused.splitlines() if "refused: an earlier step failed" in ln]
+    assert len(lines) == 2, refused
+    for line in lines:
+        assert "doStep at t=0.0021 s refused: an earlier step failed (at t=0.002 s: " in line, line
+        assert "omega_in must stay within +-10000 rad/s (model range)" in line, line
+        assert line.endswith("); restore an FMU state or reset"), line
+    bad = cases["bad_fault_status"]["log"]
+    assert "doStep at t=0 s refused: initialisation failed: parameter fault='crack:150' is invalid" in bad
 
 
 def test_bad_step_sizes_are_refused_and_the_state_kept_good_ones_advance(cases):
@@ -313,7 +345,10 @@ def test_stiff_modes_that_cannot_be_projected_are_refused_at_initialisation(case
             assert text in log, text
         assert uneq == {"exit": OK, "steps": [OK] * 3, "finite": True}
     else:
-        assert log.count("not available natively") == 2 and "c_bearing = 1e+07 N s/m" in log
+        refusals = [ln for ln in log.splitlines() if "not available natively" in ln]
+        assert sum("exitInitializationMode: the parameters" in ln for ln in refusals) == 2, refusals
+        assert sum("refused: initialisation failed: the parameters" in ln for ln in refusals) == 6, refusals
+        assert "c_bearing = 1e+07 N s/m" in log
         assert uneq["exit"] == ERROR and uneq["steps"] == [ERROR] * 3
 
 

@@ -254,6 +254,55 @@ def test_crafted_states_are_refused_naming_the_slot_and_its_range(name, slot, va
         inst.close()
 
 
+FAILURE_SIZE = 512   # the serialized state's last field: the failure's reason (src/fmu.h FAILURE_SIZE)
+
+
+@pytest.mark.parametrize("name", gearte_native.MODELS)
+def test_a_states_failure_reason_is_checked_and_repeated(name, native_fmus):
+    """The serialized state ends with the reason of its failure (empty if none): a reason without a
+    failure, a failure without a reason, or one with a control character are refused naming the slot; a
+    failed step's state with its reason restores, and the refused doStep then says that reason."""
+    inst = Instance(native_fmus[name])
+    try:
+        s = inst.slave
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        state = s.getFMUstate()
+        data = bytes(s.serializeFMUstate(state))
+        header = data.index(b"\n") + 1
+        assert data[-FAILURE_SIZE:] == bytes(FAILURE_SIZE)          # no failure: an empty reason, zeroed
+        failed = data[:header + 12] + struct.pack("<I", 1) + data[header + 16:]   # step_failed = 1
+
+        def with_reason(d, text):
+            return d[:-FAILURE_SIZE] + text + bytes(FAILURE_SIZE - len(text))
+
+        text = "a text of at most 511 bytes without control characters (the state records a failure)"
+        for bad, rule in ((with_reason(data, b"x"), "empty (the state records no failure)"), (failed, text),
+                          (with_reason(failed, b"at t=0 s:\nforged"), text),
+                          (with_reason(failed, b"y" * FAILURE_SIZE), text)):
+            n = len(inst.log.messages)
+            with pytest.raises(FMICallException):
+                s.deSerializeFMUstate(bad)
+            assert inst.log.messages[n:] == [(3, f"deSerializeFMUstate refused: the state's failure reason must "
+                                                 f"be {rule}")]
+        tail = s.deSerializeFMUstate(data[:-1] + b"z")              # (bytes after the reason's end: ignored)
+        s.setFMUstate(tail)
+        assert bytes(s.serializeFMUstate(tail)) == data             # and zeroed again
+        forged = s.deSerializeFMUstate(with_reason(failed, b"at t=0 s: the reason of this state"))
+        s.setFMUstate(forged)
+        with pytest.raises(FMICallException):
+            s.doStep(0.0, 1e-4)
+        assert ("refused: an earlier step failed (at t=0 s: the reason of this state); restore an FMU state or "
+                "reset") in inst.log.text()
+        s.setFMUstate(state)
+        _stepped(inst, 2)
+        for st in (state, tail, forged):
+            s.freeFMUstate(st)
+    finally:
+        inst.close()
+
+
 def test_instances_are_independent_across_threads(native_fmus):
     """Four instances stepped at once in four threads give the outputs each gives alone."""
     params = [{"wander_rms_rad_s": 0.2 * (i + 1), "wander_seed": i, "tau_start_Nm": 0.5 * i} for i in range(4)]

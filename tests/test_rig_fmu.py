@@ -142,8 +142,9 @@ def test_gearrig_fmu_refuses_bad_values_naming_them(fmu_dir, tmp_path):
         with pytest.raises(FMICallException):
             s.exitInitializationMode()
         assert text in log.text() and log.messages[-1][0] == 3, log.text()
-        with pytest.raises(FMICallException):       # and it does not step after that
+        with pytest.raises(FMICallException):       # and it does not step after that, saying why
             s.doStep(0.0, 1e-4)
+        assert f"fmi2DoStep refused: an earlier call failed ({text}" in log.messages[-1][-1], log.messages[-1]
         s.freeInstance()
     s, log = _instance(fmu, tmp_path, "nan")
     with pytest.raises(FMICallException):
@@ -242,6 +243,10 @@ def test_gearrig_fmu_hostile_hosts_and_a_failing_component(fmu_dir, tmp_path):
         s.exitInitializationMode()
     assert "gear: exitInitializationMode: parameter zeta_mesh must be in [0, 2], got 5.0" in log.text()
     assert "gear (GearPair): fmi2ExitInitializationMode returned status 3" in log.text()
+    with pytest.raises(FMICallException):   # a later call repeats the first failure, the component's reason too
+        s.doStep(0.0, 1e-4)
+    assert ("fmi2DoStep refused: an earlier call failed (gear (GearPair): fmi2ExitInitializationMode returned "
+            "status 3; gear: exitInitializationMode: parameter zeta_mesh must be in [0, 2], got 5.0") in log.messages[-1][-1]
     s.freeInstance()
 
 

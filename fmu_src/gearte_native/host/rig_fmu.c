@@ -118,6 +118,8 @@ typedef struct Rig {
     int islots[MAX_ITEMS];
     size_t n_out, n_iout;          /* own outputs: Real vr 2 + i -> slots[out_slot[i]]; Integer vr i */
     size_t out_slot[MAX_ITEMS], iout_slot[MAX_ITEMS];
+    char comp_error[TEXT_SIZE];    /* the last error a component logged ("<component>: <message>") */
+    char failure[TEXT_SIZE];       /* why the rig is in state FAILED (its first failure): later calls repeat it */
 } Rig;
 
 /* -------------------------------------------------------------------------------------- logging */
@@ -146,11 +148,32 @@ static void comp_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     char text[TEXT_SIZE];
     va_list ap;
     (void)name;
-    if (!c || !c->rig || !c->rig->host || !c->rig->host->logger) return;
+    if (!c || !c->rig) return;
     va_start(ap, message);
     vsnprintf(text, sizeof text, message ? message : "", ap);
     va_end(ap);
+    if (status >= fmi2Error)   /* (kept for the rig's failure reason, logged or not) */
+        snprintf(c->rig->comp_error, sizeof c->rig->comp_error, "%.200s: %.3800s", c->name, text);
     rig_log(c->rig, status, category ? category : "", "%s: %s", c->name, text);
+}
+
+/* The rig fails (state FAILED): the message logged as an error and kept, with the last error a component
+ * logged, as the reason the later calls repeat; the first failure's reason stays until fmi2Reset. */
+static void rig_fail(Rig *r, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+static void rig_fail(Rig *r, const char *fmt, ...) {
+    char msg[TEXT_SIZE];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    rig_log(r, fmi2Error, "logStatusError", "%s", msg);
+    if (r->state != FAILED || !r->failure[0])
+        snprintf(r->failure, sizeof r->failure, "%.1500s%s%.2500s", msg, r->comp_error[0] ? "; " : "", r->comp_error);
+    r->state = FAILED;
 }
 
 /* ------------------------------------------------------------------------------ loading components */
@@ -510,8 +533,7 @@ FMI2_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 
 static int checked(Rig *r, Comp *c, const char *what, fmi2Status s) {
     if (s > fmi2Warning) {
-        rig_log(r, fmi2Error, "logStatusError", "%s (%s): %s returned status %d", c->name, c->model, what, (int)s);
-        r->state = FAILED;
+        rig_fail(r, "%s (%s): %s returned status %d", c->name, c->model, what, (int)s);
         return 0;
     }
     return 1;
@@ -537,16 +559,15 @@ FMI2_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (!r) return fmi2Error;
     if (r->state != INITIALISATION)
         return sequence_error(r, "fmi2ExitInitializationMode", "after fmi2EnterInitializationMode only");
+    r->comp_error[0] = '\0';
     if (!(r->speed_rpm >= r->speed_lo && r->speed_rpm <= r->speed_hi) || !(r->speed_rpm > 0)) {
-        rig_log(r, fmi2Error, "logStatusError", "parameter speed_rpm must be in (%.10g, %.10g] rpm, got %.17g",
-                r->speed_lo, r->speed_hi, r->speed_rpm);
-        r->state = FAILED;
+        rig_fail(r, "parameter speed_rpm must be in (%.10g, %.10g] rpm, got %.17g", r->speed_lo, r->speed_hi,
+                 r->speed_rpm);
         return fmi2Error;
     }
     if (!(r->load_Nm >= r->load_lo && r->load_Nm <= r->load_hi)) {
-        rig_log(r, fmi2Error, "logStatusError", "parameter load_Nm must be in [%.10g, %.10g] N.m, got %.17g",
-                r->load_lo, r->load_hi, r->load_Nm);
-        r->state = FAILED;
+        rig_fail(r, "parameter load_Nm must be in [%.10g, %.10g] N.m, got %.17g", r->load_lo, r->load_hi,
+                 r->load_Nm);
         return fmi2Error;
     }
     for (i = 0; i < r->n_comps; i++) {
@@ -611,11 +632,15 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real H, fmi2B
     (void)no_prior;
     if (!r) return fmi2Error;
     if (r->state != STEPPING) {
-        rig_log(r, fmi2Error, "logStatusError", "fmi2DoStep called %s", r->state == FAILED ? "after an error"
-                : r->state == TERMINATED ? "after fmi2Terminate"
-                : "before fmi2ExitInitializationMode");
+        if (r->state == FAILED)
+            rig_log(r, fmi2Error, "logStatusError", "fmi2DoStep refused: an earlier call failed (%s); reset the "
+                    "rig (fmi2Reset)", r->failure[0] ? r->failure : "no reason kept");
+        else
+            rig_log(r, fmi2Error, "logStatusError", "fmi2DoStep called %s", r->state == TERMINATED
+                    ? "after fmi2Terminate" : "before fmi2ExitInitializationMode");
         return fmi2Error;
     }
+    r->comp_error[0] = '\0';   /* (a component's earlier refusal is no reason for this step's failure) */
     n_real = H / r->h;
     t_reached = r->t0 + (double)r->k * r->h;
     /* n_real checked before its conversion to long (a NaN or one beyond LONG_MAX has none) */
@@ -642,9 +667,8 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real H, fmi2B
             s |= cp->do_step(cp->c, tk, r->h, fmi2True);
             s |= fetch(r, cp);
             if (s > fmi2Warning) {
-                rig_log(r, fmi2Error, "logStatusError", "%s (%s) returned status %d in the step from t = %.6g s "
-                        "(step %ld, h = %g s)", cp->name, cp->model, s, tk, r->k, r->h);
-                r->state = FAILED;
+                rig_fail(r, "%s (%s) returned status %d in the step from t = %.6g s (step %ld, h = %g s)", cp->name,
+                         cp->model, s, tk, r->k, r->h);
                 return fmi2Error;
             }
         }
@@ -777,12 +801,13 @@ FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component c) {
         cp->c = NULL;
     }
     r->state = FAILED;
+    r->failure[0] = r->comp_error[0] = '\0';
     for (i = 0; i < r->n_comps; i++) {
         Comp *cp = &r->comps[i];
         cp->c = cp->instantiate(cp->inst, fmi2CoSimulation, cp->guid, cp->uri, &cp->callbacks, fmi2False,
                                 r->logging_on);
         if (!cp->c) {
-            rig_log(r, fmi2Error, "logStatusError", "fmi2Reset: %s (%s): fmi2Instantiate failed", cp->name, cp->model);
+            rig_fail(r, "fmi2Reset: %s (%s): fmi2Instantiate failed", cp->name, cp->model);
             return fmi2Error;
         }
     }

@@ -267,7 +267,27 @@ static void set_start_values(Instance *inst) {
     inst->phase = PHASE_INSTANTIATED;
     inst->init_failed = 0;
     inst->step_failed = 0;
+    memset(inst->failure, 0, sizeof inst->failure);
     inst->n_refused = 0;
+}
+
+/* inst->failure = the formatted reason (cut to FAILURE_SIZE, marked "..."; a control character, which an
+ * FMU state's check refuses, as '?'), the rest of it zeroed */
+static void set_failure(Instance *inst, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+static void set_failure(Instance *inst, const char *fmt, ...) {
+    va_list ap;
+    int len;
+    memset(inst->failure, 0, sizeof inst->failure);
+    va_start(ap, fmt);
+    len = vsnprintf(inst->failure, sizeof inst->failure, fmt, ap);
+    va_end(ap);
+    if (len >= (int)sizeof inst->failure) memcpy(inst->failure + sizeof inst->failure - 4, "...", 4);
+    for (char *q = inst->failure; *q; q++)
+        if ((unsigned char)*q < 0x20 || *q == 0x7f) *q = '?';
 }
 
 /* the first String parameter refused at fmi2SetString as too long, as "parameter <name> must be ...": 1,
@@ -461,6 +481,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (refused_string(inst, why, sizeof why - 200) || parameter_problems(inst->v, why, sizeof why - 200)) {
         inst->init_failed = 1;
         inst->phase = PHASE_TERMINATED;
+        set_failure(inst, "%s", why);
         fmu_log_error(inst, "exitInitializationMode: %s. %s will not step: every doStep returns an error; "
                       "fix the parameter and reset or re-instantiate.", why, MODEL_NAME);
         return fmi2Error;
@@ -468,6 +489,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     if (model_setup(inst, why, sizeof why - 200)) {
         inst->init_failed = 1;
         inst->phase = PHASE_TERMINATED;
+        set_failure(inst, "%s", why);
         fmu_log_error(inst, "exitInitializationMode: %s. %s will not step: every doStep returns an error; "
                       "fix the parameter and reset or re-instantiate.", why, MODEL_NAME);
         return fmi2Error;
@@ -683,13 +705,13 @@ static void block_reason(const Instance *inst, char *out, size_t n) {
     if (inst->init_failed && refused_string(inst, text, sizeof text)) /* the String refused at setString */
         snprintf(out, n, "initialisation failed: %s", text);
     else if (inst->init_failed)
-        snprintf(out, n, "initialisation failed (the parameters were refused at exitInitializationMode)");
+        snprintf(out, n, "initialisation failed: %s", inst->failure);
     else if (inst->phase == PHASE_INSTANTIATED || inst->phase == PHASE_INITIALIZATION)
         snprintf(out, n, "exitInitializationMode has not been called");
     else if (inst->phase == PHASE_TERMINATED)
         snprintf(out, n, "the instance is terminated");
     else if (inst->step_failed)
-        snprintf(out, n, "an earlier step failed; restore an FMU state or reset");
+        snprintf(out, n, "an earlier step failed (%s); restore an FMU state or reset", inst->failure);
     else {
         snprintf(out, n, "non-finite input (");
         for (vr = 0; vr < N_VARIABLES; vr++)
@@ -706,7 +728,7 @@ static void block_reason(const Instance *inst, char *out, size_t n) {
 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
-    char why[600], got[40];
+    char why[FAILURE_SIZE + 100], got[40];
     size_t vr;
     INSTANCE(c, "fmi2DoStep");
     (void)noSetFMUStatePriorToCurrentPoint;
@@ -728,6 +750,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     why[0] = '\0';
     if (model_step(inst, currentCommunicationPoint, communicationStepSize, why, sizeof why) != 0) {
         inst->step_failed = 1;
+        set_failure(inst, "at t=%.9g s: %s", currentCommunicationPoint, why);
         fmu_log_error(inst, "doStep at t=%.9g s failed: %s. The instance refuses further steps until an FMU "
                       "state is restored or it is reset.", currentCommunicationPoint, why);
         return fmi2Error;
@@ -735,6 +758,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
     for (vr = 0; vr < N_VARIABLES; vr++)
         if (MODEL_VARIABLES[vr].causality == GV_OUTPUT && !finite(inst->v[vr])) {
             inst->step_failed = 1;
+            set_failure(inst, "at t=%.9g s: the model diverged (non-finite output %s)", currentCommunicationPoint,
+                        MODEL_VARIABLES[vr].name);
             fmu_log_error(inst, "doStep at t=%.9g s failed: the model diverged (non-finite output %s). The "
                           "instance refuses further steps until an FMU state is restored or it is reset.",
                           currentCommunicationPoint, MODEL_VARIABLES[vr].name);
@@ -845,14 +870,15 @@ typedef struct {
     double bad_value[N_VARIABLES];
     char str[N_STRING_SLOTS][GV_STRING_SIZE];
     double s[N_MODEL_STATE];
+    char failure[FAILURE_SIZE];
 } Snapshot;
 
 /* the serialized form: this header text, then the Snapshot's fields in order, each little-endian
- * (int32 for the ints, IEEE 754 binary64 for the doubles, one byte per flag) */
+ * (int32 for the ints, IEEE 754 binary64 for the doubles, one byte per flag, the texts as their bytes) */
 #define SERIAL_HEADER "GEARTE-NATIVE-FMUSTATE/1 " MODEL_NAME " " MODEL_GUID "\n"
 #define SERIAL_HEADER_SIZE (sizeof SERIAL_HEADER - 1)
 #define SERIAL_SIZE (SERIAL_HEADER_SIZE + 4 * 4 + 8 * N_VARIABLES + N_VARIABLES + 8 * N_VARIABLES + \
-                     (size_t)GV_STRING_SIZE * N_STRING_VARIABLES + 8 * N_MODEL_STATE)
+                     (size_t)GV_STRING_SIZE * N_STRING_VARIABLES + 8 * N_MODEL_STATE + FAILURE_SIZE)
 
 /* why snapshot s cannot be restored into this FMU ("" if it can): every slot checked */
 static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t n) {
@@ -879,6 +905,17 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
         snprintf(why, n, "a state with a failed step must be in phase 'stepping' or 'terminated', not '%s'",
                  PHASE_NAMES[s->phase]);
         return 1;
+    }
+    {   /* the reason of the failure: a text (no control characters) if it failed, else empty */
+        const char *end = (const char *)memchr(s->failure, '\0', FAILURE_SIZE), *q;
+        int failed = s->init_failed || s->step_failed, printable = end != NULL;
+        for (q = s->failure; printable && q < end; q++) printable = (unsigned char)*q >= 0x20 && *q != 0x7f;
+        if (!printable || (failed ? end == s->failure : end != s->failure)) {
+            snprintf(why, n, "the state's failure reason must be %s", failed
+                     ? "a text of at most 511 bytes without control characters (the state records a failure)"
+                     : "empty (the state records no failure)");
+            return 1;
+        }
     }
     for (vr = 0; vr < N_VARIABLES; vr++) {
         const gv_variable *var = &MODEL_VARIABLES[vr];
@@ -923,6 +960,7 @@ static void take_snapshot(const Instance *inst, Snapshot *s) {
     memcpy(s->bad_value, inst->bad_value, sizeof s->bad_value);
     memcpy(s->str, inst->str, sizeof s->str);
     model_get_state(inst, s->s);
+    memcpy(s->failure, inst->failure, sizeof s->failure);
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
@@ -978,6 +1016,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     inst->phase = (Phase)s->phase;
     inst->init_failed = s->init_failed;
     inst->step_failed = s->step_failed;
+    memcpy(inst->failure, s->failure, sizeof inst->failure);
     inst->n_refused = 0;
     if (inst->phase == PHASE_STEPPING) {
         size_t vr;
@@ -987,6 +1026,8 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
         if (model_setup(inst, why, sizeof why)) {
             inst->phase = PHASE_TERMINATED;
             inst->init_failed = 1;
+            inst->step_failed = 0;
+            set_failure(inst, "setFMUstate could not rebuild the state's model: %s", why);
             fmu_log_error(inst, "setFMUstate failed: %s (the instance is terminated)", why);
             return fmi2Error;
         }
@@ -1082,6 +1123,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     }
 #endif
     for (i = 0; i < N_MODEL_STATE; i++) p = put_double(p, s->s[i]);
+    memcpy(p, s->failure, FAILURE_SIZE);
     return fmi2OK;
 }
 
@@ -1123,10 +1165,13 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     }
 #endif
     for (i = 0; i < N_MODEL_STATE; i++) p = get_double(p, &tmp.s[i]);
+    memcpy(tmp.failure, p, FAILURE_SIZE);
     if (snapshot_problem(inst, &tmp, why, sizeof why)) {
         fmu_log_error(inst, "deSerializeFMUstate refused: %s", why);
         return fmi2Error;
     }
+    i = strlen(tmp.failure);   /* (a text: snapshot_problem found its NUL; the bytes after it zeroed) */
+    memset(tmp.failure + i, 0, FAILURE_SIZE - i);
     s = (Snapshot *)*FMUstate;
     if (s && (!live_has(s, LIVE_STATE) || s->magic != SNAPSHOT_MAGIC)) {
         fmu_log_error(inst, "deSerializeFMUstate: *FMUstate is not an FMU state of %s (pass NULL for a new one)",

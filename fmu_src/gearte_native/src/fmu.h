@@ -67,6 +67,9 @@ typedef struct {
 typedef enum { PHASE_INSTANTIATED, PHASE_INITIALIZATION, PHASE_STEPPING, PHASE_TERMINATED } Phase;
 
 #define MESSAGE_SIZE 1024
+/* bytes of the reason an instance refuses to step (a failed initialisation or the first failed step),
+ * NUL included; a longer reason is cut, marked "..." */
+#define FAILURE_SIZE 512
 
 typedef struct {
     fmi2CallbackLogger logger;
@@ -78,6 +81,8 @@ typedef struct {
     Phase phase;
     int init_failed;           /* exitInitializationMode refused the parameters */
     int step_failed;           /* a step failed: restore a state or reset */
+    char failure[FAILURE_SIZE]; /* why (init_failed: the refusal; step_failed: "at t=... s: " the first
+                                   failed step's reason; else ""): the later doSteps' refusals repeat it */
     unsigned n_refused;        /* refused doSteps logged so far */
     double v[N_VARIABLES];     /* every variable's value, by value reference */
     unsigned char bad[N_VARIABLES]; /* inputs whose last set value was refused (non-finite) */
