@@ -254,6 +254,56 @@ def test_crafted_states_are_refused_naming_the_slot_and_its_range(name, slot, va
         inst.close()
 
 
+NAN, INF = float("nan"), float("inf")
+#: parameter values a host may set before exitInitializationMode (which refuses them): non-finite,
+#: beyond the declared range, at the range's ends
+BRAKE_SETS_BEFORE_INIT = [{}, {"torque_Nm": NAN}, {"torque_Nm": INF}, {"torque_Nm": -INF}, {"torque_Nm": 80.0},
+                          {"residual_torque_Nm": NAN}, {"residual_torque_Nm": -1.0}, {"omega_smooth_rad_s": NAN},
+                          {"omega_smooth_rad_s": INF}, {"omega_smooth_rad_s": 0.0}, {"ripple_1x_frac": NAN},
+                          {"ripple_2x_frac": INF}, {"ripple_1x_frac": 0.3, "ripple_phase_rad": NAN},
+                          {"ripple_2x_frac": 0.2, "ripple_phase_rad": -INF}, {"fluctuation_rms_frac": NAN},
+                          {"fluctuation_bandwidth_Hz": INF}, {"time_constant_s": NAN},
+                          {"use_torque_ref": True, "torque_ref": 60.0}, {"use_torque_ref": True, "torque_ref": -2.0},
+                          {"torque_Nm": NAN, "residual_torque_Nm": NAN, "ripple_1x_frac": NAN,
+                           "ripple_phase_rad": INF, "omega_smooth_rad_s": NAN}]
+
+
+def test_the_brake_torque_before_initialisation_is_defined(pythonfmu_fmus, native_fmus):
+    """tau read before exitInitializationMode (instantiated, then in initialisation mode, at 10 rad/s)
+    is the brake's output for its parameters pulled into their declared ranges, a NaN or infinite one
+    read as its start value: a finite number, the same in both builds (the same operations, libm's
+    sin/tanh aside: 1e-12 relative), never NaN or an error. With every parameter at its start value
+    but a residual torque of 0.3 N.m (torque_Nm NaN: its start, 0) it is that drag x tanh(omega/omega_s)."""
+    from gearte_physics.powder_brake import PowderBrake, PowderBrakeParameters
+
+    def tau(fmu, values):
+        inst = Instance(fmu)
+        try:
+            inst.set("omega", 10.0)
+            for k, v in values.items():
+                inst.set(k, v)
+            vr = [inst.vars["tau"].valueReference]
+            got = [inst.slave.getReal(vr)[0]]
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.enterInitializationMode()
+            got.append(inst.slave.getReal(vr)[0])
+            assert not [m for m in inst.log.messages if m[0] >= 3], inst.log.messages
+            return got
+        finally:
+            inst.close()
+
+    for values in BRAKE_SETS_BEFORE_INIT:
+        py, nat = tau(pythonfmu_fmus["PowderBrake"], values), tau(native_fmus["PowderBrake"], values)
+        assert all(math.isfinite(x) for x in py + nat), (values, py, nat)
+        assert nat == pytest.approx(py, rel=1e-12, abs=0.0), (values, py, nat)
+    brake = PowderBrake(PowderBrakeParameters(residual_torque_Nm=0.3))
+    brake.initialise(0.0)
+    drag = brake.output(10.0)
+    assert 0.29 < drag <= 0.3
+    for values in ({}, {"torque_Nm": NAN}, {"torque_Nm": -INF}):
+        assert tau(native_fmus["PowderBrake"], {**values, "residual_torque_Nm": 0.3}) == [drag, drag], values
+
+
 FAILURE_SIZE = 512   # the serialized state's last field: the failure's reason (src/fmu.h FAILURE_SIZE)
 
 

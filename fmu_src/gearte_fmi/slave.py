@@ -547,6 +547,21 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         self._phase = INITIALIZATION
         return self._status(True)
 
+    def parameter_in_range(self, name: str):
+        """Parameter ``name`` pulled into its declared range, for an output shown before
+        exitInitializationMode has checked the parameters: a Real that is not a finite number reads as
+        its start value, a value beyond [min, max] as the nearer end (the native build's
+        ``fmu_parameter_in_range``)."""
+        p = self._params[name]
+        v = self.__dict__[name]
+        if p.kind is Real and not math.isfinite(v):
+            v = p.var.start
+        if p.min is not None and v < p.min:
+            v = p.min
+        if p.max is not None and v > p.max:
+            v = p.max
+        return v
+
     def check_parameters(self, values: Optional[dict] = None) -> list[str]:
         """Range problems of all parameters (empty if none): ``"parameter x must be ..., got ..."``.
 

@@ -9,7 +9,9 @@ band-limited random wander generated inside the FMU, `gearte_physics.wander`; 0 
 values are documented in ``gearte_physics/powder_brake.py``.
 
 The brake starts in steady state at its setpoint (a run started at speed under load needs no
-run-up), and ``tau`` already holds ``T tanh(omega/omega_s)`` while the host initialises.
+run-up), and ``tau`` already holds ``T tanh(omega/omega_s)`` while the host initialises: for the
+parameters as set, pulled into their declared ranges (a NaN or infinite one read as its start value;
+exitInitializationMode refuses them), so it is always a defined number.
 """
 
 from gearte_fmi import DEFAULT_EXPERIMENT, Fmi2Slave, load_bundled
@@ -58,30 +60,26 @@ class PowderBrake(Fmi2Slave):
                         description="brake torque, positive opposes rotation (connect GearPair.tau_load)")
         self.brake = None
 
-    def _start_torque(self):
-        t = self.torque_ref if self.use_torque_ref else self.torque_Nm
+    #: the brake model's parameters (PowderBrakeParameters' fields), each an FMU parameter of that name
+    MODEL_PARAMETERS = ("time_constant_s", "omega_smooth_rad_s", "residual_torque_Nm", "ripple_1x_frac",
+                        "ripple_2x_frac", "ripple_phase_rad", "fluctuation_rms_frac", "fluctuation_bandwidth_Hz",
+                        "fluctuation_seed")
+
+    def _start_torque(self, clamp=False):
+        t = self.torque_ref if self.use_torque_ref else (
+            self.parameter_in_range("torque_Nm") if clamp else self.torque_Nm)
         return min(max(t, 0.0), self._pb.PowderBrakeParameters().torque_max_Nm)
 
     def _model(self, clamp=False):
-        """The brake model for the present parameters, at the start torque. ``clamp`` pulls them
-        into range first (to show ``tau`` before exitInitializationMode has checked them)."""
+        """The brake model for the present parameters, at the start torque. ``clamp`` pulls them into
+        their declared ranges first (`parameter_in_range`: a NaN or infinite value reads as the start
+        value), to show a defined ``tau`` before exitInitializationMode has checked them."""
         pb = self._pb
-        tc, ws, tres = self.time_constant_s, self.omega_smooth_rad_s, self.residual_torque_Nm
-        if clamp:  # the lag does not enter the output: its default will do
-            d = pb.PowderBrakeParameters()
-            tc, ws, tres = d.time_constant_s, max(ws, 1e-6), min(max(tres, 0.0), d.torque_max_Nm)
-        r1, r2 = self.ripple_1x_frac, self.ripple_2x_frac
-        fl, fbw, fseed = self.fluctuation_rms_frac, self.fluctuation_bandwidth_Hz, self.fluctuation_seed
-        if clamp:
-            r1, r2 = min(max(r1, 0.0), 0.5), min(max(r2, 0.0), 0.5)
-            fl, fbw, fseed = min(max(fl, 0.0), 0.2), max(fbw, 1e-6), max(int(fseed), 0)
-        brake = pb.PowderBrake(pb.PowderBrakeParameters(time_constant_s=tc, omega_smooth_rad_s=ws,
-                                                        residual_torque_Nm=tres, ripple_1x_frac=r1,
-                                                        ripple_2x_frac=r2,
-                                                        ripple_phase_rad=self.ripple_phase_rad,
-                                                        fluctuation_rms_frac=fl, fluctuation_bandwidth_Hz=fbw,
-                                                        fluctuation_seed=int(fseed)))
-        brake.initialise(self._start_torque())
+        value = self.parameter_in_range if clamp else self.__dict__.__getitem__
+        p = {name: value(name) for name in self.MODEL_PARAMETERS}
+        p["fluctuation_seed"] = int(p["fluctuation_seed"])
+        brake = pb.PowderBrake(pb.PowderBrakeParameters(**p))
+        brake.initialise(self._start_torque(clamp))
         return brake
 
     def setup(self):

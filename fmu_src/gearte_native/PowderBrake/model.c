@@ -12,8 +12,6 @@
 #define TWO_PI 6.283185307179586 /* 2.0 * math.pi */
 /* PowderBrakeParameters.torque_max_Nm: the largest setpoint, N.m (not an FMU parameter) */
 #define TORQUE_MAX_NM 50.0
-/* PowderBrakeParameters.time_constant_s's default: the lag used to show tau before initialisation */
-#define DEFAULT_TIME_CONSTANT_S 0.05
 
 const char *const MODEL_STATE_NAMES[N_MODEL_STATE] = {"torque_Nm", "angle_rad", "fluctuation",
                                                       "fluctuation_t0_s", "fluctuation_step_index",
@@ -81,14 +79,15 @@ int model_setup(Instance *inst, char *why, size_t n) {
 }
 
 void model_outputs_before_init(Instance *inst) {
-    /* the model for the present parameters pulled into range (PowderBrake slave, _model(clamp=True)) */
+    /* the model for the present parameters pulled into their declared ranges, a NaN or infinite one read
+     * as its start value (PowderBrake slave, _model(clamp=True)): tau is always a defined number */
     ModelData tmp;
-    double ws = V(omega_smooth_rad_s), seed = V(fluctuation_seed);
-    build(&tmp, DEFAULT_TIME_CONSTANT_S, ws > 1e-6 ? ws : 1e-6, clamp(V(residual_torque_Nm), 0.0, TORQUE_MAX_NM),
-          clamp(V(ripple_1x_frac), 0.0, 0.5), clamp(V(ripple_2x_frac), 0.0, 0.5), V(ripple_phase_rad),
-          clamp(V(fluctuation_rms_frac), 0.0, 0.2),
-          V(fluctuation_bandwidth_Hz) > 1e-6 ? V(fluctuation_bandwidth_Hz) : 1e-6, seed > 0.0 ? seed : 0.0,
-          start_torque(inst));
+#define P(name) fmu_parameter_in_range(inst, VR_##name)
+    double t = V(use_torque_ref) != 0.0 ? V(torque_ref) : P(torque_Nm);
+    build(&tmp, P(time_constant_s), P(omega_smooth_rad_s), P(residual_torque_Nm), P(ripple_1x_frac),
+          P(ripple_2x_frac), P(ripple_phase_rad), P(fluctuation_rms_frac), P(fluctuation_bandwidth_Hz),
+          P(fluctuation_seed), clamp(t, 0.0, TORQUE_MAX_NM));
+#undef P
     V(tau) = output(&tmp, V(omega));
 }
 

@@ -290,6 +290,15 @@ static void set_failure(Instance *inst, const char *fmt, ...) {
         if ((unsigned char)*q < 0x20 || *q == 0x7f) *q = '?';
 }
 
+double fmu_parameter_in_range(const Instance *inst, int vr) {
+    const gv_variable *var = &MODEL_VARIABLES[vr];
+    double v = inst->v[vr];
+    if (!finite(v)) v = var->start;
+    if (var->has_min && v < var->min) v = var->min;
+    if (var->has_max && v > var->max) v = var->max;
+    return v;
+}
+
 /* the first String parameter refused at fmi2SetString as too long, as "parameter <name> must be ...": 1,
  * or 0 if none */
 static int refused_string(const Instance *inst, char *why, size_t n) {

@@ -99,6 +99,11 @@ typedef struct {
 /* the value of variable <name> of instance `inst` in the model's code */
 #define V(name) (inst->v[VR_##name])
 
+/* parameter `vr` pulled into its declared range, for an output shown before exitInitializationMode has
+ * checked the parameters: a value that is not a finite number reads as its start value, one beyond
+ * [min, max] as the nearer end (gearte_fmi's Fmi2Slave.parameter_in_range) */
+double fmu_parameter_in_range(const Instance *inst, int vr);
+
 /* Log an error through the host's logger (always) and, like the pythonfmu slaves, nothing else. */
 void fmu_log_error(Instance *inst, const char *fmt, ...)
 #if defined(__GNUC__)
