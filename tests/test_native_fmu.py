@@ -254,6 +254,22 @@ def test_crafted_states_are_refused_naming_the_slot_and_its_range(name, slot, va
         inst.close()
 
 
+@pytest.mark.parametrize("name", gearte_native.MODELS)
+def test_descriptions_are_self_contained(name, pythonfmu_fmus, native_fmus):
+    """An FMU's user has no docs folder: no description in either build's modelDescription.xml (the
+    model's, a variable's, an Enumeration item's) points to one (a docs/ path, a .md page) or to an
+    issue number."""
+    import re
+    import zipfile
+
+    for fmu in (pythonfmu_fmus[name], native_fmus[name]):
+        xml = zipfile.ZipFile(fmu).read("modelDescription.xml").decode()
+        texts = re.findall(r'description="([^"]*)"', xml)
+        assert len(texts) > 10, fmu
+        bad = [t for t in texts if re.search(r"docs/|\.md\b|\bissue\b", t, re.IGNORECASE)]
+        assert not bad, (fmu, bad)
+
+
 NAN, INF = float("nan"), float("inf")
 #: parameter values a host may set before exitInitializationMode (which refuses them): non-finite,
 #: beyond the declared range, at the range's ends

@@ -241,16 +241,23 @@ class GearPair(Fmi2Slave):
                            description="preset without a String: 0 = the String parameter preset, "
                                        + ", ".join(f"{i + 1} = {n}" for i, n in enumerate(presets.PRESET_NAMES)))
         self.add_parameter("fault", "healthy", allowed="a fault of the gear-cosim stiffness --fault grammar",
-                           description="pinion tooth fault, grammar of gear-cosim stiffness --fault: "
-                                       "healthy | crack:<pct> | pitting:<30|50|80> | broken | "
-                                       "double-crack:<pct>, optional @<tooth>; rig words; or JSON text "
-                                       "(used when fault_class = 0)")
+                           description="pinion tooth fault: healthy | crack:<pct> (root crack, <pct> in "
+                                       "(0, 100] % of the full crack path; 100 = broken) | pitting:<30|50|80> "
+                                       "(the paper's pitting levels) | broken (tooth missing) | "
+                                       "double-crack:<pct> (the crack on teeth t and t + 2), each with an "
+                                       "optional @<tooth>: the pinion tooth t, an integer in 0..Z1-1, default "
+                                       "0; with preset rig also the bare words crack, pitting, double-crack, "
+                                       "broken (the rig's physical faults); or a JSON object text "
+                                       "{\"faults\": [{\"type\": \"crack\" | \"pitting\" | \"broken\", "
+                                       "\"tooth\": t, ...}]} (lengths in mm, angles in degrees; pythonfmu "
+                                       "build only); used when fault_class = 0")
         forms = self.physics.faults.FAULT_CLASS_FORMS
         self.add_parameter("fault_class", 0, type_name="FaultClass",
                            items=(FAULT_BY_STRING,) + tuple((f.word, f.description) for f in forms),
                            description="fault without a String: 0 = the String parameter fault; else "
                                        + ", ".join(f"{i + 1} = {f.word}" for i, f in enumerate(forms))
-                                       + ", with fault_severity and fault_tooth (docs/faults.md)")
+                                       + "; the level in fault_severity, the tooth in fault_tooth (each "
+                                         "item's description says what fault_severity means for it)")
         self.add_parameter("fault_severity", 0.0, unit="1", min=0.0, max=100.0,
                            description="fault level in % for fault_class crack / double-crack (0, 100], "
                                        "pitting 30 | 50 | 80; 0 = the preset's physical fault: preset rig's "
@@ -293,7 +300,9 @@ class GearPair(Fmi2Slave):
                                max=relief.MAX_RELIEF_M, unset=-1.0,
                                description=f"{which} tip relief amount C_a (profile modification at the "
                                            f"{which} tip, along the line of action; recommended: the "
-                                           f"single-pair deflection at the design load, docs/physics.md); "
+                                           f"deflection of one tooth pair at the design load, F / k_single, "
+                                           f"on both gears, with long relief: the static TE is then constant "
+                                           f"at that load); "
                                            f"0 = unmodified; -1 = from preset ({values}), else 0 or in "
                                            f"[{relief.MIN_RELIEF_M:g}, {relief.MAX_RELIEF_M:g}] m")
             self.add_parameter(f"tip_relief_length_{gear}", 0.0, unit="m", display_unit="mm", min=0.0, max=0.5,
@@ -329,8 +338,10 @@ class GearPair(Fmi2Slave):
                                        + self.physics.housing.MODES_GRAMMAR
                                        + "; each bearing seat's static stiffness at least "
                                        + f"{self.physics.housing.MIN_SEAT_TO_BEARING_STIFFNESS:g} x k_bearing"
-                                       + " (docs/physics.md, Housing accelerometer chain); used when housing > 0, "
-                                         "checked always")
+                                       + " along it, the seat's static stiffness being 1 / sum_r phi_r^2 / "
+                                         "(m_r w_r^2) over the modes r (a housing carries its bearings: a "
+                                         "softer seat is no bearing seat); used when housing > 0, checked "
+                                         "always")
         self.add_parameter("mounting", 0, min=0, max=2 ** 31 - 1,
                            description="which assembly (seed of the gears' eccentricity and runout on "
                                        "their shafts)")
