@@ -457,9 +457,9 @@ HISTORY = re.compile(r"Moved from the README|\bissues? #?\d+\b|\bissue-\d+\b", r
 def test_no_page_tells_its_own_history():
     """A page states what the project is now: no notes on where its text came from, no issue numbers;
     nor do the docstrings and comments of the packages a user reads with help() (cosim, classifier,
-    gearte_demo, gearte)."""
-    sources = [p for p in FILES if p.suffix == ".py" and p.relative_to(ROOT).parts[0] in
-               ("cosim", "classifier", "gearte_demo", "gearte")]
+    gearte_demo, gearte), of the FMUs' sources (fmu_src: Python and C) and of the benchmarks."""
+    sources = [p for p in FILES if p.suffix in (".py", ".c", ".h") and p.relative_to(ROOT).parts[0] in
+               ("cosim", "classifier", "gearte_demo", "gearte", "fmu_src", "benchmarks")]
     assert len(sources) > 40
     found = [f"{p.relative_to(ROOT)}: {m.group(0)}" for p in PAGES + sources
              for m in HISTORY.finditer(p.read_text(encoding="utf-8"))]

@@ -225,7 +225,7 @@ def test_zero_parameters_follow_the_preset_and_overrides_apply(md, unzipdir):
     assert np.allclose(rig.col(rows, "omega_out"), OMEGA / 3.0, rtol=0.02)  # rig ratio 50/150
 
 
-def test_issue8_parameters_reach_the_model(md, unzipdir):
+def test_manufacturing_contact_and_preset_parameters_reach_the_model(md, unzipdir):
     """accuracy_grade / specimens give the errors' TE; the Integer contact output and the FMU state
     carry the contact state; backlash and shaft stiffness follow the -1 = preset convention."""
     vr = {v.name: v.valueReference for v in md.modelVariables}

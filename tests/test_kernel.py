@@ -85,7 +85,7 @@ CASES = {
     # everything on: couplings (shaft compliance), ISO backlash, grade-6 errors, friction
     "rig_all_on_600rpm_10Nm": (lambda: params("rig", mu=0.05, accuracy_grade=6, **GRADE), 62.83, 10.0, 29.9,
                                (1e-4,), True),
-    # the issue-9 rig with every part: grade-7 gears and the housing chain (a state of 37: the
+    # the rig with every part: grade-7 gears and the housing chain (a state of 37: the
     # careful path's Taylor remainders are series of the interpolated A, not node stacks)
     "rig_grade7_housing_all_on": (lambda: params("rig", mu=0.05, accuracy_grade=7, observer="housing", **GRADE),
                                   62.83, 10.0, 29.9, (1e-4,), True),

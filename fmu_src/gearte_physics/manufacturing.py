@@ -50,7 +50,9 @@ __all__ = [
 STREAM_PINION_SPECIMEN = 1328_01   #: pinion specimen number -> the physical pinion's deviations
 STREAM_GEAR_SPECIMEN = 1328_02     #: gear specimen number -> the physical gear's deviations
 STREAM_GEAR_MOUNTING = 1328_03     #: mounting number -> fit eccentricity and seat runout of both gears
-STREAM_ENCODER_MOUNTING = 1328_04  #: mounting number -> encoder disc eccentricity, coupling misalignment (issue 9)
+#: reserved, never drawn from here: the encoders' disc eccentricity and coupling misalignment of a mounting
+#: number come from a stream of their own, cosim.sensors.ENCODER_MOUNTING_TAG
+STREAM_ENCODER_MOUNTING = 1328_04
 #: Version of the draw model. The order and kind of the draws are part of a specimen's definition;
 #: changing them changes every specimen, so bump this and say so in docs/physics.md.
 DRAW_MODEL_VERSION = 1
