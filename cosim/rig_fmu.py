@@ -161,7 +161,9 @@ def build_rig_fmu(ssp_path: os.PathLike | str, out_path: os.PathLike | str | Non
     config = f"# GearRig.fmu's rig (cosim/rig_fmu.py, from {ssp_path.name})\nguid {guid}\n" + body
 
     xml = _model_description(guid, resolved, speed, load, load_hi, topology,
-                             needs_tool=any(mds[n].coSimulation.needsExecutionTool for n in names))
+                             needs_tool=any(mds[n].coSimulation.needsExecutionTool for n in names),
+                             states=all(mds[n].coSimulation.canGetAndSetFMUstate for n in names),
+                             serialize=all(mds[n].coSimulation.canSerializeFMUstate for n in names))
     entries = {"modelDescription.xml": xml.encode(), "resources/rig.txt": config.encode(), **binaries}
     for n in names:
         with zipfile.ZipFile(fmus[n]) as inner:
@@ -194,7 +196,10 @@ def _write_zip(entries: dict[str, bytes], out_path: Path) -> None:
             tmp.unlink()
 
 
-def _model_description(guid, channels, speed, load, load_hi, topology, needs_tool: bool) -> str:
+def _model_description(guid, channels, speed, load, load_hi, topology, needs_tool: bool, states: bool = False,
+                       serialize: bool = False) -> str:
+    """``states`` / ``serialize``: every component declares canGetAndSetFMUstate / canSerializeFMUstate
+    (GearRig's FMU state is theirs and its own: host/rig_fmu.c)."""
     from cosim.fmus import project_version
 
     stop = f' stopTime="{topology.stop_time_s!r}"' if topology.stop_time_s is not None else ""
@@ -206,7 +211,8 @@ def _model_description(guid, channels, speed, load, load_hi, topology, needs_too
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="{str(needs_tool).lower()}" '
         'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
         'maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" '
-        'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
+        f'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="{str(states).lower()}" '
+        f'canSerializeFMUstate="{str(states and serialize).lower()}" '
         'providesDirectionalDerivative="false"/>',
         f'  <DefaultExperiment startTime="{topology.start_time_s!r}"{stop} stepSize="{topology.step_s!r}"/>',
         "  <ModelVariables>",

@@ -418,3 +418,73 @@ def test_gearrig_fmu_reset_is_a_fresh_instance(which, fmu_dir, native_dir, tmp_p
     s.reset()
     assert run() == fresh != other
     s.freeInstance()
+
+
+@pytest.mark.parametrize("which", ["pythonfmu", "native"])
+def test_gearrig_fmu_state_round_trip_continues_identically(which, fmu_dir, native_dir, tmp_path):
+    """GearRig's FMU state is its components' states and its own (the coupling's slots, the inner step
+    count): restored in the same instance, or serialized and restored into a second one, the next 40
+    communication steps give every output bit for bit as the run from the state did (the same FMUs from
+    the same states do the same arithmetic). Another instance's in-memory state, a damaged serialized
+    state and a state taken before fmi2Reset are refused with fmi2Error and a message."""
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _rig_fmu(fmu_dir if which == "pythonfmu" else native_dir, tmp_path)
+    md = read_model_description(str(fmu))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    real_names = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    real_vrs = [2 + i for i in range(len(real_names))]
+    int_vrs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Integer"]
+
+    def started(name):
+        s, log = _instance(fmu, tmp_path, name)
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        return s, log
+
+    def run(s, k0, n=40):
+        rows = []
+        for k in range(k0, k0 + n):
+            s.doStep(k * 1e-4, 1e-4)
+            rows.append(list(s.getReal(real_vrs)) + [float(x) for x in s.getInteger(int_vrs)])
+        return np.array(rows)
+
+    a, log = started("a")
+    run(a, 0, 120)
+    state = a.getFMUstate()
+    ref = run(a, 120)
+    assert np.all(np.isfinite(ref)) and np.ptp(ref[:, real_names.index("TE")]) > 0   # (a moving state)
+    a.setFMUstate(state)
+    again = run(a, 120)
+    assert np.array_equal(again.view(np.uint64), ref.view(np.uint64))
+    data = bytes(a.serializeFMUstate(state))
+    assert data.startswith(f"GEARTE-RIGSTATE/1 {md.guid}\n".encode())
+
+    b, log_b = started("b")
+    run(b, 0, 7)                                  # elsewhere in its own run
+    with pytest.raises(FMICallException):         # another instance's state: only serialized
+        b.setFMUstate(state)
+    assert "or another instance's: serialize it for that" in log_b.text()
+    restored = b.deSerializeFMUstate(data)
+    b.setFMUstate(restored)
+    assert np.array_equal(run(b, 120).view(np.uint64), ref.view(np.uint64))
+    assert bytes(b.serializeFMUstate(restored)) == data
+    head = data.index(b"\n") + 1
+    for bad, text in ((data[:-1], "refused"), (b"GEARTE-RIGSTATE/1 {x}\n" + data[head:], "not a serialized state"),
+                      (data[:head] + b"\x09" + data[head + 1:], "lifecycle must be 0..4"),
+                      (data[:head + 8] + b"\xff" * 8 + data[head + 16:], "inner step count must be an integer"),
+                      (data + b"x", "bytes after its last component's"), (data[:head + 20], "cut short")):
+        n = len(log_b.messages)
+        with pytest.raises(FMICallException):
+            b.deSerializeFMUstate(bad)
+        assert any(text in m for _st, m in log_b.messages[n:]), (text, log_b.messages[n:])
+    b.freeFMUstate(restored)
+    b.terminate()
+    b.freeInstance()
+
+    a.reset()                                     # the state went with the components' instances
+    with pytest.raises(FMICallException):
+        a.setFMUstate(state)
+    assert "not an FMU state of this GearRig instance" in log.text()
+    a.freeInstance()

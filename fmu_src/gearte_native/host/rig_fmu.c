@@ -22,8 +22,10 @@
  * above fmi2Warning stops the step with fmi2Error, the message naming the component, the step and t.
  * No FMU state (canGetAndSetFMUstate false). */
 #include <ctype.h>
+#include <limits.h>
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -78,6 +80,13 @@ typedef struct {
     GetReal_t get_real;
     GetInteger_t get_integer;
     DoStep_t do_step;
+    /* its FMU state functions (NULL where the binary has none: GearRig's then refuse) */
+    GetFMUstate_t get_state;
+    SetFMUstate_t set_state;
+    GetFMUstate_t free_state;      /* (fmi2FreeFMUstate has fmi2GetFMUstate's signature) */
+    SerializedFMUstateSize_t state_size;
+    SerializeFMUstate_t serialize;
+    DeSerializeFMUstate_t deserialize;
     fmi2CallbackFunctions callbacks;
     char inst[256];                /* its instance name and resources URI (fmi2Reset instantiates it anew) */
     char uri[TEXT_SIZE];
@@ -120,6 +129,8 @@ typedef struct Rig {
     size_t out_slot[MAX_ITEMS], iout_slot[MAX_ITEMS];
     char comp_error[TEXT_SIZE];    /* the last error a component logged ("<component>: <message>") */
     char failure[TEXT_SIZE];       /* why the rig is in state FAILED (its first failure): later calls repeat it */
+    struct RigState **states;      /* the FMU states this instance made and has not freed */
+    size_t n_states, cap_states;
 } Rig;
 
 /* -------------------------------------------------------------------------------------- logging */
@@ -226,6 +237,18 @@ static int load_component(Rig *r, Comp *c, const char *resources) {
     BIND(get_real, "fmi2GetReal");
     BIND(get_integer, "fmi2GetInteger");
     BIND(do_step, "fmi2DoStep");
+#define BIND_OPTIONAL(field, fn)                                                                   \
+    do {                                                                                           \
+        function_t f_ = symbol(c->lib, fn);                                                        \
+        if (f_) memcpy(&c->field, &f_, sizeof f_);                                                 \
+    } while (0)
+    BIND_OPTIONAL(get_state, "fmi2GetFMUstate");
+    BIND_OPTIONAL(set_state, "fmi2SetFMUstate");
+    BIND_OPTIONAL(free_state, "fmi2FreeFMUstate");
+    BIND_OPTIONAL(state_size, "fmi2SerializedFMUstateSize");
+    BIND_OPTIONAL(serialize, "fmi2SerializeFMUstate");
+    BIND_OPTIONAL(deserialize, "fmi2DeSerializeFMUstate");
+#undef BIND_OPTIONAL
     return 1;
 }
 
@@ -416,8 +439,12 @@ static fmi2Status sequence_error(Rig *r, const char *call, const char *allowed) 
     return fmi2Error;
 }
 
+static void drop_states(Rig *r);
+
 static void free_rig(Rig *r) {
     int i;
+    drop_states(r);
+    free(r->states);
     for (i = r->n_comps - 1; i >= 0; i--) {
         Comp *c = &r->comps[i];
         if (c->c && c->free_instance) c->free_instance(c->c);
@@ -795,6 +822,7 @@ FMI2_EXPORT fmi2Status fmi2Reset(fmi2Component c) {
     Rig *r = (Rig *)c;
     int i;
     if (!r) return fmi2Error;
+    drop_states(r);   /* (the components' states go with their instances) */
     for (i = r->n_comps - 1; i >= 0; i--) {
         Comp *cp = &r->comps[i];
         if (cp->c) cp->free_instance(cp->c);
@@ -827,21 +855,444 @@ static fmi2Status unsupported(fmi2Component c, const char *what) {
     return fmi2Error;
 }
 
-FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2GetFMUstate"); }
-FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return unsupported(c, "fmi2SetFMUstate"); }
-FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return unsupported(c, "fmi2FreeFMUstate"); }
-FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) {
-    (void)s; (void)n;
-    return unsupported(c, "fmi2SerializedFMUstateSize");
+/* ------------------------------------------------------------------------------------- FMU state */
+
+/* GearRig's FMU state: its own (lifecycle, inner steps done, start time, speed, load, the coupling's
+ * slots, the failure's reason) and one FMU state per component, which each component takes, restores,
+ * serializes and checks itself. A state belongs to the instance that made it (another instance takes
+ * it serialized) and lives until fmi2FreeFMUstate, fmi2Reset or fmi2FreeInstance (the last two free
+ * the components' states with the components' instances). The serialized form: the header
+ * "GEARTE-RIGSTATE/1 <GUID>\n", the rig's fields little-endian (uint32 for the flags, counts and
+ * sizes, IEEE 754 binary64 for the numbers, two's complement int32 for the Integer slots, the reason's
+ * bytes), then per component (rig.txt's order) its serialized state's size and bytes. */
+#define RIG_STATE_MAGIC 0x52494753u /* "RIGS" */
+#define RIG_STATE_HEADER "GEARTE-RIGSTATE/1 "
+#define MAX_INNER_STEPS 1e15        /* k's bound: (double)k exact, t0 + k h meaningful */
+
+typedef struct RigState {
+    unsigned magic;
+    int complete;                  /* 0: an fmi2GetFMUstate into it failed part way (refused by set) */
+    int state, outputs_valid;
+    long k;
+    double t0, speed_rpm, load_Nm;
+    double slots[MAX_ITEMS];
+    int islots[MAX_ITEMS];
+    char failure[TEXT_SIZE];
+    fmi2FMUstate comp[MAX_COMPONENTS];
+} RigState;
+
+static int owns(const Rig *r, const void *s) {
+    size_t i;
+    for (i = 0; s && i < r->n_states; i++)
+        if (r->states[i] == s) return 1;
+    return 0;
 }
-FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) {
-    (void)s; (void)b; (void)n;
-    return unsupported(c, "fmi2SerializeFMUstate");
+
+static int remember(Rig *r, RigState *s) {
+    if (r->n_states == r->cap_states) {
+        size_t cap = r->cap_states ? 2 * r->cap_states : 8;
+        RigState **p = (RigState **)realloc(r->states, cap * sizeof *p);
+        if (!p) return 0;
+        r->states = p;
+        r->cap_states = cap;
+    }
+    r->states[r->n_states++] = s;
+    return 1;
 }
-FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) {
-    (void)s; (void)b; (void)n;
-    return unsupported(c, "fmi2DeSerializeFMUstate");
+
+static void forget(Rig *r, const RigState *s) {
+    size_t i;
+    for (i = 0; i < r->n_states; i++)
+        if (r->states[i] == s) {
+            r->states[i] = r->states[--r->n_states];
+            return;
+        }
 }
+
+/* the components' states freed by the components, then the state itself */
+static void release_state(Rig *r, RigState *s) {
+    int i;
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        if (s->comp[i] && cp->c && cp->free_state) cp->free_state(cp->c, &s->comp[i]);
+        s->comp[i] = NULL;
+    }
+    s->magic = 0;
+    free(s);
+}
+
+static void drop_states(Rig *r) {
+    size_t i;
+    for (i = 0; i < r->n_states; i++) release_state(r, r->states[i]);
+    r->n_states = 0;
+}
+
+/* the first component without the FMU state functions, as "<name> (<model>) has no <function>"; 0 if none */
+static int states_missing(const Rig *r, char *why, size_t n) {
+    int i;
+    for (i = 0; i < r->n_comps; i++) {
+        const Comp *cp = &r->comps[i];
+        const char *fn = !cp->get_state ? "fmi2GetFMUstate" : !cp->set_state ? "fmi2SetFMUstate"
+                         : !cp->free_state ? "fmi2FreeFMUstate" : !cp->state_size ? "fmi2SerializedFMUstateSize"
+                         : !cp->serialize ? "fmi2SerializeFMUstate" : !cp->deserialize ? "fmi2DeSerializeFMUstate"
+                         : NULL;
+        if (fn) {
+            snprintf(why, n, "%s (%s) has no %s", cp->name, cp->model, fn);
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* a state of this instance, whole (1), or 0 with the refusal logged */
+static int usable_state(Rig *r, const RigState *s, const char *call) {
+    if (!s || !owns(r, s) || s->magic != RIG_STATE_MAGIC) {
+        rig_log(r, fmi2Error, "logStatusError", "%s refused: not an FMU state of this GearRig instance (freed, "
+                "taken before fmi2Reset, or another instance's: serialize it for that; instance unchanged)", call);
+        return 0;
+    }
+    if (!s->complete) {
+        rig_log(r, fmi2Error, "logStatusError", "%s refused: an fmi2GetFMUstate into this state failed part way "
+                "(instance unchanged)", call);
+        return 0;
+    }
+    return 1;
+}
+
+FMI2_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    Rig *r = (Rig *)c;
+    RigState *s;
+    char why[300];
+    int i, fresh;
+    if (!r) return fmi2Error;
+    if (!FMUstate) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2GetFMUstate: argument FMUstate must not be NULL");
+        return fmi2Error;
+    }
+    if (states_missing(r, why, sizeof why)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2GetFMUstate: %s, so GearRig has no FMU state", why);
+        return fmi2Error;
+    }
+    s = (RigState *)*FMUstate;
+    if (s && (!owns(r, s) || s->magic != RIG_STATE_MAGIC)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2GetFMUstate: *FMUstate is not an FMU state of this GearRig "
+                "instance (pass NULL for a new one)");
+        return fmi2Error;
+    }
+    fresh = s == NULL;
+    if (fresh) {
+        s = (RigState *)calloc(1, sizeof *s);
+        if (!s || !remember(r, s)) {
+            free(s);
+            rig_log(r, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
+            return fmi2Error;
+        }
+        s->magic = RIG_STATE_MAGIC;
+    }
+    s->complete = 0;
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        fmi2Status q = cp->get_state(cp->c, &s->comp[i]);
+        if (q > fmi2Warning) {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2GetFMUstate: %s (%s) returned status %d", cp->name,
+                    cp->model, (int)q);
+            if (fresh) {
+                forget(r, s);
+                release_state(r, s);
+            }
+            return fmi2Error;
+        }
+    }
+    s->state = r->state;
+    s->outputs_valid = r->outputs_valid;
+    s->k = r->k;
+    s->t0 = r->t0;
+    s->speed_rpm = r->speed_rpm;
+    s->load_Nm = r->load_Nm;
+    memcpy(s->slots, r->slots, sizeof s->slots);
+    memcpy(s->islots, r->islots, sizeof s->islots);
+    memcpy(s->failure, r->failure, sizeof s->failure);
+    s->complete = 1;
+    *FMUstate = s;
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
+    Rig *r = (Rig *)c;
+    const RigState *s = (const RigState *)FMUstate;
+    int i;
+    if (!r) return fmi2Error;
+    if (!usable_state(r, s, "fmi2SetFMUstate")) return fmi2Error;
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        fmi2Status q = cp->set_state(cp->c, s->comp[i]);
+        if (q > fmi2Warning) {
+            if (i == 0) {
+                rig_log(r, fmi2Error, "logStatusError", "fmi2SetFMUstate refused: %s (%s) returned status %d "
+                        "(instance unchanged)", cp->name, cp->model, (int)q);
+                return fmi2Error;
+            }
+            rig_fail(r, "fmi2SetFMUstate: %s (%s) returned status %d after the components before it took their "
+                     "states: the rig is not one state; reset it (fmi2Reset)", cp->name, cp->model, (int)q);
+            return fmi2Error;
+        }
+    }
+    r->state = s->state;
+    r->outputs_valid = s->outputs_valid;
+    r->k = s->k;
+    r->t0 = s->t0;
+    r->speed_rpm = s->speed_rpm;
+    r->load_Nm = s->load_Nm;
+    memcpy(r->slots, s->slots, sizeof r->slots);
+    memcpy(r->islots, s->islots, sizeof r->islots);
+    memcpy(r->failure, s->failure, sizeof r->failure);
+    r->comp_error[0] = '\0';
+    return fmi2OK;
+}
+
+FMI2_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
+    Rig *r = (Rig *)c;
+    if (!r) return fmi2Error;
+    if (!FMUstate || !*FMUstate) return fmi2OK;
+    if (!owns(r, *FMUstate)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2FreeFMUstate: not an FMU state of this GearRig instance "
+                "(freed before, taken before fmi2Reset, or never one)");
+        return fmi2Error;
+    }
+    forget(r, (RigState *)*FMUstate);
+    release_state(r, (RigState *)*FMUstate);
+    *FMUstate = NULL;
+    return fmi2OK;
+}
+
+/* the serialized form's size (0 with the refusal logged): the rig's part and each component's */
+static size_t serial_size(Rig *r, const RigState *s, size_t *comp_size, const char *call) {
+    size_t total = strlen(RIG_STATE_HEADER) + strlen(r->guid) + 1 + 4 * 2 + 8 * 4 + 4 * 2 + 8 * r->n_slots +
+                   4 * r->n_islots + 4 + strlen(s->failure);
+    int i;
+    for (i = 0; i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        fmi2Status q = cp->state_size(cp->c, s->comp[i], &comp_size[i]);
+        if (q > fmi2Warning || comp_size[i] > 0xffffffffUL) {
+            rig_log(r, fmi2Error, "logStatusError", "%s: %s (%s): fmi2SerializedFMUstateSize returned status %d",
+                    call, cp->name, cp->model, (int)q);
+            return 0;
+        }
+        total += 4 + comp_size[i];
+    }
+    return total;
+}
+
+FMI2_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
+    Rig *r = (Rig *)c;
+    size_t comp_size[MAX_COMPONENTS];
+    if (!r) return fmi2Error;
+    if (!size) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2SerializedFMUstateSize: argument size must not be NULL");
+        return fmi2Error;
+    }
+    if (!usable_state(r, (const RigState *)FMUstate, "fmi2SerializedFMUstateSize")) return fmi2Error;
+    *size = serial_size(r, (const RigState *)FMUstate, comp_size, "fmi2SerializedFMUstateSize");
+    return *size ? fmi2OK : fmi2Error;
+}
+
+static unsigned char *put_u32(unsigned char *p, unsigned long x) {
+    int k;
+    for (k = 0; k < 4; k++) *p++ = (unsigned char)((x >> (8 * k)) & 0xffu);
+    return p;
+}
+
+static unsigned char *put_f64(unsigned char *p, double x) {
+    uint64_t u;
+    int k;
+    memcpy(&u, &x, 8);
+    for (k = 0; k < 8; k++) *p++ = (unsigned char)((u >> (8 * k)) & 0xffu);
+    return p;
+}
+
+FMI2_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte out[], size_t size) {
+    Rig *r = (Rig *)c;
+    const RigState *s = (const RigState *)FMUstate;
+    size_t comp_size[MAX_COMPONENTS], need, i, len;
+    unsigned char *p = (unsigned char *)out;
+    int j;
+    if (!r) return fmi2Error;
+    if (!usable_state(r, s, "fmi2SerializeFMUstate")) return fmi2Error;
+    need = serial_size(r, s, comp_size, "fmi2SerializeFMUstate");
+    if (!need) return fmi2Error;
+    if (!out || size < need) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: needs a buffer of %lu bytes (got %lu)",
+                (unsigned long)need, (unsigned long)size);
+        return fmi2Error;
+    }
+    len = strlen(RIG_STATE_HEADER);
+    memcpy(p, RIG_STATE_HEADER, len);
+    p += len;
+    len = strlen(r->guid);
+    memcpy(p, r->guid, len);
+    p += len;
+    *p++ = '\n';
+    p = put_u32(p, (unsigned long)s->state);
+    p = put_u32(p, (unsigned long)s->outputs_valid);
+    p = put_f64(p, (double)s->k);
+    p = put_f64(p, s->t0);
+    p = put_f64(p, s->speed_rpm);
+    p = put_f64(p, s->load_Nm);
+    p = put_u32(p, (unsigned long)r->n_slots);
+    p = put_u32(p, (unsigned long)r->n_islots);
+    for (i = 0; i < r->n_slots; i++) p = put_f64(p, s->slots[i]);
+    for (i = 0; i < r->n_islots; i++) p = put_u32(p, (unsigned long)(uint32_t)s->islots[i]);
+    len = strlen(s->failure);
+    p = put_u32(p, (unsigned long)len);
+    memcpy(p, s->failure, len);
+    p += len;
+    for (j = 0; j < r->n_comps; j++) {
+        Comp *cp = &r->comps[j];
+        fmi2Status q;
+        p = put_u32(p, (unsigned long)comp_size[j]);
+        q = cp->serialize(cp->c, s->comp[j], (fmi2Byte *)p, comp_size[j]);
+        if (q > fmi2Warning) {
+            rig_log(r, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: %s (%s) returned status %d", cp->name,
+                    cp->model, (int)q);
+            return fmi2Error;
+        }
+        p += comp_size[j];
+    }
+    return fmi2OK;
+}
+
+typedef struct {
+    const unsigned char *p, *end;
+} Reader;
+
+/* 1 and the next n bytes (at *at), or 0 if fewer are left */
+static int take(Reader *rd, size_t n, const unsigned char **at) {
+    if ((size_t)(rd->end - rd->p) < n) return 0;
+    *at = rd->p;
+    rd->p += n;
+    return 1;
+}
+
+static int get_u32(Reader *rd, unsigned long *x) {
+    const unsigned char *b;
+    int k;
+    if (!take(rd, 4, &b)) return 0;
+    *x = 0;
+    for (k = 0; k < 4; k++) *x |= (unsigned long)b[k] << (8 * k);
+    return 1;
+}
+
+static int get_f64(Reader *rd, double *x) {
+    const unsigned char *b;
+    uint64_t u = 0;
+    int k;
+    if (!take(rd, 8, &b)) return 0;
+    for (k = 0; k < 8; k++) u |= (uint64_t)b[k] << (8 * k);
+    memcpy(x, &u, 8);
+    return 1;
+}
+
+/* the serialized rig part into s (its components' states not yet); "" or why not */
+static const char *read_rig_part(const Rig *r, Reader *rd, RigState *s) {
+    const unsigned char *b;
+    unsigned long state, valid, n_slots, n_islots, len, x;
+    double k;
+    size_t i, hl = strlen(RIG_STATE_HEADER), gl = strlen(r->guid);
+    if (!take(rd, hl + gl + 1, &b) || memcmp(b, RIG_STATE_HEADER, hl) != 0 || memcmp(b + hl, r->guid, gl) != 0 ||
+        b[hl + gl] != '\n')
+        return "not a serialized state of this GearRig (it starts with the header 'GEARTE-RIGSTATE/1 <its GUID>')";
+    if (!get_u32(rd, &state) || !get_u32(rd, &valid) || !get_f64(rd, &k) || !get_f64(rd, &s->t0) ||
+        !get_f64(rd, &s->speed_rpm) || !get_f64(rd, &s->load_Nm) || !get_u32(rd, &n_slots) || !get_u32(rd, &n_islots))
+        return "the state is cut short";
+    if (state > TERMINATED) return "the state's lifecycle must be 0..4";
+    if (valid > 1) return "the state's outputs-read flag must be 0 or 1";
+    if (!(k >= 0.0 && k <= MAX_INNER_STEPS && k <= (double)LONG_MAX && k == floor(k)))
+        return "the state's inner step count must be an integer in [0, 1e15]";
+    if (!isfinite(s->t0) || !isfinite(s->speed_rpm) || !isfinite(s->load_Nm))
+        return "the state's start time, speed_rpm and load_Nm must be finite";
+    if (n_slots != r->n_slots || n_islots != r->n_islots)
+        return "the state's coupling has other slots than this GearRig's (another rig.txt)";
+    s->state = (int)state;
+    s->outputs_valid = (int)valid;
+    s->k = (long)k;
+    for (i = 0; i < r->n_slots; i++)
+        if (!get_f64(rd, &s->slots[i])) return "the state is cut short";
+    for (i = 0; i < r->n_islots; i++) {
+        if (!get_u32(rd, &x)) return "the state is cut short";
+        s->islots[i] = x > 0x7fffffffUL ? -(int)(0xffffffffUL - x) - 1 : (int)x;   /* (two's complement) */
+    }
+    if (!get_u32(rd, &len) || len >= TEXT_SIZE || !take(rd, len, &b))
+        return "the state's failure reason must be a text of less than 4096 bytes";
+    for (i = 0; i < len; i++)
+        if (b[i] < 0x20 || b[i] == 0x7f) return "the state's failure reason must have no control characters";
+    memcpy(s->failure, b, len);
+    s->failure[len] = '\0';
+    return "";
+}
+
+FMI2_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t size,
+                                               fmi2FMUstate *FMUstate) {
+    Rig *r = (Rig *)c;
+    RigState *s, *old;
+    Reader rd;
+    const char *why;
+    char missing[300];
+    int i;
+    if (!r) return fmi2Error;
+    if (!in || !FMUstate) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate refused: serializedState and FMUstate "
+                "must not be NULL");
+        return fmi2Error;
+    }
+    if (states_missing(r, missing, sizeof missing)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: %s, so GearRig has no FMU state", missing);
+        return fmi2Error;
+    }
+    old = (RigState *)*FMUstate;
+    if (old && (!owns(r, old) || old->magic != RIG_STATE_MAGIC)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: *FMUstate is not an FMU state of this "
+                "GearRig instance (pass NULL for a new one)");
+        return fmi2Error;
+    }
+    s = (RigState *)calloc(1, sizeof *s);
+    if (!s) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: out of memory");
+        return fmi2Error;
+    }
+    s->magic = RIG_STATE_MAGIC;
+    rd.p = (const unsigned char *)in;
+    rd.end = rd.p + size;
+    why = read_rig_part(r, &rd, s);
+    for (i = 0; !why[0] && i < r->n_comps; i++) {
+        Comp *cp = &r->comps[i];
+        unsigned long n;
+        const unsigned char *b;
+        fmi2Status q;
+        if (!get_u32(&rd, &n) || !take(&rd, n, &b)) {
+            why = "the state is cut short";
+            break;
+        }
+        q = cp->deserialize(cp->c, (const fmi2Byte *)b, n, &s->comp[i]);
+        if (q > fmi2Warning) {
+            snprintf(missing, sizeof missing, "%s (%s) refused its part (its message above)", cp->name, cp->model);
+            why = missing;
+        }
+    }
+    if (!why[0] && rd.p != rd.end) why = "the state has bytes after its last component's";
+    if (why[0] || !remember(r, s)) {
+        rig_log(r, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate refused: %s", why[0] ? why : "out of memory");
+        release_state(r, s);
+        return fmi2Error;
+    }
+    if (old) {   /* the host's state now holds the new one */
+        forget(r, old);
+        release_state(r, old);
+    }
+    s->complete = 1;
+    *FMUstate = s;
+    return fmi2OK;
+}
+
 FMI2_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                                     const fmi2ValueReference z[], size_t nz, const fmi2Real dv[],
                                                     fmi2Real dz[]) {

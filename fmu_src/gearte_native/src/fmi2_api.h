@@ -100,6 +100,11 @@ typedef fmi2Status (*SetString_t)(fmi2Component, const fmi2ValueReference[], siz
 typedef fmi2Status (*GetReal_t)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
 typedef fmi2Status (*GetInteger_t)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
 typedef fmi2Status (*DoStep_t)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+typedef fmi2Status (*GetFMUstate_t)(fmi2Component, fmi2FMUstate *);
+typedef fmi2Status (*SetFMUstate_t)(fmi2Component, fmi2FMUstate);
+typedef fmi2Status (*SerializedFMUstateSize_t)(fmi2Component, fmi2FMUstate, size_t *);
+typedef fmi2Status (*SerializeFMUstate_t)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
+typedef fmi2Status (*DeSerializeFMUstate_t)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
 typedef void (*function_t)(void);
 
 #endif
