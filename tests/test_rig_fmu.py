@@ -488,3 +488,57 @@ def test_gearrig_fmu_state_round_trip_continues_identically(which, fmu_dir, nati
         a.setFMUstate(state)
     assert "not an FMU state of this GearRig instance" in log.text()
     a.freeInstance()
+
+
+def test_gearrig_fmu_mutated_states_are_refused_or_restored_and_step(native_dir, tmp_path):
+    """200 random mutations of a serialized GearRig state over the native FMUs (random bytes anywhere
+    after the header, 8-byte slots set to special values): each is refused with fmi2Error, or restored,
+    and then the rig steps with finite outputs or refuses with fmi2Error; never a crash (run under
+    gearte_native/sanitize_check.sh: no undefined behaviour, no bad memory access)."""
+    import math
+    import struct
+
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _rig_fmu(native_dir, tmp_path)
+    s, log = _instance(fmu, tmp_path, "mutated")
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    for k in range(20):
+        s.doStep(k * 1e-4, 1e-4)
+    state = s.getFMUstate()
+    data = bytes(s.serializeFMUstate(state))
+    head = data.index(b"\n") + 1
+    rng = np.random.default_rng(11)
+    specials = [math.nan, math.inf, -1.0, 1e308, 5e-324, 2.0 ** 63, -0.0]
+    refused = restored = 0
+    for _ in range(200):
+        b = bytearray(data)
+        if rng.random() < 0.5:
+            at = int(rng.integers(head, len(b) - 8))
+            b[at:at + 8] = struct.pack("<d", specials[int(rng.integers(len(specials)))])
+        else:
+            for _k in range(int(rng.integers(1, 4))):
+                b[int(rng.integers(head, len(b)))] = int(rng.integers(0, 256))
+        try:
+            st = s.deSerializeFMUstate(bytes(b))
+        except FMICallException:
+            refused += 1
+            continue
+        restored += 1
+        try:
+            s.setFMUstate(st)
+            s.doStep(20e-4, 1e-4)
+            assert all(math.isfinite(v) for v in s.getReal([2, 3]))
+        except FMICallException:
+            pass
+        s.freeFMUstate(st)
+        s.reset()                       # (a half-restored rig is failed: start again from the state)
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        state = s.deSerializeFMUstate(data)
+        s.setFMUstate(state)
+    assert refused > 20 and restored > 20, (refused, restored)
+    s.freeInstance()
