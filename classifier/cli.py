@@ -25,7 +25,7 @@ from pathlib import Path
 
 from classifier.splits import SPLITS
 from cosim import doc_url
-from cosim.limits import INTEGER_LIMITS
+from cosim.limits import INTEGER_LIMITS, integer_option
 from cosim.outpaths import configure_logging, run_command
 
 DEFAULT_WINDOWS_PER_CLASS = 500
@@ -75,16 +75,9 @@ def _values(text: str | None):
     return tuple(out)
 
 
-def _int(name: str, text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-
-
 def _positive_int(name, at_most: int | None = None, why: str = ""):
     def f(text):
-        v = _int(name, text)
+        v = integer_option(name, ">= 1" if at_most is None else f"in [1, {at_most}]{why}")(text)
         if v < 1:
             raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {v}")
         if at_most is not None and v > at_most:
@@ -106,7 +99,7 @@ SEED_RANGE = INTEGER_LIMITS["seed"]
 
 def _seed(name):
     def f(text):
-        v = _int(name, text)
+        v = integer_option(name, "in [0, 2**32)")(text)
         if not SEED_RANGE[0] <= v <= SEED_RANGE[1]:
             raise argparse.ArgumentTypeError(f"{name} must be in [0, 2**32), got {v}")
         return v
@@ -322,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--threads", type=_threads, default=1, help="torch threads per job (1)")
     x.add_argument("--jobs", type=_positive_int("--jobs"), default=2,
                    help="trainings run at once in worker processes (2, one per core)")
-    x.add_argument("--draw-seed", type=int, default=None,
+    x.add_argument("--draw-seed", type=integer_option("--draw-seed", "in [0, 2^32)"), default=None,
                    help="unseen-gear, baseline-checks, pod: seed of the random draw of pinion numbers "
                         "(default: a fresh one, recorded in the report)")
     x.add_argument("--conditions", default=None, metavar="TAGS",

@@ -212,9 +212,10 @@ def _check_fault(fault: str, preset: str, where: str, problems: list[str]) -> No
         return
     from cosim.limits import fault_number_problem
 
-    why = fault_number_problem(fault, where)
-    if why:
-        problems.append(why)
+    if not isinstance(fault, str) or fault.lstrip().startswith("{"):   # JSON: the CLIs' own check and words
+        why = fault_number_problem(fault, where, preset)
+        if why:
+            problems.append(why)
         return
     try:
         parse_fault(fault, preset=preset)

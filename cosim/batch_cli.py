@@ -15,13 +15,15 @@ from cosim import doc_url
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    from cosim.limits import integer_option
+
     p = subparsers.add_parser(
         "batch", help="Run a grid of rig scenarios into a dataset; rerunning resumes it.",
         description=f"Run a grid of rig scenarios (grid file: {doc_url('batch.md')}) into a dataset "
                     f"(format: {doc_url('dataset.md')}). Rerunning the same command resumes.")
     p.add_argument("--grid", required=True, help="grid TOML file (its keys: see above)")
     p.add_argument("--out", required=True, help="dataset folder (created)")
-    p.add_argument("--workers", type=int, default=None,
+    p.add_argument("--workers", type=integer_option("--workers", ">= 1"), default=None,
                    help="parallel worker processes (default: number of CPUs); ignored with --scheduler")
     p.add_argument("--scheduler", default=None,
                    help="Dask distributed scheduler address, e.g. tcp://10.0.0.1:8786; the FMUs are shipped "
@@ -52,6 +54,7 @@ def _default_build() -> str:
 def run(args: argparse.Namespace) -> int:
     from cosim import batch
     from cosim.fmus import check_fmu_build
+    from cosim.limits import shown_number
     from cosim.outpaths import check_output_dir, told_as_option
 
     check_output_dir(args.out, "--out")   # before anything is read, announced or built
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--workers must be >= 1, got {args.workers}")
     for name, v in (("--worker-timeout", args.worker_timeout), ("--connect-timeout", args.connect_timeout)):
         if not v > 0:
-            raise ValueError(f"{name} must be > 0 s, got {v}")
+            raise ValueError(f"{name} must be > 0 s, got {shown_number(v)}")
     if args.fmu_build is not None:
         check_fmu_build(args.fmu_build, "--fmu-build")
     try:

@@ -145,13 +145,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The demo's options (shared with `gearte-demo`)."""
+    from cosim.limits import integer_option
+
     p.add_argument("--out", default="demo_output", help="output folder (default demo_output)")
     p.add_argument("--speed-rpm", type=float, default=600.0, help="input shaft speed, rpm (default 600)")
     p.add_argument("--load-nm", type=float, default=10.0,
                    help="brake torque, N·m (default 10; at 0 the brake's residual drag, 0.3 N·m, still "
                         "loads the mesh: the paper's 0 N·m case)")
     p.add_argument("--duration", type=float, default=2.0, help="recorded seconds per class (default 2.0)")
-    p.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
+    p.add_argument("--workers", type=integer_option("--workers", ">= 1"), default=None,
+                   help="parallel workers (default: CPU count)")
     p.add_argument("--fmu-dir", default=None,
                    help="folder with the FMUs and GearRig.ssp (default: the per-user cache, built on first use)")
     p.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",

@@ -17,8 +17,10 @@ Example
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
+from typing import Callable
 
 from cosim.ssp import RIG_STEP_LIMIT_REASON, RIG_STEP_RANGE_S
 
@@ -67,6 +69,25 @@ def shown_number(x: float) -> str:
     return short if not math.isfinite(x) or (float(short) == x and len(short) <= len(exact)) else exact
 
 
+def integer_option(name: str, rule: str) -> Callable[[str], int]:
+    """An argparse `type` for the integer option `name`: a text that is no integer (``-1e3``, ``2.5``,
+    ``abc``) is refused naming the option and its range `rule` (``">= 1"``, ``"in [4, 20000]"``), where
+    argparse's own ``int`` said "invalid int value" without the range; the range is checked where the
+    value is used (the command's own refusal, e.g. ``--workers must be >= 1, got 0``).
+
+    >>> integer_option("--workers", ">= 1")("-1e3")
+    Traceback (most recent call last):
+    argparse.ArgumentTypeError: --workers must be an integer >= 1, got '-1e3'
+    """
+    def parse(text: str) -> int:
+        try:
+            return int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer {rule}, got {text!r}") from None
+    parse.__name__ = "int"
+    return parse
+
+
 def limit_problem(key: str, x: float, name: str) -> str | None:
     """Why `x` is not a value of `key` (None if it is): the range of :data:`LIMITS`, the value named
     `name` (a CLI's option, e.g. ``--speed-rpm`` for ``speed_rpm``) and shown with every digit it needs."""
@@ -91,61 +112,197 @@ def rig_limit_problem(preset: str, speed_rpm: float, load_Nm: float, names: dict
 
 #: the endings of a fault JSON object's numeric keys (docs/faults.md: lengths in mm, angles in degrees, levels in %)
 FAULT_NUMBER_KEY_ENDINGS = ("_mm", "_deg", "_pct")
+#: the fault JSON keys whose values are lists of objects (docs/faults.md)
+FAULT_LIST_KEYS = ("faults", "pits")
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
 
-def fault_json_number_problem(obj, where: str = "fault JSON") -> str | None:
-    """Why a fault JSON object (``{"faults": [...]}``) holds a number of its schema as something else
-    (None if it does not): a text (``"c1_mm": "2"``) or a truth value (``true``), which the fault model's
-    ``float()`` takes silently (a crack of 1 mm for ``true``). Each value of a key ending in
-    `FAULT_NUMBER_KEY_ENDINGS` must be a JSON number (or a list of them; null is the model's to judge),
-    named by its place (``faults[0].c1_mm``)."""
-    def bad(v) -> bool:
-        return isinstance(v, bool) or not isinstance(v, (int, float))
+def metres_to_mm(message: str) -> str:
+    """"c1_m must be in (0, 0.0039] m ..., got 0.05" -> "c1_mm must be in (0, 3.9] mm ..., got 50":
+    a fault JSON object is written in mm (docs/faults.md), so the fault model's refusals (in metres)
+    are told in mm too; any other message unchanged."""
+    import re
 
-    def walk(v, at: str) -> str | None:
-        items = v.items() if isinstance(v, dict) else enumerate(v) if isinstance(v, list) else ()
+    m = re.match(rf"^(\w+?)_m must be (.*?) m\b(.*), got ({_NUM}|[-+]?(?:nan|inf))$", message)
+    if not m:
+        return message
+    name, rule, rest, got = m.groups()
+    mm = lambda t: f"{float(t.group(0)) * 1e3:.6g}"  # noqa: E731
+    return f"{name}_mm must be {re.sub(_NUM, mm, rule)} mm{rest}, got {float(got) * 1e3:.6g}"
+
+
+class _RepeatedKey(ValueError):
+    pass
+
+
+def _no_repeated_keys(pairs):
+    seen = {}
+    for k, v in pairs:
+        if k in seen:
+            raise _RepeatedKey(k)
+        seen[k] = v
+    return seen
+
+
+def load_fault_json(text: str, where: str) -> tuple[object, str | None]:
+    """``(object, None)`` of fault JSON text, else ``(None, why)``: text that is no JSON, nested deeper
+    than the parser goes (a traceback before), or an object that repeats a key (JSON keeps the last
+    silently: ``{"c1_mm": 1, "c1_mm": 2}`` was a 2 mm crack)."""
+    try:
+        return json.loads(text, object_pairs_hook=_no_repeated_keys), None
+    except _RepeatedKey as exc:
+        return None, f"{where}: the key {exc.args[0]!r} is given twice in one object (JSON would keep the last)"
+    except RecursionError:
+        return None, f"{where}: the JSON is nested too deeply to read (a fault object is a few levels deep)"
+    except ValueError as exc:
+        return None, f"{where} must be valid JSON ({getattr(exc, 'msg', exc)})"
+
+
+def _shown_json(v) -> str:
+    """`v` as the JSON that gave it (``null``, ``true``, ``"2"``, ``[1]``; 1e400, beyond a double: Infinity)."""
+    try:
+        return json.dumps(v)
+    except (TypeError, ValueError):
+        return repr(v)
+
+
+def _model_rule(obj: dict, path: tuple, key: str, preset: str) -> str:
+    """The fault model's range of the numeric `key` at `path` in `obj` (``" in (0, 3.90508] mm (crack up to
+    the centre line)"``), asked of `gearte_physics.faults.parse_fault` with an out-of-range value put there
+    (-1, then NaN), so that the range is stated once, by the model, on this preset's geometry; '' when
+    the model does not say it in the key's terms."""
+    import copy
+
+    from gearte_physics.faults import parse_fault
+
+    names = [key, *([f"{key[:-4]}_rad"] if key.endswith("_deg") else []),
+             *(["crack level"] if key == "level_pct" else [])]
+    for probe in (-1.0, math.nan):
+        trial = copy.deepcopy(obj)
+        node = trial
+        for step in path[:-1]:
+            node = node[step]
+        node[path[-1]] = probe
+        try:
+            parse_fault(trial, preset=preset)
+        except Exception as exc:  # noqa: BLE001 (the model's message, whatever it raised)
+            msg = metres_to_mm(str(exc))
+            name = next((n for n in names if msg.startswith(f"{n} must be ")), None)
+            if name is not None and ", got " in msg:
+                return " " + msg[len(name) + len(" must be "):msg.rindex(", got ")]
+    return ""
+
+
+def fault_json_type_problem(obj, preset: str, where: str = "fault JSON") -> str | None:
+    """Why a fault JSON object (``{"faults": [...]}``) holds a value of a type its schema (docs/faults.md)
+    does not have (None if it does not), told before the fault model sees it, naming the value by its
+    place (``faults[0].c1_mm``) and, for a number, its allowed range on `preset`: a number given as
+    null, a text, true/false, a list or an object, or as NaN/Infinity (or beyond a double, 1e400), which
+    the model took silently (``true`` a 1 mm crack, ``"c2_mm": NaN``), refused without naming the key
+    ("float() argument must be ... not 'NoneType'"), or let through as a traceback; a tooth or pit count
+    that is no integer (``"count": 2.5`` was 2 pits); a pitting level other than 30, 50 or 80 (50.5 was
+    50); a list of faults or pits that is no list of objects; a label that is no text."""
+    from gearte_physics.faults import PITTING_LEVELS_PCT
+    from gearte_physics.presets import get_preset
+
+    if not isinstance(obj, dict) or "faults" not in obj:
+        return None                                   # the model's own message names the form
+    teeth = get_preset(preset).pair.pinion.teeth
+
+    def number(v, place, path, key) -> str | None:
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            return None
+        finite = "finite " if isinstance(v, float) else ""
+        why = "" if finite else " (a JSON number, not null, a text, true/false or a list)"
+        rule = _model_rule(obj, path, key, preset)
+        return f"{where}: {place} must be a {finite}number{rule}, got {_shown_json(v)}{why}"
+
+    def walk(v, at: str, path: tuple, kind) -> str | None:
+        items = v.items() if isinstance(v, dict) else enumerate(v)
         for k, x in items:
-            place = f"{at}.{k}" if isinstance(k, str) else f"{at}[{k}]"
-            if isinstance(k, str) and k.endswith(FAULT_NUMBER_KEY_ENDINGS) and x is not None:
-                for j, y in enumerate(x) if isinstance(x, list) else [(None, x)]:
-                    if bad(y):
-                        return (f"{where}: {place}{'' if j is None else f'[{j}]'} must be a number, got {json.dumps(y)} "
-                                f"(a JSON number, not a text or true/false)")
+            place = k if not at else f"{at}.{k}" if isinstance(k, str) else f"{at}[{k}]"
+            here = (*path, k)
+            if isinstance(k, str) and k.endswith(FAULT_NUMBER_KEY_ENDINGS):
+                why = number(x, place, here, k)
+                if not why and k == "level_pct" and kind == "pitting" and float(x) not in PITTING_LEVELS_PCT:
+                    why = (f"{where}: {place} must be one of {', '.join(map(str, PITTING_LEVELS_PCT))} % "
+                           f"(pitting), got {_shown_json(x)}")
+            elif k in ("tooth", "count"):
+                rule = f"in [0, {teeth - 1}] (pinion teeth)" if k == "tooth" else ">= 1"
+                why = (None if isinstance(x, int) and not isinstance(x, bool)
+                       else f"{where}: {place} must be an integer {rule}, got {_shown_json(x)}")
+            elif k in FAULT_LIST_KEYS:
+                why = (None if isinstance(x, list)
+                       else f"{where}: {place} must be a list of objects, got {_shown_json(x)}")
+                for j, y in enumerate(x if isinstance(x, list) else ()):
+                    why = why or (None if isinstance(y, dict)
+                                  else f"{where}: {place}[{j}] must be an object, got {_shown_json(y)}")
+                    why = why or walk(y, f"{place}[{j}]", (*here, j),
+                                      y.get("type") if k == "faults" else kind)
+            elif k == "label":
+                why = (None if isinstance(x, str)
+                       else f"{where}: {place} must be a text, got {_shown_json(x)}")
             elif isinstance(x, (dict, list)):
-                why = walk(x, place)
-                if why:
-                    return why
+                why = walk(x, place, here, kind)
+            else:
+                why = None
+            if why:
+                return why
         return None
 
-    if not isinstance(obj, dict) or not isinstance(obj.get("faults"), list):
-        return None
-    return walk(obj["faults"], "faults")
+    return walk(obj, "", (), None)
 
 
-def fault_number_problem(fault, where: str) -> str | None:
-    """`fault_json_number_problem` of a fault given as JSON text (``{"faults": ...}``) or as the object
-    itself; None for a fault word (``crack:50``) or text that is no JSON (`parse_fault` judges those)."""
+def fault_json_problem(obj, preset: str, where: str = "fault JSON") -> str | None:
+    """Why the fault JSON object `obj` cannot be built on `preset` (None if it can), one line starting
+    with `where` (``--fault-file f.json``): a value of the wrong type (`fault_json_type_problem`), a key
+    missing from an entry (named with the entry), or the fault model's refusal in the file's units (mm)."""
+    from gearte_physics.faults import parse_fault
+
+    from cosim import doc_url
+
+    why = fault_json_type_problem(obj, preset, where)
+    if why:
+        return why
+    try:
+        parse_fault(obj, preset=preset)
+    except KeyError as exc:
+        key = exc.args[0] if exc.args else "?"
+        entries = obj.get("faults", []) if isinstance(obj, dict) else []
+        idx = next((i for i, e in enumerate(entries) if isinstance(e, dict) and key not in e), None)
+        at = f"faults[{idx}] ({entries[idx].get('type', '?')})" if idx is not None else "an entry"
+        return f"{where}: {at} misses the required key {key!r} ({doc_url('faults.md')})"
+    except ValueError as exc:
+        return f"{where}: {metres_to_mm(str(exc))}"
+    except Exception as exc:  # noqa: BLE001 (a defect of the fault model: still this fault's refusal, no traceback)
+        return f"{where}: cannot be built ({type(exc).__name__}: {exc})"
+    return None
+
+
+def fault_number_problem(fault, where: str, preset: str = "table2") -> str | None:
+    """`fault_json_problem` of a fault given as JSON text (``{"faults": ...}``, read by `load_fault_json`) or
+    as the object itself; None for a fault word (``crack:50``), which `parse_fault` judges."""
     if isinstance(fault, str):
         if not fault.lstrip().startswith("{"):
             return None
-        try:
-            fault = json.loads(fault)
-        except ValueError:
-            return None
-    return fault_json_number_problem(fault, where)
+        fault, why = load_fault_json(fault, where)
+        if why:
+            return why
+    return fault_json_problem(fault, preset, where)
 
 
 def fault_problem(fault: str, preset: str, name: str) -> str | None:
     """Why `fault` (the fault text or JSON) cannot be built on `preset` (None if it can), named `name`
-    (a CLI's option): `gearte_physics.faults.parse_fault`'s message, which names its own terms (the crack
-    level, the tooth), told as the option's."""
+    (a CLI's option): for JSON, `fault_json_problem` (the place of the value, mm); for a fault word,
+    `gearte_physics.faults.parse_fault`'s message, which names its own terms (the crack level, the
+    tooth), told as the option's."""
     from gearte_physics.faults import parse_fault
 
     from cosim.outpaths import told_as_option
 
-    why = fault_number_problem(fault, name)
-    if why:
-        return why
+    if not isinstance(fault, str) or fault.lstrip().startswith("{"):
+        return fault_number_problem(fault, name, preset)
     try:
         parse_fault(fault, preset=preset)
     except ValueError as exc:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import re
 import sys
 from pathlib import Path
 from typing import Callable
@@ -102,8 +103,24 @@ def check_output_file(path: str | os.PathLike, option: str, create_parent: bool 
 LOGGED_PACKAGES = ("cosim", "classifier", "gearte_build", "gearte_demo")
 
 
+def is_negative_number(text: str) -> bool:
+    """Whether `text` is a negative number as ``float()`` reads it (``-3``, ``-1e-300``, ``-.5E3``,
+    ``-1_000``, ``-inf``, ``-nan``): on a command line a value, never an option. Argparse's own test
+    (``-3``, ``-0.5``; Python 3.10 and 3.11) took ``--load-nm -1e-300`` for an option without a value
+    ("expected one argument"), while ``--load-nm=-1e-300`` reached the range check."""
+    if not text.startswith("-") or text.startswith("--"):
+        return False
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 _EXTRAS_PROG = "_one_line_parser_extras_prog"
 """The namespace attribute where the (sub)command that left arguments unrecognized writes its prog."""
+_EXTRAS_HINT = "_one_line_parser_extras_hint"
+"""The namespace attribute where that (sub)command writes what an abbreviated option among them stands for."""
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -111,22 +128,65 @@ class OneLineParser(argparse.ArgumentParser):
     usage is one ``--help`` away); its subcommands' parsers are of this class too (argparse's default).
     An unrecognized argument is told by the subcommand that left it (``gear-cosim stiffness: error:
     unrecognized arguments: --bogus (see gear-cosim stiffness --help)``), not by the top command, whose
-    --help does not list the subcommand's options."""
+    --help does not list the subcommand's options.
+
+    Options are never abbreviated (``allow_abbrev=False``, for the subcommands too): ``--spee 600`` was
+    taken as ``--speed-rpm 600``, so a typo or a later option sharing the prefix changed what ran. An
+    abbreviation is refused as an unrecognized argument, saying which options it would have been.
+    A negative number in any form ``float()`` reads (``-1e-300``, ``-inf``) is a value, not an option
+    (`is_negative_number`): ``--load-nm -1e-300`` reaches the option's own range check."""
+
+    def __init__(self, *args, allow_abbrev: bool = False, **kwargs):
+        super().__init__(*args, allow_abbrev=allow_abbrev, **kwargs)
+        self._args_given: list[str] = []
+
+    def _parse_optional(self, arg_string):
+        # None is argparse's "a positional, i.e. a value" (the same in Python 3.10 to 3.13): taken for a
+        # negative number unless this parser has an option it could be (e.g. '-i' for '-inf', or '-1')
+        if (is_negative_number(arg_string) and arg_string not in self._option_string_actions
+                and arg_string[:2] not in self._option_string_actions
+                and not self._has_negative_number_optionals):
+            return None
+        return super()._parse_optional(arg_string)
+
+    def abbreviation_hint(self, args) -> str:
+        """What the abbreviated options among `args` would have been (``"--spee is not --speed-rpm"``),
+        '' when there is none: a long option of this parser that an argument, not itself an option, begins
+        (of a parser with subcommands, an argument before the subcommand)."""
+        hints = []
+        commands = any(isinstance(a, argparse._SubParsersAction) for a in self._actions)
+        for arg in args:
+            if arg == "--" or (commands and not arg.startswith("-")):   # a subcommand's arguments are its own
+                break
+            name = arg.split("=", 1)[0]
+            if not name.startswith("--") or len(name) < 3 or name in self._option_string_actions:
+                continue
+            full = sorted(o for o in self._option_string_actions if o.startswith(name))
+            if full:
+                hints.append(f"{name} is not {' or '.join(full)}")
+        return f"options are never abbreviated: {'; '.join(hints)}; " if hints else ""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        hint = self.abbreviation_hint(self._args_given)
+        told = re.match(r"argument (\S+): (.*)", message, flags=re.S)
+        if told and told.group(2).startswith(tuple(f"{o} " for o in told.group(1).split("/"))):
+            message = told.group(2)   # "argument --seed: --seed must be ..." names the option once
+        self.exit(2, f"{self.prog}: error: {message} ({hint}see {self.prog} --help)\n")
 
     def parse_known_args(self, args=None, namespace=None):
+        self._args_given = list(sys.argv[1:] if args is None else args)
         namespace, extras = super().parse_known_args(args, namespace)
         if extras and not hasattr(namespace, _EXTRAS_PROG):   # the innermost parser that left them
             setattr(namespace, _EXTRAS_PROG, self.prog)
+            setattr(namespace, _EXTRAS_HINT, self.abbreviation_hint(extras))
         return namespace, extras
 
     def parse_args(self, args=None, namespace=None):
         namespace, extras = self.parse_known_args(args, namespace)
         prog = vars(namespace).pop(_EXTRAS_PROG, self.prog)
+        hint = vars(namespace).pop(_EXTRAS_HINT, "")
         if extras:
-            self.exit(2, f"{prog}: error: unrecognized arguments: {' '.join(extras)} (see {prog} --help)\n")
+            self.exit(2, f"{prog}: error: unrecognized arguments: {' '.join(extras)} ({hint}see {prog} --help)\n")
         return namespace
 
 

@@ -82,14 +82,19 @@ def rig_parameters(preset: str = "rig", fault: str = "healthy", speed_rpm: float
 
 def _check_words(preset: str, fault: str) -> None:
     """Refuse an unknown preset or fault word (or a bad ``GEARTE_TABLE_CACHE_MB``) here, with the
-    physics package's own message."""
+    physics package's own message (a JSON fault as `cosim.limits.fault_json_problem` tells it)."""
     try:
         from gearte_physics.exact_step import table_cache_bound_from_env
         from gearte_physics.faults import parse_fault
         from gearte_physics.presets import get_preset
     except ImportError:  # pragma: no cover - the FMU then reports it
         return
+    from cosim.limits import fault_number_problem
+
     get_preset(preset)
+    why = fault_number_problem(fault, "fault", preset)   # JSON: the value's place and range, in mm
+    if why:
+        raise ValueError(why)
     parse_fault(fault, preset=preset)
     table_cache_bound_from_env()   # a bad GEARTE_TABLE_CACHE_MB, refused before the FMUs start
 

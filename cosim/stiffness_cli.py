@@ -10,8 +10,6 @@ contact. ``--plot`` draws healthy against the chosen fault, like the paper's Fig
 from __future__ import annotations
 
 import argparse
-import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +26,8 @@ CSV_COLUMNS = ("pinion_angle_rad", "k_total_N_per_m", "k_pair0_N_per_m", "k_pair
 def add_parser(subparsers) -> argparse.ArgumentParser:
     from gearte_physics.presets import PRESET_NAMES
 
+    from cosim.limits import integer_option
+
     p = subparsers.add_parser(
         "stiffness", help="Compute the mesh stiffness over one pinion revolution (CSV, PNG).",
         description=__doc__.split("\n\n")[0],
@@ -40,7 +40,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--fault", default="healthy", help="fault spec (default healthy)")
     p.add_argument("--fault-file", default=None,
                    help="JSON file with per-tooth faults in physical units (overrides --fault)")
-    p.add_argument("--points-per-mesh", type=int, default=200,
+    p.add_argument("--points-per-mesh",
+                   type=integer_option("--points-per-mesh", f"in [4, {MAX_POINTS_PER_MESH}]"), default=200,
                    help=f"samples per mesh period, 4 to {MAX_POINTS_PER_MESH} (default 200)")
     p.add_argument("--csv", default=None, help="write the revolution to this CSV file")
     p.add_argument("--plot", default=None,
@@ -52,20 +53,21 @@ def _faults(args, preset):
     """The FaultSet of --fault-file (when given) or --fault on `preset`; a bad one refused naming its option."""
     from gearte_physics.faults import parse_fault
 
-    from cosim.limits import fault_problem
+    from cosim.limits import fault_problem, load_fault_json
     from cosim.outpaths import refuse_empty_path
 
     if args.fault_file is not None:
         refuse_empty_path(args.fault_file, "--fault-file")
         shown = repr(args.fault_file)
         try:
-            obj = json.loads(Path(args.fault_file).read_text(encoding="utf-8"))
+            text = Path(args.fault_file).read_text(encoding="utf-8")
         except OSError as exc:
             raise ValueError(f"--fault-file must be a readable file, got {shown} ({exc.strerror})") from None
         except UnicodeDecodeError:
             raise ValueError(f"--fault-file must be JSON text (UTF-8), got {shown}") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--fault-file must be valid JSON, got {shown} ({exc.msg})") from None
+        obj, why = load_fault_json(text, f"--fault-file {args.fault_file}")
+        if why:
+            raise ValueError(why)
         if isinstance(obj, dict) and "label" not in obj:
             obj["label"] = Path(args.fault_file).stem
         return faults_from_json(obj, preset, where=f"--fault-file {args.fault_file}")
@@ -75,42 +77,17 @@ def _faults(args, preset):
     return parse_fault(args.fault, preset=preset)
 
 
-_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-
-
-def _metres_to_mm(message: str) -> str:
-    """"c1_m must be in (0, 0.0039] m ..., got 0.05" -> "c1_mm must be in (0, 3.9] mm ..., got 50":
-    a fault file is written in mm (docs/faults.md), so its errors are told in mm too."""
-    m = re.match(rf"^(\w+?)_m must be (.*?) m\b(.*), got ({_NUM}|[-+]?(?:nan|inf))$", message)
-    if not m:
-        return message
-    name, rule, rest, got = m.groups()
-    mm = lambda t: f"{float(t.group(0)) * 1e3:.6g}"  # noqa: E731
-    return f"{name}_mm must be {re.sub(_NUM, mm, rule)} mm{rest}, got {float(got) * 1e3:.6g}"
-
-
 def faults_from_json(obj, preset, where: str = "fault JSON"):
-    """`parse_fault` on a fault-file object, its errors told in the file's terms: a missing key is
-    named with the entry it is missing from, a range in mm, as the file is written."""
+    """`parse_fault` on a fault-file object, refused first as `cosim.limits.fault_json_problem` tells it:
+    a value of the wrong type or a missing key named by its place, a range in mm, as the file is written."""
     from gearte_physics.faults import parse_fault
 
-    from cosim.limits import fault_json_number_problem
+    from cosim.limits import fault_json_problem
 
-    why = fault_json_number_problem(obj, where)
+    why = fault_json_problem(obj, preset, where)
     if why:
         raise ValueError(why)
-    try:
-        return parse_fault(obj, preset=preset)
-    except KeyError as exc:
-        key = exc.args[0] if exc.args else "?"
-        entries = obj.get("faults", []) if isinstance(obj, dict) else []
-        idx = next((i for i, e in enumerate(entries) if isinstance(e, dict) and key not in e), None)
-        at = f"faults[{idx}] ({entries[idx].get('type', '?')})" if idx is not None else "an entry"
-        raise ValueError(f"{where}: {at} misses the required key {key!r} ({doc_url('faults.md')})") from None
-    except (TypeError, AttributeError) as exc:
-        raise ValueError(f"{where}: an entry has a value of the wrong type ({exc})") from None
-    except ValueError as exc:
-        raise ValueError(f"{where}: {_metres_to_mm(str(exc))}") from None
+    return parse_fault(obj, preset=preset)
 
 
 def write_csv(path: Path, ms) -> None:
