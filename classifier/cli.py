@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -353,6 +354,7 @@ def _check_last_seed(seed: int, repeats: int) -> None:
 
 
 def cmd_train(args) -> int:
+    from cosim.dataset import FolderTakenError
     from cosim.outpaths import check_output_dir, told_as_option
 
     check_output_dir(args.out, "--out", new=True)  # before training, not after; never over another result
@@ -396,9 +398,50 @@ def cmd_train(args) -> int:
     print(f"best epoch {first.history.best_epoch}/{args.epochs}, {first.history.seconds:.1f} s")
     _print_report(first.report, rr.summary)
     # never over a result: --out may have been filled by another process while this one trained
-    out = save_run(args.out, first, tcfg, dataset_path=args.data, summary=rr.summary, new=True, option="--out")
+    def save(path):
+        return save_run(path, first, tcfg, dataset_path=args.data, summary=rr.summary, new=True, option="--out")
+
+    try:
+        out = save(args.out)
+    except (FolderTakenError, OSError) as exc:
+        kept = _save_elsewhere(save, args.out)
+        if kept is None:
+            raise
+        why = ("is no longer an empty folder (something else wrote there while training ran; a result is never "
+               "overwritten)" if isinstance(exc, FolderTakenError) else
+               f"could not be written at the end of the training ({exc.strerror or exc})")
+        raise RuntimeError(f"--out {args.out!r} {why}: the trained model is saved in {str(kept)!r} instead") from None
     print(f"saved {out}")
     return 0
+
+
+def _save_elsewhere(save, out) -> Path | None:
+    """Where a trained model that could not be saved as --out went: `save(path)` (all or nothing, never
+    over anything) to the first free ``OUT-1``, ``OUT-2``, ... beside it, else a new folder in the system's
+    temporary folder; None when neither could be written (the original error then stands)."""
+    import contextlib
+    import tempfile
+
+    from cosim.dataset import FolderTakenError
+    from cosim.outpaths import fresh_beside
+
+    for _ in range(100):                 # a name taken between the look and the rename: the next one
+        try:
+            return save(fresh_beside(out))
+        except FolderTakenError:
+            continue
+        except OSError:                  # the folder beside cannot be written (made read-only, full)
+            break
+    try:
+        folder = tempfile.mkdtemp(prefix=f"{Path(os.path.abspath(out)).name}-", dir=tempfile.gettempdir())
+    except OSError:
+        return None
+    try:
+        return save(folder)
+    except (FolderTakenError, OSError):
+        with contextlib.suppress(OSError):
+            os.rmdir(folder)
+        return None
 
 
 def cmd_evaluate(args) -> int:

@@ -148,6 +148,11 @@ class DatasetError(ValueError):
     """A dataset, manifest or scenario file that does not match the format (docs/dataset.md)."""
 
 
+class FolderTakenError(ValueError):
+    """`write_new_folder`'s refusal of an output folder that another process filled (or made a file) while
+    the command ran: nothing was written there, and the result is still in memory (it may go elsewhere)."""
+
+
 # ---------------------------------------------------------------------------------------------------
 # scenario parameters and ids
 
@@ -377,7 +382,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 
 
 def write_new_folder(out: str | os.PathLike, files: dict[str, bytes], option: str = "--out", *,
-                     before_rename=None, error: type[ValueError] = ValueError) -> Path:
+                     before_rename=None, error: type[ValueError] = FolderTakenError) -> Path:
     """Write `files` ({file name: bytes}) as the folder `out`, all or nothing, never over another result:
     into a temporary folder beside it (``.<name>.tmp-<random>``), renamed into place only while `out` is
     still absent or empty (a symbolic link to an empty folder: into that folder). When another process

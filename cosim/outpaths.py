@@ -34,6 +34,18 @@ def refuse_empty_path(path: str | os.PathLike, option: str, error: type[ValueErr
         raise error(f"{option} must be a path, got {os.fspath(path)!r}")
 
 
+def fresh_beside(path: str | os.PathLike) -> Path:
+    """The first of ``path-1``, ``path-2``, ... that does not exist (not even as a dangling link): where a
+    result refused its place at the end of a long run is kept instead, beside it (never over anything)."""
+    base = Path(os.path.normpath(os.fspath(path)))
+    if base.name in ("", ".", ".."):
+        base = Path(os.path.abspath(base))
+    n = 1
+    while os.path.lexists(f"{base}-{n}"):
+        n += 1
+    return Path(f"{base}-{n}")
+
+
 def not_empty_message(option: str, path: str | os.PathLike, rerun: str | None = None) -> str:
     """The one line refusing an output folder that holds something (a result is never written over
     another); `rerun` names what a non-empty folder may hold instead (`check_output_dir`)."""

@@ -332,11 +332,250 @@ def test_a_value_just_outside_its_range_is_shown_with_the_digits_it_has(tmp_path
     assert os.listdir(tmp_path) == []
 
 
-def test_a_grid_fault_whose_length_is_text_or_true_is_refused_naming_it(tmp_path, capsys):
-    """A grid's fault JSON is held to the schema's numbers as --fault is (`fault_json_number_problem`):
-    "c1_mm": true was a 1 mm crack, taken silently by the fault model's float()."""
-    g = _grid_file(tmp_path, "fault = '{\"faults\": [{\"type\": \"crack\", \"tooth\": 3, \"c1_mm\": true}]}'\n"
-                             "speed_rpm = 600\nduration_s = 0.1\n")
-    _fails_in_one_line(capsys, cosim_main(["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario",
-                                           SYNTH]), "faults[0].c1_mm must be a number, got true")
-    assert not (tmp_path / "D").exists()
+#: fault JSON oddities: (the entry's JSON, the refusal after "<where>: ") on preset rig (pinion of 50 teeth,
+#: c1max 1.51907 mm); each was taken silently, refused without naming its key, or a traceback
+FAULT_JSON_ODDITIES = [
+    ('{"type": "crack", "tooth": 3, "c1_mm": null}',              # was "float() argument must be ... 'NoneType'"
+     "faults[0].c1_mm must be a number in (0, 1.51907] mm (crack up to the centre line), got null"),
+    ('{"type": "crack", "tooth": 3, "c1_mm": true}',              # was a 1 mm crack
+     "faults[0].c1_mm must be a number in (0, 1.51907] mm (crack up to the centre line), got true"),
+    ('{"type": "crack", "tooth": 3, "c1_mm": "1"}',
+     "faults[0].c1_mm must be a number in (0, 1.51907] mm (crack up to the centre line), got \"1\""),
+    ('{"type": "crack", "tooth": 3, "c1_mm": [[1]]}',
+     "faults[0].c1_mm must be a number in (0, 1.51907] mm (crack up to the centre line), got [[1]]"),
+    ('{"type": "crack", "tooth": 3, "c1_mm": 1e400}',             # beyond a double: Infinity
+     "faults[0].c1_mm must be a finite number in (0, 1.51907] mm (crack up to the centre line), got Infinity"),
+    ('{"type": "crack", "tooth": 3, "c1_mm": 1, "c2_mm": NaN}',   # was taken
+     "faults[0].c2_mm must be a finite number in [0, 1.51907) mm"),
+    ('{"type": "crack", "tooth": 3, "level_pct": null}', "faults[0].level_pct must be a number in (0, 100] %, got null"),
+    ('{"type": "crack", "tooth": null, "c1_mm": 1}', "faults[0].tooth must be an integer in [0, 49] (pinion teeth), got null"),
+    ('{"type": "pitting", "tooth": 3, "level_pct": 50.5}',        # was pitting 50
+     "faults[0].level_pct must be one of 30, 50, 80 % (pitting), got 50.5"),
+    ('{"type": "pitting", "tooth": 3, "pits": [{"radius_mm": null}]}',
+     "faults[0].pits[0].radius_mm must be a number > 0 mm, got null"),
+    ('{"type": "pitting", "tooth": 3, "pits": [{"radius_mm": 1, "count": 2.5}]}',   # was 2 pits
+     "faults[0].pits[0].count must be an integer >= 1, got 2.5"),
+    ('{"type": "pitting", "tooth": 3, "pits": [null]}', "faults[0].pits[0] must be an object, got null"),
+    ('{"type": "crack", "tooth": 3, "c1_mm": 1, "c1_mm": 2}',     # JSON keeps the last: a 2 mm crack
+     "the key 'c1_mm' is given twice in one object (JSON would keep the last)"),
+]
+
+
+@pytest.mark.parametrize("entry, why", FAULT_JSON_ODDITIES)
+@pytest.mark.parametrize("how", ["stiffness --fault-file", "simulate --fault", "batch grid"])
+def test_a_fault_json_oddity_is_refused_naming_its_place_and_range_everywhere(tmp_path, capsys, how, entry, why):
+    """The JSON fault form (docs/faults.md) is checked on the cosim side by one helper
+    (`cosim.limits.fault_json_problem`) for the CLIs and the batch grid alike, before the fault model
+    sees it: the value's place, the allowed range on the preset (the model's own, in mm) and what
+    was given, as JSON; one line, exit 2, nothing written."""
+    fault = '{"faults": [%s]}' % entry
+    if how == "stiffness --fault-file":
+        (tmp_path / "f.json").write_text(fault)
+        argv, where = ["stiffness", "--preset", "rig", "--fault-file", str(tmp_path / "f.json"),
+                       "--csv", str(tmp_path / "k.csv")], f"--fault-file {tmp_path / 'f.json'}"
+    elif how == "simulate --fault":
+        argv, where = ["simulate", "--fault", fault, "--out", str(tmp_path / "x.csv")], "--fault"
+    else:
+        g = _grid_file(tmp_path, f"fault = '{fault}'\nspeed_rpm = 600\nduration_s = 0.1\n")
+        argv, where = ["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario", SYNTH], "fault (preset rig)"
+    before = sorted(os.listdir(tmp_path))
+    line = _fails_in_one_line(capsys, cosim_main(argv), f"{where}: {why}")
+    assert line.startswith(f"gear-cosim {how.split()[0]}: error: "), line
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_fault_json_nested_too_deep_is_one_line(tmp_path, capsys):
+    """json.loads raised RecursionError (no ValueError) on a deeply nested array: a traceback."""
+    f = tmp_path / "f.json"
+    f.write_text('{"faults": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    _fails_in_one_line(capsys, cosim_main(["stiffness", "--fault-file", str(f), "--csv", str(tmp_path / "k.csv")]),
+                       f"--fault-file {f}: the JSON is nested too deeply to read")
+    assert sorted(os.listdir(tmp_path)) == ["f.json"]
+
+
+def test_a_well_formed_fault_json_passes_the_check():
+    """The check refuses only what the schema does not have: the docs' example object builds."""
+    from cosim.limits import fault_number_problem
+
+    example = json.dumps({"label": "x", "faults": [
+        {"type": "crack", "tooth": 3, "c1_mm": 1.0, "c2_mm": 0.0, "inclination_deg": 45.0},
+        {"type": "crack", "tooth": 7, "level_pct": 30},
+        {"type": "broken", "tooth": 11},
+        {"type": "pitting", "tooth": 14, "pits": [{"shape": "circular", "radius_mm": 1.0, "depth_mm": 0.5, "count": 4},
+                                                 {"shape": "rectangular", "face_length_mm": 4.0,
+                                                  "radial_extent_mm": 2.0, "depth_mm": 1.0}]},
+        {"type": "pitting", "tooth": 16, "level_pct": 50, "depth_mm": 0.4}]})
+    assert fault_number_problem(example, "fault", "table2") is None
+    assert fault_number_problem("crack:50", "fault", "table2") is None   # a fault word is the model's to judge
+
+
+# --------------------------------------------------------------------------- abbreviations, negative numbers
+def _cli_main(prog: str):
+    import importlib
+
+    return importlib.import_module({"gear-cosim": "cosim.cli", "gear-classify": "classifier.cli",
+                                    "gearte-demo": "gearte_demo.cli"}[prog]).main
+
+
+def _exit_status(main, argv) -> int:
+    try:
+        return main(argv)
+    except SystemExit as exc:          # argparse's refusals
+        return exc.code
+
+
+@pytest.mark.parametrize("prog, argv, line", [
+    ("gear-cosim", ["simulate", "--spee", "600", "--out", "x.csv"],     # ran as --speed-rpm 600
+     "gear-cosim simulate: error: unrecognized arguments: --spee 600 (options are never abbreviated: --spee is "
+     "not --speed-rpm; see gear-cosim simulate --help)"),
+    ("gear-cosim", ["simulate", "--out=x.csv", "--load=5"],
+     "gear-cosim simulate: error: unrecognized arguments: --load=5 (options are never abbreviated: --load is not "
+     "--load-nm; see gear-cosim simulate --help)"),
+    ("gear-cosim", ["stiffness", "--points", "8", "--csv", "k.csv"],
+     "gear-cosim stiffness: error: unrecognized arguments: --points 8 (options are never abbreviated: --points is "
+     "not --points-per-mesh; see gear-cosim stiffness --help)"),
+    ("gear-cosim", ["batch", "--gri", "g.toml", "--out", "D"],
+     "gear-cosim batch: error: the following arguments are required: --grid (options are never abbreviated: --gri "
+     "is not --grid; see gear-cosim batch --help)"),
+    ("gear-cosim", ["--vers"], "gear-cosim: error: the following arguments are required: command (options are "
+                               "never abbreviated: --vers is not --version; see gear-cosim --help)"),
+    ("gear-classify", ["experiment", "table6", "--quic"],              # ran the quick experiment
+     "gear-classify experiment: error: unrecognized arguments: --quic (options are never abbreviated: --quic is "
+     "not --quick; see gear-classify experiment --help)"),
+    ("gear-classify", ["monitor", "trend", "--baseline", "b", "--data", "d", "--ou", "o"],
+     "gear-classify monitor trend: error: the following arguments are required: --out (options are never "
+     "abbreviated: --ou is not --out; see gear-classify monitor trend --help)"),
+    ("gear-classify", ["train", "--data", "d", "--out", "m", "--s", "1"],
+     "gear-classify train: error: unrecognized arguments: --s 1 (options are never abbreviated: --s is not "
+     "--samples-per-rev or --seed or --select or --signal or --snr or --split or --step; see gear-classify train "
+     "--help)"),
+    ("gearte-demo", ["--no-class"],                                    # ran the demo without the classifier
+     "gearte-demo: error: unrecognized arguments: --no-class (options are never abbreviated: --no-class is not "
+     "--no-classifier; see gearte-demo --help)"),
+])
+def test_an_abbreviated_option_is_refused_saying_which_option_it_is_not(tmp_path, capsys, monkeypatch, prog, argv,
+                                                                       line):
+    """argparse took any unambiguous prefix of an option (``--spee 600`` as ``--speed-rpm 600``): a typo, or
+    an option added later sharing the prefix, silently changed what ran. Every parser and subparser
+    (`cosim.outpaths.OneLineParser`) refuses it in one line, exit 2, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    assert _exit_status(_cli_main(prog), argv) == 2
+    err = capsys.readouterr().err
+    assert err == line + "\n", err
+    assert os.listdir(tmp_path) == []
+
+
+def test_every_parser_and_subparser_refuses_abbreviations():
+    """allow_abbrev=False reaches every (sub)command parser, each a OneLineParser."""
+    import argparse
+
+    from classifier.cli import build_parser as classify_parser
+    from cosim.cli import build_parser as cosim_parser
+    from cosim.outpaths import OneLineParser
+    from gearte_demo.cli import build_parser as demo_parser
+
+    seen = []
+
+    def walk(p):
+        seen.append(p)
+        for a in p._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for sp in a.choices.values():
+                    walk(sp)
+
+    for build in (cosim_parser, classify_parser, demo_parser):
+        walk(build())
+    assert len(seen) >= 15
+    assert all(isinstance(p, OneLineParser) and p.allow_abbrev is False for p in seen), \
+        [p.prog for p in seen if not (isinstance(p, OneLineParser) and p.allow_abbrev is False)]
+
+
+@pytest.mark.parametrize("command, argv, line", [
+    ("gear-cosim simulate", ["--out", "x.csv", "--load-nm", "-1e-300"], "--load-nm must be in [0, 1000] N·m, got -1e-300"),
+    ("gear-cosim simulate", ["--out", "x.csv", "--load-nm", "-1E3"], "--load-nm must be in [0, 1000] N·m, got -1000"),
+    ("gear-cosim simulate", ["--out", "x.csv", "--speed-rpm", "-inf"], "--speed-rpm must be in (0, 6000] rpm, got -inf"),
+    ("gear-cosim simulate", ["--out", "x.csv", "--speed-rpm", "-nan"], "--speed-rpm must be in (0, 6000] rpm, got nan"),
+    ("gear-cosim simulate", ["--out", "x.csv", "--speed-rpm", "-1_000"],
+     "--speed-rpm must be in (0, 6000] rpm, got -1000"),
+    ("gear-cosim simulate", ["--out", "x.csv", "--step", "-.5e-3"],
+     "--step must be in [1e-06, 0.001] s (the rig's coupling diverges at larger steps), got -0.0005"),
+    ("gear-cosim demo", ["--duration", "-1e-3"], "--duration must be in (0, 3600] s, got -0.001"),
+    ("gearte-demo", ["--load-nm", "-1e3"], "--load-nm must be in [0, 1000] N·m, got -1000"),
+    ("gear-cosim batch", ["--grid", "g.toml", "--out", "D", "--worker-timeout", "-1e3"],
+     "--worker-timeout must be > 0 s, got -1000"),
+    ("gear-cosim batch", ["--grid", "g.toml", "--out", "D", "--workers", "-1e3"],    # was "invalid int value"
+     "--workers must be an integer >= 1, got '-1e3' (see gear-cosim batch --help)"),
+    ("gear-cosim stiffness", ["--points-per-mesh", "-1e3"],
+     "--points-per-mesh must be an integer in [4, 20000], got '-1e3' (see gear-cosim stiffness --help)"),
+    ("gear-classify train", ["--data", "d", "--out", "m", "--seed", "-1e2"],   # was "argument --seed: --seed must"
+     "--seed must be an integer in [0, 2**32), got '-1e2' (see gear-classify train --help)"),
+    ("gear-classify train", ["--data", "d", "--out", "m", "--epochs", "-1e3"],
+     "--epochs must be an integer >= 1, got '-1e3' (see gear-classify train --help)"),
+    ("gear-classify train", ["--data", "d", "--out", "m", "--lr", "-1e-3"], "--lr must be a finite number > 0, got -0.001"),
+    ("gear-classify experiment", ["unseen-gear", "--quick", "--out", "r", "--draw-seed", "-1e2"],
+     "--draw-seed must be an integer in [0, 2^32), got '-1e2' (see gear-classify experiment --help)"),
+    ("gear-classify monitor check", ["--baseline", "b", "--data", "d", "--out", "o", "--false-alarm-rate", "-1e-3"],
+     "--false-alarm-rate must be a probability in [1e-06, 0.5), got -0.001"),
+])
+@pytest.mark.parametrize("form", ["spaced", "joined"])
+def test_a_negative_number_in_any_float_form_reaches_the_options_range_check(tmp_path, capsys, monkeypatch, command,
+                                                                          argv, line, form):
+    """``--load-nm -1e-300`` was "argument --load-nm: expected one argument" (argparse 3.10/3.11 read
+    only -3 and -0.5 as numbers) while ``--load-nm=-1e-300`` reached the range check: both forms give the
+    option's own refusal, its range stated, one line, exit 2, nothing written."""
+    monkeypatch.chdir(tmp_path)
+    prog, *sub = command.split()
+    args = [*sub, *argv[:-2], *(argv[-2:] if form == "spaced" else [f"{argv[-2]}={argv[-1]}"])]
+    assert _exit_status(_cli_main(prog), args) == 2
+    err = capsys.readouterr().err
+    assert err == f"{command}: error: {line}\n", err
+    assert os.listdir(tmp_path) == []
+
+
+NEGATIVE_NUMBER_CHECK = """
+import importlib.util, io, contextlib, sys
+spec = importlib.util.spec_from_file_location("outpaths", sys.argv[1])
+outpaths = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(outpaths)
+p = outpaths.OneLineParser(prog="t")
+sub = p.add_subparsers(dest="command", required=True).add_parser("run")
+sub.add_argument("--load-nm", type=float)
+sub.add_argument("--speed-rpm", type=float)
+for v in ["-1e-300", "-1E3", "-.5e-3", "-inf", "-Infinity", "-nan", "-1_000", "-3", "-0.5"]:
+    got = p.parse_args(["run", "--load-nm", v]).load_nm
+    assert repr(got) == repr(float(v)), (v, got)
+err = io.StringIO()
+with contextlib.redirect_stderr(err):
+    try:
+        p.parse_args(["run", "--spee", "600"])
+    except SystemExit as exc:
+        assert exc.code == 2
+assert "unrecognized arguments: --spee 600 (options are never abbreviated: --spee is not --speed-rpm" in err.getvalue()
+print("ok")
+"""
+
+
+def _pythons():
+    import shutil
+    import subprocess
+    import sys
+
+    found = [pytest.param(sys.executable, id="this")]
+    for name in ("python3.10", "python3.11", "python3.12", "python3.13"):
+        exe = shutil.which(name)
+        if exe and subprocess.run([exe, "-c", "pass"], capture_output=True).returncode == 0:
+            found.append(pytest.param(exe, id=name))
+    return found
+
+
+@pytest.mark.parametrize("python", _pythons())
+def test_negative_numbers_and_abbreviations_on_every_python_found(python):
+    """argparse's internals differ across Python versions (3.12 changed what _parse_optional returns,
+    later versions widened the negative-number pattern): the parser's rules are checked on every
+    interpreter on the PATH (3.10 to 3.13), `cosim/outpaths.py` needing the standard library only."""
+    import subprocess
+
+    outpaths = Path(__file__).resolve().parents[1] / "cosim" / "outpaths.py"
+    r = subprocess.run([python, "-c", NEGATIVE_NUMBER_CHECK, str(outpaths)], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr

@@ -327,6 +327,7 @@ def test_every_command_a_page_shows_exists_with_those_options():
     ("```\ngear-classify monitor compare --data D \\\n    --out X\n```", "no subcommand 'compare'"),
     ("`gear-classify experiment table8 --quick`", "'table8' is not one of"),
     ("```\ngear-cosim batch --grid g.toml --out D [--worker N]\n```", "no option --worker"),
+    ("`gear-classify experiment table6 --quic`", "no option --quic"),       # an abbreviation: refused by the CLI
 ])
 def test_the_command_check_can_fail(text, why):
     """Each kind of wrong command is caught: an unknown option (also inside a synopsis' brackets and
@@ -344,6 +345,18 @@ def test_the_command_check_reads_messages_and_placeholders_as_such():
                "gear-cosim batch --grid g.toml --out D [--fmu-build {native,pythonfmu}]",
                "gear-classify experiment NAME --quick"):
         assert command_problem(ok, parsers) is None, ok
+
+
+def test_every_command_the_makefile_runs_exists_with_those_options():
+    """The Makefile's targets run our commands as a user would (``$(VENV)/bin/gearte-demo``): each is held
+    to the same check as the pages' commands, so none relies on an option abbreviation, which the
+    CLIs refuse."""
+    parsers = _parsers()
+    lines = (ROOT / "Makefile").read_text(encoding="utf-8").replace("$(VENV)/bin/", "").splitlines()
+    cmds = [m.group(1) + m.group(2) for ln in lines if ln.startswith("\t") for m in COMMAND.finditer(ln)]
+    assert cmds, "the Makefile runs none of our commands any more: this check sees nothing"
+    wrong = [f"Makefile: `{c.strip()}`: {command_problem(c, parsers)}" for c in cmds if command_problem(c, parsers)]
+    assert not wrong, "\n".join(wrong)
 
 
 # --------------------------------------------------------------------------- facts quoted from the code

@@ -665,17 +665,21 @@ def test_training_seeds_outside_the_generators_range_are_refused_naming_seed(tmp
 
 
 @pytest.mark.parametrize("intruder", ["folder", "file"])
-def test_train_never_writes_over_a_folder_filled_while_it_trained(tmp_path, capsys, monkeypatch, small_model,
-                                                                  intruder):
+def test_a_model_trained_while_its_out_was_filled_is_saved_beside_never_over_anything(tmp_path, capsys, monkeypatch,
+                                                                                     small_model, intruder):
     """--out was checked before training only: a folder another process made there during training
-    was written into (weights.pt and config.json replaced beside its files). Now the model goes to a
-    temporary folder renamed into place only while --out is still absent or empty: one line, exit 2,
-    the other process's files as they were, no temporary folder left."""
+    was written into (weights.pt and config.json replaced beside its files); then it was refused at
+    save time, exit 2, and the trained model thrown away. Now the model goes to a fresh folder beside
+    (OUT-2: OUT-1 is taken), renamed into place whole: one line naming both, exit 1, the other
+    process's files as they were, no temporary folder left, and the model kept is the one trained."""
     import classifier.pipeline as pipeline
     from classifier.cli import main
+    from classifier.persist import load_model
 
     data, _ = small_model
     out = tmp_path / "m"
+    (tmp_path / "m-1").mkdir()
+    (tmp_path / "m-1" / "notes.txt").write_text("older")
     trained = pipeline.train_on_dataset
 
     def another_process_writes_out(*a, **k):
@@ -690,17 +694,68 @@ def test_train_never_writes_over_a_folder_filled_while_it_trained(tmp_path, caps
     monkeypatch.setattr(pipeline, "train_on_dataset", another_process_writes_out)
     rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
                "--out", str(out)])
-    why = "exists and is not empty: give a new folder" if intruder == "folder" else "exists and is not a folder"
     err = capsys.readouterr().err   # the training's progress notice, then the refusal
     errors = [ln for ln in err.splitlines() if "error" in ln]
-    assert rc == 2 and "Traceback" not in err and len(errors) == 1, err
-    assert errors[0] == (f"gear-classify train: error: --out '{out}' {why}" + ("" if intruder == "file" else
-                         " (a result is never overwritten)") + "; it was filled while this command ran, and nothing "
-                         "was written"), err
-    assert os.listdir(tmp_path) == ["m"]
+    assert rc == 1 and "Traceback" not in err and len(errors) == 1, err
+    kept = tmp_path / "m-2"
+    assert errors[0] == (f"gear-classify train: error: --out '{out}' is no longer an empty folder (something else "
+                         f"wrote there while training ran; a result is never overwritten): the trained model is "
+                         f"saved in '{kept}' instead"), err
+    assert sorted(os.listdir(tmp_path)) == ["m", "m-1", "m-2"]
     assert (out / "config.json" if intruder == "folder" else out).read_text() == "theirs"
     if intruder == "folder":
         assert os.listdir(out) == ["config.json"]
+    assert os.listdir(tmp_path / "m-1") == ["notes.txt"]
+    saved = load_model(kept)              # whole and verified (weights_sha256), trained on this dataset
+    assert saved.config["dataset"]["path"] == str(data) and saved.config["training"]["epochs"] == 1
+
+
+def test_a_model_whose_folder_beside_cannot_be_written_goes_to_the_temporary_folder(tmp_path, capsys, monkeypatch,
+                                                                                    small_model):
+    """When --out's folder refuses the write at save time (made read-only or full while training ran),
+    so does the folder beside it: the model is saved in a new folder of the system's temporary folder,
+    named on stderr, exit 1; nothing is left in --out's folder."""
+    import tempfile
+
+    import cosim.dataset as cds
+    from classifier.cli import main
+    from classifier.persist import load_model
+
+    data, _ = small_model
+    place, spare = tmp_path / "place", tmp_path / "tmp"
+    place.mkdir()
+    spare.mkdir()
+    write = cds.write_new_folder
+
+    def read_only_place(out, *a, **k):
+        if Path(out).absolute().parent == place:
+            raise PermissionError(13, "Permission denied", str(out))
+        return write(out, *a, **k)
+
+    monkeypatch.setattr(cds, "write_new_folder", read_only_place)
+    monkeypatch.setattr(tempfile, "tempdir", str(spare))
+    rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
+               "--out", str(place / "m")])
+    err = capsys.readouterr().err
+    errors = [ln for ln in err.splitlines() if "error" in ln]
+    (kept,) = spare.iterdir()
+    assert rc == 1 and len(errors) == 1 and "Traceback" not in err, err
+    assert errors[0] == (f"gear-classify train: error: --out '{place / 'm'}' could not be written at the end of the "
+                         f"training (Permission denied): the trained model is saved in '{kept}' instead"), err
+    assert kept.name.startswith("m-") and os.listdir(place) == []
+    assert sorted(os.listdir(kept)) == ["config.json", "weights.pt"] and load_model(kept).classes
+
+
+def test_train_snr_in_exponent_form_reaches_its_range_check(tmp_path, capsys, small_model):
+    """``--snr -1e3`` was "argument --snr: expected one argument"; it is refused by --snr's range, before
+    training, nothing written."""
+    from classifier.cli import main
+
+    data, _ = small_model
+    rc = main(["train", "--data", str(data), "--signal", "te", "--window", "500", "--per-class", "20", "--epochs", "1",
+               "--out", str(tmp_path / "m"), "--snr", "-1e3"])
+    _one_line(capsys, rc, 2, "gear-classify train: error: --snr must be in [-300, 300] dB", "got -1000")
+    assert os.listdir(tmp_path) == []
 
 
 @pytest.mark.parametrize("value, needles", [

@@ -84,7 +84,7 @@ def test_errors(args, msg, capsys, tmp_path):
 @pytest.mark.parametrize("text, msg", [
     (b"\xff\xfe", "--fault-file must be JSON text (UTF-8), got "),        # was the codec's message alone
     (b'{"faults": [{"type": "crack", "tooth": 0, "c1_mm": NaN}]}',          # was told in metres
-     "c1_mm must be in (0, 3.90508] mm (crack up to the centre line), got nan"),
+     "faults[0].c1_mm must be a finite number in (0, 3.90508] mm (crack up to the centre line), got NaN"),
 ])
 def test_fault_file_errors_name_the_option(tmp_path, capsys, text, msg):
     f = tmp_path / "f.json"
@@ -115,13 +115,13 @@ def test_a_bad_fault_is_refused_without_importing_the_batch():
     assert r.stderr.startswith("gear-cosim stiffness: error: --fault must be one of"), r.stderr
 
 
-@pytest.mark.parametrize("value, shown", [('"2"', '"2"'), ("true", "true"), ('[1, "x"]', '"x"')])
+@pytest.mark.parametrize("value, shown", [('"2"', '"2"'), ("true", "true"), ('[1, "x"]', '[1, "x"]')])
 @pytest.mark.parametrize("how", ["--fault-file", "--fault"])
 def test_a_fault_length_given_as_text_or_true_is_refused_naming_its_place(tmp_path, capsys, value, shown, how):
     """The fault model reads a fault JSON's numbers with float(), which takes "2" and true (a 1 mm crack)
     silently, though the tooth beside them must be a JSON integer; every number of the schema (keys in
-    mm, degrees, percent) must be a JSON number, refused naming its place (faults[0].c1_mm) and the
-    option, before anything is computed or written."""
+    mm, degrees, percent) must be a JSON number (no key of the schema takes a list), refused naming its
+    place (faults[0].c1_mm), its range on the preset and the option, before anything is computed or written."""
     fault = '{"faults": [{"type": "crack", "tooth": 3, "c1_mm": %s}]}' % value
     out = tmp_path / "k.csv"
     if how == "--fault-file":
@@ -131,7 +131,8 @@ def test_a_fault_length_given_as_text_or_true_is_refused_naming_its_place(tmp_pa
         argv = ["stiffness", "--fault", fault, "--csv", str(out)]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    place = "faults[0].c1_mm" + ("[1]" if value.startswith("[") else "")
-    assert len(err.splitlines()) == 1 and f"{how}" in err and f"{place} must be a number, got {shown}" in err, err
+    assert len(err.splitlines()) == 1 and f"{how}" in err, err
+    assert (f"faults[0].c1_mm must be a number in (0, 3.90508] mm (crack up to the centre line), got {shown} "
+            "(a JSON number, not null, a text, true/false or a list)") in err, err
     assert not out.exists()
     assert main(["stiffness", "--fault", fault.replace(value, "2"), "--csv", str(out)]) == 0   # a number is taken
