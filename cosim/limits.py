@@ -2,8 +2,9 @@
 
 :data:`LIMITS` is the one table of the batch grid's numeric keys (docs/batch.md); `gear-cosim simulate`
 and the demo check their options against it. The refusals (`limit_problem`, `fault_problem`,
-`rig_limit_problem`) return the message instead of raising, told in the caller's terms (a grid key such
-as ``load_Nm`` or an option such as ``--load-nm``). Light on purpose: the standard library and
+`fault_json_problem`, `rig_limit_problem`) return the message instead of raising, told in the caller's
+terms (a grid key such as ``load_Nm`` or an option such as ``--load-nm``); a fault's JSON form is judged
+by `fault_json_problem` alone, for the CLIs and the batch grid alike. Light on purpose: the standard library and
 `cosim.ssp` only, the fault model imported when a fault is checked, so a command can check its options
 before it imports what runs (`cosim.batch` takes ~0.3 s).
 
@@ -13,6 +14,9 @@ Example
 "--step must be in [1e-06, 0.001] s (the rig's coupling diverges at larger steps), got 0.01"
 >>> fault_problem("crack:150", "rig", "--fault")
 "--fault 'crack:150': crack level must be in (0, 100] %, got 150.0"
+>>> fault_problem('{"faults": [{"type": "crack", "c1_mm": null}]}', "rig", "--fault")  # doctest: +NORMALIZE_WHITESPACE
+'--fault: faults[0].c1_mm must be a number in (0, 1.51907] mm (crack up to the centre line), got null
+(a JSON number, not null, a text, true/false or a list)'
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 from typing import Callable
 
 from cosim.ssp import RIG_STEP_LIMIT_REASON, RIG_STEP_RANGE_S
@@ -122,8 +127,6 @@ def metres_to_mm(message: str) -> str:
     """"c1_m must be in (0, 0.0039] m ..., got 0.05" -> "c1_mm must be in (0, 3.9] mm ..., got 50":
     a fault JSON object is written in mm (docs/faults.md), so the fault model's refusals (in metres)
     are told in mm too; any other message unchanged."""
-    import re
-
     m = re.match(rf"^(\w+?)_m must be (.*?) m\b(.*), got ({_NUM}|[-+]?(?:nan|inf))$", message)
     if not m:
         return message
