@@ -45,6 +45,20 @@
 
 const char *gk_source_sha256(void) { return GK_SOURCE_SHA256; }
 
+/* Counters of the event search, in a build with -DGK_COUNT_EVENTS only (a benchmark's instrumented
+ * copy: global and not thread-safe; the shipped library has none): gk_event_counts() returns
+ * [0] contact events located (a root bracketed), [1] trial advances of those searches, [2] Taylor
+ * series of the interpolated matrix (taylor_series), [3] matrix-vector products (matvec_rows calls),
+ * [4 + k] events located with k trial advances (k < 28; the last bin counts the rest). */
+#ifdef GK_COUNT_EVENTS
+#define GK_N_COUNTS 32
+static int64_t gk_counts[GK_N_COUNTS];
+int64_t *gk_event_counts(void) { return gk_counts; }
+#define COUNT(k) (gk_counts[k]++)
+#else
+#define COUNT(k) ((void)0)
+#endif
+
 static volatile double py_two = 2.0;
 
 /* Python's float % for a positive divisor */
@@ -352,6 +366,7 @@ static double dot(const double *a, const double *z, int64_t n)
  * at a time so that their independent sums overlap (the values are those of dot) */
 static void matvec_rows(const double *P, const double *z, double *y, int64_t rows, int64_t n)
 {
+    COUNT(3);
     int64_t a = 0;
     for (; a + 8 <= rows; a += 8) {
         const double *p = P + a * n;
@@ -752,6 +767,7 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
 {
     const gk_tables *T = c->T;
     int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
+    COUNT(2);
     double w;
     int64_t i = cell(T, g, c->S[GK_S_BASE], theta_mid, &w);
     const double *A0 = T->A + i * n * n, *A1 = A0 + n * n;
@@ -1082,9 +1098,11 @@ static double locate(careful *c, const double *z0, double dt, int64_t lv, double
         return 0.0;
     double b = t_max;
     const double *zb = zb_in;
+    int trials = 0;
     if (zb == NULL) {
         advance(c, z0, b, lv, SIDE_NONE, zt);
         zb = zt;
+        trials++;
     }
     double fb = margin_of(c, zb, c0 + b, key);
     if (fb >= 0.0)
@@ -1097,6 +1115,7 @@ static double locate(careful *c, const double *z0, double dt, int64_t lv, double
         if (!(a < t && t < b))
             t = 0.5 * (a + b);
         advance(c, z0, t, lv, SIDE_NONE, zt);
+        trials++;
         double ft = margin_of(c, zt, c0 + t, key);
         if (ft >= 0.0) {
             a = t;
@@ -1112,6 +1131,13 @@ static double locate(careful *c, const double *z0, double dt, int64_t lv, double
             side = 1;
         }
     }
+#ifdef GK_COUNT_EVENTS
+    gk_counts[0]++;
+    gk_counts[1] += trials;
+    gk_counts[4 + (trials < 27 ? trials : 27)]++;
+#else
+    (void)trials;
+#endif
     return b;
 }
 
