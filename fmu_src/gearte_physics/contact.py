@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["FREE", "S0", "S1", "FULL", "BACK", "SLOTS", "ALL_DRIVE", "contact_sign", "contact_margins",
-           "contact_ok", "contact_margin", "config_after", "segment_transition", "CornerTable",
+           "contact_ok", "contact_margin", "contact_margin_rate", "config_after", "segment_transition", "CornerTable",
            "GapTable"]
 
 #: contact configurations: bit j set = the pair in slot j is loaded on the drive flank. Slot 0: the
@@ -163,6 +163,62 @@ def contact_margin(mm, g: int, config: int, exc, dte: float, dted: float, clock:
         if config >> j & 1 and hk[j] and (pres[j] if exc is None else exc[j] is not None):
             return 0.0
     return -min(db, db + beta * dbd)
+
+
+def contact_margin_rate(mm, g: int, config: int, exc, dte: float, dted: float, dte_rate: float,
+                        dted_rate: float, clock: float, key) -> float:
+    """The time derivative (1/s times the margin's unit) of :func:`contact_margin`'s function ``key``,
+    given the rates ``dte_rate`` (m/s) and ``dted_rate`` (m/s^2) of DTE and its rate; the branch of a
+    ``-min(d, f)`` is the one :func:`contact_margin` takes (0 where it returns 0). For the event
+    search's Newton steps (an estimate: the search decides on the margins' signs alone)."""
+    beta = mm.beta
+    t = clock
+    kind = key[0]
+    if kind == "r" or kind == "e":
+        if config == BACK:
+            return 0.0
+        j = key[1]
+        if (kind == "r") != bool(config >> j & 1) or not mm.seg_has_k[g][j]:
+            return 0.0
+        if exc is None:
+            if not mm.seg_slots[g][j]:
+                return 0.0
+            d = dte
+            f = d + beta * dted
+            dr = dte_rate
+            fr = dr + beta * dted_rate
+        else:
+            ex = exc[j]
+            if ex is None:
+                return 0.0
+            d = dte + (ex[0] + t * (ex[1] + 0.5 * t * ex[2]))
+            f = d + beta * (dted + (ex[1] + t * ex[2]))
+            dr = dte_rate + (ex[1] + t * ex[2])
+            fr = dr + beta * (dted_rate + ex[2])
+        if kind == "r":
+            return fr
+        return -(fr if f < d else dr)
+    if exc is None:
+        b0 = b1 = b2 = 0.0
+    else:
+        eb = exc[4]
+        b0 = eb[0] + t * (eb[1] + 0.5 * t * eb[2])
+        b1 = eb[1] + t * eb[2]
+        b2 = eb[2]
+    db = -(dte + b0) - mm.backlash
+    dbd = -(dted + b1)
+    dbr = -(dte_rate + b1)
+    dbdr = -(dted_rate + b2)
+    if kind == "rb":
+        return dbr + beta * dbdr if config == BACK else 0.0
+    if config == BACK:
+        return 0.0
+    hk = mm.seg_has_k[g]
+    pres = mm.seg_slots[g]
+    for j in (0, 1, 2, 3):
+        if config >> j & 1 and hk[j] and (pres[j] if exc is None else exc[j] is not None):
+            return 0.0
+    return -((dbr + beta * dbdr) if db + beta * dbd < db else dbr)
 
 
 def config_after(config: int, key) -> int:

@@ -25,22 +25,59 @@ import math
 
 import numpy as np
 
-from .contact import contact_margin, contact_ok
+from .contact import contact_margin, contact_margin_rate, contact_ok
 from .exact_step import N_LEVELS, expm_batch
 from .mesh_model import (BACK, E0, E1, E2, FREE, FULL, OM, TH, U, VU, VYG, VYP, YG, YP, config_after,
                          contact_margins, segment_transition)
 
-__all__ = ["Stepper"]
+__all__ = ["Stepper", "hermite_root"]
 
 _RING_STEPS = 20             # steps of short substeps after an impact or a separation (dynamics.step)
 
 _TAYLOR_TOL = 1e-13          # truncation bound of Taylor remainders on the stiffest mode (energy-exact)
 _NEWTON_TOL_S = 1e-13        # angle crossing located to this time accuracy
 _EVENT_TOL_S = 1e-13         # contact events located to this time accuracy
+#: an event search's probe stays at least this far inside its bracket, so that a probe next to a
+#: converged end closes the bracket (Brent's step of at least the tolerance)
+_EVENT_PROBE_S = 0.5 * _EVENT_TOL_S
+#: the rows of A whose products with the state give the rates of DTE (U, YP, YG) and of its rate
+#: (VU, VYP, VYG): the contact functions' time derivatives for the event search's Newton steps
+_DTE_ROWS = [U, YP, YG, VU, VYP, VYG]
 #: a backward Newton correction r < 0 over tables with stiff real modes is taken as exp(r A) only
 #: while |r| omega_max is at most this (it amplifies their rounding by up to exp(|r| omega_max));
 #: beyond it the piece is re-propagated forward from its start (Stepper._substep_events)
 _BACKWARD_X_MAX = 1.0
+
+
+def hermite_root(a, fa, ra, b, fb, rb):
+    """A root in [a, b] of the cubic with values fa >= 0 > fb and slopes ra, rb at a and b (its
+    Hermite interpolant; s): Newton on the cubic from the secant's root, bisection where a step
+    leaves the cubic's bracket, at most 30 steps. Scalar arithmetic only, in the order the kernel's
+    C follows."""
+    h = b - a
+    da = h * ra
+    db = h * rb
+    lo = 0.0
+    hi = 1.0
+    x = fa / (fa - fb)
+    for _ in range(30):
+        x2 = x * x
+        x3 = x2 * x
+        p = ((2.0 * x3 - 3.0 * x2 + 1.0) * fa + (x3 - 2.0 * x2 + x) * da + (3.0 * x2 - 2.0 * x3) * fb
+             + (x3 - x2) * db)
+        if p >= 0.0:
+            lo = x
+        else:
+            hi = x
+        dp = (6.0 * x2 - 6.0 * x) * (fa - fb) + (3.0 * x2 - 4.0 * x + 1.0) * da + (3.0 * x2 - 2.0 * x) * db
+        xn = x - p / dp if dp != 0.0 else -1.0
+        if not lo < xn < hi:
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-15:
+            x = xn
+            break
+        x = xn
+    return a + x * h
 
 
 class Stepper:
@@ -508,9 +545,16 @@ class Stepper:
         return self._advance(z, dt, lv, self._tab, side)   # (never reached in practice) no time lost
 
     def _locate(self, z0, dt, lv, tab, c0, key, t_max, zb=None):
-        """Time in [0, t_max] where contact function ``key`` crosses 0, by Illinois: the end of the
-        bracket on the violated side (within 1e-13 s of the root), so that the new configuration
-        starts with its own contact functions strictly satisfied (no chattering at the switch)."""
+        """Time in [0, t_max] where contact function ``key`` crosses 0: the end of a bracket narrower
+        than 1e-13 s on the violated side, so that the new configuration starts with its own contact
+        functions strictly satisfied (no chattering at the switch).
+
+        Newton steps on the function along the exactly propagated state, its rate from one product
+        of six rows of A (:meth:`_margin_rate`), started at the root of the cubic through both ends'
+        values and rates (:func:`hermite_root`), each step kept in the bracket and at least half the
+        tolerance inside it (so that a probe next to a converged end closes the bracket), and taken
+        only while it at least halves the last one (else bisection). The search decides on the
+        functions' signs alone: the rates only choose where to look."""
         a, fa = 0.0, self._margin_of(z0, c0, key)
         if fa < 0.0:
             return 0.0
@@ -520,25 +564,44 @@ class Stepper:
         fb = self._margin_of(zb, c0 + b, key)
         if fb >= 0.0:
             return t_max
-        side = 0
+        t = hermite_root(a, fa, self._margin_rate(tab, z0, c0, key), b, fb,
+                         self._margin_rate(tab, zb, c0 + b, key))
+        last = b - a            # the size of the last Newton step
         for _ in range(60):
             if b - a < _EVENT_TOL_S:
                 break
-            t = (a * fb - b * fa) / (fb - fa)
-            if not a < t < b:
-                t = 0.5 * (a + b)
-            ft = self._margin_of(self._advance(z0, t, lv, tab, None), c0 + t, key)
+            if not t >= a + _EVENT_PROBE_S:
+                t = a + _EVENT_PROBE_S
+            if not t <= b - _EVENT_PROBE_S:
+                t = b - _EVENT_PROBE_S
+            zt = self._advance(z0, t, lv, tab, None)
+            ft = self._margin_of(zt, c0 + t, key)
             if ft >= 0.0:
                 a, fa = t, ft
-                if side == -1:
-                    fb *= 0.5
-                side = -1
             else:
                 b, fb = t, ft
-                if side == 1:
-                    fa *= 0.5
-                side = 1
+            if b - a < _EVENT_TOL_S:
+                break
+            rt = self._margin_rate(tab, zt, c0 + t, key)
+            step = -ft / rt if rt < 0.0 else math.inf
+            if a <= t + step <= b and abs(step) <= 0.5 * last:
+                t += step
+                last = abs(step)
+            else:
+                t = a + 0.5 * (b - a)
+                last = b - a
         return b
+
+    def _margin_rate(self, tab, z, clock, key):
+        """The time derivative of contact function ``key`` at state z (``clock`` s after the last
+        excitation refresh) along dz/dt = A z, A interpolated at z's angle (the contact functions
+        are linear in the state; :func:`contact.contact_margin_rate`)."""
+        i, w = self._cell(tab, z[TH])
+        y = tab.A[i:i + 2, _DTE_ROWS, :] @ z
+        r = (y[0] + w * (y[1] - y[0])).tolist()
+        return contact_margin_rate(self.model, self._g, self._config, self._exc, z[U] + z[YP] - z[YG],
+                                   z[VU] + z[VYP] - z[VYG], r[0] + r[1] - r[2], r[3] + r[4] - r[5], clock,
+                                   key)
 
     def _tables_for(self, config, direction=None):
         h = self._tab.h if self._tab is not None else self.step_s

@@ -610,6 +610,7 @@ enum { SIDE_NONE, SIDE_END, SIDE_START, SIDE_FROM_START, SIDE_FROM_END };
 #define RING_STEPS 20.0
 #define NEWTON_TOL_S 1e-13
 #define EVENT_TOL_S 1e-13
+#define EVENT_PROBE_S (0.5 * EVENT_TOL_S)   /* stepping._EVENT_PROBE_S */
 #define N_LEVELS 7
 
 /* Memo of advance_generic from one start state: the trial advances of an event location (Illinois)
@@ -1087,48 +1088,157 @@ static int64_t config_after(int64_t config, int key)
     return key == 8 ? FREE : BACK;
 }
 
-/* Stepper._locate */
+/* Stepper._margin_rate + contact.contact_margin_rate: the time derivative of contact function key at z
+ * along dz/dt = A z (A interpolated at z's angle), the branch of a -min(d, f) the one margin_of takes */
+static double margin_rate(careful *c, const double *z, double clock, int key)
+{
+    const gk_model *M = c->M;
+    const gk_tables *T = c->T;
+    const double *S = c->S;
+    int64_t n = M->n, g = (int64_t)S[GK_S_G], config = (int64_t)S[GK_S_CONFIG];
+    static const int rows[6] = {U, YP, YG, VU, VYP, VYG};
+    double w, r[6];
+    int64_t i = cell(T, g, S[GK_S_BASE], z[TH], &w);
+    for (int q = 0; q < 6; q++) {
+        double y0 = dot(T->A + (i * n + rows[q]) * n, z, n);
+        double y1 = dot(T->A + ((i + 1) * n + rows[q]) * n, z, n);
+        r[q] = y0 + w * (y1 - y0);
+    }
+    double dte_rate = r[0] + r[1] - r[2], dted_rate = r[3] + r[4] - r[5];
+    double beta = M->beta, t = clock;
+    double dte = z[U] + z[YP] - z[YG], dted = z[VU] + z[VYP] - z[VYG];
+    int exc = S[GK_S_EXC_ON] != 0.0;
+    if (key < 8) {
+        if (config == BACK)
+            return 0.0;
+        int j = key & 3, rel = key < 4;
+        if (rel != (int)(config >> j & 1) || !M->seg_has_k[4 * g + j])
+            return 0.0;
+        double d, f, dr, fr;
+        if (!exc) {
+            if (!M->seg_slots[4 * g + j])
+                return 0.0;
+            d = dte;
+            f = d + beta * dted;
+            dr = dte_rate;
+            fr = dr + beta * dted_rate;
+        } else {
+            if (S[GK_S_EXC_PRES + j] == 0.0)
+                return 0.0;
+            const double *ex = S + GK_S_EXC + 3 * j;
+            d = dte + (ex[0] + t * (ex[1] + 0.5 * t * ex[2]));
+            f = d + beta * (dted + (ex[1] + t * ex[2]));
+            dr = dte_rate + (ex[1] + t * ex[2]);
+            fr = dr + beta * (dted_rate + ex[2]);
+        }
+        return rel ? fr : -(f < d ? fr : dr);
+    }
+    double b0, b1, b2;
+    if (!exc) {
+        b0 = b1 = b2 = 0.0;
+    } else {
+        const double *eb = S + GK_S_EXC + 12;
+        b0 = eb[0] + t * (eb[1] + 0.5 * t * eb[2]);
+        b1 = eb[1] + t * eb[2];
+        b2 = eb[2];
+    }
+    double db = -(dte + b0) - M->backlash;
+    double dbd = -(dted + b1);
+    double dbr = -(dte_rate + b1);
+    double dbdr = -(dted_rate + b2);
+    if (key == 8)
+        return config == BACK ? dbr + beta * dbdr : 0.0;
+    if (config == BACK)
+        return 0.0;
+    for (int j = 0; j < 4; j++)
+        if ((config >> j & 1) && M->seg_has_k[4 * g + j] &&
+            (!exc ? M->seg_slots[4 * g + j] != 0 : S[GK_S_EXC_PRES + j] != 0.0))
+            return 0.0;
+    return -(db + beta * dbd < db ? dbr + beta * dbdr : dbr);
+}
+
+/* stepping.hermite_root: a root in [a, b] of the cubic with values fa >= 0 > fb and slopes ra, rb */
+static double hermite_root(double a, double fa, double ra, double b, double fb, double rb)
+{
+    double h = b - a, da = h * ra, db = h * rb, lo = 0.0, hi = 1.0, x = fa / (fa - fb);
+    for (int it = 0; it < 30; it++) {
+        double x2 = x * x, x3 = x2 * x;
+        double p = (2.0 * x3 - 3.0 * x2 + 1.0) * fa + (x3 - 2.0 * x2 + x) * da + (3.0 * x2 - 2.0 * x3) * fb +
+                   (x3 - x2) * db;
+        if (p >= 0.0)
+            lo = x;
+        else
+            hi = x;
+        double dp = (6.0 * x2 - 6.0 * x) * (fa - fb) + (3.0 * x2 - 4.0 * x + 1.0) * da + (3.0 * x2 - 2.0 * x) * db;
+        double xn = dp != 0.0 ? x - p / dp : -1.0;
+        if (!(lo < xn && xn < hi))
+            xn = 0.5 * (lo + hi);
+        if (fabs(xn - x) <= 1e-15) {
+            x = xn;
+            break;
+        }
+        x = xn;
+    }
+    return a + x * h;
+}
+
+/* Stepper._locate: Newton on the contact function with its rate (margin_rate), from the root of the
+ * ends' cubic (hermite_root), in the bracket and at least EVENT_PROBE_S inside it, while each step at
+ * least halves the last (else bisection). zout: the state at the time returned (the trial advance's
+ * own, equal to advance(z0, that time), which the caller would otherwise compute again). */
 static double locate(careful *c, const double *z0, double dt, int64_t lv, double c0, int key, double t_max,
-                     const double *zb_in)
+                     const double *zb_in, double *zout)
 {
     (void)dt;
+    int64_t n = c->M->n;
     double zt[NMAX];
     double a = 0.0, fa = margin_of(c, z0, c0, key);
-    if (fa < 0.0)
+    if (fa < 0.0) {
+        vcopy(zout, z0, n);
         return 0.0;
-    double b = t_max;
-    const double *zb = zb_in;
-    int trials = 0;
-    if (zb == NULL) {
-        advance(c, z0, b, lv, SIDE_NONE, zt);
-        zb = zt;
-        trials++;
     }
-    double fb = margin_of(c, zb, c0 + b, key);
+    double b = t_max;
+    int trials = 0;
+    if (zb_in == NULL) {
+        advance(c, z0, b, lv, SIDE_NONE, zout);
+        trials++;
+    } else {
+        vcopy(zout, zb_in, n);
+    }
+    double fb = margin_of(c, zout, c0 + b, key);
     if (fb >= 0.0)
         return t_max;
-    int side = 0;
+    double t = hermite_root(a, fa, margin_rate(c, z0, c0, key), b, fb, margin_rate(c, zout, c0 + b, key));
+    double last = b - a;
     for (int it = 0; it < 60; it++) {
         if (b - a < EVENT_TOL_S)
             break;
-        double t = (a * fb - b * fa) / (fb - fa);
-        if (!(a < t && t < b))
-            t = 0.5 * (a + b);
+        if (!(t >= a + EVENT_PROBE_S))
+            t = a + EVENT_PROBE_S;
+        if (!(t <= b - EVENT_PROBE_S))
+            t = b - EVENT_PROBE_S;
         advance(c, z0, t, lv, SIDE_NONE, zt);
         trials++;
         double ft = margin_of(c, zt, c0 + t, key);
         if (ft >= 0.0) {
             a = t;
             fa = ft;
-            if (side == -1)
-                fb *= 0.5;
-            side = -1;
         } else {
             b = t;
             fb = ft;
-            if (side == 1)
-                fa *= 0.5;
-            side = 1;
+            vcopy(zout, zt, n);
+        }
+        if (b - a < EVENT_TOL_S)
+            break;
+        double rt = margin_rate(c, zt, c0 + t, key);
+        double step = rt < 0.0 ? -ft / rt : INFINITY;
+        double tn = t + step;
+        if (a <= tn && tn <= b && fabs(step) <= 0.5 * last) {
+            t = tn;
+            last = fabs(step);
+        } else {
+            t = a + 0.5 * (b - a);
+            last = b - a;
         }
     }
 #ifdef GK_COUNT_EVENTS
@@ -1197,25 +1307,31 @@ static void advance_c(careful *c, const double *zin, double dt, int64_t lv, int 
             vcopy(out, z1, n);
             return;
         }
-        double best_t = dt;
-        int best_key = bad[0];
+        /* ze: the state at best_t, from the search that found it (Python advances to best_t again:
+         * the same call on the same inputs, so the same values) */
+        double best_t = dt, zl[NMAX];
+        int best_key = bad[0], have_ze = 0;
         for (int q = 0; q < nbad; q++) {
-            const double *zb = (side == SIDE_NONE && best_t == dt) ? z1 : NULL;
-            double t = locate(c, z, dt, lv, c0, bad[q], best_t, zb);
+            const double *zb = (side == SIDE_NONE && best_t == dt) ? z1 : have_ze ? ze : NULL;
+            double t = locate(c, z, dt, lv, c0, bad[q], best_t, zb, zl);
             if (c->bail)
                 return;
             if (t < best_t || q == 0) {
                 if (t <= best_t) {
                     best_t = t;
                     best_key = bad[q];
+                    vcopy(ze, zl, n);
+                    have_ze = 1;
                 }
             }
         }
         S[GK_S_LAG_TAU] = saved_lag_tau;
-        if (best_t > 0.0)
-            advance(c, z, best_t, lv, SIDE_NONE, ze);
-        else
-            vcopy(ze, z, n);
+        if (!have_ze) {   /* (no key's time at or before dt: Python's advance to best_t = dt) */
+            if (best_t > 0.0)
+                advance(c, z, best_t, lv, SIDE_NONE, ze);
+            else
+                vcopy(ze, z, n);
+        }
         if (c->bail)
             return;
         S[GK_S_CLOCK] = c0 + best_t;
