@@ -12,9 +12,9 @@ the kernel of this tree and that of ``--against`` (its ``fmu_src/gearte_physics/
 taken with ``git show``), each compiled here as ``build.sh`` does (needs gcc and git).
 
 1. Counts, ``--sim-s`` from ``initialise`` (the 0.2-s settle included), on builds with
-   ``-DGK_COUNT_EVENTS`` (the kernel's counters; the shipped library has none): contact events
-   located (a root bracketed), trial advances per event, Taylor series of the interpolated matrix,
-   matrix-vector products of the careful path.
+   ``-DGK_COUNT_EVENTS`` (the kernel's counters; the shipped library has none), the tables built by
+   a first run: contact events located (a root bracketed), trial advances per event, Taylor series
+   of the interpolated matrix, matrix-vector products of the careful path.
 2. CPU µs per ``gk_step`` (through ctypes, minus an empty call), the fastest of ``--rounds``
    interleaved rounds of ``--steps`` after a warm-up of 2 s in which the tables are built.
 3. Outputs: every GearPair output of the two builds over the same run, after the 0.2-s settle: the
@@ -97,13 +97,16 @@ def simulator(grade: int, lib, inputs) -> KernelGear:
 
 
 def counts(grade: int, lib, inputs, n: int) -> dict:
-    """Run ``n`` steps on a counting build; its counters (gk_event_counts)."""
+    """Run ``n`` steps on a counting build; its counters (gk_event_counts), counted on a second run
+    of the same case, the process's tables built by the first: a substep that needs tables not built
+    yet is run again after Python builds them, and its events are located again."""
     p = lib.gk_event_counts()
-    for i in range(32):
-        p[i] = 0
-    kg = simulator(grade, lib, inputs)
-    for k in range(n):
-        kg.sim.step(inputs[0][k], inputs[1][k], H)
+    for run in range(2):
+        for i in range(32):
+            p[i] = 0
+        kg = simulator(grade, lib, inputs)
+        for k in range(n):
+            kg.sim.step(inputs[0][k], inputs[1][k], H)
     ev, tr = p[0], p[1]
     return {"events": ev, "trials": tr, "trials_per_event": tr / ev if ev else 0.0, "taylor_series": p[2],
             "careful_matvecs": p[3], "most_trials": max((k for k in range(28) if p[4 + k]), default=0)}
