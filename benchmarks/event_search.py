@@ -18,7 +18,9 @@ taken with ``git show``), each compiled here as ``build.sh`` does (needs gcc and
 2. CPU µs per ``gk_step`` (through ctypes, minus an empty call), the fastest of ``--rounds``
    interleaved rounds of ``--steps`` after a warm-up of 2 s in which the tables are built.
 3. Outputs: every GearPair output of the two builds over the same run, after the 0.2-s settle: the
-   largest difference relative to the output's RMS (TE, DTE also to their fluctuation's RMS).
+   largest difference relative to the output's RMS (TE, DTE also to their fluctuation's RMS); beside
+   it the same for the old build against itself with the input torque one ulp up at every step (how
+   far its own rounding moves a run with manufacturing errors, whose events chain).
 
 Ends with one JSON line.
 """
@@ -186,11 +188,9 @@ def main(argv=None) -> int:
                   f"{args.steps} steps after {WARMUP_S:g} s)")
         # 3. outputs, old against new
         fig["outputs"] = {}
-        for g in (0, 7):
-            names, yo = outputs_run(g, libs["old"], inputs[g], n)
-            _, yn = outputs_run(g, libs["new"], inputs[g], n)
-            s0 = int(round(SETTLE_S / H))
-            yo, yn = yo[s0:], yn[s0:]
+        s0 = int(round(SETTLE_S / H))
+
+        def compare(names, yo, yn) -> dict:
             rel = {}
             for j, m in enumerate(names):
                 rms = float(np.sqrt(np.mean(yo[:, j] ** 2)))
@@ -200,13 +200,24 @@ def main(argv=None) -> int:
                            np.std(yo[:, names.index(m)])) for m in ("TE", "DTE")}
             worst = max((m for m in names if m != "contact"), key=lambda m: rel[m])
             steps_contact = int(np.sum(yn[:, names.index("contact")] != yo[:, names.index("contact")]))
-            fig["outputs"][f"grade {g}"] = {"max_diff_over_rms": rel, "TE_DTE_max_diff_over_fluctuation_rms": fl,
-                                            "worst": worst, "steps_with_other_contact": steps_contact,
-                                            "steps": len(yo)}
+            return {"max_diff_over_rms": rel, "TE_DTE_max_diff_over_fluctuation_rms": fl, "worst": worst,
+                    "steps_with_other_contact": steps_contact, "steps": len(yo)}
+
+        for g in (0, 7):
+            names, yo = outputs_run(g, libs["old"], inputs[g], n)
+            _, yn = outputs_run(g, libs["new"], inputs[g], n)
+            # the old build's own sensitivity: its run with the input torque one ulp up at every step
+            nudged = ([float(np.nextafter(x, np.inf)) for x in inputs[g][0]], inputs[g][1])
+            _, yu = outputs_run(g, libs["old"], nudged, n)
+            c = fig["outputs"][f"grade {g}"] = compare(names, yo[s0:], yn[s0:])
+            u = c["old_nudged_one_ulp"] = compare(names, yo[s0:], yu[s0:])
+            rel, fl, worst = c["max_diff_over_rms"], c["TE_DTE_max_diff_over_fluctuation_rms"], c["worst"]
             print(f"grade {g}: outputs new against old over {args.sim_s - SETTLE_S:g} s after the settle: max |diff| "
                   f"/ RMS: TE {rel['TE']:.1e}, DTE {rel['DTE']:.1e} (/ fluctuation RMS {fl['TE']:.1e}, "
                   f"{fl['DTE']:.1e}), largest {worst} {rel[worst]:.1e}; steps with another contact state "
-                  f"{steps_contact} of {len(yo)}")
+                  f"{c['steps_with_other_contact']} of {c['steps']}. The old build against itself with the input "
+                  f"torque one ulp up: TE {u['max_diff_over_rms']['TE']:.1e}, largest {u['worst']} "
+                  f"{u['max_diff_over_rms'][u['worst']]:.1e}, other contact {u['steps_with_other_contact']}")
     load1 = os.getloadavg()
     fig["load_average"] = {"start": list(load0), "end": list(load1)}
     print(f"load average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end")

@@ -8,7 +8,7 @@ states, segment, configuration, clock, excitation polynomials, lags) and every o
 
 - *synchronised*: before each step the kernel simulator is set to the Python simulator's state, so
   the difference is one step's. Where no contact event is located in the step it stays below 1e-12
-  of the component's scale; where one is, the event time is located to 1e-13 s (Illinois), and
+  of the component's scale; where one is, the event time is located to 1e-13 s (stepping._locate), and
   which point of that bracket the iteration ends on depends on the last ulp of the state: the
   Python path started a few ulps away moves by as much. So the bound is
   ``|kernel - python| <= 1e-12 scale + 10 |python(ulps off) - python|`` (maxima over the run and

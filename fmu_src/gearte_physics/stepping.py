@@ -4,9 +4,9 @@
 This module owns :class:`Stepper`, the part of :class:`~gearte_physics.dynamics.GearPairSimulator`
 that advances the state when the fast path (one CF4 step from the tables) does not apply: a substep
 that crosses a segment boundary is split there (Newton on the propagated pinion angle, to 1e-13 s); a
-piece in which a contact function changes sign is split at its root (bracketed Illinois iteration on
-the exactly propagated state, to 1e-13 s), the configuration switches there and the rest of the piece
-runs on the new configuration's tables. Contact functions per pair j (``delta_j = DTE + e_j``, the
+piece in which a contact function changes sign is split at its root (bracketed Newton iteration on
+the exactly propagated state with the function's rate, to 1e-13 s: :meth:`Stepper._locate`), the
+configuration switches there and the rest of the piece runs on the new configuration's tables. Contact functions per pair j (``delta_j = DTE + e_j``, the
 pair's compression, ``f_j = delta_j + beta delta_j'``, its force per unit stiffness):
 
     loaded pair        releases when f_j reaches 0 (the force, damping included, falls to 0)
@@ -51,9 +51,9 @@ _BACKWARD_X_MAX = 1.0
 
 def hermite_root(a, fa, ra, b, fb, rb):
     """A root in [a, b] of the cubic with values fa >= 0 > fb and slopes ra, rb at a and b (its
-    Hermite interpolant; s): Newton on the cubic from the secant's root, bisection where a step
-    leaves the cubic's bracket, at most 30 steps. Scalar arithmetic only, in the order the kernel's
-    C follows."""
+    Hermite interpolant): Newton on the cubic from the secant's root, bisection where a step leaves
+    the cubic's bracket, until a step is at most 1e-15 of the interval (at most 30 steps). Scalar
+    arithmetic only, in the order the kernel's C follows."""
     h = b - a
     da = h * ra
     db = h * rb
@@ -70,6 +70,8 @@ def hermite_root(a, fa, ra, b, fb, rb):
         else:
             hi = x
         dp = (6.0 * x2 - 6.0 * x) * (fa - fb) + (3.0 * x2 - 4.0 * x + 1.0) * da + (3.0 * x2 - 2.0 * x) * db
+        if dp != 0.0 and abs(p) <= 1e-15 * abs(dp):     # converged: the Newton step is at most 1e-15
+            break
         xn = x - p / dp if dp != 0.0 else -1.0
         if not lo < xn < hi:
             xn = 0.5 * (lo + hi)

@@ -613,7 +613,7 @@ enum { SIDE_NONE, SIDE_END, SIDE_START, SIDE_FROM_START, SIDE_FROM_END };
 #define EVENT_PROBE_S (0.5 * EVENT_TOL_S)   /* stepping._EVENT_PROBE_S */
 #define N_LEVELS 7
 
-/* Memo of advance_generic from one start state: the trial advances of an event location (Illinois)
+/* Memo of advance_generic from one start state: the trial advances of an event location (locate)
  * all start from the same state. The state after the binary pieces depends only on which levels were
  * taken (their durations add up in level order), so it is kept per set of levels (a 7-bit mask); the
  * node-stack products of the Taylor remainder per (set of levels, node), a few of them. Reusing them
@@ -1170,6 +1170,8 @@ static double hermite_root(double a, double fa, double ra, double b, double fb, 
         else
             hi = x;
         double dp = (6.0 * x2 - 6.0 * x) * (fa - fb) + (3.0 * x2 - 4.0 * x + 1.0) * da + (3.0 * x2 - 2.0 * x) * db;
+        if (dp != 0.0 && fabs(p) <= 1e-15 * fabs(dp))   /* converged: the Newton step is at most 1e-15 */
+            break;
         double xn = dp != 0.0 ? x - p / dp : -1.0;
         if (!(lo < xn && xn < hi))
             xn = 0.5 * (lo + hi);
