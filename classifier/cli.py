@@ -408,11 +408,21 @@ def cmd_train(args) -> int:
     return 0
 
 
+def _refuse_output_inside_inputs(path, option: str, args) -> None:
+    """`evaluate --json` and `predict --out` write one file: never into the --data or --model folder
+    they read (over its manifest or weights, or beside them)."""
+    from cosim.outpaths import DATASET_FOLDER_HOLDS, MODEL_FOLDER_HOLDS, refuse_output_inside
+
+    refuse_output_inside(path, option, [("--data", args.data, DATASET_FOLDER_HOLDS),
+                                        ("--model", args.model, MODEL_FOLDER_HOLDS)])
+
+
 def cmd_evaluate(args) -> int:
     from cosim.outpaths import check_output_file, told_as_option
 
     if args.json:
         check_output_file(args.json, "--json")
+        _refuse_output_inside_inputs(args.json, "--json", args)
     from classifier.pipeline import evaluate_saved
 
     try:
@@ -432,6 +442,7 @@ def cmd_predict(args) -> int:
     from cosim.outpaths import check_output_file, told_as_option
 
     check_output_file(args.out, "--out")
+    _refuse_output_inside_inputs(args.out, "--out", args)
     from classifier.pipeline import predict_saved
 
     try:

@@ -47,6 +47,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from cosim import dataset as cds
+from cosim.outpaths import DATASET_FOLDER_HOLDS
 
 from classifier import angle_domain as ad
 from classifier import indicators as ind
@@ -291,11 +292,9 @@ def _tsa(rec: Recording, channel: str, shaft: str, samples_per_rev: int | None =
 
 # --------------------------------------------------------------------------- output folders
 def _inside(child: Path, parent: Path) -> bool:
-    try:
-        child.resolve().relative_to(parent.resolve())
-        return True
-    except ValueError:
-        return False
+    from cosim.outpaths import is_inside
+
+    return is_inside(child, parent)
 
 
 def check_out_dir(out, option: str, data_dirs: Iterable[tuple[str, Any]] = (), new: bool = True) -> Path:
@@ -312,8 +311,7 @@ def check_out_dir(out, option: str, data_dirs: Iterable[tuple[str, Any]] = (), n
         if d is None or not _inside(p, Path(d)):
             continue
         if (Path(d) / cds.MANIFEST_NAME).is_file():
-            raise MonitorError(f"{option} {str(p)!r} must lie outside {opt} {str(d)!r} (a dataset folder holds only "
-                               f"its manifest and recordings)")
+            raise MonitorError(f"{option} {str(p)!r} must lie outside {opt} {str(d)!r} ({DATASET_FOLDER_HOLDS})")
         if (Path(d) / BASELINE_JSON).is_file():
             raise MonitorError(f"{option} {str(p)!r} must lie outside {opt} {str(d)!r} (a baseline folder holds only "
                                f"its {' and '.join(BASELINE_FILES)})")
@@ -753,15 +751,13 @@ def indicators_rows(recs: list[Recording], channels: Sequence[str] | None = None
 def run_indicators(data, out=None, *, select: dict | None = None, channels=None, shafts=None) -> bytes:
     """`monitor indicators`: the CSV (written atomically to `out` when given); returns its bytes."""
     if out is not None:
-        from cosim.outpaths import check_output_file
+        from cosim.outpaths import check_output_file, refuse_output_inside
 
         try:
             check_output_file(out, "--out")
+            refuse_output_inside(out, "--out", [("--data", data, DATASET_FOLDER_HOLDS)])
         except ValueError as exc:
             raise MonitorError(str(exc)) from None
-        if _inside(Path(out).absolute().parent, Path(data)):
-            raise MonitorError(f"--out {str(out)!r} must lie outside --data {str(data)!r} (a dataset folder holds only "
-                               f"its manifest and recordings)")
     recs = read_recordings(data, "--data", select)
     body = _csv_bytes(indicators_rows(recs, channels, shafts), INDICATOR_FIELDS)
     if out is not None:

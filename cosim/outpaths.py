@@ -10,7 +10,7 @@ import logging
 import os
 import sys
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterable
 
 #: what a CLI says on Ctrl-C when its writes are atomic
 INTERRUPTED_NOTHING_HALF_WRITTEN = "interrupted (Ctrl-C): nothing half-written was left"
@@ -97,6 +97,32 @@ def check_output_file(path: str | os.PathLike, option: str, create_parent: bool 
         raise ValueError(f"{option} {p} is not writable")
     return p
 
+
+
+def is_inside(child: str | os.PathLike, parent: str | os.PathLike) -> bool:
+    """Whether `child` is `parent` or lies below it (both resolved: links and '..' followed)."""
+    try:
+        Path(child).resolve().relative_to(Path(parent).resolve())
+        return True
+    except ValueError:
+        return False
+
+
+#: what each kind of input folder holds, the reason an output file may not go into it
+DATASET_FOLDER_HOLDS = "a dataset folder holds only its manifest and recordings"
+MODEL_FOLDER_HOLDS = "a saved model folder holds only its config.json and weights.pt"
+
+
+def refuse_output_inside(path: str | os.PathLike, option: str,
+                         inputs: Iterable[tuple[str, str | os.PathLike | None, str]]) -> None:
+    """Refuse an output file `path` that would be written into a folder the command reads: each of
+    `inputs` is ``(its option, its folder or None, what that folder holds)``. Written there, the output
+    replaces or joins the input's own files (``predict --out DATASET/manifest.json`` destroyed the
+    dataset with exit 0)."""
+    for input_option, folder, holds in inputs:
+        if folder is not None and is_inside(Path(path).absolute().parent, folder):
+            raise ValueError(f"{option} {os.fspath(path)!r} must lie outside {input_option} "
+                             f"{os.fspath(folder)!r} ({holds})")
 
 #: the packages whose loggers a CLI shows on stderr (library code logs, it never prints)
 LOGGED_PACKAGES = ("cosim", "classifier", "gearte_build", "gearte_demo")

@@ -574,6 +574,30 @@ def test_a_model_refuses_a_dataset_sampled_at_another_rate(tmp_path, capsys, mon
     assert not (tmp_path / "p.csv").exists()
 
 
+
+@pytest.mark.parametrize("command, option", [("predict", "--out"), ("evaluate", "--json")])
+@pytest.mark.parametrize("inside, file, needle", [
+    ("data", "manifest.json", "must lie outside --data"),    # was: the dataset's manifest replaced by the CSV, exit 0
+    ("data", "scenarios/p.csv", "must lie outside --data"),
+    ("model", "weights.pt", "must lie outside --model"),
+])
+def test_an_output_file_into_the_folders_read_is_refused_and_they_are_unchanged(tmp_path, capsys, small_model,
+                                                                                command, option, inside, file,
+                                                                                needle):
+    """`predict --out DATASET/manifest.json` wrote the predictions over the dataset's manifest with
+    exit 0 (every later read of the dataset: 'not valid JSON'); the output file of predict and
+    evaluate must lie outside the --data and --model folders it reads."""
+    from classifier.cli import main
+
+    data, model = (_copy(p, tmp_path / p.name) for p in small_model)
+    before = {"data": _snapshot(data), "model": _snapshot(model)}
+    target = {"data": data, "model": model}[inside] / file
+    capsys.readouterr()
+    rc = main([command, "--model", str(model), "--data", str(data), option, str(target)])
+    line = _one_line(capsys, rc, 2, needle, repr(str(target)))
+    assert ("dataset folder" if inside == "data" else "saved model folder") in line, line
+    assert {"data": _snapshot(data), "model": _snapshot(model)} == before
+
 def test_training_refuses_recordings_of_mixed_sample_rates(tmp_path, capsys, monkeypatch):
     pytest.importorskip("torch")
     import classifier_fixtures as cf
