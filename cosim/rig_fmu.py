@@ -160,8 +160,12 @@ def build_rig_fmu(ssp_path: os.PathLike | str, out_path: os.PathLike | str | Non
     guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, digest)) + "}"
     config = f"# GearRig.fmu's rig (cosim/rig_fmu.py, from {ssp_path.name})\nguid {guid}\n" + body
 
+    units = {"speed_rpm": var["motor"]["speed_rpm"].unit, "load_Nm": var["brake"]["torque_Nm"].unit}
+    units.update({name: v.unit for name, _, v, _ in resolved})
     xml = _model_description(guid, resolved, speed, load, load_hi, topology,
-                             needs_tool=any(mds[n].coSimulation.needsExecutionTool for n in names))
+                             needs_tool=any(mds[n].coSimulation.needsExecutionTool for n in names),
+                             units=units, unit_definitions=_unit_definitions([fmus[n] for n in names],
+                                                                {u for u in units.values() if u}))
     entries = {"modelDescription.xml": xml.encode(), "resources/rig.txt": config.encode(), **binaries}
     for n in names:
         with zipfile.ZipFile(fmus[n]) as inner:
@@ -194,8 +198,35 @@ def _write_zip(entries: dict[str, bytes], out_path: Path) -> None:
             tmp.unlink()
 
 
-def _model_description(guid, channels, speed, load, load_hi, topology, needs_tool: bool) -> str:
+def _unit_definitions(fmus: list[Path], used: set[str]) -> dict[str, str]:
+    """The ``<Unit>`` element (XML text) of each unit in `used`, as the component FMUs define it (the
+    first that does), so that GearRig's variables carry their units as the components' do."""
+    import xml.etree.ElementTree as ET
+
+    found: dict[str, str] = {}
+    for fmu in fmus:
+        with zipfile.ZipFile(fmu) as z:
+            root = ET.fromstring(z.read("modelDescription.xml"))
+        for unit in root.iter("Unit"):
+            name = unit.get("name")
+            if name in used and name not in found:
+                for e in unit.iter():
+                    e.text = e.tail = None
+                found[name] = ET.tostring(unit, encoding="unicode", short_empty_elements=True)
+    missing = sorted(used - set(found))
+    if missing:
+        raise ValueError(f"GearRig.fmu: no component FMU defines the unit(s) {', '.join(missing)}")
+    return found
+
+
+def _model_description(guid, channels, speed, load, load_hi, topology, needs_tool: bool,
+                       units: Mapping[str, str | None], unit_definitions: Mapping[str, str]) -> str:
+    """The modelDescription.xml text; `units` maps each variable's name to its unit (None: none), each
+    defined in `unit_definitions` (name -> ``<Unit>`` element)."""
     from cosim.fmus import project_version
+
+    def unit(name: str) -> str:
+        return f" unit={quoteattr(units[name])}" if units.get(name) else ""
 
     stop = f' stopTime="{topology.stop_time_s!r}"' if topology.stop_time_s is not None else ""
     rows = [
@@ -208,14 +239,19 @@ def _model_description(guid, channels, speed, load, load_hi, topology, needs_too
         'maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" '
         'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
         'providesDirectionalDerivative="false"/>',
+        "  <UnitDefinitions>",
+        *(f"    {unit_definitions[u]}" for u in sorted(unit_definitions)),
+        "  </UnitDefinitions>",
         f'  <DefaultExperiment startTime="{topology.start_time_s!r}"{stop} stepSize="{topology.step_s!r}"/>',
         "  <ModelVariables>",
         f'    <ScalarVariable name="speed_rpm" valueReference="{VR_SPEED}" causality="parameter" variability="fixed" '
-        'initial="exact" description="servo speed set-point at the input shaft, rpm">'
-        f'<Real start="{speed!r}" min="{SPEED_RANGE_RPM[0]!r}" max="{SPEED_RANGE_RPM[1]!r}"/></ScalarVariable>',
+        f'initial="exact" description="servo speed set-point at the input shaft, in ({SPEED_RANGE_RPM[0]:g}, '
+        f'{SPEED_RANGE_RPM[1]:g}] rpm (a rig at rest is refused)">'
+        f'<Real{unit("speed_rpm")} start="{speed!r}" min="{SPEED_RANGE_RPM[0]!r}" max="{SPEED_RANGE_RPM[1]!r}"/>'
+        '</ScalarVariable>',
         f'    <ScalarVariable name="load_Nm" valueReference="{VR_LOAD}" causality="parameter" variability="fixed" '
         'initial="exact" description="brake torque on the output shaft, N.m (the residual drag comes on top)">'
-        f'<Real start="{load!r}" min="0.0" max="{load_hi!r}"/></ScalarVariable>',
+        f'<Real{unit("load_Nm")} start="{load!r}" min="0.0" max="{load_hi!r}"/></ScalarVariable>',
     ]
     real_vr, int_vr = 2, 0
     for name, comp, v, kind in channels:
@@ -223,7 +259,7 @@ def _model_description(guid, channels, speed, load, load_hi, topology, needs_too
             f" [{v.unit}]" if getattr(v, "unit", None) else "")
         if kind == "R":
             rows.append(f'    <ScalarVariable name="{name}" valueReference="{real_vr}" causality="output" '
-                        f'variability="continuous" description={quoteattr(desc)}><Real/></ScalarVariable>')
+                        f'variability="continuous" description={quoteattr(desc)}><Real{unit(name)}/></ScalarVariable>')
             real_vr += 1
         else:
             rows.append(f'    <ScalarVariable name="{name}" valueReference="{int_vr}" causality="output" '

@@ -81,6 +81,39 @@ def test_gearrig_fmu_description_and_validation(fmu_dir, tmp_path):
     assert {"binaries/linux64/GearRig.so", "resources/rig.txt", "resources/gear/modelDescription.xml"} <= members
 
 
+
+@pytest.mark.parametrize("which", ["pythonfmu", "native"])
+def test_gearrig_fmu_variables_carry_their_components_units(which, fmu_dir, native_dir, tmp_path):
+    """A tool showed GearRig.fmu's speed_rpm, load_Nm, TE, ... without units (they were only in the
+    descriptions' text): each variable has the unit of the component variable it is, with that
+    component's definition of the unit (base-unit exponents, factor, display units)."""
+    folder = fmu_dir if which == "pythonfmu" else native_dir
+    fmu = _rig_fmu(folder, tmp_path)
+    md = read_model_description(str(fmu))
+    comp_mds = {n: read_model_description(str(folder / f"{m}.fmu"))
+                for n, m in (("gear", "GearPair"), ("motor", "ServoMotor"), ("brake", "PowderBrake"))}
+    comp_vars = {n: {v.name: v for v in cmd.modelVariables} for n, cmd in comp_mds.items()}
+    source = {"speed_rpm": ("motor", "speed_rpm"), "load_Nm": ("brake", "torque_Nm")}
+    source.update({name: (comp, v if isinstance(v, str) else v.name)
+                   for name, comp, v in rig_fmu.rig_channels(comp_mds["gear"])})
+    defined = {u.name: u for u in md.unitDefinitions}
+    units = {}
+    for v in md.modelVariables:
+        comp, name = source[v.name]
+        assert v.unit == comp_vars[comp][name].unit, v.name
+        units[v.unit] = comp
+    assert {"rpm", "N.m", "m", "rad/s", "m/s2"} <= set(units) - {None}
+
+    def form(u):
+        b = u.baseUnit
+        return ({k: getattr(b, k) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")},
+                [(d.name, d.factor, d.offset) for d in u.displayUnits])
+
+    for unit, comp in units.items():
+        if unit is not None:
+            theirs = {u.name: u for u in comp_mds[comp].unitDefinitions}[unit]
+            assert form(defined[unit]) == form(theirs), unit
+
 def test_gearrig_fmu_in_libcosim_gives_the_masters_te(fmu_dir, tmp_path):
     pytest.importorskip("libcosimpy")
     fmu = _rig_fmu(fmu_dir, tmp_path)
