@@ -10,7 +10,8 @@ Resolution order of the FMU folder (:func:`resolve_fmu_dir`):
    per-user cache folder (``platformdirs.user_cache_dir("gearte")``: ``~/.cache/gearte`` on Linux,
    ``~/Library/Caches/gearte`` on macOS, ``%LOCALAPPDATA%\\gearte\\Cache`` on Windows), and
    ``<key>`` the first 16 hex digits of a SHA-256 over every FMU's source hash
-   (:func:`gearte_build.build_key`) and ``cosim/ssp.py``. A new version of the sources is a new
+   (:func:`gearte_build.build_key`), ``cosim/ssp.py`` and what ``GearRig.fmu`` is made of
+   (:func:`rig_fmu_key`). A new version of the sources is a new
    folder; an unchanged one is built once and reused by every later run. Concurrent first runs
    serialise on a lock file; the folder is marked complete only after the SSP is written.
 
@@ -102,11 +103,25 @@ def version_key(build: str = "pythonfmu") -> str:
 
     h = hashlib.sha256(gearte_build.build_key().encode())
     h.update(Path(ssp.__file__).read_bytes())
+    h.update(rig_fmu_key())
     if check_fmu_build(build) == "native":
         import gearte_native
 
         h.update(f"\0native\0{gearte_native.stamp()}\0{','.join(gearte_native.MODELS)}".encode())
     return h.hexdigest()[:16]
+
+
+def rig_fmu_key() -> bytes:
+    """What ``GearRig.fmu`` (written into every FMU folder beside ``GearRig.ssp``) is made of besides
+    the FMUs: its writer ``cosim/rig_fmu.py`` and its committed binaries. Part of :func:`version_key`,
+    so a change of either is a new cache folder (it was not: a cached folder kept the old GearRig.fmu)."""
+    from cosim import rig_fmu
+
+    parts = [Path(rig_fmu.__file__).read_bytes()]
+    for platform in ("linux64", "win64"):
+        binary = rig_fmu.binary_path(platform)
+        parts.append(binary.read_bytes() if binary.is_file() else b"")
+    return b"\0".join(hashlib.sha256(part).digest() for part in parts)
 
 
 def cached_fmu_dir(build: str = DEFAULT_FMU_BUILD) -> Path:

@@ -115,6 +115,32 @@ def test_native_set_is_cached_like_the_pythonfmu_set(tmp_path, monkeypatch, caps
                         fmu_build="pythonfmu", processes=False, progress=False)   # the argument (CLI) wins
 
 
+
+@pytest.mark.parametrize("part", ["writer", "linux64", "win64"])
+def test_a_change_of_what_gearrig_fmu_is_made_of_is_a_new_cache_folder(part, tmp_path, monkeypatch):
+    """GearRig.fmu is written into each cache folder beside GearRig.ssp by cosim/rig_fmu.py from its
+    committed binaries; a change of either kept the cached folder, and so the old GearRig.fmu, for
+    both builds."""
+    from cosim import rig_fmu
+
+    before = {b: fmus.version_key(b) for b in fmus.FMU_BUILDS}
+    if part == "writer":
+        copy = tmp_path / "rig_fmu.py"
+        copy.write_bytes(Path(rig_fmu.__file__).read_bytes() + b"\n# changed\n")
+        monkeypatch.setattr(rig_fmu, "__file__", str(copy))
+    else:
+        real = rig_fmu.binary_path
+        changed = tmp_path / f"GearRig.{part}"
+        changed.write_bytes((real(part).read_bytes() if real(part).is_file() else b"") + b"\0")
+        monkeypatch.setattr(rig_fmu, "binary_path", lambda platform="linux64": changed if platform == part
+                            else real(platform))
+    fmus.version_key.cache_clear()
+    try:
+        after = {b: fmus.version_key(b) for b in fmus.FMU_BUILDS}
+    finally:
+        fmus.version_key.cache_clear()
+    assert all(after[b] != before[b] for b in fmus.FMU_BUILDS), (before, after)
+
 def _manifest(d: Path) -> dict:
     return json.loads((d / ds.MANIFEST_NAME).read_text())
 
