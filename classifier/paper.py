@@ -41,9 +41,10 @@ SEED_NOTES: dict[str, str] = {
                "87/134 = 64.93 %, 54/134 = 40.30 %, 133/134 = 99.25 %): the paper's test split had 134 "
                "windows, i.e. about 670 windows in all (~223 per class), not 500 per class; one "
                "misclassified window moves its accuracy by 0.75 pp."),
-    "table6": ("The Table 6 accuracies are multiples of 0.2 %: 500 test windows, i.e. 100 per class of "
-               "500, consistent with the 5:3:2 split of 500 windows per class."),
-    "table7": ("The Table 7 accuracies are multiples of 0.2 %: 500 test windows (100 per class)."),
+    "table6": ("The paper's Table 6 accuracies are multiples of 0.2 %: its test split had 500 windows, i.e. "
+               "100 per class of 500, consistent with the 5:3:2 split of 500 windows per class."),
+    "table7": ("The paper's Table 7 accuracies are multiples of 0.2 %: its test split had 500 windows (100 "
+               "per class)."),
 }
 
 # The paper's label numbering (Tables 5-7): 0 crack, 1 healthy, 2 pitting, 3 tooth breakage,

@@ -9,11 +9,26 @@ import pytest
 import torch
 
 from classifier.experiments import EXPERIMENTS, get_experiment, grid_toml, run_experiment
-from classifier.paper import SEED_RESULTS
+from classifier.paper import SEED_NOTES, SEED_RESULTS
 from classifier_fixtures import grid_dataset, write_dataset
 
 torch.set_num_threads(1)
 
+
+
+def test_the_notes_on_the_papers_numbers_hold_for_them_and_say_they_are_the_papers():
+    """Each note says what the paper's printed accuracies reveal (their granularity: its test split's
+    size). The Table 6 note read "The Table 6 accuracies are multiples of 0.2 %" beside a quick run's
+    own numbers, multiples of 1 %: it must say whose numbers, and hold for the paper's (Table 5: two
+    decimals of k/134, so within 0.005 pp of one; Tables 6 and 7: one decimal, multiples of 0.2)."""
+    steps = {"table5": 100 / 134, "table6": 0.2, "table7": 0.2}
+    assert set(SEED_NOTES) == set(steps)
+    for name, note in SEED_NOTES.items():
+        assert "the paper's" in note.lower(), note
+        for cond in SEED_RESULTS[name].values():
+            for v in cond.values():
+                k = round(v / steps[name])
+                assert abs(v - k * steps[name]) <= (0.005 if name == "table5" else 1e-9) + 1e-12, (name, v)
 
 def _check_report(out, exp_name, n_conditions, n_signals):
     exp = EXPERIMENTS[exp_name]
