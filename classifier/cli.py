@@ -429,7 +429,7 @@ def cmd_evaluate(args) -> int:
         report = evaluate_saved(args.model, args.data, part=args.part, windows_per_class=args.per_class)
     except ValueError as exc:
         raise ValueError(told_as_option(str(exc), SAVED_RUN_OPTIONS)) from None
-    print(f"evaluated on the {report['part']} windows")
+    print("evaluated on all windows" if report["part"] == "all" else f"evaluated on the {report['part']} windows")
     _print_report(report)
     if args.json:
         from cosim.dataset import atomic_write_bytes

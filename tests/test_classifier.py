@@ -312,6 +312,9 @@ def test_cli_train_evaluate_predict(tmp_path, two_class, capsys):
     assert main(["evaluate", "--model", str(model), "--data", str(two_class), "--json",
                  str(tmp_path / "m.json")]) == 0
     assert json.loads((tmp_path / "m.json").read_text())["part"] == "test"
+    assert capsys.readouterr().out.splitlines()[0] == "evaluated on the test windows"
+    assert main(["evaluate", "--model", str(model), "--data", str(two_class), "--part", "all"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "evaluated on all windows"   # was "on the all windows"
     assert main(["predict", "--model", str(model), "--data", str(two_class), "--out",
                  str(tmp_path / "p.csv")]) == 0
     header = (tmp_path / "p.csv").read_text().splitlines()[0]
