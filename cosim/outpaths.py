@@ -11,7 +11,7 @@ import os
 import re
 import sys
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Mapping
 
 #: what a CLI says on Ctrl-C when its writes are atomic
 INTERRUPTED_NOTHING_HALF_WRITTEN = "interrupted (Ctrl-C): nothing half-written was left"
@@ -136,6 +136,24 @@ def refuse_output_inside(path: str | os.PathLike, option: str,
         if folder is not None and is_inside(Path(path).absolute().parent, folder):
             raise ValueError(f"{option} {os.fspath(path)!r} must lie outside {input_option} "
                              f"{os.fspath(folder)!r} ({holds})")
+
+
+def _same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    try:
+        return os.path.samefile(a, b)          # also through hard links
+    except OSError:                            # one of them does not exist (yet)
+        return Path(a).absolute().resolve() == Path(b).absolute().resolve()
+
+
+def refuse_output_onto_input(path: str | os.PathLike, option: str,
+                             inputs: Mapping[str, str | os.PathLike | None]) -> None:
+    """Refuse an output file `path` that is one of the files the command reads, `inputs` ({its option:
+    its path or None}): written, it would replace its own input (``stiffness --fault-file f.json --csv
+    f.json`` wrote the CSV over the fault file with exit 0)."""
+    for input_option, other in inputs.items():
+        if other is not None and str(os.fspath(other)).strip() and _same_file(path, other):
+            raise ValueError(f"{option} {os.fspath(path)!r} is the file {input_option} reads: give the output a "
+                             f"file of its own")
 
 #: the packages whose loggers a CLI shows on stderr (library code logs, it never prints)
 LOGGED_PACKAGES = ("cosim", "classifier", "gearte_build", "gearte_demo")

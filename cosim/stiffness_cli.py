@@ -127,7 +127,7 @@ def run(args) -> int:
     from gearte_physics.presets import get_preset
     from gearte_physics.stiffness import mesh_stiffness
 
-    from cosim.outpaths import check_output_file
+    from cosim.outpaths import check_output_file, refuse_output_onto_input
 
     if not 4 <= args.points_per_mesh <= MAX_POINTS_PER_MESH:
         raise ValueError(f"--points-per-mesh must be an integer in [4, {MAX_POINTS_PER_MESH}], "
@@ -135,6 +135,7 @@ def run(args) -> int:
     for option, path in (("--csv", args.csv), ("--plot", args.plot)):
         if path is not None:
             check_output_file(path, option)
+            refuse_output_onto_input(path, option, {"--fault-file": args.fault_file})
     if args.plot is not None:   # its own file and its format, before the CSV is written
         from cosim.plots import check_plot_path
 

@@ -116,6 +116,22 @@ def test_stiffness_refuses_a_bad_plot_before_writing_the_csv(tmp_path, capsys, m
     assert list(tmp_path.iterdir()) == []
 
 
+
+@pytest.mark.parametrize("option, name", [("--csv", "f.json"), ("--plot", "f.png"), ("--csv", "link.json")])
+def test_stiffness_never_writes_over_its_fault_file(tmp_path, capsys, monkeypatch, option, name):
+    """`stiffness --fault-file f.json --csv f.json` wrote the CSV over the fault file with exit 0; the
+    same file through a hard link too."""
+    monkeypatch.chdir(tmp_path)
+    text = '{"faults": [{"type": "crack", "tooth": 7, "level_pct": 30}]}\n'
+    fault_file = tmp_path / (name if name != "link.json" else "f.json")
+    fault_file.write_text(text)
+    if name == "link.json":
+        os.link(fault_file, tmp_path / name)
+    rc = cosim_main(["stiffness", "--fault-file", fault_file.name, option, name])
+    _one_line(capsys, rc, 2, f"{option} '{name}' is the file --fault-file reads")
+    assert fault_file.read_text() == text
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted({fault_file.name, name})
+
 def test_every_plot_format_accepted_is_one_matplotlib_writes(tmp_path):
     """`plot_formats` is what `check_plot_path` accepts: a figure saves to each of them (pgf only with
     its TeX system on the PATH) and into a file that starts with that format's own signature."""
