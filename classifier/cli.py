@@ -445,12 +445,20 @@ def _save_elsewhere(save, out) -> Path | None:
 
 
 def _refuse_output_inside_inputs(path, option: str, args) -> None:
-    """`evaluate --json` and `predict --out` write one file: never into the --data or --model folder
-    they read (over its manifest or weights, or beside them)."""
+    """`evaluate --json` and `predict --out` write one file: never into the --data dataset or the
+    --model saved model they read (over its manifest or weights, or beside them). A --data or --model
+    that is no such folder is refused by its own reader, naming it."""
+    from cosim.dataset import MANIFEST_NAME
     from cosim.outpaths import DATASET_FOLDER_HOLDS, MODEL_FOLDER_HOLDS, refuse_output_inside
 
-    refuse_output_inside(path, option, [("--data", args.data, DATASET_FOLDER_HOLDS),
-                                        ("--model", args.model, MODEL_FOLDER_HOLDS)])
+    from classifier.persist import CONFIG, WEIGHTS
+
+    def holding(folder, names):
+        given = folder is not None and str(folder).strip()
+        return folder if given and any((Path(folder) / n).exists() for n in names) else None
+
+    refuse_output_inside(path, option, [("--data", holding(args.data, [MANIFEST_NAME]), DATASET_FOLDER_HOLDS),
+                                        ("--model", holding(args.model, [CONFIG, WEIGHTS]), MODEL_FOLDER_HOLDS)])
 
 
 def cmd_evaluate(args) -> int:
