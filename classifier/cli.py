@@ -444,18 +444,36 @@ def _save_elsewhere(save, out) -> Path | None:
         return None
 
 
+def _refuse_output_inside_inputs(path, option: str, args) -> None:
+    """`evaluate --json` and `predict --out` write one file: never into the --data dataset or the
+    --model saved model they read (over its manifest or weights, or beside them). A --data or --model
+    that is no such folder is refused by its own reader, naming it."""
+    from cosim.dataset import MANIFEST_NAME
+    from cosim.outpaths import DATASET_FOLDER_HOLDS, MODEL_FOLDER_HOLDS, refuse_output_inside
+
+    from classifier.persist import CONFIG, WEIGHTS
+
+    def holding(folder, names):
+        given = folder is not None and str(folder).strip()
+        return folder if given and any((Path(folder) / n).exists() for n in names) else None
+
+    refuse_output_inside(path, option, [("--data", holding(args.data, [MANIFEST_NAME]), DATASET_FOLDER_HOLDS),
+                                        ("--model", holding(args.model, [CONFIG, WEIGHTS]), MODEL_FOLDER_HOLDS)])
+
+
 def cmd_evaluate(args) -> int:
     from cosim.outpaths import check_output_file, told_as_option
 
     if args.json:
         check_output_file(args.json, "--json")
+        _refuse_output_inside_inputs(args.json, "--json", args)
     from classifier.pipeline import evaluate_saved
 
     try:
         report = evaluate_saved(args.model, args.data, part=args.part, windows_per_class=args.per_class)
     except ValueError as exc:
         raise ValueError(told_as_option(str(exc), SAVED_RUN_OPTIONS)) from None
-    print(f"evaluated on the {report['part']} windows")
+    print("evaluated on all windows" if report["part"] == "all" else f"evaluated on the {report['part']} windows")
     _print_report(report)
     if args.json:
         from cosim.dataset import atomic_write_bytes
@@ -468,6 +486,7 @@ def cmd_predict(args) -> int:
     from cosim.outpaths import check_output_file, told_as_option
 
     check_output_file(args.out, "--out")
+    _refuse_output_inside_inputs(args.out, "--out", args)
     from classifier.pipeline import predict_saved
 
     try:

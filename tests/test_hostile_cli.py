@@ -117,6 +117,22 @@ def test_stiffness_refuses_a_bad_plot_before_writing_the_csv(tmp_path, capsys, m
     assert list(tmp_path.iterdir()) == []
 
 
+
+@pytest.mark.parametrize("option, name", [("--csv", "f.json"), ("--plot", "f.png"), ("--csv", "link.json")])
+def test_stiffness_never_writes_over_its_fault_file(tmp_path, capsys, monkeypatch, option, name):
+    """`stiffness --fault-file f.json --csv f.json` wrote the CSV over the fault file with exit 0; the
+    same file through a hard link too."""
+    monkeypatch.chdir(tmp_path)
+    text = '{"faults": [{"type": "crack", "tooth": 7, "level_pct": 30}]}\n'
+    fault_file = tmp_path / (name if name != "link.json" else "f.json")
+    fault_file.write_text(text)
+    if name == "link.json":
+        os.link(fault_file, tmp_path / name)
+    rc = cosim_main(["stiffness", "--fault-file", fault_file.name, option, name])
+    _one_line(capsys, rc, 2, f"{option} '{name}' is the file --fault-file reads")
+    assert fault_file.read_text() == text
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted({fault_file.name, name})
+
 def test_every_plot_format_accepted_is_one_matplotlib_writes(tmp_path):
     """`plot_formats` is what `check_plot_path` accepts: a figure saves to each of them (pgf only with
     its TeX system on the PATH) and into a file that starts with that format's own signature."""
@@ -574,6 +590,30 @@ def test_a_model_refuses_a_dataset_sampled_at_another_rate(tmp_path, capsys, mon
     assert f"{cf.FS_HZ:g}" in line and f"{cf.FS_HZ / 2:g}" in line, line
     assert not (tmp_path / "p.csv").exists()
 
+
+
+@pytest.mark.parametrize("command, option", [("predict", "--out"), ("evaluate", "--json")])
+@pytest.mark.parametrize("inside, file, needle", [
+    ("data", "manifest.json", "must lie outside --data"),    # was: the dataset's manifest replaced by the CSV, exit 0
+    ("data", "scenarios/p.csv", "must lie outside --data"),
+    ("model", "weights.pt", "must lie outside --model"),
+])
+def test_an_output_file_into_the_folders_read_is_refused_and_they_are_unchanged(tmp_path, capsys, small_model,
+                                                                                command, option, inside, file,
+                                                                                needle):
+    """`predict --out DATASET/manifest.json` wrote the predictions over the dataset's manifest with
+    exit 0 (every later read of the dataset: 'not valid JSON'); the output file of predict and
+    evaluate must lie outside the --data and --model folders it reads."""
+    from classifier.cli import main
+
+    data, model = (_copy(p, tmp_path / p.name) for p in small_model)
+    before = {"data": _snapshot(data), "model": _snapshot(model)}
+    target = {"data": data, "model": model}[inside] / file
+    capsys.readouterr()
+    rc = main([command, "--model", str(model), "--data", str(data), option, str(target)])
+    line = _one_line(capsys, rc, 2, needle, repr(str(target)))
+    assert ("dataset folder" if inside == "data" else "saved model folder") in line, line
+    assert {"data": _snapshot(data), "model": _snapshot(model)} == before
 
 def test_training_refuses_recordings_of_mixed_sample_rates(tmp_path, capsys, monkeypatch):
     pytest.importorskip("torch")
