@@ -50,7 +50,7 @@ mounting; output a_housing). Each compares the paper's count TE (`te-bandpass`),
 - cross-speed-specimens: healthy / crack with three grade-7 pinions each, trained at 600 rpm and
   tested at 60 rpm on the held-out pinions (`by-specimen`), angle-domain inputs (`te-angle`,
   `te-count-angle`, `vib-housing-angle`).
-Their seed numbers are those of the table they repeat (`seed_table`).
+Their paper numbers are those of the table they repeat (`paper_table`).
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ import numpy as np
 from classifier.data import DataConfig, Dataset, load_dataset, prepare
 from classifier.metrics import classification_report, summarise
 from classifier.provenance import made_with
-from classifier.paper import SEED_RESULTS, order_classes, seed_accuracy
+from classifier.paper import PAPER_RESULTS, order_classes, paper_accuracy
 from classifier.signals import REFERENCE_SPEED_RPM, get_signal
 # torch-backed modules (pipeline, train) are imported where used: `gear-classify --help` stays light
 
@@ -86,7 +86,7 @@ REPORT_HOME = "gearte-reports"
 class Condition:
     """One column of the paper's table."""
 
-    label: str                                   # heading, and key into paper.SEED_RESULTS
+    label: str                                   # heading, and key into paper.PAPER_RESULTS
     select: dict = field(default_factory=dict)   # scenario filters of the training data
     snr_db: float | None = None
     window_s: float = 0.2                        # window length in seconds (at 600 rpm for angle signals)
@@ -111,12 +111,12 @@ class Experiment:
     noise_reference: str = "zero-mean"           # signal power for the SNR: "zero-mean" or "raw"
     quick: bool = False
     note: str = ""
-    seed_table: str | None = None                # the paper's table it repeats (default: name)
+    paper_table: str | None = None               # the paper's table it repeats (default: name)
     label_key: str = "fault_class"               # what a class is (pinion_specimen: the control)
 
     @property
-    def seed_name(self) -> str:
-        return self.seed_table or self.name
+    def paper_table_name(self) -> str:
+        return self.paper_table or self.name
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -165,7 +165,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
     # the documented training option: the same data and conditions, longer training
     replace(TABLE5, name="table5-150-epochs",
             title="Table 5 with 150 epochs (training option: in 50 epochs at lr 1e-4 some seeds leave the plateau too late)",
-            repeats=5, epochs=150, seed_table="table5",
+            repeats=5, epochs=150, paper_table="table5",
             note="as table5 (run it on the table5 dataset: --data gearte-data/table5), 150 epochs instead of 50 at the paper's lr 1e-4, 5 seeds"),
     Experiment(
         name="table6", title="Table 6: rig, five classes, 600 rpm, 0 and 10 N·m",
@@ -190,7 +190,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
         name="table6-grade7", title="Table 6 with grade-7 gears, one pinion per class (the paper's protocol)",
         grid={"preset": "rig", "specimens": one_pinion_per_class(), "accuracy_grade": GRADE,
               "speed_rpm": 600.0, "load_Nm": [0.0, 10.0], "duration_s": 6.8, "seed": 0},
-        classes=FIVE, signals=SPECIMEN_SIGNALS, conditions=SIX_LOADS, repeats=3, seed_table="table6",
+        classes=FIVE, signals=SPECIMEN_SIGNALS, conditions=SIX_LOADS, repeats=3, paper_table="table6",
         note="grade 7; class i = pinion i in mounting i"),
     Experiment(
         name="table6-by-specimen",
@@ -198,20 +198,20 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
         grid={"preset": "rig", "specimens": pinions_per_class(), "accuracy_grade": GRADE,
               "speed_rpm": 600.0, "load_Nm": [0.0, 10.0], "duration_s": 6.8, "seed": 0},
         classes=FIVE, signals=SPECIMEN_SIGNALS, conditions=SIX_LOADS, repeats=3,
-        splits=("by-specimen", "paper"), seed_table="table6",
+        splits=("by-specimen", "paper"), paper_table="table6",
         note="grade 7; pinions 10-12 healthy ... each in its own mounting; by-specimen rotates the test pinion"),
     Experiment(
         name="table7-grade7", title="Table 7 with grade-7 gears, one pinion per class (the paper's protocol)",
         grid={"preset": "rig", "specimens": one_pinion_per_class(), "accuracy_grade": GRADE,
               "speed_rpm": 600.0, "load_Nm": 0.0, "duration_s": 10.8, "seed": 0},
-        classes=FIVE, signals=SPECIMEN_SIGNALS, conditions=SEVEN_WINDOWS, repeats=3, seed_table="table7"),
+        classes=FIVE, signals=SPECIMEN_SIGNALS, conditions=SEVEN_WINDOWS, repeats=3, paper_table="table7"),
     Experiment(
         name="table7-by-specimen",
         title="Table 7 with grade-7 gears, three pinions per class, tested on unseen pinions",
         grid={"preset": "rig", "specimens": pinions_per_class(), "accuracy_grade": GRADE,
               "speed_rpm": 600.0, "load_Nm": 0.0, "duration_s": 10.8, "seed": 0},
         classes=FIVE, signals=SPECIMEN_SIGNALS, conditions=SEVEN_WINDOWS, repeats=3,
-        splits=("by-specimen", "paper"), seed_table="table7"),
+        splits=("by-specimen", "paper"), paper_table="table7"),
     Experiment(
         name="specimen-control",
         title="Control: five healthy grade-7 pinions as five classes (does the protocol measure specimens?)",
@@ -220,7 +220,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
               "accuracy_grade": GRADE, "speed_rpm": 600.0, "load_Nm": [0.0, 10.0], "duration_s": 6.8,
               "seed": 0},
         classes=tuple(f"pinion_specimen={i}" for i in range(5)), signals=SPECIMEN_SIGNALS,
-        conditions=SIX_LOADS, repeats=3, seed_table="table6", label_key="pinion_specimen",
+        conditions=SIX_LOADS, repeats=3, paper_table="table6", label_key="pinion_specimen",
         note="no fault anywhere: accuracy above chance (20 %) is the specimens (and mountings) alone"),
     Experiment(
         name="cross-speed-specimens",
@@ -231,7 +231,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in [
         classes=("crack", "healthy"),
         signals=(("te", "te-angle"), ("te", "te-count-angle"), ("vibration", "vib-housing-angle")),
         conditions=(Condition("600 rpm", {"speed_rpm": 600.0}, transfer=("60 rpm", {"speed_rpm": 60.0})),),
-        repeats=3, splits=("by-specimen", "paper"), seed_table="cross-speed"),
+        repeats=3, splits=("by-specimen", "paper"), paper_table="cross-speed"),
 ]}
 
 # --quick: the same experiments, reduced (short recordings, 100 windows per class, 15 epochs at a
@@ -547,7 +547,7 @@ def run_task(payload: dict, ds: Dataset | None = None) -> tuple[list[dict], list
         "select": cond.select, "classes": classes,
         "n_windows": rr.first.report["n_windows"],
         **{k: rr.summary[k] for k in keys},
-        "seed_accuracy": seed_accuracy(exp.seed_name, cond.label, role),
+        "paper_accuracy": paper_accuracy(exp.paper_table_name, cond.label, role),
         "history": rr.first.history.to_dict(),
         "best_epochs": [r.history.best_epoch for r in rr.runs],
         "train_seconds": [round(r.history.seconds, 2) for r in rr.runs],
@@ -555,7 +555,7 @@ def run_task(payload: dict, ds: Dataset | None = None) -> tuple[list[dict], list
     }
     entries = [entry]
     lines = [f"{exp.name} {cond.label:>8} {signal:>14} {split:>8}: {entry['accuracy_mean']:6.2f} ± "
-             f"{entry['accuracy_std']:.2f} % (paper {entry['seed_accuracy']}) [{time.perf_counter() - t0:.1f} s]"]
+             f"{entry['accuracy_std']:.2f} % (paper {entry['paper_accuracy']}) [{time.perf_counter() - t0:.1f} s]"]
     if cond.transfer is not None:
         t_label, t_select = cond.transfer
         reps = []
@@ -570,7 +570,7 @@ def run_task(payload: dict, ds: Dataset | None = None) -> tuple[list[dict], list
             "window": window, "window_s": cond.window_s, "snr_db": cond.snr_db,
             "select": t_select, "trained_on": cond.label, "classes": classes,
             "n_windows": {"test": reps[0]["n"]}, **{k: s[k] for k in keys},
-            "seed_accuracy": seed_accuracy(exp.seed_name, t_label, role),
+            "paper_accuracy": paper_accuracy(exp.paper_table_name, t_label, role),
             "history": None, "best_epochs": None, "train_seconds": None, "flat_recordings": [],
         })
         lines.append(f"{exp.name} {t_label:>8} {signal:>14} {split:>8}: {s['accuracy_mean']:6.2f} ± "
@@ -671,8 +671,8 @@ def run_experiment(name: str, out: str | Path, quick: bool = False, data: str | 
                     "simulator": (scenario or "cosim.rig:simulate_rig (gear-cosim batch default)")
                     if generated else "given with --data"},
         "made_with": made_with([data_dir]),
-        "seed_results": SEED_RESULTS.get(exp.seed_name, {}),
-        "seed_table": exp.seed_name,
+        "paper_results": PAPER_RESULTS.get(exp.paper_table_name, {}),
+        "paper_table": exp.paper_table_name,
         "needs_fmu": list(NEEDS.get(exp.name, ())),
         "results": results,
         "seconds": {"data": round(t_data, 1), "total": round(total, 1)},

@@ -8,7 +8,7 @@ Table 6, Table 7 and cross-speed). docs/physics.md §7 quotes the same values.
 
 from __future__ import annotations
 
-SEED_RESULTS: dict[str, dict[str, dict[str, float]]] = {
+PAPER_RESULTS: dict[str, dict[str, dict[str, float]]] = {
     # Table 5: simulation (Table 2 pair), classes crack / healthy / pitting, Gaussian noise at an SNR.
     "table5": {
         "none":  {"te": 100.0, "vibration": 94.03},
@@ -36,7 +36,7 @@ SEED_RESULTS: dict[str, dict[str, dict[str, float]]] = {
 }
 
 # What the printed numbers themselves reveal about the paper's protocol (shown in our reports).
-SEED_NOTES: dict[str, str] = {
+PAPER_NOTES: dict[str, str] = {
     "table5": ("Every Table 5 accuracy is a multiple of 1/134 (126/134 = 94.03 %, 101/134 = 75.37 %, "
                "87/134 = 64.93 %, 54/134 = 40.30 %, 133/134 = 99.25 %): the paper's test split had 134 "
                "windows, i.e. about 670 windows in all (~223 per class), not 500 per class; one "
@@ -52,9 +52,9 @@ SEED_NOTES: dict[str, str] = {
 PAPER_CLASS_ORDER: tuple[str, ...] = ("crack", "healthy", "pitting", "broken", "double-crack")
 
 
-def seed_accuracy(experiment: str, condition: str, role: str) -> float | None:
+def paper_accuracy(experiment: str, condition: str, role: str) -> float | None:
     """The paper's accuracy (%) for an experiment/condition/role ("te" or "vibration"), or None."""
-    return SEED_RESULTS.get(experiment, {}).get(condition, {}).get(role)
+    return PAPER_RESULTS.get(experiment, {}).get(condition, {}).get(role)
 
 
 def order_classes(classes) -> list[str]:

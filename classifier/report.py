@@ -87,8 +87,8 @@ def _mean_gap(doc: dict, conds, signal: str, split_a: str, split_b: str) -> floa
     return float(np.mean(gaps)) if gaps else None
 
 
-def _seed(doc: dict, condition: str, role: str):
-    return doc.get("seed_results", {}).get(condition, {}).get(role)
+def _paper_accuracy(doc: dict, condition: str, role: str):
+    return doc.get("paper_results", {}).get(condition, {}).get(role)
 
 
 def accuracy_table(doc: dict) -> str:
@@ -98,10 +98,10 @@ def accuracy_table(doc: dict) -> str:
              "|---|---|" + "---|" * len(conds)]
     role_text = {"te": "TE", "vibration": "vibration"}
     for role, signal in _signals(doc):
-        seed_vals = [_seed(doc, c, role) for c in conds]
+        paper_vals = [_paper_accuracy(doc, c, role) for c in conds]
         name = f"{role_text.get(role, role)} (`{signal}`)"
         lines.append(f"| {name} | paper | " +
-                     " | ".join("—" if v is None else f"{v:.2f}" for v in seed_vals) + " |")
+                     " | ".join("—" if v is None else f"{v:.2f}" for v in paper_vals) + " |")
         for split in _splits(doc):
             cells = []
             for c in conds:
@@ -135,7 +135,7 @@ def comparison_notes(doc: dict) -> list[str]:
     for role, signal in _signals(doc):
         agree, differ = [], []
         for c in conds:
-            s = _seed(doc, c, role)
+            s = _paper_accuracy(doc, c, role)
             r = _find(doc, c, signal, "paper") or _find(doc, c, signal, splits[0])
             if s is None or r is None:
                 continue
@@ -234,10 +234,10 @@ def comparison_notes(doc: dict) -> list[str]:
                      "periodic (one pinion revolution, modulated by the gear's), so a test window from a "
                      "later time block shows waveforms the network saw in training, only with fresh noise. "
                      f"`blocked` removes shared samples, not this; {specimens}.")
-    from classifier.paper import SEED_NOTES
+    from classifier.paper import PAPER_NOTES
 
-    if doc["experiment"] in SEED_NOTES:
-        notes.append(SEED_NOTES[doc["experiment"]])
+    if doc["experiment"] in PAPER_NOTES:
+        notes.append(PAPER_NOTES[doc["experiment"]])
     notes.append("Why numbers can differ from the paper at all: our data are simulated (the paper's "
                  "Tables 6-7 are measured on a real rig; the twin carries the gears' ISO 1328 errors, the "
                  "mountings, the encoders, the housing accelerometer and the run-to-run scatter, "

@@ -771,7 +771,7 @@ def _cost_text(doc: dict) -> str:
 
 def write_report(doc: dict, out: str | Path, figures: bool = True) -> None:
     """OUT/report.md (and OUT/auc.png, OUT/learning_curve.png) from the results document."""
-    from classifier.paper import SEED_RESULTS
+    from classifier.paper import PAPER_RESULTS
 
     out = Path(out)
     L = [f"# Diagnosis on an unseen gear{' (quick run: not for comparison)' if doc['quick'] else ''}", "",
@@ -828,7 +828,7 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> None:
             L.append(f"| {ch} | {cells[0]} | {cells[1]} | {np.mean(lg):.1f} ± {np.std(lg, ddof=1) if len(lg) > 1 else 0:.1f} |")
         L.append("")
     ref = _by_specimen_reference()
-    seed6 = SEED_RESULTS.get("table6", {})
+    paper6 = PAPER_RESULTS.get("table6", {})
     L += ["## Beside the paper's Tables 6/7 and the earlier by-specimen runs", "",
           "Five-class accuracy (%). Paper: Wang et al. 2025, Tables 6 (0 and 10 N·m) and 7 (0 N·m, 0.2 s "
           "windows), one pinion per class. `table6-by-specimen`: the CNN, three grade-7 pinions per class, "
@@ -841,7 +841,7 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> None:
             continue
         key = "0 N·m" if res["load_Nm"] == 0.0 else "10 N·m"
         for ch in CHANNELS:
-            seed = seed6.get(key, {}).get(role[ch])
+            seed = paper6.get(key, {}).get(role[ch])
             r = ref.get((key, ch))
             c = res["cnn"].get(ch, {})
             cands = [(c[m]["accuracy_mean"], m) for m in ("cnn", "cnn-residual") if m in c]

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from classifier.experiments import EXPERIMENTS, get_experiment, grid_toml, run_experiment
-from classifier.paper import SEED_NOTES, SEED_RESULTS
+from classifier.paper import PAPER_NOTES, PAPER_RESULTS
 from classifier_fixtures import grid_dataset, write_dataset
 
 torch.set_num_threads(1)
@@ -22,10 +22,10 @@ def test_the_notes_on_the_papers_numbers_hold_for_them_and_say_they_are_the_pape
     own numbers, multiples of 1 %: it must say whose numbers, and hold for the paper's (Table 5: two
     decimals of k/134, so within 0.005 pp of one; Tables 6 and 7: one decimal, multiples of 0.2)."""
     steps = {"table5": 100 / 134, "table6": 0.2, "table7": 0.2}
-    assert set(SEED_NOTES) == set(steps)
-    for name, note in SEED_NOTES.items():
+    assert set(PAPER_NOTES) == set(steps)
+    for name, note in PAPER_NOTES.items():
         assert "the paper's" in note.lower(), note
-        for cond in SEED_RESULTS[name].values():
+        for cond in PAPER_RESULTS[name].values():
             for v in cond.values():
                 k = round(v / steps[name])
                 assert abs(v - k * steps[name]) <= (0.005 if name == "table5" else 1e-9) + 1e-12, (name, v)
@@ -44,8 +44,8 @@ def _check_report(out, exp_name, n_conditions, n_signals):
     assert "| paper |" in report and f"ours, `{exp.splits[0]}` split" in report
     # the paper's numbers (of the table the experiment repeats) appear in the same table as ours
     for r in doc["results"]:
-        seed = SEED_RESULTS[exp.seed_name][r["condition"]][r["role"]]
-        assert r["seed_accuracy"] == seed and f"{seed:.2f}" in report
+        seed = PAPER_RESULTS[exp.paper_table_name][r["condition"]][r["role"]]
+        assert r["paper_accuracy"] == seed and f"{seed:.2f}" in report
     # the report names the paths the user gave, never the install location
     import classifier
 
