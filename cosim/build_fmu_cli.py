@@ -60,7 +60,7 @@ def _run_native(out: Path | None, force: bool) -> int:
             (folder / fmus._COMPLETE).write_text(fmus.version_key("native") + "\n")
     for name in ["GearPair", "ServoMotor", "PowderBrake", "GearRig"]:
         kind = "native" if name in gearte_native.MODELS else ("SSP" if name == "GearRig" else "pythonfmu")
-        print(f"{name}: {paths[name]} ({kind})")
+        print(f"{name}: {Path(paths[name]).absolute()} ({kind})")
     _print_rig_fmu(Path(paths["GearRig"]).parent)
     return 0
 
@@ -69,7 +69,7 @@ def _print_rig_fmu(folder: Path) -> None:
     from cosim.rig_fmu import FMU_NAME
 
     if (folder / FMU_NAME).is_file():
-        print(f"GearRig: {folder / FMU_NAME} (the rig as one FMU over these three)")
+        print(f"GearRig: {(folder / FMU_NAME).absolute()} (the rig as one FMU over these three)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,6 +92,6 @@ def run(args: argparse.Namespace) -> int:
     # a full disk or an unwritable file is an OSError naming the file (one line, exit 1, from the
     # CLI's run_command); nothing partial is left in `out`
     for name, path in fmus.build_fmus(out, force=args.force).items():
-        print(f"{name}: {path}")
+        print(f"{name}: {Path(path).absolute()}")   # every line absolute (build_fmus gives the SSP as out/...)
     _print_rig_fmu(Path(out))
     return 0

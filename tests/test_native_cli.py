@@ -32,6 +32,21 @@ def test_build_fmu_native_builds_the_three_native_fmus(tmp_path, capsys):
     assert (out / "GearRig.ssp").is_file()
 
 
+@pytest.mark.parametrize("native", [True, False], ids=["native", "pythonfmu"])
+def test_build_fmu_prints_every_path_absolute(tmp_path, monkeypatch, capsys, native):
+    """Given a relative --out, every file build-fmu names is printed as an absolute path (the FMUs'
+    lines were absolute and GearRig.ssp's relative), so that it can be pasted into a tool anywhere."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["build-fmu", *(["--native"] if native else []), "--out", "fmus"]) == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith(("GearPair:", "ServoMotor:",
+                                                                               "PowderBrake:", "GearRig:"))]
+    paths = [ln.split(": ", 1)[1].split(" (")[0] for ln in lines]
+    assert len(paths) == 5 and {p.rsplit("/", 1)[1] for p in paths} == {
+        "GearPair.fmu", "ServoMotor.fmu", "PowderBrake.fmu", "GearRig.ssp", "GearRig.fmu"}
+    for p in paths:
+        assert p.startswith("/") and p.startswith(str(tmp_path / "fmus")), p
+
+
 def test_the_rig_on_native_fmus_gives_the_pythonfmu_rigs_results(tmp_path, fmu_dir, capsys):
     native = tmp_path / "native"
     assert main(["build-fmu", "--native", "--out", str(native)]) == 0
