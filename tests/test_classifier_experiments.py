@@ -137,6 +137,49 @@ def test_every_results_page_can_be_made_again_by_its_documented_command():
         assert check_report_dir(d, d.name, False) == d
 
 
+def _rerun_script():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "results" / "rerun.py"
+    spec = importlib.util.spec_from_file_location("results_rerun", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_rerun_script_runs_every_documented_command_in_the_tables_order(tmp_path, monkeypatch, capsys):
+    """docs/results/rerun.py reads the README's table: a row for every results folder and file, in the
+    table's order (table5 before table5-150-epochs, which reads its dataset; unseen-gear before its
+    confirmation); --dry-run removes and runs nothing; datasets in gearte-data/ refuse a rerun from
+    nothing unless --remove-datasets; an unknown --only target is refused naming the targets."""
+    rerun = _rerun_script()
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+    rows = rerun.commands()
+    targets = [t for t, _ in rows]
+    assert len(set(targets)) == len(targets)
+    made = {d.name + "/" for d in results.iterdir() if d.is_dir()} | {f.name for f in results.glob("*.json")}
+    assert made <= set(targets), made - set(targets)
+    assert targets.index("table5/") < targets.index("table5-150-epochs/")
+    assert targets.index("unseen-gear/") < targets.index("unseen-gear/confirmation.json")
+    assert rerun.removals("unseen-gear/confirmation.json") == []
+    assert rerun.removals("pod/") == [results / "pod"]
+    monkeypatch.setattr(rerun, "DATASETS", tmp_path / "gearte-data")
+    monkeypatch.setattr(rerun, "ROOT", tmp_path)
+    monkeypatch.setattr(rerun.subprocess, "run", lambda *a, **k: pytest.fail(f"ran {a}"))
+    assert rerun.main(["--dry-run", "--only", "table5/,pod/"]) == 0
+    out = capsys.readouterr().out
+    assert out.index("gear-classify experiment table5 ") < out.index("gear-classify experiment pod ")
+    (tmp_path / "gearte-data" / "table5").mkdir(parents=True)
+    with pytest.raises(SystemExit) as e:
+        rerun.main(["--dry-run"])
+    assert e.value.code == 2 and "--remove-datasets" in capsys.readouterr().err
+    assert rerun.main(["--dry-run", "--remove-datasets", "--only", "pod/"]) == 0
+    assert (tmp_path / "gearte-data" / "table5").is_dir()          # a dry run removes nothing
+    with pytest.raises(SystemExit) as e:
+        rerun.main(["--only", "tabel5/"])
+    assert e.value.code == 2 and "table5-150-epochs/" in capsys.readouterr().err
+
+
 def test_grids_are_valid_batch_grids():
     from cosim._toml import tomllib
     batch = pytest.importorskip("cosim.batch")
