@@ -38,6 +38,7 @@ import ctypes
 import hashlib
 import os
 import warnings
+from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -420,6 +421,12 @@ class ModelKernel:
         self.ptr = ctypes.addressof(m)
 
 
+#: registries of (h, direction) a simulator keeps (their Tables in use, outside the table cache's bound):
+#: the current step size and the one before (a communication step that is not a multiple of the
+#: nominal step alternates between two); the native GearPair keeps as many (simulator.h GS_N_REGS)
+KERNEL_REGISTRIES = 2
+
+
 def bind_tables(tab) -> int:
     """The address of the kernel's descriptor of Tables ``tab`` (built once, kept on ``tab``)."""
     d = tab.kernel_desc
@@ -518,15 +525,28 @@ class KernelDriver:
         self._kstep = lib.gk_step
         self._koutputs = lib.gk_outputs
         self._kcareful = careful_enabled()
-        self._kregs = {}            # (h, direction) -> (per-configuration table descriptors, the Tables)
+        # (h, direction) -> (per-configuration table descriptors, the Tables), least recently entered
+        # first: the registries of the last KERNEL_REGISTRIES (h, direction) only, whose Tables are in
+        # use; the Tables of older ones are the table cache's to keep or let go (its byte bound)
+        self._kregs = OrderedDict()
         self._kreg_for = None       # the Tables the registry in _ksim was taken for
 
     def _kregister(self, tab):
-        """Enter Tables ``tab`` in the kernel's registry of its (h, direction); its address."""
+        """Enter Tables ``tab`` in the kernel's registry of its (h, direction); its address. A new
+        registry drops the least recently entered one beyond :data:`KERNEL_REGISTRIES` (never the one
+        the kernel holds: its Tables stay alive until it is replaced)."""
         key = (tab.h, tab.direction)
         r = self._kregs.get(key)
         if r is None:
             r = self._kregs[key] = ((ctypes.c_void_p * 17)(), [None] * 17)
+            if len(self._kregs) > KERNEL_REGISTRIES:
+                held = self._ksim.reg
+                for k, (a, _t) in self._kregs.items():
+                    if k != key and ctypes.addressof(a) != held:
+                        del self._kregs[k]
+                        break
+        else:
+            self._kregs.move_to_end(key)
         arr, tabs = r
         ci = 16 if tab.config == BACK else tab.config
         if tabs[ci] is not tab:

@@ -1,6 +1,17 @@
 /* GearPairSimulator in C99 (simulator.h; gearte_physics/dynamics.py is the definition). */
+#if !defined(_WIN32) && !defined(_DEFAULT_SOURCE)
+#define _DEFAULT_SOURCE          /* mmap's MAP_ANONYMOUS under -std=c99 */
+#endif
 #include "simulator.h"
 
+#ifdef _WIN32
+#include <windows.h>
+#else
+#include <sys/mman.h>
+#ifndef MAP_ANONYMOUS
+#define MAP_ANONYMOUS MAP_ANON
+#endif
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -29,7 +40,40 @@ struct GsTables {
     double *Kfd;                 /* Kf with the direction applied (the kernel's) */
     double *A, *Phi[GE_N_LEVELS], *dPhi[5], *T_stack, *state_scale;
     double **R;                  /* per owner segment: R_start then R_end (2 nb n n) */
+    size_t node_bytes, t_stack_bytes;   /* the size of A, each Phi and dPhi; of T_stack (big_zeroed) */
+    size_t bytes;                /* resident estimate: the small arrays and the built blocks */
+    uint64_t last_use;           /* GsSim.use_count when last fetched or its registry last left */
 };
+
+#define PAGE_BYTES 4096
+
+/* n zero bytes in a mapping of their own, NULL if none: its pages are backed only once written (the
+ * blocks a run never meets cost nothing, as exact_step._table_array), and go back to the system at
+ * big_free whatever the allocator would keep (calloc's memory, reused after a free, is cleared
+ * whole: every block resident) */
+static void *big_zeroed(size_t n)
+{
+    if (n == 0)
+        n = 1;
+#ifdef _WIN32
+    return VirtualAlloc(NULL, n, MEM_RESERVE | MEM_COMMIT, PAGE_READWRITE);
+#else
+    void *p = mmap(NULL, n, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    return p == MAP_FAILED ? NULL : p;
+#endif
+}
+
+static void big_free(void *p, size_t n)
+{
+    if (!p)
+        return;
+#ifdef _WIN32
+    (void)n;
+    VirtualFree(p, 0, MEM_RELEASE);
+#else
+    munmap(p, n == 0 ? 1 : n);
+#endif
+}
 
 static void set_msg(char *msg, size_t size, const char *fmt, ...)
 {
@@ -60,12 +104,12 @@ static void tables_free(GsTables *t)
     free(t->Kfp);
     free(t->Kfg);
     free(t->Kfd);
-    free(t->A);
+    big_free(t->A, t->node_bytes);
     for (int lv = 0; lv < GE_N_LEVELS; lv++)
-        free(t->Phi[lv]);
+        big_free(t->Phi[lv], t->node_bytes);
     for (int lv = 0; lv < 5; lv++)
-        free(t->dPhi[lv]);
-    free(t->T_stack);
+        big_free(t->dPhi[lv], t->node_bytes);
+    big_free(t->T_stack, t->t_stack_bytes);
     free(t->state_scale);
     if (t->R)
         for (int64_t g = 0; g < t->n_seg; g++)
@@ -166,18 +210,25 @@ static GsTables *tables_new(const GpModelView *V, int n, double h, int config, i
             return NULL;
         }
     }
-    /* the arrays of every block (calloc: pages untouched until a block is built, as _table_array) */
-    t->A = calloc(N * nn, sizeof(double));
+    /* the arrays of every block (big_zeroed: pages untouched until a block is built, as _table_array) */
+    t->node_bytes = N * nn * sizeof(double);
+    t->A = big_zeroed(t->node_bytes);
     if (!t->A)
         goto oom;
     for (int lv = 1; lv < GE_N_LEVELS; lv++)
-        if (!(t->Phi[lv] = calloc(N * nn, sizeof(double))))
+        if (!(t->Phi[lv] = big_zeroed(t->node_bytes)))
             goto oom;
     for (int lv = 1; lv < 5; lv++)
-        if (!(t->dPhi[lv] = calloc(N * nn, sizeof(double))))
+        if (!(t->dPhi[lv] = big_zeroed(t->node_bytes)))
             goto oom;
-    if (t->info.nt > 0 && !(t->T_stack = calloc(N * (size_t)t->info.nt * nn, sizeof(double))))
-        goto oom;
+    if (t->info.nt > 0) {
+        t->t_stack_bytes = N * (size_t)t->info.nt * nn * sizeof(double);
+        if (!(t->T_stack = big_zeroed(t->t_stack_bytes)))
+            goto oom;
+    }
+    /* the small arrays (the big ones count per built block: tables_ensure) */
+    t->bytes = sizeof *t + (size_t)n_seg * (5 * sizeof(int64_t) + 5 * sizeof(double) + sizeof(double *)) +
+               5 * N * sizeof(double) + (size_t)n * sizeof(double);
     gk_tables *d = &t->desc;
     d->n_nodes = (int64_t)N;
     d->direction = direction;
@@ -211,16 +262,17 @@ oom:
     return NULL;
 }
 
-/* Tables.ensure(g) */
-static int tables_ensure(const GpModelView *V, GsTables *t, int64_t g, char *msg, size_t msg_size)
+/* Tables.ensure(g); the bytes of a new block counted in t->bytes and s->table_bytes */
+static int tables_ensure(GsSim *s, GsTables *t, int64_t g)
 {
+    const GpModelView *V = &s->V;
     if (t->built[g])
         return GS_OK;
     int64_t g0 = t->canon[g];
     int n = t->info.n;
     size_t nn = (size_t)n * (size_t)n, nb = GE_BOUNDARY_ORDER + 1;
     if (g0 != g) {
-        if (tables_ensure(V, t, g0, msg, msg_size))
+        if (tables_ensure(s, t, g0))
             return GS_ERROR;
         t->r_start[g] = t->r_start[g0];
         t->r_end[g] = t->r_end[g0];
@@ -233,7 +285,7 @@ static int tables_ensure(const GpModelView *V, GsTables *t, int64_t g, char *msg
     if (!R || !work) {
         free(R);
         free(work);
-        set_msg(msg, msg_size, "out of memory building the transition tables of segment %ld", (long)g);
+        set_msg(s->msg, GS_MSG, "out of memory building the transition tables of segment %ld", (long)g);
         return GS_ERROR;
     }
     ge_tables_block(V->mat, &t->info, t->K, t->Kf, t->Kfp, t->Kfg, t->direction, a, b, t->A, R, R + nb * nn,
@@ -251,28 +303,71 @@ static int tables_ensure(const GpModelView *V, GsTables *t, int64_t g, char *msg
     t->r_start[g] = (int64_t)(intptr_t)R;
     t->r_end[g] = (int64_t)(intptr_t)(R + nb * nn);
     t->built[g] = 1;
+    /* the block's rows of A, 6 levels, 4 differences and the Taylor stack (each array's partial pages at
+     * both ends counted whole), and its boundary remainders */
+    size_t rows = (b - a) * nn * sizeof(double), blk = 11 * (rows + 2 * PAGE_BYTES) + 2 * nb * nn * sizeof(double);
+    if (t->T_stack)
+        blk += (size_t)t->info.nt * rows + 2 * PAGE_BYTES;
+    t->bytes += blk;
+    s->table_bytes += blk;
     return GS_OK;
 }
 
+/* the Tables whose descriptor is d (its first member) */
+static GsTables *tables_of(const gk_tables *d) { return (GsTables *)(void *)(uintptr_t)d; }
+
+/* the kernel's registry of (h, direction): found, or made in the slot of the least recently used other
+ * registry, whose tables are then no longer in use (evictable, stamped with its last use); made current
+ * in the use order */
 static GsRegistry *registry(GsSim *s, double h, int direction)
 {
-    for (size_t i = 0; i < s->n_regs; i++)
-        if (s->regs[i].h == h && s->regs[i].direction == direction)
-            return &s->regs[i];
-    if (s->n_regs == s->cap_regs) {
-        size_t cap = s->cap_regs ? 2 * s->cap_regs : 4;
-        GsRegistry *r = realloc(s->regs, cap * sizeof *r);
-        if (!r)
-            return NULL;
-        s->regs = r;
-        s->cap_regs = cap;
-        /* the kernel's reg pointer is re-taken before every call (use_registry) */
+    GsRegistry *r = NULL;
+    for (int i = 0; i < GS_N_REGS && !r; i++)
+        if (s->regs[i].used && s->regs[i].h == h && s->regs[i].direction == direction)
+            r = &s->regs[i];
+    if (!r) {
+        for (int i = 0; i < GS_N_REGS; i++)
+            if (!r || !s->regs[i].used || (r->used && s->regs[i].last_use < r->last_use))
+                r = &s->regs[i];
+        if (r->used)
+            for (int c = 0; c < GS_N_CONFIGS; c++)
+                if (r->reg[c] && tables_of(r->reg[c])->last_use < r->last_use)
+                    tables_of(r->reg[c])->last_use = r->last_use;
+        memset(r, 0, sizeof *r);
+        r->used = 1;
+        r->h = h;
+        r->direction = direction;
     }
-    GsRegistry *r = &s->regs[s->n_regs++];
-    memset(r, 0, sizeof *r);
-    r->h = h;
-    r->direction = direction;
+    r->last_use = ++s->use_count;
     return r;
+}
+
+/* whether Tables t is in one of the kept registries (in use: never evicted) */
+static int in_use(const GsSim *s, const GsTables *t)
+{
+    int ci = t->config == BACK ? 16 : t->config;
+    for (int i = 0; i < GS_N_REGS; i++)
+        if (s->regs[i].used && s->regs[i].reg[ci] == &t->desc)
+            return 1;
+    return 0;
+}
+
+/* the bound: while every Tables together hold more than it, the least recently used one not in use goes */
+static void trim_tables(GsSim *s)
+{
+    while ((double)s->table_bytes > s->table_bound_bytes) {
+        size_t victim = s->n_tabs;
+        for (size_t i = 0; i < s->n_tabs; i++)
+            if (!in_use(s, s->tabs[i]) && (victim == s->n_tabs || s->tabs[i]->last_use < s->tabs[victim]->last_use))
+                victim = i;
+        if (victim == s->n_tabs)
+            return;
+        GsTables *t = s->tabs[victim];
+        s->table_bytes -= t->bytes;
+        s->tabs[victim] = s->tabs[--s->n_tabs];
+        tables_free(t);
+        s->evictions++;
+    }
 }
 
 /* GearPairSimulator._get_tables(h, config, direction): found or built, segment S[G] built, registered */
@@ -301,15 +396,15 @@ static GsTables *get_tables(GsSim *s, double h, int config, int direction)
         if (!t)
             return NULL;
         s->tabs[s->n_tabs++] = t;
+        s->table_bytes += t->bytes;
+        s->builds++;
     }
-    if (tables_ensure(&s->V, t, (int64_t)s->S[GK_S_G], s->msg, GS_MSG))
+    t->last_use = ++s->use_count;
+    if (tables_ensure(s, t, (int64_t)s->S[GK_S_G]))
         return NULL;
     GsRegistry *r = registry(s, h, direction);
-    if (!r) {
-        set_msg(s->msg, GS_MSG, "out of memory");
-        return NULL;
-    }
     r->reg[config == BACK ? 16 : config] = &t->desc;
+    trim_tables(s);
     return t;
 }
 
@@ -326,12 +421,7 @@ static GsTables *find_tables(const GsSim *s, double h, int config, int direction
 /* the kernel's registry of the current (h, direction) into sim */
 static int use_registry(GsSim *s)
 {
-    GsRegistry *r = registry(s, s->h_cur, s->dir_cur);
-    if (!r) {
-        set_msg(s->msg, GS_MSG, "out of memory");
-        return GS_ERROR;
-    }
-    s->sim.reg = r->reg;
+    s->sim.reg = registry(s, s->h_cur, s->dir_cur)->reg;
     return GS_OK;
 }
 
@@ -356,6 +446,7 @@ GsSim *gs_new(const GpModelView *V, double step_s, double max_substep_angle_rad,
         return NULL;
     }
     s->V = *V;
+    s->table_bound_bytes = GS_TABLE_BOUND_BYTES;
     s->n = (int)V->M->n;
     s->step_s = step_s;
     s->max_angle = max_substep_angle_rad;
@@ -390,9 +481,28 @@ void gs_free(GsSim *s)
     for (size_t i = 0; i < s->n_tabs; i++)
         tables_free(s->tabs[i]);
     free(s->tabs);
-    free(s->regs);
     free(s->z);
     free(s);
+}
+
+int gs_set_table_bound(GsSim *s, double bytes)
+{
+    if (!(bytes >= 0.0)) {
+        set_msg(s->msg, GS_MSG, "the table bound must be a number of bytes >= 0 (or inf), got %.17g", bytes);
+        return GS_ERROR;
+    }
+    s->table_bound_bytes = bytes;
+    trim_tables(s);
+    return GS_OK;
+}
+
+void gs_table_stats(const GsSim *s, double *stats)
+{
+    stats[0] = (double)s->table_bytes;
+    stats[1] = s->table_bound_bytes;
+    stats[2] = (double)s->n_tabs;
+    stats[3] = (double)s->builds;
+    stats[4] = (double)s->evictions;
 }
 
 const char *gs_message(const GsSim *s) { return s->msg; }
@@ -584,8 +694,9 @@ static int build_needed(GsSim *s)
     GsTables *t = get_tables(s, s->h_cur, cfg, s->dir_cur);
     if (!t)
         return GS_ERROR;
-    if (tables_ensure(&s->V, t, g, s->msg, GS_MSG))
+    if (tables_ensure(s, t, g))
         return GS_ERROR;
+    trim_tables(s);
     return use_registry(s);
 }
 
@@ -1035,13 +1146,8 @@ int gs_set_state(GsSim *s, const double *st, size_t size)
             return GS_ERROR;
         }
     } else {
-        GsRegistry *r = registry(s, s->h_cur, direction);
-        if (!r) {
-            memcpy(s->S, keepS, sizeof keepS);
-            set_msg(s->msg, GS_MSG, "out of memory");
-            return GS_ERROR;
-        }
-        r->reg[cfg == BACK ? 16 : cfg] = &t->desc;
+        t->last_use = ++s->use_count;
+        registry(s, s->h_cur, direction)->reg[cfg == BACK ? 16 : cfg] = &t->desc;
     }
     memcpy(s->z, st, (size_t)n * sizeof(double));
     double *S = s->S;

@@ -41,9 +41,21 @@ typedef struct {
 
 typedef struct GsTables GsTables;       /* one exact_step.Tables */
 
+/* The tables' byte bound of an instance (GsSim.table_bound_bytes; gs_set_table_bound): the tables of
+ * the step sizes an instance is not using leave, least recently used first, once all its tables
+ * together hold more. A fixed bound, not an FMU parameter: the bound changes memory and time, never a
+ * result (tables that left are rebuilt bit for bit when needed), and the pythonfmu build's bound is
+ * process-wide (GEARTE_TABLE_CACHE_MB), which no per-instance parameter could mean. */
+#define GS_TABLE_BOUND_BYTES 256e6
+/* registries kept (the tables "in use", never evicted): the current (h, direction) and the one before
+ * (a communication step that is not a multiple of the nominal step alternates between two h) */
+#define GS_N_REGS 2
+
 typedef struct {
     double h;
     int direction;
+    int used;                    /* 1: this slot holds a registry */
+    uint64_t last_use;           /* the instance's use counter when last made current */
     const gk_tables *reg[GS_N_CONFIGS];  /* the kernel's registry for (h, direction) */
 } GsRegistry;
 
@@ -60,8 +72,11 @@ typedef struct {
     int dir_cur;
     GsTables **tabs;             /* every Tables built: (h, config, direction) */
     size_t n_tabs, cap_tabs;
-    GsRegistry *regs;            /* per (h, direction) the kernel's registry */
-    size_t n_regs, cap_regs;
+    GsRegistry regs[GS_N_REGS];  /* the kernel's registries of the last GS_N_REGS (h, direction) used */
+    double table_bound_bytes;    /* GS_TABLE_BOUND_BYTES unless set (gs_set_table_bound) */
+    size_t table_bytes;          /* every Tables' resident estimate (its built blocks and small arrays) */
+    uint64_t use_count;          /* the use counter (least recently used first) */
+    uint64_t builds, evictions;  /* Tables built, Tables evicted for the bound */
     gk_sim sim;
     double *work;                /* table building's scratch */
     size_t work_size;
@@ -95,6 +110,11 @@ int gs_get_state(const GsSim *s, double *state);
 int gs_check_state(GsSim *s, const double *state, size_t size);
 /* set_state: check_state, then restore (restoring then stepping reproduces bit for bit) */
 int gs_set_state(GsSim *s, const double *state, size_t size);
+
+/* the byte bound of the instance's tables (>= 0; INFINITY: unbounded), applied now; GS_ERROR for a bad value */
+int gs_set_table_bound(GsSim *s, double bytes);
+/* stats[0..4]: the tables' resident estimate (bytes), the bound (bytes), Tables alive, built, evicted */
+void gs_table_stats(const GsSim *s, double *stats);
 
 const char *gs_message(const GsSim *s);
 double gs_time(const GsSim *s);
