@@ -74,6 +74,8 @@ def load(path) -> ctypes.CDLL:
     lib.gs_time.restype = _D
     lib.gs_time.argtypes = [_P]
     lib.gs_config.argtypes = [_P]
+    lib.gs_set_table_bound.argtypes = [_P, _D]
+    lib.gs_table_stats.argtypes = [_P, _P]
     return lib
 
 
@@ -164,6 +166,16 @@ class CSimulator:
     def set_state(self, s):
         s = np.ascontiguousarray(s, dtype=float)
         self._check(self.lib.gs_set_state(self.h, s.ctypes.data, s.size))
+
+    def set_table_bound(self, bytes_):
+        """The byte bound of the simulator's tables (simulator.h GS_TABLE_BOUND_BYTES unless set)."""
+        self._check(self.lib.gs_set_table_bound(self.h, bytes_))
+
+    def table_stats(self) -> dict:
+        """gs_table_stats: the tables' resident estimate, the bound, Tables alive, built, evicted, in use."""
+        v = np.zeros(6)
+        self.lib.gs_table_stats(self.h, v.ctypes.data)
+        return dict(zip(("bytes", "bound", "alive", "builds", "evictions", "in_use_bytes"), v.tolist()))
 
     @property
     def time_s(self):

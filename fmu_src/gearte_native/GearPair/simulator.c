@@ -503,6 +503,11 @@ void gs_table_stats(const GsSim *s, double *stats)
     stats[2] = (double)s->n_tabs;
     stats[3] = (double)s->builds;
     stats[4] = (double)s->evictions;
+    size_t used = 0;
+    for (size_t i = 0; i < s->n_tabs; i++)
+        if (in_use(s, s->tabs[i]))
+            used += s->tabs[i]->bytes;
+    stats[5] = (double)used;
 }
 
 const char *gs_message(const GsSim *s) { return s->msg; }

@@ -113,7 +113,8 @@ int gs_set_state(GsSim *s, const double *state, size_t size);
 
 /* the byte bound of the instance's tables (>= 0; INFINITY: unbounded), applied now; GS_ERROR for a bad value */
 int gs_set_table_bound(GsSim *s, double bytes);
-/* stats[0..4]: the tables' resident estimate (bytes), the bound (bytes), Tables alive, built, evicted */
+/* stats[0..5]: the tables' resident estimate (bytes), the bound (bytes), Tables alive, built, evicted,
+ * the resident estimate of those in use (in a kept registry) */
 void gs_table_stats(const GsSim *s, double *stats);
 
 const char *gs_message(const GsSim *s);
