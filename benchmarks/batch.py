@@ -23,9 +23,9 @@ interleaved rounds where repeated):
   worker's peak RSS (``ru_maxrss`` of the batch process's children), target <= 600 MB; the first four
   again with ``GEARTE_TABLE_CACHE_MB=inf`` (the pythonfmu build's table cache unbounded; the native
   GearPair has no such cache): their files must be byte-identical;
-* ``tables``: the native GearPair's own tables (per instance, no byte bound): a fresh process runs one
-  instance at a time for four distinct grade-7 pinions and reads its VmRSS before each, after 1, 2
-  and 4 s of its run and after it is freed;
+* ``tables``: the native GearPair's own tables (per instance, bounded at 256 MB each): a fresh
+  process runs one instance at a time for four distinct grade-7 pinions and reads its VmRSS before
+  each, after 1, 2 and 4 s of its run and after it is freed;
 * ``setup``: a fresh process (`SETUP_CHILD`) of the grade-7 rig case up to its first rig step on the
   default build: wall from process start and CPU, the parts (imports, SSP extraction, FMU
   instantiation, initialisation); beside it a fresh ``python -c "import numpy"``. Target <= 0.5 s.
@@ -569,7 +569,7 @@ def main(argv=None) -> int:
 
             bound = (f"the Python physics' table cache {os.environ.get('GEARTE_TABLE_CACHE_MB', TABLE_CACHE_DEFAULT_MB)}"
                      f" MB" if fmu_set_build(fmu_dir) == "pythonfmu" else
-                     "native GearPair: tables per instance, no byte bound; GEARTE_TABLE_CACHE_MB does not apply")
+                     "native GearPair: tables per instance, bounded at 256 MB each; GEARTE_TABLE_CACHE_MB does not apply")
             print(f"memory: {args.memory_pinions} distinct grade-7 pinions x {args.memory_duration:g} s on one worker, "
                   f"{fmu_set_build(fmu_dir)} FMUs ({bound}): worker peak "
                   f"RSS {mem['peak_worker_rss_MB']:.0f} MB (target <= 600), {mem['wall_s']:.0f} s; the first {n_cmp} "
