@@ -46,7 +46,7 @@ def open_fmu(path, values):
     md = read_model_description(path); d = extract(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
     s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName=d)
+                  instanceName=str(d))
     s.instantiate(); s.setupExperiment(startTime=0); s.enterInitializationMode()
     for k, v in values.items():
         if isinstance(v, str): s.setString([vr[k]], [v])
@@ -153,17 +153,9 @@ def main() -> None:
     for k, (b_us, a_us) in r.items():
         fixed[f"native_{k}"] = {"before_us": round(b_us, 2), "after_us": round(a_us, 2), "after/before": round(a_us / b_us, 3)}
         print("native", k, fixed[f"native_{k}"], flush=True)
-    # pythonfmu: one process per build (two pythonfmu GearPairs of other sources in one process would share
-    # nothing but the interpreter), rounds alternated by running each build's process per round
-    py = {}
-    for _ in range(3):
-        for tag, d in (("before", before), ("after", after)):
-            rr = json.loads(_py(_FIXED, d / "pythonfmu" / "GearPair.fmu", "1e-4", min(a.warmup_s, 0.3),
-                                a.round_steps // 4, max(3, a.rounds // 3)))
-            for k, (us,) in rr.items():
-                py.setdefault(k, {}).setdefault(tag, []).append(us)
-    for k, v in py.items():
-        b_us, a_us = min(v["before"]), min(v["after"])
+    pyf = ",".join(str(d / "pythonfmu" / "GearPair.fmu") for d in (before, after))
+    r = json.loads(_py(_FIXED, pyf, "1e-4,1.5e-4", a.warmup_s, a.round_steps, a.rounds))
+    for k, (b_us, a_us) in r.items():
         fixed[f"pythonfmu_{k}"] = {"before_us": round(b_us, 2), "after_us": round(a_us, 2), "after/before": round(a_us / b_us, 3)}
         print("pythonfmu", k, fixed[f"pythonfmu_{k}"], flush=True)
     print(json.dumps({"memory": mem, "fixed_h": fixed, "load_average": [round(load0, 2), round(os.getloadavg()[0], 2)]}))
