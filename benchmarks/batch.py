@@ -498,13 +498,13 @@ def print_tables(d: dict) -> dict:
         return f"RSS {m['rss_MB']:.0f}{heap}"
 
     rows = d["one_at_a_time"]
-    print("the native GearPair's own tables (per instance, no byte bound; a fresh process, the rig on native FMUs "
-          "+ C loop, grade-7 healthy pinions, 600 rpm, 10 N·m), MB (heap = malloc's bytes in use, mallinfo2):")
+    print("the native GearPair's own tables (per instance, bounded at 256 MB each; a fresh process, the rig on native "
+          "FMUs + C loop, grade-7 healthy pinions, 600 rpm, 10 N·m), MB (heap = malloc's bytes in use, mallinfo2; "
+          "the tables' big arrays are mappings of their own: in the RSS, not in the heap):")
     for r in rows:
-        grow = (r["at_4_s"]["heap_MB"] - r["before"]["heap_MB"]) if r["before"]["heap_MB"] is not None else None
+        grow = r["at_4_s"]["rss_MB"] - r["before"]["rss_MB"]
         print(f"  pinion {r['pinion']} alone: before {f(r['before'])}; after 1 s {f(r['at_1_s'])}; 2 s {f(r['at_2_s'])}; "
-              f"4 s {f(r['at_4_s'])}; after freeInstance {f(r['after_free'])}"
-              + (f" (the instance: {grow:.0f} MB of heap at 4 s)" if grow is not None else ""))
+              f"4 s {f(r['at_4_s'])}; after freeInstance {f(r['after_free'])} (the instance: {grow:.0f} MB of RSS at 4 s)")
     a = d["alive_together"]
     print("  the same instances alive together (1 s each): " + "; ".join(f"{k.replace('_', ' ')} {f(v)}"
                                                                          for k, v in a.items()))

@@ -6,6 +6,7 @@ the C model builder (pair_model.c). Not a test file: tests/test_native_gearpair.
 from __future__ import annotations
 
 import ctypes
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -35,6 +36,9 @@ def build_library(out_dir: Path, extra=()) -> Path | None:
     if shutil.which("gcc") is None:
         return None
     out = Path(out_dir) / "libgearte_gpsim.so"
+    if os.environ.get("GEARTE_SANITIZED_NATIVE"):     # under sanitize_check.sh: instrumented as its builds
+        extra = ("-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                 "-fsanitize=float-cast-overflow", *extra)
     cmd = ["gcc", "-std=c99", "-O3", "-ffp-contract=off", "-Wall", "-Wextra", "-pedantic", "-Werror", "-shared",
            "-fPIC", "-include", str(NATIVE / "src" / "glibc_compat.h"), f"-I{NATIVE / 'GearPair'}",
            f"-I{NATIVE / 'src'}", *extra, "-o", str(out), *map(str, simulator_sources()), "-lm"]

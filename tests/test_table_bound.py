@@ -136,12 +136,16 @@ def gearpair_fmus(tmp_path_factory):
     return py, package.build_native_fmu("GearPair", d / "native")
 
 
+#: under sanitize_check.sh (ASan's shadow memory and quarantine) the resident set is not the build's
+SANITIZED = bool(os.environ.get("GEARTE_SANITIZED_NATIVE"))
+
+
 def test_native_fmu_peak_rss_is_bounded(gearpair_fmus):
     """The native GearPair.fmu, 160 doSteps with h uniform in [1e-5, 2e-4] s (about 150 distinct
     remainders: 800 MB of tables without a bound, as before it had one) in a fresh process: the peak
     resident set above the one after initialisation stays within the fixed bound plus the allowance."""
     r = _fresh_run(gearpair_fmus[1], 160)
-    assert r["peak_above_start_MB"] <= NATIVE_BOUND_MB + RSS_ALLOWANCE_MB, r
+    assert SANITIZED or r["peak_above_start_MB"] <= NATIVE_BOUND_MB + RSS_ALLOWANCE_MB, r
 
 
 def test_pythonfmu_peak_rss_is_bounded_and_outputs_equal_unbounded(gearpair_fmus):

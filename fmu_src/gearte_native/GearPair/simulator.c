@@ -55,7 +55,9 @@ static void *big_zeroed(size_t n)
 {
     if (n == 0)
         n = 1;
-#ifdef _WIN32
+#if defined(__SANITIZE_ADDRESS__)
+    return calloc(1, n);   /* (sanitize_check.sh: the allocator's red zones around every array) */
+#elif defined(_WIN32)
     return VirtualAlloc(NULL, n, MEM_RESERVE | MEM_COMMIT, PAGE_READWRITE);
 #else
     void *p = mmap(NULL, n, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
@@ -67,7 +69,10 @@ static void big_free(void *p, size_t n)
 {
     if (!p)
         return;
-#ifdef _WIN32
+#if defined(__SANITIZE_ADDRESS__)
+    (void)n;
+    free(p);
+#elif defined(_WIN32)
     (void)n;
     VirtualFree(p, 0, MEM_RELEASE);
 #else
