@@ -155,8 +155,8 @@ def test_pythonfmu_peak_rss_is_bounded_and_outputs_equal_unbounded(gearpair_fmus
     (whose peak shows the bound was exercised: above 3 x 30 MB)."""
     bounded = _fresh_run(gearpair_fmus[0], 70, "30")
     unbounded = _fresh_run(gearpair_fmus[0], 70, "inf")
-    assert bounded["peak_above_start_MB"] <= 30.0 + RSS_ALLOWANCE_MB, bounded
-    assert unbounded["peak_above_start_MB"] > 90.0, unbounded
+    assert SANITIZED or bounded["peak_above_start_MB"] <= 30.0 + RSS_ALLOWANCE_MB, bounded
+    assert SANITIZED or unbounded["peak_above_start_MB"] > 90.0, unbounded
     assert bounded["digest"] == unbounded["digest"]
 
 
