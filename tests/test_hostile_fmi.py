@@ -205,3 +205,53 @@ def test_freed_fmu_states_are_refused_never_a_crash(fmus):
                        text=True, timeout=120, env={**os.environ, "GEARTE_FMI_STDERR": "0"})
     assert r.returncode == 0, r.stderr[-2000:]
     assert "STATUSES 0 0 3 3 3 3 0" in r.stdout, r.stdout + r.stderr[-2000:]
+
+
+# --------------------------------------------------------------------------- NULL arrays, every FMU
+_EVERY_NULL = r"""
+from ctypes import byref, c_uint, c_double, c_int, c_char_p, c_size_t, c_void_p
+one = (c_uint * 1)(0)
+calls = {}
+def call(name, *args):
+    n = len(log)
+    calls[name] = [fn[name.split(" ")[0]](c, *args), log[n:]]
+for t, buf in (("Real", (c_double * 1)()), ("Integer", (c_int * 1)()), ("Boolean", (c_int * 1)()),
+               ("String", (c_char_p * 1)())):
+    for io in ("Get", "Set"):
+        call(f"fmi2{io}{t} vr", None, 1, buf)
+        call(f"fmi2{io}{t} value", one, 1, None)
+call("fmi2GetDirectionalDerivative", None, 1, None, 1, None, None)
+call("fmi2SetRealInputDerivatives", None, 1, None, None)
+call("fmi2GetRealOutputDerivatives", None, 1, None, None)
+for t in ("", "Real", "Integer", "Boolean", "String"):
+    call(f"fmi2Get{t}Status", 0, None)
+call("fmi2GetFMUstate", None)
+call("fmi2DeSerializeFMUstate", None, 16, None)
+call("fmi2SerializedFMUstateSize", None, None)
+call("fmi2SetDebugLogging", 1, 2, None)
+out["calls"] = calls
+out["step"] = fn["fmi2DoStep"](c, 0.0, 1e-4, 1)
+"""
+
+
+@pytest.mark.parametrize("name", ["GearPair", "ServoMotor", "PowderBrake", "GearRig"])
+def test_every_array_argument_null_is_refused_and_logged(fmus, name):
+    """Every FMI function taking an array or an out-pointer, called with NULL and nvr = 1 after
+    exitInitializationMode, returns fmi2Error (or fmi2Discard) and logs a message under that status, never reads the NULL (GearRig's fmi2GetReal and
+    fmi2GetInteger did: the host died with SIGSEGV); the instance steps on afterwards."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    host = Path(__file__).with_name("fmi_raw_host.py")
+    fmu = Path(fmus["GearPair"]).with_name(f"{name}.fmu")   # (fmus["GearRig"] is GearRig.ssp)
+    r = subprocess.run([sys.executable, str(host), str(fmu), _EVERY_NULL], capture_output=True,
+                       text=True, timeout=300, env={**os.environ, "GEARTE_FMI_STDERR": "0"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(r.stdout.split("RESULT ", 1)[1])
+    for call, (status, msgs) in res["calls"].items():
+        assert status in (2, 3), (call, status, msgs)
+        assert msgs and msgs[0][0] >= 2, (call, status, msgs)
+    assert res["step"] == 0, r.stdout[-2000:]

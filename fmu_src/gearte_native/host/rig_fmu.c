@@ -529,8 +529,12 @@ FMI2_EXPORT void fmi2FreeInstance(fmi2Component c) {
 }
 
 FMI2_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cat[]) {
-    (void)n; (void)cat;
     if (!c) return fmi2Error;
+    if (n > 0 && !cat) {
+        rig_log((Rig *)c, fmi2Error, "logStatusError", "fmi2SetDebugLogging: categories must not be NULL when "
+                "nCategories = %lu", (unsigned long)n);
+        return fmi2Error;
+    }
     ((Rig *)c)->logging_on = on != 0;
     return fmi2OK;
 }
@@ -710,15 +714,19 @@ FMI2_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real H, fmi2B
 #define VR_LOAD 1
 #define VR_FIRST_OUTPUT 2
 
+/* FMI 2.0: vr and value are arrays of nvr elements; NULL with nvr > 0 is refused (1), never read */
+static int arrays_missing(Rig *r, const char *fname, const void *vr, const void *v, size_t n) {
+    if (n == 0 || (vr && v)) return 0;
+    rig_log(r, fmi2Error, "logStatusError", "%s: argument %s must not be NULL when nvr = %lu", fname,
+            !vr ? "vr" : "value", (unsigned long)n);
+    return 1;
+}
+
 FMI2_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Rig *r = (Rig *)c;
     size_t i;
     if (!r) return fmi2Error;
-    if (n > 0 && (!vr || !v)) {
-        rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: vr and value must not be NULL when nvr = %lu",
-                (unsigned long)n);
-        return fmi2Error;
-    }
+    if (arrays_missing(r, "fmi2SetReal", vr, v, n)) return fmi2Error;
     for (i = 0; i < n; i++) {   /* every value checked first: a refused call changes nothing */
         if (vr[i] != VR_SPEED && vr[i] != VR_LOAD) {
             rig_log(r, fmi2Error, "logStatusError", "fmi2SetReal: value reference %u is not a parameter (speed_rpm "
@@ -747,6 +755,7 @@ FMI2_EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[
     Rig *r = (Rig *)c;
     size_t i;
     if (!r) return fmi2Error;
+    if (arrays_missing(r, "fmi2GetReal", vr, v, n)) return fmi2Error;
     for (i = 0; i < n; i++) {
         if (vr[i] == VR_SPEED) v[i] = r->speed_rpm;
         else if (vr[i] == VR_LOAD) v[i] = r->load_Nm;
@@ -764,6 +773,7 @@ FMI2_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference 
     Rig *r = (Rig *)c;
     size_t i;
     if (!r) return fmi2Error;
+    if (arrays_missing(r, "fmi2GetInteger", vr, v, n)) return fmi2Error;
     for (i = 0; i < n; i++) {
         if (vr[i] >= r->n_iout) {
             rig_log(r, fmi2Error, "logStatusError", "fmi2GetInteger: unknown value reference %u", vr[i]);
