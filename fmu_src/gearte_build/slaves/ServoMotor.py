@@ -73,6 +73,9 @@ class ServoMotor(Fmi2Slave):
         if abs(self.tau_start_Nm) > self.tau_max_Nm:
             raise ParameterError("tau_start_Nm", f"within ±tau_max_Nm = ±{self.tau_max_Nm:g} N.m",
                                  self.tau_start_Nm)
+        for name in ("cogging_Nm", "ripple_e1_Nm", "ripple_e2_Nm", "ripple_e6_Nm"):   # (the native's order)
+            if not getattr(self, name) <= self.tau_max_Nm:
+                raise ParameterError(name, f"in [0, tau_max_Nm = {self.tau_max_Nm:g}] N.m", getattr(self, name))
         params = self._sm.ServoMotorParameters(
             kp_Nm_s_per_rad=self.kp_Nm_s_per_rad, ki_Nm_per_rad=self.kp_Nm_s_per_rad / self.ti_s,
             current_time_constant_s=self.tc_s, torque_limit_Nm=self.tau_max_Nm,
