@@ -64,3 +64,28 @@ def test_a_ripple_amplitude_beyond_the_torque_limit_names_tau_max_Nm(fmus, name)
     assert any(text in m for m in errors(res)), errors(res)
     res = init_with(fmus["ServoMotor"], [("tau_max_Nm", 0.5), (name, 0.75)])
     assert any(f"parameter {name} must be in [0, tau_max_Nm = 0.5] N.m, got 0.75" in m for m in errors(res))
+
+
+@pytest.mark.parametrize("fmu, name, value, declared_max", [
+    ("ServoMotor", "wander_bandwidth_Hz", 1e300, 5000.0),
+    ("ServoMotor", "wander_bandwidth_Hz", 5000.5, 5000.0),
+    ("ServoMotor", "wander_rms_rad_s", 1e6, 6000 * 2 * math.pi / 60),
+    ("ServoMotor", "ripple_phase_rad", 1e300, 2 * math.pi),
+    ("ServoMotor", "ripple_phase_rad", -7.0, 2 * math.pi),
+    ("PowderBrake", "fluctuation_bandwidth_Hz", 1e300, 5000.0),
+    ("PowderBrake", "ripple_phase_rad", 1e300, 2 * math.pi),
+])
+def test_parameters_beyond_their_declared_max_are_refused(fmus, fmu, name, value, declared_max):
+    """wander_bandwidth_Hz = 1e300 and friends were accepted with fmi2OK (no declared max): each has a
+    physical max now, declared in the model description (the one variable table of both builds) and
+    enforced at exitInitializationMode, and the value at the bound itself is accepted."""
+    from fmpy import read_model_description
+
+    var = {v.name: v for v in read_model_description(fmus[fmu]).modelVariables}[name]
+    assert float(var.max) == pytest.approx(declared_max, rel=1e-15)
+    res = init_with(fmus[fmu], [(name, value)])
+    assert res["exit"] == 3
+    assert any(f"parameter {name} must be in [" in m and f"got {value!r}" in m for m in errors(res)), errors(res)
+    extra = [("wander_rms_rad_s", 1.0)] if name == "wander_bandwidth_Hz" else []
+    res = init_with(fmus[fmu], extra + [(name, float(var.max))])
+    assert res["exit"] == 0, errors(res)

@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .wander import Wander
+from .wander import MAX_BANDWIDTH_HZ, Wander
 
 
 @dataclass(frozen=True)

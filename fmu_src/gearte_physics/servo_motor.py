@@ -95,7 +95,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .wander import Wander
+from .wander import MAX_BANDWIDTH_HZ, Wander
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 CURRENT_HARMONICS = (1, 2, 6)

@@ -29,6 +29,10 @@ N_TONES = 32
 """Tones of the sum (enough for a near-Gaussian amplitude distribution)."""
 CHUNK = 4096
 """Steps computed at once."""
+MAX_BANDWIDTH_HZ = 5000.0
+"""Highest ``bandwidth_Hz`` the FMUs accept (their declared max): the Nyquist frequency 1 / (2 h) of the
+rig's 1e-4 s step, above which a step samples a tone aliased. A wander is a slow drift (the defaults:
+30 Hz for the servo's speed, 3.2 Hz for the brake's torque)."""
 
 
 def wander_tones(rms: float, bandwidth_Hz: float, seed: int, n_tones: int = N_TONES

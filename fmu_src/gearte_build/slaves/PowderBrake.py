@@ -14,7 +14,10 @@ parameters as set, pulled into their declared ranges (a NaN or infinite one read
 exitInitializationMode refuses them), so it is always a defined number.
 """
 
+import math
+
 from gearte_fmi import DEFAULT_EXPERIMENT, Fmi2Slave, load_bundled
+
 from gearte_fmi import slave as _slave_module
 
 
@@ -48,12 +51,15 @@ class PowderBrake(Fmi2Slave):
                            description="torque ripple at brake shaft order 1, fraction of the torque (0: none)")
         self.add_parameter("ripple_2x_frac", d.ripple_2x_frac, min=0.0, max=0.5,
                            description="torque ripple at brake shaft order 2, fraction of the torque (0: none)")
-        self.add_parameter("ripple_phase_rad", d.ripple_phase_rad, unit="rad",
-                           description="phase of the torque ripple at brake angle 0")
+        self.add_parameter("ripple_phase_rad", d.ripple_phase_rad, unit="rad", min=-math.tau, max=math.tau,
+                           description="phase of the torque ripple at brake angle 0 (a phase is one modulo "
+                                       "2 pi: [-2 pi, 2 pi] holds every one)")
         self.add_parameter("fluctuation_rms_frac", d.fluctuation_rms_frac, min=0.0, max=0.2,
                            description="rms of the seeded random torque fluctuation, fraction of the torque (0: none)")
         self.add_parameter("fluctuation_bandwidth_Hz", d.fluctuation_bandwidth_Hz, unit="Hz", min=1e-6,
-                           description="highest frequency of the torque fluctuation")
+                           max=self._pb.MAX_BANDWIDTH_HZ,
+                           description="highest frequency of the torque fluctuation (at most the Nyquist "
+                                       "frequency of the rig's 1e-4 s step)")
         self.add_parameter("fluctuation_seed", d.fluctuation_seed, min=0, max=2**31 - 1,
                            description="seed of the torque fluctuation (the same seed: the same fluctuation on any host)")
         self.add_output("tau", unit="N.m",

@@ -16,8 +16,13 @@ initialises, so a connected GearPair sees the right input torque before it compu
 deflection.
 """
 
+import math
+
 from gearte_fmi import DEFAULT_EXPERIMENT, Fmi2Slave, ParameterError, load_bundled
 from gearte_fmi import slave as _slave_module
+
+MAX_SPEED_RPM = 6000.0
+"""Highest speed setpoint (rpm)."""
 
 
 class ServoMotor(Fmi2Slave):
@@ -34,7 +39,7 @@ class ServoMotor(Fmi2Slave):
                        description="measured shaft speed (connect GearPair.omega_in)")
         self.add_input("omega_ref", 600.0 * self._sm.RPM_TO_RAD_S, unit="rad/s", display_unit="rpm",
                        description="speed setpoint, used when use_omega_ref is true")
-        self.add_parameter("speed_rpm", 600.0, unit="rpm", min=0.0, max=6000.0,
+        self.add_parameter("speed_rpm", 600.0, unit="rpm", min=0.0, max=MAX_SPEED_RPM,
                            description="speed setpoint in rpm, used when use_omega_ref is false")
         self.add_parameter("use_omega_ref", False,
                            description="true: setpoint from input omega_ref; false: from speed_rpm")
@@ -57,12 +62,17 @@ class ServoMotor(Fmi2Slave):
         for k in (1, 2, 6):
             self.add_parameter(f"ripple_e{k}_Nm", getattr(d, f"ripple_e{k}_Nm"), unit="N.m", min=0.0,
                                description=f"current-loop torque harmonic at electrical order {k} (0: none)")
-        self.add_parameter("ripple_phase_rad", d.ripple_phase_rad, unit="rad",
-                           description="phase of the torque ripple at motor angle 0")
+        self.add_parameter("ripple_phase_rad", d.ripple_phase_rad, unit="rad", min=-math.tau, max=math.tau,
+                           description="phase of the torque ripple at motor angle 0 (a phase is one modulo "
+                                       "2 pi: [-2 pi, 2 pi] holds every one)")
         self.add_parameter("wander_rms_rad_s", d.wander_rms_rad_s, unit="rad/s", min=0.0,
-                           description="rms of the seeded random speed wander added to the setpoint (0: none)")
+                           max=MAX_SPEED_RPM * self._sm.RPM_TO_RAD_S,
+                           description="rms of the seeded random speed wander added to the setpoint (0: none; "
+                                       "at most the setpoint's whole range, 6000 rpm)")
         self.add_parameter("wander_bandwidth_Hz", d.wander_bandwidth_Hz, unit="Hz", min=1e-6,
-                           description="highest frequency of the speed wander")
+                           max=self._sm.MAX_BANDWIDTH_HZ,
+                           description="highest frequency of the speed wander (at most the Nyquist "
+                                       "frequency of the rig's 1e-4 s step)")
         self.add_parameter("wander_seed", d.wander_seed, min=0, max=2**31 - 1,
                            description="seed of the speed wander (the same seed: the same wander on any host)")
         self.add_output("tau", unit="N.m", description="motor torque on the shaft, ripple included "
