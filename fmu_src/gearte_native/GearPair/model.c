@@ -327,3 +327,27 @@ void model_set_state(Instance *inst, const double *s) {
     }
     m->set_up = 1;
 }
+
+int model_check_outputs(const double *v, const double *s, char *why, size_t n) {
+    /* the simulator's own bounds (gs_check_state): pinion speed within GS_OMEGA_LIMIT and angle within
+     * GS_THETA_LIMIT, the gear's at most z_p / z_g <= 200 (the teeth's declared ranges) times them; every
+     * other output (displacements, accelerations, forces, stiffness, SI) within 1e12, the bound of the
+     * simulator's unbounded state slots */
+    static const int speeds[] = {VR_omega_in, VR_omega_out, VR_omega_p, VR_omega_g};
+    static const int angles[] = {VR_theta_in, VR_theta_out, VR_theta_p, VR_theta_g, VR_TE_angle};
+    static const int others[] = {VR_TE, VR_DTE, VR_x_p, VR_y_p, VR_x_g, VR_y_g, VR_ax_p, VR_ay_p, VR_ax_g, VR_ay_g,
+                                 VR_k_mesh, VR_F_mesh, VR_F_bx_p, VR_F_by_p, VR_F_bx_g, VR_F_by_g, VR_a_housing};
+    const double ratio = 200.0;
+    size_t k;
+    (void)s;
+    for (k = 0; k < sizeof speeds / sizeof speeds[0]; k++)
+        if (fmu_output_problem(v, speeds[k], GS_OMEGA_LIMIT * ratio, "the simulator's speed bound times 200", why, n))
+            return 1;
+    for (k = 0; k < sizeof angles / sizeof angles[0]; k++)
+        if (fmu_output_problem(v, angles[k], (GS_THETA_LIMIT + 2.0 * 6.283185307179586) * ratio,
+                               "the simulator's angle bound times 200", why, n))
+            return 1;
+    for (k = 0; k < sizeof others / sizeof others[0]; k++)
+        if (fmu_output_problem(v, others[k], 1e12, "the simulator's bound of its unbounded slots", why, n)) return 1;
+    return 0;
+}

@@ -140,3 +140,14 @@ void model_set_state(Instance *inst, const double *s) {
     m->fl = s[2];
     gw_set_state(&m->wander, s + 3);
 }
+
+int model_check_outputs(const double *v, const double *s, char *why, size_t n) {
+    /* tau = (lag torque <= TORQUE_MAX_NM + residual) (1 + ripples) (1 + fluctuation) tanh(.): 1e-9 for
+     * rounding; the fluctuation's bound as model_check_state's */
+    double fl_max = v[VR_fluctuation_rms_frac] * sqrt(2.0 * GW_N_TONES);
+    double bound = (TORQUE_MAX_NM + v[VR_residual_torque_Nm]) * (1.0 + v[VR_ripple_1x_frac] + v[VR_ripple_2x_frac]) *
+                   (1.0 + fl_max) * (1.0 + 1e-9);
+    (void)s;
+    return fmu_output_problem(v, VR_tau, bound, "the brake's largest torque with its ripple and fluctuation", why,
+                              n);
+}

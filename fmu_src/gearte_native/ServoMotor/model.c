@@ -213,3 +213,12 @@ void model_set_state(Instance *inst, const double *s) {
     m->angle_rad = s[2];
     gw_set_state(&m->wander, s + 3);
 }
+
+int model_check_outputs(const double *v, const double *s, char *why, size_t n) {
+    /* tau = the lag torque (|.| <= tau_max_Nm, model_check_state) + the ripple, a sum of sines of the
+     * four amplitudes (1e-9 for rounding) */
+    double bound = v[VR_tau_max_Nm] * (1.0 + 1e-9) + v[VR_cogging_Nm] + v[VR_ripple_e1_Nm] + v[VR_ripple_e2_Nm] +
+                   v[VR_ripple_e6_Nm];
+    (void)s;
+    return fmu_output_problem(v, VR_tau, bound, "tau_max_Nm plus the ripple amplitudes", why, n);
+}

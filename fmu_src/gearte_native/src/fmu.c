@@ -930,10 +930,36 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
         const gv_variable *var = &MODEL_VARIABLES[vr];
         const char *what = var->causality == GV_PARAMETER ? "parameter"
                            : var->causality == GV_INPUT  ? "input" : "output";
-        if (value_problem(var, s->v[vr], what, why, n)) return 1;
+        char got[40], a[40], b[40];
+        if (var->type == GV_STRING) {   /* (its value is the text slot's; this slot holds the start, 0) */
+            if (s->v[vr] != var->start) {
+                fmu_repr_double(s->v[vr], got, sizeof got);
+                snprintf(why, n, "the state's numeric slot of String %s %s must be 0, got %s", what, var->name, got);
+                return 1;
+            }
+        } else if (value_problem(var, s->v[vr], what, why, n)) {
+            return 1;
+        }
+        if (var->causality != GV_PARAMETER && ((var->has_min && !(s->v[vr] >= var->min)) ||
+                                               (var->has_max && !(s->v[vr] <= var->max)))) {
+            /* (the parameters' ranges: the rules below, in phase stepping) */
+            fmu_repr_double(s->v[vr], got, sizeof got);
+            snprintf(a, sizeof a, "%.17g", var->has_min ? var->min : -DBL_MAX);
+            snprintf(b, sizeof b, "%.17g", var->has_max ? var->max : DBL_MAX);
+            snprintf(why, n, "the state's %s %s must be in its declared range [%s, %s], got %s", what, var->name,
+                     a, b, got);
+            return 1;
+        }
         if (s->bad[vr] > 1 || (s->bad[vr] && var->causality != GV_INPUT)) {
             snprintf(why, n, "the state's refused-input flag of %s must be %s", var->name,
                      var->causality == GV_INPUT ? "0 or 1" : "0 (not an input)");
+            return 1;
+        }
+        /* the refused value of an input: non-finite (setReal refuses only those) if refused, else 0 */
+        if (s->bad[vr] ? finite(s->bad_value[vr]) : s->bad_value[vr] != 0.0) {
+            fmu_repr_double(s->bad_value[vr], got, sizeof got);
+            snprintf(why, n, "the state's refused value of %s must be %s, got %s", var->name,
+                     s->bad[vr] ? "non-finite (the input was refused as such)" : "0 (no value refused)", got);
             return 1;
         }
     }
@@ -955,8 +981,18 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
     if (s->phase == PHASE_STEPPING && parameter_problems(s->v, why, n)) return 1;
     params_valid = !parameter_problems(s->v, why, n);
     why[0] = '\0';
-    return model_check_state(inst, s->v, (const char (*)[GV_STRING_SIZE])s->str, s->phase, params_valid, s->s,
-                             why, n);
+    if (model_check_state(inst, s->v, (const char (*)[GV_STRING_SIZE])s->str, s->phase, params_valid, s->s, why, n))
+        return 1;
+    return s->phase == PHASE_STEPPING && model_check_outputs(s->v, s->s, why, n);
+}
+
+int fmu_output_problem(const double *v, int vr, double bound, const char *why_bound, char *why, size_t n) {
+    char got[40];
+    if (fabs(v[vr]) <= bound) return 0;
+    fmu_repr_double(v[vr], got, sizeof got);
+    snprintf(why, n, "the state's output %s must be within +-%.17g %s (%s), got %s", MODEL_VARIABLES[vr].name, bound,
+             MODEL_VARIABLES[vr].unit, why_bound, got);
+    return 1;
 }
 
 static void take_snapshot(const Instance *inst, Snapshot *s) {

@@ -119,6 +119,9 @@ void fmu_range_text(const gv_variable *var, char *out, size_t n);
 
 /* For model_check_state: 0 if state slot s[k] is in [lo, hi], else 1 with "the state's <slot name>
  * must be in [lo, hi] <unit>, got <value>" written to why. */
+/* 0 if |v[vr]| <= bound, else 1 with why: "the state's output <name> must be within +-<bound> <unit>
+ * (<why_bound>), got <value>" */
+int fmu_output_problem(const double *v, int vr, double bound, const char *why_bound, char *why, size_t n);
 int fmu_slot_problem(const double *s, int k, double lo, double hi, const char *unit, char *why, size_t n);
 /* For model_check_state: 0 if slots s[k..k+GW_N_STATE-1] are a wander's time base (wander.h), else 1
  * with the bad slot and its rule written to why. */
@@ -159,6 +162,10 @@ void model_get_state(const Instance *inst, double *s);
  * slots must hold what an unbuilt model may: finite, within the bounds that need no parameter). */
 int model_check_state(Instance *inst, const double *v, const char (*str)[GV_STRING_SIZE], int phase,
                       int params_valid, const double *s, char *why, size_t n);
+/* 0 if the outputs v of a stepping state (its parameters v valid, its internal state s accepted by
+ * model_check_state) are within the bounds the model's physics gives them, else 1 with why written
+ * (naming the output and its bound). */
+int model_check_outputs(const double *v, const double *s, char *why, size_t n);
 /* Restore the internal state (after model_setup for the same parameters). */
 void model_set_state(Instance *inst, const double *s);
 
