@@ -89,3 +89,75 @@ def test_parameters_beyond_their_declared_max_are_refused(fmus, fmu, name, value
     extra = [("wander_rms_rad_s", 1.0)] if name == "wander_bandwidth_Hz" else []
     res = init_with(fmus[fmu], extra + [(name, float(var.max))])
     assert res["exit"] == 0, errors(res)
+
+
+_TIMES = """
+nan, inf = float("nan"), float("inf")
+s = {}
+def step(key, t, h=1e-4):
+    n = len(log)
+    s[key] = [fn["fmi2DoStep"](c, t, h, 1), [m for st, cat, m in log[n:] if st >= 3]]
+step("first", 0.0)
+step("skip", 5.0)                      # the review's case: 5 s right after t = 1e-4 s
+step("repeat", 0.0)                    # the step already done
+step("nan", nan)
+step("inf", inf)
+step("next", 1e-4)                     # the right one still steps
+t = 2e-4
+for k in range(997):                   # t as a master sums it: 1e-4 + 1e-4 + ...
+    step("sum", t); t += 1e-4
+step("k_h", 999 * 1e-4)                # as t0 + k h: the same point to rounding
+step("edge_in", 1000 * 1e-4 * (1 + 0.5e-9))    # within the tolerance: relative 1e-9 + 1e-12 s
+step("edge_out", 1001 * 1e-4 * (1 + 3e-9))     # beyond it
+out["s"] = s
+"""
+
+
+@pytest.mark.parametrize("name", ["GearPair", "ServoMotor", "PowderBrake"])
+def test_do_step_from_another_time_than_the_fmus_is_refused(fmus, name):
+    """doStep(5.0, 1e-4) right after t = 1e-4 s, a repeated step and NaN or inf times returned fmi2OK:
+    each is refused with fmi2Error and GearRig's wording ("fmi2DoStep from t = 5 s, the ServoMotor is at
+    t = 0.0001 s"), the state kept (the next right step steps). The tolerance is relative 1e-9 of t plus
+    1e-12 s: 998 steps summed as a master sums them, and t0 + k h, stay inside it (their rounding is
+    k eps |t| at most, 2e-13 relative here); 0.5e-9 relative is accepted, 3e-9 refused."""
+    res = run(fmus[name], _TIMES)["s"]
+    assert res["first"][0] == 0 and res["next"][0] == 0 and res["sum"][0] == 0 and res["k_h"][0] == 0
+    assert res["edge_in"][0] == 0
+    for key, t in (("skip", "5"), ("repeat", "0"), ("nan", "nan"), ("inf", "inf")):
+        status, msgs = res[key]
+        assert status == 3, (key, res[key])
+        assert f"fmi2DoStep from t = {t} s, the {name} is at t = 0.0001 s" in msgs, (key, msgs)
+    assert res["edge_out"][0] == 3
+    assert any(m.startswith("fmi2DoStep from t = 0.1001000003 s, the") for m in res["edge_out"][1])
+
+
+@pytest.mark.parametrize("name", ["GearPair", "ServoMotor", "PowderBrake"])
+@pytest.mark.parametrize("start", [math.nan, math.inf, -math.inf, 1e12, -2e9])
+def test_a_start_time_that_is_not_finite_or_beyond_1e9_s_is_refused(fmus, name, start):
+    """setupExperiment(startTime=NaN) returned fmi2OK. Non-finite start times are refused, and those
+    beyond +-1e9 s, where a 1e-4 s step is no longer a sum of doubles exact to 0.1 % (eps(1e9 s) =
+    1.2e-7 s); 1e9 s itself is accepted."""
+    script = f"out['setup'] = fn['fmi2SetupExperiment'](c, 0, 0.0, float('{start}'), 0, 0.0)"
+    res = run(fmus[name], script, "instantiated")
+    assert res["setup"] == 3
+    rule = "finite" if not math.isfinite(start) else "within +-1e+09 s"
+    assert f"startTime must be {rule}, got {start!r}" in errors(res), errors(res)
+    res = run(fmus[name], "out['setup'] = fn['fmi2SetupExperiment'](c, 0, 0.0, 1e9, 0, 0.0)", "instantiated")
+    assert res["setup"] == 0
+
+
+@pytest.mark.parametrize("name", ["GearPair", "ServoMotor", "PowderBrake"])
+def test_an_fmu_state_carries_the_communication_time(fmus, name):
+    """A state taken at t = 2e-4 s and restored after more steps continues from t = 2e-4 s (the
+    communication point is part of the state in both builds)."""
+    script = """
+from ctypes import byref, c_void_p
+fn["fmi2DoStep"](c, 0.0, 1e-4, 1); fn["fmi2DoStep"](c, 1e-4, 1e-4, 1)
+st = c_void_p(); fn["fmi2GetFMUstate"](c, byref(st))
+fn["fmi2DoStep"](c, 2e-4, 1e-4, 1)
+out["restore"] = fn["fmi2SetFMUstate"](c, st)
+out["from_later"] = fn["fmi2DoStep"](c, 3e-4, 1e-4, 1)
+out["from_state"] = fn["fmi2DoStep"](c, 2e-4, 1e-4, 1)
+"""
+    res = run(fmus[name], script)
+    assert (res["restore"], res["from_later"], res["from_state"]) == (0, 3, 0), res

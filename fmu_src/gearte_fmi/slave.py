@@ -130,6 +130,17 @@ __all__ = ["Fmi2Slave", "guarded", "Fmi2Status", "INSTANTIATED", "INITIALIZATION
 
 #: lifecycle phases (:attr:`Fmi2Slave.phase`); TERMINATED also after a failed exitInitializationMode
 INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = "instantiated", "initialization", "stepping", "terminated"
+TIME_REL_TOL = 1e-9
+"""doStep's currentCommunicationPoint must be the communication point reached (the start time plus the
+sum of the steps, in double precision) within TIME_REL_TOL |t| + TIME_ABS_TOL_S: a master's own t_k (its
+sum of the same steps, or t0 + k h) differs from that sum by rounding only, at most k eps |t| after k
+steps (1e-9 relative: 4.5e6 steps in the worst case, typically sqrt(k) eps |t|); a skipped or repeated
+step is a whole step away (the native build: fmu.c, TIME_REL_TOL)."""
+TIME_ABS_TOL_S = 1e-12
+"""The absolute part of that tolerance (s): a start time of 0 s."""
+TIME_BOUND_S = 1e9
+"""The largest |start time| and communication time (s): beyond, a 1e-4 s step is no longer a sum of
+doubles exact to 0.1 % (eps(1e9 s) = 1.2e-7 s); the wander's time base has the same bound."""
 
 #: fmi2Status values returned to the gearte export library (plain ints: it reads them as such)
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -255,6 +266,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         type(self)._class_protocol = self._protocol
         super().__init__(**kwargs)
         self._y: list[float] = []
+        self._time = 0.0   # the communication point reached: the start time plus the sum of the steps (s)
         self._rget: list[Optional[Callable[[], float]]] = []
         self._rset: list[Optional[Callable[[float], None]]] = []
         self._params: dict[str, _Param] = {}
@@ -538,6 +550,11 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
         if self._phase != INSTANTIATED:
             return self._sequence_error("setupExperiment", "after fmi2Instantiate or fmi2Reset only")
+        if not abs(start_time) <= TIME_BOUND_S:
+            rule = "finite" if start_time - start_time != 0.0 else "within +-1e+09 s"
+            self.report(f"startTime must be {rule}, got {start_time!r}", Fmi2Status.error)
+            return self._status(False)
+        self._time = float(start_time)
         return self._status(True)
 
     @guarded(lambda self, *a: self._status(False))
@@ -625,6 +642,10 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
                         f"(0, {self.max_communication_step_s:g}] s, got {step_size!r} (state kept)",
                         Fmi2Status.error)
             return self._step_failed()
+        if not abs(current_time - self._time) <= TIME_REL_TOL * abs(self._time) + TIME_ABS_TOL_S:
+            self.report(f"fmi2DoStep from t = {current_time:.10g} s, the {self.modelName} is at t = "
+                        f"{self._time:.10g} s", Fmi2Status.error)
+            return self._step_failed()
         try:
             self.step(current_time, step_size)
         except FloatingPointError as e:
@@ -636,6 +657,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             if s - s != 0.0:
                 bad = [n for n, v in zip(self._output_names, self._y) if not math.isfinite(v)]
                 return self._fail_step(current_time, f"the model diverged (non-finite outputs {bad})")
+        self._time += step_size
         return OK if self._protocol else True
 
     @guarded(lambda self, *a: self._status(False))
@@ -760,6 +782,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             "fmu": self.fmu_fingerprint(),
             "values": {n: self.__dict__[n] for n in names},
             "y": list(self._y),
+            "time": self._time,
             "phase": self._phase,
             "bad_inputs": dict(self._bad_inputs),
             "init_error": self._init_error,
@@ -768,7 +791,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         })
 
     #: the keys of a state dict (:meth:`_get_fmu_state`)
-    _STATE_KEYS = frozenset(("format", "version", "fmu", "values", "y", "phase", "bad_inputs", "init_error",
+    _STATE_KEYS = frozenset(("format", "version", "fmu", "values", "y", "time", "phase", "bad_inputs", "init_error",
                              "step_error", "model"))
     _MAX_TEXT = 100_000   # longest String value or error text a restored state may hold
 
@@ -795,6 +818,8 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             why = self._value_problem(name, v)
             if why:
                 return why
+        if not (_is_number(state["time"]) and abs(state["time"]) <= TIME_BOUND_S):
+            return f"the state's communication time must be within +-1e+09 s, got {state['time']!r:.200}"
         phase = state["phase"]
         if phase not in (INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED):
             return f"unknown phase {phase!r} in the state"
@@ -865,6 +890,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
                 self._setup_values = params
             d.update(values)
             self._y[:] = [float(x) for x in state["y"]]
+            self._time = float(state["time"])
             self._phase = state["phase"]
             self._bad_inputs.clear()
             self._bad_inputs.update(state["bad_inputs"])

@@ -101,6 +101,17 @@ static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"}
 static const char *const CAUSALITY_NAMES[] = {"parameter", "input", "output", "local"};
 static const char *const PHASE_NAMES[] = {"instantiated", "initialization", "stepping", "terminated"};
 
+/* doStep's currentCommunicationPoint must be the communication point reached (inst->t_s: the start time
+ * plus the sum of the steps, in double precision) within TIME_REL_TOL |t| + TIME_ABS_TOL_S: a master's
+ * own t_k (its sum of the same steps, or t0 + k h) differs from that sum by rounding only, at most
+ * k eps |t| after k steps (1e-9 relative: 4.5e6 steps in the worst case, typically sqrt(k) eps |t|); a
+ * skipped or repeated step is a whole step away (the pythonfmu build: gearte_fmi.slave.TIME_REL_TOL) */
+#define TIME_REL_TOL 1e-9
+#define TIME_ABS_TOL_S 1e-12
+/* the largest |start time| and communication time (s): beyond, a 1e-4 s step is no longer a sum of
+ * doubles exact to 0.1 % (eps(1e9 s) = 1.2e-7 s); the wander's time base has the same bound */
+#define TIME_BOUND_S 1e9
+
 /* ------------------------------------------------------------------ messages */
 
 /* the message as a printf format with no conversion left, as the pythonfmu slaves pass it: each '%' of
@@ -269,6 +280,7 @@ static void set_start_values(Instance *inst) {
     inst->step_failed = 0;
     memset(inst->failure, 0, sizeof inst->failure);
     inst->n_refused = 0;
+    inst->t_s = 0.0;
 }
 
 /* inst->failure = the formatted reason (cut to FAILURE_SIZE, marked "..."; a control character, which an
@@ -468,9 +480,15 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    (void)startTime;
     if (inst->phase != PHASE_INSTANTIATED)
         return sequence_error(inst, "setupExperiment", "after fmi2Instantiate or fmi2Reset only");
+    if (!(fabs(startTime) <= TIME_BOUND_S)) {
+        char got[40];
+        fmu_repr_double(startTime, got, sizeof got);
+        fmu_log_error(inst, "startTime must be %s, got %s", finite(startTime) ? "within +-1e+09 s" : "finite", got);
+        return fmi2Error;
+    }
+    inst->t_s = startTime;
     return fmi2OK;
 }
 
@@ -708,6 +726,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 
 /* ------------------------------------------------------------------ stepping */
 
+
 static void block_reason(const Instance *inst, char *out, size_t n) {
     size_t vr;
     char text[300];
@@ -756,6 +775,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       "(state kept)", currentCommunicationPoint, MAX_COMMUNICATION_STEP_S, got);
         return fmi2Error;
     }
+    if (!(fabs(currentCommunicationPoint - inst->t_s) <= TIME_REL_TOL * fabs(inst->t_s) + TIME_ABS_TOL_S)) {
+        fmu_log_error(inst, "fmi2DoStep from t = %.10g s, the %s is at t = %.10g s",
+                      isnan(currentCommunicationPoint) ? fabs(currentCommunicationPoint) : currentCommunicationPoint,
+                      MODEL_NAME, inst->t_s);
+        return fmi2Error;
+    }
     why[0] = '\0';
     if (model_step(inst, currentCommunicationPoint, communicationStepSize, why, sizeof why) != 0) {
         inst->step_failed = 1;
@@ -774,6 +799,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                           currentCommunicationPoint, MODEL_VARIABLES[vr].name);
             return fmi2Error;
         }
+    inst->t_s += communicationStepSize;
     return fmi2OK;
 }
 
@@ -874,6 +900,7 @@ int fmu_time_base_problem(const double *s, int k, char *why, size_t n) {
 typedef struct {
     unsigned magic;
     int phase, init_failed, step_failed;
+    double t_s;
     double v[N_VARIABLES];
     unsigned char bad[N_VARIABLES];
     double bad_value[N_VARIABLES];
@@ -887,7 +914,7 @@ typedef struct {
 #define SERIAL_HEADER "GEARTE-NATIVE-FMUSTATE/1 " MODEL_NAME " " MODEL_GUID "\n"
 #define SERIAL_HEADER_SIZE (sizeof SERIAL_HEADER - 1)
 #define SERIAL_SIZE (SERIAL_HEADER_SIZE + 4 * 4 + 8 * N_VARIABLES + N_VARIABLES + 8 * N_VARIABLES + \
-                     (size_t)GV_STRING_SIZE * N_STRING_VARIABLES + 8 * N_MODEL_STATE + FAILURE_SIZE)
+                     (size_t)GV_STRING_SIZE * N_STRING_VARIABLES + 8 * N_MODEL_STATE + 8 + FAILURE_SIZE)
 
 /* why snapshot s cannot be restored into this FMU ("" if it can): every slot checked */
 static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t n) {
@@ -913,6 +940,12 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
     if (s->step_failed && s->phase != PHASE_STEPPING && s->phase != PHASE_TERMINATED) {
         snprintf(why, n, "a state with a failed step must be in phase 'stepping' or 'terminated', not '%s'",
                  PHASE_NAMES[s->phase]);
+        return 1;
+    }
+    if (!(fabs(s->t_s) <= TIME_BOUND_S)) {
+        char got[40];
+        fmu_repr_double(s->t_s, got, sizeof got);
+        snprintf(why, n, "the state's communication time must be within +-%g s, got %s", TIME_BOUND_S, got);
         return 1;
     }
     {   /* the reason of the failure: a text (no control characters) if it failed, else empty */
@@ -1000,6 +1033,7 @@ static void take_snapshot(const Instance *inst, Snapshot *s) {
     s->phase = (int)inst->phase;
     s->init_failed = inst->init_failed;
     s->step_failed = inst->step_failed;
+    s->t_s = inst->t_s;
     memcpy(s->v, inst->v, sizeof s->v);
     memcpy(s->bad, inst->bad, sizeof s->bad);
     memcpy(s->bad_value, inst->bad_value, sizeof s->bad_value);
@@ -1061,6 +1095,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     inst->phase = (Phase)s->phase;
     inst->init_failed = s->init_failed;
     inst->step_failed = s->step_failed;
+    inst->t_s = s->t_s;
     memcpy(inst->failure, s->failure, sizeof inst->failure);
     inst->n_refused = 0;
     if (inst->phase == PHASE_STEPPING) {
@@ -1168,6 +1203,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     }
 #endif
     for (i = 0; i < N_MODEL_STATE; i++) p = put_double(p, s->s[i]);
+    p = put_double(p, s->t_s);
     memcpy(p, s->failure, FAILURE_SIZE);
     return fmi2OK;
 }
@@ -1210,6 +1246,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     }
 #endif
     for (i = 0; i < N_MODEL_STATE; i++) p = get_double(p, &tmp.s[i]);
+    p = get_double(p, &tmp.t_s);
     memcpy(tmp.failure, p, FAILURE_SIZE);
     if (snapshot_problem(inst, &tmp, why, sizeof why)) {
         fmu_log_error(inst, "deSerializeFMUstate refused: %s", why);

@@ -84,6 +84,7 @@ typedef struct {
     char failure[FAILURE_SIZE]; /* why (init_failed: the refusal; step_failed: "at t=... s: " the first
                                    failed step's reason; else ""): the later doSteps' refusals repeat it */
     unsigned n_refused;        /* refused doSteps logged so far */
+    double t_s;                /* the communication point reached: start time + the sum of the steps (s) */
     double v[N_VARIABLES];     /* every variable's value, by value reference */
     unsigned char bad[N_VARIABLES]; /* inputs whose last set value was refused (non-finite) */
     double bad_value[N_VARIABLES];
