@@ -161,3 +161,83 @@ out["from_state"] = fn["fmi2DoStep"](c, 2e-4, 1e-4, 1)
 """
     res = run(fmus[name], script)
     assert (res["restore"], res["from_later"], res["from_state"]) == (0, 3, 0), res
+
+
+_SAME_BAD_CALLS = """
+REAL_P, INT_P, STR_P, OUT = SETTINGS
+from ctypes import byref, c_uint, c_double, c_int, c_char_p, c_void_p
+import pathlib
+calls = {}
+def call(key, name, *args):
+    n = len(log)
+    st = fn[name](c, *args)
+    calls[key] = [st, log[n:]]
+U = lambda k: (c_uint * 1)(k)
+call("fixed Real", "fmi2SetReal", U(vr[REAL_P]), 1, (c_double * 1)(0.1))
+call("fixed Integer", "fmi2SetInteger", U(vr[INT_P]), 1, (c_int * 1)(3))
+if STR_P: call("fixed String", "fmi2SetString", U(vr[STR_P]), 1, (c_char_p * 1)(b"broken"))
+call("getReal unknown", "fmi2GetReal", U(99999), 1, (c_double * 1)())
+call("setReal output", "fmi2SetReal", U(vr[OUT]), 1, (c_double * 1)(1.0))
+call("setReal on Integer", "fmi2SetReal", U(vr[INT_P]), 1, (c_double * 1)(1.0))
+call("getInteger on Real", "fmi2GetInteger", U(vr[REAL_P]), 1, (c_int * 1)())
+for t, k, buf in (("", 0, c_int()), ("Real", 2, c_double()), ("Real", 0, c_double()), ("Integer", 0, c_int()),
+                  ("Boolean", 3, c_int()), ("Boolean", 1, c_int()), ("String", 1, c_char_p())):
+    call(f"get{t}Status {k}", f"fmi2Get{t}Status", k, byref(buf))
+    calls[f"get{t}Status {k}"].append(getattr(buf, "value", None))
+s = c_void_p()
+call("deserialize garbage", "fmi2DeSerializeFMUstate", b"garbage bytes here", 18, byref(s))
+call("doStep h=0", "fmi2DoStep", 0.0, 0.0, 1)
+call("doStep t=5", "fmi2DoStep", 5.0, 1e-4, 1)
+call("doStep ok", "fmi2DoStep", 0.0, 1e-4, 1)
+t_reached = c_double()
+call("getRealStatus after step", "fmi2GetRealStatus", 2, byref(t_reached))
+calls["getRealStatus after step"].append(t_reached.value)
+n = len(log)
+comp = fn["fmi2Instantiate"](b"g", 1, b"{00000000-0000-0000-0000-000000000000}",
+                             pathlib.Path(f.unzipDirectory, "resources").as_uri().encode(), byref(f.callbacks), 0, 1)
+calls["wrong GUID"] = [bool(comp), log[n:]]
+out["calls"] = calls
+"""
+
+_NAMES = {"GearPair": ("mu", "accuracy_grade", "fault", "TE"), "ServoMotor": ("speed_rpm", "pole_pairs", None, "tau"),
+          "PowderBrake": ("torque_Nm", "fluctuation_seed", None, "tau")}
+
+
+def _masked(calls, fmu):
+    """The logged (status, category, text) of each call, each build's GUID and its state format's
+    particulars (the header and size a serialized state must have) cut from the texts."""
+    import re
+
+    out = {}
+    for key, (status, msgs, *value) in calls.items():
+        texts = []
+        for s, cat, m in msgs:
+            m = re.sub(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}", "<guid>", m)
+            if m.startswith("deSerializeFMUstate refused: not a serialized state of this "):
+                m = m.split(" (", 1)[0]
+            texts.append((s, cat, m))
+        out[key] = (status, texts, value)
+    return out
+
+
+@pytest.mark.parametrize("name", ["GearPair", "ServoMotor", "PowderBrake"])
+def test_the_same_bad_calls_log_the_same_messages_in_both_builds(fmu_paths, native_fmu_paths, name):
+    """Fixed parameters set after initialisation (Real, Integer, String), unknown and mistyped value
+    references, writes to an output, every fmi2Get*Status kind, a garbage serialized state, a step of
+    size 0, a step from the wrong time, a wrong GUID: both builds return the same status and log the
+    same texts under the same categories (logStatusError for every refusal; fmi2Discard under
+    logStatusDiscard for a status kind that is not available, as FMI 2.0 answers it), the GUIDs and the
+    serialized state's format (JSON or binary) aside. They differed: "got 3.0" / "got 3", "got broken" /
+    "got 'broken'", fmi2GetStatus logged as an error with fmi2Discard, "a Integer parameter", and the
+    pythonfmu build logged some refusals under logAll."""
+    script = "SETTINGS = " + repr(_NAMES[name]) + "\n" + _SAME_BAD_CALLS
+    py = _masked(run(fmu_paths[name], script)["calls"], name)
+    nat = _masked(run(native_fmu_paths[name], script)["calls"], name)
+    assert set(py) == set(nat)
+    differ = {k: (py[k], nat[k]) for k in py if py[k] != nat[k]}
+    assert not differ, differ
+    assert py["getRealStatus after step"][0] == 0 and py["getRealStatus 0"][0] == 2
+    for key, (status, texts, _v) in py.items():
+        if key == "wrong GUID" or status in (0, 1):
+            continue
+        assert texts and all(cat == {2: "logStatusDiscard", 3: "logStatusError"}[s] for s, cat, _m in texts), key

@@ -226,7 +226,7 @@ def test_garbage_and_pickles_are_refused_without_running_them(cases):
 def test_wrong_guid_is_refused_at_instantiation(cases):
     c = cases["wrong_guid"]
     assert not c["instantiated"]
-    assert ("fmuGUID must be this binary's" if cases["build"] == "native" else "GUID mismatch") in c["log"]
+    assert "fmi2Instantiate: fmuGUID must be this FMU's " in c["log"]   # (both builds' text)
 
 
 def test_model_exchange_is_refused_at_instantiation(cases):

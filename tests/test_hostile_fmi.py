@@ -253,5 +253,5 @@ def test_every_array_argument_null_is_refused_and_logged(fmus, name):
     res = json.loads(r.stdout.split("RESULT ", 1)[1])
     for call, (status, msgs) in res["calls"].items():
         assert status in (2, 3), (call, status, msgs)
-        assert msgs and msgs[0][0] >= 2, (call, status, msgs)
+        assert msgs and msgs[0][0] == status, (call, status, msgs)   # logged under the status returned
     assert res["step"] == 0, r.stdout[-2000:]

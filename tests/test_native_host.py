@@ -112,7 +112,7 @@ def test_a_bad_command_line_exits_2_and_a_refused_parameter_exits_1(extracted, t
     assert "parameter speed_rpm must be in [0, 6000] rpm, got 7000.0" in proc.stderr
     proc = subprocess.run([str(linux_host), str(folder), "ServoMotor", "not-the-guid", "0.1", "1e-4",
                            str(tmp_path / "x.csv")], capture_output=True, text=True)
-    assert proc.returncode == 1 and "fmuGUID must be this binary's" in proc.stderr
+    assert proc.returncode == 1 and "fmuGUID must be this FMU's" in proc.stderr
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

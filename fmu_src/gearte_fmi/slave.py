@@ -112,6 +112,11 @@ _KIND_TEXT = {Real: "a finite number", Integer: "an integer in [-2147483648, 214
               Boolean: "true or false", String: "a text"}
 
 
+def _a(word: str) -> str:
+    """``word`` with its indefinite article: "a Real", "an Integer"."""
+    return ("an " if word[:1] in "AEIOU" else "a ") + word
+
+
 def _is_number(v) -> bool:
     """A JSON number (int or float; not a bool)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -669,7 +674,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
     # ------------------------------------------------------------------ values
     def _bad_reference(self, fmi_name: str, vr, what: str) -> str:
         var = self.vars.get(vr)
-        is_ = (f"{var.name!r} is a {type(var).__name__} {var.causality.name}" if var is not None
+        is_ = (f"{var.name!r} is {_a(type(var).__name__)} {var.causality.name}" if var is not None
                else f"no variable of {self.modelName} has it (valid: 0..{len(self.vars) - 1})")
         return f"{fmi_name}: value reference {vr} is not {what} ({is_})"
 
@@ -719,7 +724,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         for vr in vrs:
             var = self.vars.get(vr)
             if not isinstance(var, cls):
-                out.append(self._unknown(self._bad_reference(fmi_name, vr, f"a {cls.__name__} variable"),
+                out.append(self._unknown(self._bad_reference(fmi_name, vr, f"{_a(cls.__name__)} variable"),
                                          bad_value))
             else:
                 out.append(var.getter())
@@ -923,7 +928,8 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         try:
             return _state.from_bytes(data)
         except ValueError as e:
-            msg = f"deSerializeFMUstate refused: {e}"
+            msg = f"deSerializeFMUstate refused: {e}".replace("not a serialized gearte FMU state",
+                                                                f"not a serialized state of this {cls.__name__}", 1)
             if cls._class_protocol:
                 raise FmiError(msg) from None
             return {"format": "invalid", "error": msg}

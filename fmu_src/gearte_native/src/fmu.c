@@ -116,7 +116,8 @@ static const char *const PHASE_NAMES[] = {"instantiated", "initialization", "ste
 
 /* the message as a printf format with no conversion left, as the pythonfmu slaves pass it: each '%' of
  * the text doubled (the logger's printf then shows it once; a host that prints the raw text shows %%) */
-static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name, const char *msg) {
+static void log_status(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name,
+                       fmi2Status status, const char *msg) {
     char out[2 * MESSAGE_SIZE + 1];
     size_t i = 0;
     for (; *msg && i + 2 < sizeof out; msg++) {
@@ -124,7 +125,11 @@ static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, cons
         if (*msg == '%') out[i++] = '%';
     }
     out[i] = '\0';
-    logger(env, name ? name : "", fmi2Error, "logStatusError", out);
+    logger(env, name ? name : "", status, status == fmi2Discard ? "logStatusDiscard" : "logStatusError", out);
+}
+
+static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name, const char *msg) {
+    log_status(logger, env, name, fmi2Error, msg);
 }
 
 void fmu_log_error(Instance *inst, const char *fmt, ...) {
@@ -354,12 +359,13 @@ static fmi2Status sequence_error(Instance *inst, const char *call, const char *a
     return fmi2Error;
 }
 
-/* "value reference 7 is not a Real variable ('pole_pairs' is a Integer parameter)" */
+/* "value reference 7 is not a Real variable ('pole_pairs' is an Integer parameter)" */
 static void bad_reference(Instance *inst, const char *fname, fmi2ValueReference vr, const char *what,
                           const char *tail) {
     if (vr < N_VARIABLES)
-        fmu_log_error(inst, "%s: value reference %u is not %s ('%s' is a %s %s)%s", fname, vr, what,
-                      MODEL_VARIABLES[vr].name, TYPE_NAMES[MODEL_VARIABLES[vr].type],
+        fmu_log_error(inst, "%s: value reference %u is not %s ('%s' is %s %s %s)%s", fname, vr, what,
+                      MODEL_VARIABLES[vr].name, MODEL_VARIABLES[vr].type == GV_INTEGER ? "an" : "a",
+                      TYPE_NAMES[MODEL_VARIABLES[vr].type],
                       CAUSALITY_NAMES[MODEL_VARIABLES[vr].causality], tail);
     else
         fmu_log_error(inst, "%s: value reference %u is not %s (no variable of %s has it (valid: 0..%d))%s",
@@ -392,7 +398,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
-        snprintf(msg, sizeof msg, "fmi2Instantiate: fmuGUID must be this binary's %s (the GUID of its "
+        snprintf(msg, sizeof msg, "fmi2Instantiate: fmuGUID must be this FMU's %s (the GUID of its "
                  "modelDescription.xml), got %.80s", MODEL_GUID, fmuGUID ? fmuGUID : "NULL");
         log_to(functions->logger, functions->componentEnvironment, instanceName, msg);
         return NULL;
@@ -621,6 +627,33 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return status;
 }
 
+/* Python's repr of a str for a message (the pythonfmu build's {value!r}): quoted with ' (with " where
+ * the text holds ' and no "), backslash, the quote, \t \n \r and the other ASCII control characters
+ * escaped, other bytes as they are (UTF-8 shows as itself); NULL as None; a text longer than the buffer
+ * is cut, marked "..." */
+static void repr_text(const char *t, char *out, size_t n) {
+    char q;
+    size_t k = 0;
+    if (!t) {
+        snprintf(out, n, "None");
+        return;
+    }
+    q = strchr(t, '\'') && !strchr(t, '"') ? '"' : '\'';
+    out[k++] = q;
+    for (; *t && k + 8 < n; t++) {
+        unsigned char ch = (unsigned char)*t;
+        if (ch == '\\' || ch == (unsigned char)q) { out[k++] = '\\'; out[k++] = (char)ch; }
+        else if (ch == '\n') { out[k++] = '\\'; out[k++] = 'n'; }
+        else if (ch == '\r') { out[k++] = '\\'; out[k++] = 'r'; }
+        else if (ch == '\t') { out[k++] = '\\'; out[k++] = 't'; }
+        else if (ch < 0x20 || ch == 0x7f) k += (size_t)snprintf(out + k, n - k, "\\x%02x", ch);
+        else out[k++] = (char)ch;
+    }
+    if (*t) { memcpy(out + k, "...", 3); k += 3; }
+    out[k++] = q;
+    out[k] = '\0';
+}
+
 /* set one value (already converted to double); 0 if refused (logged) */
 static int set_value(Instance *inst, const char *fname, gv_type type, fmi2ValueReference vr, double x) {
     const gv_variable *var;
@@ -637,7 +670,10 @@ static int set_value(Instance *inst, const char *fname, gv_type type, fmi2ValueR
     if (var->causality == GV_PARAMETER) {
         if (inst->phase != PHASE_INSTANTIATED && inst->phase != PHASE_INITIALIZATION &&
             var->variability != GV_TUNABLE) {
-            fmu_repr_double(x, got, sizeof got);
+            /* the value as the pythonfmu build shows it: Python's repr of the int, bool or float */
+            if (type == GV_INTEGER) snprintf(got, sizeof got, "%.0f", x);
+            else if (type == GV_BOOLEAN) snprintf(got, sizeof got, "%s", x != 0.0 ? "True" : "False");
+            else fmu_repr_double(x, got, sizeof got);
             fmu_log_error(inst, "parameter %s is fixed: it can only be set before exitInitializationMode "
                           "(got %s, ignored)", var->name, got);
             return 0;
@@ -704,8 +740,10 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
             ok = 0;
         } else if (inst->phase != PHASE_INSTANTIATED && inst->phase != PHASE_INITIALIZATION &&
                    var->variability != GV_TUNABLE) {
+            char text[400];
+            repr_text(value[i], text, sizeof text);
             fmu_log_error(inst, "parameter %s is fixed: it can only be set before exitInitializationMode "
-                          "(got %.80s, ignored)", var->name, value[i] ? value[i] : "NULL");
+                          "(got %s, ignored)", var->name, text);
             ok = 0;
         } else if (!value[i]) {
             fmu_log_error(inst, "setString: the value of %s must be a text, got NULL (ignored)", var->name);
@@ -809,40 +847,59 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2Error;
 }
 
-static fmi2Status no_status(Instance *inst, const char *fname) {
-    fmu_log_error(inst, "%s: no asynchronous step is pending (canRunAsynchronuously=false)", fname);
+/* FMI 2.0 (4.2.3): a status kind that is not available is answered with fmi2Discard; doStep never runs
+ * asynchronously (canRunAsynchronuously=false), so fmi2DoStepStatus and fmi2PendingStatus never are;
+ * fmi2LastSuccessfulTime (the communication point reached) and fmi2Terminated (false: the FMU never asks
+ * to stop) are. The same answers and texts as the pythonfmu build's export library. */
+static const char *status_kind_name(fmi2StatusKind k) {
+    switch (k) {
+    case fmi2DoStepStatus: return "fmi2DoStepStatus";
+    case fmi2PendingStatus: return "fmi2PendingStatus";
+    case fmi2LastSuccessfulTime: return "fmi2LastSuccessfulTime";
+    case fmi2Terminated: return "fmi2Terminated";
+    }
+    return "(unknown)";
+}
+
+/* fmi2Error (value NULL) or fmi2Discard (kind not available), logged; fmi2OK if the caller may answer */
+static fmi2Status status_inquiry(Instance *inst, const char *fname, fmi2StatusKind k, const void *value,
+                                 int available) {
+    if (!value) {
+        fmu_log_error(inst, "%s: argument value must not be NULL", fname);
+        return fmi2Error;
+    }
+    if (available) return fmi2OK;
+    snprintf(inst->msg, sizeof inst->msg, "%s: status kind %s (%d) is not available (doStep runs synchronously: "
+             "canRunAsynchronuously=false)", fname, status_kind_name(k), (int)k);
+    log_status(inst->logger, inst->env, inst->name, fmi2Discard, inst->msg);
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     INSTANCE(c, "fmi2GetStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetStatus");
+    return status_inquiry(inst, "fmi2GetStatus", s, value, 0);
 }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    fmi2Status q;
     INSTANCE(c, "fmi2GetRealStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetRealStatus");
+    q = status_inquiry(inst, "fmi2GetRealStatus", s, value, s == fmi2LastSuccessfulTime);
+    if (q == fmi2OK) *value = inst->t_s;
+    return q;
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     INSTANCE(c, "fmi2GetIntegerStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetIntegerStatus");
+    return status_inquiry(inst, "fmi2GetIntegerStatus", s, value, 0);
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    fmi2Status q;
     INSTANCE(c, "fmi2GetBooleanStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetBooleanStatus");
+    q = status_inquiry(inst, "fmi2GetBooleanStatus", s, value, s == fmi2Terminated);
+    if (q == fmi2OK) *value = fmi2False;
+    return q;
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     INSTANCE(c, "fmi2GetStringStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetStringStatus");
+    return status_inquiry(inst, "fmi2GetStringStatus", s, value, 0);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
