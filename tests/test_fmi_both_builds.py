@@ -241,3 +241,27 @@ def test_the_same_bad_calls_log_the_same_messages_in_both_builds(fmu_paths, nati
         if key == "wrong GUID" or status in (0, 1):
             continue
         assert texts and all(cat == {2: "logStatusDiscard", 3: "logStatusError"}[s] for s, cat, _m in texts), key
+
+
+def test_gear_rig_answers_status_inquiries_as_its_components(fmu_paths, native_fmu_paths):
+    """GearRig.fmu: fmi2Discard under logStatusDiscard, in the components' words, for a status kind
+    that is not available (it returned fmi2Error, 'not supported'); fmi2LastSuccessfulTime after a
+    step is the rig's time, fmi2Terminated false."""
+    script = """
+from ctypes import byref, c_int, c_double
+log.clear()
+st, i = fn["fmi2GetStatus"](c, 0, byref(c_int())), c_int()
+out["status"] = [st, log[:]]
+fn["fmi2DoStep"](c, 0.0, 1e-4, 1)
+t = c_double()
+out["last"] = [fn["fmi2GetRealStatus"](c, 2, byref(t)), t.value]
+out["terminated"] = [fn["fmi2GetBooleanStatus"](c, 3, byref(i)), i.value]
+"""
+    for paths in (fmu_paths, native_fmu_paths):
+        rig = Path(paths["GearPair"]).with_name("GearRig.fmu")
+        res = run(rig, script)
+        assert res["status"][0] == 2
+        assert res["status"][1][0][:2] == [2, "logStatusDiscard"]
+        assert res["status"][1][0][2] == ("fmi2GetStatus: status kind fmi2DoStepStatus (0) is not available (doStep "
+                                          "runs synchronously: canRunAsynchronuously=false)")
+        assert res["last"] == [0, pytest.approx(1e-4, rel=1e-12)] and res["terminated"] == [0, 0]

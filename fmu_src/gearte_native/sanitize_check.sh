@@ -61,6 +61,7 @@ gcc $SAN -shared -fPIC -fvisibility=hidden -DGEARTE_SOURCE_SHA256="\"$SHA\"" -o 
     "$ROOT/tests/test_native_mesh_model.py" "$ROOT/tests/test_native_tables.py" "$ROOT/tests/test_native_housing.py" \
     "$ROOT/tests/test_rig_loop.py" "$ROOT/tests/test_rig_fmu.py" "$ROOT/tests/test_native_pair_model.py" \
     "$ROOT/tests/test_native_gearpair.py" "$ROOT/tests/test_fmu_fmi_cases.py" "$ROOT/tests/test_hostile_fmi.py" \
+    "$ROOT/tests/test_fmi_both_builds.py" "$ROOT/tests/test_native_state_fuzz.py" \
     -k "not win64"
 cd "$ROOT"
 rc=0

@@ -1320,27 +1320,39 @@ FMI2_EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2V
     return unsupported(c, "fmi2GetRealOutputDerivatives");
 }
 FMI2_EXPORT fmi2Status fmi2CancelStep(fmi2Component c) { return unsupported(c, "fmi2CancelStep"); }
+/* FMI 2.0 (4.2.3): a status kind that is not available is answered with fmi2Discard (doStep never runs
+ * asynchronously); fmi2LastSuccessfulTime and fmi2Terminated (false) are: the component FMUs' answers and
+ * texts (fmu_src/gearte_native/src/fmu.c) */
+static fmi2Status status_inquiry(fmi2Component c, const char *fname, fmi2StatusKind k, const void *v, int available) {
+    static const char *const kinds[] = {"fmi2DoStepStatus", "fmi2PendingStatus", "fmi2LastSuccessfulTime",
+                                        "fmi2Terminated"};
+    Rig *r = (Rig *)c;
+    if (!r) return fmi2Error;
+    if (!v) {
+        rig_log(r, fmi2Error, "logStatusError", "%s: argument value must not be NULL", fname);
+        return fmi2Error;
+    }
+    if (available) return fmi2OK;
+    rig_log(r, fmi2Discard, "logStatusDiscard", "%s: status kind %s (%d) is not available (doStep runs "
+            "synchronously: canRunAsynchronuously=false)", fname, (unsigned)k < 4 ? kinds[k] : "(unknown)", (int)k);
+    return fmi2Discard;
+}
 FMI2_EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
-    (void)k; (void)v;
-    return unsupported(c, "fmi2GetStatus");
+    return status_inquiry(c, "fmi2GetStatus", k, v, 0);
 }
 FMI2_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
-    Rig *r = (Rig *)c;
-    if (r && k == fmi2LastSuccessfulTime && v) {
-        *v = r->t0 + (double)r->k * r->h;
-        return fmi2OK;
-    }
-    return unsupported(c, "fmi2GetRealStatus other than fmi2LastSuccessfulTime");
+    fmi2Status q = status_inquiry(c, "fmi2GetRealStatus", k, v, k == fmi2LastSuccessfulTime);
+    if (q == fmi2OK) *v = ((Rig *)c)->t0 + (double)((Rig *)c)->k * ((Rig *)c)->h;
+    return q;
 }
 FMI2_EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
-    (void)k; (void)v;
-    return unsupported(c, "fmi2GetIntegerStatus");
+    return status_inquiry(c, "fmi2GetIntegerStatus", k, v, 0);
 }
 FMI2_EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
-    (void)k; (void)v;
-    return unsupported(c, "fmi2GetBooleanStatus");
+    fmi2Status q = status_inquiry(c, "fmi2GetBooleanStatus", k, v, k == fmi2Terminated);
+    if (q == fmi2OK) *v = fmi2False;
+    return q;
 }
 FMI2_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
-    (void)k; (void)v;
-    return unsupported(c, "fmi2GetStringStatus");
+    return status_inquiry(c, "fmi2GetStringStatus", k, v, 0);
 }
