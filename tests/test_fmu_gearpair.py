@@ -250,9 +250,10 @@ def test_manufacturing_contact_and_preset_parameters_reach_the_model(md, unzipdi
     assert np.abs(a[:, i_in] - a[:, i_p]).min() > 1e-3
     # bit-equal: rigid shafts make the shaft-end outputs copies of the body states
     assert np.array_equal(c[:, i_in], c[:, i_p])
-    state = worn.s.getFMUstate()
+    state, t_state = worn.s.getFMUstate(), worn.t
     ahead = worn.run(100, tau_load=TAU_IN * 3.0)
     worn.s.setFMUstate(state)
+    worn.t = t_state   # (the state carries the communication time: the steps go on from it)
     assert np.array_equal(worn.run(100, tau_load=TAU_IN * 3.0), ahead)
     worn.s.freeFMUstate(state)
     for g in (perfect, worn, rigid):
