@@ -101,11 +101,23 @@ static const char *const TYPE_NAMES[] = {"Real", "Integer", "Boolean", "String"}
 static const char *const CAUSALITY_NAMES[] = {"parameter", "input", "output", "local"};
 static const char *const PHASE_NAMES[] = {"instantiated", "initialization", "stepping", "terminated"};
 
+/* doStep's currentCommunicationPoint must be the communication point reached (inst->t_s: the start time
+ * plus the sum of the steps, in double precision) within TIME_REL_TOL |t| + TIME_ABS_TOL_S: a master's
+ * own t_k (its sum of the same steps, or t0 + k h) differs from that sum by rounding only, at most
+ * k eps |t| after k steps (1e-9 relative: 4.5e6 steps in the worst case, typically sqrt(k) eps |t|); a
+ * skipped or repeated step is a whole step away (the pythonfmu build: gearte_fmi.slave.TIME_REL_TOL) */
+#define TIME_REL_TOL 1e-9
+#define TIME_ABS_TOL_S 1e-12
+/* the largest |start time| and communication time (s): beyond, a 1e-4 s step is no longer a sum of
+ * doubles exact to 0.1 % (eps(1e9 s) = 1.2e-7 s); the wander's time base has the same bound */
+#define TIME_BOUND_S 1e9
+
 /* ------------------------------------------------------------------ messages */
 
 /* the message as a printf format with no conversion left, as the pythonfmu slaves pass it: each '%' of
  * the text doubled (the logger's printf then shows it once; a host that prints the raw text shows %%) */
-static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name, const char *msg) {
+static void log_status(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name,
+                       fmi2Status status, const char *msg) {
     char out[2 * MESSAGE_SIZE + 1];
     size_t i = 0;
     for (; *msg && i + 2 < sizeof out; msg++) {
@@ -113,7 +125,11 @@ static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, cons
         if (*msg == '%') out[i++] = '%';
     }
     out[i] = '\0';
-    logger(env, name ? name : "", fmi2Error, "logStatusError", out);
+    logger(env, name ? name : "", status, status == fmi2Discard ? "logStatusDiscard" : "logStatusError", out);
+}
+
+static void log_to(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name, const char *msg) {
+    log_status(logger, env, name, fmi2Error, msg);
 }
 
 void fmu_log_error(Instance *inst, const char *fmt, ...) {
@@ -269,6 +285,7 @@ static void set_start_values(Instance *inst) {
     inst->step_failed = 0;
     memset(inst->failure, 0, sizeof inst->failure);
     inst->n_refused = 0;
+    inst->t_s = 0.0;
 }
 
 /* inst->failure = the formatted reason (cut to FAILURE_SIZE, marked "..."; a control character, which an
@@ -342,12 +359,13 @@ static fmi2Status sequence_error(Instance *inst, const char *call, const char *a
     return fmi2Error;
 }
 
-/* "value reference 7 is not a Real variable ('pole_pairs' is a Integer parameter)" */
+/* "value reference 7 is not a Real variable ('pole_pairs' is an Integer parameter)" */
 static void bad_reference(Instance *inst, const char *fname, fmi2ValueReference vr, const char *what,
                           const char *tail) {
     if (vr < N_VARIABLES)
-        fmu_log_error(inst, "%s: value reference %u is not %s ('%s' is a %s %s)%s", fname, vr, what,
-                      MODEL_VARIABLES[vr].name, TYPE_NAMES[MODEL_VARIABLES[vr].type],
+        fmu_log_error(inst, "%s: value reference %u is not %s ('%s' is %s %s %s)%s", fname, vr, what,
+                      MODEL_VARIABLES[vr].name, MODEL_VARIABLES[vr].type == GV_INTEGER ? "an" : "a",
+                      TYPE_NAMES[MODEL_VARIABLES[vr].type],
                       CAUSALITY_NAMES[MODEL_VARIABLES[vr].causality], tail);
     else
         fmu_log_error(inst, "%s: value reference %u is not %s (no variable of %s has it (valid: 0..%d))%s",
@@ -380,7 +398,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, MODEL_GUID) != 0) {
-        snprintf(msg, sizeof msg, "fmi2Instantiate: fmuGUID must be this binary's %s (the GUID of its "
+        snprintf(msg, sizeof msg, "fmi2Instantiate: fmuGUID must be this FMU's %s (the GUID of its "
                  "modelDescription.xml), got %.80s", MODEL_GUID, fmuGUID ? fmuGUID : "NULL");
         log_to(functions->logger, functions->componentEnvironment, instanceName, msg);
         return NULL;
@@ -468,9 +486,15 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    (void)startTime;
     if (inst->phase != PHASE_INSTANTIATED)
         return sequence_error(inst, "setupExperiment", "after fmi2Instantiate or fmi2Reset only");
+    if (!(fabs(startTime) <= TIME_BOUND_S)) {
+        char got[40];
+        fmu_repr_double(startTime, got, sizeof got);
+        fmu_log_error(inst, "startTime must be %s, got %s", finite(startTime) ? "within +-1e+09 s" : "finite", got);
+        return fmi2Error;
+    }
+    inst->t_s = startTime;
     return fmi2OK;
 }
 
@@ -603,6 +627,33 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return status;
 }
 
+/* Python's repr of a str for a message (the pythonfmu build's {value!r}): quoted with ' (with " where
+ * the text holds ' and no "), backslash, the quote, \t \n \r and the other ASCII control characters
+ * escaped, other bytes as they are (UTF-8 shows as itself); NULL as None; a text longer than the buffer
+ * is cut, marked "..." */
+static void repr_text(const char *t, char *out, size_t n) {
+    char q;
+    size_t k = 0;
+    if (!t) {
+        snprintf(out, n, "None");
+        return;
+    }
+    q = strchr(t, '\'') && !strchr(t, '"') ? '"' : '\'';
+    out[k++] = q;
+    for (; *t && k + 8 < n; t++) {
+        unsigned char ch = (unsigned char)*t;
+        if (ch == '\\' || ch == (unsigned char)q) { out[k++] = '\\'; out[k++] = (char)ch; }
+        else if (ch == '\n') { out[k++] = '\\'; out[k++] = 'n'; }
+        else if (ch == '\r') { out[k++] = '\\'; out[k++] = 'r'; }
+        else if (ch == '\t') { out[k++] = '\\'; out[k++] = 't'; }
+        else if (ch < 0x20 || ch == 0x7f) k += (size_t)snprintf(out + k, n - k, "\\x%02x", ch);
+        else out[k++] = (char)ch;
+    }
+    if (*t) { memcpy(out + k, "...", 3); k += 3; }
+    out[k++] = q;
+    out[k] = '\0';
+}
+
 /* set one value (already converted to double); 0 if refused (logged) */
 static int set_value(Instance *inst, const char *fname, gv_type type, fmi2ValueReference vr, double x) {
     const gv_variable *var;
@@ -619,7 +670,10 @@ static int set_value(Instance *inst, const char *fname, gv_type type, fmi2ValueR
     if (var->causality == GV_PARAMETER) {
         if (inst->phase != PHASE_INSTANTIATED && inst->phase != PHASE_INITIALIZATION &&
             var->variability != GV_TUNABLE) {
-            fmu_repr_double(x, got, sizeof got);
+            /* the value as the pythonfmu build shows it: Python's repr of the int, bool or float */
+            if (type == GV_INTEGER) snprintf(got, sizeof got, "%.0f", x);
+            else if (type == GV_BOOLEAN) snprintf(got, sizeof got, "%s", x != 0.0 ? "True" : "False");
+            else fmu_repr_double(x, got, sizeof got);
             fmu_log_error(inst, "parameter %s is fixed: it can only be set before exitInitializationMode "
                           "(got %s, ignored)", var->name, got);
             return 0;
@@ -686,8 +740,10 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
             ok = 0;
         } else if (inst->phase != PHASE_INSTANTIATED && inst->phase != PHASE_INITIALIZATION &&
                    var->variability != GV_TUNABLE) {
+            char text[400];
+            repr_text(value[i], text, sizeof text);
             fmu_log_error(inst, "parameter %s is fixed: it can only be set before exitInitializationMode "
-                          "(got %.80s, ignored)", var->name, value[i] ? value[i] : "NULL");
+                          "(got %s, ignored)", var->name, text);
             ok = 0;
         } else if (!value[i]) {
             fmu_log_error(inst, "setString: the value of %s must be a text, got NULL (ignored)", var->name);
@@ -707,6 +763,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 /* ------------------------------------------------------------------ stepping */
+
 
 static void block_reason(const Instance *inst, char *out, size_t n) {
     size_t vr;
@@ -756,6 +813,12 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       "(state kept)", currentCommunicationPoint, MAX_COMMUNICATION_STEP_S, got);
         return fmi2Error;
     }
+    if (!(fabs(currentCommunicationPoint - inst->t_s) <= TIME_REL_TOL * fabs(inst->t_s) + TIME_ABS_TOL_S)) {
+        fmu_log_error(inst, "fmi2DoStep from t = %.10g s, the %s is at t = %.10g s",
+                      isnan(currentCommunicationPoint) ? fabs(currentCommunicationPoint) : currentCommunicationPoint,
+                      MODEL_NAME, inst->t_s);
+        return fmi2Error;
+    }
     why[0] = '\0';
     if (model_step(inst, currentCommunicationPoint, communicationStepSize, why, sizeof why) != 0) {
         inst->step_failed = 1;
@@ -774,6 +837,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                           currentCommunicationPoint, MODEL_VARIABLES[vr].name);
             return fmi2Error;
         }
+    inst->t_s += communicationStepSize;
     return fmi2OK;
 }
 
@@ -783,40 +847,59 @@ fmi2Status fmi2CancelStep(fmi2Component c) {
     return fmi2Error;
 }
 
-static fmi2Status no_status(Instance *inst, const char *fname) {
-    fmu_log_error(inst, "%s: no asynchronous step is pending (canRunAsynchronuously=false)", fname);
+/* FMI 2.0 (4.2.3): a status kind that is not available is answered with fmi2Discard; doStep never runs
+ * asynchronously (canRunAsynchronuously=false), so fmi2DoStepStatus and fmi2PendingStatus never are;
+ * fmi2LastSuccessfulTime (the communication point reached) and fmi2Terminated (false: the FMU never asks
+ * to stop) are. The same answers and texts as the pythonfmu build's export library. */
+static const char *status_kind_name(fmi2StatusKind k) {
+    switch (k) {
+    case fmi2DoStepStatus: return "fmi2DoStepStatus";
+    case fmi2PendingStatus: return "fmi2PendingStatus";
+    case fmi2LastSuccessfulTime: return "fmi2LastSuccessfulTime";
+    case fmi2Terminated: return "fmi2Terminated";
+    }
+    return "(unknown)";
+}
+
+/* fmi2Error (value NULL) or fmi2Discard (kind not available), logged; fmi2OK if the caller may answer */
+static fmi2Status status_inquiry(Instance *inst, const char *fname, fmi2StatusKind k, const void *value,
+                                 int available) {
+    if (!value) {
+        fmu_log_error(inst, "%s: argument value must not be NULL", fname);
+        return fmi2Error;
+    }
+    if (available) return fmi2OK;
+    snprintf(inst->msg, sizeof inst->msg, "%s: status kind %s (%d) is not available (doStep runs synchronously: "
+             "canRunAsynchronuously=false)", fname, status_kind_name(k), (int)k);
+    log_status(inst->logger, inst->env, inst->name, fmi2Discard, inst->msg);
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {
     INSTANCE(c, "fmi2GetStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetStatus");
+    return status_inquiry(inst, "fmi2GetStatus", s, value, 0);
 }
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
+    fmi2Status q;
     INSTANCE(c, "fmi2GetRealStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetRealStatus");
+    q = status_inquiry(inst, "fmi2GetRealStatus", s, value, s == fmi2LastSuccessfulTime);
+    if (q == fmi2OK) *value = inst->t_s;
+    return q;
 }
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
     INSTANCE(c, "fmi2GetIntegerStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetIntegerStatus");
+    return status_inquiry(inst, "fmi2GetIntegerStatus", s, value, 0);
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
+    fmi2Status q;
     INSTANCE(c, "fmi2GetBooleanStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetBooleanStatus");
+    q = status_inquiry(inst, "fmi2GetBooleanStatus", s, value, s == fmi2Terminated);
+    if (q == fmi2OK) *value = fmi2False;
+    return q;
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     INSTANCE(c, "fmi2GetStringStatus");
-    (void)s;
-    (void)value;
-    return no_status(inst, "fmi2GetStringStatus");
+    return status_inquiry(inst, "fmi2GetStringStatus", s, value, 0);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
@@ -874,6 +957,7 @@ int fmu_time_base_problem(const double *s, int k, char *why, size_t n) {
 typedef struct {
     unsigned magic;
     int phase, init_failed, step_failed;
+    double t_s;
     double v[N_VARIABLES];
     unsigned char bad[N_VARIABLES];
     double bad_value[N_VARIABLES];
@@ -887,7 +971,7 @@ typedef struct {
 #define SERIAL_HEADER "GEARTE-NATIVE-FMUSTATE/1 " MODEL_NAME " " MODEL_GUID "\n"
 #define SERIAL_HEADER_SIZE (sizeof SERIAL_HEADER - 1)
 #define SERIAL_SIZE (SERIAL_HEADER_SIZE + 4 * 4 + 8 * N_VARIABLES + N_VARIABLES + 8 * N_VARIABLES + \
-                     (size_t)GV_STRING_SIZE * N_STRING_VARIABLES + 8 * N_MODEL_STATE + FAILURE_SIZE)
+                     (size_t)GV_STRING_SIZE * N_STRING_VARIABLES + 8 * N_MODEL_STATE + 8 + FAILURE_SIZE)
 
 /* why snapshot s cannot be restored into this FMU ("" if it can): every slot checked */
 static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t n) {
@@ -915,6 +999,12 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
                  PHASE_NAMES[s->phase]);
         return 1;
     }
+    if (!(fabs(s->t_s) <= TIME_BOUND_S)) {
+        char got[40];
+        fmu_repr_double(s->t_s, got, sizeof got);
+        snprintf(why, n, "the state's communication time must be within +-%g s, got %s", TIME_BOUND_S, got);
+        return 1;
+    }
     {   /* the reason of the failure: a text (no control characters) if it failed, else empty */
         const char *end = (const char *)memchr(s->failure, '\0', FAILURE_SIZE), *q;
         int failed = s->init_failed || s->step_failed, printable = end != NULL;
@@ -930,10 +1020,36 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
         const gv_variable *var = &MODEL_VARIABLES[vr];
         const char *what = var->causality == GV_PARAMETER ? "parameter"
                            : var->causality == GV_INPUT  ? "input" : "output";
-        if (value_problem(var, s->v[vr], what, why, n)) return 1;
+        char got[40], a[40], b[40];
+        if (var->type == GV_STRING) {   /* (its value is the text slot's; this slot holds the start, 0) */
+            if (s->v[vr] != var->start) {
+                fmu_repr_double(s->v[vr], got, sizeof got);
+                snprintf(why, n, "the state's numeric slot of String %s %s must be 0, got %s", what, var->name, got);
+                return 1;
+            }
+        } else if (value_problem(var, s->v[vr], what, why, n)) {
+            return 1;
+        }
+        if (var->causality != GV_PARAMETER && ((var->has_min && !(s->v[vr] >= var->min)) ||
+                                               (var->has_max && !(s->v[vr] <= var->max)))) {
+            /* (the parameters' ranges: the rules below, in phase stepping) */
+            fmu_repr_double(s->v[vr], got, sizeof got);
+            snprintf(a, sizeof a, "%.17g", var->has_min ? var->min : -DBL_MAX);
+            snprintf(b, sizeof b, "%.17g", var->has_max ? var->max : DBL_MAX);
+            snprintf(why, n, "the state's %s %s must be in its declared range [%s, %s], got %s", what, var->name,
+                     a, b, got);
+            return 1;
+        }
         if (s->bad[vr] > 1 || (s->bad[vr] && var->causality != GV_INPUT)) {
             snprintf(why, n, "the state's refused-input flag of %s must be %s", var->name,
                      var->causality == GV_INPUT ? "0 or 1" : "0 (not an input)");
+            return 1;
+        }
+        /* the refused value of an input: non-finite (setReal refuses only those) if refused, else 0 */
+        if (s->bad[vr] ? finite(s->bad_value[vr]) : s->bad_value[vr] != 0.0) {
+            fmu_repr_double(s->bad_value[vr], got, sizeof got);
+            snprintf(why, n, "the state's refused value of %s must be %s, got %s", var->name,
+                     s->bad[vr] ? "non-finite (the input was refused as such)" : "0 (no value refused)", got);
             return 1;
         }
     }
@@ -955,8 +1071,18 @@ static int snapshot_problem(Instance *inst, const Snapshot *s, char *why, size_t
     if (s->phase == PHASE_STEPPING && parameter_problems(s->v, why, n)) return 1;
     params_valid = !parameter_problems(s->v, why, n);
     why[0] = '\0';
-    return model_check_state(inst, s->v, (const char (*)[GV_STRING_SIZE])s->str, s->phase, params_valid, s->s,
-                             why, n);
+    if (model_check_state(inst, s->v, (const char (*)[GV_STRING_SIZE])s->str, s->phase, params_valid, s->s, why, n))
+        return 1;
+    return s->phase == PHASE_STEPPING && model_check_outputs(s->v, s->s, why, n);
+}
+
+int fmu_output_problem(const double *v, int vr, double bound, const char *why_bound, char *why, size_t n) {
+    char got[40];
+    if (fabs(v[vr]) <= bound) return 0;
+    fmu_repr_double(v[vr], got, sizeof got);
+    snprintf(why, n, "the state's output %s must be within +-%.17g %s (%s), got %s", MODEL_VARIABLES[vr].name, bound,
+             MODEL_VARIABLES[vr].unit, why_bound, got);
+    return 1;
 }
 
 static void take_snapshot(const Instance *inst, Snapshot *s) {
@@ -964,6 +1090,7 @@ static void take_snapshot(const Instance *inst, Snapshot *s) {
     s->phase = (int)inst->phase;
     s->init_failed = inst->init_failed;
     s->step_failed = inst->step_failed;
+    s->t_s = inst->t_s;
     memcpy(s->v, inst->v, sizeof s->v);
     memcpy(s->bad, inst->bad, sizeof s->bad);
     memcpy(s->bad_value, inst->bad_value, sizeof s->bad_value);
@@ -1025,6 +1152,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     inst->phase = (Phase)s->phase;
     inst->init_failed = s->init_failed;
     inst->step_failed = s->step_failed;
+    inst->t_s = s->t_s;
     memcpy(inst->failure, s->failure, sizeof inst->failure);
     inst->n_refused = 0;
     if (inst->phase == PHASE_STEPPING) {
@@ -1132,6 +1260,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
     }
 #endif
     for (i = 0; i < N_MODEL_STATE; i++) p = put_double(p, s->s[i]);
+    p = put_double(p, s->t_s);
     memcpy(p, s->failure, FAILURE_SIZE);
     return fmi2OK;
 }
@@ -1174,6 +1303,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     }
 #endif
     for (i = 0; i < N_MODEL_STATE; i++) p = get_double(p, &tmp.s[i]);
+    p = get_double(p, &tmp.t_s);
     memcpy(tmp.failure, p, FAILURE_SIZE);
     if (snapshot_problem(inst, &tmp, why, sizeof why)) {
         fmu_log_error(inst, "deSerializeFMUstate refused: %s", why);
