@@ -10,7 +10,7 @@ pythonfmu one (``gear-cosim build-fmu --out``) as ``DIR/native/GearPair.fmu`` an
 
 1. Memory: in a fresh process per build, the preset ``rig`` at 10/3 N.m in, 10 N.m load, ``--steps``
    doSteps with h uniform in [1e-5, 2e-4] s (``random.seed(0)``; nearly every step a new remainder of
-   the nominal 1e-4 s, so new tables): the peak resident set (``ru_maxrss``) above the one after
+   the nominal 1e-4 s, so new tables): the peak resident set (VmHWM, restarted after initialisation) above the one after
    ``exitInitializationMode``, the CPU time, and a digest of every step's Real outputs. The pythonfmu
    build runs at its default bound, at ``GEARTE_TABLE_CACHE_MB=50`` and unbounded (``inf``): the
    digests must be equal (the bound changes memory and time, never a result).
@@ -60,14 +60,19 @@ def open_fmu(path, values):
 _MEMORY = _SETUP + r"""
 path, n = sys.argv[1], int(sys.argv[2])
 s, vr, outs = open_fmu(path, {"preset": "rig", "tau_in": 10 / 3, "tau_load": 10.0})
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def vm_kb(key):   # this process's own memory (/proc; ru_maxrss can carry the forking parent's peak)
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith(key + ":"))
+with open("/proc/self/clear_refs", "w") as f:
+    f.write("5")   # the peak (VmHWM) restarts from the resident set after initialisation
+rss0 = vm_kb("VmRSS")
 random.seed(0); t = 0.0; dig = hashlib.sha256(); c0 = time.process_time()
 for i in range(n):
     h = random.uniform(1e-5, 2e-4)
     s.doStep(t, h); t += h
     dig.update(struct.pack(f"{len(outs)}d", *s.getReal(outs)))
 cpu = time.process_time() - c0
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - rss0 / 1024, cpu, dig.hexdigest())
+print(vm_kb("VmHWM") / 1024 - rss0 / 1024, cpu, dig.hexdigest())
 """
 
 _FIXED = _SETUP + r"""

@@ -8,7 +8,9 @@ per instance, the Python table cache's GEARTE_TABLE_CACHE_MB per process) and ar
 Rebuilt tables are bit for bit the first ones (the same C table core on the same inputs), and the path
 a step takes never depends on which tables are built (the kernel asks for missing ones and retries the
 substep), so a bounded run's outputs are identical to an unbounded run's: compared with ==, not a
-tolerance. The resident-set checks run in a fresh process each: ru_maxrss there is that run's peak.
+tolerance. The resident-set checks run in a fresh process each: its VmHWM (/proc/self/status), restarted after
+initialisation through /proc/self/clear_refs, is that run's peak (ru_maxrss is not: Linux carries the
+forking parent's peak into it, so under a large pytest worker the run seemed never to grow).
 """
 
 from __future__ import annotations
@@ -90,7 +92,7 @@ def test_native_simulator_bounded_equals_unbounded(lib):
 
 
 _RUN = r"""
-import sys, random, resource, hashlib, struct, json
+import sys, random, hashlib, struct, json
 from fmpy import read_model_description, extract
 from fmpy.fmi2 import FMU2Slave
 path, n = sys.argv[1], int(sys.argv[2])
@@ -101,7 +103,12 @@ s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.mo
 s.instantiate(); s.setupExperiment(startTime=0); s.enterInitializationMode()
 s.setString([vr["preset"]], ["rig"]); s.setReal([vr["tau_in"], vr["tau_load"]], [10 / 3, 10.0])
 s.exitInitializationMode()
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+def vm_kb(key):   # this process's own memory (/proc; ru_maxrss can carry the forking parent's peak)
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith(key + ":"))
+with open("/proc/self/clear_refs", "w") as f:
+    f.write("5")   # the peak (VmHWM) restarts from the resident set after initialisation
+rss0 = vm_kb("VmRSS")
 rnd = random.Random(0); t = 0.0; dig = hashlib.sha256()
 for _ in range(n):
     h = rnd.uniform(1e-5, 2e-4)
@@ -109,7 +116,7 @@ for _ in range(n):
     t += h
     dig.update(struct.pack(f"{len(outs)}d", *s.getReal(outs)))
 s.terminate(); s.freeInstance()
-print(json.dumps({"peak_above_start_MB": (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0) / 1024,
+print(json.dumps({"peak_above_start_MB": (vm_kb("VmHWM") - rss0) / 1024,
                   "digest": dig.hexdigest()}))
 """
 
