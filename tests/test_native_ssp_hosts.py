@@ -27,7 +27,8 @@ import sys
 import numpy as np
 import pytest
 
-from test_ssp_hosts import N_SETTLE, N_WIN, SETTLE_S, WINDOW_S, H, _ecos_binary, _missing_libs, assert_agrees
+from test_ssp_hosts import (N_SETTLE, N_WIN, SETTLE_S, WINDOW_S, H, _ecos_binary, _missing_libs, assert_agrees,
+                             ecos_temp_dir)
 
 CSV_HALF_UNIT = 0.5e-6                   # ecos writes 6 decimals
 
@@ -96,6 +97,7 @@ def test_ecos_cli_runs_the_native_gear_rig_ssp_without_python(native_ssp, master
     if missing:
         pytest.skip(f"ecos needs {missing} (Debian: apt-get install libtbb12; `make system-deps` installs it)")
     env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
+    env["TMPDIR"] = str(ecos_temp_dir(tmp_path))
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     cmd = [str(exe), "simulate", "--path", str(native_ssp), "--stepSize", str(H),

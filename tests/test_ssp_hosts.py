@@ -209,6 +209,14 @@ def _with_probe(ssp_path: Path, tmp: Path) -> Path:
     return write_ssp(topo, files, tmp / "GearRigProbe.ssp")
 
 
+def ecos_temp_dir(tmp_path: Path) -> Path:
+    """A temporary folder of the test's own for ecos (its TMPDIR): ecos unpacks each FMU into
+    ``$TMPDIR/ecos_<model>_<uuid>`` and leaves it there, so the suite would fill the machine's /tmp."""
+    d = tmp_path / "ecos-tmp"
+    d.mkdir(exist_ok=True)
+    return d
+
+
 def test_ecos_cli_runs_gear_rig_ssp(default_ssp, master_te, tmp_path):
     exe = _ecos_binary(tmp_path)
     missing = _missing_libs(exe)
@@ -222,7 +230,8 @@ def test_ecos_cli_runs_gear_rig_ssp(default_ssp, master_te, tmp_path):
     env = dict(os.environ,
                LD_PRELOAD=str(libpython),                            # the FMU binary does not link it
                PYTHONHOME=sys.base_prefix,                           # the interpreter the venv was made from
-               PYTHONPATH=sysconfig.get_paths()["purelib"])          # the venv's site-packages (numpy, ...)
+               PYTHONPATH=sysconfig.get_paths()["purelib"],          # the venv's site-packages (numpy, ...)
+               TMPDIR=str(ecos_temp_dir(tmp_path)))
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     cmd = [str(exe), "simulate", "--path", str(ssp), "--stepSize", str(H),
