@@ -164,6 +164,8 @@ def build_rig_fmu(ssp_path: os.PathLike | str, out_path: os.PathLike | str | Non
     units.update({name: v.unit for name, _, v, _ in resolved})
     xml = _model_description(guid, resolved, speed, load, load_hi, topology,
                              needs_tool=any(mds[n].coSimulation.needsExecutionTool for n in names),
+                             states=all(mds[n].coSimulation.canGetAndSetFMUstate for n in names),
+                             serialize=all(mds[n].coSimulation.canSerializeFMUstate for n in names),
                              units=units, unit_definitions=_unit_definitions([fmus[n] for n in names],
                                                                 {u for u in units.values() if u}))
     entries = {"modelDescription.xml": xml.encode(), "resources/rig.txt": config.encode(), **binaries}
@@ -220,9 +222,12 @@ def _unit_definitions(fmus: list[Path], used: set[str]) -> dict[str, str]:
 
 
 def _model_description(guid, channels, speed, load, load_hi, topology, needs_tool: bool,
-                       units: Mapping[str, str | None], unit_definitions: Mapping[str, str]) -> str:
+                       units: Mapping[str, str | None], unit_definitions: Mapping[str, str],
+                       states: bool = False, serialize: bool = False) -> str:
     """The modelDescription.xml text; `units` maps each variable's name to its unit (None: none), each
-    defined in `unit_definitions` (name -> ``<Unit>`` element)."""
+    defined in `unit_definitions` (name -> ``<Unit>`` element). ``states`` / ``serialize``: every
+    component declares canGetAndSetFMUstate / canSerializeFMUstate (GearRig's FMU state is theirs and
+    its own: host/rig_fmu.c)."""
     from cosim.fmus import project_version
 
     def unit(name: str) -> str:
@@ -237,7 +242,8 @@ def _model_description(guid, channels, speed, load, load_hi, topology, needs_too
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" needsExecutionTool="{str(needs_tool).lower()}" '
         'canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" '
         'maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" '
-        'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" '
+        f'canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="{str(states).lower()}" '
+        f'canSerializeFMUstate="{str(states and serialize).lower()}" '
         'providesDirectionalDerivative="false"/>',
         "  <UnitDefinitions>",
         *(f"    {unit_definitions[u]}" for u in sorted(unit_definitions)),

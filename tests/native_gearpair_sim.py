@@ -6,6 +6,7 @@ the C model builder (pair_model.c). Not a test file: tests/test_native_gearpair.
 from __future__ import annotations
 
 import ctypes
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -35,6 +36,9 @@ def build_library(out_dir: Path, extra=()) -> Path | None:
     if shutil.which("gcc") is None:
         return None
     out = Path(out_dir) / "libgearte_gpsim.so"
+    if os.environ.get("GEARTE_SANITIZED_NATIVE"):     # under sanitize_check.sh: instrumented as its builds
+        extra = ("-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                 "-fsanitize=float-cast-overflow", *extra)
     cmd = ["gcc", "-std=c99", "-O3", "-ffp-contract=off", "-Wall", "-Wextra", "-pedantic", "-Werror", "-shared",
            "-fPIC", "-include", str(NATIVE / "src" / "glibc_compat.h"), f"-I{NATIVE / 'GearPair'}",
            f"-I{NATIVE / 'src'}", *extra, "-o", str(out), *map(str, simulator_sources()), "-lm"]
@@ -74,6 +78,8 @@ def load(path) -> ctypes.CDLL:
     lib.gs_time.restype = _D
     lib.gs_time.argtypes = [_P]
     lib.gs_config.argtypes = [_P]
+    lib.gs_set_table_bound.argtypes = [_P, _D]
+    lib.gs_table_stats.argtypes = [_P, _P]
     return lib
 
 
@@ -164,6 +170,16 @@ class CSimulator:
     def set_state(self, s):
         s = np.ascontiguousarray(s, dtype=float)
         self._check(self.lib.gs_set_state(self.h, s.ctypes.data, s.size))
+
+    def set_table_bound(self, bytes_):
+        """The byte bound of the simulator's tables (simulator.h GS_TABLE_BOUND_BYTES unless set)."""
+        self._check(self.lib.gs_set_table_bound(self.h, bytes_))
+
+    def table_stats(self) -> dict:
+        """gs_table_stats: the tables' resident estimate, the bound, Tables alive, built, evicted, in use."""
+        v = np.zeros(6)
+        self.lib.gs_table_stats(self.h, v.ctypes.data)
+        return dict(zip(("bytes", "bound", "alive", "builds", "evictions", "in_use_bytes"), v.tolist()))
 
     @property
     def time_s(self):

@@ -225,7 +225,7 @@ def test_zero_parameters_follow_the_preset_and_overrides_apply(md, unzipdir):
     assert np.allclose(rig.col(rows, "omega_out"), OMEGA / 3.0, rtol=0.02)  # rig ratio 50/150
 
 
-def test_issue8_parameters_reach_the_model(md, unzipdir):
+def test_manufacturing_contact_and_preset_parameters_reach_the_model(md, unzipdir):
     """accuracy_grade / specimens give the errors' TE; the Integer contact output and the FMU state
     carry the contact state; backlash and shaft stiffness follow the -1 = preset convention."""
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -250,9 +250,10 @@ def test_issue8_parameters_reach_the_model(md, unzipdir):
     assert np.abs(a[:, i_in] - a[:, i_p]).min() > 1e-3
     # bit-equal: rigid shafts make the shaft-end outputs copies of the body states
     assert np.array_equal(c[:, i_in], c[:, i_p])
-    state = worn.s.getFMUstate()
+    state, t_state = worn.s.getFMUstate(), worn.t
     ahead = worn.run(100, tau_load=TAU_IN * 3.0)
     worn.s.setFMUstate(state)
+    worn.t = t_state   # (the state carries the communication time: the steps go on from it)
     assert np.array_equal(worn.run(100, tau_load=TAU_IN * 3.0), ahead)
     worn.s.freeFMUstate(state)
     for g in (perfect, worn, rigid):

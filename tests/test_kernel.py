@@ -8,7 +8,7 @@ states, segment, configuration, clock, excitation polynomials, lags) and every o
 
 - *synchronised*: before each step the kernel simulator is set to the Python simulator's state, so
   the difference is one step's. Where no contact event is located in the step it stays below 1e-12
-  of the component's scale; where one is, the event time is located to 1e-13 s (Illinois), and
+  of the component's scale; where one is, the event time is located to 1e-13 s (stepping._locate), and
   which point of that bracket the iteration ends on depends on the last ulp of the state: the
   Python path started a few ulps away moves by as much. So the bound is
   ``|kernel - python| <= 1e-12 scale + 10 |python(ulps off) - python|`` (maxima over the run and
@@ -85,7 +85,7 @@ CASES = {
     # everything on: couplings (shaft compliance), ISO backlash, grade-6 errors, friction
     "rig_all_on_600rpm_10Nm": (lambda: params("rig", mu=0.05, accuracy_grade=6, **GRADE), 62.83, 10.0, 29.9,
                                (1e-4,), True),
-    # the issue-9 rig with every part: grade-7 gears and the housing chain (a state of 37: the
+    # the rig with every part: grade-7 gears and the housing chain (a state of 37: the
     # careful path's Taylor remainders are series of the interpolated A, not node stacks)
     "rig_grade7_housing_all_on": (lambda: params("rig", mu=0.05, accuracy_grade=7, observer="housing", **GRADE),
                                   62.83, 10.0, 29.9, (1e-4,), True),

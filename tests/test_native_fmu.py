@@ -254,6 +254,121 @@ def test_crafted_states_are_refused_naming_the_slot_and_its_range(name, slot, va
         inst.close()
 
 
+@pytest.mark.parametrize("name", gearte_native.MODELS)
+def test_descriptions_are_self_contained(name, pythonfmu_fmus, native_fmus):
+    """An FMU's user has no docs folder: no description in either build's modelDescription.xml (the
+    model's, a variable's, an Enumeration item's) points to one (a docs/ path, a .md page) or to an
+    issue number."""
+    import re
+    import zipfile
+
+    for fmu in (pythonfmu_fmus[name], native_fmus[name]):
+        xml = zipfile.ZipFile(fmu).read("modelDescription.xml").decode()
+        texts = re.findall(r'description="([^"]*)"', xml)
+        assert len(texts) > 10, fmu
+        bad = [t for t in texts if re.search(r"docs/|\.md\b|\bissue\b", t, re.IGNORECASE)]
+        assert not bad, (fmu, bad)
+
+
+NAN, INF = float("nan"), float("inf")
+#: parameter values a host may set before exitInitializationMode (which refuses them): non-finite,
+#: beyond the declared range, at the range's ends
+BRAKE_SETS_BEFORE_INIT = [{}, {"torque_Nm": NAN}, {"torque_Nm": INF}, {"torque_Nm": -INF}, {"torque_Nm": 80.0},
+                          {"residual_torque_Nm": NAN}, {"residual_torque_Nm": -1.0}, {"omega_smooth_rad_s": NAN},
+                          {"omega_smooth_rad_s": INF}, {"omega_smooth_rad_s": 0.0}, {"ripple_1x_frac": NAN},
+                          {"ripple_2x_frac": INF}, {"ripple_1x_frac": 0.3, "ripple_phase_rad": NAN},
+                          {"ripple_2x_frac": 0.2, "ripple_phase_rad": -INF}, {"fluctuation_rms_frac": NAN},
+                          {"fluctuation_bandwidth_Hz": INF}, {"time_constant_s": NAN},
+                          {"use_torque_ref": True, "torque_ref": 60.0}, {"use_torque_ref": True, "torque_ref": -2.0},
+                          {"torque_Nm": NAN, "residual_torque_Nm": NAN, "ripple_1x_frac": NAN,
+                           "ripple_phase_rad": INF, "omega_smooth_rad_s": NAN}]
+
+
+def test_the_brake_torque_before_initialisation_is_defined(pythonfmu_fmus, native_fmus):
+    """tau read before exitInitializationMode (instantiated, then in initialisation mode, at 10 rad/s)
+    is the brake's output for its parameters pulled into their declared ranges, a NaN or infinite one
+    read as its start value: a finite number, the same in both builds (the same operations, libm's
+    sin/tanh aside: 1e-12 relative), never NaN or an error. With every parameter at its start value
+    but a residual torque of 0.3 N.m (torque_Nm NaN: its start, 0) it is that drag x tanh(omega/omega_s)."""
+    from gearte_physics.powder_brake import PowderBrake, PowderBrakeParameters
+
+    def tau(fmu, values):
+        inst = Instance(fmu)
+        try:
+            inst.set("omega", 10.0)
+            for k, v in values.items():
+                inst.set(k, v)
+            vr = [inst.vars["tau"].valueReference]
+            got = [inst.slave.getReal(vr)[0]]
+            inst.slave.setupExperiment(startTime=0.0)
+            inst.slave.enterInitializationMode()
+            got.append(inst.slave.getReal(vr)[0])
+            assert not [m for m in inst.log.messages if m[0] >= 3], inst.log.messages
+            return got
+        finally:
+            inst.close()
+
+    for values in BRAKE_SETS_BEFORE_INIT:
+        py, nat = tau(pythonfmu_fmus["PowderBrake"], values), tau(native_fmus["PowderBrake"], values)
+        assert all(math.isfinite(x) for x in py + nat), (values, py, nat)
+        assert nat == pytest.approx(py, rel=1e-12, abs=0.0), (values, py, nat)
+    brake = PowderBrake(PowderBrakeParameters(residual_torque_Nm=0.3))
+    brake.initialise(0.0)
+    drag = brake.output(10.0)
+    assert 0.29 < drag <= 0.3
+    for values in ({}, {"torque_Nm": NAN}, {"torque_Nm": -INF}):
+        assert tau(native_fmus["PowderBrake"], {**values, "residual_torque_Nm": 0.3}) == [drag, drag], values
+
+
+FAILURE_SIZE = 512   # the serialized state's last field: the failure's reason (src/fmu.h FAILURE_SIZE)
+
+
+@pytest.mark.parametrize("name", gearte_native.MODELS)
+def test_a_states_failure_reason_is_checked_and_repeated(name, native_fmus):
+    """The serialized state ends with the reason of its failure (empty if none): a reason without a
+    failure, a failure without a reason, or one with a control character are refused naming the slot; a
+    failed step's state with its reason restores, and the refused doStep then says that reason."""
+    inst = Instance(native_fmus[name])
+    try:
+        s = inst.slave
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        state = s.getFMUstate()
+        data = bytes(s.serializeFMUstate(state))
+        header = data.index(b"\n") + 1
+        assert data[-FAILURE_SIZE:] == bytes(FAILURE_SIZE)          # no failure: an empty reason, zeroed
+        failed = data[:header + 12] + struct.pack("<I", 1) + data[header + 16:]   # step_failed = 1
+
+        def with_reason(d, text):
+            return d[:-FAILURE_SIZE] + text + bytes(FAILURE_SIZE - len(text))
+
+        text = "a text of at most 511 bytes without control characters (the state records a failure)"
+        for bad, rule in ((with_reason(data, b"x"), "empty (the state records no failure)"), (failed, text),
+                          (with_reason(failed, b"at t=0 s:\nforged"), text),
+                          (with_reason(failed, b"y" * FAILURE_SIZE), text)):
+            n = len(inst.log.messages)
+            with pytest.raises(FMICallException):
+                s.deSerializeFMUstate(bad)
+            assert inst.log.messages[n:] == [(3, f"deSerializeFMUstate refused: the state's failure reason must "
+                                                 f"be {rule}")]
+        tail = s.deSerializeFMUstate(data[:-1] + b"z")              # (bytes after the reason's end: ignored)
+        s.setFMUstate(tail)
+        assert bytes(s.serializeFMUstate(tail)) == data             # and zeroed again
+        forged = s.deSerializeFMUstate(with_reason(failed, b"at t=0 s: the reason of this state"))
+        s.setFMUstate(forged)
+        with pytest.raises(FMICallException):
+            s.doStep(0.0, 1e-4)
+        assert ("refused: an earlier step failed (at t=0 s: the reason of this state); restore an FMU state or "
+                "reset") in inst.log.text()
+        s.setFMUstate(state)
+        _stepped(inst, 2)
+        for st in (state, tail, forged):
+            s.freeFMUstate(st)
+    finally:
+        inst.close()
+
+
 def test_instances_are_independent_across_threads(native_fmus):
     """Four instances stepped at once in four threads give the outputs each gives alone."""
     params = [{"wander_rms_rad_s": 0.2 * (i + 1), "wander_seed": i, "tau_start_Nm": 0.5 * i} for i in range(4)]

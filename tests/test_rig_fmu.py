@@ -175,8 +175,9 @@ def test_gearrig_fmu_refuses_bad_values_naming_them(fmu_dir, tmp_path):
         with pytest.raises(FMICallException):
             s.exitInitializationMode()
         assert text in log.text() and log.messages[-1][0] == 3, log.text()
-        with pytest.raises(FMICallException):       # and it does not step after that
+        with pytest.raises(FMICallException):       # and it does not step after that, saying why
             s.doStep(0.0, 1e-4)
+        assert f"fmi2DoStep refused: an earlier call failed ({text}" in log.messages[-1][-1], log.messages[-1]
         s.freeInstance()
     s, log = _instance(fmu, tmp_path, "nan")
     with pytest.raises(FMICallException):
@@ -275,6 +276,10 @@ def test_gearrig_fmu_hostile_hosts_and_a_failing_component(fmu_dir, tmp_path):
         s.exitInitializationMode()
     assert "gear: exitInitializationMode: parameter zeta_mesh must be in [0, 2], got 5.0" in log.text()
     assert "gear (GearPair): fmi2ExitInitializationMode returned status 3" in log.text()
+    with pytest.raises(FMICallException):   # a later call repeats the first failure, the component's reason too
+        s.doStep(0.0, 1e-4)
+    assert ("fmi2DoStep refused: an earlier call failed (gear (GearPair): fmi2ExitInitializationMode returned "
+            "status 3; gear: exitInitializationMode: parameter zeta_mesh must be in [0, 2], got 5.0") in log.messages[-1][-1]
     s.freeInstance()
 
 
@@ -445,4 +450,128 @@ def test_gearrig_fmu_reset_is_a_fresh_instance(which, fmu_dir, native_dir, tmp_p
         s.exitInitializationMode()
     s.reset()
     assert run() == fresh != other
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("which", ["pythonfmu", "native"])
+def test_gearrig_fmu_state_round_trip_continues_identically(which, fmu_dir, native_dir, tmp_path):
+    """GearRig's FMU state is its components' states and its own (the coupling's slots, the inner step
+    count): restored in the same instance, or serialized and restored into a second one, the next 40
+    communication steps give every output bit for bit as the run from the state did (the same FMUs from
+    the same states do the same arithmetic). Another instance's in-memory state, a damaged serialized
+    state and a state taken before fmi2Reset are refused with fmi2Error and a message."""
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _rig_fmu(fmu_dir if which == "pythonfmu" else native_dir, tmp_path)
+    md = read_model_description(str(fmu))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    real_names = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    real_vrs = [2 + i for i in range(len(real_names))]
+    int_vrs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Integer"]
+
+    def started(name):
+        s, log = _instance(fmu, tmp_path, name)
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        return s, log
+
+    def run(s, k0, n=40):
+        rows = []
+        for k in range(k0, k0 + n):
+            s.doStep(k * 1e-4, 1e-4)
+            rows.append(list(s.getReal(real_vrs)) + [float(x) for x in s.getInteger(int_vrs)])
+        return np.array(rows)
+
+    a, log = started("a")
+    run(a, 0, 120)
+    state = a.getFMUstate()
+    ref = run(a, 120)
+    assert np.all(np.isfinite(ref)) and np.ptp(ref[:, real_names.index("TE")]) > 0   # (a moving state)
+    a.setFMUstate(state)
+    again = run(a, 120)
+    assert np.array_equal(again.view(np.uint64), ref.view(np.uint64))
+    data = bytes(a.serializeFMUstate(state))
+    assert data.startswith(f"GEARTE-RIGSTATE/1 {md.guid}\n".encode())
+
+    b, log_b = started("b")
+    run(b, 0, 7)                                  # elsewhere in its own run
+    with pytest.raises(FMICallException):         # another instance's state: only serialized
+        b.setFMUstate(state)
+    assert "or another instance's: serialize it for that" in log_b.text()
+    restored = b.deSerializeFMUstate(data)
+    b.setFMUstate(restored)
+    assert np.array_equal(run(b, 120).view(np.uint64), ref.view(np.uint64))
+    assert bytes(b.serializeFMUstate(restored)) == data
+    head = data.index(b"\n") + 1
+    for bad, text in ((data[:-1], "refused"), (b"GEARTE-RIGSTATE/1 {x}\n" + data[head:], "not a serialized state"),
+                      (data[:head] + b"\x09" + data[head + 1:], "lifecycle must be 0..4"),
+                      (data[:head + 8] + b"\xff" * 8 + data[head + 16:], "inner step count must be an integer"),
+                      (data + b"x", "bytes after its last component's"), (data[:head + 20], "cut short")):
+        n = len(log_b.messages)
+        with pytest.raises(FMICallException):
+            b.deSerializeFMUstate(bad)
+        assert any(text in m for _st, m in log_b.messages[n:]), (text, log_b.messages[n:])
+    b.freeFMUstate(restored)
+    b.terminate()
+    b.freeInstance()
+
+    a.reset()                                     # the state went with the components' instances
+    with pytest.raises(FMICallException):
+        a.setFMUstate(state)
+    assert "not an FMU state of this GearRig instance" in log.text()
+    a.freeInstance()
+
+
+def test_gearrig_fmu_mutated_states_are_refused_or_restored_and_step(native_dir, tmp_path):
+    """200 random mutations of a serialized GearRig state over the native FMUs (random bytes anywhere
+    after the header, 8-byte slots set to special values): each is refused with fmi2Error, or restored,
+    and then the rig steps with finite outputs or refuses with fmi2Error; never a crash (run under
+    gearte_native/sanitize_check.sh: no undefined behaviour, no bad memory access)."""
+    import math
+    import struct
+
+    from fmpy.fmi1 import FMICallException
+
+    fmu = _rig_fmu(native_dir, tmp_path)
+    s, log = _instance(fmu, tmp_path, "mutated")
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    for k in range(20):
+        s.doStep(k * 1e-4, 1e-4)
+    state = s.getFMUstate()
+    data = bytes(s.serializeFMUstate(state))
+    head = data.index(b"\n") + 1
+    rng = np.random.default_rng(11)
+    specials = [math.nan, math.inf, -1.0, 1e308, 5e-324, 2.0 ** 63, -0.0]
+    refused = restored = 0
+    for _ in range(200):
+        b = bytearray(data)
+        if rng.random() < 0.5:
+            at = int(rng.integers(head, len(b) - 8))
+            b[at:at + 8] = struct.pack("<d", specials[int(rng.integers(len(specials)))])
+        else:
+            for _k in range(int(rng.integers(1, 4))):
+                b[int(rng.integers(head, len(b)))] = int(rng.integers(0, 256))
+        try:
+            st = s.deSerializeFMUstate(bytes(b))
+        except FMICallException:
+            refused += 1
+            continue
+        restored += 1
+        try:
+            s.setFMUstate(st)
+            s.doStep(20e-4, 1e-4)
+            assert all(math.isfinite(v) for v in s.getReal([2, 3]))
+        except FMICallException:
+            pass
+        s.freeFMUstate(st)
+        s.reset()                       # (a half-restored rig is failed: start again from the state)
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        state = s.deSerializeFMUstate(data)
+        s.setFMUstate(state)
+    assert refused > 20 and restored > 20, (refused, restored)
     s.freeInstance()

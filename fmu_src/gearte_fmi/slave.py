@@ -112,6 +112,11 @@ _KIND_TEXT = {Real: "a finite number", Integer: "an integer in [-2147483648, 214
               Boolean: "true or false", String: "a text"}
 
 
+def _a(word: str) -> str:
+    """``word`` with its indefinite article: "a Real", "an Integer"."""
+    return ("an " if word[:1] in "AEIOU" else "a ") + word
+
+
 def _is_number(v) -> bool:
     """A JSON number (int or float; not a bool)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool)
@@ -130,6 +135,17 @@ __all__ = ["Fmi2Slave", "guarded", "Fmi2Status", "INSTANTIATED", "INITIALIZATION
 
 #: lifecycle phases (:attr:`Fmi2Slave.phase`); TERMINATED also after a failed exitInitializationMode
 INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED = "instantiated", "initialization", "stepping", "terminated"
+TIME_REL_TOL = 1e-9
+"""doStep's currentCommunicationPoint must be the communication point reached (the start time plus the
+sum of the steps, in double precision) within TIME_REL_TOL |t| + TIME_ABS_TOL_S: a master's own t_k (its
+sum of the same steps, or t0 + k h) differs from that sum by rounding only, at most k eps |t| after k
+steps (1e-9 relative: 4.5e6 steps in the worst case, typically sqrt(k) eps |t|); a skipped or repeated
+step is a whole step away (the native build: fmu.c, TIME_REL_TOL)."""
+TIME_ABS_TOL_S = 1e-12
+"""The absolute part of that tolerance (s): a start time of 0 s."""
+TIME_BOUND_S = 1e9
+"""The largest |start time| and communication time (s): beyond, a 1e-4 s step is no longer a sum of
+doubles exact to 0.1 % (eps(1e9 s) = 1.2e-7 s); the wander's time base has the same bound."""
 
 #: fmi2Status values returned to the gearte export library (plain ints: it reads them as such)
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -255,6 +271,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         type(self)._class_protocol = self._protocol
         super().__init__(**kwargs)
         self._y: list[float] = []
+        self._time = 0.0   # the communication point reached: the start time plus the sum of the steps (s)
         self._rget: list[Optional[Callable[[], float]]] = []
         self._rset: list[Optional[Callable[[float], None]]] = []
         self._params: dict[str, _Param] = {}
@@ -538,6 +555,11 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
     def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
         if self._phase != INSTANTIATED:
             return self._sequence_error("setupExperiment", "after fmi2Instantiate or fmi2Reset only")
+        if not abs(start_time) <= TIME_BOUND_S:
+            rule = "finite" if start_time - start_time != 0.0 else "within +-1e+09 s"
+            self.report(f"startTime must be {rule}, got {start_time!r}", Fmi2Status.error)
+            return self._status(False)
+        self._time = float(start_time)
         return self._status(True)
 
     @guarded(lambda self, *a: self._status(False))
@@ -546,6 +568,21 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             return self._sequence_error("enterInitializationMode", "after fmi2Instantiate or fmi2Reset only")
         self._phase = INITIALIZATION
         return self._status(True)
+
+    def parameter_in_range(self, name: str):
+        """Parameter ``name`` pulled into its declared range, for an output shown before
+        exitInitializationMode has checked the parameters: a Real that is not a finite number reads as
+        its start value, a value beyond [min, max] as the nearer end (the native build's
+        ``fmu_parameter_in_range``)."""
+        p = self._params[name]
+        v = self.__dict__[name]
+        if p.kind is Real and not math.isfinite(v):
+            v = p.var.start
+        if p.min is not None and v < p.min:
+            v = p.min
+        if p.max is not None and v > p.max:
+            v = p.max
+        return v
 
     def check_parameters(self, values: Optional[dict] = None) -> list[str]:
         """Range problems of all parameters (empty if none): ``"parameter x must be ..., got ..."``.
@@ -610,6 +647,10 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
                         f"(0, {self.max_communication_step_s:g}] s, got {step_size!r} (state kept)",
                         Fmi2Status.error)
             return self._step_failed()
+        if not abs(current_time - self._time) <= TIME_REL_TOL * abs(self._time) + TIME_ABS_TOL_S:
+            self.report(f"fmi2DoStep from t = {current_time:.10g} s, the {self.modelName} is at t = "
+                        f"{self._time:.10g} s", Fmi2Status.error)
+            return self._step_failed()
         try:
             self.step(current_time, step_size)
         except FloatingPointError as e:
@@ -621,6 +662,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             if s - s != 0.0:
                 bad = [n for n, v in zip(self._output_names, self._y) if not math.isfinite(v)]
                 return self._fail_step(current_time, f"the model diverged (non-finite outputs {bad})")
+        self._time += step_size
         return OK if self._protocol else True
 
     @guarded(lambda self, *a: self._status(False))
@@ -632,7 +674,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
     # ------------------------------------------------------------------ values
     def _bad_reference(self, fmi_name: str, vr, what: str) -> str:
         var = self.vars.get(vr)
-        is_ = (f"{var.name!r} is a {type(var).__name__} {var.causality.name}" if var is not None
+        is_ = (f"{var.name!r} is {_a(type(var).__name__)} {var.causality.name}" if var is not None
                else f"no variable of {self.modelName} has it (valid: 0..{len(self.vars) - 1})")
         return f"{fmi_name}: value reference {vr} is not {what} ({is_})"
 
@@ -682,7 +724,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         for vr in vrs:
             var = self.vars.get(vr)
             if not isinstance(var, cls):
-                out.append(self._unknown(self._bad_reference(fmi_name, vr, f"a {cls.__name__} variable"),
+                out.append(self._unknown(self._bad_reference(fmi_name, vr, f"{_a(cls.__name__)} variable"),
                                          bad_value))
             else:
                 out.append(var.getter())
@@ -745,6 +787,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             "fmu": self.fmu_fingerprint(),
             "values": {n: self.__dict__[n] for n in names},
             "y": list(self._y),
+            "time": self._time,
             "phase": self._phase,
             "bad_inputs": dict(self._bad_inputs),
             "init_error": self._init_error,
@@ -753,7 +796,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         })
 
     #: the keys of a state dict (:meth:`_get_fmu_state`)
-    _STATE_KEYS = frozenset(("format", "version", "fmu", "values", "y", "phase", "bad_inputs", "init_error",
+    _STATE_KEYS = frozenset(("format", "version", "fmu", "values", "y", "time", "phase", "bad_inputs", "init_error",
                              "step_error", "model"))
     _MAX_TEXT = 100_000   # longest String value or error text a restored state may hold
 
@@ -780,6 +823,8 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
             why = self._value_problem(name, v)
             if why:
                 return why
+        if not (_is_number(state["time"]) and abs(state["time"]) <= TIME_BOUND_S):
+            return f"the state's communication time must be within +-1e+09 s, got {state['time']!r:.200}"
         phase = state["phase"]
         if phase not in (INSTANTIATED, INITIALIZATION, STEPPING, TERMINATED):
             return f"unknown phase {phase!r} in the state"
@@ -850,6 +895,7 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
                 self._setup_values = params
             d.update(values)
             self._y[:] = [float(x) for x in state["y"]]
+            self._time = float(state["time"])
             self._phase = state["phase"]
             self._bad_inputs.clear()
             self._bad_inputs.update(state["bad_inputs"])
@@ -882,7 +928,8 @@ class Fmi2Slave(pythonfmu.Fmi2Slave):
         try:
             return _state.from_bytes(data)
         except ValueError as e:
-            msg = f"deSerializeFMUstate refused: {e}"
+            msg = f"deSerializeFMUstate refused: {e}".replace("not a serialized gearte FMU state",
+                                                                f"not a serialized state of this {cls.__name__}", 1)
             if cls._class_protocol:
                 raise FmiError(msg) from None
             return {"format": "invalid", "error": msg}

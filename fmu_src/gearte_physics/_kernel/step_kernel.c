@@ -45,6 +45,20 @@
 
 const char *gk_source_sha256(void) { return GK_SOURCE_SHA256; }
 
+/* Counters of the event search, in a build with -DGK_COUNT_EVENTS only (a benchmark's instrumented
+ * copy: global and not thread-safe; the shipped library has none): gk_event_counts() returns
+ * [0] contact events located (a root bracketed), [1] trial advances of those searches, [2] Taylor
+ * series of the interpolated matrix (taylor_series), [3] matrix-vector products (matvec_rows calls),
+ * [4 + k] events located with k trial advances (k < 28; the last bin counts the rest). */
+#ifdef GK_COUNT_EVENTS
+#define GK_N_COUNTS 32
+static int64_t gk_counts[GK_N_COUNTS];
+int64_t *gk_event_counts(void) { return gk_counts; }
+#define COUNT(k) (gk_counts[k]++)
+#else
+#define COUNT(k) ((void)0)
+#endif
+
 static volatile double py_two = 2.0;
 
 /* Python's float % for a positive divisor */
@@ -348,12 +362,56 @@ static double dot(const double *a, const double *z, int64_t n)
     return s;
 }
 
-/* y[a] = sum_b P[a][b] z[b] for a < rows, each sum in the order of dot() (b = 0, 1, ...); four rows
+/* The matrix-vector products (matvec_rows, interp_apply, pair_matvec) sum each row in the order of
+ * dot(): s = 0, then s += m[b] z[b] for b = 0, 1, ..., every product rounded before its addition (no
+ * fused multiply-add: -ffp-contract=off, and pair_matvec's SSE2 form multiplies and adds separately).
+ * Several rows' sums run side by side for the overlap; each is the scalar sum of its row, bit for bit.
+ *
+ * The tables' matrices (37 x 37 with the housing chain: 11 kB each; at grade 7 several configurations'
+ * tables, far more than the cache holds) mostly come from memory, so matvec_rows asks for the rows a
+ * block ahead (prefetch_rows), and matvec_rows and interp_apply keep their blocks narrow (8 and 4 rows:
+ * few streams for the hardware prefetcher; wider SIMD blocks read more rows at once and are slower
+ * there). The Taylor series' A is the kernel's own (interpolated once, multiplied up to 16 times, in
+ * the cache): it is laid out in row pairs so that two rows' sums share one SSE2 register with no
+ * shuffle (pair_layout_interp, pair_matvec; plain C where SSE2 is not there). */
+#if defined(__GNUC__) && defined(__SSE2__)
+#define GK_SSE2 1
+#include <emmintrin.h>
+#else
+#define GK_SSE2 0
+#endif
+
+#define PREFETCH_AHEAD 8   /* rows a block ahead asked for in matvec_rows */
+
+/* ask the cache for rows [from, to) of a matrix of `rows` rows and n columns (clipped to its rows) */
+static void prefetch_rows(const double *M, int64_t from, int64_t to, int64_t rows, int64_t n)
+{
+#if defined(__GNUC__)
+    if (to > rows)
+        to = rows;
+    if (from >= to)
+        return;
+    const char *c = (const char *)(M + from * n), *e = (const char *)(M + to * n);
+    for (; c < e; c += 64)   /* (one per 64-byte cache line) */
+        __builtin_prefetch(c, 0, 3);
+#else
+    (void)M;
+    (void)from;
+    (void)to;
+    (void)rows;
+    (void)n;
+#endif
+}
+
+/* y[a] = sum_b P[a][b] z[b] for a < rows, each sum in the order of dot() (b = 0, 1, ...); eight rows
  * at a time so that their independent sums overlap (the values are those of dot) */
 static void matvec_rows(const double *P, const double *z, double *y, int64_t rows, int64_t n)
 {
+    COUNT(3);
     int64_t a = 0;
+    prefetch_rows(P, 0, PREFETCH_AHEAD, rows, n);
     for (; a + 8 <= rows; a += 8) {
+        prefetch_rows(P, a + PREFETCH_AHEAD, a + PREFETCH_AHEAD + 8, rows, n);
         const double *p = P + a * n;
         double s[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
         for (int64_t b = 0; b < n; b++) {
@@ -387,6 +445,98 @@ static void matvec_rows(const double *P, const double *z, double *y, int64_t row
     }
     for (; a < rows; a++)
         y[a] = dot(P + a * n, z, n);
+}
+
+/* A = A0 + w (A1 - A0) elementwise (n x n), written in row pairs: rows 2q, 2q + 1 at column b are
+ * A2[2 q n + 2 b] and A2[2 q n + 2 b + 1]; an odd last row follows the pairs as a plain row */
+static void pair_layout_interp(const double *A0, const double *A1, double w, double *A2, int64_t n)
+{
+    int64_t np = n / 2;
+    for (int64_t q = 0; q < np; q++) {
+        const double *a0 = A0 + 2 * q * n, *a1 = A1 + 2 * q * n;
+        double *t = A2 + 2 * q * n;
+        for (int64_t b = 0; b < n; b++) {
+            t[2 * b] = a0[b] + w * (a1[b] - a0[b]);
+            t[2 * b + 1] = a0[n + b] + w * (a1[n + b] - a0[n + b]);
+        }
+    }
+    for (int64_t b = 2 * np * n; b < n * n; b++)
+        A2[b] = A0[b] + w * (A1[b] - A0[b]);
+}
+
+#if GK_SSE2
+/* y = A z for the row pairs q0 .. q0 + np - 1 (two rows' sums per register), and for the odd last row
+ * as well if `odd` (a scalar sum in the same pass) */
+__attribute__((always_inline)) static inline void pairs_sse2(const double *A2, const double *z, double *y, int64_t q0,
+                                                              int64_t n, const int np, const int odd)
+{
+    __m128d acc[8];
+    double s = 0.0;
+    const double *t = A2 + 2 * q0 * n, *last = A2 + 2 * (n / 2) * n;
+    for (int q = 0; q < np; q++)
+        acc[q] = _mm_setzero_pd();
+    for (int64_t b = 0; b < n; b++) {
+        __m128d zb = _mm_set1_pd(z[b]);
+        for (int q = 0; q < np; q++)
+            acc[q] = _mm_add_pd(acc[q], _mm_mul_pd(_mm_loadu_pd(t + 2 * (q * n + b)), zb));
+        if (odd)
+            s += last[b] * z[b];
+    }
+    for (int q = 0; q < np; q++)
+        _mm_storeu_pd(y + 2 * (q0 + q), acc[q]);
+    if (odd)
+        y[n - 1] = s;
+}
+
+/* pairs_sse2 for np = 0 .. 8 pairs (a compile-time count each: the sums stay in registers) */
+static void pairs_block(const double *A2, const double *z, double *y, int64_t q0, int64_t n, int64_t np, int odd)
+{
+#define GK_PAIRS(k) (odd ? pairs_sse2(A2, z, y, q0, n, k, 1) : pairs_sse2(A2, z, y, q0, n, k, 0))
+    switch (np) {
+    case 0: if (odd) pairs_sse2(A2, z, y, q0, n, 0, 1); break;
+    case 1: GK_PAIRS(1); break;
+    case 2: GK_PAIRS(2); break;
+    case 3: GK_PAIRS(3); break;
+    case 4: GK_PAIRS(4); break;
+    case 5: GK_PAIRS(5); break;
+    case 6: GK_PAIRS(6); break;
+    case 7: GK_PAIRS(7); break;
+    default: GK_PAIRS(8); break;
+    }
+#undef GK_PAIRS
+}
+#endif
+
+/* y = A z, A in pair_layout_interp's layout, each sum in the order of dot() */
+static void pair_matvec(const double *A2, const double *z, double *y, int64_t n)
+{
+    int64_t np = n / 2, q = 0;
+    int odd = (int)(n & 1);
+#if GK_SSE2
+    /* blocks of 8 pairs while more than 12 are left, the rest in two passes (9-12) or one (<= 8; with
+     * the odd row): n = 37 is 8 + 5 + 5 pairs and the last row */
+    for (; np - q > 12; q += 8)
+        pairs_block(A2, z, y, q, n, 8, 0);
+    if (np - q > 8) {
+        int64_t h = (np - q) / 2;
+        pairs_block(A2, z, y, q, n, h, 0);
+        q += h;
+    }
+    pairs_block(A2, z, y, q, n, np - q, odd);
+#else
+    for (; q < np; q++) {
+        const double *t = A2 + 2 * q * n;
+        double s0 = 0.0, s1 = 0.0;
+        for (int64_t b = 0; b < n; b++) {
+            s0 += t[2 * b] * z[b];
+            s1 += t[2 * b + 1] * z[b];
+        }
+        y[2 * q] = s0;
+        y[2 * q + 1] = s1;
+    }
+    if (odd)
+        y[n - 1] = dot(A2 + 2 * np * n, z, n);
+#endif
 }
 
 /* out[a] = sum_k p[k] y[k n + a] for a < n, each sum in the order k = 0, 1, ... */
@@ -540,7 +690,8 @@ static int contact_ok(const gk_model *M, const double *S, int64_t g, int64_t con
     return 1;
 }
 
-/* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z) */
+/* y = (P + w D) z (numpy: the matrix P + w D first, then its product with z), each sum in the order
+ * of dot() (no prefetch here: measured no faster at grade 7, slower at grade 0) */
 static void interp_apply(const double *P, const double *D, double w, const double *z, double *y, int64_t n)
 {
     int64_t a = 0;
@@ -595,9 +746,10 @@ enum { SIDE_NONE, SIDE_END, SIDE_START, SIDE_FROM_START, SIDE_FROM_END };
 #define RING_STEPS 20.0
 #define NEWTON_TOL_S 1e-13
 #define EVENT_TOL_S 1e-13
+#define EVENT_PROBE_S (0.5 * EVENT_TOL_S)   /* stepping._EVENT_PROBE_S */
 #define N_LEVELS 7
 
-/* Memo of advance_generic from one start state: the trial advances of an event location (Illinois)
+/* Memo of advance_generic from one start state: the trial advances of an event location (locate)
  * all start from the same state. The state after the binary pieces depends only on which levels were
  * taken (their durations add up in level order), so it is kept per set of levels (a 7-bit mask); the
  * node-stack products of the Taylor remainder per (set of levels, node), a few of them. Reusing them
@@ -752,17 +904,19 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
 {
     const gk_tables *T = c->T;
     int64_t n = c->M->n, g = (int64_t)c->S[GK_S_G];
+    COUNT(2);
     double w;
     int64_t i = cell(T, g, c->S[GK_S_BASE], theta_mid, &w);
     const double *A0 = T->A + i * n * n, *A1 = A0 + n * n;
     double A[n * n], t[NMAX], u[NMAX];   /* (C99 variable length: n <= NMAX) */
-    for (int64_t q = 0; q < n * n; q++)
-        A[q] = A0[q] + w * (A1[q] - A0[q]);
     double x = fabs(r) * T->omega_max;
     if (x > 1.0) {
+        for (int64_t q = 0; q < n * n; q++)
+            A[q] = A0[q] + w * (A1[q] - A0[q]);
         expm_apply(c, A, r, z, out);
         return;
     }
+    pair_layout_interp(A0, A1, w, A, n);   /* (A in row pairs for pair_matvec) */
     int order = 1;
     double err = x * x / 2.0;
     while (err > TAYLOR_TOL && order < 16) {
@@ -772,7 +926,7 @@ static void taylor_series(careful *c, const double *z, double theta_mid, double 
     vcopy(t, z, n);
     vcopy(out, z, n);
     for (int k = 1; k <= order; k++) {
-        matvec_rows(A, t, u, n, n);
+        pair_matvec(A, t, u, n);
         double f = r / k;
         for (int64_t a = 0; a < n; a++) {
             t[a] = u[a] * f;
@@ -1071,47 +1225,168 @@ static int64_t config_after(int64_t config, int key)
     return key == 8 ? FREE : BACK;
 }
 
-/* Stepper._locate */
+/* Stepper._margin_rate + contact.contact_margin_rate: the time derivative of contact function key at z
+ * along dz/dt = A z (A interpolated at z's angle), the branch of a -min(d, f) the one margin_of takes */
+static double margin_rate(careful *c, const double *z, double clock, int key)
+{
+    const gk_model *M = c->M;
+    const gk_tables *T = c->T;
+    const double *S = c->S;
+    int64_t n = M->n, g = (int64_t)S[GK_S_G], config = (int64_t)S[GK_S_CONFIG];
+    static const int rows[6] = {U, YP, YG, VU, VYP, VYG};
+    double w, r[6];
+    int64_t i = cell(T, g, S[GK_S_BASE], z[TH], &w);
+    for (int q = 0; q < 6; q++) {
+        double y0 = dot(T->A + (i * n + rows[q]) * n, z, n);
+        double y1 = dot(T->A + ((i + 1) * n + rows[q]) * n, z, n);
+        r[q] = y0 + w * (y1 - y0);
+    }
+    double dte_rate = r[0] + r[1] - r[2], dted_rate = r[3] + r[4] - r[5];
+    double beta = M->beta, t = clock;
+    double dte = z[U] + z[YP] - z[YG], dted = z[VU] + z[VYP] - z[VYG];
+    int exc = S[GK_S_EXC_ON] != 0.0;
+    if (key < 8) {
+        if (config == BACK)
+            return 0.0;
+        int j = key & 3, rel = key < 4;
+        if (rel != (int)(config >> j & 1) || !M->seg_has_k[4 * g + j])
+            return 0.0;
+        double d, f, dr, fr;
+        if (!exc) {
+            if (!M->seg_slots[4 * g + j])
+                return 0.0;
+            d = dte;
+            f = d + beta * dted;
+            dr = dte_rate;
+            fr = dr + beta * dted_rate;
+        } else {
+            if (S[GK_S_EXC_PRES + j] == 0.0)
+                return 0.0;
+            const double *ex = S + GK_S_EXC + 3 * j;
+            d = dte + (ex[0] + t * (ex[1] + 0.5 * t * ex[2]));
+            f = d + beta * (dted + (ex[1] + t * ex[2]));
+            dr = dte_rate + (ex[1] + t * ex[2]);
+            fr = dr + beta * (dted_rate + ex[2]);
+        }
+        return rel ? fr : -(f < d ? fr : dr);
+    }
+    double b0, b1, b2;
+    if (!exc) {
+        b0 = b1 = b2 = 0.0;
+    } else {
+        const double *eb = S + GK_S_EXC + 12;
+        b0 = eb[0] + t * (eb[1] + 0.5 * t * eb[2]);
+        b1 = eb[1] + t * eb[2];
+        b2 = eb[2];
+    }
+    double db = -(dte + b0) - M->backlash;
+    double dbd = -(dted + b1);
+    double dbr = -(dte_rate + b1);
+    double dbdr = -(dted_rate + b2);
+    if (key == 8)
+        return config == BACK ? dbr + beta * dbdr : 0.0;
+    if (config == BACK)
+        return 0.0;
+    for (int j = 0; j < 4; j++)
+        if ((config >> j & 1) && M->seg_has_k[4 * g + j] &&
+            (!exc ? M->seg_slots[4 * g + j] != 0 : S[GK_S_EXC_PRES + j] != 0.0))
+            return 0.0;
+    return -(db + beta * dbd < db ? dbr + beta * dbdr : dbr);
+}
+
+/* stepping.hermite_root: a root in [a, b] of the cubic with values fa >= 0 > fb and slopes ra, rb */
+static double hermite_root(double a, double fa, double ra, double b, double fb, double rb)
+{
+    double h = b - a, da = h * ra, db = h * rb, lo = 0.0, hi = 1.0, x = fa / (fa - fb);
+    for (int it = 0; it < 30; it++) {
+        double x2 = x * x, x3 = x2 * x;
+        double p = (2.0 * x3 - 3.0 * x2 + 1.0) * fa + (x3 - 2.0 * x2 + x) * da + (3.0 * x2 - 2.0 * x3) * fb +
+                   (x3 - x2) * db;
+        if (p >= 0.0)
+            lo = x;
+        else
+            hi = x;
+        double dp = (6.0 * x2 - 6.0 * x) * (fa - fb) + (3.0 * x2 - 4.0 * x + 1.0) * da + (3.0 * x2 - 2.0 * x) * db;
+        if (dp != 0.0 && fabs(p) <= 1e-15 * fabs(dp))   /* converged: the Newton step is at most 1e-15 */
+            break;
+        double xn = dp != 0.0 ? x - p / dp : -1.0;
+        if (!(lo < xn && xn < hi))
+            xn = 0.5 * (lo + hi);
+        if (fabs(xn - x) <= 1e-15) {
+            x = xn;
+            break;
+        }
+        x = xn;
+    }
+    return a + x * h;
+}
+
+/* Stepper._locate: Newton on the contact function with its rate (margin_rate), from the root of the
+ * ends' cubic (hermite_root), in the bracket and at least EVENT_PROBE_S inside it, while each step at
+ * least halves the last (else bisection). zout: the state at the time returned (the trial advance's
+ * own, equal to advance(z0, that time), which the caller would otherwise compute again). */
 static double locate(careful *c, const double *z0, double dt, int64_t lv, double c0, int key, double t_max,
-                     const double *zb_in)
+                     const double *zb_in, double *zout)
 {
     (void)dt;
+    int64_t n = c->M->n;
     double zt[NMAX];
     double a = 0.0, fa = margin_of(c, z0, c0, key);
-    if (fa < 0.0)
+    if (fa < 0.0) {
+        vcopy(zout, z0, n);
         return 0.0;
-    double b = t_max;
-    const double *zb = zb_in;
-    if (zb == NULL) {
-        advance(c, z0, b, lv, SIDE_NONE, zt);
-        zb = zt;
     }
-    double fb = margin_of(c, zb, c0 + b, key);
+    double b = t_max;
+    int trials = 0;
+    if (zb_in == NULL) {
+        advance(c, z0, b, lv, SIDE_NONE, zout);
+        trials++;
+    } else {
+        vcopy(zout, zb_in, n);
+    }
+    double fb = margin_of(c, zout, c0 + b, key);
     if (fb >= 0.0)
         return t_max;
-    int side = 0;
+    double t = hermite_root(a, fa, margin_rate(c, z0, c0, key), b, fb, margin_rate(c, zout, c0 + b, key));
+    double last = b - a;
     for (int it = 0; it < 60; it++) {
         if (b - a < EVENT_TOL_S)
             break;
-        double t = (a * fb - b * fa) / (fb - fa);
-        if (!(a < t && t < b))
-            t = 0.5 * (a + b);
+        if (!(t >= a + EVENT_PROBE_S))
+            t = a + EVENT_PROBE_S;
+        if (!(t <= b - EVENT_PROBE_S))
+            t = b - EVENT_PROBE_S;
         advance(c, z0, t, lv, SIDE_NONE, zt);
+        trials++;
         double ft = margin_of(c, zt, c0 + t, key);
         if (ft >= 0.0) {
             a = t;
             fa = ft;
-            if (side == -1)
-                fb *= 0.5;
-            side = -1;
         } else {
             b = t;
             fb = ft;
-            if (side == 1)
-                fa *= 0.5;
-            side = 1;
+            vcopy(zout, zt, n);
+        }
+        if (b - a < EVENT_TOL_S)
+            break;
+        double rt = margin_rate(c, zt, c0 + t, key);
+        double step = rt < 0.0 ? -ft / rt : INFINITY;
+        double tn = t + step;
+        if (a <= tn && tn <= b && fabs(step) <= 0.5 * last) {
+            t = tn;
+            last = fabs(step);
+        } else {
+            t = a + 0.5 * (b - a);
+            last = b - a;
         }
     }
+#ifdef GK_COUNT_EVENTS
+    gk_counts[0]++;
+    gk_counts[1] += trials;
+    gk_counts[4 + (trials < 27 ? trials : 27)]++;
+#else
+    (void)trials;
+#endif
     return b;
 }
 
@@ -1171,25 +1446,31 @@ static void advance_c(careful *c, const double *zin, double dt, int64_t lv, int 
             vcopy(out, z1, n);
             return;
         }
-        double best_t = dt;
-        int best_key = bad[0];
+        /* ze: the state at best_t, from the search that found it (Python advances to best_t again:
+         * the same call on the same inputs, so the same values) */
+        double best_t = dt, zl[NMAX];
+        int best_key = bad[0], have_ze = 0;
         for (int q = 0; q < nbad; q++) {
-            const double *zb = (side == SIDE_NONE && best_t == dt) ? z1 : NULL;
-            double t = locate(c, z, dt, lv, c0, bad[q], best_t, zb);
+            const double *zb = (side == SIDE_NONE && best_t == dt) ? z1 : have_ze ? ze : NULL;
+            double t = locate(c, z, dt, lv, c0, bad[q], best_t, zb, zl);
             if (c->bail)
                 return;
             if (t < best_t || q == 0) {
                 if (t <= best_t) {
                     best_t = t;
                     best_key = bad[q];
+                    vcopy(ze, zl, n);
+                    have_ze = 1;
                 }
             }
         }
         S[GK_S_LAG_TAU] = saved_lag_tau;
-        if (best_t > 0.0)
-            advance(c, z, best_t, lv, SIDE_NONE, ze);
-        else
-            vcopy(ze, z, n);
+        if (!have_ze) {   /* (no key's time at or before dt: Python's advance to best_t = dt) */
+            if (best_t > 0.0)
+                advance(c, z, best_t, lv, SIDE_NONE, ze);
+            else
+                vcopy(ze, z, n);
+        }
         if (c->bail)
             return;
         S[GK_S_CLOCK] = c0 + best_t;
