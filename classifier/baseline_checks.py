@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import json
 import os
-import secrets
 import time
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
@@ -508,8 +507,7 @@ def check_cli_options(args, name: str, conditions: bool = False) -> tuple[int, s
         raise ValueError(f"{unused[0]} is not an option of {name} (options: "
                          f"--quick, --draw-seed, --out, --data-out or --data, --workers, --scenario"
                          f"{', --conditions' if conditions else ''})")
-    if args.draw_seed is not None and not 0 <= args.draw_seed < 2**32:
-        raise ValueError(f"--draw-seed must be an integer in [0, 2^32), got {args.draw_seed}")
+    draw = unseen_gear.resolve_draw_seed(args.draw_seed, "--draw-seed")
     if args.scenario is not None:
         from cosim.batch import resolve_scenario
 
@@ -517,7 +515,6 @@ def check_cli_options(args, name: str, conditions: bool = False) -> tuple[int, s
             resolve_scenario(args.scenario)
         except ValueError as exc:
             raise ValueError(f"--scenario: {exc}") from None
-    draw = secrets.randbelow(2**32) if args.draw_seed is None else int(args.draw_seed)
     out = args.out or str(Path("gearte-reports") / f"{name}{'-quick' if args.quick else ''}")
     from classifier.experiments import check_report_dir
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from classifier.splits import SPLITS
 from cosim import doc_url
-from cosim.limits import INTEGER_LIMITS, integer_option
+from cosim.limits import INTEGER_LIMITS, integer_option, integer_range_text
 from cosim.outpaths import configure_logging, run_command
 
 DEFAULT_WINDOWS_PER_CLASS = 500
@@ -100,9 +100,9 @@ SEED_RANGE = INTEGER_LIMITS["seed"]
 
 def _seed(name):
     def f(text):
-        v = integer_option(name, "in [0, 2**32)")(text)
+        v = integer_option(name, f"in {integer_range_text('seed')}")(text)
         if not SEED_RANGE[0] <= v <= SEED_RANGE[1]:
-            raise argparse.ArgumentTypeError(f"{name} must be in [0, 2**32), got {v}")
+            raise argparse.ArgumentTypeError(f"{name} must be in {integer_range_text('seed')}, got {v}")
         return v
     return f
 
@@ -259,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--batch-size", type=_positive_int("--batch-size"), default=16)
     t.add_argument("--lr", type=float, default=1e-4)
     t.add_argument("--l2", type=float, default=1e-3, help="L2 penalty λ on the kernels (1e-3)")
-    t.add_argument("--seed", type=_seed("--seed"), default=0, help="first training seed, in [0, 2**32) (0)")
+    t.add_argument("--seed", type=_seed("--seed"), default=0, help=f"first training seed, in {integer_range_text('seed')} (0)")
     t.add_argument("--repeats", type=_positive_int("--repeats"), default=1,
                    help="train with seeds seed..seed+N-1 and report mean ± std (the first is saved)")
     t.add_argument("--threads", type=_threads, default=1,
@@ -309,14 +309,14 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--epochs", type=_positive_int("--epochs"), default=None,
                    help="training epochs per network (default: the experiment's own, e.g. 50; 15 with --quick)")
     x.add_argument("--seed", type=_seed("--seed"), default=0,
-                   help="first training seed, in [0, 2**32) (seeds seed..seed+repeats-1)")
+                   help=f"first training seed, in {integer_range_text('seed')} (seeds seed..seed+repeats-1)")
     x.add_argument("--workers", type=_positive_int("--workers"), default=2, help="gear-cosim batch workers")
     x.add_argument("--scenario", default=None, metavar="MODULE:FUNCTION",
                    help="gear-cosim batch scenario function (e.g. cosim.batch:synthetic_rig)")
     x.add_argument("--threads", type=_threads, default=1, help="torch threads per job (1)")
     x.add_argument("--jobs", type=_positive_int("--jobs"), default=2,
                    help="trainings run at once in worker processes (2, one per core)")
-    x.add_argument("--draw-seed", type=integer_option("--draw-seed", "in [0, 2^32)"), default=None,
+    x.add_argument("--draw-seed", type=_seed("--draw-seed"), default=None,
                    help="unseen-gear, baseline-checks, pod: seed of the random draw of pinion numbers "
                         "(default: a fresh one, recorded in the report)")
     x.add_argument("--conditions", default=None, metavar="TAGS",
@@ -350,7 +350,7 @@ def _check_last_seed(seed: int, repeats: int) -> None:
     """The seeds seed..seed+repeats-1 a command trains with must all be seeds (--seed's range)."""
     if seed + repeats - 1 > SEED_RANGE[1]:
         raise ValueError(f"--seed {seed} with --repeats {repeats} trains up to seed {seed + repeats - 1}: "
-                         f"--seed + --repeats - 1 must be below 2**32")
+                         f"--seed + --repeats - 1 must be in {integer_range_text('seed')}")
 
 
 def cmd_train(args) -> int:

@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from cosim import dataset as cds
+from cosim.limits import INTEGER_LIMITS, integer_range_text
 
 from classifier import angle_domain as ad
 from classifier import indicators as ind
@@ -122,13 +123,16 @@ QUICK = Plan(conditions=(Condition(7, 10.0, 3, 2),), duration_s=1.2, baseline_se
 
 
 # --------------------------------------------------------------------------- specimens and grids
-def resolve_draw_seed(draw_seed: int | None) -> int:
-    """The experiment's draw seed: a fresh random one when None; refused outside [0, 2^32)."""
+def resolve_draw_seed(draw_seed: int | None, name: str = "draw_seed") -> int:
+    """The experiment's draw seed: a fresh random one when None; refused (naming it `name`, e.g.
+    ``--draw-seed``) unless an integer in the seed range (``cosim.limits.INTEGER_LIMITS["seed"]``,
+    ``[0, 2**32)``)."""
+    lo, hi = INTEGER_LIMITS["seed"]
     if draw_seed is None:
-        draw_seed = secrets.randbelow(2**32)
-    if not 0 <= int(draw_seed) < 2**32:
-        raise ValueError(f"draw_seed must be an integer in [0, 2^32), got {draw_seed}")
-    return draw_seed
+        return secrets.randbelow(hi + 1)
+    if isinstance(draw_seed, bool) or not isinstance(draw_seed, (int, np.integer)) or not lo <= draw_seed <= hi:
+        raise ValueError(f"{name} must be an integer in {integer_range_text('seed')}, got {draw_seed!r}")
+    return int(draw_seed)
 
 
 def draw_pinions(draw_seed: int, n: int, stream: int = 0x554E5345) -> list[int]:
@@ -481,9 +485,7 @@ def cmd_unseen_gear(args) -> int:
     if unused:
         raise ValueError(f"{unused[0]} is not an option of unseen-gear (it makes its own datasets; "
                          f"options: --quick, --draw-seed, --out, --data-out, --workers, --jobs, --epochs, --scenario)")
-    if args.draw_seed is not None and not 0 <= args.draw_seed < 2**32:
-        raise ValueError(f"--draw-seed must be an integer in [0, 2^32), got {args.draw_seed}")
-    draw = secrets.randbelow(2**32) if args.draw_seed is None else args.draw_seed
+    draw = resolve_draw_seed(args.draw_seed, "--draw-seed")
     out = args.out or str(Path("gearte-reports") / f"{NAME}{'-quick' if args.quick else ''}")
     from classifier.experiments import check_report_dir
 
@@ -641,7 +643,7 @@ def confirm_broken(out: str | Path, draw_seed: int | None = None, n_pinions: int
     class (`cosim.dataset.dataset_clipping`). Writes OUT/confirmation.json; returns the document."""
     from classifier.experiments import generate_dataset
 
-    draw_seed = secrets.randbelow(2**32) if draw_seed is None else int(draw_seed)
+    draw_seed = resolve_draw_seed(draw_seed)
     rng = np.random.default_rng(np.random.SeedSequence([0x434F4E46, draw_seed]))
     pins = [int(v) for v in rng.choice(2**31 - MIN_PINION_NUMBER, size=n_pinions, replace=False) + MIN_PINION_NUMBER]
     plan, classes = FULL, ("healthy", "broken")

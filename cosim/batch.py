@@ -69,7 +69,7 @@ from cosim import scatter as _scatter
 from cosim import sensors
 from cosim.fmus import fmu_parameter_names
 from cosim.scenario import Scenario
-from cosim.limits import INTEGER_LIMITS, LIMITS, range_text, shown_number, within_limits
+from cosim.limits import INTEGER_LIMITS, LIMITS, integer_range_text, range_text, shown_number, within_limits
 
 logger = logging.getLogger(__name__)
 
@@ -294,8 +294,7 @@ def _check_values(k: str, v: Any, where0: str, problems: list[str]) -> list[Any]
         elif k in INTEGER_LIMITS:
             lo, hi = INTEGER_LIMITS[k]
             if isinstance(x, bool) or not isinstance(x, int) or not (lo <= x <= hi):
-                text = "[0, 2**32)" if hi == 2**32 - 1 else f"[{lo}, {hi}]"
-                problems.append(f"{where} must be an integer in {text}, got {x!r}")
+                problems.append(f"{where} must be an integer in {integer_range_text(k)}, got {x!r}")
                 continue
             checked.append(int(x))
         else:

@@ -53,6 +53,18 @@ INTEGER_LIMITS: dict[str, tuple[int, int]] = {"seed": (0, 2**32 - 1), "accuracy_
 LIMIT_REASONS: dict[str, str] = {"step_s": RIG_STEP_LIMIT_REASON}
 
 
+def integer_range_text(key: str) -> str:
+    """The range of the integer key `key` of :data:`INTEGER_LIMITS` as refusals and help texts state
+    it: ``[0, 2**32)`` for a seed (Python's notation, as ``--seed 2**32`` is read nowhere else),
+    ``[0, 12]`` for ``accuracy_grade``.
+
+    >>> integer_range_text("seed"), integer_range_text("accuracy_grade")
+    ('[0, 2**32)', '[0, 12]')
+    """
+    lo, hi = INTEGER_LIMITS[key]
+    return f"[{lo}, 2**32)" if hi == 2**32 - 1 else f"[{lo}, {hi}]"
+
+
 def range_text(key: str) -> str:
     """The range of `key` as a refusal states it: ``in [1e-06, 0.001] s (<reason>)``."""
     lo, hi, lo_in, hi_in, unit = LIMITS[key]

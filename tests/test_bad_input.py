@@ -513,7 +513,7 @@ def test_every_parser_and_subparser_refuses_abbreviations():
      "--epochs must be an integer >= 1, got '-1e3' (see gear-classify train --help)"),
     ("gear-classify train", ["--data", "d", "--out", "m", "--lr", "-1e-3"], "--lr must be a finite number > 0, got -0.001"),
     ("gear-classify experiment", ["unseen-gear", "--quick", "--out", "r", "--draw-seed", "-1e2"],
-     "--draw-seed must be an integer in [0, 2^32), got '-1e2' (see gear-classify experiment --help)"),
+     "--draw-seed must be an integer in [0, 2**32), got '-1e2' (see gear-classify experiment --help)"),
     ("gear-classify monitor check", ["--baseline", "b", "--data", "d", "--out", "o", "--false-alarm-rate", "-1e-3"],
      "--false-alarm-rate must be a probability in [1e-06, 0.5), got -0.001"),
 ])

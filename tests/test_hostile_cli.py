@@ -684,9 +684,9 @@ def test_train_refusals_name_the_option(tmp_path, capsys, small_model, option, v
 
 @pytest.mark.parametrize("command, seed, repeats, line", [
     ("train", "-1", "1", "--seed must be in [0, 2**32), got -1"),      # was numpy's "expected non-negative integer"
-    ("train", "4294967295", "2", "--seed + --repeats - 1 must be below 2**32"),
+    ("train", "4294967295", "2", "--seed + --repeats - 1 must be in [0, 2**32)"),
     ("experiment", "4294967296", "1", "--seed must be in [0, 2**32), got 4294967296"),
-    ("experiment", "4294967295", "3", "--seed + --repeats - 1 must be below 2**32"),
+    ("experiment", "4294967295", "3", "--seed + --repeats - 1 must be in [0, 2**32)"),
 ])
 def test_training_seeds_outside_the_generators_range_are_refused_naming_seed(tmp_path, capsys, small_model,
                                                                            command, seed, repeats, line):
@@ -703,6 +703,35 @@ def test_training_seeds_outside_the_generators_range_are_refused_naming_seed(tmp
         rc = exc.code
     _one_line(capsys, rc, 2, line)
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("experiment", ["unseen-gear", "baseline-checks", "pod"])
+@pytest.mark.parametrize("value, line", [
+    ("4294967296", "--draw-seed must be in [0, 2**32), got 4294967296"),
+    ("-1", "--draw-seed must be in [0, 2**32), got -1"),
+    ("2.5", "--draw-seed must be an integer in [0, 2**32), got '2.5'"),
+])
+def test_a_draw_seed_outside_the_seed_range_is_refused_as_a_training_seed_is(tmp_path, capsys, experiment,
+                                                                             value, line):
+    """--draw-seed and --seed share one range and one notation (cosim.limits.INTEGER_LIMITS["seed"]):
+    the draw's generator takes what the training's takes; nothing is written."""
+    from classifier.cli import main
+
+    try:
+        rc = main(["experiment", experiment, "--quick", "--out", str(tmp_path / "r"), "--draw-seed", value])
+    except SystemExit as exc:
+        rc = exc.code
+    _one_line(capsys, rc, 2, line)
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("bad", [2**32, -1, 2.0, True, "7"])
+def test_a_draw_seed_given_in_python_is_refused_unless_an_integer_in_the_seed_range(bad):
+    from classifier.unseen_gear import resolve_draw_seed
+
+    with pytest.raises(ValueError, match=r"draw_seed must be an integer in \[0, 2\*\*32\), got "):
+        resolve_draw_seed(bad)
+    assert resolve_draw_seed(2**32 - 1) == 2**32 - 1 and 0 <= resolve_draw_seed(None) < 2**32
 
 
 @pytest.mark.parametrize("intruder", ["folder", "file"])
