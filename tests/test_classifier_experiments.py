@@ -150,7 +150,7 @@ def _rerun_script():
 def test_the_rerun_script_runs_every_documented_command_in_the_tables_order(tmp_path, monkeypatch, capsys):
     """docs/results/rerun.py reads the README's table: a row for every results folder and file, in the
     table's order (table5 before table5-150-epochs, which reads its dataset; unseen-gear before its
-    confirmation); --dry-run removes and runs nothing; datasets in gearte-data/ refuse a rerun from
+    confirmation and after table6-by-specimen, whose accuracies its report quotes); --dry-run removes and runs nothing; datasets in gearte-data/ refuse a rerun from
     nothing unless --remove-datasets; an unknown --only target is refused naming the targets."""
     rerun = _rerun_script()
     results = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -161,6 +161,8 @@ def test_the_rerun_script_runs_every_documented_command_in_the_tables_order(tmp_
     assert made <= set(targets), made - set(targets)
     assert targets.index("table5/") < targets.index("table5-150-epochs/")
     assert targets.index("unseen-gear/") < targets.index("unseen-gear/confirmation.json")
+    # unseen-gear's report quotes table6-by-specimen's accuracies (classifier.unseen_gear._by_specimen_reference)
+    assert targets.index("table6-by-specimen/") < targets.index("unseen-gear/")
     assert rerun.removals("unseen-gear/confirmation.json") == []
     assert rerun.removals("pod/") == [results / "pod"]
     monkeypatch.setattr(rerun, "DATASETS", tmp_path / "gearte-data")

@@ -5,8 +5,9 @@
 
 Run from the checkout (with the project's venv active or its ``bin`` on ``PATH``). The commands are
 read from the "Commands" table of ``docs/results/README.md`` (the one place they are written), in the
-table's order (a later row may read an earlier row's dataset: ``table5-150-epochs/`` reads
-``gearte-data/table5``; the confirmation writes into ``unseen-gear/``). From nothing means no dataset
+table's order (a later row may read an earlier row's dataset or page: ``table5-150-epochs/`` reads
+``gearte-data/table5``; ``unseen-gear/``'s report quotes ``table6-by-specimen/``'s accuracies; the
+confirmation writes into ``unseen-gear/``). From nothing means no dataset
 to resume and no cached CNN: the generated datasets live in ``gearte-data/`` (unseen-gear's CNN cache
 in its own folder, removed with it), so it refuses to start while that folder holds anything, unless
 ``--remove-datasets`` removes it first (or run it in a fresh clone). For each row it removes the
