@@ -568,7 +568,9 @@ def run_unseen_gear(out: str | Path, quick: bool = False, draw_seed: int | None 
             feat = load_condition(d, plan)
             res = {"condition": cond.label, "grade": cond.grade, "load_Nm": cond.load_Nm,
                    "pinions": rl, "dataset": str(d), "indicators": indicator_methods(feat, rl),
-                   "repeatability": repeatability(feat)}
+                   "repeatability": repeatability(feat),
+                   # how much of each ranged channel (the housing accelerometer) reached the DAQ's range
+                   "clipped": cds.dataset_clipping(d)}
             results.append(res)
             log(f"{NAME}: {cond.label}: indicators done ({time.perf_counter() - t0:.0f} s)")
             checksum = load_dataset(d).checksum()
@@ -708,6 +710,21 @@ def _by_specimen_reference() -> dict:
             for r in doc.get("results", []) if r.get("split") == "by-specimen" and r.get("signal") in sig}
 
 
+def _clipping_lines(clipped: dict | None) -> list[str]:
+    """The report's clipping table of one condition (`cosim.dataset.dataset_clipping`: per class, the
+    recordings of a ranged channel with any sample at its range, and the largest clipped fraction)."""
+    if not clipped:
+        return []
+    L = ["", "Clipping (recordings with any sample at the channel's range; largest fraction of samples):", "",
+         "| class | channel | range | clipped recordings | largest fraction |", "|---|---|---|---|---|"]
+    for c, per in clipped.items():
+        for ch, v in per.items():
+            rails = v.get("channel_range")
+            L.append(f"| {c} | {ch} | {f'{rails[0]:.4g} to {rails[1]:.4g}' if rails else '—'} | "
+                     f"{v['clipped']} of {v['recordings']} | {100 * v['max_fraction']:.2f} % |")
+    return L
+
+
 def _auc_of(res: dict, method: str, ch: str, f: str) -> dict | None:
     if method in ("cnn", "cnn-residual"):
         return res["cnn"].get(ch, {}).get(method, {}).get(f)
@@ -820,6 +837,7 @@ def write_report(doc: dict, out: str | Path, figures: bool = True) -> None:
                 r = rp[ch]
                 L.append(f"| {ch} | {r['peak_median']:.3g} / {r['peak_p90']:.3g} / {r['peak_max']:.3g} {r['unit']} | "
                          f"{r['rms_median']:.3g} / {r['rms_p90']:.3g} / {r['rms_max']:.3g} {r['unit']} |")
+        L += _clipping_lines(res.get("clipped"))
         L += ["", "Five-class accuracy on the test pinions (%):", "",
               "| channel | CNN | CNN on baseline residual | indicators, logistic |", "|---|---|---|---|"]
         for ch in CHANNELS:

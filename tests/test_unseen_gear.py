@@ -75,8 +75,18 @@ def test_quick_run_on_the_synthetic_rig_writes_report_results_and_figures(tmp_pa
     for ch in ug.CHANNELS:
         for m in ("cnn", "cnn-residual"):
             assert 0.0 <= res["cnn"][ch][m]["accuracy_mean"] <= 100.0
+    # every class's recordings, and the healthy repeats, state how much of the accelerometer clipped
+    from cosim import dataset as cds
+
+    n_scen = len(cds.read_manifest(tmp_path / "data" / ug.QUICK.conditions[0].tag)["scenarios"])
+    clipped = res["clipped"]
+    assert set(clipped) == set(ug.CLASSES) | {"healthy repeats"}
+    assert sum(v["accel_m_per_s2"]["recordings"] for v in clipped.values()) == n_scen > 0
+    assert all(0 <= v["accel_m_per_s2"]["clipped"] <= v["accel_m_per_s2"]["recordings"] for v in clipped.values())
     assert (out / "auc.png").stat().st_size > 0 and (out / "learning_curve.png").stat().st_size > 0
-    assert "Reading" in (out / "report.md").read_text()
+    text = (out / "report.md").read_text()
+    rep = clipped["healthy repeats"]["accel_m_per_s2"]
+    assert "Reading" in text and f" | {rep['clipped']} of {rep['recordings']} | " in text
 
 
 def test_bad_options_are_one_line_and_exit_2(tmp_path):
