@@ -174,6 +174,12 @@ def load_fault_json(text: str, where: str) -> tuple[object, str | None]:
         return None, f"{where} must be valid JSON ({getattr(exc, 'msg', exc)})"
 
 
+def _faults_doc() -> str:
+    from cosim import doc_url
+
+    return doc_url("faults.md")
+
+
 def _shown_json(v) -> str:
     """`v` as the JSON that gave it (``null``, ``true``, ``"2"``, ``[1]``; 1e400, beyond a double: Infinity)."""
     try:
@@ -222,7 +228,11 @@ def fault_json_type_problem(obj, preset: str, where: str = "fault JSON") -> str 
     from gearte_physics.presets import get_preset
 
     if not isinstance(obj, dict) or "faults" not in obj:
-        return None                                   # the model's own message names the form
+        # the form itself, told in JSON (the model's message showed a Python repr: None, 'x')
+        got = (f"an object with the keys {', '.join(json.dumps(k) for k in obj)}" if isinstance(obj, dict) and obj
+               else _shown_json(obj))
+        return (f'{where} must be a JSON object {{"faults": [...]}} (a list of fault objects, '
+                f'{_faults_doc()}), got {got}')
     teeth = get_preset(preset).pair.pinion.teeth
 
     def number(v, place, path, key) -> str | None:

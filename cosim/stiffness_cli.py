@@ -53,7 +53,7 @@ def _faults(args, preset):
     """The FaultSet of --fault-file (when given) or --fault on `preset`; a bad one refused naming its option."""
     from gearte_physics.faults import parse_fault
 
-    from cosim.limits import fault_problem, load_fault_json
+    from cosim.limits import fault_json_problem, fault_problem, load_fault_json
     from cosim.outpaths import refuse_empty_path
 
     if args.fault_file is not None:
@@ -68,26 +68,18 @@ def _faults(args, preset):
         obj, why = load_fault_json(text, f"--fault-file {args.fault_file}")
         if why:
             raise ValueError(why)
-        if isinstance(obj, dict) and "label" not in obj:
+        # refused as `cosim.limits.fault_json_problem` tells it (a value of the wrong type or a missing
+        # key named by its place, a range in mm), on the file as written, before its label is added
+        why = fault_json_problem(obj, preset.name, f"--fault-file {args.fault_file}")
+        if why:
+            raise ValueError(why)
+        if "label" not in obj:
             obj["label"] = Path(args.fault_file).stem
-        return faults_from_json(obj, preset, where=f"--fault-file {args.fault_file}")
+        return parse_fault(obj, preset=preset)
     why = fault_problem(args.fault, preset.name, "--fault")
     if why:
         raise ValueError(why)
     return parse_fault(args.fault, preset=preset)
-
-
-def faults_from_json(obj, preset, where: str = "fault JSON"):
-    """`parse_fault` on a fault-file object, refused first as `cosim.limits.fault_json_problem` tells it:
-    a value of the wrong type or a missing key named by its place, a range in mm, as the file is written."""
-    from gearte_physics.faults import parse_fault
-
-    from cosim.limits import fault_json_problem
-
-    why = fault_json_problem(obj, preset, where)
-    if why:
-        raise ValueError(why)
-    return parse_fault(obj, preset=preset)
 
 
 def write_csv(path: Path, ms) -> None:

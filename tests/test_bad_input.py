@@ -384,6 +384,44 @@ def test_a_fault_json_oddity_is_refused_naming_its_place_and_range_everywhere(tm
     assert sorted(os.listdir(tmp_path)) == before
 
 
+FORM = 'must be a JSON object {"faults": [...]} (a list of fault objects, '
+
+
+@pytest.mark.parametrize("text, got", [
+    ('{"type": "crack", "c1_mm": 1}', 'got an object with the keys "type", "c1_mm"'),   # was a Python repr
+    ("{}", "got {}"),
+    ('{"label": "x"}', 'got an object with the keys "label"'),
+])
+@pytest.mark.parametrize("how", ["stiffness --fault-file", "simulate --fault", "batch grid"])
+def test_a_fault_json_of_the_wrong_form_is_told_in_json(tmp_path, capsys, how, text, got):
+    """An object without "faults" is refused naming the form and what was given, as JSON (the model's
+    message showed a Python dict, with the label the stiffness CLI had added from the file's name)."""
+    if how == "stiffness --fault-file":
+        (tmp_path / "f.json").write_text(text)
+        argv, where = ["stiffness", "--fault-file", str(tmp_path / "f.json"), "--csv", str(tmp_path / "k.csv")], \
+            f"--fault-file {tmp_path / 'f.json'}"
+    elif how == "simulate --fault":
+        argv, where = ["simulate", "--fault", text, "--out", str(tmp_path / "x.csv")], "--fault"
+    else:
+        g = _grid_file(tmp_path, f"fault = '{text}'\nspeed_rpm = 600\nduration_s = 0.1\n")
+        argv, where = ["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario", SYNTH], "fault (preset rig)"
+    before = sorted(os.listdir(tmp_path))
+    line = _fails_in_one_line(capsys, cosim_main(argv), f"{where} {FORM}")
+    assert line.endswith(got) and "'" not in line.split(FORM)[1], line
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+@pytest.mark.parametrize("text, got", [("[1, 2]", "got [1, 2]"), ('"crack"', 'got "crack"'), ("null", "got null")])
+def test_a_fault_file_that_is_no_object_is_told_in_json(tmp_path, capsys, text, got):
+    """A fault file holding a list, a text or null: "fault must be a string, dict or FaultSet" before."""
+    f = tmp_path / "f.json"
+    f.write_text(text)
+    line = _fails_in_one_line(capsys, cosim_main(["stiffness", "--fault-file", str(f), "--csv", str(tmp_path / "k.csv")]),
+                              f"--fault-file {f} {FORM}")
+    assert line.endswith(got), line
+    assert sorted(os.listdir(tmp_path)) == ["f.json"]
+
+
 def test_fault_json_nested_too_deep_is_one_line(tmp_path, capsys):
     """json.loads raised RecursionError (no ValueError) on a deeply nested array: a traceback."""
     f = tmp_path / "f.json"
