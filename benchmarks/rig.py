@@ -219,8 +219,29 @@ void model_get_state(const Instance *inst, double *s) { (void)inst; s[0] = 0.0; 
 int model_check_state(Instance *inst, const double *v, const char (*str)[GV_STRING_SIZE], int phase,
                       int params_valid, const double *s, char *why, size_t n) {
     (void)inst; (void)v; (void)str; (void)phase; (void)params_valid; (void)s; (void)why; (void)n; return 0; }
+int model_check_outputs(const double *v, const double *s, char *why, size_t n) {
+    (void)v; (void)s; (void)why; (void)n; return 0; }
 void model_set_state(Instance *inst, const double *s) { (void)inst; (void)s; }
 """
+
+
+def compile_empty_native(src: Path, so: Path, guid: str) -> None:
+    """Compile the empty model (`EMPTY_CONFIG_H`, `EMPTY_MODEL_C`, GearPair's variables.h, written into
+    the folder `src`) against the native FMI layer into `so`, with build.sh's flags and
+    ``--no-undefined`` (a hook fmu.h declares and the empty model lacks fails here, not in the host)."""
+    native = ROOT / "fmu_src" / "gearte_native"
+    src.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(native / "GearPair" / "variables.h", src / "variables.h")
+    (src / "config.h").write_text(EMPTY_CONFIG_H)
+    (src / "model.c").write_text(EMPTY_MODEL_C)
+    proc = subprocess.run([shutil.which("gcc") or "gcc", "-std=c99", "-O2", "-ffp-contract=off", "-shared", "-fPIC",
+                           "-fvisibility=hidden", f"-DMODEL_GUID=\"{guid}\"", "-DGEARTE_SOURCE_SHA256=\"empty\"",
+                           "-include", str(native / "src" / "glibc_compat.h"), f"-I{src}", f"-I{native / 'src'}",
+                           "-Wl,--no-undefined", "-o", str(so), str(native / "src" / "fmu.c"), str(src / "model.c"),
+                           str(native / "src" / "wander.c"), str(native / "src" / "rng.c"), "-lm"],
+                          capture_output=True, text=True)
+    if proc.returncode:
+        raise RuntimeError(f"the empty native GearPair does not build:\n{proc.stderr[-2000:]}")
 
 
 def build_empty_native(gear_fmu: Path, out_dir: Path) -> Path | None:
@@ -228,24 +249,11 @@ def build_empty_native(gear_fmu: Path, out_dir: Path) -> Path | None:
     FMI layer, flags of build.sh, the GUID of the modelDescription); None without gcc."""
     from fmpy import extract, read_model_description
 
-    cc = shutil.which("gcc")
-    if cc is None:
+    if shutil.which("gcc") is None:
         return None
-    native = ROOT / "fmu_src" / "gearte_native"
-    src = out_dir / "EmptyGearPair"
-    src.mkdir(parents=True)
-    shutil.copy2(native / "GearPair" / "variables.h", src / "variables.h")
-    (src / "config.h").write_text(EMPTY_CONFIG_H)
-    (src / "model.c").write_text(EMPTY_MODEL_C)
     unzip = Path(extract(str(gear_fmu), unzipdir=str(out_dir / "unzipped")))
-    guid = read_model_description(str(gear_fmu)).guid
-    so = unzip / "binaries" / "linux64" / "GearPair.so"
-    subprocess.run([cc, "-std=c99", "-O2", "-ffp-contract=off", "-shared", "-fPIC", "-fvisibility=hidden",
-                    f"-DMODEL_GUID=\"{guid}\"", "-DGEARTE_SOURCE_SHA256=\"empty\"",
-                    "-include", str(native / "src" / "glibc_compat.h"), f"-I{src}", f"-I{native / 'src'}",
-                    "-Wl,--no-undefined", "-o", str(so), str(native / "src" / "fmu.c"), str(src / "model.c"),
-                    str(native / "src" / "wander.c"), str(native / "src" / "rng.c"), "-lm"],
-                   check=True, capture_output=True, text=True)
+    compile_empty_native(out_dir / "EmptyGearPair", unzip / "binaries" / "linux64" / "GearPair.so",
+                         read_model_description(str(gear_fmu)).guid)
     return unzip
 
 
