@@ -317,8 +317,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--jobs", type=_positive_int("--jobs"), default=2,
                    help="trainings run at once in worker processes (2, one per core)")
     x.add_argument("--draw-seed", type=_seed("--draw-seed"), default=None,
-                   help="unseen-gear, baseline-checks, pod: seed of the random draw of pinion numbers "
-                        "(default: a fresh one, recorded in the report)")
+                   help=f"unseen-gear, baseline-checks, pod: seed of the random draw of pinion numbers, in "
+                        f"{integer_range_text('seed')} (default: a fresh one, recorded in the report)")
     x.add_argument("--conditions", default=None, metavar="TAGS",
                    help="unseen-gear: run only these conditions (comma-separated, e.g. g7-10Nm,g3-30Nm); "
                         "pod: only these loads (g7-10Nm, g7-30Nm, g7-0Nm)")

@@ -95,12 +95,15 @@ def integer_option(name: str, rule: str) -> Callable[[str], int]:
     >>> integer_option("--workers", ">= 1")("-1e3")
     Traceback (most recent call last):
     argparse.ArgumentTypeError: --workers must be an integer >= 1, got '-1e3'
+    >>> integer_option("--workers", ">= 1")("1_000")
+    Traceback (most recent call last):
+    argparse.ArgumentTypeError: --workers must be an integer >= 1, got '1_000'
     """
     def parse(text: str) -> int:
-        try:
-            return int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer {rule}, got {text!r}") from None
+        # ASCII digits with an optional sign: int() also takes "1_000", " 5" and non-ASCII digits
+        if not re.fullmatch(r"[-+]?[0-9]+", text):
+            raise argparse.ArgumentTypeError(f"{name} must be an integer {rule}, got {text!r}")
+        return int(text)
     parse.__name__ = "int"
     return parse
 
@@ -144,7 +147,10 @@ def metres_to_mm(message: str) -> str:
         return message
     name, rule, rest, got = m.groups()
     mm = lambda t: f"{float(t.group(0)) * 1e3:.6g}"  # noqa: E731
-    return f"{name}_mm must be {re.sub(_NUM, mm, rule)} mm{rest}, got {float(got) * 1e3:.6g}"
+    # a number standing alone (not the 1 of "c1max"), and the other keys it names in metres ("c2_m")
+    rule = re.sub(rf"(?<![\w.]){_NUM}", mm, rule)
+    rule, rest = (re.sub(r"\b(\w+)_m\b", r"\1_mm", t) for t in (rule, rest))
+    return f"{name}_mm must be {rule} mm{rest}, got {float(got) * 1e3:.6g}"
 
 
 class _RepeatedKey(ValueError):
@@ -167,7 +173,7 @@ def load_fault_json(text: str, where: str) -> tuple[object, str | None]:
     try:
         return json.loads(text, object_pairs_hook=_no_repeated_keys), None
     except _RepeatedKey as exc:
-        return None, f"{where}: the key {exc.args[0]!r} is given twice in one object (JSON would keep the last)"
+        return None, f"{where}: the key {json.dumps(exc.args[0])} is given twice in one object (JSON would keep the last)"
     except RecursionError:
         return None, f"{where}: the JSON is nested too deeply to read (a fault object is a few levels deep)"
     except ValueError as exc:
@@ -279,6 +285,95 @@ def fault_json_type_problem(obj, preset: str, where: str = "fault JSON") -> str 
     return walk(obj, "", (), None)
 
 
+#: the keys of the JSON fault form (docs/faults.md) that `gearte_physics.faults.faults_from_dict` reads,
+#: per object: the top level, a fault entry (common keys, then per type and form), a pit (per shape).
+#: A key outside these was ignored without a word ("Tooth": 5 put the crack on tooth 0);
+#: tests/test_bad_input.py checks the table against the keys faults_from_dict reads.
+FAULT_JSON_KEYS: dict[str, tuple[str, ...]] = {
+    "top": ("faults", "label"),
+    "entry": ("type", "tooth"),
+    "broken": (),
+    "crack level": ("level_pct", "inclination_deg"),
+    "crack": ("c1_mm", "c2_mm", "inclination_deg", "start_y_mm", "start_radius_mm"),
+    "pitting level": ("level_pct", "depth_mm"),
+    "pitting": ("pits",),
+    "circular pit": ("shape", "center_y_mm", "center_radius_mm", "radius_mm", "depth_mm", "count"),
+    "rectangular pit": ("shape", "center_y_mm", "center_radius_mm", "radial_extent_mm", "y_min_mm", "y_max_mm",
+                        "face_length_mm", "depth_mm"),
+}
+FAULT_TYPES = ("crack", "pitting", "broken")
+
+
+def _unknown_key_problem(obj: dict, allowed: tuple[str, ...], place: str, what: str, where: str,
+                         near_pool: tuple[str, ...] = ()) -> str | None:
+    """The first key of `obj` outside `allowed`, named with the object's `place` and `what` it is, and
+    the closest key of `allowed` or `near_pool` (the same fault's other form) as a hint."""
+    import difflib
+
+    for k in obj:
+        if k not in allowed:
+            pool = tuple(dict.fromkeys(allowed + near_pool))
+            near = [a for a in pool if a.lower() == k.lower()] or difflib.get_close_matches(k, pool, n=1, cutoff=0.6)
+            hint = f"; did you mean {json.dumps(near[0])}?" if near else ""
+            keys = ", ".join(json.dumps(a) for a in allowed)
+            return f"{where}: {place} has the key {json.dumps(k)}, not a key of {what} ({keys}){hint}"
+    return None
+
+
+def fault_json_key_problem(obj: dict, where: str = "fault JSON") -> str | None:
+    """Why the fault JSON object `obj` (``{"faults": [...]}``, its values' types already checked by
+    `fault_json_type_problem`) holds a key its schema does not have, an entry without a known
+    ``"type"``, a crack or pitting given in two forms at once (a level and its own sizes), or two
+    faults on one tooth; None if it holds none of these. Keys and values are named as JSON."""
+    why = _unknown_key_problem(obj, FAULT_JSON_KEYS["top"], "the object", 'the fault form ({"faults": [...]})', where)
+    teeth: dict[int, int] = {}
+    for i, e in enumerate(obj.get("faults", [])):
+        at = f"faults[{i}]"
+        kind = e.get("type")
+        if why:
+            return why
+        if "type" not in e:
+            return f'{where}: {at} misses the required key "type" (one of {", ".join(map(json.dumps, FAULT_TYPES))})'
+        if kind not in FAULT_TYPES:
+            return f'{where}: {at}.type must be one of {", ".join(map(json.dumps, FAULT_TYPES))}, got {_shown_json(kind)}'
+        level = "level_pct" in e
+        form = f"{kind} level" if level and kind != "broken" else kind
+        if level and kind != "broken":
+            other = [k for k in e if k in FAULT_JSON_KEYS[kind] and k not in FAULT_JSON_KEYS[form]]
+            if other:
+                return (f'{where}: {at} gives both "level_pct" and {json.dumps(other[0])}: a {kind} is given '
+                        f'by its level or by its own sizes, not both')
+        what = (f"a {kind} entry" + (" given by its level" if form.endswith("level") else "")
+                + (" (a broken tooth has no sizes)" if kind == "broken" else ""))
+        pool = FAULT_JSON_KEYS.get(kind, ()) + FAULT_JSON_KEYS.get(f"{kind} level", ())
+        why = _unknown_key_problem(e, FAULT_JSON_KEYS["entry"] + FAULT_JSON_KEYS[form], at, what, where, pool)
+        for j, q in enumerate(e.get("pits", []) if form == "pitting" else ()):
+            shape = q.get("shape", "circular")
+            if why or shape not in ("circular", "rectangular"):
+                break
+            why = _unknown_key_problem(q, FAULT_JSON_KEYS[f"{shape} pit"], f"{at}.pits[{j}]", f"a {shape} pit", where,
+                                       FAULT_JSON_KEYS["circular pit"] + FAULT_JSON_KEYS["rectangular pit"])
+        tooth = e.get("tooth", 0)
+        if not why and tooth in teeth:
+            why = (f"{where}: faults[{teeth[tooth]}] and {at} are both on tooth {tooth} "
+                   f"(one fault per tooth)")
+        teeth.setdefault(tooth, i)
+    return why
+
+
+def _misses_key(entry: dict, preset: str) -> bool:
+    """Whether the fault model, given `entry` alone, asks for a key it does not hold."""
+    from gearte_physics.faults import parse_fault
+
+    try:
+        parse_fault({"faults": [entry]}, preset=preset)
+    except KeyError:
+        return True
+    except Exception:  # noqa: BLE001 (another refusal: not the missing key's entry)
+        return False
+    return False
+
+
 def fault_json_problem(obj, preset: str, where: str = "fault JSON") -> str | None:
     """Why the fault JSON object `obj` cannot be built on `preset` (None if it can), one line starting
     with `where` (``--fault-file f.json``): a value of the wrong type (`fault_json_type_problem`), a key
@@ -287,17 +382,17 @@ def fault_json_problem(obj, preset: str, where: str = "fault JSON") -> str | Non
 
     from cosim import doc_url
 
-    why = fault_json_type_problem(obj, preset, where)
+    why = fault_json_type_problem(obj, preset, where) or fault_json_key_problem(obj, where)
     if why:
         return why
     try:
         parse_fault(obj, preset=preset)
     except KeyError as exc:
         key = exc.args[0] if exc.args else "?"
-        entries = obj.get("faults", []) if isinstance(obj, dict) else []
-        idx = next((i for i, e in enumerate(entries) if isinstance(e, dict) and key not in e), None)
-        at = f"faults[{idx}] ({entries[idx].get('type', '?')})" if idx is not None else "an entry"
-        return f"{where}: {at} misses the required key {key!r} ({doc_url('faults.md')})"
+        entries = obj.get("faults", [])
+        idx = next((i for i, e in enumerate(entries) if _misses_key(e, preset)), None)
+        at = f"faults[{idx}] ({entries[idx]['type']})" if idx is not None else "an entry"
+        return f"{where}: {at} misses the required key {json.dumps(key)} ({doc_url('faults.md')})"
     except ValueError as exc:
         return f"{where}: {metres_to_mm(str(exc))}"
     except Exception as exc:  # noqa: BLE001 (a defect of the fault model: still this fault's refusal, no traceback)

@@ -54,7 +54,7 @@ def test_stiffness_fault_file_missing_c1_mm(tmp_path, capsys):
     f = tmp_path / "f.json"
     f.write_text(json.dumps({"faults": [{"type": "crack", "tooth": 3, "c2_mm": 0.0}]}))
     _fails_in_one_line(capsys, cosim_main(["stiffness", "--fault-file", str(f)]),
-                       "faults[0] (crack)", "'c1_mm'")
+                       'faults[0] (crack) misses the required key "c1_mm"')
 
 
 def test_stiffness_fault_file_errors_are_in_mm(tmp_path, capsys):
@@ -357,7 +357,7 @@ FAULT_JSON_ODDITIES = [
      "faults[0].pits[0].count must be an integer >= 1, got 2.5"),
     ('{"type": "pitting", "tooth": 3, "pits": [null]}', "faults[0].pits[0] must be an object, got null"),
     ('{"type": "crack", "tooth": 3, "c1_mm": 1, "c1_mm": 2}',     # JSON keeps the last: a 2 mm crack
-     "the key 'c1_mm' is given twice in one object (JSON would keep the last)"),
+     'the key "c1_mm" is given twice in one object (JSON would keep the last)'),
 ]
 
 
@@ -382,6 +382,63 @@ def test_a_fault_json_oddity_is_refused_naming_its_place_and_range_everywhere(tm
     line = _fails_in_one_line(capsys, cosim_main(argv), f"{where}: {why}")
     assert line.startswith(f"gear-cosim {how.split()[0]}: error: "), line
     assert sorted(os.listdir(tmp_path)) == before
+
+
+#: fault JSON that the model took silently or refused in Python terms, and the refusal after "<where>: "
+FAULT_JSON_SCHEMA_CASES = [
+    ('{"faults": [{"type": "crack", "Tooth": 5, "level_pct": 30}]}',        # was a crack on tooth 0
+     'faults[0] has the key "Tooth", not a key of a crack entry given by its level '
+     '("type", "tooth", "level_pct", "inclination_deg"); did you mean "tooth"?'),
+    ('{"faults": [{"type": "crack", "tooth": 3, "level_pct": 30}], "Faults": []}',   # was taken
+     'the object has the key "Faults", not a key of the fault form'),
+    ('{"faults": [{"type": "broken", "tooth": 1}, {"type": "crack", "tooth": 3, "level_pc": 30}]}',  # blamed faults[0]
+     'faults[1] has the key "level_pc", not a key of a crack entry'),
+    ('{"faults": [{"type": "broken", "tooth": 2, "level_pct": 30}]}', 'faults[0] has the key "level_pct", not a key of a broken entry'),
+    ('{"faults": [{"type": "crack", "tooth": 3, "level_pct": 30, "c1_mm": 1.0}]}',   # c1_mm was ignored
+     'faults[0] gives both "level_pct" and "c1_mm": a crack is given by its level or by its own sizes, not both'),
+    ('{"faults": [{"type": "pitting", "tooth": 3, "pits": [{"radius_mm": 1, "Depth_mm": 0.5}]}]}',
+     'faults[0].pits[0] has the key "Depth_mm", not a key of a circular pit'),
+    ('{"faults": [{"TYPE": "crack", "tooth": 3, "level_pct": 30}]}',        # was "... got None"
+     'faults[0] misses the required key "type" (one of "crack", "pitting", "broken")'),
+    ('{"faults": [{"type": "Crack", "tooth": 3, "level_pct": 30}]}',        # was "got 'Crack'"
+     'faults[0].type must be one of "crack", "pitting", "broken", got "Crack"'),
+    ('{"faults": [%s]}' % ", ".join(['{"type": "crack", "tooth": 0, "level_pct": 30}'] * 2000),   # a 6 kB line
+     "faults[0] and faults[1] are both on tooth 0 (one fault per tooth)"),
+    ('{"faults": [{"type": "crack", "tooth": 3, "c1_mm": 1.0, "c2_mm": 0.5}]}',   # was "c1000max" and "c2_m"
+     "c1_mm must be equal to c1max = 1.51907 mm when c2_mm > 0"),
+]
+
+
+@pytest.mark.parametrize("text, why", FAULT_JSON_SCHEMA_CASES)
+@pytest.mark.parametrize("how", ["stiffness --fault-file", "simulate --fault"])
+def test_a_fault_json_key_outside_the_schema_is_refused_naming_it(tmp_path, capsys, how, text, why):
+    """Every key of a fault object is one the model reads (cosim.limits.FAULT_JSON_KEYS), named as JSON
+    with its place and the closest known key; nothing is written."""
+    if how == "stiffness --fault-file":
+        (tmp_path / "f.json").write_text(text)
+        argv, where = ["stiffness", "--preset", "rig", "--fault-file", str(tmp_path / "f.json"),
+                       "--csv", str(tmp_path / "k.csv")], f"--fault-file {tmp_path / 'f.json'}"
+    else:
+        argv, where = ["simulate", "--fault", text, "--out", str(tmp_path / "x.csv")], "--fault"
+    before = sorted(os.listdir(tmp_path))
+    line = _fails_in_one_line(capsys, cosim_main(argv), f"{where}: {why}")
+    assert len(line) < 500 and "None" not in line and "'" not in line, line
+    assert sorted(os.listdir(tmp_path)) == before
+
+
+def test_the_fault_json_key_table_is_the_keys_the_model_reads():
+    """FAULT_JSON_KEYS holds exactly the keys gearte_physics.faults.faults_from_dict reads (its
+    source: e.get("k"), e["k"], "k" in e, and the same for a pit q and the object obj)."""
+    import inspect
+    import re
+
+    from gearte_physics import faults
+    from cosim.limits import FAULT_JSON_KEYS
+
+    src = inspect.getsource(faults.faults_from_dict)
+    read = set(re.findall(r'\b(?:e|q|obj)(?:\.get\(|\[)"(\w+)"', src)) | set(re.findall(r'"(\w+)" in (?:e|q)\b', src))
+    table = {k for keys in FAULT_JSON_KEYS.values() for k in keys}
+    assert read == table, (read ^ table)
 
 
 FORM = 'must be a JSON object {"faults": [...]} (a list of fault objects, '

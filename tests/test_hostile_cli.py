@@ -710,6 +710,9 @@ def test_training_seeds_outside_the_generators_range_are_refused_naming_seed(tmp
     ("4294967296", "--draw-seed must be in [0, 2**32), got 4294967296"),
     ("-1", "--draw-seed must be in [0, 2**32), got -1"),
     ("2.5", "--draw-seed must be an integer in [0, 2**32), got '2.5'"),
+    ("1_000", "--draw-seed must be an integer in [0, 2**32), got '1_000'"),     # int() took these three
+    (" 5", "--draw-seed must be an integer in [0, 2**32), got ' 5'"),
+    ("\u0665", "--draw-seed must be an integer in [0, 2**32), got '\u0665'"),
 ])
 def test_a_draw_seed_outside_the_seed_range_is_refused_as_a_training_seed_is(tmp_path, capsys, experiment,
                                                                              value, line):
