@@ -60,7 +60,7 @@ def _faults(args, preset):
         refuse_empty_path(args.fault_file, "--fault-file")
         shown = repr(args.fault_file)
         try:
-            text = Path(args.fault_file).read_text(encoding="utf-8")
+            text = Path(args.fault_file).read_text(encoding="utf-8-sig")   # a BOM (Notepad) is no part of the JSON
         except OSError as exc:
             raise ValueError(f"--fault-file must be a readable file, got {shown} ({exc.strerror})") from None
         except UnicodeDecodeError:

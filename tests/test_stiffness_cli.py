@@ -96,6 +96,17 @@ def test_fault_file_errors_name_the_option(tmp_path, capsys, text, msg):
     assert err.count("\n") == 1 and msg in err and "--fault-file" in err, err
 
 
+def test_a_fault_file_with_a_byte_order_mark_is_read(tmp_path):
+    """Editors on Windows write UTF-8 with a BOM; json refused it ("decode using utf-8-sig")."""
+    plain, bom = tmp_path / "plain.json", tmp_path / "bom.json"
+    obj = '{"label": "x", "faults": [{"type": "crack", "tooth": 3, "level_pct": 30}]}'
+    plain.write_text(obj, encoding="utf-8")
+    bom.write_bytes(b"\xef\xbb\xbf" + obj.encode())
+    for f in (plain, bom):
+        assert main(["stiffness", "--fault-file", str(f), "--csv", str(f.with_suffix(".csv"))]) == 0
+    assert plain.with_suffix(".csv").read_bytes() == bom.with_suffix(".csv").read_bytes()
+
+
 def test_an_empty_csv_path_is_refused_naming_it(tmp_path, capsys, monkeypatch):
     """``--csv ""`` (an unset shell variable) was the current folder: "--csv . is a folder, not a file"."""
     monkeypatch.chdir(tmp_path)
