@@ -544,6 +544,11 @@ def cmd_experiment(args) -> int:
     from classifier.experiments import (check_report_dir, default_data_dir, default_report_dir, get_experiment,
                                         run_experiment, with_grid_overrides)
 
+    # the paper's tables draw no pinions and run every condition: these options would be ignored
+    for option, value in (("--draw-seed", args.draw_seed), ("--conditions", args.conditions)):
+        if value is not None:
+            raise ValueError(f"{option} is an option of unseen-gear, baseline-checks and pod, not of {args.name}")
+
     try:     # the grid the batch will run, checked as the batch checks it, before anything is written
         exp = with_grid_overrides(get_experiment(args.name, args.quick), dict(args.grid_set))
     except ValueError as exc:

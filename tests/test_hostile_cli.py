@@ -728,6 +728,16 @@ def test_a_draw_seed_outside_the_seed_range_is_refused_as_a_training_seed_is(tmp
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize("option, value", [("--draw-seed", "5"), ("--conditions", "g7-10Nm")])
+def test_an_option_the_paper_tables_do_not_read_is_refused(tmp_path, capsys, option, value):
+    """table5 drew no pinions and ran every condition whatever --draw-seed and --conditions said."""
+    from classifier.cli import main
+
+    rc = main(["experiment", "table5", "--quick", "--out", str(tmp_path / "r"), option, value])
+    _one_line(capsys, rc, 2, f"{option} is an option of unseen-gear, baseline-checks and pod, not of table5")
+    assert os.listdir(tmp_path) == []
+
+
 @pytest.mark.parametrize("bad", [2**32, -1, 2.0, True, "7"])
 def test_a_draw_seed_given_in_python_is_refused_unless_an_integer_in_the_seed_range(bad):
     from classifier.unseen_gear import resolve_draw_seed
