@@ -180,12 +180,6 @@ def load_fault_json(text: str, where: str) -> tuple[object, str | None]:
         return None, f"{where} must be valid JSON ({getattr(exc, 'msg', exc)})"
 
 
-def _faults_doc() -> str:
-    from cosim import doc_url
-
-    return doc_url("faults.md")
-
-
 def _shown_json(v) -> str:
     """`v` as the JSON that gave it (``null``, ``true``, ``"2"``, ``[1]``; 1e400, beyond a double: Infinity)."""
     try:
@@ -233,12 +227,14 @@ def fault_json_type_problem(obj, preset: str, where: str = "fault JSON") -> str 
     from gearte_physics.faults import PITTING_LEVELS_PCT
     from gearte_physics.presets import get_preset
 
+    from cosim import doc_url
+
     if not isinstance(obj, dict) or "faults" not in obj:
         # the form itself, told in JSON (the model's message showed a Python repr: None, 'x')
         got = (f"an object with the keys {', '.join(json.dumps(k) for k in obj)}" if isinstance(obj, dict) and obj
                else _shown_json(obj))
         return (f'{where} must be a JSON object {{"faults": [...]}} (a list of fault objects, '
-                f'{_faults_doc()}), got {got}')
+                f'{doc_url("faults.md")}), got {got}')
     teeth = get_preset(preset).pair.pinion.teeth
 
     def number(v, place, path, key) -> str | None:
@@ -326,39 +322,41 @@ def fault_json_key_problem(obj: dict, where: str = "fault JSON") -> str | None:
     ``"type"``, a crack or pitting given in two forms at once (a level and its own sizes), or two
     faults on one tooth; None if it holds none of these. Keys and values are named as JSON."""
     why = _unknown_key_problem(obj, FAULT_JSON_KEYS["top"], "the object", 'the fault form ({"faults": [...]})', where)
+    if why:
+        return why
+    types = ", ".join(map(json.dumps, FAULT_TYPES))
     teeth: dict[int, int] = {}
     for i, e in enumerate(obj.get("faults", [])):
         at = f"faults[{i}]"
-        kind = e.get("type")
-        if why:
-            return why
         if "type" not in e:
-            return f'{where}: {at} misses the required key "type" (one of {", ".join(map(json.dumps, FAULT_TYPES))})'
+            return f'{where}: {at} misses the required key "type" (one of {types})'
+        kind = e["type"]
         if kind not in FAULT_TYPES:
-            return f'{where}: {at}.type must be one of {", ".join(map(json.dumps, FAULT_TYPES))}, got {_shown_json(kind)}'
-        level = "level_pct" in e
-        form = f"{kind} level" if level and kind != "broken" else kind
-        if level and kind != "broken":
-            other = [k for k in e if k in FAULT_JSON_KEYS[kind] and k not in FAULT_JSON_KEYS[form]]
-            if other:
-                return (f'{where}: {at} gives both "level_pct" and {json.dumps(other[0])}: a {kind} is given '
-                        f'by its level or by its own sizes, not both')
+            return f'{where}: {at}.type must be one of {types}, got {_shown_json(kind)}'
+        form = f"{kind} level" if "level_pct" in e and kind != "broken" else kind
+        other = [k for k in e if k in FAULT_JSON_KEYS[kind] and k not in FAULT_JSON_KEYS[form]]
+        if other:
+            return (f'{where}: {at} gives both "level_pct" and {json.dumps(other[0])}: a {kind} is given '
+                    f'by its level or by its own sizes, not both')
         what = (f"a {kind} entry" + (" given by its level" if form.endswith("level") else "")
                 + (" (a broken tooth has no sizes)" if kind == "broken" else ""))
-        pool = FAULT_JSON_KEYS.get(kind, ()) + FAULT_JSON_KEYS.get(f"{kind} level", ())
+        pool = FAULT_JSON_KEYS[kind] + FAULT_JSON_KEYS.get(f"{kind} level", ())
         why = _unknown_key_problem(e, FAULT_JSON_KEYS["entry"] + FAULT_JSON_KEYS[form], at, what, where, pool)
+        if why:
+            return why
         for j, q in enumerate(e.get("pits", []) if form == "pitting" else ()):
             shape = q.get("shape", "circular")
-            if why or shape not in ("circular", "rectangular"):
-                break
+            if shape not in ("circular", "rectangular"):
+                break                                   # the model refuses the shape, naming it
             why = _unknown_key_problem(q, FAULT_JSON_KEYS[f"{shape} pit"], f"{at}.pits[{j}]", f"a {shape} pit", where,
                                        FAULT_JSON_KEYS["circular pit"] + FAULT_JSON_KEYS["rectangular pit"])
+            if why:
+                return why
         tooth = e.get("tooth", 0)
-        if not why and tooth in teeth:
-            why = (f"{where}: faults[{teeth[tooth]}] and {at} are both on tooth {tooth} "
-                   f"(one fault per tooth)")
-        teeth.setdefault(tooth, i)
-    return why
+        if tooth in teeth:
+            return f"{where}: faults[{teeth[tooth]}] and {at} are both on tooth {tooth} (one fault per tooth)"
+        teeth[tooth] = i
+    return None
 
 
 def _misses_key(entry: dict, preset: str) -> bool:

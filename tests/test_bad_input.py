@@ -332,6 +332,19 @@ def test_a_value_just_outside_its_range_is_shown_with_the_digits_it_has(tmp_path
     assert os.listdir(tmp_path) == []
 
 
+def _fault_json_command(tmp_path, how: str, fault: str) -> tuple[list[str], str]:
+    """(argv, the place the refusal names) of `fault` (JSON text) given the way `how` says, on preset rig:
+    ``stiffness --fault-file`` (written to f.json), ``simulate --fault`` or a ``batch grid``."""
+    if how == "stiffness --fault-file":
+        (tmp_path / "f.json").write_text(fault)
+        return (["stiffness", "--preset", "rig", "--fault-file", str(tmp_path / "f.json"),
+                 "--csv", str(tmp_path / "k.csv")], f"--fault-file {tmp_path / 'f.json'}")
+    if how == "simulate --fault":
+        return ["simulate", "--fault", fault, "--out", str(tmp_path / "x.csv")], "--fault"
+    g = _grid_file(tmp_path, f"fault = '{fault}'\nspeed_rpm = 600\nduration_s = 0.1\n")
+    return ["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario", SYNTH], "fault (preset rig)"
+
+
 #: fault JSON oddities: (the entry's JSON, the refusal after "<where>: ") on preset rig (pinion of 50 teeth,
 #: c1max 1.51907 mm); each was taken silently, refused without naming its key, or a traceback
 FAULT_JSON_ODDITIES = [
@@ -368,16 +381,7 @@ def test_a_fault_json_oddity_is_refused_naming_its_place_and_range_everywhere(tm
     (`cosim.limits.fault_json_problem`) for the CLIs and the batch grid alike, before the fault model
     sees it: the value's place, the allowed range on the preset (the model's own, in mm) and what
     was given, as JSON; one line, exit 2, nothing written."""
-    fault = '{"faults": [%s]}' % entry
-    if how == "stiffness --fault-file":
-        (tmp_path / "f.json").write_text(fault)
-        argv, where = ["stiffness", "--preset", "rig", "--fault-file", str(tmp_path / "f.json"),
-                       "--csv", str(tmp_path / "k.csv")], f"--fault-file {tmp_path / 'f.json'}"
-    elif how == "simulate --fault":
-        argv, where = ["simulate", "--fault", fault, "--out", str(tmp_path / "x.csv")], "--fault"
-    else:
-        g = _grid_file(tmp_path, f"fault = '{fault}'\nspeed_rpm = 600\nduration_s = 0.1\n")
-        argv, where = ["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario", SYNTH], "fault (preset rig)"
+    argv, where = _fault_json_command(tmp_path, how, '{"faults": [%s]}' % entry)
     before = sorted(os.listdir(tmp_path))
     line = _fails_in_one_line(capsys, cosim_main(argv), f"{where}: {why}")
     assert line.startswith(f"gear-cosim {how.split()[0]}: error: "), line
@@ -414,12 +418,7 @@ FAULT_JSON_SCHEMA_CASES = [
 def test_a_fault_json_key_outside_the_schema_is_refused_naming_it(tmp_path, capsys, how, text, why):
     """Every key of a fault object is one the model reads (cosim.limits.FAULT_JSON_KEYS), named as JSON
     with its place and the closest known key; nothing is written."""
-    if how == "stiffness --fault-file":
-        (tmp_path / "f.json").write_text(text)
-        argv, where = ["stiffness", "--preset", "rig", "--fault-file", str(tmp_path / "f.json"),
-                       "--csv", str(tmp_path / "k.csv")], f"--fault-file {tmp_path / 'f.json'}"
-    else:
-        argv, where = ["simulate", "--fault", text, "--out", str(tmp_path / "x.csv")], "--fault"
+    argv, where = _fault_json_command(tmp_path, how, text)
     before = sorted(os.listdir(tmp_path))
     line = _fails_in_one_line(capsys, cosim_main(argv), f"{where}: {why}")
     assert len(line) < 500 and "None" not in line and "'" not in line, line
@@ -453,15 +452,7 @@ FORM = 'must be a JSON object {"faults": [...]} (a list of fault objects, '
 def test_a_fault_json_of_the_wrong_form_is_told_in_json(tmp_path, capsys, how, text, got):
     """An object without "faults" is refused naming the form and what was given, as JSON (the model's
     message showed a Python dict, with the label the stiffness CLI had added from the file's name)."""
-    if how == "stiffness --fault-file":
-        (tmp_path / "f.json").write_text(text)
-        argv, where = ["stiffness", "--fault-file", str(tmp_path / "f.json"), "--csv", str(tmp_path / "k.csv")], \
-            f"--fault-file {tmp_path / 'f.json'}"
-    elif how == "simulate --fault":
-        argv, where = ["simulate", "--fault", text, "--out", str(tmp_path / "x.csv")], "--fault"
-    else:
-        g = _grid_file(tmp_path, f"fault = '{text}'\nspeed_rpm = 600\nduration_s = 0.1\n")
-        argv, where = ["batch", "--grid", str(g), "--out", str(tmp_path / "D"), "--scenario", SYNTH], "fault (preset rig)"
+    argv, where = _fault_json_command(tmp_path, how, text)
     before = sorted(os.listdir(tmp_path))
     line = _fails_in_one_line(capsys, cosim_main(argv), f"{where} {FORM}")
     assert line.endswith(got) and "'" not in line.split(FORM)[1], line
